@@ -1,0 +1,22 @@
+"""flexarm_sym: the adaptive fuzzy command-filtered controller of Zhao, Chang & Wu
+(Appl. Sci. 2023, 13, 10812) for a flexible-joint arm, as CasADi Functions.
+
+Pipeline: settings -> symbolic model (casadi.Function) -> stability certificate
+-> simulation -> figures / C code -> validation report.
+"""
+
+from .errors import CodegenError, DesignError, SettingsError
+from .model import Model, build_model
+from .parameters import observer_gains, parameter_names, parameter_vector
+from .settings import (Settings, consistent_settings, designed_settings, load_settings, paper_settings,
+                       preset, save_settings)
+
+__all__ = ["CodegenError", "DesignError", "SettingsError", "Model", "build_model", "observer_gains",
+           "parameter_names", "parameter_vector", "Settings", "consistent_settings", "designed_settings",
+           "load_settings", "paper_settings", "preset", "save_settings", "simulate"]
+
+
+def simulate(settings, **kwargs):
+    """Simulate the closed loop; see :func:`flexarm_sym.simulation.simulate`."""
+    from .simulation import simulate as _simulate
+    return _simulate(settings, **kwargs)

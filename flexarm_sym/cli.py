@@ -1,0 +1,90 @@
+"""The ``flexarm`` command line.
+
+A user's mistake (bad setting, missing file, missing compiler) is one line on stderr
+and exit status 2; a diverging simulation is reported, with exit status 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .errors import CodegenError, DesignError, SettingsError
+from .settings import Settings, apply_overrides, load_settings, paper_settings, parse_override
+
+
+def _settings_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", metavar="FILE", help="TOML settings file (preset = ... plus overrides)")
+    p.add_argument("--set", dest="overrides", metavar="SECTION.KEY=VALUE", action="append", default=[],
+                   help="override one setting, e.g. --set controller.omega_n=300 or --set preset=designed")
+
+
+def settings_from_args(args) -> Settings:
+    """The settings a command works on: --config, then each --set in order (preset first)."""
+    s = load_settings(args.config) if args.config else paper_settings()
+    pairs = [parse_override(text) for text in args.overrides]
+    if any(k == "preset" for k, _ in pairs):
+        s = apply_overrides(s, {"preset": [v for k, v in pairs if k == "preset"][-1]})
+    rest = {k: v for k, v in pairs if k != "preset"}
+    return apply_overrides(s, rest) if rest else s
+
+
+def cmd_simulate(args) -> int:
+    from .simulation import simulate
+    from .summary import summarise
+    s = settings_from_args(args)
+    r = simulate(s)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    np.savez(out / "trajectory.npz", t=r.t, X=r.X, state_names=np.array(r.state_names), y=r.signals["y"],
+             yr=r.signals["y_r"], v=r.signals["v"], u=r.signals["u"])
+    summary = summarise(r)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"{s.preset}: {r.status}: {r.message}; RMS(e) after 5 s = {summary['rms_error_after_5s']}, "
+              f"max |v| = {summary['max_abs_v']:.3g} V; wrote {out / 'trajectory.npz'} and {out / 'summary.json'}")
+    return 0 if r.success else 1
+
+
+def cmd_reproduce(args) -> int:
+    from .reproduce import reproduce
+    presets = args.preset or None
+    report = reproduce(Path(args.out), presets)
+    print(f"wrote {report} and the figures beside it")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="flexarm", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("simulate", help="simulate the closed loop, write trajectory.npz and summary.json")
+    _settings_args(p)
+    p.add_argument("--out", default="out/simulate", metavar="DIR")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=cmd_simulate)
+    p = sub.add_parser("reproduce", help="Figures 4-12 and report.md for every preset")
+    p.add_argument("--out", default="out/reproduce", metavar="DIR")
+    p.add_argument("--preset", action="append", choices=["paper", "consistent", "designed"],
+                   help="only this preset (repeatable; default all)")
+    p.set_defaults(func=cmd_reproduce)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (SettingsError, DesignError, CodegenError) as exc:
+        print(f"flexarm: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

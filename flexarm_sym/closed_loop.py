@@ -1,0 +1,182 @@
+"""The closed loop: plant, dead zone, observer, filters, laws and adaptation as one Function.
+
+State order (CONTROL_LAW.md section 12, 42 states)::
+
+    x(5) | xh(5) | theta2(5) | theta4(5) | theta5(5) | kappa(8) | w(5) | zeta | xh3_f, xh5_f, u_f
+
+x is the plant in physical units; xh is the observer's estimate in chain coordinates
+s = T x (T = 1 unless ``observer.scaling = 'unit_chain'``).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import casadi as ca
+
+from .command_filter import command_filter
+from .compensation import compensation
+from .control_law import adaptation_laws, control, virtual_laws
+from .dead_zone import dead_zone
+from .fuzzy import N_RULES, fuzzy_basis
+from .nussbaum import nussbaum
+from .observer import observer
+from .parameters import SymbolicParameters
+from .plant import _sym, chain_scaling, n_parameters, plant, pure_feedback
+from .reference import reference
+
+LAYOUT: list[tuple[str, int]] = [("x", 5), ("xh", 5), ("theta2", N_RULES), ("theta4", N_RULES),
+                                 ("theta5", N_RULES), ("kappa", 8), ("w", 5), ("zeta", 1), ("filtered", 3)]
+
+
+def _slices() -> dict[str, slice]:
+    out, start = {}, 0
+    for name, n in LAYOUT:
+        out[name] = slice(start, start + n)
+        start += n
+    return out
+
+
+SLICES = _slices()
+N_STATES = SLICES["filtered"].stop
+
+
+def state_names() -> list[str]:
+    """The 42 state names in order."""
+    names = [f"x{i}" for i in range(1, 6)] + [f"xh{i}" for i in range(1, 6)]
+    for k in (2, 4, 5):
+        names += [f"theta{k}_{l}" for l in range(1, N_RULES + 1)]
+    for i in range(1, 5):
+        names += [f"kappa1_{i}", f"kappa2_{i}"]
+    return names + [f"w{i}" for i in range(1, 6)] + ["zeta", "xh3_f", "xh5_f", "u_f"]
+
+
+SIGNAL_NAMES = ["y", "y_r", "y_r_dot", "v_cmd", "v", "u", "u_obs", "alpha", "ab", "ab_dot", "z", "r",
+                "a", "N", "zeta_dot", "F", "xh_physical", "T"]
+
+
+def _loop(t, X, p, true_model: bool) -> tuple[ca.SX, dict[str, ca.SX]]:
+    """dX and every named signal, as expressions of (t, X, p)."""
+    P = SymbolicParameters(p)
+    part = {name: X[sl] for name, sl in SLICES.items()}
+    x, xh, kappa, w, zeta = part["x"], part["xh"], part["kappa"], part["w"], part["zeta"]
+    xh3_f, xh5_f, u_f = part["filtered"][0], part["filtered"][1], part["filtered"][2]
+    T = chain_scaling()(p)
+    y = x[0]
+    y_r, y_r_dot = reference()(t, p)
+
+    if true_model:
+        # Observer replaced by the plant state and each fuzzy term by the true f_k of (3).
+        est = T * x
+        f2, f4, f5, _ = pure_feedback()(x, p)
+        F = ca.vertcat(f2, f4, f5)
+        phi2 = phi4 = phi5 = ca.DM.zeros(N_RULES)
+    else:
+        est = xh
+        phi2 = fuzzy_basis(3)(ca.vertcat(y, xh[1], xh3_f), p)
+        phi4 = fuzzy_basis(5)(ca.vertcat(y, xh[1], xh[2], xh[3], xh5_f), p)
+        phi5 = fuzzy_basis(6)(ca.vertcat(y, xh[1], xh[2], xh[3], xh[4], u_f), p)
+        F = ca.vertcat(ca.dot(part["theta2"], phi2), ca.dot(part["theta4"], phi4), ca.dot(part["theta5"], phi5))
+
+    filt = command_filter()
+    kap = [kappa[2 * i:2 * i + 2] for i in range(4)]
+    ab = ca.vertcat(*[k[0] for k in kap])
+    ab_dot = P["controller.omega_n"] * ca.vertcat(*[k[1] for k in kap])
+    z = ca.vertcat(y - y_r, est[1] - ab[0], est[2] - ab[1], est[3] - ab[2], est[4] - ab[3])
+    r = z - w
+    alpha = virtual_laws()(z, r, y_r_dot, F, ab_dot, p)
+    n_zeta = nussbaum()(zeta)
+    a, v_cmd, zeta_dot = control()(z[4], r[3], r[4], F[2], ab_dot[3], n_zeta, p)
+    if true_model:
+        v = u = v_cmd
+    else:
+        v_max = P["controller.v_max"]
+        v = ca.fmin(ca.fmax(v_cmd, -v_max), v_max)
+        u = dead_zone()(v, p)
+    u_obs = ca.if_else(P["observer.input_is_v"] > 0.5, v, u)
+
+    dx = plant()(x, u, p)
+    dxh = observer()(xh, y, F, u_obs, p)
+    dth2, dth4, dth5 = adaptation_laws()(r, phi2, phi4, phi5, part["theta2"], part["theta4"], part["theta5"], p)
+    dkappa = ca.vertcat(*[filt(kap[i], alpha[i], p)[0] for i in range(4)])
+    dw = compensation()(w, ab, alpha, p)
+    tau = P["filter.tau"]
+    dfilt = ca.vertcat((xh[2] - xh3_f) / tau, (xh[4] - xh5_f) / tau, (u_obs - u_f) / tau)
+    dX = ca.vertcat(dx, dxh, dth2, dth4, dth5, dkappa, dw, zeta_dot, dfilt)
+    signals = dict(y=y, y_r=y_r, y_r_dot=y_r_dot, v_cmd=v_cmd, v=v, u=u, u_obs=u_obs, alpha=alpha, ab=ab,
+                   ab_dot=ab_dot, z=z, r=r, a=a, N=n_zeta, zeta_dot=zeta_dot, F=F, xh_physical=xh / T, T=T)
+    return dX, signals
+
+
+@lru_cache(maxsize=None)
+def build_functions(true_model: bool = False) -> dict[str, ca.Function]:
+    """The model's Functions; they depend on no setting (p carries all of them).
+
+    ``closed_loop(t, X, p) -> dX``; ``signals(t, X, p) -> y, y_r, ...``;
+    ``alpha_dot(t, X, p) -> d alpha/dt`` along the closed loop (automatic
+    differentiation); ``initial_state(p) -> X0``.
+    """
+    suffix = "_true_model" if true_model else ""
+    t, X, p = _sym("t"), _sym("X", N_STATES), _sym("p", n_parameters())
+    dX, sig = _loop(t, X, p, true_model)
+    closed = ca.Function("closed_loop" + suffix, [t, X, p], [dX], ["t", "X", "p"], ["dX"])
+    signals = ca.Function("signals" + suffix, [t, X, p], [sig[k] for k in SIGNAL_NAMES], ["t", "X", "p"],
+                          SIGNAL_NAMES)
+    alpha = sig["alpha"]
+    alpha_dot = ca.jtimes(alpha, X, dX) + ca.jacobian(alpha, t)
+    alpha_ddot = ca.jtimes(alpha_dot, X, dX) + ca.jacobian(alpha_dot, t)
+    alpha_dot_f = ca.Function("alpha_dot" + suffix, [t, X, p], [alpha, alpha_dot, alpha_ddot], ["t", "X", "p"],
+                              ["alpha", "alpha_dot", "alpha_ddot"])
+    init = _initial_state(p, signals, alpha_dot_f, suffix)
+    return {"closed_loop": closed, "signals": signals, "alpha_dot": alpha_dot_f, "initial_state": init}
+
+
+_INIT_PASSES = 3   # fixed-point passes; the coupling between stages is O(1/omega_n)
+
+
+def _initial_state(p, signals: ca.Function, alpha_dot: ca.Function, suffix: str) -> ca.Function:
+    """X(0) from p, stage by stage i = 1..4 (Lemma 2: kappa1_i(0) = alpha_i(0), kappa2_i(0) = 0).
+
+    ``controller.consistent_init``:
+
+    * ``"none"`` (the paper): kappa1_i = alpha_i, kappa2_i = 0;
+    * ``"rate"``: also kappa2_i = alpha_i'/omega_n, so ab_i' starts at alpha_i'. The
+      filter's own ab_i'' = -2 varsigma omega_n alpha_i' then feeds alpha_{i+1}', and the
+      cascade peaks by a factor 2 varsigma omega_n per stage;
+    * ``"rate_acceleration"``: kappa1_i = alpha_i - (alpha_i'' + 2 varsigma omega_n
+      alpha_i')/omega_n^2 and kappa2_i = alpha_i'/omega_n, so that ab_i' = alpha_i' and
+      ab_i'' = alpha_i'': the filter starts on its steady trajectory and nothing peaks.
+
+    alpha_i' and alpha_i'' are derivatives along the closed loop by automatic
+    differentiation. With ``observer.start = 'matched'`` xh1(0) = y(0) and
+    xh_{i+1}(0) = ab_i(0), so z2..z5 start at 0. Later stages feed back into earlier
+    derivatives only through O(1/omega_n) terms, so a few fixed-point passes settle it.
+    Filtered states start equal to their inputs.
+    """
+    P = SymbolicParameters(p)
+    T = chain_scaling()(p)
+    X = [ca.SX(0)] * N_STATES
+    xs, xhs, ks, fs = SLICES["x"].start, SLICES["xh"].start, SLICES["kappa"].start, SLICES["filtered"].start
+    x0, xhat0 = P.vector("initial.x"), P.vector("initial.xhat")
+    matched = P["observer.start_matched"] > 0.5
+    mode = P["controller.consistent_init"]
+    wn, damping = P["controller.omega_n"], P["controller.varsigma"]
+    for i in range(5):
+        X[xs + i] = x0[i]
+        X[xhs + i] = T[i] * xhat0[i]
+    X[xhs] = ca.if_else(matched, x0[0], X[xhs])
+
+    def sync_filters():
+        X[fs], X[fs + 1] = X[xhs + 2], X[xhs + 4]
+
+    sync_filters()
+    for _ in range(_INIT_PASSES):
+        for i in range(4):
+            alpha, rate, accel = alpha_dot(0, ca.vertcat(*X), p)
+            offset = ca.if_else(mode > 1.5, (accel[i] + 2 * damping * wn * rate[i]) / wn**2, 0)
+            X[ks + 2 * i] = alpha[i] - offset
+            X[ks + 2 * i + 1] = ca.if_else(mode > 0.5, rate[i] / wn, 0)
+            X[xhs + i + 1] = ca.if_else(matched, X[ks + 2 * i], X[xhs + i + 1])
+            sync_filters()
+    X[fs + 2] = signals(0, ca.vertcat(*X), p)[SIGNAL_NAMES.index("u_obs")]
+    return ca.Function("initial_state" + suffix, [p], [ca.vertcat(*X)], ["p"], ["X0"])

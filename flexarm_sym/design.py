@@ -1,0 +1,48 @@
+"""Design instruments: observer pole placement and the unit-chain quantities of the arm.
+
+The paper assumes the chain of (3) has unit gains, which needs Kt K = J1 J2 N L. On
+Table 1 the chain gains are K/(J1 N), Kt/J2 and 1/L; in the scaled coordinates
+s = T x with T = diag(1, 1, K/(J1 N), K/(J1 N), K Kt/(J1 N J2)) the chain is
+s1' = s2, s2' = f2 + s3, s3' = s4, s4' = f4 + s5, s5' = f5 + b u with the single input
+gain b = Kt K / (J1 J2 N L).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import DesignError
+
+
+def gains_from_poles(poles) -> tuple[float, ...]:
+    """Observer gains k1..k5 with p(s) = prod (s - pole) = s^5 + k1 s^4 + ... + k5, eq. (22).
+
+    Complex poles must come in conjugate pairs (the gains are real).
+    """
+    poles = [complex(p) for p in poles]
+    remaining = list(poles)
+    while remaining:
+        p = remaining.pop(0)
+        if abs(p.imag) > 0:
+            match = [i for i, q in enumerate(remaining) if abs(q - p.conjugate()) <= 1e-12 * max(1.0, abs(p))]
+            if not match:
+                raise DesignError(f"observer.poles: {p} has no conjugate partner; complex poles come in pairs (add {p.conjugate()})")
+            remaining.pop(match[0])
+    coeffs = np.poly(poles)
+    return tuple(float(c) for c in np.real(coeffs[1:]))
+
+
+def chain_scaling(arm) -> tuple[float, ...]:
+    """Diagonal of T with s = T x, the unit-chain coordinates (numeric, for reports)."""
+    t3 = arm.K / (arm.J1 * arm.N)
+    return (1.0, 1.0, t3, t3, t3 * arm.Kt / arm.J2)
+
+
+def unit_chain_input_gain(arm) -> float:
+    """b = Kt K / (J1 J2 N L): the input gain of the unit-chain form (1 under the paper's premise)."""
+    return arm.Kt * arm.K / (arm.J1 * arm.J2 * arm.N * arm.L)
+
+
+def premise_inductance(arm) -> float:
+    """The L for which the paper's premise Kt K = J1 J2 N L holds."""
+    return arm.Kt * arm.K / (arm.J1 * arm.J2 * arm.N)

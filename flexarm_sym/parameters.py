@@ -1,0 +1,80 @@
+"""The parameter vector p: settings turned into numbers, and its symbolic twin.
+
+Every CasADi Function of the model takes p as one input, so a single Function (and a
+single generated C file) serves every setting: no physical value is ever folded into an
+expression. Choices written as strings in the settings enter p as 0/1 flags.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from .design import gains_from_poles
+from .settings import Settings
+
+_SCALARS = [
+    ("arm", ["J1", "J2", "F1", "F2", "K", "N", "m", "g", "d", "Kt", "Kb", "R", "L", "input_gain_sign"]),
+    ("dead_zone", ["m_r", "m_l", "b_r", "b_l"]),
+]
+_VECTORS = {"observer.k": 5, "controller.c": 5, "controller.sigma": 3, "fuzzy.centres": 5,
+            "initial.x": 5, "initial.xhat": 5}
+
+
+def observer_gains(s: Settings) -> tuple[float, ...]:
+    """The observer gains in force: observer.k, or placed from observer.poles."""
+    return s.observer.k if s.observer.k is not None else gains_from_poles(s.observer.poles)
+
+
+def _entries(s: Settings):
+    for section, keys in _SCALARS:
+        for key in keys:
+            yield f"{section}.{key}", float(getattr(getattr(s, section), key))
+    o, c = s.observer, s.controller
+    for i, k in enumerate(observer_gains(s)):
+        yield f"observer.k[{i}]", k
+    yield "observer.input_is_v", float(o.input == "v")
+    yield "observer.input_gain", o.input_gain
+    yield "observer.unit_chain", float(o.scaling == "unit_chain")
+    yield "observer.start_matched", float(o.start == "matched")
+    for i, v in enumerate(c.c):
+        yield f"controller.c[{i}]", v
+    for i, v in enumerate(c.sigma):
+        yield f"controller.sigma[{i}]", v
+    for key in ("omega_n", "varsigma", "nussbaum_gain", "nominal_b", "v_max"):
+        yield f"controller.{key}", float(getattr(c, key))
+    yield "controller.consistent_init", float(("none", "rate", "rate_acceleration").index(c.consistent_init))
+    for i, v in enumerate(s.fuzzy.centres):
+        yield f"fuzzy.centres[{i}]", v
+    yield "fuzzy.width", s.fuzzy.width
+    yield "filter.tau", s.filter.tau
+    for key in ("amplitude", "frequency", "phase", "offset"):
+        yield f"reference.{key}", getattr(s.reference, key)
+    for i, v in enumerate(s.initial.x):
+        yield f"initial.x[{i}]", v
+    for i, v in enumerate(s.initial.xhat):
+        yield f"initial.xhat[{i}]", v
+
+
+def parameter_names() -> list[str]:
+    """Names of p's entries, in order (the same for every setting)."""
+    return [name for name, _ in _entries(Settings())]
+
+
+def parameter_vector(s: Settings) -> np.ndarray:
+    """p for the settings ``s``, in the order of :func:`parameter_names`."""
+    return np.array([v for _, v in _entries(s)], dtype=float)
+
+
+class SymbolicParameters:
+    """Named access to the entries of a symbolic p: ``P["arm.J1"]``, ``P.vector("controller.c")``."""
+
+    def __init__(self, p: ca.SX):
+        self.p = p
+        self.index = {name: i for i, name in enumerate(parameter_names())}
+
+    def __getitem__(self, name: str) -> ca.SX:
+        return self.p[self.index[name]]
+
+    def vector(self, name: str) -> list[ca.SX]:
+        return [self.p[self.index[f"{name}[{i}]"]] for i in range(_VECTORS[name])]

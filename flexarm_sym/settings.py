@@ -1,0 +1,468 @@
+"""Settings: every number of the closed loop, with its unit and its source.
+
+One frozen dataclass per TOML section; each field's metadata carries ``unit``, ``source``
+(Table 1, Section 5, [default] = chosen here because the paper gives none, or
+[design] = a design instrument that the paper does not have) and ``doc``. A preset is a
+function returning a complete :class:`Settings`; a TOML file names its base preset and
+overrides fields of it. Validation runs on every construction path
+(:func:`validate`) and raises :class:`~flexarm_sym.errors.SettingsError` naming the
+setting, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from .errors import SettingsError
+
+
+def _f(default, unit: str, source: str, doc: str):
+    return field(default=default, metadata={"unit": unit, "source": source, "doc": doc})
+
+
+@dataclass(frozen=True)
+class Arm:
+    """The flexible-joint arm and its DC motor, eq. (1)-(2)."""
+
+    J1: float = _f(50.0, "kg m^2", "Table 1", "link inertia")
+    J2: float = _f(50.0, "kg m^2", "Table 1", "rotor inertia")
+    F1: float = _f(0.01, "N m s/rad", "Table 1", "link viscous friction")
+    F2: float = _f(0.01, "N m s/rad", "Table 1", "rotor viscous friction")
+    K: float = _f(20.0, "N m/rad", "Table 1", "joint spring stiffness")
+    N: float = _f(1.0, "1", "Table 1", "gear ratio")
+    m: float = _f(0.1, "kg", "Table 1", "link mass")
+    g: float = _f(9.8, "m/s^2", "Table 1", "gravity")
+    d: float = _f(0.5, "m", "[default]", "distance of the link's centre of gravity from the joint")
+    Kt: float = _f(10.0, "N m/A", "Table 1", "motor torque constant")
+    Kb: float = _f(0.976, "V s/rad", "Table 1", "back-emf constant")
+    R: float = _f(2.0, "ohm", "Table 1", "armature resistance")
+    L: float = _f(100.0, "H", "Table 1", "armature inductance")
+    input_gain_sign: float = _f(1.0, "1", "[design]", "+1, or -1 for a reversed actuator (u enters as sign*u/L)")
+
+
+@dataclass(frozen=True)
+class DeadZone:
+    """Input dead zone u = DZ(v), eq. (4)."""
+
+    m_r: float = _f(1.0, "1", "[default]", "slope right of the dead band")
+    m_l: float = _f(1.0, "1", "[default]", "slope left of the dead band")
+    b_r: float = _f(0.5, "V", "[default]", "right break point (> 0)")
+    b_l: float = _f(-0.5, "V", "[default]", "left break point (< 0)")
+
+
+@dataclass(frozen=True)
+class Observer:
+    """Fuzzy adaptive state observer, eq. (21)-(22)."""
+
+    k: tuple[float, ...] | None = _f(
+        (10.0, 10.0, 2.0, 2.0, 0.01), "1/s^i", "Section 5", "gains k1..k5 (or give poles)")
+    poles: tuple[complex, ...] | None = _f(
+        None, "1/s", "[design]", "poles of A(k); the gains follow by pole placement")
+    input: str = _f("u", "-", "eq. (21)", "signal driving xh5: 'u' (dead-zone output, as printed) or 'v'")
+    input_gain: float = _f(1.0, "chain units/V", "[design]", "nominal b multiplying u_obs in xh5' (paper: 1)")
+    scaling: str = _f("none", "-", "[design]", "'none' (paper) or 'unit_chain': observe s = T x")
+    start: str = _f("given", "-", "[design]", "'given' (initial.xhat) or 'matched' (z2..z5 = 0 at t = 0)")
+
+
+@dataclass(frozen=True)
+class Controller:
+    """Virtual laws, adaptation, command filters and the Nussbaum control, eq. (25)-(56)."""
+
+    c: tuple[float, ...] = _f((60.0, 15.0, 60.0, 10.0, 10.0), "1/s", "Section 5", "c1..c5")
+    sigma: tuple[float, ...] = _f((20.0, 20.0, 20.0), "1/s", "Section 5", "sigma2, sigma4, sigma5")
+    omega_n: float = _f(900.0, "rad/s", "Section 5", "command-filter natural frequency")
+    varsigma: float = _f(0.9, "1", "Section 5", "command-filter damping, 0 < varsigma <= 1")
+    nussbaum_gain: float = _f(1.0, "1", "eq. (50)", "gamma in zeta' = gamma r5 a (paper: 1)")
+    nominal_b: float = _f(1.0, "chain units/V", "[design]", "v = -N(zeta) a / nominal_b (paper: 1)")
+    v_max: float = _f(math.inf, "V", "[design]", "actuator voltage limit |v| <= v_max (paper: inf)")
+    consistent_init: str = _f("none", "-", "[design]",
+                              "command-filter start: 'none' (paper), 'rate' or 'rate_acceleration'")
+
+
+@dataclass(frozen=True)
+class Fuzzy:
+    """Fuzzy basis, eq. (9)-(16) and Section 5: Gaussian rules with shared centres."""
+
+    centres: tuple[float, ...] = _f((-2.0, -1.0, 0.0, 1.0, 2.0), "input units", "Section 5", "rule centres (5)")
+    width: float = _f(1.0, "input units", "Section 5", "Gaussian width")
+
+
+@dataclass(frozen=True)
+class Filter:
+    """First-order filters giving xh3_f, xh5_f, u_f (Section 6 of CONTROL_LAW.md)."""
+
+    tau: float = _f(0.01, "s", "[default]", "time constant")
+
+
+@dataclass(frozen=True)
+class Reference:
+    """y_r = amplitude sin(frequency t + phase) + offset (Section 5)."""
+
+    amplitude: float = _f(1.0, "rad", "Section 5", "amplitude")
+    frequency: float = _f(1.0, "rad/s", "Section 5", "angular frequency")
+    phase: float = _f(0.0, "rad", "Section 5", "phase")
+    offset: float = _f(-1.0, "rad", "Section 5", "offset")
+
+
+@dataclass(frozen=True)
+class Initial:
+    """Initial plant state and observer state (physical units)."""
+
+    x: tuple[float, ...] = _f((0.03, 0.01, 0.0, 0.0, 0.0), "rad, rad/s, rad, rad/s, A", "Section 5", "x(0)")
+    xhat: tuple[float, ...] = _f((0.0, 0.0, 0.0, 0.0, 0.0), "as x", "[default]", "xh(0)")
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """Numerical settings of :func:`flexarm_sym.simulate` (they never enter p)."""
+
+    t_final: float = _f(20.0, "s", "[default]", "horizon")
+    dt_out: float = _f(1e-3, "s", "[default]", "output grid step")
+    integrator: str = _f("cvodes", "-", "[default]", "'cvodes' | 'idas' | 'rk' | 'collocation'")
+    rtol: float = _f(1e-8, "1", "[default]", "relative tolerance")
+    atol: float = _f(1e-10, "state units", "[default]", "absolute tolerance")
+    zeta_limit: float = _f(20.0, "1", "[default]", "|zeta| past which the run is declared diverged (exp(zeta^2) overflows at 26.6)")
+    state_limit: float = _f(1e12, "state units", "[default]", "|X_i| past which the run is declared diverged")
+
+
+@dataclass(frozen=True)
+class Stability:
+    """Settings of the Theorem 1 certificate (Section 10 of CONTROL_LAW.md)."""
+
+    q: float = _f(1.0, "1", "[default]", "Q = q I in A^T P + P A = -Q")
+
+
+SECTIONS: dict[str, type] = {
+    "arm": Arm, "dead_zone": DeadZone, "observer": Observer, "controller": Controller,
+    "fuzzy": Fuzzy, "filter": Filter, "reference": Reference, "initial": Initial,
+    "simulation": Simulation, "stability": Stability,
+}
+
+
+@dataclass(frozen=True)
+class Settings:
+    """All settings; ``preset`` records the base they were made from."""
+
+    preset: str = "paper"
+    arm: Arm = field(default_factory=Arm)
+    dead_zone: DeadZone = field(default_factory=DeadZone)
+    observer: Observer = field(default_factory=Observer)
+    controller: Controller = field(default_factory=Controller)
+    fuzzy: Fuzzy = field(default_factory=Fuzzy)
+    filter: Filter = field(default_factory=Filter)
+    reference: Reference = field(default_factory=Reference)
+    initial: Initial = field(default_factory=Initial)
+    simulation: Simulation = field(default_factory=Simulation)
+    stability: Stability = field(default_factory=Stability)
+
+    def replace(self, overrides: dict[str, Any]) -> "Settings":
+        """Return a copy with ``{"section.key": value}`` overrides applied and validated."""
+        return apply_overrides(self, overrides)
+
+
+# --------------------------------------------------------------------------- coercion
+
+_LENGTHS = {("observer", "k"): 5, ("observer", "poles"): 5, ("controller", "c"): 5,
+            ("controller", "sigma"): 3, ("fuzzy", "centres"): 5, ("initial", "x"): 5,
+            ("initial", "xhat"): 5}
+_CHOICES = {("observer", "input"): ("u", "v"), ("observer", "scaling"): ("none", "unit_chain"),
+            ("observer", "start"): ("given", "matched"),
+            ("controller", "consistent_init"): ("none", "rate", "rate_acceleration"),
+            ("simulation", "integrator"): ("cvodes", "idas", "rk", "collocation")}
+
+
+def _number(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise SettingsError(f"{name} = {value!r}: must be a number")
+    return float(value)
+
+
+def _pole(name: str, value: Any) -> complex:
+    if isinstance(value, str):
+        try:
+            return complex(value.replace(" ", ""))
+        except ValueError:
+            raise SettingsError(f"{name} = {value!r}: a complex pole is written like \"-2+1j\"") from None
+    if isinstance(value, (list, tuple)) and len(value) == 2:
+        return complex(_number(name, value[0]), _number(name, value[1]))
+    if isinstance(value, complex):
+        return value
+    return complex(_number(name, value), 0.0)
+
+
+def _coerce(section: str, key: str, value: Any) -> Any:
+    name = f"{section}.{key}"
+    default = getattr(SECTIONS[section](), key)
+    if (section, key) in _LENGTHS:
+        if value is None and key in ("k", "poles"):
+            return None
+        if not isinstance(value, (list, tuple)):
+            raise SettingsError(f"{name} = {value!r}: must be a list of {_LENGTHS[section, key]} values")
+        n = _LENGTHS[section, key]
+        if len(value) != n:
+            raise SettingsError(f"{name} has {len(value)} entries: must have exactly {n}")
+        conv = _pole if key == "poles" else _number
+        return tuple(conv(f"{name}[{i}]", v) for i, v in enumerate(value))
+    if (section, key) in _CHOICES:
+        allowed = _CHOICES[section, key]
+        if value not in allowed:
+            raise SettingsError(f"{name} = {value!r}: must be one of {', '.join(map(repr, allowed))}")
+        return value
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise SettingsError(f"{name} = {value!r}: must be true or false")
+        return value
+    return _number(name, value)
+
+
+def _did_you_mean(word: str, known) -> str:
+    close = difflib.get_close_matches(word, list(known), n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    return f"known: {', '.join(known)}{hint}"
+
+
+def apply_overrides(base: Settings, overrides: dict[str, Any]) -> Settings:
+    """Apply ``{"section.key": value}`` (or ``{"preset": name}``) to ``base`` and validate.
+
+    A ``preset`` entry replaces the base first. Giving ``observer.poles`` clears the
+    base's ``observer.k`` and vice versa; giving both at once is an error.
+    """
+    overrides = dict(overrides)
+    if "preset" in overrides:
+        base = preset(overrides.pop("preset"))
+    per_section: dict[str, dict[str, Any]] = {}
+    for dotted, value in overrides.items():
+        section, _, key = dotted.partition(".")
+        if section not in SECTIONS:
+            raise SettingsError(f"unknown section {section!r} in {dotted!r}; {_did_you_mean(section, ['preset', *SECTIONS])}")
+        names = [f.name for f in fields(SECTIONS[section])]
+        if key not in names:
+            raise SettingsError(f"unknown setting {dotted!r}; {_did_you_mean(key, names)}")
+        per_section.setdefault(section, {})[key] = _coerce(section, key, value)
+    changes = {}
+    for section, values in per_section.items():
+        if section == "observer":
+            if values.get("k") is not None and values.get("poles") is not None:
+                raise SettingsError("observer.k and observer.poles are both given: give one (gains, or poles to place)")
+            if "poles" in values and values["poles"] is not None:
+                values.setdefault("k", None)
+            if "k" in values and values["k"] is not None:
+                values.setdefault("poles", None)
+        changes[section] = dataclasses.replace(getattr(base, section), **values)
+    out = dataclasses.replace(base, **changes)
+    validate(out)
+    return out
+
+
+# --------------------------------------------------------------------------- validation
+
+def _check(cond: bool, name: str, value: Any, allowed: str) -> None:
+    if not cond:
+        raise SettingsError(f"{name} = {value!r}: must be {allowed}")
+
+
+def validate(s: Settings) -> Settings:
+    """Raise :class:`SettingsError` for the first setting out of its allowed range."""
+    _check(s.preset in PRESETS, "preset", s.preset, f"one of {', '.join(PRESETS)}")
+    a = s.arm
+    for key in ("J1", "J2", "K", "N", "Kt", "R", "L"):
+        v = getattr(a, key)
+        _check(math.isfinite(v) and v > 0, f"arm.{key}", v, "a finite number > 0")
+    for key in ("F1", "F2", "m", "g", "d", "Kb"):
+        v = getattr(a, key)
+        _check(math.isfinite(v) and v >= 0, f"arm.{key}", v, "a finite number >= 0")
+    _check(a.input_gain_sign in (1.0, -1.0), "arm.input_gain_sign", a.input_gain_sign, "+1 or -1")
+    dz = s.dead_zone
+    _check(dz.b_r > 0 and math.isfinite(dz.b_r), "dead_zone.b_r", dz.b_r, "> 0 (b_l < 0 < b_r)")
+    _check(dz.b_l < 0 and math.isfinite(dz.b_l), "dead_zone.b_l", dz.b_l, "< 0 (b_l < 0 < b_r)")
+    _check(dz.m_r > 0 and math.isfinite(dz.m_r), "dead_zone.m_r", dz.m_r, "a finite number > 0")
+    _check(dz.m_l > 0 and math.isfinite(dz.m_l), "dead_zone.m_l", dz.m_l, "a finite number > 0")
+    o = s.observer
+    if o.k is None and o.poles is None:
+        raise SettingsError("observer: neither k nor poles is given: give observer.k = [k1..k5] or observer.poles")
+    if o.k is not None and o.poles is not None:
+        raise SettingsError("observer.k and observer.poles are both given: give one (gains, or poles to place)")
+    if o.k is not None:
+        for i, v in enumerate(o.k):
+            _check(math.isfinite(v), f"observer.k[{i}]", v, "finite")
+    if o.poles is not None:
+        from .design import gains_from_poles  # late import: design depends on settings
+        gains_from_poles(o.poles)
+    _check(math.isfinite(o.input_gain) and o.input_gain != 0, "observer.input_gain", o.input_gain, "finite and non-zero")
+    c = s.controller
+    for i, v in enumerate(c.c):
+        _check(math.isfinite(v) and v > 0, f"controller.c[{i}]", v, "a finite number > 0")
+    for i, v in enumerate(c.sigma):
+        _check(math.isfinite(v) and v > 0, f"controller.sigma[{i}]", v, "a finite number > 0")
+    _check(math.isfinite(c.omega_n) and c.omega_n > 0, "controller.omega_n", c.omega_n, "a finite number > 0")
+    _check(0 < c.varsigma <= 1, "controller.varsigma", c.varsigma, "in (0, 1]")
+    _check(math.isfinite(c.nussbaum_gain) and c.nussbaum_gain > 0, "controller.nussbaum_gain", c.nussbaum_gain, "a finite number > 0")
+    _check(math.isfinite(c.nominal_b) and c.nominal_b > 0, "controller.nominal_b", c.nominal_b, "a finite number > 0")
+    _check(c.v_max > 0, "controller.v_max", c.v_max, "> 0 (inf for no limit)")
+    for i, v in enumerate(s.fuzzy.centres):
+        _check(math.isfinite(v), f"fuzzy.centres[{i}]", v, "finite")
+    _check(math.isfinite(s.fuzzy.width) and s.fuzzy.width > 0, "fuzzy.width", s.fuzzy.width, "a finite number > 0")
+    _check(math.isfinite(s.filter.tau) and s.filter.tau > 0, "filter.tau", s.filter.tau, "a finite number > 0")
+    for key in ("amplitude", "frequency", "phase", "offset"):
+        v = getattr(s.reference, key)
+        _check(math.isfinite(v), f"reference.{key}", v, "finite")
+    for key in ("x", "xhat"):
+        for i, v in enumerate(getattr(s.initial, key)):
+            _check(math.isfinite(v), f"initial.{key}[{i}]", v, "finite")
+    sim = s.simulation
+    _check(math.isfinite(sim.t_final) and sim.t_final > 0, "simulation.t_final", sim.t_final, "a finite number > 0")
+    _check(0 < sim.dt_out <= sim.t_final, "simulation.dt_out", sim.dt_out, f"in (0, t_final = {sim.t_final}]")
+    _check(0 < sim.rtol < 1, "simulation.rtol", sim.rtol, "in (0, 1)")
+    _check(0 < sim.atol < 1, "simulation.atol", sim.atol, "in (0, 1)")
+    _check(0 < sim.zeta_limit <= 26, "simulation.zeta_limit", sim.zeta_limit, "in (0, 26] (exp(zeta^2) overflows past 26.6)")
+    _check(sim.state_limit > 0, "simulation.state_limit", sim.state_limit, "> 0")
+    _check(math.isfinite(s.stability.q) and s.stability.q > 0, "stability.q", s.stability.q, "a finite number > 0")
+    return s
+
+
+# --------------------------------------------------------------------------- presets
+
+def paper_settings() -> Settings:
+    """The paper's printed values (Table 1, Section 5) and the [default]s of CONTROL_LAW.md."""
+    return validate(Settings())
+
+
+def consistent_settings() -> Settings:
+    """Table 1 with L chosen so that the paper's premise Kt K = J1 J2 N L holds.
+
+    L = Kt K / (J1 J2 N) = 0.08 H makes the unit-chain input gain 1; observer poles
+    all at -5 (Hurwitz) and gamma = 1e-12 slow the Nussbaum argument: the paper's law
+    where its theorem's assumptions are true.
+    """
+    from .design import premise_inductance
+    s = Settings(preset="consistent")
+    return apply_overrides(s, {
+        "arm.L": premise_inductance(s.arm),
+        "observer.poles": [-5.0] * 5,
+        "controller.nussbaum_gain": 1e-12,
+    })
+
+
+def designed_settings() -> Settings:
+    """Table 1's real arm (L = 100 H) with the paper's structure made to track.
+
+    See ``scripts/design_study.py`` and the README for how each value was chosen.
+    """
+    from .design import unit_chain_input_gain
+    s = Settings(preset="designed")
+    b = unit_chain_input_gain(s.arm)
+    return apply_overrides(s, DESIGNED_OVERRIDES | {"observer.input_gain": b, "controller.nominal_b": b})
+
+
+DESIGNED_OVERRIDES: dict[str, Any] = {
+    "observer.poles": [-10.0] * 5,
+    "observer.scaling": "unit_chain",
+    "observer.start": "matched",
+    "controller.c": [2.0, 2.0, 2.0, 2.0, 2.0],
+    "controller.consistent_init": "rate_acceleration",
+    "controller.nussbaum_gain": 1e-6,
+    "controller.v_max": 400.0,
+}
+
+PRESETS = {"paper": paper_settings, "consistent": consistent_settings, "designed": designed_settings}
+
+
+def preset(name: str) -> Settings:
+    """Return the named preset: 'paper', 'consistent' or 'designed'."""
+    if name not in PRESETS:
+        raise SettingsError(f"preset = {name!r}: unknown; {_did_you_mean(name, list(PRESETS))}")
+    return PRESETS[name]()
+
+
+# --------------------------------------------------------------------------- TOML
+
+def _flatten(d: dict[str, Any], where: str) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for section, table in d.items():
+        if section == "preset":
+            out["preset"] = table
+            continue
+        if section not in SECTIONS:
+            raise SettingsError(f"{where}: unknown section [{section}]; {_did_you_mean(section, ['preset', *SECTIONS])}")
+        if not isinstance(table, dict):
+            raise SettingsError(f"{where}: [{section}] must be a table of settings")
+        for key, value in table.items():
+            out[f"{section}.{key}"] = value
+    return out
+
+
+def load_settings(path: str | Path) -> Settings:
+    """Read a TOML settings file: ``preset = name`` plus tables that override it."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise SettingsError(f"settings file {str(path)!r} not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SettingsError(f"{path}: not valid TOML ({exc})") from None
+    flat = _flatten(data, str(path))
+    name = flat.pop("preset", "paper")
+    if not isinstance(name, str):
+        raise SettingsError(f"{path}: preset = {name!r}: must be a string")
+    base = preset(name)
+    try:
+        return apply_overrides(base, flat)
+    except SettingsError as exc:
+        raise SettingsError(f"{path}: {exc}") from None
+
+
+def _toml_value(v: Any) -> Any:
+    if isinstance(v, tuple):
+        return [_toml_value(x) for x in v]
+    if isinstance(v, complex):
+        if v.imag == 0:
+            return v.real
+        return f"{v.real!r}{'+' if v.imag >= 0 else '-'}{abs(v.imag)!r}j"
+    return v
+
+
+def settings_to_dict(s: Settings) -> dict[str, Any]:
+    """Settings as a TOML-ready dict (None fields omitted, complex poles as strings)."""
+    out: dict[str, Any] = {"preset": s.preset}
+    for section in SECTIONS:
+        obj = getattr(s, section)
+        out[section] = {f.name: _toml_value(getattr(obj, f.name)) for f in fields(obj)
+                        if getattr(obj, f.name) is not None}
+    return out
+
+
+def save_settings(s: Settings, path: str | Path) -> None:
+    """Write the complete settings to TOML; :func:`load_settings` gives back an equal object."""
+    import tomli_w
+    Path(path).write_text(tomli_w.dumps(settings_to_dict(s)))
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Parse one ``section.key=value`` from the CLI; the value is read as TOML, else a string."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise SettingsError(f"--set {text!r}: write it as section.key=value (e.g. controller.omega_n=300)")
+    raw = raw.strip()
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key, value
+
+
+def describe_schema() -> list[tuple[str, str, str, str, str]]:
+    """Rows (setting, paper default, unit, source, meaning) for the README's schema table."""
+    s = Settings()
+    rows = []
+    for section, cls in SECTIONS.items():
+        for f in fields(cls):
+            rows.append((f"{section}.{f.name}", repr(_toml_value(getattr(getattr(s, section), f.name))),
+                         f.metadata["unit"], f.metadata["source"], f.metadata["doc"]))
+    return rows

@@ -1,0 +1,46 @@
+"""Scalar summaries of a simulation result (``summary.json`` of ``flexarm simulate``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .closed_loop import SLICES
+from .simulation import SimulationResult
+
+SETTLE_S = 5.0  # the error statistics "after 5 s" exclude the start-up transient
+
+
+def _rms(a: np.ndarray) -> float | None:
+    return float(np.sqrt(np.mean(a**2))) if a.size else None
+
+
+def _max(a: np.ndarray) -> float | None:
+    return float(np.max(np.abs(a))) if a.size else None
+
+
+def summarise(r: SimulationResult) -> dict:
+    """Status, error statistics, actuator and Nussbaum extremes, observer errors, stats."""
+    sig = r.signals
+    e = sig["y"] - sig["y_r"] if len(r.t) else np.zeros(0)
+    late = r.t >= SETTLE_S
+    zeta = r.X[:, SLICES["zeta"].start] if len(r.t) else np.zeros(0)
+    est = r.X[:, SLICES["x"]] - sig["xh_physical"] if len(r.t) else np.zeros((0, 5))
+    return {
+        "preset": r.settings.preset,
+        "status": r.status,
+        "message": r.message,
+        "t_end": float(r.t[-1]) if len(r.t) else 0.0,
+        "t_diverged": r.t_diverged,
+        "rms_error": _rms(e),
+        "rms_error_after_5s": _rms(e[late]),
+        "max_abs_error_after_5s": _max(e[late]),
+        "max_abs_v": _max(sig["v"]) if len(r.t) else None,
+        "max_abs_v_after_0.1s": _max(sig["v"][r.t > 0.1]) if len(r.t) else None,
+        "zeta_final": float(zeta[-1]) if zeta.size else None,
+        "max_abs_zeta": _max(zeta),
+        "max_abs_estimation_error": [_max(est[:, i]) for i in range(5)],
+        "max_abs_estimation_error_after_5s": [_max(est[late, i]) for i in range(5)],
+        "integrator": r.settings.simulation.integrator,
+        "stats": r.stats,
+        "wall_s": r.wall_s,
+    }
