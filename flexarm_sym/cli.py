@@ -55,7 +55,10 @@ def cmd_simulate(args) -> int:
 def cmd_reproduce(args) -> int:
     from .reproduce import reproduce
     presets = args.preset or None
-    report = reproduce(Path(args.out), presets)
+    pairs = dict(parse_override(text) for text in args.overrides)
+    if "preset" in pairs:
+        raise SettingsError("reproduce runs every preset: choose them with --preset NAME, not --set preset=...")
+    report = reproduce(Path(args.out), presets, pairs)
     print(f"wrote {report} and the figures beside it")
     return 0
 
@@ -72,6 +75,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out/reproduce", metavar="DIR")
     p.add_argument("--preset", action="append", choices=["paper", "consistent", "designed"],
                    help="only this preset (repeatable; default all)")
+    p.add_argument("--set", dest="overrides", metavar="SECTION.KEY=VALUE", action="append", default=[],
+                   help="override a setting in every preset, e.g. --set simulation.t_final=5")
     p.set_defaults(func=cmd_reproduce)
     return parser
 

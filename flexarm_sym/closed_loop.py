@@ -99,7 +99,7 @@ def _loop(t, X, p, true_model: bool) -> tuple[ca.SX, dict[str, ca.SX]]:
     dxh = observer()(xh, y, F, u_obs, p)
     dth2, dth4, dth5 = adaptation_laws()(r, phi2, phi4, phi5, part["theta2"], part["theta4"], part["theta5"], p)
     dkappa = ca.vertcat(*[filt(kap[i], alpha[i], p)[0] for i in range(4)])
-    dw = compensation()(w, ab, alpha, p)
+    dw = compensation()(w, ab, alpha, v - v_cmd, p)
     tau = P["filter.tau"]
     dfilt = ca.vertcat((xh[2] - xh3_f) / tau, (xh[4] - xh5_f) / tau, (u_obs - u_f) / tau)
     dX = ca.vertcat(dx, dxh, dth2, dth4, dth5, dkappa, dw, zeta_dot, dfilt)
@@ -131,7 +131,7 @@ def build_functions(true_model: bool = False) -> dict[str, ca.Function]:
     return {"closed_loop": closed, "signals": signals, "alpha_dot": alpha_dot_f, "initial_state": init}
 
 
-_INIT_PASSES = 3   # fixed-point passes; the coupling between stages is O(1/omega_n)
+_INIT_PASSES = 6   # fixed-point passes; the coupling between stages is O(1/omega_n)
 
 
 def _initial_state(p, signals: ca.Function, alpha_dot: ca.Function, suffix: str) -> ca.Function:

@@ -9,13 +9,22 @@ from .plant import _sym, n_parameters
 
 
 def compensation() -> ca.Function:
-    """``compensation(w[5], ab[4], alpha[4], p) -> dw[5]``.
+    """``compensation(w[5], ab[4], alpha[4], limit_error, p) -> dw[5]``.
 
     w_i' = -c_i w_i + w_{i+1} + (ab_i - alpha_i) for i = 1..4 and w5' = -c5 w5: w absorbs
     the filtering error ab_i - alpha_i so that r = z - w obeys the unfiltered design.
+
+    With ``controller.limit_compensation`` the voltage limit is compensated the same way
+    (command-filtered backstepping, Farrell, Polycarpou & Sharma, IEEE TAC 54(6), 2009):
+    w5' = -c5 w5 + b_obs (v - v_cmd), where ``limit_error`` = v - v_cmd is the part of the
+    commanded voltage the limit cut off. r5 then evolves as if there were no limit, so
+    the adaptation and the Nussbaum argument, which integrate r, do not wind up; the
+    cut-off is carried by w and released at rates c_i once the limit lets go.
     """
-    w, ab, alpha, p = _sym("w", 5), _sym("ab", 4), _sym("alpha", 4), _sym("p", n_parameters())
-    c = SymbolicParameters(p).vector("controller.c")
-    dw = [-c[i] * w[i] + w[i + 1] + (ab[i] - alpha[i]) for i in range(4)] + [-c[4] * w[4]]
-    return ca.Function("compensation", [w, ab, alpha, p], [ca.vertcat(*dw)],
-                       ["w", "ab", "alpha", "p"], ["dw"])
+    w, ab, alpha, cut, p = _sym("w", 5), _sym("ab", 4), _sym("alpha", 4), _sym("limit_error"), _sym("p", n_parameters())
+    P = SymbolicParameters(p)
+    c = P.vector("controller.c")
+    limit = ca.if_else(P["controller.limit_compensation"] > 0.5, P["observer.input_gain"] * cut, 0)
+    dw = [-c[i] * w[i] + w[i + 1] + (ab[i] - alpha[i]) for i in range(4)] + [-c[4] * w[4] + limit]
+    return ca.Function("compensation", [w, ab, alpha, cut, p], [ca.vertcat(*dw)],
+                       ["w", "ab", "alpha", "limit_error", "p"], ["dw"])

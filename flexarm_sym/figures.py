@@ -6,6 +6,7 @@ drawn up to its divergence with the reason in the title.
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -30,7 +31,7 @@ def _axes(ax):
 def _finish(ax, r: SimulationResult, title: str, ylabel: str):
     ax.set_xlabel("t [s]")
     ax.set_ylabel(ylabel)
-    note = "" if r.success else f"\n{r.message}"
+    note = "" if r.success else "\n" + "\n".join(textwrap.wrap(r.message, 95))
     ax.set_title(title + note, fontsize=9 if note else 11)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)

@@ -43,12 +43,13 @@ def _entries(s: Settings):
         yield f"controller.sigma[{i}]", v
     for key in ("omega_n", "varsigma", "nussbaum_gain", "nominal_b", "v_max"):
         yield f"controller.{key}", float(getattr(c, key))
+    yield "controller.limit_compensation", float(c.limit_compensation)
     yield "controller.consistent_init", float(("none", "rate", "rate_acceleration").index(c.consistent_init))
     for i, v in enumerate(s.fuzzy.centres):
         yield f"fuzzy.centres[{i}]", v
     yield "fuzzy.width", s.fuzzy.width
     yield "filter.tau", s.filter.tau
-    for key in ("amplitude", "frequency", "phase", "offset"):
+    for key in ("amplitude", "frequency", "phase", "offset", "transition_rate"):
         yield f"reference.{key}", getattr(s.reference, key)
     for i, v in enumerate(s.initial.x):
         yield f"initial.x[{i}]", v

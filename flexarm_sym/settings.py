@@ -81,6 +81,7 @@ class Controller:
     nussbaum_gain: float = _f(1.0, "1", "eq. (50)", "gamma in zeta' = gamma r5 a (paper: 1)")
     nominal_b: float = _f(1.0, "chain units/V", "[design]", "v = -N(zeta) a / nominal_b (paper: 1)")
     v_max: float = _f(math.inf, "V", "[design]", "actuator voltage limit |v| <= v_max (paper: inf)")
+    limit_compensation: bool = _f(False, "-", "[design]", "add b_obs (v - v_cmd) to w5' (anti-windup; paper: off)")
     consistent_init: str = _f("none", "-", "[design]",
                               "command-filter start: 'none' (paper), 'rate' or 'rate_acceleration'")
 
@@ -108,6 +109,7 @@ class Reference:
     frequency: float = _f(1.0, "rad/s", "Section 5", "angular frequency")
     phase: float = _f(0.0, "rad", "Section 5", "phase")
     offset: float = _f(-1.0, "rad", "Section 5", "offset")
+    transition_rate: float = _f(0.0, "1/s", "[design]", "lambda > 0: start y_r at y(0), y'(0) and join the sine at rate lambda (paper: 0)")
 
 
 @dataclass(frozen=True)
@@ -125,8 +127,8 @@ class Simulation:
     t_final: float = _f(20.0, "s", "[default]", "horizon")
     dt_out: float = _f(1e-3, "s", "[default]", "output grid step")
     integrator: str = _f("cvodes", "-", "[default]", "'cvodes' | 'idas' | 'rk' | 'collocation'")
-    rtol: float = _f(1e-8, "1", "[default]", "relative tolerance")
-    atol: float = _f(1e-10, "state units", "[default]", "absolute tolerance")
+    rtol: float = _f(1e-6, "1", "[default]", "relative tolerance (tighter makes cvodes chase the sliding motion at the dead-zone edge)")
+    atol: float = _f(1e-8, "state units", "[default]", "absolute tolerance")
     zeta_limit: float = _f(20.0, "1", "[default]", "|zeta| past which the run is declared diverged (exp(zeta^2) overflows at 26.6)")
     state_limit: float = _f(1e12, "state units", "[default]", "|X_i| past which the run is declared diverged")
 
@@ -292,8 +294,12 @@ def validate(s: Settings) -> Settings:
         for i, v in enumerate(o.k):
             _check(math.isfinite(v), f"observer.k[{i}]", v, "finite")
     if o.poles is not None:
-        from .design import gains_from_poles  # late import: design depends on settings
-        gains_from_poles(o.poles)
+        from .design import gains_from_poles
+        from .errors import DesignError
+        try:
+            gains_from_poles(o.poles)
+        except DesignError as exc:
+            raise SettingsError(str(exc)) from None
     _check(math.isfinite(o.input_gain) and o.input_gain != 0, "observer.input_gain", o.input_gain, "finite and non-zero")
     c = s.controller
     for i, v in enumerate(c.c):
@@ -312,6 +318,8 @@ def validate(s: Settings) -> Settings:
     for key in ("amplitude", "frequency", "phase", "offset"):
         v = getattr(s.reference, key)
         _check(math.isfinite(v), f"reference.{key}", v, "finite")
+    _check(math.isfinite(s.reference.transition_rate) and s.reference.transition_rate >= 0,
+           "reference.transition_rate", s.reference.transition_rate, "a finite number >= 0 (0 = the paper's reference)")
     for key in ("x", "xhat"):
         for i, v in enumerate(getattr(s.initial, key)):
             _check(math.isfinite(v), f"initial.{key}[{i}]", v, "finite")
@@ -363,11 +371,11 @@ def designed_settings() -> Settings:
 DESIGNED_OVERRIDES: dict[str, Any] = {
     "observer.poles": [-10.0] * 5,
     "observer.scaling": "unit_chain",
-    "observer.start": "matched",
-    "controller.c": [2.0, 2.0, 2.0, 2.0, 2.0],
-    "controller.consistent_init": "rate_acceleration",
+    "initial.xhat": [0.03, 0.01, 0.0, 0.0, 0.0],
+    "controller.c": [3.0] * 5,
+    "controller.omega_n": 100.0,
     "controller.nussbaum_gain": 1e-6,
-    "controller.v_max": 400.0,
+    "reference.transition_rate": 3.0,
 }
 
 PRESETS = {"paper": paper_settings, "consistent": consistent_settings, "designed": designed_settings}

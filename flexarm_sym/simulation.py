@@ -69,7 +69,7 @@ class _Integrators:
     def _options(self, h: float) -> dict[str, Any]:
         sim = self.sim
         if sim.integrator in ("cvodes", "idas"):
-            return {"abstol": sim.atol, "reltol": sim.rtol, "max_num_steps": 200000,
+            return {"abstol": sim.atol, "reltol": sim.rtol, "max_num_steps": 20000,
                     "disable_internal_warnings": True, "show_eval_warnings": False}
         # Fixed-step: the command filters' poles near -810 +- 392j need steps below ~3e-3 s.
         steps = max(1, math.ceil(h / 2.5e-4))
@@ -157,6 +157,10 @@ def simulate(settings: Settings, model: Model | None = None, t_final: float | No
         return None
 
     k = 0
+    first = _first_bad(X0[None, :], sim, model.state_names)
+    if first is not None:
+        status, t_div, k = "diverged", 0.0, n_total
+        message = f"diverged at t = 0 s: the initial state is already out of range: {first[1]}"
     while k < n_total:
         n = min(_CHUNK, n_total - k)
         t0, x = ts[-1], Xs[-1]
