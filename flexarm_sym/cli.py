@@ -63,6 +63,63 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.bool_):
+        return bool(o)
+    return str(o)
+
+
+def cmd_stability(args) -> int:
+    from .stability import certificate, search_feasible
+    s = settings_from_args(args)
+    cert = certificate(s, q=args.q, optimise_q=args.q_opt)
+    data = dict(cert.data)
+    if args.search:
+        data["search"] = search_feasible(s)
+    if args.bound:
+        from .simulation import simulate
+        from .stability import ultimate_bound
+        r = simulate(s)
+        extra = ultimate_bound(cert, r)
+        data["D"], data["bound"] = extra["D"], extra["bound"]
+        data["bound_detail"] = extra | {"simulation": r.message}
+    if args.json:
+        print(json.dumps(data, indent=2, default=_json_default))
+        return 0
+    print(f"observer gains k = {tuple(data['observer_gains'])} (exact {data['observer_gains_exact']})")
+    print(f"  Routh first column: {data['routh_first_column']}")
+    print(f"  Hurwitz: {data['hurwitz']} ({data['rhp_roots']} roots with Re > 0); margin max Re = "
+          f"{data['stability_margin']:.6g}")
+    print(f"  Hurwitz conditions: {'; '.join(data['hurwitz_conditions'])}")
+    print(f"  minors at k: {data['hurwitz_minors']}")
+    print(f"Lyapunov A^T P + P A = -{data['q']:g} I: residual {data['lyapunov_residual']:.2e}, "
+          f"P > 0 (Sylvester, exact): {data['P_positive_definite']}, lambda(P) in "
+          f"[{data['lambda_min_P']:.6g}, {data['lambda_max_P']:.6g}], ||P|| = {data['norm_P']:.6g}")
+    print("Theorem 1: C = min{" + ", ".join(f"{k}: {v:.4g}" for k, v in data["C_terms"].items()) +
+          "} = " + f"{data['C']:.6g}")
+    for name, pr in data["premises"].items():
+        print(f"  premise {name}: {'holds' if pr['holds'] else 'FAILS'} ({pr['detail']})")
+    if args.search:
+        b = data["search"]["best"]
+        print(f"search over Q = q I and poles all at -p: feasible = {data['search']['feasible']}; best: {b}")
+    if args.bound:
+        d = data["bound_detail"]
+        print(f"D = {d['D']:.6g} (h_bar = {d['h_bar']:g}, eps = "
+              f"{[round(f['eps'], 6) for f in d['fits'].values()]}); bound sqrt(2D/C) = {d['bound']}; "
+              f"observed max |z1| over the second half = {d['observed_max_abs_z1_second_half']} ({d['simulation']})")
+    print(data["message"])
+    return 0
+
+
+def cmd_audit(args) -> int:
+    from .audit import audit, format_table
+    rows = audit(settings_from_args(args))
+    print(json.dumps(rows, indent=2) if args.json else format_table(rows))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="flexarm", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -78,6 +135,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", dest="overrides", metavar="SECTION.KEY=VALUE", action="append", default=[],
                    help="override a setting in every preset, e.g. --set simulation.t_final=5")
     p.set_defaults(func=cmd_reproduce)
+    p = sub.add_parser("stability", help="the stability certificate: Hurwitz, P, Theorem 1's constants")
+    _settings_args(p)
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--q", type=float, help="Q = q I (default stability.q)")
+    g.add_argument("--q-opt", action="store_true", help="choose q to maximise C")
+    p.add_argument("--search", action="store_true", help="also search poles all at -p and q for C > 0")
+    p.add_argument("--bound", action="store_true",
+                   help="simulate, fit theta* and eps by minimax, and report D and the bound sqrt(2D/C)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_stability)
+    p = sub.add_parser("audit", help="each computable claim of the paper and a verdict")
+    _settings_args(p)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_audit)
     return parser
 
 

@@ -1,0 +1,138 @@
+"""The certificate against constructions with a known answer."""
+
+import json
+
+import numpy as np
+import pytest
+import sympy as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import flexarm_sym as fa
+from flexarm_sym.cli import main
+from flexarm_sym.design import gains_from_poles
+from flexarm_sym.observer import companion_matrix
+from flexarm_sym.stability import (certificate, exact_gains_from_poles, hurwitz_minors, lyapunov_exact,
+                                   lyapunov_numeric, rational, routh, sylvester, ultimate_bound)
+
+small = st.fractions(min_value=-5, max_value=5, max_denominator=4)
+
+
+@st.composite
+def root_sets(draw):
+    """Five roots with rational parts, conjugate pairs included, some on the imaginary axis."""
+    roots = []
+    while len(roots) < 5:
+        if len(roots) <= 3 and draw(st.booleans()):
+            re, im = draw(small), draw(st.fractions(min_value=0.25, max_value=5, max_denominator=4))
+            if draw(st.integers(0, 4)) == 0:
+                re = 0
+            roots += [sp.Rational(re) + sp.I * sp.Rational(im), sp.Rational(re) - sp.I * sp.Rational(im)]
+        else:
+            r = draw(small)
+            roots.append(sp.Rational(r))
+    return roots
+
+
+@settings(max_examples=60, deadline=None)
+@given(root_sets())
+def test_routh_counts_right_half_plane_roots(roots):
+    """Verdict and count from the table agree with roots known by construction (exact)."""
+    coeffs = sp.Poly(sp.expand(sp.prod([sp.Symbol("s") - r for r in roots])), sp.Symbol("s")).all_coeffs()
+    res = routh(coeffs)
+    expected_rhp = sum(1 for r in roots if sp.re(r) > 0)
+    on_axis = any(sp.re(r) == 0 for r in roots)
+    assert res.hurwitz == (all(sp.re(r) < 0 for r in roots))
+    if not on_axis:
+        assert res.rhp_roots == expected_rhp
+    # and the numerical eigenvalues agree where the margin is clear
+    num = np.roots([float(c) for c in coeffs])
+    if min(abs(num.real)) > 1e-6:
+        assert res.hurwitz == bool(np.all(num.real < 0))
+
+
+def test_paper_gains_are_not_hurwitz(paper):
+    cert = certificate(paper)
+    assert not cert["hurwitz"] and cert["rhp_roots"] == 2
+    roots = np.array(cert["char_poly_roots"])
+    rhp = roots[roots[:, 0] > 0]
+    np.testing.assert_allclose(np.sort(rhp[:, 1]), [-0.4501, 0.4501], atol=1e-4)
+    np.testing.assert_allclose(rhp[:, 0], 0.0039, atol=1e-4)
+    assert not cert["P_positive_definite"] and "indefinite" in cert["message"]
+    assert cert["routh_first_column"] == ["1", "10", "49/5", "-39/980", "174001/39000", "1/100"]
+
+
+def test_hurwitz_minors_show_the_broken_inequality(paper):
+    minors = [sp.Rational(m) for m in certificate(paper)["hurwitz_minors"]]
+    assert minors[0] > 0 and minors[1] > 0 and minors[2] < 0
+    symbolic = hurwitz_minors()
+    k = sp.symbols("k1:6", real=True)
+    assert sp.expand(symbolic[1] - (k[0] * k[1] - k[2])) == 0
+
+
+def test_exact_gains_from_rational_poles():
+    assert exact_gains_from_poles([-1, -2, "-1+2j", "-1-2j", sp.Rational(-1, 2)]) == \
+        [sp.Rational(11, 2), sp.Rational(31, 2), sp.Rational(51, 2), sp.Rational(39, 2), 5]  # worked by hand
+    assert list(map(float, exact_gains_from_poles([-1.5] * 5))) == pytest.approx(gains_from_poles([-1.5] * 5))
+
+
+def test_exact_and_numeric_lyapunov_agree(rng):
+    for _ in range(5):
+        poles = -rng.integers(1, 6, size=5)
+        k = [rational(v) for v in exact_gains_from_poles(poles)]
+        A = sp.Matrix(companion_matrix(k))
+        P_exact = lyapunov_exact(A, sp.eye(5))
+        assert sp.simplify(A.T * P_exact + P_exact * A + sp.eye(5)) == sp.zeros(5, 5)
+        P, residual = lyapunov_numeric(np.array(A.tolist(), float), np.eye(5))
+        assert residual <= 1e-9 * np.abs(P).max()
+        np.testing.assert_allclose(P, np.array(P_exact.tolist(), float), rtol=1e-8, atol=1e-10)
+
+
+def test_textbook_lyapunov_case():
+    """A = [[0, 1], [-2, -3]], Q = I gives P = [[5/4, 1/4], [1/4, 1/4]] (Ogata, Modern Control Eng.)."""
+    A = sp.Matrix([[0, 1], [-2, -3]])
+    P = lyapunov_exact(A, sp.eye(2))
+    assert P == sp.Matrix([[sp.Rational(5, 4), sp.Rational(1, 4)], [sp.Rational(1, 4), sp.Rational(1, 4)]])
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.integers(-6, 6), min_size=5, max_size=5))
+def test_positive_definite_iff_hurwitz(kint):
+    k = [sp.Integer(v) for v in kint]
+    A = sp.Matrix(companion_matrix(k))
+    P = lyapunov_exact(A, sp.eye(5))
+    hurwitz = routh([1] + k).hurwitz
+    if P is None:
+        assert not hurwitz
+        return
+    assert all(m > 0 for m in sylvester(P)) == hurwitz
+
+
+def test_no_bound_with_q_identity_and_a_feasible_variant_of_the_designed_preset():
+    """Q = I breaks lambda_min(Q) > 3. With poles at -1.5 and sigma = 2500 (search_feasible's
+    answer) q > 3 gives C > 0, and the bound sqrt(2 D / C) holds along the simulated run."""
+    cert = certificate(fa.designed_settings())
+    assert cert["C"] <= 0 and "no bound" in cert["message"]
+    s = fa.designed_settings().replace({"observer.poles": [-1.5] * 5, "controller.sigma": [2500.0] * 3,
+                                        "simulation.integrator": "rk"})
+    cert = certificate(s, optimise_q=True)
+    assert cert["C"] > 0 and cert["q"] > 3 and all(p["holds"] for p in cert["premises"].values())
+    r = fa.simulate(s)
+    assert r.success
+    b = ultimate_bound(cert, r)
+    assert b["bound"] is not None and b["observed_max_abs_z1_second_half"] <= b["bound"]
+
+
+def test_stability_and_audit_json(capsys):
+    assert main(["stability", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    for key in ("observer_gains", "char_poly_roots", "hurwitz", "rhp_roots", "routh_first_column", "hurwitz_minors",
+                "stability_margin", "P", "P_exact", "P_positive_definite", "lyapunov_residual", "lambda_min_P",
+                "lambda_max_P", "norm_P", "Q", "C_terms", "C", "D", "bound", "premises", "message"):
+        assert key in data
+    assert data["hurwitz"] is False and all("holds" in v for v in data["premises"].values())
+    assert main(["audit", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert len(rows) >= 9 and all(set(r) == {"claim", "paper", "computed", "verdict"} for r in rows)
+    verdicts = [r["verdict"] for r in rows]
+    assert verdicts[:3] == ["fails", "fails", "fails"] and verdicts.count("fixed") == 3 and "missing" in verdicts
