@@ -137,7 +137,9 @@ class Simulation:
 class Stability:
     """Settings of the Theorem 1 certificate (Section 10 of CONTROL_LAW.md)."""
 
-    q: float = _f(1.0, "1", "[default]", "Q = q I in A^T P + P A = -Q")
+    q: float = _f(1.0, "1", "[default]", "Q = q Q0 in A^T P + P A = -Q")
+    Q: tuple[tuple[float, ...], ...] | None = _f(
+        None, "1", "[default]", "Q0: a symmetric positive definite 5x5 matrix (default: the identity)")
 
 
 SECTIONS: dict[str, type] = {
@@ -201,6 +203,13 @@ def _pole(name: str, value: Any) -> complex:
 def _coerce(section: str, key: str, value: Any) -> Any:
     name = f"{section}.{key}"
     default = getattr(SECTIONS[section](), key)
+    if (section, key) == ("stability", "Q"):
+        if value is None:
+            return None
+        if not (isinstance(value, (list, tuple)) and len(value) == 5
+                and all(isinstance(r, (list, tuple)) and len(r) == 5 for r in value)):
+            raise SettingsError(f"{name}: must be a 5x5 matrix written as 5 lists of 5 numbers")
+        return tuple(tuple(_number(f"{name}[{i}][{j}]", v) for j, v in enumerate(r)) for i, r in enumerate(value))
     if (section, key) in _LENGTHS:
         if value is None and key in ("k", "poles"):
             return None
@@ -331,6 +340,11 @@ def validate(s: Settings) -> Settings:
     _check(0 < sim.zeta_limit <= 26, "simulation.zeta_limit", sim.zeta_limit, "in (0, 26] (exp(zeta^2) overflows past 26.6)")
     _check(sim.state_limit > 0, "simulation.state_limit", sim.state_limit, "> 0")
     _check(math.isfinite(s.stability.q) and s.stability.q > 0, "stability.q", s.stability.q, "a finite number > 0")
+    if s.stability.Q is not None:
+        import numpy as np
+        Q = np.array(s.stability.Q)
+        _check(bool(np.all(np.isfinite(Q))) and np.array_equal(Q, Q.T), "stability.Q", s.stability.Q, "finite and symmetric")
+        _check(bool(np.linalg.eigvalsh(Q).min() > 0), "stability.Q", s.stability.Q, "positive definite")
     return s
 
 

@@ -209,16 +209,19 @@ def certificate(s: Settings, q: float | None = None, optimise_q: bool = False) -
     q_used = s.stability.q if q is None else q
     msgs = []
     if optimise_q:
-        P1, _ = lyapunov_numeric(A, np.eye(5))
+        Q_base = np.eye(5) if s.stability.Q is None else np.array(s.stability.Q, float)
+        P1, _ = lyapunov_numeric(A, Q_base / np.linalg.eigvalsh(Q_base).min())
         q_best, C_best = optimal_q(P1, c, sigma)
         if q_best is None:
             msgs.append(f"no Q = q I gives C > 0 (best C = {C_best:.3g}): sigma_k > 1/2 + ||P||^2 and "
                         "lambda_min(Q) > 3 cannot hold together for these gains")
         else:
-            q_used = q_best
-    Q = q_used * np.eye(5)
+            q_used = q_best / float(np.linalg.eigvalsh(Q_base).min())
+    Q0 = np.eye(5) if s.stability.Q is None else np.array(s.stability.Q, float)
+    Q0_exact = sp.eye(5) if s.stability.Q is None else sp.Matrix([[rational(v) for v in r] for r in s.stability.Q])
+    Q = q_used * Q0
     P, residual = lyapunov_numeric(A, Q)
-    P_exact = lyapunov_exact(A_exact, rational(q_used) * sp.eye(5))
+    P_exact = lyapunov_exact(A_exact, rational(q_used) * Q0_exact)
     syl = sylvester(P_exact) if P_exact is not None else []
     pd_exact = bool(syl) and all(m > 0 for m in syl)
     ev = np.linalg.eigvalsh(P)

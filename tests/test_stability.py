@@ -136,3 +136,21 @@ def test_stability_and_audit_json(capsys):
     assert len(rows) >= 9 and all(set(r) == {"claim", "paper", "computed", "verdict"} for r in rows)
     verdicts = [r["verdict"] for r in rows]
     assert verdicts[:3] == ["fails", "fails", "fails"] and verdicts.count("fixed") == 3 and "missing" in verdicts
+
+
+def test_a_general_q_matrix(tmp_path):
+    Q = np.diag([4.0, 5.0, 6.0, 7.0, 8.0])
+    Q[0, 1] = Q[1, 0] = 1.0
+    s = fa.designed_settings().replace({"stability.Q": Q.tolist(), "stability.q": 2.0})
+    cert = certificate(s)
+    A = np.array(companion_matrix(cert["observer_gains"]))
+    P = np.array(cert["P"])
+    assert np.abs(A.T @ P + P @ A + 2.0 * Q).max() <= 1e-9 * np.abs(P).max()
+    assert cert["premises"]["lambda_min(Q) > 3"]["holds"]
+    path = tmp_path / "q.toml"
+    fa.save_settings(s, path)
+    assert fa.load_settings(path) == s
+    with pytest.raises(fa.SettingsError, match="stability.Q.*symmetric"):
+        s.replace({"stability.Q": [[1, 2, 0, 0, 0]] + np.eye(5)[1:].tolist()})
+    with pytest.raises(fa.SettingsError, match="stability.Q.*positive definite"):
+        s.replace({"stability.Q": (-np.eye(5)).tolist()})
