@@ -120,6 +120,39 @@ def cmd_audit(args) -> int:
     return 0
 
 
+def cmd_codegen(args) -> int:
+    from .codegen import check, generate
+    out = Path(args.out)
+    if args.check:
+        stale = check(out)
+        if stale:
+            print(f"flexarm: error: {out} is stale: {', '.join(stale)} differ from a fresh generation; "
+                  "run `flexarm codegen` and commit", file=sys.stderr)
+            return 1
+        print(f"{out}: up to date")
+        return 0
+    for path in generate(out):
+        print(f"wrote {path}")
+    return 0
+
+
+def cmd_validate_c(args) -> int:
+    from .validate_c import validate
+    result = validate(Path(args.src))
+    if args.json:
+        print(json.dumps(result, indent=2, default=_json_default))
+    else:
+        print(f"tier 1 (real/int sizes): {result['tier1']}")
+        for name, r in result["tier2"]["functions"].items():
+            print(f"tier 2 {name}: bit-identical {r['bit_identical']}, max rel error {r['max_rel_error']:.3g} "
+                  f"({r['n_points']} points)")
+        for r in result["tier3"]:
+            rows = ", ".join(f"dt={row['dt']:g}: {row['max_abs_error']:.3g}" for row in r["table"])
+            print(f"tier 3 {r['preset']} over [0, {r['t_end']:.3g}] s, max |y_C - y_cvodes|: {rows} "
+                  f"({'passed' if r['passed'] else 'FAILED'}; reference {r['reference']})")
+    return 0 if result["passed"] else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="flexarm", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -149,6 +182,14 @@ def build_parser() -> argparse.ArgumentParser:
     _settings_args(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_audit)
+    p = sub.add_parser("codegen", help="generate flexarm.c / flexarm.h / manifest.json")
+    p.add_argument("--out", default="generated", metavar="DIR")
+    p.add_argument("--check", action="store_true", help="exit 1 naming the stale files if DIR differs")
+    p.set_defaults(func=cmd_codegen)
+    p = sub.add_parser("validate-c", help="compile the generated C and prove it equal to the Python side")
+    p.add_argument("--src", default="generated", metavar="DIR")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_validate_c)
     return parser
 
 

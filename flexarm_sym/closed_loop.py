@@ -55,15 +55,19 @@ SIGNAL_NAMES = ["y", "y_r", "y_r_dot", "v_cmd", "v", "u", "u_obs", "alpha", "ab"
                 "a", "N", "zeta_dot", "F", "xh_physical", "T"]
 
 
-def _loop(t, X, p, true_model: bool) -> tuple[ca.SX, dict[str, ca.SX]]:
-    """dX and every named signal, as expressions of (t, X, p)."""
+def _loop(t, X, p, true_model: bool, reference_values=None) -> tuple[ca.SX, dict[str, ca.SX]]:
+    """dX and every named signal, as expressions of (t, X, p).
+
+    ``reference_values = (y_r, y_r_dot)`` replaces the built-in reference generator (the
+    deployable controller receives the reference as inputs).
+    """
     P = SymbolicParameters(p)
     part = {name: X[sl] for name, sl in SLICES.items()}
     x, xh, kappa, w, zeta = part["x"], part["xh"], part["kappa"], part["w"], part["zeta"]
     xh3_f, xh5_f, u_f = part["filtered"][0], part["filtered"][1], part["filtered"][2]
     T = chain_scaling()(p)
     y = x[0]
-    y_r, y_r_dot = reference()(t, p)
+    y_r, y_r_dot = reference()(t, p) if reference_values is None else reference_values
 
     if true_model:
         # Observer replaced by the plant state and each fuzzy term by the true f_k of (3).
