@@ -105,7 +105,9 @@ def _loop(t, X, p, true_model: bool, reference_values=None) -> tuple[ca.SX, dict
     dkappa = ca.vertcat(*[filt(kap[i], alpha[i], p)[0] for i in range(4)])
     dw = compensation()(w, ab, alpha, v - v_cmd, p)
     tau = P["filter.tau"]
-    dfilt = ca.vertcat((xh[2] - xh3_f) / tau, (xh[4] - xh5_f) / tau, (u_obs - u_f) / tau)
+    # u_f is filtered in chain units (b_obs u_obs), the units of the rest of phi5's inputs
+    u_chain = P["observer.input_gain"] * u_obs
+    dfilt = ca.vertcat((xh[2] - xh3_f) / tau, (xh[4] - xh5_f) / tau, (u_chain - u_f) / tau)
     dX = ca.vertcat(dx, dxh, dth2, dth4, dth5, dkappa, dw, zeta_dot, dfilt)
     signals = dict(y=y, y_r=y_r, y_r_dot=y_r_dot, v_cmd=v_cmd, v=v, u=u, u_obs=u_obs, alpha=alpha, ab=ab,
                    ab_dot=ab_dot, z=z, r=r, a=a, N=n_zeta, zeta_dot=zeta_dot, F=F, xh_physical=xh / T, T=T)
@@ -182,5 +184,5 @@ def _initial_state(p, signals: ca.Function, alpha_dot: ca.Function, suffix: str)
             X[ks + 2 * i + 1] = ca.if_else(mode > 0.5, rate[i] / wn, 0)
             X[xhs + i + 1] = ca.if_else(matched, X[ks + 2 * i], X[xhs + i + 1])
             sync_filters()
-    X[fs + 2] = signals(0, ca.vertcat(*X), p)[SIGNAL_NAMES.index("u_obs")]
+    X[fs + 2] = P["observer.input_gain"] * signals(0, ca.vertcat(*X), p)[SIGNAL_NAMES.index("u_obs")]
     return ca.Function("initial_state" + suffix, [p], [ca.vertcat(*X)], ["p"], ["X0"])

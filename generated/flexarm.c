@@ -845,8 +845,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a38=arg[2]? arg[2][40] : 0;
   a61=(a61<a38);
   a43=(a43+a06);
-  a24=(a24*a43);
-  a61=(a61?a24:0);
+  a43=(a24*a43);
+  a61=(a61?a43:0);
   a05=(a05*a44);
   a61=(a61-a05);
   if (res[0]!=0) res[0][37]=a61;
@@ -861,9 +861,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a09-a18);
   a09=(a09/a01);
   if (res[0]!=0) res[0][40]=a09;
-  a63=(a63-a19);
-  a63=(a63/a01);
-  if (res[0]!=0) res[0][41]=a63;
+  a24=(a24*a63);
+  a24=(a24-a19);
+  a24=(a24/a01);
+  if (res[0]!=0) res[0][41]=a24;
   return 0;
 }
 
@@ -1464,6 +1465,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a127=(a041+a127);
   a108=(a108+a127);
   a108=(a108+a085);
+  a083=(a035*a083);
   a083=(a083-a042);
   a128=arg[2]? arg[2][48] : 0;
   a083=(a083/a128);
@@ -1912,6 +1914,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a194=(a041+a194);
   a178=(a178+a194);
   a178=(a178+a023);
+  a031=(a035*a031);
   a031=(a031-a129);
   a031=(a031/a128);
   a129=(a019*a031);
@@ -2530,6 +2533,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a183=(a041+a183);
   a255=(a255+a183);
   a255=(a255+a212);
+  a022=(a035*a022);
   a022=(a022-a129);
   a022=(a022/a128);
   a129=(a001*a022);
@@ -3940,8 +3944,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a153=(a153+a276);
   a080=(a080<a152);
   a067=(a067+a154);
-  a035=(a035*a067);
-  a080=(a080?a035:0);
+  a067=(a035*a067);
+  a080=(a080?a067:0);
   a009=(a009*a068);
   a080=(a080-a009);
   a153=(a153+a080);
@@ -3982,9 +3986,10 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a083=(a083+a031);
   a022=(2.*a022);
   a083=(a083+a022);
-  a197=(a197-a129);
-  a197=(a197/a128);
-  a083=(a083+a197);
+  a035=(a035*a197);
+  a035=(a035-a129);
+  a035=(a035/a128);
+  a083=(a083+a035);
   a003=(a003*a083);
   a042=(a042+a003);
   if (res[0]!=0) res[0][41]=a042;
@@ -4593,6 +4598,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a128=(a042+a128);
   a109=(a109+a128);
   a109=(a109+a086);
+  a084=(a036*a084);
   a084=(a084-a043);
   a129=arg[1]? arg[1][48] : 0;
   a084=(a084/a129);
@@ -5041,6 +5047,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a195=(a042+a195);
   a179=(a179+a195);
   a179=(a179+a024);
+  a032=(a036*a032);
   a032=(a032-a130);
   a032=(a032/a129);
   a130=(a020*a032);
@@ -5658,6 +5665,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a184=(a042+a184);
   a255=(a255+a184);
   a255=(a255+a213);
+  a023=(a036*a023);
   a023=(a023-a130);
   a023=(a023/a129);
   a130=(a001*a023);
@@ -7068,8 +7076,8 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a154=(a154+a276);
   a081=(a081<a153);
   a068=(a068+a155);
-  a036=(a036*a068);
-  a081=(a081?a036:0);
+  a068=(a036*a068);
+  a081=(a081?a068:0);
   a010=(a010*a069);
   a081=(a081-a010);
   a154=(a154+a081);
@@ -7110,9 +7118,10 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a084=(a084+a032);
   a023=(2.*a023);
   a084=(a084+a023);
-  a198=(a198-a130);
-  a198=(a198/a129);
-  a084=(a084+a198);
+  a036=(a036*a198);
+  a036=(a036-a130);
+  a036=(a036/a129);
+  a084=(a084+a036);
   a004=(a004*a084);
   a043=(a043+a004);
   if (res[0]!=0) res[0][42]=a043;
@@ -8807,6 +8816,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a055=(a055+a080);
   a055=(a055+a119);
   a055=(a055+a037);
+  a175=(a167*a175);
   a175=(a175-a016);
   a175=(a175/a067);
   a119=(a039*a175);
@@ -9122,6 +9132,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a082=(a082+a121);
   a082=(a082+a177);
   a082=(a082+a056);
+  a210=(a167*a210);
   a210=(a210-a119);
   a210=(a210/a067);
   a119=(a058*a210);
@@ -9302,6 +9313,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a220=(a220+a183);
   a220=(a220+a212);
   a220=(a220+a057);
+  a204=(a167*a204);
   a204=(a204-a119);
   a204=(a204/a067);
   a119=(a034*a204);
@@ -9945,8 +9957,8 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a209=(a209+a015);
   a168=(a168<a208);
   a008=(a008+a021);
-  a167=(a167*a008);
-  a168=(a168?a167:0);
+  a008=(a167*a008);
+  a168=(a168?a008:0);
   a003=(a003*a174);
   a168=(a168-a003);
   a209=(a209+a168);
@@ -9987,9 +9999,10 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a175=(a175+a210);
   a204=(2.*a204);
   a175=(a175+a204);
-  a007=(a007-a119);
-  a007=(a007/a067);
-  a175=(a175+a007);
+  a167=(a167*a007);
+  a167=(a167-a119);
+  a167=(a167/a067);
+  a175=(a175+a167);
   a035=(a035*a175);
   a016=(a016+a035);
   if (res[1]!=0) res[1][36]=a016;
@@ -17643,10 +17656,10 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a120=(a120-a125);
   a032=(a032-a120);
   a088=(a088+a128);
-  a194=(a194*a088);
-  a059=(a059?a194:0);
-  a194=(a152*a107);
-  a059=(a059-a194);
+  a088=(a194*a088);
+  a059=(a059?a088:0);
+  a088=(a152*a107);
+  a059=(a059-a088);
   a085=(a085?a094:0);
   a094=(a064*a191);
   a150=(a152*a150);
@@ -17753,7 +17766,8 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a206=(a206+a200);
   a203=(a203?a206:0);
   a195=(a195+a203);
-  if (res[0]!=0) res[0][41]=a195;
+  a194=(a194*a195);
+  if (res[0]!=0) res[0][41]=a194;
   return 0;
 }
 
