@@ -131,6 +131,7 @@ class Simulation:
     atol: float = _f(1e-8, "state units", "[default]", "absolute tolerance")
     zeta_limit: float = _f(20.0, "1", "[default]", "|zeta| past which the run is declared diverged (exp(zeta^2) overflows at 26.6)")
     state_limit: float = _f(1e12, "state units", "[default]", "|X_i| past which the run is declared diverged")
+    max_steps: float = _f(2e6, "1", "[default]", "integrator steps after which the run is stopped as diverged")
 
 
 @dataclass(frozen=True)
@@ -339,6 +340,7 @@ def validate(s: Settings) -> Settings:
     _check(0 < sim.atol < 1, "simulation.atol", sim.atol, "in (0, 1)")
     _check(0 < sim.zeta_limit <= 26, "simulation.zeta_limit", sim.zeta_limit, "in (0, 26] (exp(zeta^2) overflows past 26.6)")
     _check(sim.state_limit > 0, "simulation.state_limit", sim.state_limit, "> 0")
+    _check(sim.max_steps >= 1, "simulation.max_steps", sim.max_steps, ">= 1")
     _check(math.isfinite(s.stability.q) and s.stability.q > 0, "stability.q", s.stability.q, "a finite number > 0")
     if s.stability.Q is not None:
         import numpy as np

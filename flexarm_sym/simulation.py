@@ -47,6 +47,10 @@ class SimulationResult:
         return self.status == "ok"
 
 
+class _Budget(Exception):
+    """The run used up simulation.max_steps."""
+
+
 class _Integrators:
     """Integrators of one step length h, reused across output intervals.
 
@@ -125,10 +129,14 @@ def simulate(settings: Settings, model: Model | None = None, t_final: float | No
     status, message, t_div = "ok", f"reached t = {t_final:g} s", None
 
     def call(F, t0, x):
-        out = np.asarray(F(x0=x, p=np.append(model.p, t0))["xf"]).T
-        stats["n_calls"] += 1
-        for k in _STATS_KEYS:
-            stats[k] += int(F.stats().get(k, 0) or 0)
+        if stats["nsteps"] > sim.max_steps:
+            raise _Budget()
+        try:
+            out = np.asarray(F(x0=x, p=np.append(model.p, t0))["xf"]).T
+        finally:
+            stats["n_calls"] += 1
+            for k in _STATS_KEYS:
+                stats[k] += int(F.stats().get(k, 0) or 0)
         return out
 
     def march(t0, x, step, n, level):
@@ -169,13 +177,22 @@ def simulate(settings: Settings, model: Model | None = None, t_final: float | No
             bad = _first_bad(rows, sim, model.state_names)
         except RuntimeError:
             rows, bad = None, (0, None)
+        except _Budget:
+            status, t_div = "diverged", ts[-1]
+            message = (f"diverged at t = {t_div:.6g} s: the integrator took more than simulation.max_steps = "
+                       f"{sim.max_steps:g} steps (the loop is too stiff or too fast to follow)")
+            break
         if bad is None:
             ts.extend(t0 + h * (np.arange(n) + 1))
             Xs.extend(rows)
             k += n
             continue
         # Redo this chunk interval by interval to find where it goes wrong.
-        failure = march(t0, x, h, n, 0)
+        try:
+            failure = march(t0, x, h, n, 0)
+        except _Budget:
+            failure = (f"the integrator took more than simulation.max_steps = {sim.max_steps:g} steps "
+                       "(the loop is too stiff or too fast to follow)", ts[-1])
         if failure is None:
             k += n
             continue

@@ -103,3 +103,20 @@ def test_nussbaum_turns_negative_for_a_reversed_actuator():
     zeta = r.X[:, SLICES["zeta"].start]
     assert np.max(np.abs(zeta)) > 1.0
     assert np.any(r.signals["N"] < 0)
+
+
+def test_step_budget_stops_a_run_the_integrator_cannot_follow():
+    r = fa.simulate(fa.designed_settings().replace({"simulation.max_steps": 50}), t_final=1.0)
+    assert r.status == "diverged" and "simulation.max_steps" in r.message and _all_finite(r)
+
+
+def test_designed_preset_tracks_under_cvodes():
+    """Issue 3's tracking and observer targets on Table 1's arm (cvodes, 20 s)."""
+    s = fa.designed_settings()
+    assert s.arm == fa.paper_settings().arm and s.simulation.integrator == "cvodes"
+    r = fa.simulate(s)
+    assert r.success
+    late = r.t >= 5
+    e = r.signals["y"][late] - (np.sin(r.t[late]) - 1)     # against the paper's reference itself
+    assert np.sqrt(np.mean(e**2)) <= 0.02 and np.abs(e).max() <= 0.05
+    assert np.abs(r.X[late, 0] - r.signals["xh_physical"][late, 0]).max() <= 0.01
