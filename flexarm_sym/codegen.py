@@ -27,6 +27,7 @@ CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-Werror", "-Wno-u
           "-ffp-contract=off"]
 OPTIONS = {"with_header": True, "casadi_real": "double", "casadi_int": "long long int"}
 GENERATED = ["flexarm.c", "flexarm.h"]
+PARAMS = ["params_paper.txt", "params_designed.txt"]
 
 
 def _rk4(f, t, x, dt):
@@ -92,6 +93,10 @@ def generate(out: Path) -> list[Path]:
         cg.generate(tmp + "/")
         for name in GENERATED:
             shutil.copyfile(Path(tmp) / name, out / name)
+    from .parameters import parameter_vector
+    from .settings import preset
+    for name in ("paper", "designed"):
+        (out / f"params_{name}.txt").write_text("".join(f"{float(v)!r}\n" for v in parameter_vector(preset(name))))
     manifest = {
         "casadi_version": ca.__version__,
         "options": OPTIONS,
@@ -101,10 +106,10 @@ def generate(out: Path) -> list[Path]:
         "p_names": parameter_names(),
         "state_names": state_names(),
         "controller_state_names": controller_state_names(),
-        "sha256": {name: _sha(out / name) for name in GENERATED},
+        "sha256": {name: _sha(out / name) for name in GENERATED + PARAMS},
     }
     (out / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
-    return [out / name for name in GENERATED] + [out / "manifest.json"]
+    return [out / name for name in GENERATED + PARAMS] + [out / "manifest.json"]
 
 
 def check(out: Path) -> list[str]:

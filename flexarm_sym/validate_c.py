@@ -98,7 +98,7 @@ def _compiled_rollout(lib: Path, X0, p, dt: float, n_steps: int) -> np.ndarray:
     return np.asarray(rows[: n_steps + 1])
 
 
-def tier3_rollout(lib: Path, name: str = "designed", t_end: float = 0.4,
+def tier3_rollout(lib: Path, name: str = "designed", t_end: float = 20.0,
                   dts=(1e-3, 5e-4, 2.5e-4, 1.25e-4)) -> dict:
     """Compiled RK4 rollouts at several dt against cvodes at rtol 1e-10 over [0, t_end].
 
@@ -125,7 +125,7 @@ def tier3_rollout(lib: Path, name: str = "designed", t_end: float = 0.4,
             "n_points": table[-1]["n_points"], "reference": ref.message}
 
 
-def validate(src: Path, tier3_presets=(("designed", 0.4), ("paper", 0.002))) -> dict:
+def validate(src: Path, tier3_presets=(("designed", 20.0), ("paper", 0.002))) -> dict:
     """Compile ``src/flexarm.c`` with the pinned flags and run the tiers."""
     with tempfile.TemporaryDirectory() as tmp:
         lib = compile_shared(src, Path(tmp))

@@ -56,7 +56,7 @@ def test_tier2_every_function_is_bit_identical_to_the_vm(library):
 
 
 def test_tier3_rollout_matches_cvodes(library):
-    r = tier3_rollout(library, "designed", t_end=0.4)
+    r = tier3_rollout(library, "designed", t_end=20.0)
     assert r["max_abs_error"] <= 1e-6, r
 
 
@@ -66,3 +66,47 @@ def test_codegen_check_cli_names_stale_files(tmp_path, capsys):
     (tmp_path / "flexarm.h").write_text("stale")
     assert main(["codegen", "--out", str(tmp_path), "--check"]) == 1
     assert "flexarm.h" in capsys.readouterr().err
+
+
+def _build_example(tmp_path, extra_flags=()):
+    for name in ("flexarm.c", "flexarm.h", "main.c", "Makefile", "params_paper.txt", "params_designed.txt"):
+        shutil.copy(ROOT / "generated" / name, tmp_path / name)
+    exe = tmp_path / "flexarm_main"
+    subprocess.run(["gcc", *CFLAGS, *extra_flags, str(tmp_path / "main.c"), str(tmp_path / "flexarm.c"), "-lm",
+                    "-o", str(exe)], check=True, capture_output=True)
+    return exe
+
+
+@pytest.mark.skipif(shutil.which("make") is None or shutil.which("gcc") is None, reason="make/gcc missing")
+def test_makefile_builds_the_library_and_runs_the_c_test(tmp_path):
+    _build_example(tmp_path)
+    proc = subprocess.run(["make", "-s", "test"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "libflexarm.a").exists()
+    last = (tmp_path / "designed.csv").read_text().strip().splitlines()[-1].split(",")
+    assert float(last[0]) == pytest.approx(20.0) and abs(float(last[1]) - float(last[2])) < 0.05
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None or shutil.which("gcc") is None, reason="valgrind/gcc missing")
+def test_example_is_clean_under_valgrind(tmp_path):
+    exe = _build_example(tmp_path)
+    proc = subprocess.run(["valgrind", "--error-exitcode=99", "--leak-check=full", str(exe),
+                           str(tmp_path / "params_designed.txt"), "0.01", "2.5e-4"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "ERROR SUMMARY: 0 errors" in proc.stderr
+
+
+@needs_gcc
+def test_example_survives_extreme_inputs_under_sanitizers(tmp_path):
+    exe = _build_example(tmp_path, ["-fsanitize=address,undefined", "-fno-sanitize-recover=undefined", "-g"])
+    base = (tmp_path / "params_designed.txt").read_text().split()
+    for i, bad in enumerate(["nan", "inf", "-inf", "1e300", "-1e300", "0"]):
+        values = list(base)
+        for j in range(i, len(values), 7):
+            values[j] = bad
+        path = tmp_path / f"p{i}.txt"
+        path.write_text("\n".join(values) + "\n")
+        proc = subprocess.run([str(exe), str(path), "0.002", "2.5e-4"], capture_output=True, text=True, timeout=120)
+        assert proc.returncode in (0, 3), (bad, proc.returncode, proc.stderr[-1500:])
+        assert "runtime error" not in proc.stderr and "AddressSanitizer" not in proc.stderr
