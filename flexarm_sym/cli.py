@@ -150,6 +150,10 @@ def cmd_validate_c(args) -> int:
             rows = ", ".join(f"dt={row['dt']:g}: {row['max_abs_error']:.3g}" for row in r["table"])
             print(f"tier 3 {r['preset']} over [0, {r['t_end']:.3g}] s, max |y_C - y_cvodes|: {rows} "
                   f"({'passed' if r['passed'] else 'FAILED'}; reference {r['reference']})")
+        t4 = result["tier4"]
+        rows = ", ".join(f"dt={row['dt']:g}: {row['max_abs_error']:.3g}" for row in t4["table"])
+        print(f"tier 4 controller step around the compiled plant vs the closed-loop rollout, {t4['preset']} over "
+              f"[0, {t4['t_end']:g}] s, max |dy|: {rows} ({'passed' if t4['passed'] else 'FAILED'})")
     return 0 if result["passed"] else 1
 
 

@@ -70,9 +70,17 @@ def exported_functions() -> list[ca.Function]:
     xc_next = _rk4(ctrl_rhs, t, xc, dt)
     controller = ca.Function("flexarm_controller_step", [t, y, yr, yrd, xc, p, dt], [sig0["v"], xc_next],
                              ["t", "y", "y_r", "y_r_dot", "xc", "p", "dt"], ["v", "xc_next"])
+    # The plant alone, RK4 with the voltage held over the step (for closing the controller around it).
+    from .dead_zone import dead_zone
+    from .plant import plant
+    xp, vin = ca.SX.sym("x", 5), ca.SX.sym("v")
+    u_held = dead_zone()(vin, p)
+    plant_next = _rk4(lambda tt, xx: plant()(xx, u_held, p), t, xp, dt)
+    plant_step = ca.Function("flexarm_plant_step", [t, xp, vin, p, dt], [plant_next], ["t", "x", "v", "p", "dt"],
+                             ["x_next"])
     init = ca.Function("flexarm_initial_state", [p], [f["initial_state"](p)], ["p"], ["X0"])
     signals = ca.Function("flexarm_signals", [t, X, p], f["signals"](t, X, p), ["t", "X", "p"], SIGNAL_NAMES)
-    return [closed, step, rollout, controller, init, signals]
+    return [closed, step, rollout, controller, plant_step, init, signals]
 
 
 def controller_state_names() -> list[str]:

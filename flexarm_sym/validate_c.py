@@ -125,12 +125,46 @@ def tier3_rollout(lib: Path, name: str = "designed", t_end: float = 20.0,
             "n_points": table[-1]["n_points"], "reference": ref.message}
 
 
+def tier4_controller(lib: Path, name: str = "designed", t_end: float = 5.0, dts=(1e-3, 5e-4, 2.5e-4)) -> dict:
+    """The deployable controller step closed around the compiled plant step, against the rollout.
+
+    The controller holds y and the reference over a step (it only has samples), so the two
+    agree to O(dt): the table shows the error shrinking with dt.
+    """
+    from .reference import reference
+    s = preset(name)
+    p = parameter_vector(s)
+    ctrl = ca.external("flexarm_controller_step", str(lib))
+    plant_step = ca.external("flexarm_plant_step", str(lib))
+    init = ca.external("flexarm_initial_state", str(lib))
+    ref_f = reference()
+    n_x = SLICES["x"].stop
+    table = []
+    for dt in dts:
+        n = int(round(t_end / dt))
+        X0 = np.asarray(init(p)).ravel()
+        closed = _compiled_rollout(lib, X0, p, dt, n)
+        x, xc, err = X0[:n_x].copy(), X0[n_x:].copy(), 0.0
+        for k in range(n):
+            t = k * dt
+            yr, yrd = (float(v) for v in ref_f(t, p))
+            v, xc_next = ctrl(t, x[0], yr, yrd, xc, p, dt)
+            x = np.asarray(plant_step(t, x, v, p, dt)).ravel()
+            xc = np.asarray(xc_next).ravel()
+            err = max(err, abs(x[0] - closed[k + 1, 0]))
+        table.append({"dt": dt, "max_abs_error": float(err)})
+    errs = [r["max_abs_error"] for r in table]
+    return {"passed": all(np.isfinite(errs)) and errs[-1] < errs[0], "preset": name, "t_end": t_end, "table": table,
+            "max_abs_error": errs[-1], "n_points": int(round(t_end / dts[-1]))}
+
+
 def validate(src: Path, tier3_presets=(("designed", 20.0), ("paper", 0.002))) -> dict:
     """Compile ``src/flexarm.c`` with the pinned flags and run the tiers."""
     with tempfile.TemporaryDirectory() as tmp:
         lib = compile_shared(src, Path(tmp))
         result = {"tier1": tier1_sizes(lib), "tier2": tier2_functions(lib)}
         result["tier3"] = [tier3_rollout(lib, name, t_end) for name, t_end in tier3_presets]
+        result["tier4"] = tier4_controller(lib)
     result["passed"] = (result["tier1"]["passed"] and result["tier2"]["passed"]
-                        and all(r["passed"] for r in result["tier3"]))
+                        and all(r["passed"] for r in result["tier3"]) and result["tier4"]["passed"])
     return result

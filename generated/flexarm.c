@@ -32,6 +32,7 @@ extern "C" {
 #define casadi_copy CASADI_PREFIX(copy)
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
+#define casadi_f10 CASADI_PREFIX(f10)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -113,8 +114,8 @@ static const casadi_int casadi_s1[3] = {42, 1, 1};
 static const casadi_int casadi_s2[3] = {64, 1, 1};
 static const casadi_int casadi_s3[3] = {42, 1000, 1};
 static const casadi_int casadi_s4[3] = {37, 1, 1};
-static const casadi_int casadi_s5[3] = {4, 1, 1};
-static const casadi_int casadi_s6[3] = {5, 1, 1};
+static const casadi_int casadi_s5[3] = {5, 1, 1};
+static const casadi_int casadi_s6[3] = {4, 1, 1};
 static const casadi_int casadi_s7[3] = {3, 1, 1};
 
 static const casadi_real casadi_zeros[6400] = 
@@ -10094,8 +10095,300 @@ CASADI_SYMBOL_EXPORT int flexarm_controller_step_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* flexarm_initial_state:(p[64])->(X0[42]) */
+/* flexarm_plant_step:(t,x[5],v,p[64],dt)->(x_next[5]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28;
+  a00=arg[1]? arg[1][0] : 0;
+  a01=arg[4]? arg[4][0] : 0;
+  a02=6.;
+  a02=(a01/a02);
+  a03=arg[1]? arg[1][1] : 0;
+  a04=2.;
+  a05=(a01/a04);
+  a06=arg[3]? arg[3][6] : 0;
+  a07=arg[3]? arg[3][7] : 0;
+  a08=(a06*a07);
+  a09=arg[3]? arg[3][8] : 0;
+  a08=(a08*a09);
+  a10=cos(a00);
+  a08=(a08*a10);
+  a10=arg[3]? arg[3][2] : 0;
+  a11=(a10*a03);
+  a08=(a08+a11);
+  a11=arg[3]? arg[3][4] : 0;
+  a12=arg[1]? arg[1][2] : 0;
+  a13=arg[3]? arg[3][5] : 0;
+  a14=(a12/a13);
+  a14=(a00-a14);
+  a14=(a11*a14);
+  a08=(a08+a14);
+  a15=arg[3]? arg[3][0] : 0;
+  a08=(a08/a15);
+  a16=(a05*a08);
+  a16=(a03-a16);
+  a17=(2.*a16);
+  a17=(a03+a17);
+  a04=(a01/a04);
+  a18=(a06*a07);
+  a18=(a18*a09);
+  a19=(a05*a03);
+  a19=(a00+a19);
+  a20=cos(a19);
+  a18=(a18*a20);
+  a20=(a10*a16);
+  a18=(a18+a20);
+  a20=arg[1]? arg[1][3] : 0;
+  a21=(a05*a20);
+  a21=(a12+a21);
+  a21=(a21/a13);
+  a19=(a19-a21);
+  a19=(a11*a19);
+  a18=(a18+a19);
+  a18=(a18/a15);
+  a21=(a04*a18);
+  a21=(a03-a21);
+  a22=(2.*a21);
+  a17=(a17+a22);
+  a22=(a06*a07);
+  a22=(a22*a09);
+  a16=(a04*a16);
+  a16=(a00+a16);
+  a23=cos(a16);
+  a22=(a22*a23);
+  a23=(a10*a21);
+  a22=(a22+a23);
+  a14=(a14/a13);
+  a23=arg[3]? arg[3][3] : 0;
+  a24=(a23*a20);
+  a14=(a14-a24);
+  a24=arg[3]? arg[3][9] : 0;
+  a25=arg[1]? arg[1][4] : 0;
+  a26=(a24*a25);
+  a14=(a14+a26);
+  a26=arg[3]? arg[3][1] : 0;
+  a14=(a14/a26);
+  a27=(a05*a14);
+  a27=(a20+a27);
+  a28=(a04*a27);
+  a28=(a12+a28);
+  a28=(a28/a13);
+  a16=(a16-a28);
+  a16=(a11*a16);
+  a22=(a22+a16);
+  a22=(a22/a15);
+  a28=(a01*a22);
+  a28=(a03-a28);
+  a17=(a17+a28);
+  a17=(a02*a17);
+  a17=(a00+a17);
+  if (res[0]!=0) res[0][0]=a17;
+  a18=(-a18);
+  a18=(2.*a18);
+  a18=(a18-a08);
+  a22=(-a22);
+  a22=(2.*a22);
+  a18=(a18+a22);
+  a06=(a06*a07);
+  a06=(a06*a09);
+  a21=(a01*a21);
+  a00=(a00+a21);
+  a21=cos(a00);
+  a06=(a06*a21);
+  a10=(a10*a28);
+  a06=(a06+a10);
+  a19=(a19/a13);
+  a10=(a23*a27);
+  a19=(a19-a10);
+  a10=arg[3]? arg[3][13] : 0;
+  a28=arg[3]? arg[3][16] : 0;
+  a21=arg[2]? arg[2][0] : 0;
+  a09=(a28<a21);
+  a07=arg[3]? arg[3][14] : 0;
+  a28=(a21-a28);
+  a07=(a07*a28);
+  a07=(a09?a07:0);
+  a09=(!a09);
+  a28=arg[3]? arg[3][17] : 0;
+  a22=(a21<a28);
+  a08=arg[3]? arg[3][15] : 0;
+  a21=(a21-a28);
+  a08=(a08*a21);
+  a22=(a22?a08:0);
+  a09=(a09?a22:0);
+  a07=(a07+a09);
+  a09=(a10*a07);
+  a22=arg[3]? arg[3][11] : 0;
+  a08=(a22*a25);
+  a21=arg[3]? arg[3][10] : 0;
+  a28=(a21*a20);
+  a08=(a08+a28);
+  a09=(a09-a08);
+  a08=arg[3]? arg[3][12] : 0;
+  a09=(a09/a08);
+  a05=(a05*a09);
+  a05=(a25+a05);
+  a28=(a24*a05);
+  a19=(a19+a28);
+  a19=(a19/a26);
+  a28=(a04*a19);
+  a28=(a20+a28);
+  a17=(a01*a28);
+  a17=(a12+a17);
+  a17=(a17/a13);
+  a00=(a00-a17);
+  a11=(a11*a00);
+  a06=(a06+a11);
+  a06=(a06/a15);
+  a18=(a18-a06);
+  a18=(a02*a18);
+  a03=(a03+a18);
+  if (res[0]!=0) res[0][1]=a03;
+  a03=(2.*a27);
+  a03=(a20+a03);
+  a18=(2.*a28);
+  a03=(a03+a18);
+  a16=(a16/a13);
+  a18=(a23*a28);
+  a16=(a16-a18);
+  a18=(a10*a07);
+  a05=(a22*a05);
+  a27=(a21*a27);
+  a05=(a05+a27);
+  a18=(a18-a05);
+  a18=(a18/a08);
+  a04=(a04*a18);
+  a04=(a25+a04);
+  a05=(a24*a04);
+  a16=(a16+a05);
+  a16=(a16/a26);
+  a05=(a01*a16);
+  a05=(a20+a05);
+  a03=(a03+a05);
+  a03=(a02*a03);
+  a12=(a12+a03);
+  if (res[0]!=0) res[0][2]=a12;
+  a19=(2.*a19);
+  a14=(a14+a19);
+  a16=(2.*a16);
+  a14=(a14+a16);
+  a11=(a11/a13);
+  a23=(a23*a05);
+  a11=(a11-a23);
+  a23=(a10*a07);
+  a04=(a22*a04);
+  a28=(a21*a28);
+  a04=(a04+a28);
+  a23=(a23-a04);
+  a23=(a23/a08);
+  a01=(a01*a23);
+  a01=(a25+a01);
+  a24=(a24*a01);
+  a11=(a11+a24);
+  a11=(a11/a26);
+  a14=(a14+a11);
+  a14=(a02*a14);
+  a20=(a20+a14);
+  if (res[0]!=0) res[0][3]=a20;
+  a18=(2.*a18);
+  a09=(a09+a18);
+  a23=(2.*a23);
+  a09=(a09+a23);
+  a10=(a10*a07);
+  a22=(a22*a01);
+  a21=(a21*a05);
+  a22=(a22+a21);
+  a10=(a10-a22);
+  a10=(a10/a08);
+  a09=(a09+a10);
+  a02=(a02*a09);
+  a25=(a25+a02);
+  if (res[0]!=0) res[0][4]=a25;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int flexarm_plant_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int flexarm_plant_step_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void flexarm_plant_step_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void flexarm_plant_step_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void flexarm_plant_step_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int flexarm_plant_step_n_in(void) { return 5;}
+
+CASADI_SYMBOL_EXPORT casadi_int flexarm_plant_step_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real flexarm_plant_step_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* flexarm_plant_step_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "t";
+    case 1: return "x";
+    case 2: return "v";
+    case 3: return "p";
+    case 4: return "dt";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* flexarm_plant_step_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "x_next";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* flexarm_plant_step_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s5;
+    case 2: return casadi_s0;
+    case 3: return casadi_s2;
+    case 4: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* flexarm_plant_step_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int flexarm_plant_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int flexarm_plant_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* flexarm_initial_state:(p[64])->(X0[42]) */
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
   casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
@@ -17772,7 +18065,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int flexarm_initial_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int flexarm_initial_state_checkout(void) {
@@ -17843,7 +18136,7 @@ CASADI_SYMBOL_EXPORT int flexarm_initial_state_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* flexarm_signals:(t,X[42],p[64])->(y,y_r,y_r_dot,v_cmd,v,u,u_obs,alpha[4],ab[4],ab_dot[4],z[5],r[5],a,N,zeta_dot,F[3],xh_physical[5],T[5]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
@@ -18445,7 +18738,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int flexarm_signals(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int flexarm_signals_checkout(void) {
@@ -18522,17 +18815,17 @@ CASADI_SYMBOL_EXPORT const casadi_int* flexarm_signals_sparsity_out(casadi_int i
     case 4: return casadi_s0;
     case 5: return casadi_s0;
     case 6: return casadi_s0;
-    case 7: return casadi_s5;
-    case 8: return casadi_s5;
-    case 9: return casadi_s5;
-    case 10: return casadi_s6;
-    case 11: return casadi_s6;
+    case 7: return casadi_s6;
+    case 8: return casadi_s6;
+    case 9: return casadi_s6;
+    case 10: return casadi_s5;
+    case 11: return casadi_s5;
     case 12: return casadi_s0;
     case 13: return casadi_s0;
     case 14: return casadi_s0;
     case 15: return casadi_s7;
-    case 16: return casadi_s6;
-    case 17: return casadi_s6;
+    case 16: return casadi_s5;
+    case 17: return casadi_s5;
     default: return 0;
   }
 }

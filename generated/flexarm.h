@@ -89,6 +89,24 @@ int flexarm_controller_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define flexarm_controller_step_SZ_RES 2
 #define flexarm_controller_step_SZ_IW 0
 #define flexarm_controller_step_SZ_W 0
+int flexarm_plant_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int flexarm_plant_step_checkout(void);
+void flexarm_plant_step_release(int mem);
+void flexarm_plant_step_incref(void);
+void flexarm_plant_step_decref(void);
+casadi_int flexarm_plant_step_n_in(void);
+casadi_int flexarm_plant_step_n_out(void);
+casadi_real flexarm_plant_step_default_in(casadi_int i);
+const char* flexarm_plant_step_name_in(casadi_int i);
+const char* flexarm_plant_step_name_out(casadi_int i);
+const casadi_int* flexarm_plant_step_sparsity_in(casadi_int i);
+const casadi_int* flexarm_plant_step_sparsity_out(casadi_int i);
+int flexarm_plant_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int flexarm_plant_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define flexarm_plant_step_SZ_ARG 5
+#define flexarm_plant_step_SZ_RES 1
+#define flexarm_plant_step_SZ_IW 0
+#define flexarm_plant_step_SZ_W 0
 int flexarm_initial_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int flexarm_initial_state_checkout(void);
 void flexarm_initial_state_release(int mem);

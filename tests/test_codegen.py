@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from flexarm_sym.codegen import CFLAGS, check, compile_shared, generate
-from flexarm_sym.validate_c import tier1_sizes, tier2_functions, tier3_rollout
+from flexarm_sym.validate_c import tier1_sizes, tier2_functions, tier3_rollout, tier4_controller
 
 ROOT = Path(__file__).resolve().parents[1]
 needs_gcc = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
@@ -110,3 +110,10 @@ def test_example_survives_extreme_inputs_under_sanitizers(tmp_path):
         proc = subprocess.run([str(exe), str(path), "0.002", "2.5e-4"], capture_output=True, text=True, timeout=120)
         assert proc.returncode in (0, 3), (bad, proc.returncode, proc.stderr[-1500:])
         assert "runtime error" not in proc.stderr and "AddressSanitizer" not in proc.stderr
+
+
+def test_tier4_controller_step_closed_around_the_plant(library):
+    """Sampled controller (y and y_r held over a step) vs the closed-loop rollout: O(dt) agreement."""
+    r = tier4_controller(library, t_end=2.0, dts=(1e-3, 2.5e-4))
+    errs = [row["max_abs_error"] for row in r["table"]]
+    assert errs[1] < errs[0] / 4 and errs[1] < 1e-4, r
