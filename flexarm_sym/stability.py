@@ -75,11 +75,9 @@ def routh(coeffs) -> RouthResult:
         prev2, prev = rows[-2], rows[-1]
         if all(sp.simplify(v) == 0 for v in prev):
             axis = True
-            order = n - (i - 1) + 1  # degree of the auxiliary polynomial from row prev2
-            deg = n - (i - 2)
+            deg = n - (i - 2)  # degree of the auxiliary polynomial held in row prev2
             prev = [sp.expand(prev2[j] * (deg - 2 * j)) for j in range(width)]
             rows[-1] = prev
-            del order
         lead = prev[0]
         if sp.simplify(lead) == 0:
             lead = eps
@@ -195,8 +193,8 @@ def optimal_q(P1: np.ndarray, c, sigma) -> tuple[float | None, float]:
 def certificate(s: Settings, q: float | None = None, optimise_q: bool = False) -> Certificate:
     """Hurwitz verdict, P, Sylvester, Theorem 1's C for the settings ``s``."""
     k = observer_gains(s)
-    k_exact = ([rational(v) for v in exact_gains_from_poles(s.observer.poles)]
-               if s.observer.poles is not None and all(complex(p).imag == 0 or True for p in s.observer.poles)
+    # Poles give exact gains by expansion over the rationals; printed gains are read as exact decimals.
+    k_exact = (exact_gains_from_poles(s.observer.poles) if s.observer.poles is not None
                else [rational(v) for v in k])
     coeffs = [1] + list(k_exact)
     rt = routh(coeffs)
@@ -299,8 +297,6 @@ def approximation_errors(result, max_samples: int = 3000) -> dict[str, Any]:
     The targets are what each fuzzy term stands for in the observer: f2 = s2' - s3,
     f4 = s4' - s5 and f5 = s5' - b_obs u_obs (chain coordinates, exact plant).
     """
-    import casadi as ca
-
     from .closed_loop import SLICES
     from .fuzzy import fuzzy_basis
     from .parameters import parameter_vector
@@ -323,7 +319,6 @@ def approximation_errors(result, max_samples: int = 3000) -> dict[str, Any]:
         phi = np.asarray(fuzzy_basis(z.shape[1]).map(len(idx))(z.T, np.repeat(p[:, None], len(idx), 1))).T
         theta, eps = minimax_fit(phi, target)
         out[kk] = {"theta_star": theta.tolist(), "eps": eps}
-    del ca
     return out
 
 
