@@ -19,7 +19,12 @@ test: flexarm_main
 	tail -n 1 designed.csv | awk -F, '{ e = $$2 - $$3; if (e < 0) e = -e; if (e > 0.05) exit 1 }'
 	./flexarm_main params_paper.txt 0.01 2.5e-4 > paper.csv || test $$? -eq 3
 
-clean:
-	rm -f flexarm.o libflexarm.a flexarm_main designed.csv paper.csv
+# Every step function on NaN / inf / 1e300 states and parameters under ASan + UBSan.
+sanitize: test_flexarm.c flexarm.c flexarm.h
+	$(CC) $(CFLAGS) -fsanitize=address,undefined -fno-sanitize-recover=undefined -g test_flexarm.c flexarm.c -lm -o test_flexarm
+	./test_flexarm params_paper.txt
 
-.PHONY: all test clean
+clean:
+	rm -f flexarm.o libflexarm.a flexarm_main designed.csv paper.csv test_flexarm
+
+.PHONY: all test sanitize clean

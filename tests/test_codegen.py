@@ -117,3 +117,17 @@ def test_tier4_controller_step_closed_around_the_plant(library):
     r = tier4_controller(library, t_end=2.0, dts=(1e-3, 2.5e-4))
     errs = [row["max_abs_error"] for row in r["table"]]
     assert errs[1] < errs[0] / 4 and errs[1] < 1e-4, r
+
+
+@needs_gcc
+def test_step_functions_survive_extreme_states_under_sanitizers(tmp_path):
+    """NaN, +-inf, +-1e300 and 0 in X, xc and p through every step function: no sanitizer report."""
+    for name in ("flexarm.c", "flexarm.h", "test_flexarm.c", "params_paper.txt"):
+        shutil.copy(ROOT / "generated" / name, tmp_path / name)
+    exe = tmp_path / "test_flexarm"
+    subprocess.run(["gcc", *CFLAGS, "-fsanitize=address,undefined", "-fno-sanitize-recover=undefined", "-g",
+                    str(tmp_path / "test_flexarm.c"), str(tmp_path / "flexarm.c"), "-lm", "-o", str(exe)],
+                   check=True, capture_output=True)
+    proc = subprocess.run([str(exe), str(tmp_path / "params_paper.txt")], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-1500:]
+    assert proc.stdout.strip() == "105 calls" and "runtime error" not in proc.stderr
