@@ -1,0 +1,64 @@
+"""Design instruments of the designed preset, each against its defining property."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import flexarm_sym as fa
+from flexarm_sym.closed_loop import SLICES
+from flexarm_sym.design import chain_scaling, gains_from_poles
+from flexarm_sym.plant import chain_scaling as chain_scaling_function
+from flexarm_sym.reference import reference
+
+
+def test_pole_placement_reproduces_the_poles():
+    poles = [-1.0, -2.0, complex(-3, 4), complex(-3, -4), -0.5]
+    k = gains_from_poles(poles)
+    roots = np.roots([1.0, *k])
+    np.testing.assert_allclose(np.sort_complex(roots), np.sort_complex(np.array(poles)), rtol=1e-10)
+
+
+def test_symbolic_chain_scaling_matches_the_numeric_one():
+    s = fa.designed_settings()
+    T = np.asarray(chain_scaling_function()(fa.parameter_vector(s))).ravel()
+    np.testing.assert_allclose(T, chain_scaling(s.arm), rtol=1e-15)
+    assert np.all(np.asarray(chain_scaling_function()(fa.parameter_vector(fa.paper_settings()))).ravel() == 1)
+
+
+@pytest.mark.parametrize("lam", [1.0, 3.0])
+def test_reference_transition_starts_on_the_arm_and_joins_the_sine(lam):
+    s = fa.designed_settings().replace({"reference.transition_rate": lam})
+    p = fa.parameter_vector(s)
+    t = ca.SX.sym("t")
+    y = reference()(t, p)[0]
+    derivs = [y]
+    for _ in range(5):
+        derivs.append(ca.jacobian(derivs[-1], t))
+    at0 = [float(ca.Function("d", [t], [d])(0.0)) for d in derivs]
+    assert at0[0] == pytest.approx(s.initial.x[0], abs=1e-14)
+    assert at0[1] == pytest.approx(s.initial.x[1], abs=1e-13)
+    np.testing.assert_allclose(at0[2:], 0.0, atol=1e-9)
+    # y_r_dot is the exact derivative of y_r
+    yd = reference()(t, p)[1]
+    for tt in (0.3, 2.0, 7.0):
+        assert float(ca.Function("e", [t], [ca.jacobian(y, t) - yd])(tt)) == pytest.approx(0.0, abs=1e-12)
+    f = ca.Function("y", [t], [y])
+    delta = np.array([float(f(tt)) - (np.sin(tt) - 1) for tt in np.linspace(8, 20, 25)])
+    assert np.all(np.diff(np.abs(delta)) <= 1e-15)       # past its peak the transition only decays (to rounding)
+    if lam == 3.0:                                        # the designed preset: gone by the 5-s mark
+        tail = [abs(float(f(tt)) - (np.sin(tt) - 1)) for tt in np.linspace(5, 20, 61)]
+        assert max(tail) < 2e-3
+
+
+def test_voltage_limit_and_its_compensation(rng):
+    s = fa.designed_settings().replace({"controller.v_max": 50.0, "controller.limit_compensation": True})
+    m = fa.build_model(s)
+    r = fa.simulate(s, model=m, t_final=0.2)
+    assert np.abs(r.signals["v"]).max() <= 50.0 and np.abs(r.signals["v_cmd"]).max() > 50.0
+    # w5' = -c5 w5 + b_obs (v - v_cmd) exactly, at states where the limit cuts
+    for i in rng.integers(0, len(r.t), 20):
+        dX = np.asarray(m.closed_loop(r.t[i], r.X[i], m.p)).ravel()
+        w5 = r.X[i, SLICES["w"]][4]
+        cut = r.signals["v"][i] - r.signals["v_cmd"][i]
+        expected = -s.controller.c[4] * w5 + s.observer.input_gain * cut
+        assert dX[SLICES["w"]][4] == pytest.approx(expected, rel=1e-12, abs=1e-15)
