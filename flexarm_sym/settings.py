@@ -389,7 +389,7 @@ DESIGNED_OVERRIDES: dict[str, Any] = {
     "observer.scaling": "unit_chain",
     "initial.xhat": [0.03, 0.01, 0.0, 0.0, 0.0],
     "controller.c": [3.0] * 5,
-    "controller.omega_n": 100.0,
+    "controller.omega_n": 60.0,
     "controller.nussbaum_gain": 1e-6,
     "reference.transition_rate": 3.0,
 }

@@ -27,9 +27,11 @@ STEPS = [
     ("+ unit-chain scaling, b in observer and control", "paper", {
         "observer.poles": [-10.0] * 5, "controller.nussbaum_gain": 1e-6, "observer.scaling": "unit_chain",
         "observer.input_gain": B, "controller.nominal_b": B}),
-    ("+ c = 3, omega_n = 100, xh(0) = x(0)", "designed", {"reference.transition_rate": 0.0}),
+    ("+ c = 3, omega_n = 60, xh(0) = x(0)", "designed", {"reference.transition_rate": 0.0}),
     ("+ consistent_init = rate", "designed", {"reference.transition_rate": 0.0, "controller.consistent_init": "rate"}),
     ("+ reference transition lambda = 3 (designed preset)", "designed", {}),
+    ("designed with omega_n = 100", "designed", {"controller.omega_n": 100.0}),
+    ("designed with omega_n = 40", "designed", {"controller.omega_n": 40.0}),
     ("designed + v_max = 3000 V", "designed", {"controller.v_max": 3000.0}),
     ("designed + v_max = 3000 V + limit compensation, lambda = 1", "designed", {
         "controller.v_max": 3000.0, "controller.limit_compensation": True, "reference.transition_rate": 1.0}),
