@@ -62,7 +62,7 @@ def exported_functions() -> list[ca.Function]:
 
     def ctrl_rhs(tt, xcc):
         Xc = ca.vertcat(y, ca.SX.zeros(4), xcc)
-        dX, sig = _loop(tt, Xc, p, False, reference_values=(yr, yrd))
+        dX, _ = _loop(tt, Xc, p, False, reference_values=(yr, yrd))
         return dX[SLICES["x"].stop:]
 
     Xc0 = ca.vertcat(y, ca.SX.zeros(4), xc)

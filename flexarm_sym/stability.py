@@ -206,16 +206,17 @@ def certificate(s: Settings, q: float | None = None, optimise_q: bool = False) -
     c, sigma = s.controller.c, s.controller.sigma
     q_used = s.stability.q if q is None else q
     msgs = []
+    Q0 = np.eye(5) if s.stability.Q is None else np.array(s.stability.Q, float)
     if optimise_q:
-        Q_base = np.eye(5) if s.stability.Q is None else np.array(s.stability.Q, float)
-        P1, _ = lyapunov_numeric(A, Q_base / np.linalg.eigvalsh(Q_base).min())
+        # optimal_q works with lambda_min(Q) = q: normalise Q0 to lambda_min = 1, then undo it
+        lam0 = float(np.linalg.eigvalsh(Q0).min())
+        P1, _ = lyapunov_numeric(A, Q0 / lam0)
         q_best, C_best = optimal_q(P1, c, sigma)
         if q_best is None:
             msgs.append(f"no Q = q I gives C > 0 (best C = {C_best:.3g}): sigma_k > 1/2 + ||P||^2 and "
                         "lambda_min(Q) > 3 cannot hold together for these gains")
         else:
-            q_used = q_best / float(np.linalg.eigvalsh(Q_base).min())
-    Q0 = np.eye(5) if s.stability.Q is None else np.array(s.stability.Q, float)
+            q_used = q_best / lam0
     Q0_exact = sp.eye(5) if s.stability.Q is None else sp.Matrix([[rational(v) for v in r] for r in s.stability.Q])
     Q = q_used * Q0
     P, residual = lyapunov_numeric(A, Q)

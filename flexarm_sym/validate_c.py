@@ -14,7 +14,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .closed_loop import N_STATES, SLICES
+from .closed_loop import SLICES
 from .codegen import CFLAGS, ROLLOUT_STEPS, compile_shared, exported_functions
 from .errors import CodegenError
 from .parameters import parameter_vector
