@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from .closed_loop import SLICES
+from .flatness import reference_input
+from .parameters import parameter_vector
 from .simulation import SimulationResult
 
 SETTLE_S = 5.0  # the error statistics "after 5 s" exclude the start-up transient
@@ -18,9 +20,22 @@ def _max(a: np.ndarray) -> float | None:
     return float(np.max(np.abs(a))) if a.size else None
 
 
+def reference_voltage(settings, t: np.ndarray) -> np.ndarray:
+    """u*(t) of :func:`flexarm_sym.flatness.reference_input` on the grid t [V]."""
+    if not len(t):
+        return np.zeros(0)
+    f = reference_input().map(len(t))
+    return np.asarray(f(np.asarray(t)[None, :], np.tile(parameter_vector(settings)[:, None], len(t)))[1]).ravel()
+
+
 def summarise(r: SimulationResult) -> dict:
-    """Status, error statistics, actuator and Nussbaum extremes, observer errors, stats."""
+    """Status, error statistics, actuator and Nussbaum extremes, observer errors, stats.
+
+    ``max_abs_u_reference`` is max |u*| of the reference itself (the arm's exact-tracking
+    input, flatness.py): the yardstick for max_abs_v.
+    """
     sig = r.signals
+    u_star = reference_voltage(r.settings, r.t)
     e = sig["y"] - sig["y_r"] if len(r.t) else np.zeros(0)
     late = r.t >= SETTLE_S
     zeta = r.X[:, SLICES["zeta"].start] if len(r.t) else np.zeros(0)
@@ -36,6 +51,8 @@ def summarise(r: SimulationResult) -> dict:
         "max_abs_error_after_5s": _max(e[late]),
         "max_abs_v": _max(sig["v"]) if len(r.t) else None,
         "max_abs_v_after_0.1s": _max(sig["v"][r.t > 0.1]) if len(r.t) else None,
+        "max_abs_u_reference": _max(u_star),
+        "max_abs_u_reference_after_0.1s": _max(u_star[r.t > 0.1]),
         "zeta_final": float(zeta[-1]) if zeta.size else None,
         "max_abs_zeta": _max(zeta),
         "max_abs_estimation_error": [_max(est[:, i]) for i in range(5)],
