@@ -19,7 +19,7 @@ from .compensation import compensation
 from .control_law import adaptation_laws, control, virtual_laws
 from .dead_zone import dead_zone
 from .fuzzy import N_RULES, fuzzy_basis
-from .nussbaum import nussbaum
+from .nussbaum import control_direction, nussbaum
 from .observer import observer
 from .parameters import SymbolicParameters
 from .plant import _sym, chain_scaling, n_parameters, plant, pure_feedback
@@ -98,6 +98,9 @@ def _loop(t, X, p, true_model: bool, reference_values=None) -> tuple[ca.SX, dict
         v = ca.fmin(ca.fmax(v_cmd, -v_max), v_max)
         u = dead_zone()(v, p)
     u_obs = ca.if_else(P["observer.input_is_v"] > 0.5, v, u)
+    # The observer's input term assumes the input gain's sign; with input_direction =
+    # 'nussbaum' it takes the sign the control currently acts with instead.
+    u_obs = ca.if_else(P["observer.nussbaum_direction"] > 0.5, control_direction()(n_zeta), 1) * u_obs
 
     dx = plant()(x, u, p)
     dxh = observer()(xh, y, F, u_obs, p)

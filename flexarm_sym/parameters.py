@@ -35,6 +35,7 @@ def _entries(s: Settings):
         yield f"observer.k[{i}]", k
     yield "observer.input_is_v", float(o.input == "v")
     yield "observer.input_gain", o.input_gain
+    yield "observer.nussbaum_direction", float(o.input_direction == "nussbaum")
     yield "observer.unit_chain", float(o.scaling == "unit_chain")
     yield "observer.start_matched", float(o.start == "matched")
     for i, v in enumerate(c.c):

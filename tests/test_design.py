@@ -62,3 +62,31 @@ def test_voltage_limit_and_its_compensation(rng):
         cut = r.signals["v"][i] - r.signals["v_cmd"][i]
         expected = -s.controller.c[4] * w5 + s.observer.input_gain * cut
         assert dX[SLICES["w"]][4] == pytest.approx(expected, rel=1e-12, abs=1e-15)
+
+
+def test_observer_input_direction_follows_the_nussbaum_gain():
+    """With input_direction = 'nussbaum' the observer's input term is d(N) b u_obs,
+    d = N / max(|N|, 1): unchanged at zeta = 0 (N = 1), reversed at zeta = 2 (N = -e^4)."""
+    from flexarm_sym.nussbaum import control_direction
+    assert [float(control_direction()(n)) for n in (1.0, 0.5, 0.0, -0.25, -54.6)] == [1.0, 0.5, 0.0, -0.25, -1.0]
+    nominal = fa.designed_settings().replace({"observer.input_direction": "nominal"})
+    directed = fa.designed_settings()
+    assert directed.observer.input_direction == "nussbaum"
+    rng = np.random.default_rng(5)
+    X = rng.normal(size=len(fa.build_model(nominal).state_names))
+    xh5, u_f = SLICES["xh"].start + 4, SLICES["filtered"].start + 2
+    for zeta, sign in ((0.0, 1.0), (2.0, -1.0)):
+        X[SLICES["zeta"].start] = zeta
+        outs = []
+        for s in (nominal, directed):
+            m = fa.build_model(s)
+            outs.append((np.asarray(m.closed_loop(0.3, X, m.p)).ravel(),
+                         float(m.evaluate_signals([0.3], X[None, :])["u"][0])))
+        (d_nom, u), (d_dir, _) = outs
+        b = nominal.observer.input_gain
+        assert d_dir[xh5] - d_nom[xh5] == pytest.approx((sign - 1.0) * b * u, rel=1e-9, abs=1e-12)
+        tau = nominal.filter.tau
+        assert d_dir[u_f] - d_nom[u_f] == pytest.approx((sign - 1.0) * b * u / tau, rel=1e-9, abs=1e-12)
+        others = np.ones(len(X), bool)
+        others[[xh5, u_f]] = False
+        np.testing.assert_array_equal(d_dir[others], d_nom[others])
