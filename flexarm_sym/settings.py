@@ -66,6 +66,10 @@ class Observer:
         None, "1/s", "[design]", "poles of A(k); the gains follow by pole placement")
     input: str = _f("u", "-", "eq. (21)", "signal driving xh5: 'u' (dead-zone output, as printed) or 'v'")
     input_gain: float = _f(1.0, "chain units/V", "[design]", "nominal b multiplying u_obs in xh5' (paper: 1)")
+    input_direction: str = _f(
+        "nominal", "-", "[design]",
+        "'nominal' (paper: u_obs enters xh5' with the sign of input_gain) or 'nussbaum' "
+        "(with the control direction the Nussbaum gain currently applies)")
     scaling: str = _f("none", "-", "[design]", "'none' (paper) or 'unit_chain': observe s = T x")
     start: str = _f("given", "-", "[design]", "'given' (initial.xhat) or 'matched' (z2..z5 = 0 at t = 0)")
 
@@ -176,7 +180,8 @@ class Settings:
 _LENGTHS = {("observer", "k"): 5, ("observer", "poles"): 5, ("controller", "c"): 5,
             ("controller", "sigma"): 3, ("fuzzy", "centres"): 5, ("initial", "x"): 5,
             ("initial", "xhat"): 5}
-_CHOICES = {("observer", "input"): ("u", "v"), ("observer", "scaling"): ("none", "unit_chain"),
+_CHOICES = {("observer", "input"): ("u", "v"), ("observer", "input_direction"): ("nominal", "nussbaum"),
+            ("observer", "scaling"): ("none", "unit_chain"),
             ("observer", "start"): ("given", "matched"),
             ("controller", "consistent_init"): ("none", "rate", "rate_acceleration"),
             ("simulation", "integrator"): ("cvodes", "idas", "rk", "collocation")}
@@ -387,10 +392,13 @@ def designed_settings() -> Settings:
 DESIGNED_OVERRIDES: dict[str, Any] = {
     "observer.poles": [-10.0] * 5,
     "observer.scaling": "unit_chain",
+    "observer.input_direction": "nussbaum",
     "initial.xhat": [0.03, 0.01, 0.0, 0.0, 0.0],
     "controller.c": [3.0] * 5,
     "controller.omega_n": 60.0,
     "controller.nussbaum_gain": 1e-6,
+    "controller.v_max": 1e4,
+    "controller.limit_compensation": True,
     "reference.transition_rate": 3.0,
 }
 

@@ -125,14 +125,16 @@ def tier3_rollout(lib: Path, name: str = "designed", t_end: float = 20.0,
             "n_points": table[-1]["n_points"], "reference": ref.message}
 
 
-def tier4_controller(lib: Path, name: str = "designed", t_end: float = 5.0, dts=(1e-3, 5e-4, 2.5e-4)) -> dict:
+def tier4_controller(lib: Path, name: str = "designed", t_end: float = 5.0, dts=(1e-3, 5e-4, 2.5e-4),
+                     overrides: dict | None = None) -> dict:
     """The deployable controller step closed around the compiled plant step, against the rollout.
 
     The controller holds y and the reference over a step (it only has samples), so the two
-    agree to O(dt): the table shows the error shrinking with dt.
+    agree to O(dt): the table shows the error shrinking with dt. (While the voltage limit
+    is active the clipped v switches inside a step and the order drops.)
     """
     from .reference import reference
-    s = preset(name)
+    s = preset(name).replace(overrides or {})
     p = parameter_vector(s)
     ctrl = ca.external("flexarm_controller_step", str(lib))
     plant_step = ca.external("flexarm_plant_step", str(lib))
@@ -154,7 +156,8 @@ def tier4_controller(lib: Path, name: str = "designed", t_end: float = 5.0, dts=
             err = max(err, abs(x[0] - closed[k + 1, 0]))
         table.append({"dt": dt, "max_abs_error": float(err)})
     errs = [r["max_abs_error"] for r in table]
-    return {"passed": all(np.isfinite(errs)) and errs[-1] < errs[0], "preset": name, "t_end": t_end, "table": table,
+    return {"passed": all(np.isfinite(errs)) and errs[-1] < errs[0], "preset": name, "overrides": overrides or {},
+            "t_end": t_end, "table": table,
             "max_abs_error": errs[-1], "n_points": int(round(t_end / dts[-1]))}
 
 

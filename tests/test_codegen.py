@@ -1,6 +1,7 @@
 """Generated C: reproducible, compiles clean, equal to the CasADi VM, and to cvodes."""
 
 import json
+import math
 import shutil
 import subprocess
 from pathlib import Path
@@ -114,10 +115,18 @@ def test_example_survives_extreme_inputs_under_sanitizers(tmp_path):
 
 def test_tier4_controller_step_closed_around_the_plant(library):
     """Sampled controller (y and y_r held over a step) vs the closed-loop rollout: O(dt) agreement."""
-    r = tier4_controller(library, t_end=2.0, dts=(1e-3, 2.5e-4))
+    r = tier4_controller(library, t_end=2.0, dts=(1e-3, 2.5e-4), overrides={"controller.v_max": math.inf})
     errs = [row["max_abs_error"] for row in r["table"]]
     # a sample-and-hold controller converges at first order: dt / 4 should cut the error ~4x; ask for 2x
     assert errs[1] < errs[0] / 2 and errs[1] < 1e-4, r
+
+
+def test_tier4_with_the_voltage_limit_active(library):
+    """The designed preset clips v at 10 kV until ~1.3 s: the order drops, the error still shrinks."""
+    r = tier4_controller(library, t_end=2.0, dts=(1e-3, 2.5e-4))
+    errs = [row["max_abs_error"] for row in r["table"]]
+    # measured 7.7e-4 and 4.7e-4 rad: 1e-3 rad is 5 % of the 0.02-rad tracking target
+    assert r["passed"] and errs[1] < errs[0] and errs[1] < 1e-3, r
 
 
 @needs_gcc

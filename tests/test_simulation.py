@@ -120,3 +120,36 @@ def test_designed_preset_tracks_under_cvodes():
     e = r.signals["y"][late] - (np.sin(r.t[late]) - 1)     # against the paper's reference itself
     assert np.sqrt(np.mean(e**2)) <= 0.02 and np.abs(e).max() <= 0.05
     assert np.abs(r.X[late, 0] - r.signals["xh_physical"][late, 0]).max() <= 0.01
+    # the start is clipped at v_max = 10 kV (the reference alone needs 8.9 kV, test_flatness);
+    # in steady state the arm needs ~240 V and the loop uses at most ~413 V
+    assert np.abs(r.signals["v"]).max() <= s.controller.v_max
+    assert np.abs(r.signals["v"][late]).max() < 500.0
+
+
+SIGN_ROBUST = {"controller.c": [1.5] * 5, "observer.poles": [-7.0] * 5, "controller.nussbaum_gain": 3.0,
+               "controller.v_max": np.inf}
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_sign_robust_variant_tracks_with_either_actuator_direction(sign):
+    """One setting, both input directions: the Nussbaum gain finds the sign (zeta ends
+    past 1, N < 0, only when reversed). Measured RMS 0.036 / 0.037 rad over [5, 20] s;
+    0.05 rad leaves margin and still separates it from c = 1 (RMS 0.09 both ways)."""
+    s = fa.designed_settings().replace(SIGN_ROBUST | {"arm.input_gain_sign": sign})
+    r = fa.simulate(s)
+    assert r.success, r.message
+    late = r.t >= 5
+    e = r.signals["y"][late] - r.signals["y_r"][late]
+    assert np.sqrt(np.mean(e**2)) < 0.05
+    zeta_end = abs(r.X[-1, SLICES["zeta"].start])
+    assert (zeta_end > 1.0) == (sign < 0)
+    assert (r.signals["N"][late] < 0).all() == (sign < 0)
+
+
+def test_reversed_actuator_needs_the_nussbaum_directed_observer():
+    """Eq. (21) feeds u to the observer with the nominal sign: reversed, that observer is
+    wrong by 2 b u and the loop diverges although the controller's gain has turned."""
+    s = fa.designed_settings().replace(SIGN_ROBUST | {"arm.input_gain_sign": -1.0,
+                                                      "observer.input_direction": "nominal"})
+    r = fa.simulate(s, t_final=5.0)
+    assert r.status == "diverged" and _all_finite(r)

@@ -1,6 +1,7 @@
 """The certificate against constructions with a known answer."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -114,7 +115,8 @@ def test_no_bound_with_q_identity_and_a_feasible_variant_of_the_designed_preset(
     cert = certificate(fa.designed_settings())
     assert cert["C"] <= 0 and "no bound" in cert["message"]
     s = fa.designed_settings().replace({"observer.poles": [-1.5] * 5, "controller.sigma": [2500.0] * 3,
-                                        "simulation.integrator": "rk"})
+                                        "simulation.integrator": "rk", "controller.v_max": math.inf,
+                                        "controller.limit_compensation": False})
     cert = certificate(s, optimise_q=True)
     assert cert["C"] > 0 and cert["q"] > 3 and all(p["holds"] for p in cert["premises"].values())
     r = fa.simulate(s)
