@@ -65,7 +65,7 @@ def routh(coeffs) -> RouthResult:
     sign changes of the first column is the number of roots with Re > 0.
     """
     eps = sp.Symbol("eps", positive=True)
-    a = [sp.nsimplify(rational(c)) for c in coeffs]
+    a = [rational(c) for c in coeffs]   # exact as given: nsimplify would turn big rationals into radicals
     n = len(a) - 1
     rows = [a[0::2], a[1::2]]
     width = len(rows[0])

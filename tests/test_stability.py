@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 import sympy as sp
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import flexarm_sym as fa
@@ -37,6 +37,8 @@ def root_sets(draw):
 
 @settings(max_examples=60, deadline=None)
 @given(root_sets())
+# found by hypothesis: nsimplify had turned the table's rationals into radicals
+@example([3 * sp.I, -3 * sp.I, sp.Rational(-13, 4), sp.Rational(-13, 4), sp.Rational(-1, 3)])
 def test_routh_counts_right_half_plane_roots(roots):
     """Verdict and count from the table agree with roots known by construction (exact)."""
     coeffs = sp.Poly(sp.expand(sp.prod([sp.Symbol("s") - r for r in roots])), sp.Symbol("s")).all_coeffs()
