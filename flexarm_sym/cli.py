@@ -120,6 +120,50 @@ def cmd_audit(args) -> int:
     return 0
 
 
+def cmd_start_voltage(args) -> int:
+    from .planning import minimum_peak_voltage
+    from .summary import reference_voltage
+    s = settings_from_args(args)
+    for t_join in args.t_join:
+        if not (np.isfinite(t_join) and t_join > 0):
+            raise SettingsError(f"--t-join {t_join}: must be a finite time > 0 [s]")
+    if args.intervals < 1:
+        raise SettingsError(f"--intervals {args.intervals}: must be >= 1")
+    period = 2 * np.pi / s.reference.frequency
+    steady = float(np.max(np.abs(reference_voltage(s.replace({"reference.transition_rate": 0.0, "reference.join_time": 0.0}),
+                                                   np.linspace(0.0, period, 2001)))))
+    rows = [{"t_join": t, "least_peak_voltage": minimum_peak_voltage(s, t, args.intervals)["peak_voltage"]}
+            for t in args.t_join]
+    if args.json:
+        print(json.dumps({"steady_reference_voltage": steady, "rows": rows}, indent=2))
+        return 0
+    print(f"least max |u| [V] that brings the arm from initial.x = {list(s.initial.x)} onto y_r by t_join "
+          f"(multiple shooting, {args.intervals} intervals, IPOPT); following y_r afterwards needs {steady:.4g} V")
+    print("| t_join [s] | least peak voltage [V] |\n|---|---|")
+    for row in rows:
+        print(f"| {row['t_join']:g} | {row['least_peak_voltage']:.4g} |")
+    return 0
+
+
+def cmd_plan_reference(args) -> int:
+    from .planning import minimum_peak_voltage, plan_join
+    s = settings_from_args(args)
+    if not (np.isfinite(args.join_time) and args.join_time > 0):
+        raise SettingsError(f"--join-time {args.join_time}: must be a finite time > 0 [s]")
+    if args.points < 10:
+        raise SettingsError(f"--points {args.points}: must be >= 10")
+    plan = plan_join(s, args.join_time, args.points)
+    plan["least_peak_voltage_any_input"] = minimum_peak_voltage(s, args.join_time)["peak_voltage"]
+    if args.json:
+        print(json.dumps(plan, indent=2))
+        return 0
+    print(f"# join at T = {args.join_time:g} s: max |u*| = {plan['grid_peak_voltage']:.4g} V "
+          f"(no input at all can join by then with less than {plan['least_peak_voltage_any_input']:.4g} V)")
+    coeffs = ", ".join(repr(c) for c in plan["join_coefficients"])
+    print(f"[reference]\ntransition_rate = 0.0\njoin_time = {args.join_time!r}\njoin_coefficients = [{coeffs}]")
+    return 0
+
+
 def cmd_codegen(args) -> int:
     from .codegen import check, generate
     out = Path(args.out)
@@ -186,6 +230,19 @@ def build_parser() -> argparse.ArgumentParser:
     _settings_args(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_audit)
+    p = sub.add_parser("start-voltage", help="the least peak voltage with which the arm can join y_r by a time")
+    _settings_args(p)
+    p.add_argument("--t-join", type=float, nargs="+", default=[3.0, 4.0, 5.0, 8.0], metavar="T",
+                   help="join times [s] (default 3 4 5 8)")
+    p.add_argument("--intervals", type=int, default=200, help="piecewise-constant input intervals (default 200)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_start_voltage)
+    p = sub.add_parser("plan-reference", help="choose the join polynomial of y_r for the least peak voltage")
+    _settings_args(p)
+    p.add_argument("--join-time", type=float, default=5.0, metavar="T", help="join the sine at t = T [s] (default 5)")
+    p.add_argument("--points", type=int, default=400, help="grid points on [0, T] (default 400)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_plan_reference)
     p = sub.add_parser("codegen", help="generate flexarm.c / flexarm.h / manifest.json")
     p.add_argument("--out", default="generated", metavar="DIR")
     p.add_argument("--check", action="store_true", help="exit 1 naming the stale files if DIR differs")

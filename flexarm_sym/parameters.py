@@ -18,6 +18,7 @@ _SCALARS = [
     ("dead_zone", ["m_r", "m_l", "b_r", "b_l"]),
 ]
 _VECTORS = {"observer.k": 5, "controller.c": 5, "controller.sigma": 3, "fuzzy.centres": 5,
+            "reference.join_coefficients": 6,
             "initial.x": 5, "initial.xhat": 5}
 
 
@@ -50,8 +51,10 @@ def _entries(s: Settings):
         yield f"fuzzy.centres[{i}]", v
     yield "fuzzy.width", s.fuzzy.width
     yield "filter.tau", s.filter.tau
-    for key in ("amplitude", "frequency", "phase", "offset", "transition_rate"):
+    for key in ("amplitude", "frequency", "phase", "offset", "transition_rate", "join_time"):
         yield f"reference.{key}", getattr(s.reference, key)
+    for i, v in enumerate(s.reference.join_coefficients):
+        yield f"reference.join_coefficients[{i}]", v
     for i, v in enumerate(s.initial.x):
         yield f"initial.x[{i}]", v
     for i, v in enumerate(s.initial.xhat):

@@ -114,6 +114,12 @@ class Reference:
     phase: float = _f(0.0, "rad", "Section 5", "phase")
     offset: float = _f(-1.0, "rad", "Section 5", "offset")
     transition_rate: float = _f(0.0, "1/s", "[design]", "lambda > 0: start y_r at y(0), y'(0) and join the sine at rate lambda (paper: 0)")
+    join_time: float = _f(0.0, "s", "[design]",
+                          "T > 0: start y_r on the arm's state and join the sine exactly at t = T with a "
+                          "degree-17 polynomial (paper: 0)")
+    join_coefficients: tuple[float, ...] = _f(
+        (0.0,) * 6, "rad", "[design]",
+        "the join polynomial's 6 free Bernstein coefficients (flexarm plan-reference chooses them)")
 
 
 @dataclass(frozen=True)
@@ -136,6 +142,9 @@ class Simulation:
     zeta_limit: float = _f(20.0, "1", "[default]", "|zeta| past which the run is declared diverged (exp(zeta^2) overflows at 26.6)")
     state_limit: float = _f(1e12, "state units", "[default]", "|X_i| past which the run is declared diverged")
     max_steps: float = _f(2e6, "1", "[default]", "integrator steps after which the run is stopped as diverged")
+    fixed_step: float = _f(2.5e-4, "s", "[default]",
+                           "largest step of 'rk' and 'collocation' (the command filters' poles near "
+                           "-810 +- 392j at omega_n = 900 need steps below ~3e-3 s)")
 
 
 @dataclass(frozen=True)
@@ -178,7 +187,7 @@ class Settings:
 # --------------------------------------------------------------------------- coercion
 
 _LENGTHS = {("observer", "k"): 5, ("observer", "poles"): 5, ("controller", "c"): 5,
-            ("controller", "sigma"): 3, ("fuzzy", "centres"): 5, ("initial", "x"): 5,
+            ("controller", "sigma"): 3, ("reference", "join_coefficients"): 6, ("fuzzy", "centres"): 5, ("initial", "x"): 5,
             ("initial", "xhat"): 5}
 _CHOICES = {("observer", "input"): ("u", "v"), ("observer", "input_direction"): ("nominal", "nussbaum"),
             ("observer", "scaling"): ("none", "unit_chain"),
@@ -333,6 +342,13 @@ def validate(s: Settings) -> Settings:
     for key in ("amplitude", "frequency", "phase", "offset"):
         v = getattr(s.reference, key)
         _check(math.isfinite(v), f"reference.{key}", v, "finite")
+    ref = s.reference
+    _check(math.isfinite(ref.join_time) and ref.join_time >= 0, "reference.join_time", ref.join_time,
+           "a finite time >= 0 [s] (0 = off)")
+    _check(not (ref.join_time > 0 and ref.transition_rate > 0), "reference.join_time", ref.join_time,
+           "0 while reference.transition_rate > 0 (choose one transition)")
+    for i, v in enumerate(ref.join_coefficients):
+        _check(math.isfinite(v), f"reference.join_coefficients[{i}]", v, "finite")
     _check(math.isfinite(s.reference.transition_rate) and s.reference.transition_rate >= 0,
            "reference.transition_rate", s.reference.transition_rate, "a finite number >= 0 (0 = the paper's reference)")
     for key in ("x", "xhat"):
@@ -346,6 +362,8 @@ def validate(s: Settings) -> Settings:
     _check(0 < sim.zeta_limit <= 26, "simulation.zeta_limit", sim.zeta_limit, "in (0, 26] (exp(zeta^2) overflows past 26.6)")
     _check(sim.state_limit > 0, "simulation.state_limit", sim.state_limit, "> 0")
     _check(sim.max_steps >= 1, "simulation.max_steps", sim.max_steps, ">= 1")
+    _check(math.isfinite(sim.fixed_step) and sim.fixed_step > 0, "simulation.fixed_step", sim.fixed_step,
+           "a finite step > 0 [s] (an output interval takes ceil(dt_out / fixed_step) steps)")
     _check(math.isfinite(s.stability.q) and s.stability.q > 0, "stability.q", s.stability.q, "a finite number > 0")
     if s.stability.Q is not None:
         import numpy as np
@@ -367,7 +385,7 @@ def consistent_settings() -> Settings:
 
     L = Kt K / (J1 J2 N) = 0.08 H makes the unit-chain input gain 1; observer poles
     all at -5 (Hurwitz) and gamma = 1e-12 slow the Nussbaum argument: the paper's law
-    where its theorem's assumptions are true.
+    where its theorem's assumptions are true. Simulated with fixed-step RK4 at 1.25e-4 s.
     """
     from .design import premise_inductance
     s = Settings(preset="consistent")
@@ -375,6 +393,10 @@ def consistent_settings() -> Settings:
         "arm.L": premise_inductance(s.arm),
         "observer.poles": [-5.0] * 5,
         "controller.nussbaum_gain": 1e-12,
+        # CVODES gives up at 0.85 s (CV_TOO_MUCH_WORK: |v| ~ 1e9 V drives the fuzzy basis
+        # through one-hot switches); fixed-step RK4 is converged at this step (README).
+        "simulation.integrator": "rk",
+        "simulation.fixed_step": 1.25e-4,
     })
 
 
@@ -389,17 +411,23 @@ def designed_settings() -> Settings:
     return apply_overrides(s, DESIGNED_OVERRIDES | {"observer.input_gain": b, "controller.nominal_b": b})
 
 
+# The join coefficients are the output of `flexarm plan-reference --join-time 5` on this
+# preset (planning.plan_join: least max |u*| = 1.56 kV; tests/test_planning.py re-plans).
+DESIGNED_JOIN_COEFFICIENTS = (-0.16110172175778503, -0.0765097433447914, -0.14483719348665114,
+                              0.11614319580548507, -0.07035801996028625, 0.05794879926843653)
+
 DESIGNED_OVERRIDES: dict[str, Any] = {
-    "observer.poles": [-10.0] * 5,
+    "observer.poles": [-20.0] * 5,
     "observer.scaling": "unit_chain",
     "observer.input_direction": "nussbaum",
     "initial.xhat": [0.03, 0.01, 0.0, 0.0, 0.0],
-    "controller.c": [3.0] * 5,
+    "controller.c": [2.0] * 5,
     "controller.omega_n": 60.0,
     "controller.nussbaum_gain": 1e-6,
-    "controller.v_max": 1e4,
+    "controller.v_max": 3000.0,
     "controller.limit_compensation": True,
-    "reference.transition_rate": 3.0,
+    "reference.join_time": 5.0,
+    "reference.join_coefficients": list(DESIGNED_JOIN_COEFFICIENTS),
 }
 
 PRESETS = {"paper": paper_settings, "consistent": consistent_settings, "designed": designed_settings}

@@ -75,8 +75,7 @@ class _Integrators:
         if sim.integrator in ("cvodes", "idas"):
             return {"abstol": sim.atol, "reltol": sim.rtol, "max_num_steps": 20000,
                     "disable_internal_warnings": True, "show_eval_warnings": False}
-        # Fixed-step: the command filters' poles near -810 +- 392j need steps below ~3e-3 s.
-        steps = max(1, math.ceil(h / 2.5e-4))
+        steps = max(1, math.ceil(h / sim.fixed_step - 1e-9))
         opts: dict[str, Any] = {"number_of_finite_elements": steps, "show_eval_warnings": False}
         if sim.integrator == "collocation":
             opts["rootfinder"] = "fast_newton"

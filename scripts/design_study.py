@@ -1,10 +1,11 @@
 """Design study: from the paper's settings to the designed preset, one choice at a time.
 
-Runs each step with CasADi's cvodes over 20 s and prints (and writes to
+Runs each step with the preset's integrator (cvodes; the consistent preset: RK4) over 20 s and prints (and writes to
 scripts/design_study.md) RMS and max |y - y_r| over [5, 20] s against the paper's
 y_r = sin t - 1, the divergence time, max |v|, max |u*| (the input with which the arm
 follows that step's reference exactly, flatness.py: what any close tracker must deliver)
-and max |zeta|. Usage:
+and max |zeta|; then the least peak voltage with which the arm can join y_r at all
+(planning.py) for a few join times. Usage:
 
     python scripts/design_study.py [--out scripts/design_study.md]
 """
@@ -20,39 +21,57 @@ import numpy as np
 import flexarm_sym as fa
 from flexarm_sym.closed_loop import SLICES
 from flexarm_sym.design import unit_chain_input_gain
+from flexarm_sym.planning import minimum_peak_voltage
 from flexarm_sym.summary import reference_voltage
 
 B = unit_chain_input_gain(fa.paper_settings().arm)
 UNLIMITED = {"controller.v_max": math.inf, "controller.limit_compensation": False}
-SIGN_ROBUST = {"controller.c": [1.5] * 5, "observer.poles": [-7.0] * 5, "controller.nussbaum_gain": 3.0,
+# the steps before the planned reference: c = 3, poles -10, no join
+EARLY = UNLIMITED | {"reference.join_time": 0.0, "controller.c": [3.0] * 5, "observer.poles": [-10.0] * 5}
+EXPONENTIAL = EARLY | {"reference.transition_rate": 3.0}
+SIGN_ROBUST = {"controller.c": [2.2] * 5, "observer.poles": [-10.0] * 5, "controller.nussbaum_gain": 3.0,
                "controller.v_max": math.inf}
 STEPS = [
     ("paper", "paper", {}),
-    ("consistent (L = 0.08 H, poles -5, gamma = 1e-12)", "consistent", {}),
+    ("consistent (L = 0.08 H, poles -5, gamma = 1e-12), cvodes", "consistent", {"simulation.integrator": "cvodes"}),
+    ("consistent, RK4 at 1.25e-4 s (the preset)", "consistent", {}),
+    ("consistent, RK4 at 6.25e-5 s", "consistent", {"simulation.fixed_step": 6.25e-5}),
     ("Table 1 arm, Hurwitz poles -10, gamma = 1e-6", "paper", {"observer.poles": [-10.0] * 5,
                                                              "controller.nussbaum_gain": 1e-6}),
     ("+ unit-chain scaling, b in observer and control", "paper", {
         "observer.poles": [-10.0] * 5, "controller.nussbaum_gain": 1e-6, "observer.scaling": "unit_chain",
         "observer.input_gain": B, "controller.nominal_b": B}),
-    ("+ c = 3, omega_n = 60, xh(0) = x(0)", "designed", UNLIMITED | {"reference.transition_rate": 0.0}),
-    ("+ consistent_init = rate", "designed", UNLIMITED | {"reference.transition_rate": 0.0,
-                                                          "controller.consistent_init": "rate"}),
-    ("+ reference transition lambda = 3", "designed", UNLIMITED),
-    ("+ v_max = 10 kV with limit compensation (designed preset)", "designed", {}),
-    ("designed, v_max = 7 kV", "designed", {"controller.v_max": 7000.0}),
-    ("designed, v_max = 10 kV without limit compensation", "designed", {"controller.limit_compensation": False}),
-    ("designed, lambda = 1.5 (u* 2.7 kV), v_max = 5 kV", "designed", {"reference.transition_rate": 1.5,
-                                                                     "controller.v_max": 5000.0}),
-    ("designed, lambda = 1 (joins the sine too late)", "designed", UNLIMITED | {"reference.transition_rate": 1.0}),
-    ("designed, unlimited, omega_n = 100", "designed", UNLIMITED | {"controller.omega_n": 100.0}),
-    ("designed, unlimited, omega_n = 40", "designed", UNLIMITED | {"controller.omega_n": 40.0}),
+    ("+ c = 3, omega_n = 60, xh(0) = x(0)", "designed", EARLY),
+    ("+ consistent_init = rate", "designed", EARLY | {"controller.consistent_init": "rate"}),
+    ("+ exponential transition lambda = 3", "designed", EXPONENTIAL),
+    ("+ v_max = 10 kV with limit compensation", "designed", EXPONENTIAL | {
+        "controller.v_max": 1e4, "controller.limit_compensation": True}),
+    ("  same, v_max = 7 kV", "designed", EXPONENTIAL | {"controller.v_max": 7e3, "controller.limit_compensation": True}),
+    ("  same, 10 kV without limit compensation", "designed", EXPONENTIAL | {"controller.v_max": 1e4}),
+    ("  lambda = 1 (joins the sine too late)", "designed", EARLY | {"reference.transition_rate": 1.0}),
+    ("  lambda = 1.5, v_max = 5 kV", "designed", EARLY | {
+        "reference.transition_rate": 1.5, "controller.v_max": 5e3, "controller.limit_compensation": True}),
+    ("+ planned join at 5 s instead (unlimited)", "designed", UNLIMITED | {"controller.c": [3.0] * 5,
+                                                                         "observer.poles": [-10.0] * 5}),
+    ("  same, v_max = 5 kV", "designed", {"controller.c": [3.0] * 5, "observer.poles": [-10.0] * 5,
+                                          "controller.v_max": 5e3}),
+    ("  same, v_max = 3 kV", "designed", {"controller.c": [3.0] * 5, "observer.poles": [-10.0] * 5}),
+    ("+ c = 2, observer poles -20, v_max = 3 kV (designed preset)", "designed", {}),
+    ("designed, v_max = 2.5 kV", "designed", {"controller.v_max": 2500.0}),
+    ("designed, v_max = 2 kV", "designed", {"controller.v_max": 2000.0}),
+    ("designed, unlimited", "designed", UNLIMITED),
+    ("designed, omega_n = 50", "designed", {"controller.omega_n": 50.0}),
+    ("designed, omega_n = 70", "designed", {"controller.omega_n": 70.0}),
     ("designed, actuator reversed", "designed", {"arm.input_gain_sign": -1.0}),
-    ("sign-robust variant (c = 1.5, poles -7, gamma = 3, unlimited)", "designed", SIGN_ROBUST),
+    ("designed, actuator reversed, gamma = 3", "designed", {"arm.input_gain_sign": -1.0,
+                                                            "controller.nussbaum_gain": 3.0}),
+    ("designed, gamma = 3 (zeta crosses the negative lobe)", "designed", {"controller.nussbaum_gain": 3.0}),
+    ("sign-robust variant (c = 2.2, poles -10, gamma = 3, unlimited)", "designed", SIGN_ROBUST),
     ("sign-robust variant, actuator reversed", "designed", SIGN_ROBUST | {"arm.input_gain_sign": -1.0}),
     ("sign-robust, reversed, observer direction nominal (eq. 21)", "designed", SIGN_ROBUST | {
         "arm.input_gain_sign": -1.0, "observer.input_direction": "nominal"}),
-    ("sign-robust, reversed, v_max = 10 kV", "designed", SIGN_ROBUST | {
-        "arm.input_gain_sign": -1.0, "controller.v_max": 1e4}),
+    ("sign-robust, reversed, v_max = 30 kV", "designed", SIGN_ROBUST | {
+        "arm.input_gain_sign": -1.0, "controller.v_max": 3e4}),
 ]
 
 
@@ -80,7 +99,14 @@ def main() -> None:
     for label, name, ov in STEPS:
         lines.append("| " + " | ".join(row(label, name, ov)) + " |")
         print(lines[-1], flush=True)
-    Path(args.out).write_text("# Design study (cvodes, 20 s; e against y_r = sin t - 1)\n\n" + "\n".join(lines) + "\n")
+    bound = ["| join by t [s] | least peak voltage [V] |", "|---|---|"]
+    for t_join in (3.0, 4.0, 5.0, 8.0, 10.0):
+        bound.append(f"| {t_join:g} | {minimum_peak_voltage(fa.designed_settings(), t_join)['peak_voltage']:.4g} |")
+        print(bound[-1], flush=True)
+    Path(args.out).write_text(
+        "# Design study (20 s; e against y_r = sin t - 1)\n\n" + "\n".join(lines) + "\n\n"
+        "## Least peak voltage that brings the arm from x(0) onto y_r = sin t - 1 by t (flexarm start-voltage)\n\n"
+        + "\n".join(bound) + "\n")
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ import pytest
 from flexarm_sym.cli import main
 
 SUMMARY_KEYS = {"status", "message", "t_end", "rms_error", "rms_error_after_5s", "max_abs_error_after_5s",
-                "max_abs_v", "zeta_final", "max_abs_zeta", "max_abs_estimation_error", "integrator", "stats",
+                "max_abs_v", "max_abs_u_reference", "zeta_final", "max_abs_zeta", "max_abs_estimation_error", "integrator", "stats",
                 "wall_s"}
 
 
@@ -40,3 +40,7 @@ def test_reproduce_writes_figures_and_report(tmp_path):
         assert (tmp_path / "paper" / name).stat().st_size > 5000
     report = (tmp_path / "report.md").read_text()
     assert all(f"paper/{name}" in report for name in names) and "diverged at t =" in report
+    assert "max abs u* of y_r [V]" in report
+    summary = json.loads((tmp_path / "paper" / "summary.json").read_text())
+    # the paper's sine from its start: the arm would need ~232 V to follow it exactly (test_flatness)
+    assert 200 < summary["run"]["max_abs_u_reference"] < 260

@@ -27,7 +27,7 @@ def test_symbolic_chain_scaling_matches_the_numeric_one():
 
 @pytest.mark.parametrize("lam", [1.0, 3.0])
 def test_reference_transition_starts_on_the_arm_and_joins_the_sine(lam):
-    s = fa.designed_settings().replace({"reference.transition_rate": lam})
+    s = fa.designed_settings().replace({"reference.transition_rate": lam, "reference.join_time": 0.0})
     p = fa.parameter_vector(s)
     t = ca.SX.sym("t")
     y = reference()(t, p)[0]
@@ -90,3 +90,21 @@ def test_observer_input_direction_follows_the_nussbaum_gain():
         others = np.ones(len(X), bool)
         others[[xh5, u_f]] = False
         np.testing.assert_array_equal(d_dir[others], d_nom[others])
+
+
+def test_reference_join_matches_the_arm_at_zero_and_is_the_sine_from_the_join_time():
+    """reference.join_time = T: y_r^(k)(0) = (x1(0), x2(0), 0, 0, 0, 0) and y_r = sin t - 1 from T on,
+    with y_r C^5 across T (the derivatives just before and after T agree)."""
+    from flexarm_sym.flatness import reference_derivatives
+    s = fa.designed_settings()
+    assert s.reference.join_time == 5.0
+    p = fa.parameter_vector(s)
+    Y = lambda t: np.asarray(reference_derivatives()(t, p)).ravel()  # noqa: E731
+    np.testing.assert_allclose(Y(0.0), [s.initial.x[0], s.initial.x[1], 0, 0, 0, 0], atol=1e-12)
+    for t in (5.0, 7.3, 19.0):
+        sine = [np.sin(t + k * np.pi / 2) for k in range(6)]
+        sine[0] -= 1
+        np.testing.assert_allclose(Y(t), sine, atol=1e-12)
+    np.testing.assert_allclose(Y(5.0 - 1e-7), Y(5.0), atol=1e-5)
+    with pytest.raises(fa.SettingsError, match="choose one transition"):
+        s.replace({"reference.transition_rate": 1.0})

@@ -28,7 +28,7 @@ def _open_loop_error(s, scale=1.0, t_final=3.0):
 
 @pytest.mark.parametrize("name,lam", [("designed", 3.0), ("designed", 0.0), ("paper", 0.0)])
 def test_the_arm_follows_the_reference_with_the_flat_input(name, lam):
-    s = fa.preset(name).replace({"reference.transition_rate": lam})
+    s = fa.preset(name).replace({"reference.transition_rate": lam, "reference.join_time": 0.0})
     # cvodes at rtol 1e-11 over 3 s of a lightly damped arm: 1e-7 rad leaves two decades of
     # margin over the integration error and is 4 decades below the 1 % check below.
     assert _open_loop_error(s) < 1e-7

@@ -43,9 +43,11 @@ def test_two_integrators_agree(other):
     """cvodes against idas (another BDF code) and fixed-step RK4 on 0.3 s of the designed loop.
 
     Tolerance: cvodes and idas at rtol 1e-8 agree to ~1e-6 relative on the plant state;
-    RK4 with 2.5e-4 s steps has an O(h^4) error of the same order.
+    RK4 with 2.5e-4 s steps has an O(h^4) error of the same order. The voltage limit is
+    lifted: its kinks in the first 0.3 s cost RK4 its order (5e-4 relative with it).
     """
-    s = fa.designed_settings().replace({"simulation.rtol": 1e-8, "simulation.atol": 1e-10})
+    s = fa.designed_settings().replace({"simulation.rtol": 1e-8, "simulation.atol": 1e-10,
+                                        "controller.v_max": np.inf})
     m = fa.build_model(s)
     ref = fa.simulate(s, model=m, t_final=0.3)
     alt = fa.simulate(s.replace({"simulation.integrator": other}), model=m, t_final=0.3)
@@ -120,27 +122,29 @@ def test_designed_preset_tracks_under_cvodes():
     e = r.signals["y"][late] - (np.sin(r.t[late]) - 1)     # against the paper's reference itself
     assert np.sqrt(np.mean(e**2)) <= 0.02 and np.abs(e).max() <= 0.05
     assert np.abs(r.X[late, 0] - r.signals["xh_physical"][late, 0]).max() <= 0.01
-    # the start is clipped at v_max = 10 kV (the reference alone needs 8.9 kV, test_flatness);
-    # in steady state the arm needs ~240 V and the loop uses at most ~413 V
+    # |v| <= v_max = 3 kV, clipped only in the first 0.3 s (the planned reference needs
+    # 1.56 kV, test_planning); from 6 s on the arm needs ~240 V and the loop uses < 400 V
     assert np.abs(r.signals["v"]).max() <= s.controller.v_max
-    assert np.abs(r.signals["v"][late]).max() < 500.0
+    clipped = np.abs(r.signals["v"]) >= 0.999 * s.controller.v_max
+    assert clipped.any() and r.t[clipped].max() < 0.5
+    assert np.abs(r.signals["v"][r.t >= 6]).max() < 400.0
 
 
-SIGN_ROBUST = {"controller.c": [1.5] * 5, "observer.poles": [-7.0] * 5, "controller.nussbaum_gain": 3.0,
+SIGN_ROBUST = {"controller.c": [2.2] * 5, "observer.poles": [-10.0] * 5, "controller.nussbaum_gain": 3.0,
                "controller.v_max": np.inf}
 
 
 @pytest.mark.parametrize("sign", [1.0, -1.0])
 def test_sign_robust_variant_tracks_with_either_actuator_direction(sign):
-    """One setting, both input directions: the Nussbaum gain finds the sign (zeta ends
-    past 1, N < 0, only when reversed). Measured RMS 0.036 / 0.037 rad over [5, 20] s;
-    0.05 rad leaves margin and still separates it from c = 1 (RMS 0.09 both ways)."""
+    """One setting, both input directions, issue 3's tracking targets: the Nussbaum gain
+    finds the sign (zeta ends past 1, N < 0, only when reversed). Measured RMS 0.0154 /
+    0.0155 rad and max 0.022 rad over [5, 20] s, against the targets 0.02 and 0.05."""
     s = fa.designed_settings().replace(SIGN_ROBUST | {"arm.input_gain_sign": sign})
     r = fa.simulate(s)
     assert r.success, r.message
     late = r.t >= 5
-    e = r.signals["y"][late] - r.signals["y_r"][late]
-    assert np.sqrt(np.mean(e**2)) < 0.05
+    e = r.signals["y"][late] - (np.sin(r.t[late]) - 1)
+    assert np.sqrt(np.mean(e**2)) <= 0.02 and np.abs(e).max() <= 0.05
     zeta_end = abs(r.X[-1, SLICES["zeta"].start])
     assert (zeta_end > 1.0) == (sign < 0)
     assert (r.signals["N"][late] < 0).all() == (sign < 0)
@@ -153,3 +157,33 @@ def test_reversed_actuator_needs_the_nussbaum_directed_observer():
                                                       "observer.input_direction": "nominal"})
     r = fa.simulate(s, t_final=5.0)
     assert r.status == "diverged" and _all_finite(r)
+
+
+def test_consistent_preset_tracks_and_its_rk4_solution_is_converged():
+    """Where the paper's premise Kt K = J1 J2 N L holds, its own gains track sin t - 1
+    (issue 3, item 7, measured independently: RMS 8e-4, max 1.7e-3 rad). Halving the
+    RK4 step changes y by 2.2e-4 rad (4th order); 1e-3 rad bounds that with margin."""
+    s = fa.consistent_settings()
+    assert s.simulation.integrator == "rk"
+    a = fa.simulate(s)
+    b = fa.simulate(s.replace({"simulation.fixed_step": s.simulation.fixed_step / 2}))
+    assert a.success and b.success
+    late = a.t >= 5
+    e = a.signals["y"][late] - a.signals["y_r"][late]
+    assert np.sqrt(np.mean(e**2)) < 2e-3 and np.abs(e).max() < 5e-3
+    assert np.abs(a.X[:, 0] - b.X[:, 0]).max() < 1e-3
+
+
+def test_fixed_step_setting_is_the_rk4_step():
+    """One output interval of 'rk' with fixed_step h equals ceil(dt_out / h) classical RK4 steps."""
+    s = fa.designed_settings().replace({"simulation.integrator": "rk", "simulation.dt_out": 1e-3,
+                                        "simulation.fixed_step": 5e-4})
+    r = fa.simulate(s, t_final=1e-3)
+    m = fa.build_model(s)
+    f = lambda t, x: np.asarray(m.closed_loop(t, x, m.p)).ravel()  # noqa: E731
+    x, h = m.initial_state.copy(), 5e-4
+    for k in range(2):
+        t = k * h
+        k1 = f(t, x); k2 = f(t + h / 2, x + h / 2 * k1); k3 = f(t + h / 2, x + h / 2 * k2); k4 = f(t + h, x + h * k3)  # noqa: E702
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    np.testing.assert_allclose(r.X[-1], x, rtol=1e-9, atol=1e-12)
