@@ -187,3 +187,9 @@ def test_fixed_step_setting_is_the_rk4_step():
         k1 = f(t, x); k2 = f(t + h / 2, x + h / 2 * k1); k3 = f(t + h / 2, x + h / 2 * k2); k4 = f(t + h, x + h * k3)  # noqa: E702
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     np.testing.assert_allclose(r.X[-1], x, rtol=1e-9, atol=1e-12)
+
+
+def test_shipped_sign_robust_file_is_the_tested_variant():
+    from pathlib import Path
+    s = fa.load_settings(Path(__file__).parents[1] / "scripts" / "sign_robust.toml")
+    assert s == fa.designed_settings().replace(SIGN_ROBUST)
