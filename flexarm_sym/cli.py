@@ -121,17 +121,14 @@ def cmd_audit(args) -> int:
 
 
 def cmd_start_voltage(args) -> int:
-    from .planning import minimum_peak_voltage
-    from .summary import reference_voltage
+    from .planning import minimum_peak_voltage, sine_voltage
     s = settings_from_args(args)
     for t_join in args.t_join:
         if not (np.isfinite(t_join) and t_join > 0):
             raise SettingsError(f"--t-join {t_join}: must be a finite time > 0 [s]")
     if args.intervals < 1:
         raise SettingsError(f"--intervals {args.intervals}: must be >= 1")
-    period = 2 * np.pi / s.reference.frequency
-    steady = float(np.max(np.abs(reference_voltage(s.replace({"reference.transition_rate": 0.0, "reference.join_time": 0.0}),
-                                                   np.linspace(0.0, period, 2001)))))
+    steady = sine_voltage(s)
     rows = [{"t_join": t, "least_peak_voltage": minimum_peak_voltage(s, t, args.intervals)["peak_voltage"]}
             for t in args.t_join]
     if args.json:

@@ -20,6 +20,7 @@ import casadi as ca
 from .closed_loop import N_STATES, SIGNAL_NAMES, SLICES, _loop, build_functions, state_names
 from .errors import CodegenError
 from .parameters import parameter_names
+from .rk4 import rk4
 
 ROLLOUT_STEPS = 1000          # steps per flexarm_rollout call (a loop in C, never unrolled)
 N_CONTROLLER = N_STATES - SLICES["x"].stop
@@ -30,14 +31,6 @@ GENERATED = ["flexarm.c", "flexarm.h"]
 PARAMS = ["params_paper.txt", "params_designed.txt"]
 
 
-def _rk4(f, t, x, dt):
-    k1 = f(t, x)
-    k2 = f(t + dt / 2, x + dt / 2 * k1)
-    k3 = f(t + dt / 2, x + dt / 2 * k2)
-    k4 = f(t + dt, x + dt * k3)
-    return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-
-
 @lru_cache(maxsize=None)
 def exported_functions() -> list[ca.Function]:
     """The Functions compiled into flexarm.c, in a fixed order."""
@@ -45,7 +38,7 @@ def exported_functions() -> list[ca.Function]:
     n_p = len(parameter_names())
     t, X, p, dt = ca.SX.sym("t"), ca.SX.sym("X", N_STATES), ca.SX.sym("p", n_p), ca.SX.sym("dt")
     closed = ca.Function("flexarm_closed_loop", [t, X, p], [f["closed_loop"](t, X, p)], ["t", "X", "p"], ["dX"])
-    step_expr = _rk4(lambda tt, xx: f["closed_loop"](tt, xx, p), t, X, dt)
+    step_expr = rk4(lambda tt, xx: f["closed_loop"](tt, xx, p), t, X, dt)
     step = ca.Function("flexarm_rk4_step", [t, X, p, dt], [step_expr], ["t", "X", "p", "dt"], ["X_next"])
 
     tX = ca.SX.sym("tX", N_STATES + 1)
@@ -67,7 +60,7 @@ def exported_functions() -> list[ca.Function]:
 
     Xc0 = ca.vertcat(y, ca.SX.zeros(4), xc)
     _, sig0 = _loop(t, Xc0, p, False, reference_values=(yr, yrd))
-    xc_next = _rk4(ctrl_rhs, t, xc, dt)
+    xc_next = rk4(ctrl_rhs, t, xc, dt)
     controller = ca.Function("flexarm_controller_step", [t, y, yr, yrd, xc, p, dt], [sig0["v"], xc_next],
                              ["t", "y", "y_r", "y_r_dot", "xc", "p", "dt"], ["v", "xc_next"])
     # The plant alone, RK4 with the voltage held over the step (for closing the controller around it).
@@ -75,7 +68,7 @@ def exported_functions() -> list[ca.Function]:
     from .plant import plant
     xp, vin = ca.SX.sym("x", 5), ca.SX.sym("v")
     u_held = dead_zone()(vin, p)
-    plant_next = _rk4(lambda tt, xx: plant()(xx, u_held, p), t, xp, dt)
+    plant_next = rk4(lambda tt, xx: plant()(xx, u_held, p), t, xp, dt)
     plant_step = ca.Function("flexarm_plant_step", [t, xp, vin, p, dt], [plant_next], ["t", "x", "v", "p", "dt"],
                              ["x_next"])
     init = ca.Function("flexarm_initial_state", [p], [f["initial_state"](p)], ["p"], ["X0"])

@@ -19,8 +19,11 @@ import numpy as np
 
 from .errors import DesignError
 from .flatness import reference_input
-from .parameters import parameter_vector
+from .parameters import parameter_names, parameter_vector
 from .plant import plant
+from .reference import JOIN_FREE
+from .rk4 import rk4
+from .summary import reference_voltage
 
 
 def _rk4_plant() -> ca.Function:
@@ -28,11 +31,27 @@ def _rk4_plant() -> ca.Function:
     f = plant()
     x, u, h = ca.SX.sym("x", 5), ca.SX.sym("u"), ca.SX.sym("h")
     p = ca.SX.sym("p", f.size1_in(2))
-    k1 = f(x, u, p)
-    k2 = f(x + h / 2 * k1, u, p)
-    k3 = f(x + h / 2 * k2, u, p)
-    k4 = f(x + h * k3, u, p)
-    return ca.Function("rk4_plant", [x, u, p, h], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+    return ca.Function("rk4_plant", [x, u, p, h], [rk4(lambda _, xx: f(xx, u, p), 0, x, h)])
+
+
+def paper_reference(settings):
+    """``settings`` with both reference transitions off: y_r is the paper's sine itself."""
+    return settings.replace({"reference.transition_rate": 0.0, "reference.join_time": 0.0})
+
+
+def sine_voltage(settings, samples: int = 2001) -> float:
+    """max |u*| over one period of the paper's sine [V]: what following it needs after a join."""
+    period = 2 * np.pi / settings.reference.frequency
+    return float(np.max(np.abs(reference_voltage(paper_reference(settings), np.linspace(0.0, period, samples)))))
+
+
+def _solve(opti: ca.Opti, what: str, max_iter: int):
+    """Solve with IPOPT, silently; a failure is one DesignError line naming ``what``."""
+    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes", "max_iter": max_iter})
+    try:
+        return opti.solve()
+    except RuntimeError as exc:
+        raise DesignError(f"{what}: IPOPT found no solution ({exc})") from None
 
 
 def minimum_peak_voltage(settings, t_join: float, intervals: int = 200) -> dict:
@@ -41,7 +60,7 @@ def minimum_peak_voltage(settings, t_join: float, intervals: int = 200) -> dict:
     The reference is the paper's (transition off), x0 is ``initial.x``, the arm and its
     input sign come from ``settings``. Raises DesignError if IPOPT finds no solution.
     """
-    s = settings.replace({"reference.transition_rate": 0.0, "reference.join_time": 0.0})
+    s = paper_reference(settings)
     p = parameter_vector(s)
     x_target = np.asarray(reference_input()(t_join, p)[0]).ravel()
     step = _rk4_plant()
@@ -60,11 +79,7 @@ def minimum_peak_voltage(settings, t_join: float, intervals: int = 200) -> dict:
     for i in range(5):
         opti.set_initial(X[i, :], np.linspace(s.initial.x[i], x_target[i], intervals + 1))
     opti.set_initial(peak, 1e3)
-    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes", "max_iter": 500})
-    try:
-        sol = opti.solve()
-    except RuntimeError as exc:
-        raise DesignError(f"minimum_peak_voltage(t_join = {t_join}): IPOPT found no solution ({exc})") from None
+    sol = _solve(opti, f"minimum_peak_voltage(t_join = {t_join})", max_iter=500)
     t = np.linspace(0.0, t_join, intervals + 1)
     return {"t_join": t_join, "peak_voltage": float(sol.value(peak)), "t": t,
             "u": np.atleast_1d(sol.value(U)), "x": np.asarray(sol.value(X)), "x_target": x_target,
@@ -80,11 +95,8 @@ def plan_join(settings, join_time: float, points: int = 400) -> dict:
     Returns ``{"join_coefficients", "peak_voltage", "grid_peak_voltage"}`` (the peak on a
     grid 10x finer than the one optimised on).
     """
-    from .parameters import parameter_names
-    from .reference import JOIN_FREE
     s = settings.replace({"reference.transition_rate": 0.0, "reference.join_time": join_time})
-    names = parameter_names()
-    first = names.index("reference.join_coefficients[0]")
+    first = parameter_names().index("reference.join_coefficients[0]")
     p0 = parameter_vector(s)
     opti = ca.Opti()
     c = opti.variable(JOIN_FREE)
@@ -96,14 +108,9 @@ def plan_join(settings, join_time: float, points: int = 400) -> dict:
     opti.subject_to(opti.bounded(-peak, u, peak))
     opti.set_initial(c, np.asarray(s.reference.join_coefficients))
     opti.set_initial(peak, 1e4)
-    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes", "max_iter": 1000})
-    try:
-        sol = opti.solve()
-    except RuntimeError as exc:
-        raise DesignError(f"plan_join(join_time = {join_time}): IPOPT found no solution ({exc})") from None
+    sol = _solve(opti, f"plan_join(join_time = {join_time})", max_iter=1000)
     coeffs = [float(v) for v in np.atleast_1d(sol.value(c))]
     planned = s.replace({"reference.join_coefficients": coeffs})
     fine = np.linspace(0.0, join_time, 10 * points)
-    from .summary import reference_voltage
     return {"join_time": join_time, "join_coefficients": coeffs, "peak_voltage": float(sol.value(peak)),
             "grid_peak_voltage": float(np.max(np.abs(reference_voltage(planned, fine))))}

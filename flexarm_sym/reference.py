@@ -27,13 +27,13 @@ def _arm_and_base_derivatives(P):
     return arm_k, base_k
 
 
-def join_offset(t, p, free=None):
+def join_offset(t, p):
     """delta(t) of the polynomial join: y_r = sine + delta, delta = 0 for t >= T.
 
     delta(t) = sum_j c_j B_j,17(t / T) (Bernstein basis) on [0, T]. c_0..c_5 make
     y_r^(k)(0) equal the arm's (x1(0), x2(0), 0, 0, 0, 0), c_12..c_17 = 0 make delta and
     its first five derivatives vanish at T, so y_r is C^5 and is the paper's sine from T
-    on; c_6..c_11 are free (``reference.join_coefficients``, or ``free`` for the planner).
+    on; c_6..c_11 are free (``reference.join_coefficients``; planning.plan_join chooses them).
     """
     P = SymbolicParameters(p)
     arm_k, base_k = _arm_and_base_derivatives(P)
@@ -45,7 +45,7 @@ def join_offset(t, p, free=None):
         # d^k/ds^k at s = 0 of sum c_j B_j,n(s) = n!/(n-k)! sum_i (-1)^(k-i) C(k,i) c_i
         target = T**k * (arm_k[k] - base_k[k]) * math.factorial(n - k) / math.factorial(n)
         c.append(target - sum((-1) ** (k - i) * math.comb(k, i) * c[i] for i in range(k)))
-    c += list(P.vector("reference.join_coefficients")) if free is None else [free[i] for i in range(JOIN_FREE)]
+    c += list(P.vector("reference.join_coefficients"))
     c += [0] * (TRANSITION_ORDER + 1)
     s = ca.fmin(t / T, 1)   # t >= 0; no fmax, whose derivative at a tie (t = 0) is halved
     poly = sum(c[j] * math.comb(n, j) * s**j * (1 - s) ** (n - j) for j in range(n + 1))

@@ -75,6 +75,7 @@ class _Integrators:
         if sim.integrator in ("cvodes", "idas"):
             return {"abstol": sim.atol, "reltol": sim.rtol, "max_num_steps": 20000,
                     "disable_internal_warnings": True, "show_eval_warnings": False}
+        # the 1e-9 keeps a float quotient such as 1e-3 / 5e-4 = 2.0000000000000004 from adding a step
         steps = max(1, math.ceil(h / sim.fixed_step - 1e-9))
         opts: dict[str, Any] = {"number_of_finite_elements": steps, "show_eval_warnings": False}
         if sim.integrator == "collocation":
