@@ -51,6 +51,11 @@ class _Budget(Exception):
     """The run used up simulation.max_steps."""
 
 
+def _budget_reason(sim) -> str:
+    return (f"the integrator took more than simulation.max_steps = {sim.max_steps:g} steps "
+            "(the loop is too stiff or too fast to follow)")
+
+
 class _Integrators:
     """Integrators of one step length h, reused across output intervals.
 
@@ -179,8 +184,7 @@ def simulate(settings: Settings, model: Model | None = None, t_final: float | No
             rows, bad = None, (0, None)
         except _Budget:
             status, t_div = "diverged", ts[-1]
-            message = (f"diverged at t = {t_div:.6g} s: the integrator took more than simulation.max_steps = "
-                       f"{sim.max_steps:g} steps (the loop is too stiff or too fast to follow)")
+            message = f"diverged at t = {t_div:.6g} s: {_budget_reason(sim)}"
             break
         if bad is None:
             ts.extend(t0 + h * (np.arange(n) + 1))
@@ -191,8 +195,7 @@ def simulate(settings: Settings, model: Model | None = None, t_final: float | No
         try:
             failure = march(t0, x, h, n, 0)
         except _Budget:
-            failure = (f"the integrator took more than simulation.max_steps = {sim.max_steps:g} steps "
-                       "(the loop is too stiff or too fast to follow)", ts[-1])
+            failure = (_budget_reason(sim), ts[-1])
         if failure is None:
             k += n
             continue

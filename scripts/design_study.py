@@ -29,8 +29,7 @@ UNLIMITED = {"controller.v_max": math.inf, "controller.limit_compensation": Fals
 # the steps before the planned reference: c = 3, poles -10, no join
 EARLY = UNLIMITED | {"reference.join_time": 0.0, "controller.c": [3.0] * 5, "observer.poles": [-10.0] * 5}
 EXPONENTIAL = EARLY | {"reference.transition_rate": 3.0}
-SIGN_ROBUST = {"controller.c": [2.2] * 5, "observer.poles": [-10.0] * 5, "controller.nussbaum_gain": 3.0,
-               "controller.v_max": math.inf}
+SIGN_ROBUST = str(Path(__file__).with_name("sign_robust.toml"))   # the shipped variant, not a copy of it
 STEPS = [
     ("paper", "paper", {}),
     ("consistent (L = 0.08 H, poles -5, gamma = 1e-12), cvodes", "consistent", {"simulation.integrator": "cvodes"}),
@@ -66,17 +65,17 @@ STEPS = [
     ("designed, actuator reversed, gamma = 3", "designed", {"arm.input_gain_sign": -1.0,
                                                             "controller.nussbaum_gain": 3.0}),
     ("designed, gamma = 3 (zeta crosses the negative lobe)", "designed", {"controller.nussbaum_gain": 3.0}),
-    ("sign-robust variant (c = 2.2, poles -10, gamma = 3, unlimited)", "designed", SIGN_ROBUST),
-    ("sign-robust variant, actuator reversed", "designed", SIGN_ROBUST | {"arm.input_gain_sign": -1.0}),
-    ("sign-robust, reversed, observer direction nominal (eq. 21)", "designed", SIGN_ROBUST | {
+    ("sign-robust variant (c = 2.2, poles -10, gamma = 3, unlimited)", SIGN_ROBUST, {}),
+    ("sign-robust variant, actuator reversed", SIGN_ROBUST, {"arm.input_gain_sign": -1.0}),
+    ("sign-robust, reversed, observer direction nominal (eq. 21)", SIGN_ROBUST, {
         "arm.input_gain_sign": -1.0, "observer.input_direction": "nominal"}),
-    ("sign-robust, reversed, v_max = 30 kV", "designed", SIGN_ROBUST | {
-        "arm.input_gain_sign": -1.0, "controller.v_max": 3e4}),
+    ("sign-robust, reversed, v_max = 30 kV", SIGN_ROBUST, {"arm.input_gain_sign": -1.0, "controller.v_max": 3e4}),
 ]
 
 
 def row(label, name, overrides):
-    s = fa.preset(name).replace(overrides)
+    """One table row; ``name`` is a preset or a settings file."""
+    s = (fa.load_settings(name) if name.endswith(".toml") else fa.preset(name)).replace(overrides)
     r = fa.simulate(s)
     e = r.signals["y"] - (np.sin(r.t) - 1) if len(r.t) else np.zeros(0)
     late = r.t >= 5
