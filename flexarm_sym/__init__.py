@@ -5,13 +5,13 @@ Pipeline: settings -> symbolic model (casadi.Function) -> stability certificate
 -> simulation -> figures / C code -> validation report.
 """
 
-from .errors import CodegenError, DesignError, SettingsError
+from .errors import CodegenError, DesignError, SettingsError, SimulationInputError
 from .model import Model, build_model
 from .parameters import observer_gains, parameter_names, parameter_vector
 from .settings import (Settings, consistent_settings, designed_settings, load_settings, paper_settings,
                        preset, save_settings)
 
-__all__ = ["CodegenError", "DesignError", "SettingsError", "Model", "build_model", "observer_gains",
+__all__ = ["CodegenError", "DesignError", "SettingsError", "SimulationInputError", "Model", "build_model", "observer_gains",
            "parameter_names", "parameter_vector", "Settings", "consistent_settings", "designed_settings",
            "load_settings", "paper_settings", "preset", "save_settings", "simulate"]
 

@@ -1,20 +1,23 @@
 """The ``flexarm`` command line.
 
-A user's mistake (bad setting, missing file, missing compiler) is one line on stderr
-and exit status 2; a diverging simulation is reported, with exit status 1.
+Exit status: 0 success; 1 a simulated loop diverged (or validate-c found a mismatch);
+2 a user's mistake (bad setting, missing file, missing compiler), one line on stderr;
+3 the integrator failed while the loop's state was within its limits.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from .errors import CodegenError, DesignError, SettingsError
+from .errors import CodegenError, DesignError, SettingsError, SimulationInputError
+from .outputs import to_json
 from .settings import Settings, apply_overrides, load_settings, paper_settings, parse_override
+
+EXIT_STATUS = {"ok": 0, "diverged": 1, "integrator_failed": 3}
 
 
 def _settings_args(p: argparse.ArgumentParser) -> None:
@@ -24,32 +27,57 @@ def _settings_args(p: argparse.ArgumentParser) -> None:
 
 
 def settings_from_args(args) -> Settings:
-    """The settings a command works on: --config, then each --set in order (preset first)."""
-    s = load_settings(args.config) if args.config else paper_settings()
+    """The settings a command works on: --config (or --set preset=NAME), then each --set in order.
+
+    A file names its own base preset, so --set preset=NAME together with --config is
+    refused rather than silently dropping one of them.
+    """
     pairs = [parse_override(text) for text in args.overrides]
-    if any(k == "preset" for k, _ in pairs):
-        s = apply_overrides(s, {"preset": [v for k, v in pairs if k == "preset"][-1]})
+    presets = [v for k, v in pairs if k == "preset"]
+    if presets and args.config:
+        raise SettingsError(f"--set preset={presets[-1]} with --config {args.config}: the file names its own base "
+                            "preset; write preset = ... in the file, or drop --config")
+    s = load_settings(args.config) if args.config else paper_settings()
+    if presets:
+        s = apply_overrides(s, {"preset": presets[-1]})
     rest = {k: v for k, v in pairs if k != "preset"}
     return apply_overrides(s, rest) if rest else s
 
 
+def _g(v, unit: str = "") -> str:
+    """A number for a one-line report, or '-' when there is none."""
+    return "-" if v is None else f"{v:.3g}{unit}"
+
+
+def write_run(out: Path, r, summary: dict) -> list[Path]:
+    """trajectory.npz, summary.json and settings.toml of one run, each written atomically."""
+    from .outputs import write_json, write_npz
+    from .settings import save_settings
+    npz = write_npz(out / "trajectory.npz", t=r.t, X=r.X, state_names=np.array(r.state_names), y=r.signals["y"],
+                    yr=r.signals["y_r"], v=r.signals["v"], u=r.signals["u"], p=r.p, p_names=np.array(r.p_names),
+                    n_grid=np.array(r.n_grid))
+    save_settings(r.settings, out / "settings.toml")
+    return [npz, write_json(out / "summary.json", summary), out / "settings.toml"]
+
+
 def cmd_simulate(args) -> int:
+    from .outputs import prepare_folder
     from .simulation import simulate
     from .summary import summarise
     s = settings_from_args(args)
-    r = simulate(s)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    np.savez(out / "trajectory.npz", t=r.t, X=r.X, state_names=np.array(r.state_names), y=r.signals["y"],
-             yr=r.signals["y_r"], v=r.signals["v"], u=r.signals["u"])
+    out = prepare_folder(args.out)
+    r = simulate(s, verify=args.verify)
     summary = summarise(r)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    written = write_run(out, r, summary)
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(to_json(summary))
     else:
-        print(f"{s.preset}: {r.status}: {r.message}; RMS(e) after 5 s = {summary['rms_error_after_5s']}, "
-              f"max |v| = {summary['max_abs_v']:.3g} V; wrote {out / 'trajectory.npz'} and {out / 'summary.json'}")
-    return 0 if r.success else 1
+        check = ""
+        if r.verification:
+            check = f"; verify ({r.verification['rerun']}): max |dy| = {_g(r.verification['max_abs_dy'], ' rad')}"
+        print(f"{s.preset}: {r.status}: {r.message}; RMS(e) after 5 s = {_g(summary['rms_error_after_5s'], ' rad')}, "
+              f"max |v| = {_g(summary['max_abs_v'], ' V')}{check}; wrote {', '.join(str(p) for p in written)}")
+    return EXIT_STATUS[r.status]
 
 
 def cmd_reproduce(args) -> int:
@@ -61,14 +89,6 @@ def cmd_reproduce(args) -> int:
     report = reproduce(Path(args.out), presets, pairs)
     print(f"wrote {report} and the figures beside it")
     return 0
-
-
-def _json_default(o):
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, np.bool_):
-        return bool(o)
-    return str(o)
 
 
 def cmd_stability(args) -> int:
@@ -86,7 +106,7 @@ def cmd_stability(args) -> int:
         data["D"], data["bound"] = extra["D"], extra["bound"]
         data["bound_detail"] = extra | {"simulation": r.message}
     if args.json:
-        print(json.dumps(data, indent=2, default=_json_default))
+        print(to_json(data))
         return 0
     print(f"observer gains k = {tuple(data['observer_gains'])} (exact {data['observer_gains_exact']})")
     print(f"  Routh first column: {data['routh_first_column']}")
@@ -116,7 +136,7 @@ def cmd_stability(args) -> int:
 def cmd_audit(args) -> int:
     from .audit import audit, format_table
     rows = audit(settings_from_args(args))
-    print(json.dumps(rows, indent=2) if args.json else format_table(rows))
+    print(to_json(rows) if args.json else format_table(rows))
     return 0
 
 
@@ -132,7 +152,7 @@ def cmd_start_voltage(args) -> int:
     rows = [{"t_join": t, "least_peak_voltage": minimum_peak_voltage(s, t, args.intervals)["peak_voltage"]}
             for t in args.t_join]
     if args.json:
-        print(json.dumps({"steady_reference_voltage": steady, "rows": rows}, indent=2))
+        print(to_json({"steady_reference_voltage": steady, "rows": rows}))
         return 0
     print(f"least max |u| [V] that brings the arm from initial.x = {list(s.initial.x)} onto y_r by t_join "
           f"(multiple shooting, {args.intervals} intervals, IPOPT); following y_r afterwards needs {steady:.4g} V")
@@ -152,7 +172,7 @@ def cmd_plan_reference(args) -> int:
     plan = plan_join(s, args.join_time, args.points)
     plan["least_peak_voltage_any_input"] = minimum_peak_voltage(s, args.join_time)["peak_voltage"]
     if args.json:
-        print(json.dumps(plan, indent=2))
+        print(to_json(plan))
         return 0
     print(f"# join at T = {args.join_time:g} s: max |u*| = {plan['grid_peak_voltage']:.4g} V "
           f"(no input at all can join by then with less than {plan['least_peak_voltage_any_input']:.4g} V)")
@@ -181,7 +201,7 @@ def cmd_validate_c(args) -> int:
     from .validate_c import validate
     result = validate(Path(args.src))
     if args.json:
-        print(json.dumps(result, indent=2, default=_json_default))
+        print(to_json(result))
     else:
         print(f"tier 1 (real/int sizes): {result['tier1']}")
         for name, r in result["tier2"]["functions"].items():
@@ -205,6 +225,8 @@ def build_parser() -> argparse.ArgumentParser:
     _settings_args(p)
     p.add_argument("--out", default="out/simulate", metavar="DIR")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--verify", action="store_true",
+                   help="rerun with tolerances / 10 (or half the fixed step) and report max |dy| in summary.json")
     p.set_defaults(func=cmd_simulate)
     p = sub.add_parser("reproduce", help="Figures 4-12 and report.md for every preset")
     p.add_argument("--out", default="out/reproduce", metavar="DIR")
@@ -256,7 +278,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (SettingsError, DesignError, CodegenError) as exc:
+    except (SettingsError, DesignError, CodegenError, SimulationInputError) as exc:
         print(f"flexarm: error: {exc}", file=sys.stderr)
         return 2
 

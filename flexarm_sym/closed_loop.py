@@ -123,7 +123,8 @@ def build_functions(true_model: bool = False) -> dict[str, ca.Function]:
 
     ``closed_loop(t, X, p) -> dX``; ``signals(t, X, p) -> y, y_r, ...``;
     ``alpha_dot(t, X, p) -> d alpha/dt`` along the closed loop (automatic
-    differentiation); ``initial_state(p) -> X0``.
+    differentiation); ``initial_state(p) -> X0``; ``monitor(t, X, p) -> v_cmd``, the
+    one signal (besides the state) that the simulation's divergence limits look at.
     """
     suffix = "_true_model" if true_model else ""
     t, X, p = _sym("t"), _sym("X", N_STATES), _sym("p", n_parameters())
@@ -137,7 +138,9 @@ def build_functions(true_model: bool = False) -> dict[str, ca.Function]:
     alpha_dot_f = ca.Function("alpha_dot" + suffix, [t, X, p], [alpha, alpha_dot, alpha_ddot], ["t", "X", "p"],
                               ["alpha", "alpha_dot", "alpha_ddot"])
     init = _initial_state(p, signals, alpha_dot_f, suffix)
-    return {"closed_loop": closed, "signals": signals, "alpha_dot": alpha_dot_f, "initial_state": init}
+    monitor = ca.Function("monitor" + suffix, [t, X, p], [sig["v_cmd"]], ["t", "X", "p"], ["v_cmd"])
+    return {"closed_loop": closed, "signals": signals, "alpha_dot": alpha_dot_f, "initial_state": init,
+            "monitor": monitor}
 
 
 _INIT_PASSES = 6   # fixed-point passes; the coupling between stages is O(1/omega_n)

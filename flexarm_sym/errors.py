@@ -2,7 +2,7 @@
 
 A user's mistake (a bad setting, a missing compiler) is raised as one of these and the
 CLI prints its message as a single line; a numerical failure (a diverging loop) is never
-raised but returned as data in :class:`flexarm_sym.simulate.SimulationResult`.
+raised but returned as data in :class:`flexarm_sym.simulation.SimulationResult`.
 """
 
 
@@ -16,3 +16,7 @@ class DesignError(ValueError):
 
 class CodegenError(RuntimeError):
     """Generated C is stale, does not compile, or a compiler is missing."""
+
+
+class SimulationInputError(ValueError):
+    """An argument of :func:`flexarm_sym.simulate` is malformed (x0's shape, t_final)."""

@@ -1,7 +1,7 @@
 """The paper's Figures 4-12 and the ``flexarm reproduce`` report.
 
-Plot functions take ``(result, ax=None)`` and return the axes; a run that diverged is
-drawn up to its divergence with the reason in the title.
+Plot functions take ``(result, ax=None)`` and return the axes; a run that stopped early
+(diverged or integrator failed) is drawn up to where it stopped, with the reason in the title.
 """
 
 from __future__ import annotations
@@ -75,7 +75,8 @@ def plot_sweep(results: dict[str, SimulationResult], quantity: str, ax=None):
             continue
         y = r.signals["y"] - r.signals["y_r"] if quantity == "e" else r.signals["v"]
         tag = f"{label}: c = {tuple(int(c) for c in r.settings.controller.c)}"
-        ax.plot(r.t, y, label=tag + ("" if r.success else f" (diverged at {r.t_diverged:.3g} s)"))
+        stop = "" if r.success else f" ({r.status.replace('_', ' ')} at {r.t_stop:.3g} s)"
+        ax.plot(r.t, y, label=tag + stop)
         big |= bool(np.max(np.abs(y)) > 1e3)
         if not r.success:
             notes.append(label)
@@ -85,7 +86,7 @@ def plot_sweep(results: dict[str, SimulationResult], quantity: str, ax=None):
     ax.set_ylabel("e = y - y_r [rad]" if quantity == "e" else "v [V]")
     title = "Figure 11. The trajectories of e" if quantity == "e" else "Figure 12. The trajectories of v"
     if notes:
-        title += f"\n{', '.join(notes)} diverged (drawn up to divergence)"
+        title += f"\n{', '.join(notes)} stopped early (drawn up to where they stopped)"
     ax.set_title(title, fontsize=9 if notes else 11)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=7)

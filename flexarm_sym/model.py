@@ -21,6 +21,7 @@ class Model:
     signals: ca.Function          # (t, X, p) -> named signals (SIGNAL_NAMES)
     alpha_dot: ca.Function        # (t, X, p) -> (alpha[4], alpha_dot[4], alpha_ddot[4])
     initial_state_function: ca.Function  # (p) -> X0[42]
+    monitor: ca.Function          # (t, X, p) -> v_cmd, for the divergence limits
     p: np.ndarray
     p_names: list[str]
     state_names: list[str]
@@ -57,6 +58,6 @@ def build_model(settings: Settings, true_model: bool = False) -> Model:
     p = parameter_vector(settings)
     x0 = np.asarray(f["initial_state"](p)).ravel()
     return Model(settings=settings, closed_loop=f["closed_loop"], signals=f["signals"],
-                 alpha_dot=f["alpha_dot"], initial_state_function=f["initial_state"], p=p,
+                 alpha_dot=f["alpha_dot"], initial_state_function=f["initial_state"], monitor=f["monitor"], p=p,
                  p_names=parameter_names(), state_names=state_names(), initial_state=x0,
                  slices=dict(SLICES), signal_names=list(SIGNAL_NAMES), true_model=true_model)

@@ -139,12 +139,30 @@ class Simulation:
     integrator: str = _f("cvodes", "-", "[default]", "'cvodes' | 'idas' | 'rk' | 'collocation'")
     rtol: float = _f(1e-6, "1", "[default]", "relative tolerance (tighter makes cvodes chase the sliding motion at the dead-zone edge)")
     atol: float = _f(1e-8, "state units", "[default]", "absolute tolerance")
+    linear_solver: str = _f(
+        "csparse", "-", "[default]",
+        "linear solver of cvodes/idas's Newton iteration: 'csparse' (sparse LU) or 'qr' (CasADi's default, which "
+        "returns NaN on this loop's Newton matrix once adapted weights decay to ~1e-48: casadi issue #2717)")
+    fallback: str = _f(
+        "rk", "-", "[default]",
+        "'rk': an output interval on which cvodes/idas fails, with the state within its limits, is integrated by "
+        "RK4 at fixed_step (and the rest of its chunk), then the adaptive method resumes; 'none': stop as "
+        "integrator_failed")
     zeta_limit: float = _f(20.0, "1", "[default]", "|zeta| past which the run is declared diverged (exp(zeta^2) overflows at 26.6)")
+    voltage_limit: float = _f(
+        1e10, "V", "[default]",
+        "|v_cmd| (the commanded voltage, before the actuator limit) past which the loop counts as diverged "
+        "(the paper preset passes it within 0.1 ms; the consistent preset, which tracks, peaks at 1.3e9 V)")
+    current_limit: float = _f(
+        1e9, "A", "[default]",
+        "|x5| (armature current) past which the loop counts as diverged (the consistent preset peaks at 2.3e7 A)")
     state_limit: float = _f(1e12, "state units", "[default]", "|X_i| past which the run is declared diverged")
-    max_steps: float = _f(2e6, "1", "[default]", "integrator steps after which the run is stopped as diverged")
+    max_steps: float = _f(2e6, "1", "[default]",
+                          "integrator steps (adaptive and fixed, every output interval at least one) after which the "
+                          "run stops as integrator_failed; a fixed-step run that would need more is refused")
     fixed_step: float = _f(2.5e-4, "s", "[default]",
-                           "largest step of 'rk' and 'collocation' (the command filters' poles near "
-                           "-810 +- 392j at omega_n = 900 need steps below ~3e-3 s)")
+                           "largest step of 'rk', 'collocation' and the fallback (the command filters' poles near "
+                           "-810 +- 392j at omega_n = 900 need RK4 steps below ~3e-3 s)")
 
 
 @dataclass(frozen=True)
@@ -193,7 +211,9 @@ _CHOICES = {("observer", "input"): ("u", "v"), ("observer", "input_direction"): 
             ("observer", "scaling"): ("none", "unit_chain"),
             ("observer", "start"): ("given", "matched"),
             ("controller", "consistent_init"): ("none", "rate", "rate_acceleration"),
-            ("simulation", "integrator"): ("cvodes", "idas", "rk", "collocation")}
+            ("simulation", "integrator"): ("cvodes", "idas", "rk", "collocation"),
+            ("simulation", "linear_solver"): ("csparse", "qr"),
+            ("simulation", "fallback"): ("rk", "none")}
 
 
 def _number(name: str, value: Any) -> float:
@@ -293,6 +313,25 @@ def _check(cond: bool, name: str, value: Any, allowed: str) -> None:
         raise SettingsError(f"{name} = {value!r}: must be {allowed}")
 
 
+def check_simulation_size(sim: "Simulation", t_final: float) -> None:
+    """Refuse a run whose output grid or fixed-step work alone exceeds ``simulation.max_steps``.
+
+    Every output interval costs at least one step, and a fixed-step method
+    t_final / fixed_step steps: both are known before any work is done.
+    """
+    points = t_final / sim.dt_out
+    if points > sim.max_steps * (1 + 1e-9):
+        raise SettingsError(f"simulation.t_final = {t_final:g} s at simulation.dt_out = {sim.dt_out:g} s gives "
+                            f"{points:.3g} output intervals, more than simulation.max_steps = {sim.max_steps:g}: "
+                            "shorten t_final, or raise dt_out or max_steps")
+    if sim.integrator in ("rk", "collocation"):
+        steps = t_final / sim.fixed_step
+        if steps > sim.max_steps * (1 + 1e-9):
+            raise SettingsError(f"simulation.fixed_step = {sim.fixed_step:g}: {sim.integrator} needs {steps:.3g} steps "
+                                f"over t_final = {t_final:g} s, more than simulation.max_steps = {sim.max_steps:g}: "
+                                "raise fixed_step or max_steps")
+
+
 def validate(s: Settings) -> Settings:
     """Raise :class:`SettingsError` for the first setting out of its allowed range."""
     _check(s.preset in PRESETS, "preset", s.preset, f"one of {', '.join(PRESETS)}")
@@ -355,15 +394,20 @@ def validate(s: Settings) -> Settings:
         for i, v in enumerate(getattr(s.initial, key)):
             _check(math.isfinite(v), f"initial.{key}[{i}]", v, "finite")
     sim = s.simulation
-    _check(math.isfinite(sim.t_final) and sim.t_final > 0, "simulation.t_final", sim.t_final, "a finite number > 0")
-    _check(0 < sim.dt_out <= sim.t_final, "simulation.dt_out", sim.dt_out, f"in (0, t_final = {sim.t_final}]")
+    _check(math.isfinite(sim.t_final) and sim.t_final > 0, "simulation.t_final", sim.t_final, "a finite number > 0 [s]")
+    _check(math.isfinite(sim.dt_out) and 0 < sim.dt_out <= sim.t_final, "simulation.dt_out", sim.dt_out,
+           f"in (0, t_final = {sim.t_final:g}] [s]")
     _check(0 < sim.rtol < 1, "simulation.rtol", sim.rtol, "in (0, 1)")
     _check(0 < sim.atol < 1, "simulation.atol", sim.atol, "in (0, 1)")
     _check(0 < sim.zeta_limit <= 26, "simulation.zeta_limit", sim.zeta_limit, "in (0, 26] (exp(zeta^2) overflows past 26.6)")
-    _check(sim.state_limit > 0, "simulation.state_limit", sim.state_limit, "> 0")
-    _check(sim.max_steps >= 1, "simulation.max_steps", sim.max_steps, ">= 1")
+    for key, unit in (("voltage_limit", "V"), ("current_limit", "A"), ("state_limit", "state units")):
+        v = getattr(sim, key)
+        _check(v > 0 and not math.isnan(v), f"simulation.{key}", v, f"> 0 [{unit}] (inf for none)")
+    _check(math.isfinite(sim.max_steps) and 1 <= sim.max_steps <= 1e12, "simulation.max_steps", sim.max_steps,
+           "a number in [1, 1e12]")
     _check(math.isfinite(sim.fixed_step) and sim.fixed_step > 0, "simulation.fixed_step", sim.fixed_step,
-           "a finite step > 0 [s] (an output interval takes ceil(dt_out / fixed_step) steps)")
+           "a finite step > 0 [s]")
+    check_simulation_size(sim, sim.t_final)
     _check(math.isfinite(s.stability.q) and s.stability.q > 0, "stability.q", s.stability.q, "a finite number > 0")
     if s.stability.Q is not None:
         import numpy as np
@@ -385,7 +429,8 @@ def consistent_settings() -> Settings:
 
     L = Kt K / (J1 J2 N) = 0.08 H makes the unit-chain input gain 1; observer poles
     all at -5 (Hurwitz) and gamma = 1e-12 slow the Nussbaum argument: the paper's law
-    where its theorem's assumptions are true. Simulated with fixed-step RK4 at 1.25e-4 s.
+    where its theorem's assumptions are true. Simulated with the default cvodes (its
+    stall at 0.85 s was CasADi's qr linear solver, see ``simulation.linear_solver``).
     """
     from .design import premise_inductance
     s = Settings(preset="consistent")
@@ -393,10 +438,6 @@ def consistent_settings() -> Settings:
         "arm.L": premise_inductance(s.arm),
         "observer.poles": [-5.0] * 5,
         "controller.nussbaum_gain": 1e-12,
-        # CVODES gives up at 0.85 s (CV_TOO_MUCH_WORK: |v| ~ 1e9 V drives the fuzzy basis
-        # through one-hot switches); fixed-step RK4 is converged at this step (README).
-        "simulation.integrator": "rk",
-        "simulation.fixed_step": 1.25e-4,
     })
 
 
@@ -497,10 +538,16 @@ def settings_to_dict(s: Settings) -> dict[str, Any]:
     return out
 
 
-def save_settings(s: Settings, path: str | Path) -> None:
-    """Write the complete settings to TOML; :func:`load_settings` gives back an equal object."""
+def settings_to_toml(s: Settings) -> str:
+    """The complete settings as TOML text; :func:`load_settings` of it gives back an equal object."""
     import tomli_w
-    Path(path).write_text(tomli_w.dumps(settings_to_dict(s)))
+    return tomli_w.dumps(settings_to_dict(s))
+
+
+def save_settings(s: Settings, path: str | Path) -> None:
+    """Write the complete settings to TOML (atomically); :func:`load_settings` gives back an equal object."""
+    from .outputs import write_text
+    write_text(path, settings_to_toml(s))
 
 
 def parse_override(text: str) -> tuple[str, Any]:

@@ -1,11 +1,34 @@
 """Simulation of the closed loop with CasADi's integrators.
 
-A run that diverges is a result, not an exception: :class:`SimulationResult` carries
-``status = "diverged"``, the time, the reason and the trajectory up to there, with no
-NaN or inf in any output array. Divergence is a non-finite state or signal, |zeta| past
-``simulation.zeta_limit``, a state past ``simulation.state_limit``, or an integrator
-failure; the failing output interval is refined (to dt_out / 1000) so that the
-trajectory and the reported time reach close to the blow-up.
+Every run ends in one of three states (:attr:`SimulationResult.status`):
+
+* ``"ok"``: it reached t_final;
+* ``"diverged"``: the loop's own state left its limits: a non-finite state or signal,
+  |zeta| past ``simulation.zeta_limit``, the commanded voltage |v_cmd| past
+  ``simulation.voltage_limit``, the current |x5| past ``simulation.current_limit``, or
+  any |X_i| past ``simulation.state_limit``;
+* ``"integrator_failed"``: the numerics gave up while the state was still within those
+  limits (the method and its fallback both failed on an interval refined to dt_out/1000,
+  or ``simulation.max_steps`` was used up).
+
+A run that stops early is a result, not an exception: the trajectory up to the last
+state within the limits, the time, the reason and the solver's message, with no NaN or
+inf in any output array. The output interval where a run leaves its limits is cut into
+tenths three times, so the reported time is within dt_out/1000 of the exit.
+
+How the default gets through this non-smooth loop (dead-zone kinks, the clip, the
+shared-centre fuzzy basis), chosen by measurement (README, *Simulation*): cvodes with the
+sparse LU ``csparse`` as the linear solver of its Newton iteration, because CasADi's
+default ``qr`` returns NaN on this loop's Newton matrix (casadi issue #2717), which is
+what stopped the default on bounded loops; and, as a safety net
+(``simulation.fallback = "rk"``), an interval on which cvodes still fails, with the state
+within its limits, is integrated by RK4 at ``simulation.fixed_step`` together with the
+rest of its chunk, after which cvodes resumes. ``result.method`` records what was used.
+
+Fixed-step methods ('rk', 'collocation', the fallback) take uniform steps of at most
+``simulation.fixed_step`` inside every output interval: a step Function folded over the
+interval, mapped over the chunk (CasADi's own fixed-step integrators, given an output
+grid, spread ``number_of_finite_elements`` over the whole grid instead).
 """
 
 from __future__ import annotations
@@ -19,94 +42,64 @@ import casadi as ca
 import numpy as np
 
 from .closed_loop import SLICES
+from .errors import SimulationInputError
 from .model import Model, build_model
-from .settings import Settings
+from .rk4 import rk4
+from .settings import Settings, check_simulation_size
 
-_CHUNK = 250            # output intervals per integrator call: amortises call overhead
-_REFINE_LEVELS = 3      # a failing interval is cut into 10, then 10 again, ...
+STATUSES = ("ok", "diverged", "integrator_failed")
+_CHUNK = 250             # output intervals per integrator call: amortises call overhead
+_REFINE_LEVELS = 3       # a failing interval is cut into 10, then 10 again, ...
+_REFINE_FACTOR = 10
+_ADAPTIVE_STEPS_PER_CALL = 20000   # cvodes/idas give up on one call after this many steps
 _STATS_KEYS = ("nsteps", "nfevals", "netfails", "nlinsetups")
 
 
 @dataclass
 class SimulationResult:
-    """Trajectory on the output grid and what happened (scipy's OdeResult habit)."""
+    """Trajectory on the output grid and what happened (scipy's OdeResult habit).
+
+    ``t[:n_grid]`` is the output grid 0, dt_out, ..., (and t_final); a run that left
+    its limits may add a few refined samples after it, approaching the exit.
+    """
 
     t: np.ndarray
     X: np.ndarray
     signals: dict[str, np.ndarray]
-    status: str                      # "ok" | "diverged"
+    status: str                      # one of STATUSES
     message: str
     stats: dict[str, Any]
     settings: Settings
-    t_diverged: float | None = None
+    t_stop: float | None = None      # diverged: first time out of limits; integrator_failed: last good time
+    solver_message: str | None = None
+    method: dict[str, Any] = field(default_factory=dict)
+    verification: dict[str, Any] | None = None
+    n_grid: int = 0
     wall_s: float = 0.0
     state_names: list[str] = field(default_factory=list)
+    p: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    p_names: list[str] = field(default_factory=list)
 
     @property
     def success(self) -> bool:
         return self.status == "ok"
 
+    @property
+    def t_diverged(self) -> float | None:
+        """The time the loop left its limits, or None if it did not."""
+        return self.t_stop if self.status == "diverged" else None
+
+
+@dataclass
+class _Stop:
+    status: str
+    t: float
+    reason: str
+    solver_message: str | None = None
+
 
 class _Budget(Exception):
     """The run used up simulation.max_steps."""
-
-
-def _budget_reason(sim) -> str:
-    return (f"the integrator took more than simulation.max_steps = {sim.max_steps:g} steps "
-            "(the loop is too stiff or too fast to follow)")
-
-
-class _Integrators:
-    """Integrators of one step length h, reused across output intervals.
-
-    Time enters through a parameter t_start, so one object serves every chunk.
-    """
-
-    def __init__(self, model: Model, sim):
-        t, X, p, t0 = ca.SX.sym("t"), ca.SX.sym("X", model.n_states), ca.SX.sym("p", len(model.p)), ca.SX.sym("t0")
-        self.dae = {"t": t, "x": X, "p": ca.vertcat(p, t0), "ode": model.closed_loop(t0 + t, X, p)}
-        self.sim = sim
-        self.cache: dict[tuple[float, int], ca.Function] = {}
-
-    def get(self, h: float, n: int) -> ca.Function:
-        key = (h, n)
-        if key not in self.cache:
-            self.cache[key] = ca.integrator("F", self.sim.integrator, self.dae, 0.0, [h * (i + 1) for i in range(n)],
-                                            self._options(h))
-        return self.cache[key]
-
-    def _options(self, h: float) -> dict[str, Any]:
-        sim = self.sim
-        if sim.integrator in ("cvodes", "idas"):
-            return {"abstol": sim.atol, "reltol": sim.rtol, "max_num_steps": 20000,
-                    "disable_internal_warnings": True, "show_eval_warnings": False}
-        # the 1e-9 keeps a float quotient such as 1e-3 / 5e-4 = 2.0000000000000004 from adding a step
-        steps = max(1, math.ceil(h / sim.fixed_step - 1e-9))
-        opts: dict[str, Any] = {"number_of_finite_elements": steps, "show_eval_warnings": False}
-        if sim.integrator == "collocation":
-            opts["rootfinder"] = "fast_newton"
-        return opts
-
-
-def _first_bad(X: np.ndarray, sim, names) -> tuple[int, str] | None:
-    """Index of the first row that counts as diverged, and why."""
-    zi = SLICES["zeta"].start
-    finite = np.isfinite(X).all(axis=1)
-    too_big = np.abs(np.where(np.isfinite(X), X, 0)).max(axis=1) > sim.state_limit
-    zeta_out = np.abs(np.where(np.isfinite(X[:, zi]), X[:, zi], 0)) > sim.zeta_limit
-    bad = ~finite | too_big | zeta_out
-    if not bad.any():
-        return None
-    i = int(np.argmax(bad))
-    row = X[i]
-    if not finite[i]:
-        j = int(np.argmax(~np.isfinite(row)))
-        return i, f"state {names[j]} became non-finite"
-    if zeta_out[i]:
-        return i, (f"the Nussbaum argument |zeta| = {abs(row[zi]):.3g} passed simulation.zeta_limit = "
-                   f"{sim.zeta_limit:g} (exp(zeta^2) = {math.exp(min(row[zi] ** 2, 700)):.3g})")
-    j = int(np.argmax(np.abs(row)))
-    return i, f"|{names[j]}| = {abs(row[j]):.3g} passed simulation.state_limit = {sim.state_limit:g}"
 
 
 def _condense(exc: Exception) -> str:
@@ -114,111 +107,343 @@ def _condense(exc: Exception) -> str:
     return text[-1].split(": ", 1)[-1] if text else type(exc).__name__
 
 
+class _Stepper:
+    """Advances the closed loop over n equal output intervals and counts the work.
+
+    Time enters through a parameter t_start, so one Function serves every chunk.
+    """
+
+    def __init__(self, model: Model, sim):
+        self.model, self.sim = model, sim
+        t, X, p, t0 = ca.SX.sym("t"), ca.SX.sym("X", model.n_states), ca.SX.sym("p", len(model.p)), ca.SX.sym("t0")
+        self.dae = {"t": t, "x": X, "p": ca.vertcat(p, t0), "ode": model.closed_loop(t0 + t, X, p)}
+        self.adaptive = sim.integrator in ("cvodes", "idas")
+        self.has_fallback = self.adaptive and sim.fallback == "rk"
+        self.cache: dict[tuple, ca.Function] = {}
+        self.stats: dict[str, Any] = {k: 0 for k in _STATS_KEYS} | {"n_calls": 0, "fixed_steps": 0}
+
+    def step(self, t0: float, x: np.ndarray, h: float, n: int, fallback: bool = False) -> np.ndarray:
+        """States at t0 + h, ..., t0 + n h, shape (n, n_states); raises RuntimeError if the method fails."""
+        if self.stats["nsteps"] >= self.sim.max_steps:
+            raise _Budget()
+        if self.adaptive and not fallback:
+            return self._adaptive(t0, x, h, n)
+        return self._fixed("rk" if fallback else self.sim.integrator, t0, x, h, n)
+
+    def _adaptive(self, t0, x, h, n):
+        key = ("adaptive", h, n)
+        if key not in self.cache:
+            sim = self.sim
+            opts = {"abstol": sim.atol, "reltol": sim.rtol, "max_num_steps": _ADAPTIVE_STEPS_PER_CALL,
+                    "linear_solver": sim.linear_solver, "disable_internal_warnings": True,
+                    "show_eval_warnings": False}
+            self.cache[key] = ca.integrator("F", sim.integrator, self.dae, 0.0, [h * (i + 1) for i in range(n)], opts)
+        F = self.cache[key]
+        try:
+            return np.asarray(F(x0=x, p=np.append(self.model.p, t0))["xf"]).T
+        finally:
+            self.stats["n_calls"] += 1
+            for k in _STATS_KEYS:
+                self.stats[k] += int(F.stats().get(k, 0) or 0)
+
+    def _fixed(self, method: str, t0, x, h, n):
+        # the 1e-9 keeps a float quotient such as 1e-3 / 5e-4 = 2.0000000000000004 from adding a step
+        nsub = max(1, math.ceil(h / self.sim.fixed_step - 1e-9))
+        if self.stats["nsteps"] + nsub * n > self.sim.max_steps:
+            raise _Budget()
+        key = (method, h / nsub, nsub, n)
+        if key not in self.cache:
+            self.cache[key] = self._fixed_function(method, h / nsub, nsub).mapaccum(n)
+        out = np.asarray(self.cache[key](np.r_[t0, x], self.model.p))
+        self.stats["n_calls"] += 1
+        self.stats["nsteps"] += nsub * n
+        self.stats["fixed_steps"] += nsub * n
+        self.stats["nfevals"] += (4 if method == "rk" else 1) * nsub * n
+        return out[1:, :].T   # a non-finite state is the limits' business, not an error
+
+    def _fixed_function(self, method: str, h_sub: float, nsub: int) -> ca.Function:
+        """``interval(tX, p) -> tX``: nsub uniform steps of h_sub, t carried in tX[0]."""
+        f, n_x, n_p = self.model.closed_loop, self.model.n_states, len(self.model.p)
+        if method == "rk":
+            tX, p = ca.SX.sym("tX", n_x + 1), ca.SX.sym("p", n_p)
+            x_next = rk4(lambda tt, xx: f(tt, xx, p), tX[0], tX[1:], h_sub)
+        else:
+            step = ca.integrator("step", "collocation", self.dae, 0.0, h_sub,
+                                 {"number_of_finite_elements": 1, "rootfinder": "fast_newton",
+                                  "show_eval_warnings": False})
+            tX, p = ca.MX.sym("tX", n_x + 1), ca.MX.sym("p", n_p)
+            x_next = step(x0=tX[1:], p=ca.vertcat(p, tX[0]))["xf"]
+        sub = ca.Function("substep", [tX, p], [ca.vertcat(tX[0] + h_sub, x_next)], ["tX", "p"], ["tX_next"])
+        return sub.fold(nsub)
+
+
+class _Limits:
+    """The loop's limits: which row of a trajectory first leaves them, and why."""
+
+    def __init__(self, model: Model, sim):
+        self.model, self.sim = model, sim
+        self.zi, self.x5 = SLICES["zeta"].start, SLICES["x"].start + 4
+        self.maps: dict[int, ca.Function] = {}
+
+    def first_violation(self, t: np.ndarray, X: np.ndarray) -> tuple[int, str] | None:
+        sim, names = self.sim, self.model.state_names
+        n = len(t)
+        if n not in self.maps:
+            self.maps[n] = self.model.monitor.map(n)
+        finite = np.isfinite(X).all(axis=1)
+        Xf = np.where(np.isfinite(X), X, 0.0)
+        with np.errstate(all="ignore"):
+            v_cmd = np.asarray(self.maps[n](t[None, :], Xf.T, self.model.p)).ravel()
+        v_abs = np.where(np.isfinite(v_cmd), np.abs(v_cmd), np.inf)
+        checks = [
+            (~finite, lambda i: f"state {names[int(np.argmax(~np.isfinite(X[i])))]} became non-finite"),
+            (np.abs(Xf[:, self.zi]) > sim.zeta_limit,
+             lambda i: f"the Nussbaum argument |zeta| = {abs(X[i, self.zi]):.3g} passed simulation.zeta_limit = "
+                       f"{sim.zeta_limit:g} (exp(zeta^2) = {math.exp(min(X[i, self.zi] ** 2, 700)):.3g})"),
+            (v_abs > sim.voltage_limit,
+             lambda i: f"the commanded voltage |v_cmd| = {v_abs[i]:.3g} V passed simulation.voltage_limit = "
+                       f"{sim.voltage_limit:g} V"),
+            (np.abs(Xf[:, self.x5]) > sim.current_limit,
+             lambda i: f"the current |x5| = {abs(X[i, self.x5]):.3g} A passed simulation.current_limit = "
+                       f"{sim.current_limit:g} A"),
+            (np.abs(Xf).max(axis=1) > sim.state_limit,
+             lambda i: f"|{names[int(np.argmax(np.abs(Xf[i])))]}| = {np.abs(Xf[i]).max():.3g} passed "
+                       f"simulation.state_limit = {sim.state_limit:g}"),
+        ]
+        first = [(int(np.argmax(mask)), k) for k, (mask, _) in enumerate(checks) if mask.any()]
+        if not first:
+            return None
+        i, k = min(first)
+        return i, checks[k][1](i)
+
+
+class _March:
+    """Advances the loop interval by interval, refining where it fails, and keeps the points."""
+
+    def __init__(self, stepper: _Stepper, limits: _Limits):
+        self.stepper, self.limits = stepper, limits
+        self.fallback_left = 0                 # intervals still to be done by the fallback
+        self.fallback_starts: list[float] = []
+        self.fallback_intervals = 0
+
+    def advance(self, t0: float, x0: np.ndarray, h: float, m: int, level: int = 0):
+        """Advance m intervals of length h from (t0, x0).
+
+        Returns (points, tail, stop): the accepted points (t, x) at t0 + h, ..., the refined
+        points past the last of them that approach where the run stopped, and the stop (or None).
+        """
+        pts: list[tuple[float, np.ndarray]] = []
+        j, single_until = 0, 0
+        while j < m:
+            x = pts[-1][1] if pts else x0
+            n = 1 if j < single_until else min(_CHUNK, m - j)
+            ta = t0 + j * h
+            use_fallback = self.fallback_left > 0
+            error = reason = None
+            try:
+                rows = self.stepper.step(ta, x, h, n, fallback=use_fallback)
+                bad = self.limits.first_violation(ta + h * np.arange(1, n + 1), rows)
+            except _Budget:
+                return pts, [], self._budget_stop(ta)
+            except RuntimeError as exc:
+                if n > 1:                      # somewhere in this chunk: go through it one interval at a time
+                    single_until = j + n
+                    continue
+                rows, bad, error = None, None, _condense(exc)
+            if rows is not None:
+                good = n if bad is None else bad[0]
+                pts.extend((t0 + (j + q + 1) * h, rows[q]) for q in range(good))
+                j += good
+                if use_fallback:
+                    self.fallback_left = max(0, self.fallback_left - good)
+                if bad is None:
+                    continue
+                reason = bad[1]
+                x = pts[-1][1] if pts else x0
+            ta = t0 + j * h
+            # interval j is the trouble: the method raised (error) or ended out of limits (reason)
+            if error is not None and self.stepper.has_fallback and not use_fallback:
+                try:
+                    row = self.stepper.step(ta, x, h, 1, fallback=True)
+                    bad = self.limits.first_violation(np.array([ta + h]), row)
+                except _Budget:
+                    return pts, [], self._budget_stop(ta)
+                except RuntimeError as exc:
+                    bad, error = None, f"{error}; RK4 fallback: {_condense(exc)}"
+                else:
+                    if bad is None:
+                        pts.append((ta + h, row[0]))
+                        j += 1
+                        self.fallback_left = _CHUNK
+                        self.fallback_intervals += 1
+                        if len(self.fallback_starts) < 10:
+                            self.fallback_starts.append(ta)
+                        continue
+                    reason = bad[1]
+            if level < _REFINE_LEVELS:
+                sub, tail, stop = self.advance(ta, x, h / _REFINE_FACTOR, _REFINE_FACTOR, level + 1)
+                if stop is None:
+                    pts.append((ta + h, sub[-1][1]))
+                    j += 1
+                    continue
+                return pts, sub + tail, stop
+            if reason is not None:
+                return pts, [], _Stop("diverged", ta + h, reason, error)
+            return pts, [], _Stop("integrator_failed", ta, self._failure_reason(error), error)
+        return pts, [], None
+
+    def _failure_reason(self, error: str | None) -> str:
+        sim = self.stepper.sim
+        what = f"{sim.integrator} failed ({error})"
+        if self.stepper.adaptive and not self.stepper.has_fallback:
+            what += " and simulation.fallback = 'none'"
+        return what + " with the state within its limits"
+
+    def _budget_stop(self, t: float) -> _Stop:
+        sim = self.stepper.sim
+        return _Stop("integrator_failed", t,
+                     f"the integrators took more than simulation.max_steps = {sim.max_steps:g} steps with the state "
+                     "within its limits (raise max_steps, or check the loop with integrator = 'rk')")
+
+
+def _check_inputs(model: Model, sim, t_final: float, x0) -> np.ndarray:
+    if isinstance(t_final, bool) or not isinstance(t_final, (int, float)) or not (math.isfinite(t_final) and t_final > 0):
+        raise SimulationInputError(f"t_final = {t_final!r}: must be a finite time > 0 [s]")
+    check_simulation_size(sim, float(t_final))
+    if x0 is None:
+        return model.initial_state.copy()
+    try:
+        X0 = np.asarray(x0, dtype=float)
+    except (TypeError, ValueError):
+        raise SimulationInputError(f"x0: must be an array of {model.n_states} numbers, got {type(x0).__name__}") from None
+    if X0.shape != (model.n_states,):
+        raise SimulationInputError(f"x0 has shape {X0.shape}: must be ({model.n_states},), the closed-loop state "
+                                   "in the order of Model.state_names")
+    if not np.isfinite(X0).all():
+        raise SimulationInputError(f"x0[{int(np.argmax(~np.isfinite(X0)))}] is not finite: every entry of x0 "
+                                   "must be finite")
+    return X0
+
+
+def _grid_segments(t_final: float, dt_out: float) -> list[tuple[float, float, int]]:
+    """(t_start, h, count) of the output grid 0, dt_out, ..., and t_final if it is not on it."""
+    n = int(math.floor(t_final / dt_out + 1e-9))
+    rest = t_final - n * dt_out
+    segments = [(0.0, dt_out, n)] if n else []
+    if rest > 1e-9 * dt_out:
+        segments.append((n * dt_out, rest, 1))
+    return segments
+
+
+def _run(model: Model, sim, t_final: float, X0: np.ndarray):
+    stepper, limits = _Stepper(model, sim), _Limits(model, sim)
+    march = _March(stepper, limits)
+    ts, Xs, tail, stop = [0.0], [X0], [], None
+    first = limits.first_violation(np.zeros(1), X0[None, :])
+    if first is not None:
+        stop = _Stop("diverged", 0.0, f"the initial state is already out of range: {first[1]}")
+    for t_start, h, count in _grid_segments(t_final, sim.dt_out) if stop is None else []:
+        pts, tail, stop = march.advance(t_start, Xs[-1], h, count)
+        # grid times from integers, so that 0.1 + 0.2 never shows as 0.30000000000000004
+        ts.extend(t_start + h * (q + 1) for q in range(len(pts)))
+        Xs.extend(x for _, x in pts)
+        if stop is not None:
+            break
+    if stop is None and len(ts) > 1:
+        ts[-1] = t_final
+    method: dict[str, Any] = {"integrator": sim.integrator}
+    if stepper.adaptive:
+        method |= {"linear_solver": sim.linear_solver, "rtol": sim.rtol, "atol": sim.atol, "fallback": sim.fallback,
+                   "fallback_intervals": march.fallback_intervals, "fallback_starts": march.fallback_starts}
+    else:
+        method["fixed_step"] = sim.fixed_step
+    n_grid = len(ts)
+    ts.extend(t for t, _ in tail)
+    Xs.extend(x for _, x in tail)
+    return np.asarray(ts), np.asarray(Xs), n_grid, stop, stepper.stats, method
+
+
+def _drop_nonfinite_signals(t, X, signals, n_grid, stop):
+    """Cut the run before the first sample whose signals are not finite (it then diverged there)."""
+    finite = np.ones(len(t), bool)
+    for v in signals.values():
+        finite &= np.isfinite(v.reshape(len(t), -1)).all(axis=1)
+    if finite.all():
+        return t, X, signals, n_grid, stop
+    i = int(np.argmax(~finite))
+    names = [n for n, v in signals.items() if not np.isfinite(v.reshape(len(t), -1)[i]).all()]
+    if stop is None or stop.t > t[i]:
+        stop = _Stop("diverged", float(t[i]), f"signal {', '.join(names)} became non-finite")
+    return t[:i], X[:i], {k: v[:i] for k, v in signals.items()}, min(n_grid, i), stop
+
+
+def verification_settings(settings: Settings) -> tuple[Settings, str]:
+    """The settings of a tighter rerun: tolerances / 10 (adaptive) or half the step (fixed), and what changed."""
+    sim = settings.simulation
+    if sim.integrator in ("cvodes", "idas"):
+        tighter = {"rtol": sim.rtol / 10, "atol": sim.atol / 10, "fixed_step": sim.fixed_step / 2}
+        what = f"rtol = {tighter['rtol']:g}, atol = {tighter['atol']:g}"
+    else:
+        tighter = {"fixed_step": sim.fixed_step / 2}
+        what = f"fixed_step = {tighter['fixed_step']:g} s"
+    tighter["max_steps"] = 2 * sim.max_steps
+    return settings.replace({f"simulation.{k}": v for k, v in tighter.items()}), what
+
+
 def simulate(settings: Settings, model: Model | None = None, t_final: float | None = None,
-             x0: np.ndarray | None = None) -> SimulationResult:
+             x0: np.ndarray | None = None, verify: bool = False) -> SimulationResult:
     """Integrate the closed loop of ``settings`` on the grid 0, dt_out, ..., t_final.
 
-    Uses ``casadi.integrator`` with ``simulation.integrator`` and its tolerances.
-    Returns a :class:`SimulationResult`; never raises for a diverging loop.
+    Parameters
+    ----------
+    settings : Settings
+        Every number of the loop; ``settings.simulation`` chooses the method.
+    model : Model, optional
+        A model built from ``settings`` (built here if not given).
+    t_final : float, optional
+        Horizon [s]; default ``simulation.t_final``. A t_final off the dt_out grid adds
+        one shorter last interval.
+    x0 : array of 42, optional
+        Initial closed-loop state; default the model's (Lemma 2).
+    verify : bool
+        Also rerun with tolerances / 10 (or half the fixed step) and report the largest
+        difference in y in ``result.verification``.
+
+    Returns
+    -------
+    SimulationResult
+        Never raises for a loop that diverges or an integrator that fails: see ``status``.
+
+    Raises
+    ------
+    SimulationInputError
+        ``t_final`` or ``x0`` malformed.
+    SettingsError
+        The output grid or the fixed-step work exceeds ``simulation.max_steps``.
     """
     wall = time.perf_counter()
     model = model or build_model(settings)
     sim = settings.simulation
     t_final = sim.t_final if t_final is None else t_final
-    h = min(sim.dt_out, t_final)
-    n_total = max(1, int(round(t_final / h)))
-    X0 = model.initial_state if x0 is None else np.asarray(x0, float)
-    ints = _Integrators(model, sim)
-    ts, Xs = [0.0], [X0.copy()]
-    stats = {k: 0 for k in _STATS_KEYS} | {"n_calls": 0}
-    status, message, t_div = "ok", f"reached t = {t_final:g} s", None
-
-    def call(F, t0, x):
-        if stats["nsteps"] > sim.max_steps:
-            raise _Budget()
-        try:
-            out = np.asarray(F(x0=x, p=np.append(model.p, t0))["xf"]).T
-        finally:
-            stats["n_calls"] += 1
-            for k in _STATS_KEYS:
-                stats[k] += int(F.stats().get(k, 0) or 0)
-        return out
-
-    def march(t0, x, step, n, level):
-        """Advance n intervals of length step one at a time; on trouble, cut the
-        interval into 10 and march those. Returns None if all n were done, else
-        (reason, t_fail)."""
-        for j in range(n):
-            ta = t0 + j * step
-            try:
-                row = call(ints.get(step, 1), ta, x)
-                bad = _first_bad(row, sim, model.state_names)
-                reason = bad[1] if bad else None
-            except RuntimeError as exc:
-                reason = f"integrator failed ({_condense(exc)})"
-            if reason is not None:
-                if level < _REFINE_LEVELS:
-                    deeper = march(ta, x, step / 10, 10, level + 1)
-                    if deeper is not None:
-                        return deeper
-                    x = Xs[-1]
-                    continue
-                return reason, ta
-            ts.append(ta + step)
-            Xs.append(row[0])
-            x = row[0]
-        return None
-
-    k = 0
-    first = _first_bad(X0[None, :], sim, model.state_names)
-    if first is not None:
-        status, t_div, k = "diverged", 0.0, n_total
-        message = f"diverged at t = 0 s: the initial state is already out of range: {first[1]}"
-    while k < n_total:
-        n = min(_CHUNK, n_total - k)
-        t0, x = ts[-1], Xs[-1]
-        try:
-            rows = call(ints.get(h, n), t0, x)
-            bad = _first_bad(rows, sim, model.state_names)
-        except RuntimeError:
-            rows, bad = None, (0, None)
-        except _Budget:
-            status, t_div = "diverged", ts[-1]
-            message = f"diverged at t = {t_div:.6g} s: {_budget_reason(sim)}"
-            break
-        if bad is None:
-            ts.extend(t0 + h * (np.arange(n) + 1))
-            Xs.extend(rows)
-            k += n
-            continue
-        # Redo this chunk interval by interval to find where it goes wrong.
-        try:
-            failure = march(t0, x, h, n, 0)
-        except _Budget:
-            failure = (_budget_reason(sim), ts[-1])
-        if failure is None:
-            k += n
-            continue
-        reason, t_div = failure
-        status = "diverged"
-        message = f"diverged at t = {t_div:.6g} s: {reason}"
-        break
-
-    t = np.asarray(ts)
-    X = np.asarray(Xs)
+    X0 = _check_inputs(model, sim, t_final, x0)
+    t, X, n_grid, stop, stats, method = _run(model, sim, float(t_final), X0)
     signals = model.evaluate_signals(t, X)
-    finite = np.ones(len(t), bool)
-    for v in signals.values():
-        finite &= np.isfinite(v.reshape(len(t), -1)).all(axis=1)
-    if not finite.all():
-        i = int(np.argmax(~finite))
-        names = [n for n, v in signals.items() if not np.isfinite(v.reshape(len(t), -1)[i]).all()]
-        if status == "ok" or t_div is None or t[i] < t_div:
-            t_div = float(t[i])
-            status = "diverged"
-            message = f"diverged at t = {t_div:.6g} s: signal {', '.join(names)} became non-finite"
-        t, X = t[:i], X[:i]
-        signals = {kk: v[:i] for kk, v in signals.items()}
-    return SimulationResult(t=t, X=X, signals=signals, status=status, message=message, stats=stats,
-                            settings=settings, t_diverged=t_div, wall_s=time.perf_counter() - wall,
-                            state_names=model.state_names)
+    t, X, signals, n_grid, stop = _drop_nonfinite_signals(t, X, signals, n_grid, stop)
+    if stop is None:
+        status, message, t_stop, solver = "ok", f"reached t = {float(t_final):g} s", None, None
+    else:
+        status, t_stop, solver = stop.status, stop.t, stop.solver_message
+        word = "diverged" if stop.status == "diverged" else "integrator failed"
+        message = f"{word} at t = {stop.t:.6g} s: {stop.reason}"
+    result = SimulationResult(t=t, X=X, signals=signals, status=status, message=message, stats=stats,
+                              settings=settings, t_stop=t_stop, solver_message=solver, method=method, n_grid=n_grid,
+                              state_names=model.state_names, p=model.p.copy(), p_names=list(model.p_names))
+    if verify:
+        tight, what = verification_settings(settings)
+        other = simulate(tight, model=model, t_final=t_final, x0=X0)   # p does not hold simulation settings
+        n = min(result.n_grid, other.n_grid)
+        dy = float(np.max(np.abs(result.X[:n, 0] - other.X[:n, 0]))) if n else None
+        result.verification = {"rerun": what, "status": other.status, "message": other.message,
+                               "compared_until": float(result.t[n - 1]) if n else None, "max_abs_dy": dy}
+    result.wall_s = time.perf_counter() - wall
+    return result

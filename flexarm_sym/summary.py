@@ -29,35 +29,46 @@ def reference_voltage(settings, t: np.ndarray) -> np.ndarray:
 
 
 def summarise(r: SimulationResult) -> dict:
-    """Status, error statistics, actuator and Nussbaum extremes, observer errors, stats.
+    """Status, error statistics, actuator and Nussbaum extremes, observer errors, method, stats.
 
+    Every statistic is taken over the output grid (``r.t[:r.n_grid]``, uniform but for a
+    short last interval), never over the refined samples a stopped run adds after it.
     ``max_abs_u_reference`` is max |u*| of the reference itself (the arm's exact-tracking
     input, flatness.py): the yardstick for max_abs_v.
     """
-    sig = r.signals
-    u_star = reference_voltage(r.settings, r.t)
-    e = sig["y"] - sig["y_r"] if len(r.t) else np.zeros(0)
-    late = r.t >= SETTLE_S
-    zeta = r.X[:, SLICES["zeta"].start] if len(r.t) else np.zeros(0)
-    est = r.X[:, SLICES["x"]] - sig["xh_physical"] if len(r.t) else np.zeros((0, 5))
+    n = r.n_grid
+    t, X = r.t[:n], r.X[:n]
+    sig = {k: v[:n] for k, v in r.signals.items()}
+    u_star = reference_voltage(r.settings, t)
+    e = sig["y"] - sig["y_r"] if n else np.zeros(0)
+    late = t >= SETTLE_S
+    zeta = X[:, SLICES["zeta"].start] if n else np.zeros(0)
+    est = X[:, SLICES["x"]] - sig["xh_physical"] if n else np.zeros((0, 5))
     return {
         "preset": r.settings.preset,
         "status": r.status,
         "message": r.message,
+        "solver_message": r.solver_message,
         "t_end": float(r.t[-1]) if len(r.t) else 0.0,
+        "t_stop": r.t_stop,
         "t_diverged": r.t_diverged,
+        "n_samples": n,
         "rms_error": _rms(e),
         "rms_error_after_5s": _rms(e[late]),
         "max_abs_error_after_5s": _max(e[late]),
-        "max_abs_v": _max(sig["v"]) if len(r.t) else None,
-        "max_abs_v_after_0.1s": _max(sig["v"][r.t > 0.1]) if len(r.t) else None,
+        "max_abs_v": _max(sig["v"]) if n else None,
+        "max_abs_v_after_0.1s": _max(sig["v"][t > 0.1]) if n else None,
+        "max_abs_v_cmd": _max(sig["v_cmd"]) if n else None,
+        "max_abs_x5": _max(X[:, SLICES["x"].start + 4]) if n else None,
         "max_abs_u_reference": _max(u_star),
-        "max_abs_u_reference_after_0.1s": _max(u_star[r.t > 0.1]),
+        "max_abs_u_reference_after_0.1s": _max(u_star[t > 0.1]),
         "zeta_final": float(zeta[-1]) if zeta.size else None,
         "max_abs_zeta": _max(zeta),
         "max_abs_estimation_error": [_max(est[:, i]) for i in range(5)],
         "max_abs_estimation_error_after_5s": [_max(est[late, i]) for i in range(5)],
         "integrator": r.settings.simulation.integrator,
+        "method": r.method,
+        "verification": r.verification,
         "stats": r.stats,
         "wall_s": r.wall_s,
     }

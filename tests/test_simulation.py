@@ -12,11 +12,18 @@ def _all_finite(r):
 
 
 def test_paper_settings_diverge_honestly(paper, paper_model):
+    """The paper's loop commands 7.6e6 V at t = 0 and 6.8e11 V a microsecond later: it
+    leaves simulation.voltage_limit at once (and, with the limits lifted, the state
+    itself becomes non-finite within 0.6 ms)."""
     r = fa.simulate(paper, model=paper_model, t_final=0.05)
     assert r.status == "diverged" and not r.success
-    assert 0 < r.t_diverged < 0.01 and "diverged at t =" in r.message
-    assert len(r.t) > 1 and r.t[-1] <= r.t_diverged + 1e-12
+    assert 0 < r.t_diverged <= 1e-5 and "diverged at t =" in r.message and "voltage_limit" in r.message
+    assert r.t[-1] <= r.t_diverged + 1e-12
     assert _all_finite(r)
+    unlimited = paper.replace({"simulation.voltage_limit": np.inf, "simulation.current_limit": np.inf,
+                               "simulation.state_limit": np.inf})
+    r = fa.simulate(unlimited, model=paper_model, t_final=0.05)
+    assert r.status == "diverged" and r.t_diverged < 1e-3 and "non-finite" in r.message and _all_finite(r)
     # the paper's cascade peaks at t = 0 (CONTROL_LAW.md, issue section 7)
     sig = paper_model.evaluate_signals([0.0], paper_model.initial_state[None, :])
     assert 1e5 <= abs(sig["alpha"][0, 3]) <= 1e6
@@ -107,9 +114,139 @@ def test_nussbaum_turns_negative_for_a_reversed_actuator():
     assert np.any(r.signals["N"] < 0)
 
 
-def test_step_budget_stops_a_run_the_integrator_cannot_follow():
-    r = fa.simulate(fa.designed_settings().replace({"simulation.max_steps": 50}), t_final=1.0)
-    assert r.status == "diverged" and "simulation.max_steps" in r.message and _all_finite(r)
+def test_step_budget_stops_a_run_as_an_integrator_failure():
+    """Work runs out while the state is within its limits: that is the numerics', not the loop's.
+    (The budget is checked between integrator calls of up to 250 output intervals.)"""
+    s = fa.designed_settings().replace({"simulation.t_final": 5.0, "simulation.dt_out": 0.01,
+                                        "simulation.max_steps": 600})
+    r = fa.simulate(s)
+    assert r.status == "integrator_failed" and "simulation.max_steps" in r.message and _all_finite(r)
+    assert r.t_diverged is None and r.t_stop == pytest.approx(2.5) and r.t[-1] == pytest.approx(2.5)
+
+
+def test_work_that_cannot_fit_the_budget_is_refused_before_it_starts():
+    with pytest.raises(fa.SettingsError, match="simulation.fixed_step = 1e-12.*max_steps"):
+        fa.designed_settings().replace({"simulation.integrator": "rk", "simulation.fixed_step": 1e-12})
+    with pytest.raises(fa.SettingsError, match="simulation.dt_out = 1e-300"):
+        fa.designed_settings().replace({"simulation.dt_out": 1e-300})
+    with pytest.raises(fa.SettingsError, match="simulation.t_final = 1e"):
+        fa.designed_settings().replace({"simulation.t_final": 1e308})
+    with pytest.raises(fa.SimulationInputError, match="t_final"):
+        fa.simulate(fa.designed_settings(), t_final=float("nan"))
+
+
+# The bounded loop of issue 9: Table 1's arm, all observer poles at -2, c = 1, omega_n = 30, y_r = sin t.
+BOUNDED = {"observer.k": [10.0, 40.0, 80.0, 80.0, 32.0], "controller.c": [1.0] * 5, "controller.sigma": [20.0] * 3,
+           "controller.omega_n": 30.0, "controller.varsigma": 0.9, "controller.nussbaum_gain": 1e-3,
+           "reference.offset": 0.0, "initial.x": [0.03, 0.01, 0.0, 0.0, 0.0], "simulation.t_final": 5.0}
+
+
+def test_default_integrator_follows_a_bounded_loop_and_agrees_with_rk4():
+    """The default (cvodes, csparse) reaches t_final on issue 9's bounded loop, which stopped
+    CasADi's default qr solver at t = 0.038 s; fixed-step RK4 at 2.5e-4 s is a second method.
+    Measured agreement 3e-7 rad on y; 1e-5 rad is 1 % of the 1e-3 s-RK4 error the issue reports."""
+    s = fa.paper_settings().replace(BOUNDED)
+    m = fa.build_model(s)
+    r = fa.simulate(s, model=m)
+    assert r.status == "ok" and r.t[-1] == 5.0 and r.method["fallback_intervals"] == 0
+    rk = fa.simulate(s.replace({"simulation.integrator": "rk"}), model=m)
+    assert rk.status == "ok"
+    assert np.abs(r.X[:, 0] - rk.X[:, 0]).max() < 1e-5
+
+
+def test_qr_linear_solver_fails_and_the_fallback_carries_the_run():
+    """CasADi's qr returns NaN on this loop's Newton matrix (casadi issue #2717): without the
+    fallback that is an integrator failure with the state in range, with it the run finishes."""
+    s = fa.paper_settings().replace(BOUNDED | {"simulation.linear_solver": "qr", "simulation.t_final": 0.2})
+    m = fa.build_model(s)
+    failed = fa.simulate(s.replace({"simulation.fallback": "none"}), model=m)
+    assert failed.status == "integrator_failed" and failed.t_diverged is None
+    assert 0.03 < failed.t_stop < 0.05 and "with the state within its limits" in failed.message
+    assert failed.solver_message and _all_finite(failed)
+    carried = fa.simulate(s, model=m)
+    assert carried.status == "ok" and carried.method["fallback_intervals"] >= 1
+    assert 0.03 < carried.method["fallback_starts"][0] < 0.05
+
+
+def test_fixed_step_rk4_converges_at_fourth_order():
+    """Issue 9: RK4 on the designed preset without its voltage limit over 1 s. Halving the step
+    from 1e-3 s (measured 3.57e-10 rad against cvodes at rtol 1e-12, itself within 4e-14 of
+    rtol 1e-13) to 5e-4 s divides the error by 15.8 (2^4 = 16). One halving more reaches the
+    ~3e-11 rad floor that the five crossings of the dead band (kinks of u(v)) leave."""
+    s = fa.designed_settings().replace({"controller.v_max": np.inf, "simulation.t_final": 1.0})
+    m = fa.build_model(s)
+    ref = fa.simulate(s.replace({"simulation.rtol": 1e-12, "simulation.atol": 1e-14}), model=m)
+    errs = []
+    for h in (1e-3, 5e-4):
+        r = fa.simulate(s.replace({"simulation.integrator": "rk", "simulation.fixed_step": h}), model=m)
+        assert r.stats["fixed_steps"] == round(1.0 / h)
+        errs.append(np.abs(r.X[:, 0] - ref.X[:, 0]).max())
+    assert 12 <= errs[0] / errs[1] <= 20, errs
+
+
+@pytest.mark.parametrize("method", ["rk", "collocation"])
+def test_every_fixed_step_is_at_most_fixed_step(method):
+    """x' = -100 x over 250 output intervals of 1e-3 s: the error must follow the step, not dt_out."""
+    s = fa.designed_settings().replace({"simulation.integrator": method, "simulation.t_final": 0.05})
+    m = fa.build_model(s)
+    X0 = m.initial_state
+    counts = []
+    for h in (1e-3, 2.5e-4):
+        r = fa.simulate(s.replace({"simulation.fixed_step": h}), model=m, x0=X0)
+        counts.append(r.stats["fixed_steps"])
+    assert counts == [50, 200]
+
+
+def test_end_time_off_the_grid_is_honoured():
+    s = fa.designed_settings()
+    m = fa.build_model(s)
+    r = fa.simulate(s, model=m, t_final=0.0105)
+    assert r.success and r.t[-1] == 0.0105 and len(r.t) == 12 and "0.0105" in r.message
+    # the short last interval lands where a grid that has 0.0105 on it lands (both at rtol 1e-10;
+    # v crosses the dead band at 1.8 ms, and that kink costs cvodes 2e-6 relative in x5)
+    tight = s.replace({"simulation.rtol": 1e-10, "simulation.atol": 1e-12})
+    a = fa.simulate(tight, model=m, t_final=0.0105)
+    b = fa.simulate(tight.replace({"simulation.dt_out": 5e-4}), model=m, t_final=0.0105)
+    assert b.t[-1] == 0.0105 and len(b.t) == 22
+    np.testing.assert_allclose(a.X[-1, :5], b.X[-1, :5], rtol=1e-5, atol=1e-12)
+    short = fa.simulate(s, model=m, t_final=4e-4)
+    assert short.success and list(short.t) == [0.0, 4e-4]
+
+
+def test_malformed_initial_state_is_an_error_not_a_failure():
+    s = fa.designed_settings()
+    m = fa.build_model(s)
+    with pytest.raises(fa.SimulationInputError, match=r"shape \(5,\): must be \(42,\)"):
+        fa.simulate(s, model=m, x0=np.zeros(5))
+    with pytest.raises(fa.SimulationInputError, match="not finite"):
+        fa.simulate(s, model=m, x0=np.full(42, np.nan))
+    with pytest.raises(fa.SimulationInputError, match="42 numbers"):
+        fa.simulate(s, model=m, x0="zeros")
+
+
+def test_verify_reruns_tighter_and_reports_the_difference():
+    s = fa.designed_settings()
+    r = fa.simulate(s, t_final=2.0, verify=True)
+    v = r.verification
+    assert v["status"] == "ok" and v["rerun"] == "rtol = 1e-07, atol = 1e-09" and v["compared_until"] == 2.0
+    assert 0 < v["max_abs_dy"] < 1e-5
+    rk = fa.simulate(s.replace({"simulation.integrator": "rk", "simulation.fixed_step": 1e-3}), t_final=0.5,
+                     verify=True)
+    assert rk.verification["rerun"] == "fixed_step = 0.0005 s" and 0 < rk.verification["max_abs_dy"] < 1e-6
+
+
+def test_reversed_designed_preset_diverges_where_converged_rk4_says_it_does():
+    """With the actuator reversed the designed preset's gamma = 1e-6 never turns N: v_cmd runs
+    away near 10.13 s (cvodes). RK4 at 1e-4 s and 5e-5 s put the exit within 5 ms of that."""
+    s = fa.designed_settings().replace({"arm.input_gain_sign": -1.0})
+    m = fa.build_model(s)
+    r = fa.simulate(s, model=m)
+    assert r.status == "diverged" and "voltage_limit" in r.message and 10.0 < r.t_diverged < 10.3
+    for h in (1e-4, 5e-5):
+        rk = fa.simulate(s.replace({"simulation.integrator": "rk", "simulation.fixed_step": h,
+                                    "simulation.t_final": 10.5}), model=m)
+        assert rk.status == "diverged" and "voltage_limit" in rk.message
+        assert abs(rk.t_diverged - r.t_diverged) < 5e-3, (h, rk.t_diverged, r.t_diverged)
 
 
 def test_designed_preset_tracks_under_cvodes():
@@ -159,19 +296,20 @@ def test_reversed_actuator_needs_the_nussbaum_directed_observer():
     assert r.status == "diverged" and _all_finite(r)
 
 
-def test_consistent_preset_tracks_and_its_rk4_solution_is_converged():
+def test_consistent_preset_tracks_under_the_default_integrator():
     """Where the paper's premise Kt K = J1 J2 N L holds, its own gains track sin t - 1
-    (issue 3, item 7, measured independently: RMS 8e-4, max 1.7e-3 rad). Halving the
-    RK4 step changes y by 2.2e-4 rad (4th order); 1e-3 rad bounds that with margin."""
+    (issue 3, item 7, measured independently: RMS 8e-4, max 1.7e-3 rad), now under the
+    default cvodes; RK4 at 1.25e-4 s is the independent second method."""
     s = fa.consistent_settings()
-    assert s.simulation.integrator == "rk"
-    a = fa.simulate(s)
-    b = fa.simulate(s.replace({"simulation.fixed_step": s.simulation.fixed_step / 2}))
-    assert a.success and b.success
+    assert s.simulation.integrator == "cvodes"
+    m = fa.build_model(s)
+    a = fa.simulate(s, model=m)
+    assert a.success and a.method["fallback_intervals"] == 0
     late = a.t >= 5
     e = a.signals["y"][late] - a.signals["y_r"][late]
     assert np.sqrt(np.mean(e**2)) < 2e-3 and np.abs(e).max() < 5e-3
-    assert np.abs(a.X[:, 0] - b.X[:, 0]).max() < 1e-3
+    b = fa.simulate(s.replace({"simulation.integrator": "rk", "simulation.fixed_step": 1.25e-4}), model=m)
+    assert b.success and np.abs(a.X[:, 0] - b.X[:, 0]).max() < 1e-3
 
 
 def test_fixed_step_setting_is_the_rk4_step():

@@ -1,0 +1,79 @@
+"""Writing results: every file atomically (a temporary file beside it, then ``os.replace``).
+
+A crash, a Ctrl-C or a second writer never leaves half a file; a reader sees the old
+file or the new one (pip's ``adjacent_tmp_file`` habit).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import SettingsError
+
+
+def prepare_folder(out: str | Path, option: str = "--out") -> Path:
+    """Create ``out`` (and its parents) or raise a one-line SettingsError saying why not."""
+    if str(out).strip() == "":
+        raise SettingsError(f"{option} '': give a folder name (e.g. {option} out/run)")
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise SettingsError(f"{option} {str(path)!r} is a file: give a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise SettingsError(f"{option} {str(path)!r}: cannot create the folder ({exc.strerror or exc})") from None
+    if not os.access(path, os.W_OK):
+        raise SettingsError(f"{option} {str(path)!r}: the folder is not writable")
+    return path
+
+
+def write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    return write_bytes(path, text.encode())
+
+
+def _json_default(o: Any):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.bool_):
+        return bool(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
+def to_json(data: Any) -> str:
+    return json.dumps(data, indent=2, default=_json_default)
+
+
+def write_json(path: str | Path, data: Any) -> Path:
+    return write_text(path, to_json(data) + "\n")
+
+
+def write_npz(path: str | Path, **arrays: Any) -> Path:
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return write_bytes(path, buf.getvalue())
