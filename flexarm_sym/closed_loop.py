@@ -55,11 +55,13 @@ SIGNAL_NAMES = ["y", "y_r", "y_r_dot", "v_cmd", "v", "u", "u_obs", "alpha", "ab"
                 "a", "N", "zeta_dot", "F", "xh_physical", "T"]
 
 
-def _loop(t, X, p, true_model: bool, reference_values=None) -> tuple[ca.SX, dict[str, ca.SX]]:
+def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "arm") -> tuple[ca.SX, dict[str, ca.SX]]:
     """dX and every named signal, as expressions of (t, X, p).
 
     ``reference_values = (y_r, y_r_dot)`` replaces the built-in reference generator (the
-    deployable controller receives the reference as inputs).
+    deployable controller receives the reference as inputs). ``plant_model = "nominal"``
+    closes the loop around the controller's own model of the arm instead of the true one
+    (the loop as the controller believes it; only the plant's part of dX changes).
     """
     P = SymbolicParameters(p)
     part = {name: X[sl] for name, sl in SLICES.items()}
@@ -72,7 +74,7 @@ def _loop(t, X, p, true_model: bool, reference_values=None) -> tuple[ca.SX, dict
     if true_model:
         # Observer replaced by the plant state and each fuzzy term by the true f_k of (3).
         est = T * x
-        f2, f4, f5, _ = pure_feedback()(x, p)
+        f2, f4, f5, _ = pure_feedback(plant_model)(x, p)
         F = ca.vertcat(f2, f4, f5)
         phi2 = phi4 = phi5 = ca.DM.zeros(N_RULES)
     else:
@@ -92,17 +94,20 @@ def _loop(t, X, p, true_model: bool, reference_values=None) -> tuple[ca.SX, dict
     n_zeta = nussbaum()(zeta)
     a, v_cmd, zeta_dot = control()(z[4], r[3], r[4], F[2], ab_dot[3], n_zeta, p)
     if true_model:
-        v = u = v_cmd
+        v = u = u_believed = v_cmd
     else:
         v_max = P["controller.v_max"]
         v = ca.fmin(ca.fmax(v_cmd, -v_max), v_max)
-        u = dead_zone()(v, p)
-    u_obs = ca.if_else(P["observer.input_is_v"] > 0.5, v, u)
+        u_believed = dead_zone("nominal")(v, p)
+        u = dead_zone()(v, p) if plant_model == "arm" else u_believed
+    # The observer's u of eq. (21) is what the controller believes the dead zone makes of
+    # v (its nominal model), never the true actuator's output, which it cannot see.
+    u_obs = ca.if_else(P["observer.input_is_v"] > 0.5, v, u_believed)
     # The observer's input term assumes the input gain's sign; with input_direction =
     # 'nussbaum' it takes the sign the control currently acts with instead.
     u_obs = ca.if_else(P["observer.nussbaum_direction"] > 0.5, control_direction()(n_zeta), 1) * u_obs
 
-    dx = plant()(x, u, p)
+    dx = plant(plant_model)(x, u, p)
     dxh = observer()(xh, y, F, u_obs, p)
     dth2, dth4, dth5 = adaptation_laws()(r, phi2, phi4, phi5, part["theta2"], part["theta4"], part["theta5"], p)
     dkappa = ca.vertcat(*[filt(kap[i], alpha[i], p)[0] for i in range(4)])
@@ -129,15 +134,24 @@ def build_functions(true_model: bool = False) -> dict[str, ca.Function]:
     suffix = "_true_model" if true_model else ""
     t, X, p = _sym("t"), _sym("X", N_STATES), _sym("p", n_parameters())
     dX, sig = _loop(t, X, p, true_model)
-    closed = ca.Function("closed_loop" + suffix, [t, X, p], [dX], ["t", "X", "p"], ["dX"])
-    signals = ca.Function("signals" + suffix, [t, X, p], [sig[k] for k in SIGNAL_NAMES], ["t", "X", "p"],
+    # ca.cse merges the subexpressions the laws share (1276 -> 974 instructions for dX,
+    # bit-identical results)
+    closed = ca.Function("closed_loop" + suffix, [t, X, p], [ca.cse(dX)], ["t", "X", "p"], ["dX"])
+    signals = ca.Function("signals" + suffix, [t, X, p], ca.cse([sig[k] for k in SIGNAL_NAMES]), ["t", "X", "p"],
                           SIGNAL_NAMES)
     alpha = sig["alpha"]
     alpha_dot = ca.jtimes(alpha, X, dX) + ca.jacobian(alpha, t)
     alpha_ddot = ca.jtimes(alpha_dot, X, dX) + ca.jacobian(alpha_dot, t)
     alpha_dot_f = ca.Function("alpha_dot" + suffix, [t, X, p], [alpha, alpha_dot, alpha_ddot], ["t", "X", "p"],
                               ["alpha", "alpha_dot", "alpha_ddot"])
-    init = _initial_state(p, signals, alpha_dot_f, suffix)
+    # The controller starts its filters from the loop as it believes it: its nominal model
+    # of the arm (alpha does not depend on the plant model; its derivatives do).
+    dX_b, _ = _loop(t, X, p, true_model, plant_model="nominal")
+    rate_b = ca.jtimes(alpha, X, dX_b) + ca.jacobian(alpha, t)
+    accel_b = ca.jtimes(rate_b, X, dX_b) + ca.jacobian(rate_b, t)
+    belief = ca.Function("alpha_dot_nominal" + suffix, [t, X, p], [alpha, rate_b, accel_b], ["t", "X", "p"],
+                         ["alpha", "alpha_dot", "alpha_ddot"])
+    init = _initial_state(p, signals, belief, suffix)
     monitor = ca.Function("monitor" + suffix, [t, X, p], [sig["v_cmd"]], ["t", "X", "p"], ["v_cmd"])
     return {"closed_loop": closed, "signals": signals, "alpha_dot": alpha_dot_f, "initial_state": init,
             "monitor": monitor}
@@ -149,6 +163,10 @@ _INIT_PASSES = 6   # fixed-point passes; the coupling between stages is O(1/omeg
 def _initial_state(p, signals: ca.Function, alpha_dot: ca.Function, suffix: str) -> ca.Function:
     """X(0) from p, stage by stage i = 1..4 (Lemma 2: kappa1_i(0) = alpha_i(0), kappa2_i(0) = 0).
 
+    The plant part is ``initial.x``; the controller part is what the controller can compute:
+    from the measured y(0) = x1(0), its belief ``initial.xhat`` of the rest and its nominal
+    model (``alpha_dot`` is the derivative along the loop closed around ``nominal.*``).
+
     ``controller.consistent_init``:
 
     * ``"none"`` (the paper): kappa1_i = alpha_i, kappa2_i = 0;
@@ -159,7 +177,7 @@ def _initial_state(p, signals: ca.Function, alpha_dot: ca.Function, suffix: str)
       alpha_i')/omega_n^2 and kappa2_i = alpha_i'/omega_n, so that ab_i' = alpha_i' and
       ab_i'' = alpha_i'': the filter starts on its steady trajectory and nothing peaks.
 
-    alpha_i' and alpha_i'' are derivatives along the closed loop by automatic
+    alpha_i' and alpha_i'' are derivatives along that believed loop by automatic
     differentiation. With ``observer.start = 'matched'`` xh1(0) = y(0) and
     xh_{i+1}(0) = ab_i(0), so z2..z5 start at 0. Later stages feed back into earlier
     derivatives only through O(1/omega_n) terms, so a few fixed-point passes settle it.
@@ -182,9 +200,11 @@ def _initial_state(p, signals: ca.Function, alpha_dot: ca.Function, suffix: str)
         X[fs], X[fs + 1] = X[xhs + 2], X[xhs + 4]
 
     sync_filters()
+    # the plant as the controller believes it starts: y(0) is measured, the rest is initial.xhat
+    believed = [x0[0]] + [xhat0[i] for i in range(1, 5)]
     for _ in range(_INIT_PASSES):
         for i in range(4):
-            alpha, rate, accel = alpha_dot(0, ca.vertcat(*X), p)
+            alpha, rate, accel = alpha_dot(0, ca.vertcat(*believed, *X[SLICES["x"].stop:]), p)
             offset = ca.if_else(mode > 1.5, (accel[i] + 2 * damping * wn * rate[i]) / wn**2, 0)
             X[ks + 2 * i] = alpha[i] - offset
             X[ks + 2 * i + 1] = ca.if_else(mode > 0.5, rate[i] / wn, 0)

@@ -8,13 +8,18 @@ from .parameters import SymbolicParameters
 from .plant import _sym, n_parameters
 
 
-def dead_zone() -> ca.Function:
+def dead_zone(model: str = "dead_zone") -> ca.Function:
     """``dead_zone(v, p) -> u``: m_r (v - b_r) right of b_r, m_l (v - b_l) left of b_l, else 0.
 
+    ``model = "dead_zone"`` is the true actuator (what the plant receives); ``"nominal"``
+    is the dead zone the controller assumes (the observer's u = DZ(v) of eq. (21)).
     The kinks are exact (``if_else``), not smoothed.
     """
+    if model not in ("dead_zone", "nominal"):
+        raise ValueError(f"dead_zone(model={model!r}): 'dead_zone' or 'nominal'")
     v, p = _sym("v"), _sym("p", n_parameters())
     P = SymbolicParameters(p)
-    u = ca.if_else(v > P["dead_zone.b_r"], P["dead_zone.m_r"] * (v - P["dead_zone.b_r"]),
-                   ca.if_else(v < P["dead_zone.b_l"], P["dead_zone.m_l"] * (v - P["dead_zone.b_l"]), 0))
-    return ca.Function("dead_zone", [v, p], [u], ["v", "p"], ["u"])
+    m_r, m_l, b_r, b_l = (P[f"{model}.{k}"] for k in ("m_r", "m_l", "b_r", "b_l"))
+    u = ca.if_else(v > b_r, m_r * (v - b_r), ca.if_else(v < b_l, m_l * (v - b_l), 0))
+    name = "dead_zone" if model == "dead_zone" else "nominal_dead_zone"
+    return ca.Function(name, [v, p], [u], ["v", "p"], ["u"])

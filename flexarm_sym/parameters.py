@@ -2,7 +2,10 @@
 
 Every CasADi Function of the model takes p as one input, so a single Function (and a
 single generated C file) serves every setting: no physical value is ever folded into an
-expression. Choices written as strings in the settings enter p as 0/1 flags.
+expression. Choices written as strings in the settings enter p as 0/1 flags. The true
+plant (``arm.*``, ``dead_zone.*``) and the controller's nominal model (``nominal.*``,
+an unset entry written out as the true value) are separate entries, so that the
+controller's Functions can be shown not to depend on the true plant.
 """
 
 from __future__ import annotations
@@ -11,7 +14,7 @@ import casadi as ca
 import numpy as np
 
 from .design import gains_from_poles
-from .settings import Settings
+from .settings import NOMINAL_SOURCE, Settings
 
 _SCALARS = [
     ("arm", ["J1", "J2", "F1", "F2", "K", "N", "m", "g", "d", "Kt", "Kb", "R", "L", "input_gain_sign"]),
@@ -31,6 +34,8 @@ def _entries(s: Settings):
     for section, keys in _SCALARS:
         for key in keys:
             yield f"{section}.{key}", float(getattr(getattr(s, section), key))
+    for key in NOMINAL_SOURCE:
+        yield f"nominal.{key}", s.nominal_value(key)
     o, c = s.observer, s.controller
     for i, k in enumerate(observer_gains(s)):
         yield f"observer.k[{i}]", k

@@ -18,9 +18,10 @@ JOIN_FREE = JOIN_DEGREE - 11   # 6 coefficients fixed at each end (C^5 at t = 0 
 
 
 def _arm_and_base_derivatives(P):
-    """d^k/dt^k at t = 0 of the sine (k = 0..5) and of the arm: x1(0), x2(0), then rest."""
+    """d^k/dt^k at t = 0 of the sine (k = 0..5) and of the arm as the controller believes it
+    starts (``initial.xhat``: x1, x2, then at rest); the true ``initial.x`` is the plant's."""
     A, w, phase = P["reference.amplitude"], P["reference.frequency"], P["reference.phase"]
-    x0 = P.vector("initial.x")
+    x0 = P.vector("initial.xhat")
     base_k = [A * w**k * ca.sin(phase + k * ca.pi / 2) for k in range(TRANSITION_ORDER + 1)]
     base_k[0] += P["reference.offset"]
     arm_k = [x0[0], x0[1]] + [0] * (TRANSITION_ORDER - 1)

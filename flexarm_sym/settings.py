@@ -57,6 +57,46 @@ class DeadZone:
 
 
 @dataclass(frozen=True)
+class Nominal:
+    """What the controller believes about the arm: its own model, apart from the true plant.
+
+    Everything the controller computes from a physical value reads it here, never from
+    ``arm.*`` or ``dead_zone.*`` (which only the plant reads): the observer's unit-chain
+    scaling T (eq. (3), ``observer.scaling = 'unit_chain'``), its input u_obs = DZ(v) of
+    eq. (21), and the plant model along which ``controller.consistent_init`` differentiates
+    the virtual laws at t = 0. Each field left unset (None) takes the true value of the same
+    name, so a preset's controller is designed on the arm it drives; a robustness study pins
+    them (:meth:`Settings.with_nominal_pinned`) and then varies the arm. The nominal model's
+    input direction is always +1: the sign is the unknown the Nussbaum gain is for.
+    """
+
+    J1: float | None = _f(None, "kg m^2", "[design]", "link inertia (unset: arm.J1)")
+    J2: float | None = _f(None, "kg m^2", "[design]", "rotor inertia (unset: arm.J2)")
+    F1: float | None = _f(None, "N m s/rad", "[design]", "link viscous friction (unset: arm.F1)")
+    F2: float | None = _f(None, "N m s/rad", "[design]", "rotor viscous friction (unset: arm.F2)")
+    K: float | None = _f(None, "N m/rad", "[design]", "joint spring stiffness (unset: arm.K)")
+    N: float | None = _f(None, "1", "[design]", "gear ratio (unset: arm.N)")
+    m: float | None = _f(None, "kg", "[design]", "link mass (unset: arm.m)")
+    g: float | None = _f(None, "m/s^2", "[design]", "gravity (unset: arm.g)")
+    d: float | None = _f(None, "m", "[design]", "centre-of-gravity distance (unset: arm.d)")
+    Kt: float | None = _f(None, "N m/A", "[design]", "motor torque constant (unset: arm.Kt)")
+    Kb: float | None = _f(None, "V s/rad", "[design]", "back-emf constant (unset: arm.Kb)")
+    R: float | None = _f(None, "ohm", "[design]", "armature resistance (unset: arm.R)")
+    L: float | None = _f(None, "H", "[design]", "armature inductance (unset: arm.L)")
+    m_r: float | None = _f(None, "1", "[design]", "dead-zone right slope (unset: dead_zone.m_r)")
+    m_l: float | None = _f(None, "1", "[design]", "dead-zone left slope (unset: dead_zone.m_l)")
+    b_r: float | None = _f(None, "V", "[design]", "dead-zone right break point (unset: dead_zone.b_r)")
+    b_l: float | None = _f(None, "V", "[design]", "dead-zone left break point (unset: dead_zone.b_l)")
+
+
+# Where each nominal value comes from when it is unset.
+NOMINAL_SOURCE = {k: "arm" for k in ("J1", "J2", "F1", "F2", "K", "N", "m", "g", "d", "Kt", "Kb", "R", "L")} | {
+    k: "dead_zone" for k in ("m_r", "m_l", "b_r", "b_l")}
+# Those that must be > 0 (the rest >= 0, as in the arm; b_l < 0).
+_NOMINAL_POSITIVE = ("J1", "J2", "K", "N", "Kt", "R", "L", "m_r", "m_l", "b_r")
+
+
+@dataclass(frozen=True)
 class Observer:
     """Fuzzy adaptive state observer, eq. (21)-(22)."""
 
@@ -127,7 +167,8 @@ class Initial:
     """Initial plant state and observer state (physical units)."""
 
     x: tuple[float, ...] = _f((0.03, 0.01, 0.0, 0.0, 0.0), "rad, rad/s, rad, rad/s, A", "Section 5", "x(0)")
-    xhat: tuple[float, ...] = _f((0.0, 0.0, 0.0, 0.0, 0.0), "as x", "[default]", "xh(0)")
+    xhat: tuple[float, ...] = _f((0.0, 0.0, 0.0, 0.0, 0.0), "as x", "[default]",
+                                 "xh(0): the controller's belief of x(0), from which the reference transitions start")
 
 
 @dataclass(frozen=True)
@@ -175,7 +216,7 @@ class Stability:
 
 
 SECTIONS: dict[str, type] = {
-    "arm": Arm, "dead_zone": DeadZone, "observer": Observer, "controller": Controller,
+    "arm": Arm, "dead_zone": DeadZone, "nominal": Nominal, "observer": Observer, "controller": Controller,
     "fuzzy": Fuzzy, "filter": Filter, "reference": Reference, "initial": Initial,
     "simulation": Simulation, "stability": Stability,
 }
@@ -188,6 +229,7 @@ class Settings:
     preset: str = "paper"
     arm: Arm = field(default_factory=Arm)
     dead_zone: DeadZone = field(default_factory=DeadZone)
+    nominal: Nominal = field(default_factory=Nominal)
     observer: Observer = field(default_factory=Observer)
     controller: Controller = field(default_factory=Controller)
     fuzzy: Fuzzy = field(default_factory=Fuzzy)
@@ -200,6 +242,16 @@ class Settings:
     def replace(self, overrides: dict[str, Any]) -> "Settings":
         """Return a copy with ``{"section.key": value}`` overrides applied and validated."""
         return apply_overrides(self, overrides)
+
+    def nominal_value(self, key: str) -> float:
+        """The controller's value of ``key`` (a field of :class:`Nominal`): set, or the true one."""
+        value = getattr(self.nominal, key)
+        return float(getattr(getattr(self, NOMINAL_SOURCE[key]), key)) if value is None else float(value)
+
+    def with_nominal_pinned(self) -> "Settings":
+        """A copy whose nominal model is written out, so that changing ``arm.*`` or
+        ``dead_zone.*`` afterwards changes the plant only, not the controller."""
+        return dataclasses.replace(self, nominal=Nominal(**{k: self.nominal_value(k) for k in NOMINAL_SOURCE}))
 
 
 # --------------------------------------------------------------------------- coercion
@@ -255,6 +307,8 @@ def _coerce(section: str, key: str, value: Any) -> Any:
             raise SettingsError(f"{name} has {len(value)} entries: must have exactly {n}")
         conv = _pole if key == "poles" else _number
         return tuple(conv(f"{name}[{i}]", v) for i, v in enumerate(value))
+    if section == "nominal" and value is None:
+        return None
     if (section, key) in _CHOICES:
         allowed = _CHOICES[section, key]
         if value not in allowed:
@@ -348,6 +402,17 @@ def validate(s: Settings) -> Settings:
     _check(dz.b_l < 0 and math.isfinite(dz.b_l), "dead_zone.b_l", dz.b_l, "< 0 (b_l < 0 < b_r)")
     _check(dz.m_r > 0 and math.isfinite(dz.m_r), "dead_zone.m_r", dz.m_r, "a finite number > 0")
     _check(dz.m_l > 0 and math.isfinite(dz.m_l), "dead_zone.m_l", dz.m_l, "a finite number > 0")
+    for key in NOMINAL_SOURCE:
+        v = getattr(s.nominal, key)
+        if v is None:
+            continue
+        unset = f"or unset for {NOMINAL_SOURCE[key]}.{key}"
+        if key == "b_l":
+            _check(math.isfinite(v) and v < 0, "nominal.b_l", v, f"< 0 (b_l < 0 < b_r), {unset}")
+        elif key in _NOMINAL_POSITIVE:
+            _check(math.isfinite(v) and v > 0, f"nominal.{key}", v, f"a finite number > 0, {unset}")
+        else:
+            _check(math.isfinite(v) and v >= 0, f"nominal.{key}", v, f"a finite number >= 0, {unset}")
     o = s.observer
     if o.k is None and o.poles is None:
         raise SettingsError("observer: neither k nor poles is given: give observer.k = [k1..k5] or observer.poles")

@@ -107,23 +107,38 @@ def _condense(exc: Exception) -> str:
     return text[-1].split(": ", 1)[-1] if text else type(exc).__name__
 
 
+LIMITS = ("voltage_limit", "current_limit", "zeta_limit", "state_limit")
+
+
 class _Stepper:
     """Advances the closed loop over n equal output intervals and counts the work.
 
-    Time enters through a parameter t_start, so one Function serves every chunk.
+    Time enters through a parameter t_start, so one Function serves every chunk. Beside
+    the state, each method integrates four quadratures, the excess of |v_cmd|, |x5|,
+    |zeta| and max |X_i| over their limits: a quadrature that grows on an interval shows
+    that the loop left its limits inside it, even where the samples at the interval's
+    ends are back within them (a spike between output points), for every method alike.
     """
 
     def __init__(self, model: Model, sim):
         self.model, self.sim = model, sim
         t, X, p, t0 = ca.SX.sym("t"), ca.SX.sym("X", model.n_states), ca.SX.sym("p", len(model.p)), ca.SX.sym("t0")
-        self.dae = {"t": t, "x": X, "p": ca.vertcat(p, t0), "ode": model.closed_loop(t0 + t, X, p)}
+        # one graph for dX and v_cmd, common subexpressions shared (ca.cse: 975 instructions
+        # against 1276 + 95 for the two Functions called apart)
+        both = ca.cse(ca.vertcat(model.closed_loop(t0 + t, X, p), model.monitor(t0 + t, X, p)))
+        ode, v_cmd = both[:model.n_states], both[model.n_states]
+        over = [ca.fabs(v_cmd) - sim.voltage_limit, ca.fabs(X[SLICES["x"].start + 4]) - sim.current_limit,
+                ca.fabs(X[SLICES["zeta"].start]) - sim.zeta_limit, ca.mmax(ca.fabs(X)) - sim.state_limit]
+        self.dae = {"t": t, "x": X, "p": ca.vertcat(p, t0), "ode": ode,
+                    "quad": ca.vertcat(*[ca.fmax(0, e) for e in over])}
         self.adaptive = sim.integrator in ("cvodes", "idas")
         self.has_fallback = self.adaptive and sim.fallback == "rk"
         self.cache: dict[tuple, ca.Function] = {}
         self.stats: dict[str, Any] = {k: 0 for k in _STATS_KEYS} | {"n_calls": 0, "fixed_steps": 0}
 
-    def step(self, t0: float, x: np.ndarray, h: float, n: int, fallback: bool = False) -> np.ndarray:
-        """States at t0 + h, ..., t0 + n h, shape (n, n_states); raises RuntimeError if the method fails."""
+    def step(self, t0: float, x: np.ndarray, h: float, n: int, fallback: bool = False):
+        """(states at t0 + h, ..., t0 + n h, shape (n, n_states); each interval's excess over
+        the limits, shape (n, 4)). Raises RuntimeError if the method fails."""
         if self.stats["nsteps"] >= self.sim.max_steps:
             raise _Budget()
         if self.adaptive and not fallback:
@@ -140,11 +155,13 @@ class _Stepper:
             self.cache[key] = ca.integrator("F", sim.integrator, self.dae, 0.0, [h * (i + 1) for i in range(n)], opts)
         F = self.cache[key]
         try:
-            return np.asarray(F(x0=x, p=np.append(self.model.p, t0))["xf"]).T
+            out = F(x0=x, p=np.append(self.model.p, t0))
         finally:
             self.stats["n_calls"] += 1
             for k in _STATS_KEYS:
                 self.stats[k] += int(F.stats().get(k, 0) or 0)
+        q = np.asarray(out["qf"])
+        return np.asarray(out["xf"]).T, np.diff(np.c_[np.zeros(len(q)), q], axis=1).T
 
     def _fixed(self, method: str, t0, x, h, n):
         # the 1e-9 keeps a float quotient such as 1e-3 / 5e-4 = 2.0000000000000004 from adding a step
@@ -154,38 +171,51 @@ class _Stepper:
         key = (method, h / nsub, nsub, n)
         if key not in self.cache:
             self.cache[key] = self._fixed_function(method, h / nsub, nsub).mapaccum(n)
-        out = np.asarray(self.cache[key](np.r_[t0, x], self.model.p))
+        out = np.asarray(self.cache[key](np.r_[t0, x, np.zeros(len(LIMITS))], self.model.p))
         self.stats["n_calls"] += 1
         self.stats["nsteps"] += nsub * n
         self.stats["fixed_steps"] += nsub * n
         self.stats["nfevals"] += (4 if method == "rk" else 1) * nsub * n
-        return out[1:, :].T   # a non-finite state is the limits' business, not an error
+        n_x = self.model.n_states
+        q = out[1 + n_x:, :]
+        # a non-finite state is the limits' business, not an error
+        return out[1:1 + n_x, :].T, np.diff(np.c_[np.zeros(len(q)), q], axis=1).T
 
     def _fixed_function(self, method: str, h_sub: float, nsub: int) -> ca.Function:
-        """``interval(tX, p) -> tX``: nsub uniform steps of h_sub, t carried in tX[0]."""
-        f, n_x, n_p = self.model.closed_loop, self.model.n_states, len(self.model.p)
+        """``interval(tXq, p) -> tXq``: nsub uniform steps of h_sub; t in tXq[0], the quadratures last."""
+        n_x, n_q, n_p = self.model.n_states, len(LIMITS), len(self.model.p)
+        dae = self.dae
+        rhs = ca.Function("rhs", [dae["t"], dae["x"], dae["p"]], [dae["ode"], dae["quad"]])
         if method == "rk":
-            tX, p = ca.SX.sym("tX", n_x + 1), ca.SX.sym("p", n_p)
-            x_next = rk4(lambda tt, xx: f(tt, xx, p), tX[0], tX[1:], h_sub)
+            tXq, p = ca.SX.sym("tXq", 1 + n_x + n_q), ca.SX.sym("p", n_p)
+
+            def f(tt, z):
+                dx, dq = rhs(0, z[:n_x], ca.vertcat(p, tt))
+                return ca.vertcat(dx, dq)
+
+            z_next = rk4(f, tXq[0], tXq[1:], h_sub)
         else:
-            step = ca.integrator("step", "collocation", self.dae, 0.0, h_sub,
+            step = ca.integrator("step", "collocation", dae, 0.0, h_sub,
                                  {"number_of_finite_elements": 1, "rootfinder": "fast_newton",
                                   "show_eval_warnings": False})
-            tX, p = ca.MX.sym("tX", n_x + 1), ca.MX.sym("p", n_p)
-            x_next = step(x0=tX[1:], p=ca.vertcat(p, tX[0]))["xf"]
-        sub = ca.Function("substep", [tX, p], [ca.vertcat(tX[0] + h_sub, x_next)], ["tX", "p"], ["tX_next"])
+            tXq, p = ca.MX.sym("tXq", 1 + n_x + n_q), ca.MX.sym("p", n_p)
+            out = step(x0=tXq[1:1 + n_x], p=ca.vertcat(p, tXq[0]))
+            z_next = ca.vertcat(out["xf"], tXq[1 + n_x:] + out["qf"])
+        sub = ca.Function("substep", [tXq, p], [ca.vertcat(tXq[0] + h_sub, z_next)], ["tXq", "p"], ["tXq_next"])
         return sub.fold(nsub)
 
 
 class _Limits:
-    """The loop's limits: which row of a trajectory first leaves them, and why."""
+    """The loop's limits: which sample (or interval) of a trajectory first leaves them, and why."""
 
     def __init__(self, model: Model, sim):
         self.model, self.sim = model, sim
         self.zi, self.x5 = SLICES["zeta"].start, SLICES["x"].start + 4
         self.maps: dict[int, ca.Function] = {}
 
-    def first_violation(self, t: np.ndarray, X: np.ndarray) -> tuple[int, str] | None:
+    def first_violation(self, t: np.ndarray, X: np.ndarray, excess: np.ndarray | None = None) -> tuple[int, str] | None:
+        """Row of the first sample out of limits, or of the first interval (ending at t[i]) whose
+        quadratures show an excursion between its end samples."""
         sim, names = self.sim, self.model.state_names
         n = len(t)
         if n not in self.maps:
@@ -210,6 +240,12 @@ class _Limits:
              lambda i: f"|{names[int(np.argmax(np.abs(Xf[i])))]}| = {np.abs(Xf[i]).max():.3g} passed "
                        f"simulation.state_limit = {sim.state_limit:g}"),
         ]
+        if excess is not None:
+            between = {"voltage_limit": "the commanded voltage |v_cmd|", "current_limit": "the current |x5|",
+                       "zeta_limit": "the Nussbaum argument |zeta|", "state_limit": "a state"}
+            for j, key in enumerate(LIMITS):
+                checks.append((excess[:, j] > 0, lambda i, key=key: (
+                    f"{between[key]} passed simulation.{key} = {getattr(sim, key):g} between samples")))
         first = [(int(np.argmax(mask)), k) for k, (mask, _) in enumerate(checks) if mask.any()]
         if not first:
             return None
@@ -241,8 +277,8 @@ class _March:
             use_fallback = self.fallback_left > 0
             error = reason = None
             try:
-                rows = self.stepper.step(ta, x, h, n, fallback=use_fallback)
-                bad = self.limits.first_violation(ta + h * np.arange(1, n + 1), rows)
+                rows, excess = self.stepper.step(ta, x, h, n, fallback=use_fallback)
+                bad = self.limits.first_violation(ta + h * np.arange(1, n + 1), rows, excess)
             except _Budget:
                 return pts, [], self._budget_stop(ta)
             except RuntimeError as exc:
@@ -264,8 +300,8 @@ class _March:
             # interval j is the trouble: the method raised (error) or ended out of limits (reason)
             if error is not None and self.stepper.has_fallback and not use_fallback:
                 try:
-                    row = self.stepper.step(ta, x, h, 1, fallback=True)
-                    bad = self.limits.first_violation(np.array([ta + h]), row)
+                    row, excess = self.stepper.step(ta, x, h, 1, fallback=True)
+                    bad = self.limits.first_violation(np.array([ta + h]), row, excess)
                 except _Budget:
                     return pts, [], self._budget_stop(ta)
                 except RuntimeError as exc:
