@@ -283,5 +283,21 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
+def run() -> None:
+    """The console entry point: :func:`main` with Ctrl-C answered by one line and status 130."""
+    from . import interrupt
+    from .simulation import interrupted
+    interrupt.install()
+    try:
+        code = main()
+    except (KeyboardInterrupt, RuntimeError) as exc:
+        if not (interrupt.requested() or interrupted(exc)):
+            raise
+        interrupt.handled()
+        print("flexarm: interrupted (Ctrl-C); stopped", file=sys.stderr)
+        code = 130
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

@@ -41,6 +41,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from . import interrupt
 from .closed_loop import SLICES
 from .errors import SimulationInputError
 from .model import Model, build_model
@@ -102,12 +103,25 @@ class _Budget(Exception):
     """The run used up simulation.max_steps."""
 
 
+def interrupted(exc: BaseException) -> bool:
+    """Whether a CasADi error is a Ctrl-C: CasADi turns SIGINT inside a call into an error
+    ("... KeyboardInterrupt"), which must stop the run, not count as a solver failure."""
+    return isinstance(exc, KeyboardInterrupt) or "KeyboardInterrupt" in str(exc)
+
+
 def _condense(exc: Exception) -> str:
     text = str(exc).strip().splitlines()
     return text[-1].split(": ", 1)[-1] if text else type(exc).__name__
 
 
 LIMITS = ("voltage_limit", "current_limit", "zeta_limit", "state_limit")
+
+
+def _increments(q: np.ndarray) -> np.ndarray:
+    """Per-interval increments (n, 4) of quadratures given cumulatively (4, n); inf - inf counts as grown."""
+    with np.errstate(invalid="ignore"):
+        d = np.diff(np.c_[np.zeros(len(q)), q], axis=1).T
+    return np.where(np.isnan(d), np.inf, d)
 
 
 class _Stepper:
@@ -141,9 +155,12 @@ class _Stepper:
         the limits, shape (n, 4)). Raises RuntimeError if the method fails."""
         if self.stats["nsteps"] >= self.sim.max_steps:
             raise _Budget()
-        if self.adaptive and not fallback:
-            return self._adaptive(t0, x, h, n)
-        return self._fixed("rk" if fallback else self.sim.integrator, t0, x, h, n)
+        try:
+            if self.adaptive and not fallback:
+                return self._adaptive(t0, x, h, n)
+            return self._fixed("rk" if fallback else self.sim.integrator, t0, x, h, n)
+        finally:
+            interrupt.check()
 
     def _adaptive(self, t0, x, h, n):
         key = ("adaptive", h, n)
@@ -160,8 +177,7 @@ class _Stepper:
             self.stats["n_calls"] += 1
             for k in _STATS_KEYS:
                 self.stats[k] += int(F.stats().get(k, 0) or 0)
-        q = np.asarray(out["qf"])
-        return np.asarray(out["xf"]).T, np.diff(np.c_[np.zeros(len(q)), q], axis=1).T
+        return np.asarray(out["xf"]).T, _increments(np.asarray(out["qf"]))
 
     def _fixed(self, method: str, t0, x, h, n):
         # the 1e-9 keeps a float quotient such as 1e-3 / 5e-4 = 2.0000000000000004 from adding a step
@@ -177,9 +193,8 @@ class _Stepper:
         self.stats["fixed_steps"] += nsub * n
         self.stats["nfevals"] += (4 if method == "rk" else 1) * nsub * n
         n_x = self.model.n_states
-        q = out[1 + n_x:, :]
         # a non-finite state is the limits' business, not an error
-        return out[1:1 + n_x, :].T, np.diff(np.c_[np.zeros(len(q)), q], axis=1).T
+        return out[1:1 + n_x, :].T, _increments(out[1 + n_x:, :])
 
     def _fixed_function(self, method: str, h_sub: float, nsub: int) -> ca.Function:
         """``interval(tXq, p) -> tXq``: nsub uniform steps of h_sub; t in tXq[0], the quadratures last."""
@@ -241,11 +256,12 @@ class _Limits:
                        f"simulation.state_limit = {sim.state_limit:g}"),
         ]
         if excess is not None:
-            between = {"voltage_limit": "the commanded voltage |v_cmd|", "current_limit": "the current |x5|",
-                       "zeta_limit": "the Nussbaum argument |zeta|", "state_limit": "a state"}
+            between = {"voltage_limit": ("the commanded voltage |v_cmd|", " V"), "current_limit": ("the current |x5|", " A"),
+                       "zeta_limit": ("the Nussbaum argument |zeta|", ""), "state_limit": ("a state", "")}
             for j, key in enumerate(LIMITS):
-                checks.append((excess[:, j] > 0, lambda i, key=key: (
-                    f"{between[key]} passed simulation.{key} = {getattr(sim, key):g} between samples")))
+                what, unit = between[key]
+                checks.append((excess[:, j] > 0, lambda i, key=key, what=what, unit=unit: (
+                    f"{what} passed simulation.{key} = {getattr(sim, key):g}{unit} between samples")))
         first = [(int(np.argmax(mask)), k) for k, (mask, _) in enumerate(checks) if mask.any()]
         if not first:
             return None
@@ -282,6 +298,8 @@ class _March:
             except _Budget:
                 return pts, [], self._budget_stop(ta)
             except RuntimeError as exc:
+                if interrupted(exc):
+                    raise KeyboardInterrupt from None
                 if n > 1:                      # somewhere in this chunk: go through it one interval at a time
                     single_until = j + n
                     continue
@@ -305,6 +323,8 @@ class _March:
                 except _Budget:
                     return pts, [], self._budget_stop(ta)
                 except RuntimeError as exc:
+                    if interrupted(exc):
+                        raise KeyboardInterrupt from None
                     bad, error = None, f"{error}; RK4 fallback: {_condense(exc)}"
                 else:
                     if bad is None:

@@ -1,6 +1,6 @@
 """Design study: from the paper's settings to the designed preset, one choice at a time.
 
-Runs each step with the preset's integrator (cvodes; the consistent preset: RK4) over 20 s and prints (and writes to
+Runs each step with the default integrator (cvodes) over 20 s and prints (and writes to
 scripts/design_study.md) RMS and max |y - y_r| over [5, 20] s against the paper's
 y_r = sin t - 1, the divergence time, max |v|, max |u*| (the input with which the arm
 follows that step's reference exactly, flatness.py: what any close tracker must deliver)
@@ -32,9 +32,14 @@ EXPONENTIAL = EARLY | {"reference.transition_rate": 3.0}
 SIGN_ROBUST = str(Path(__file__).with_name("sign_robust.toml"))   # the shipped variant, not a copy of it
 STEPS = [
     ("paper", "paper", {}),
-    ("consistent (L = 0.08 H, poles -5, gamma = 1e-12), cvodes", "consistent", {"simulation.integrator": "cvodes"}),
-    ("consistent, RK4 at 1.25e-4 s (the preset)", "consistent", {}),
-    ("consistent, RK4 at 6.25e-5 s", "consistent", {"simulation.fixed_step": 6.25e-5}),
+    ("consistent (L = 0.08 H, poles -5, gamma = 1e-12; the preset, cvodes)", "consistent", {}),
+    ("  same, cvodes with CasADi's qr solver and no fallback", "consistent", {
+        "simulation.linear_solver": "qr", "simulation.fallback": "none"}),
+    ("  same, RK4 at 1.25e-4 s", "consistent", {"simulation.integrator": "rk", "simulation.fixed_step": 1.25e-4}),
+    ("  same, RK4 at 6.25e-5 s", "consistent", {"simulation.integrator": "rk", "simulation.fixed_step": 6.25e-5}),
+    ("  consistent, c = 40 (Figure 11's e4)", "consistent", {"controller.c": [40.0] * 5}),
+    ("  same, simulation.voltage_limit lifted", "consistent", {"controller.c": [40.0] * 5,
+                                                              "simulation.voltage_limit": math.inf}),
     ("Table 1 arm, Hurwitz poles -10, gamma = 1e-6", "paper", {"observer.poles": [-10.0] * 5,
                                                              "controller.nussbaum_gain": 1e-6}),
     ("+ unit-chain scaling, b in observer and control", "paper", {
@@ -80,7 +85,7 @@ def row(label, name, overrides):
     e = r.signals["y"] - (np.sin(r.t) - 1) if len(r.t) else np.zeros(0)
     late = r.t >= 5
     fmt = lambda v: "-" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.3g}"  # noqa: E731
-    return [label, r.status, fmt(r.t_diverged), fmt(float(np.sqrt(np.mean(e[late] ** 2))) if late.any() else None),
+    return [label, r.status, fmt(r.t_stop), fmt(float(np.sqrt(np.mean(e[late] ** 2))) if late.any() else None),
             fmt(float(np.abs(e[late]).max()) if late.any() else None),
             fmt(float(np.abs(r.signals["v"]).max()) if len(r.t) else None),
             fmt(float(np.abs(r.signals["v"][r.t > 0.1]).max()) if (r.t > 0.1).any() else None),
@@ -92,7 +97,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(Path(__file__).with_suffix(".md")))
     args = ap.parse_args()
-    head = ["step", "status", "diverged at [s]", "RMS e [5,20] s [rad]", "max abs e [5,20] s [rad]",
+    head = ["step", "status", "stopped at [s]", "RMS e [5,20] s [rad]", "max abs e [5,20] s [rad]",
             "max abs v [V]", "max abs v after 0.1 s [V]", "max abs u* [V]", "max abs zeta", "wall [s]"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for label, name, ov in STEPS:

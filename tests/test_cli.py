@@ -5,11 +5,13 @@ import json
 import numpy as np
 import pytest
 
+import flexarm_sym as fa
 from flexarm_sym.cli import main
 
-SUMMARY_KEYS = {"status", "message", "t_end", "rms_error", "rms_error_after_5s", "max_abs_error_after_5s",
-                "max_abs_v", "max_abs_u_reference", "zeta_final", "max_abs_zeta", "max_abs_estimation_error", "integrator", "stats",
-                "wall_s"}
+SUMMARY_KEYS = {"status", "message", "solver_message", "t_end", "t_stop", "rms_error", "rms_error_after_5s",
+                "max_abs_error_after_5s", "max_abs_v", "max_abs_v_cmd", "max_abs_x5", "max_abs_u_reference",
+                "zeta_final", "max_abs_zeta", "max_abs_estimation_error", "integrator", "method", "verification",
+                "stats", "wall_s", "n_samples"}
 
 
 def test_simulate_writes_trajectory_and_summary(tmp_path, capsys):
@@ -24,6 +26,11 @@ def test_simulate_writes_trajectory_and_summary(tmp_path, capsys):
     assert data["X"].shape == (n, 42) and data["state_names"].shape == (42,)
     for key in ("y", "yr", "v", "u"):
         assert data[key].shape == (n,)
+    # the settings in effect, round-trippable, and the p they gave
+    s = fa.load_settings(tmp_path / "settings.toml")
+    assert s == fa.designed_settings().replace({"simulation.t_final": 0.2})
+    np.testing.assert_array_equal(data["p"], fa.parameter_vector(s))
+    assert list(data["p_names"]) == fa.parameter_names()
 
 
 def test_simulate_paper_reports_divergence_with_exit_1(tmp_path, capsys):
@@ -44,3 +51,32 @@ def test_reproduce_writes_figures_and_report(tmp_path):
     summary = json.loads((tmp_path / "paper" / "summary.json").read_text())
     # the paper's sine from its start: the arm would need ~232 V to follow it exactly (test_flatness)
     assert 200 < summary["run"]["max_abs_u_reference"] < 260
+
+
+def test_exit_status_tells_divergence_from_integrator_failure(tmp_path, capsys):
+    """0 ok, 1 diverged (the loop left its limits), 3 integrator failed (state within limits)."""
+    bounded = ["--set", "observer.k=[10,40,80,80,32]", "--set", "controller.c=[1,1,1,1,1]",
+               "--set", "controller.omega_n=30.0", "--set", "controller.nussbaum_gain=1e-3",
+               "--set", "reference.offset=0.0", "--set", "simulation.t_final=0.2", "--set", "simulation.linear_solver='qr'"]
+    assert main(["simulate", *bounded, "--out", str(tmp_path / "a")]) == 0
+    rc = main(["simulate", *bounded, "--set", "simulation.fallback='none'", "--out", str(tmp_path / "b")])
+    assert rc == 3 and "integrator failed at t =" in capsys.readouterr().out
+    summary = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert summary["status"] == "integrator_failed" and summary["solver_message"] and 0.03 < summary["t_stop"] < 0.05
+
+
+def test_verify_reports_the_difference_to_a_tighter_run(tmp_path, capsys):
+    rc = main(["simulate", "--set", "preset=designed", "--set", "simulation.t_final=0.5", "--verify", "--json",
+               "--out", str(tmp_path)])
+    assert rc == 0
+    v = json.loads(capsys.readouterr().out)["verification"]
+    assert v["rerun"] == "rtol = 1e-07, atol = 1e-09" and v["status"] == "ok" and 0 < v["max_abs_dy"] < 1e-5
+
+
+def test_config_with_a_preset_override_is_refused(tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('preset = "designed"\n[controller]\nomega_n = 50.0\n')
+    rc = main(["simulate", "--config", str(cfg), "--set", "preset=paper", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "--set preset=paper with --config" in err[0]
+    assert not (tmp_path / "o").exists()

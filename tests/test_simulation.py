@@ -292,8 +292,8 @@ def test_reversed_actuator_needs_the_nussbaum_directed_observer():
     wrong by 2 b u and the loop diverges although the controller's gain has turned."""
     s = fa.designed_settings().replace(SIGN_ROBUST | {"arm.input_gain_sign": -1.0,
                                                       "observer.input_direction": "nominal"})
-    r = fa.simulate(s, t_final=5.0)
-    assert r.status == "diverged" and _all_finite(r)
+    r = fa.simulate(s, t_final=1.5)      # it leaves |v_cmd| <= 1e10 V near 1 s (RK4 at 2e-5 s: 0.8 s)
+    assert r.status == "diverged" and r.t_diverged < 1.5 and _all_finite(r)
 
 
 def test_consistent_preset_tracks_under_the_default_integrator():

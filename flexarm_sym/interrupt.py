@@ -1,0 +1,86 @@
+"""Ctrl-C that stops a run within a second or two, whatever CasADi is doing.
+
+CasADi turns a SIGINT that arrives inside a call into an error of that call, and CVODES
+treats some of those (a failed linear-solver setup) as recoverable and goes on, so a
+plain KeyboardInterrupt can be swallowed for as long as the integration lasts. The CLI
+therefore installs :func:`install`: the first Ctrl-C raises KeyboardInterrupt as usual,
+records that it was asked for (the simulation checks :func:`check` after every integrator
+call), and arms a watchdog that ends the process with status 130 if it is still running
+``grace`` seconds later. A second Ctrl-C ends it at once.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+
+_requested = threading.Event()
+_watchdog: list[threading.Timer] = []
+
+
+def requested() -> bool:
+    return _requested.is_set()
+
+
+def check() -> None:
+    """Raise KeyboardInterrupt if a Ctrl-C was asked for since :func:`install`."""
+    if _requested.is_set():
+        raise KeyboardInterrupt
+
+
+def _force_exit() -> None:
+    sys.stderr.write("flexarm: interrupted (Ctrl-C); stopped\n")
+    sys.stderr.flush()
+    os._exit(130)
+
+
+class _QuietStream:
+    """sys.stderr without CasADi's "<callback> failed: KeyboardInterrupt" lines (a Ctrl-C
+    is reported once, by the CLI)."""
+
+    def __init__(self, stream):
+        self._stream = stream
+        self._pending = ""
+
+    def write(self, text: str) -> int:
+        # CasADi writes such a message in pieces: judge whole lines
+        self._pending += text
+        while "\n" in self._pending:
+            line, self._pending = self._pending.split("\n", 1)
+            if not ("failed" in line and "KeyboardInterrupt" in line):
+                self._stream.write(line + "\n")
+        return len(text)
+
+    def flush(self) -> None:
+        if self._pending and "failed:" not in self._pending:
+            self._stream.write(self._pending)
+            self._pending = ""
+        self._stream.flush()
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def install(grace: float = 1.5) -> None:
+    """Install the SIGINT handler described in the module docstring (main thread only)."""
+    if not isinstance(sys.stderr, _QuietStream):
+        sys.stderr = _QuietStream(sys.stderr)
+    def handler(signum, frame):
+        if _requested.is_set():
+            _force_exit()
+        _requested.set()
+        timer = threading.Timer(grace, _force_exit)
+        timer.daemon = True
+        timer.start()
+        _watchdog.append(timer)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, handler)
+
+
+def handled() -> None:
+    """The interrupt reached the top level and is being reported: disarm the watchdog."""
+    for timer in _watchdog:
+        timer.cancel()
