@@ -218,6 +218,58 @@ def cmd_validate_c(args) -> int:
     return 0 if result["passed"] else 1
 
 
+def _progress_bar(total: int, enabled: bool, what: str):
+    """A tqdm bar on stderr when it is a terminal and output is not JSON; else nothing."""
+    if not (enabled and sys.stderr.isatty()):
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return None
+    return tqdm(total=total, desc=what, unit="sample", file=sys.stderr, leave=False)
+
+
+def cmd_montecarlo(args) -> int:
+    from .montecarlo import StudyStopped, run_sample, run_study, study_base
+    s = settings_from_args(args)
+    cli = {"montecarlo.n": args.n, "montecarlo.spread": args.spread, "montecarlo.seed": args.seed,
+           "montecarlo.timeout_per_sample": args.timeout_per_sample}
+    s = apply_overrides(s, {k: v for k, v in cli.items() if v is not None})
+    if args.workers is not None and not (1 <= args.workers <= 256):
+        raise SettingsError(f"--workers {args.workers}: must be a whole number in [1, 256]")
+    if args.sample is not None:
+        row, wall = run_sample(study_base(s), args.sample)    # draw() refuses an index out of range
+        print(to_json(row | {"wall_s": wall}))
+        return 0
+    bar = _progress_bar(s.montecarlo.n, not args.json, "montecarlo")
+    done = [0]
+
+    def progress(k, n):
+        if bar is not None:
+            bar.update(k - done[0])
+            done[0] = k
+    try:
+        study = run_study(s, args.out, workers=args.workers or 1, scheduler=args.scheduler, resume=args.resume,
+                          progress=progress)
+    except StudyStopped as exc:
+        print(f"flexarm: {exc}", file=sys.stderr)
+        return 3
+    finally:
+        if bar is not None:
+            bar.close()
+    sm = study.summary
+    if args.json:
+        print(to_json(sm))
+    else:
+        lo, hi = sm["success_rate_wilson_95"]
+        print(f"{sm['tracks']} of {sm['n']} samples track (RMS e <= {sm['targets']['rms_error_max_rad']:g} rad and "
+              f"max |e| <= {sm['targets']['max_abs_error_max_rad']:g} rad after {sm['targets']['after_s']:g} s): "
+              f"{100 * sm['success_rate']:.1f} % (95 % Wilson {100 * lo:.1f}-{100 * hi:.1f} %); statuses "
+              f"{sm['status_counts']}; most correlated with failure: {sm['most_correlated_with_failure']}; "
+              f"{study.samples_per_s:.3g} samples/s; wrote {study.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="flexarm", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -262,6 +314,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--points", type=int, default=400, help="grid points on [0, T] (default 400)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_plan_reference)
+    p = sub.add_parser("montecarlo", help="a robustness study: plants drawn within +-S of the configured arm")
+    _settings_args(p)
+    p.add_argument("--n", type=int, help="number of samples (montecarlo.n)")
+    p.add_argument("--spread", type=float, metavar="S", help="relative half-width of the draws (montecarlo.spread)")
+    p.add_argument("--seed", type=int, metavar="K", help="seed (montecarlo.seed)")
+    p.add_argument("--workers", type=int, metavar="W", help="parallel workers (default 1)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on Dask: 'local' starts a LocalCluster of W workers, tcp://host:port uses a running one")
+    p.add_argument("--out", default="out/montecarlo", metavar="DIR")
+    p.add_argument("--resume", action="store_true", help="complete the study in DIR without redoing its rows")
+    p.add_argument("--sample", type=int, metavar="I", help="run sample I alone and print its row")
+    p.add_argument("--timeout-per-sample", type=float, metavar="SECONDS",
+                   help="a sample still running after this is an error row (montecarlo.timeout_per_sample)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=cmd_montecarlo)
     p = sub.add_parser("codegen", help="generate flexarm.c / flexarm.h / manifest.json")
     p.add_argument("--out", default="generated", metavar="DIR")
     p.add_argument("--check", action="store_true", help="exit 1 naming the stale files if DIR differs")

@@ -11,13 +11,17 @@ call), and arms a watchdog that ends the process with status 130 if it is still 
 
 from __future__ import annotations
 
+import contextlib
+import math
 import os
 import signal
 import sys
 import threading
+import time
 
 _requested = threading.Event()
 _watchdog: list[threading.Timer] = []
+_local = threading.local()        # per-thread deadline (a Monte Carlo sample's timeout)
 
 
 def requested() -> bool:
@@ -25,9 +29,26 @@ def requested() -> bool:
 
 
 def check() -> None:
-    """Raise KeyboardInterrupt if a Ctrl-C was asked for since :func:`install`."""
+    """Raise KeyboardInterrupt if a Ctrl-C was asked for since :func:`install`, and
+    TimeoutError if this thread's :func:`deadline` has passed."""
     if _requested.is_set():
         raise KeyboardInterrupt
+    end = getattr(_local, "deadline", None)
+    if end is not None and time.monotonic() > end:
+        raise TimeoutError(f"took longer than {_local.seconds:g} s")
+
+
+@contextlib.contextmanager
+def deadline(seconds: float):
+    """Within the block, :func:`check` raises TimeoutError once ``seconds`` of wall time have
+    passed (checked after every integrator call; inf = no deadline)."""
+    old = getattr(_local, "deadline", None), getattr(_local, "seconds", None)
+    _local.deadline = time.monotonic() + seconds if math.isfinite(seconds) else None
+    _local.seconds = seconds
+    try:
+        yield
+    finally:
+        _local.deadline, _local.seconds = old
 
 
 def _force_exit() -> None:

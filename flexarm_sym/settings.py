@@ -215,10 +215,35 @@ class Stability:
         None, "1", "[default]", "Q0: a symmetric positive definite 5x5 matrix (default: the identity)")
 
 
+@dataclass(frozen=True)
+class MonteCarlo:
+    """A robustness study (``flexarm montecarlo``): plants drawn around the configured arm.
+
+    Each sample draws the true plant's physical parameters (``PERTURBED`` in
+    montecarlo.py) independently and uniformly within +-spread of their configured values;
+    the controller keeps its nominal model (the configured values, pinned). Disturbances
+    are off at their defaults.
+    """
+
+    n: int = _f(100, "1", "[default]", "number of samples")
+    spread: float = _f(0.2, "1", "[default]", "relative half-width S of the uniform draws, in [0, 1)")
+    seed: int = _f(0, "1", "[default]", "seed; sample i draws from numpy's default_rng([seed, i])")
+    noise_std: float = _f(0.0, "rad", "[default]",
+                          "standard deviation of white sensor noise on y, one value held over each output "
+                          "interval simulation.dt_out (the sample period); 0 = none")
+    sign_flip_share: float = _f(0.0, "1", "[default]", "share of samples whose actuator is reversed, in [0, 1]")
+    x0_spread: tuple[float, ...] = _f(
+        (0.0, 0.0, 0.0, 0.0, 0.0), "rad, rad/s, rad, rad/s, A", "[default]",
+        "half-width of the uniform draw of the true x(0) around initial.x (the controller still believes initial.xhat)")
+    rms_target: float = _f(0.02, "rad", "[design]", "a sample tracks if RMS e over [5 s, t_final] is at most this ...")
+    max_target: float = _f(0.05, "rad", "[design]", "... and max |e| over [5 s, t_final] at most this")
+    timeout_per_sample: float = _f(math.inf, "s", "[default]", "wall time after which a sample is stopped as an error")
+
+
 SECTIONS: dict[str, type] = {
     "arm": Arm, "dead_zone": DeadZone, "nominal": Nominal, "observer": Observer, "controller": Controller,
     "fuzzy": Fuzzy, "filter": Filter, "reference": Reference, "initial": Initial,
-    "simulation": Simulation, "stability": Stability,
+    "simulation": Simulation, "stability": Stability, "montecarlo": MonteCarlo,
 }
 
 
@@ -238,6 +263,7 @@ class Settings:
     initial: Initial = field(default_factory=Initial)
     simulation: Simulation = field(default_factory=Simulation)
     stability: Stability = field(default_factory=Stability)
+    montecarlo: MonteCarlo = field(default_factory=MonteCarlo)
 
     def replace(self, overrides: dict[str, Any]) -> "Settings":
         """Return a copy with ``{"section.key": value}`` overrides applied and validated."""
@@ -258,7 +284,7 @@ class Settings:
 
 _LENGTHS = {("observer", "k"): 5, ("observer", "poles"): 5, ("controller", "c"): 5,
             ("controller", "sigma"): 3, ("reference", "join_coefficients"): 6, ("fuzzy", "centres"): 5, ("initial", "x"): 5,
-            ("initial", "xhat"): 5}
+            ("initial", "xhat"): 5, ("montecarlo", "x0_spread"): 5}
 _CHOICES = {("observer", "input"): ("u", "v"), ("observer", "input_direction"): ("nominal", "nussbaum"),
             ("observer", "scaling"): ("none", "unit_chain"),
             ("observer", "start"): ("given", "matched"),
@@ -317,6 +343,12 @@ def _coerce(section: str, key: str, value: Any) -> Any:
     if isinstance(default, bool):
         if not isinstance(value, bool):
             raise SettingsError(f"{name} = {value!r}: must be true or false")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise SettingsError(f"{name} = {value!r}: must be a whole number")
         return value
     return _number(name, value)
 
@@ -473,6 +505,20 @@ def validate(s: Settings) -> Settings:
     _check(math.isfinite(sim.fixed_step) and sim.fixed_step > 0, "simulation.fixed_step", sim.fixed_step,
            "a finite step > 0 [s]")
     check_simulation_size(sim, sim.t_final)
+    mc = s.montecarlo
+    _check(1 <= mc.n <= 10**7, "montecarlo.n", mc.n, "a whole number in [1, 1e7]")
+    _check(0 <= mc.spread < 1, "montecarlo.spread", mc.spread, "in [0, 1) (a relative half-width)")
+    _check(0 <= mc.seed < 2**63, "montecarlo.seed", mc.seed, "a whole number in [0, 2^63)")
+    _check(math.isfinite(mc.noise_std) and mc.noise_std >= 0, "montecarlo.noise_std", mc.noise_std,
+           "a finite standard deviation >= 0 [rad]")
+    _check(0 <= mc.sign_flip_share <= 1, "montecarlo.sign_flip_share", mc.sign_flip_share, "in [0, 1]")
+    for i, v in enumerate(mc.x0_spread):
+        _check(math.isfinite(v) and v >= 0, f"montecarlo.x0_spread[{i}]", v, "a finite half-width >= 0")
+    for key in ("rms_target", "max_target"):
+        v = getattr(mc, key)
+        _check(v > 0 and not math.isnan(v), f"montecarlo.{key}", v, "> 0 [rad]")
+    _check(mc.timeout_per_sample > 0 and not math.isnan(mc.timeout_per_sample), "montecarlo.timeout_per_sample",
+           mc.timeout_per_sample, "> 0 [s] (inf for none)")
     _check(math.isfinite(s.stability.q) and s.stability.q > 0, "stability.q", s.stability.q, "a finite number > 0")
     if s.stability.Q is not None:
         import numpy as np

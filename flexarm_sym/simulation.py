@@ -391,6 +391,11 @@ def _grid_segments(t_final: float, dt_out: float) -> list[tuple[float, float, in
     return segments
 
 
+def output_intervals(t_final: float, dt_out: float) -> int:
+    """How many output intervals the grid of :func:`simulate` has over [0, t_final]."""
+    return sum(count for _, _, count in _grid_segments(t_final, dt_out))
+
+
 def _run(model: Model, sim, t_final: float, X0: np.ndarray):
     stepper, limits = _Stepper(model, sim), _Limits(model, sim)
     march = _March(stepper, limits)

@@ -1,0 +1,403 @@
+"""``flexarm montecarlo``: how the loop does on the arms it will meet, not only the nominal one.
+
+Each sample i draws the true plant's physical parameters (:data:`PERTURBED`) independently
+and uniformly within +-``montecarlo.spread`` of their configured values, and the optional
+disturbances (a reversed actuator in a share of samples, a different true x(0), white
+sensor noise on y), all from ``numpy.random.default_rng([seed, i])``, in a fixed order, so
+that any sample can be re-run alone and the rows do not depend on how many workers ran
+them or in which order. The controller keeps its nominal model: the configured values
+are pinned first (:meth:`~flexarm_sym.settings.Settings.with_nominal_pinned`), so only the
+plant varies and the adaptive laws, the observer and the Nussbaum gain are what is tested.
+
+Execution: local processes (``workers``), or a Dask cluster (``scheduler = "local"`` starts
+a ``LocalCluster``, ``"tcp://host:port"`` uses a running one). ``samples.csv`` holds one
+row per sample, sorted by index and written with ``repr`` floats, so it is identical byte
+for byte whatever ran it; the wall time of each sample, which is not, goes to
+``timings.csv``. Files are rewritten atomically as rows complete, so an interrupted run
+leaves a valid ``samples.csv``; ``resume`` completes it without redoing its rows.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import numpy as np
+
+from .closed_loop import SLICES
+from .errors import SettingsError
+from .outputs import prepare_folder, write_json, write_text
+from .settings import Settings, settings_to_toml
+
+PERTURBED = ("arm.J1", "arm.J2", "arm.F1", "arm.F2", "arm.K", "arm.m", "arm.d", "arm.Kt", "arm.Kb", "arm.R",
+             "arm.L", "dead_zone.m_r", "dead_zone.m_l", "dead_zone.b_r", "dead_zone.b_l")
+SIGN = "arm.input_gain_sign"
+X0 = tuple(f"initial.x[{i}]" for i in range(5))
+METRICS = ("t_end", "rms_error", "max_abs_error", "max_abs_v", "max_abs_x5", "zeta_final")
+COLUMNS = ("index", *PERTURBED, SIGN, *X0, "status", "tracks", *METRICS, "message")
+STATUSES = ("ok", "diverged", "integrator_failed", "error")
+SETTLE_S = 5.0        # the error statistics exclude the start-up transient, as summary.py does
+_WRITE_EVERY_S = 0.5  # samples.csv is rewritten at most this often while a study runs
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One drawn plant: its settings and what was drawn."""
+
+    index: int
+    settings: Settings
+    drawn: dict[str, float]
+    noise: np.ndarray | None = None
+
+
+def _get(s: Settings, dotted: str) -> float:
+    section, _, key = dotted.partition(".")
+    return float(getattr(getattr(s, section), key))
+
+
+def study_base(settings: Settings) -> Settings:
+    """The settings every sample starts from: the controller's nominal model pinned to the
+    configured plant, so that perturbing ``arm.*`` and ``dead_zone.*`` leaves it alone."""
+    return settings.with_nominal_pinned()
+
+
+def draw(base: Settings, index: int) -> Sample:
+    """Sample ``index`` of the study on ``base`` (which :func:`study_base` returned).
+
+    The draws come from ``default_rng([seed, index])`` in a fixed order (the parameter
+    factors, the sign flip, the x(0) offsets, then the noise), so switching a disturbance
+    on does not change the plants drawn.
+    """
+    mc = base.montecarlo
+    if not (isinstance(index, int) and 0 <= index < mc.n):
+        raise SettingsError(f"--sample {index!r}: must be a sample index in [0, montecarlo.n = {mc.n})")
+    rng = np.random.default_rng([mc.seed, index])
+    factors = rng.uniform(1 - mc.spread, 1 + mc.spread, size=len(PERTURBED))
+    flip = rng.uniform() < mc.sign_flip_share
+    offsets = rng.uniform(-1.0, 1.0, size=5) * np.asarray(mc.x0_spread)
+    changes: dict[str, Any] = {name: _get(base, name) * f for name, f in zip(PERTURBED, factors)}
+    changes[SIGN] = -base.arm.input_gain_sign if flip else base.arm.input_gain_sign
+    changes["initial.x"] = [float(v) for v in np.asarray(base.initial.x) + offsets]
+    s = base.replace(changes)
+    noise = None
+    if mc.noise_std > 0:
+        from .simulation import output_intervals
+        noise = rng.normal(0.0, mc.noise_std, size=output_intervals(s.simulation.t_final, s.simulation.dt_out))
+    drawn = {name: float(changes[name]) for name in PERTURBED} | {SIGN: float(changes[SIGN])}
+    drawn |= {name: float(v) for name, v in zip(X0, changes["initial.x"])}
+    return Sample(index=index, settings=s, drawn=drawn, noise=noise)
+
+
+def _metrics(r, mc) -> dict[str, Any]:
+    n = r.n_grid
+    t = r.t[:n]
+    e = r.signals["y"][:n] - r.signals["y_r"][:n]
+    late = t >= SETTLE_S
+    out: dict[str, Any] = {"t_end": float(r.t[-1]) if len(r.t) else 0.0,
+                           "rms_error": float(np.sqrt(np.mean(e[late] ** 2))) if late.any() else None,
+                           "max_abs_error": float(np.max(np.abs(e[late]))) if late.any() else None,
+                           "max_abs_v": float(np.max(np.abs(r.signals["v"][:n]))) if n else None,
+                           "max_abs_x5": float(np.max(np.abs(r.X[:n, 4]))) if n else None,
+                           "zeta_final": float(r.X[n - 1, SLICES["zeta"].start]) if n else None}
+    out["tracks"] = bool(r.success and out["rms_error"] is not None and out["rms_error"] <= mc.rms_target
+                         and out["max_abs_error"] <= mc.max_target)
+    return out
+
+
+def run_sample(base: Settings, index: int) -> tuple[dict[str, Any], float]:
+    """Draw and simulate sample ``index``; returns (its row, its wall time [s]).
+
+    Never raises for a sample that fails: an exception or a timeout
+    (``montecarlo.timeout_per_sample``) is a row with status ``error`` and its message.
+    """
+    from . import interrupt
+    from .simulation import simulate
+    wall = time.perf_counter()
+    sample = draw(base, index)
+    row: dict[str, Any] = {"index": index} | sample.drawn
+    try:
+        with interrupt.deadline(base.montecarlo.timeout_per_sample):
+            r = simulate(sample.settings) if sample.noise is None else simulate(sample.settings, y_noise=sample.noise)
+        row |= {"status": r.status, "message": r.message} | _metrics(r, base.montecarlo)
+    except (Exception, TimeoutError) as exc:      # a sample's failure is data, never a lost sample
+        text = str(exc).strip().splitlines()
+        row |= {"status": "error", "tracks": False, "message": f"{type(exc).__name__}: {text[-1] if text else ''}"}
+        row |= {k: None for k in METRICS}
+    return row, time.perf_counter() - wall
+
+
+# --------------------------------------------------------------------------- files
+
+def _cell(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def rows_to_csv(rows: Iterable[dict[str, Any]]) -> str:
+    """The rows as CSV text, sorted by index, floats as ``repr`` (identical whatever ran them)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(COLUMNS)
+    for row in sorted(rows, key=lambda r: r["index"]):
+        w.writerow([_cell(row.get(c)) for c in COLUMNS])
+    return buf.getvalue()
+
+
+def _parse(column: str, text: str) -> Any:
+    if column in ("index",):
+        return int(text)
+    if column in ("status", "message"):
+        return text
+    if column == "tracks":
+        return text == "true"
+    return None if text == "" else float(text)
+
+
+def read_samples(path: str | Path) -> list[dict[str, Any]]:
+    """Rows of a samples.csv written by :func:`rows_to_csv`."""
+    with open(path, newline="") as fh:
+        reader = csv.DictReader(fh)
+        if tuple(reader.fieldnames or ()) != COLUMNS:
+            raise SettingsError(f"{path}: not a samples.csv of this version (columns differ)")
+        return [{c: _parse(c, row[c]) for c in COLUMNS} for row in reader]
+
+
+# --------------------------------------------------------------------------- statistics
+
+def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """95 % Wilson score interval of a proportion k/n (z of the normal 97.5 % quantile)."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def summarise_study(rows: list[dict[str, Any]], base: Settings) -> dict[str, Any]:
+    """Success rate (tracking targets met) with its Wilson interval, status counts,
+    percentiles of each metric, and the drawn parameters ranked by their correlation with failure."""
+    n = len(rows)
+    ok = [r for r in rows if r["tracks"]]
+    statuses = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
+    lo, hi = wilson_interval(len(ok), n)
+    percentiles = {}
+    for m in METRICS:
+        vals = np.array([r[m] for r in rows if r[m] is not None and np.isfinite(r[m])], float)
+        percentiles[m] = ({f"p{q}": float(np.percentile(vals, q)) for q in (5, 25, 50, 75, 95)} | {"n": int(vals.size)}
+                          if vals.size else {"n": 0})
+    fail = np.array([0.0 if r["tracks"] else 1.0 for r in rows])
+    correlations = {}
+    for name in (*PERTURBED, SIGN, *X0):
+        x = np.array([r[name] for r in rows], float)
+        if n > 2 and x.std() > 0 and fail.std() > 0:
+            correlations[name] = float(np.corrcoef(x, fail)[0, 1])
+    ranked = sorted(correlations, key=lambda k: -abs(correlations[k]))
+    mc = base.montecarlo
+    return {
+        "n": n, "tracks": len(ok), "success_rate": len(ok) / n if n else None,
+        "success_rate_wilson_95": [lo, hi], "status_counts": statuses,
+        "targets": {"rms_error_max_rad": mc.rms_target, "max_abs_error_max_rad": mc.max_target,
+                    "after_s": SETTLE_S},
+        "spread": mc.spread, "seed": mc.seed, "noise_std": mc.noise_std, "sign_flip_share": mc.sign_flip_share,
+        "x0_spread": list(mc.x0_spread),
+        "percentiles": percentiles,
+        "correlation_with_failure": {k: correlations[k] for k in ranked},
+        "most_correlated_with_failure": ranked[0] if ranked else None,
+    }
+
+
+def save_figures(rows: list[dict[str, Any]], summary: dict[str, Any], out: Path) -> list[Path]:
+    """Histograms of RMS e and max |v|, and the two parameters most correlated with failure."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    paths = []
+    good = [r for r in rows if r["tracks"]]
+    bad = [r for r in rows if not r["tracks"]]
+    for key, label, name in (("rms_error", "RMS e over [5 s, t_final] [rad]", "hist_rms_error.png"),
+                             ("max_abs_v", "max |v| [V]", "hist_max_abs_v.png")):
+        fig, ax = plt.subplots(figsize=(6, 3.4))
+        vals = {lab: np.array([r[key] for r in grp if r[key] is not None and r[key] > 0], float)
+                for lab, grp in (("tracks", good), ("does not", bad))}
+        allv = np.concatenate(list(vals.values()))
+        if allv.size:
+            bins = np.geomspace(allv.min(), allv.max() * 1.0001, 30) if allv.max() > allv.min() else 10
+            for lab, v in vals.items():
+                if v.size:
+                    ax.hist(v, bins=bins, alpha=0.7, label=f"{lab} ({v.size})")
+            if allv.max() > allv.min():
+                ax.set_xscale("log")
+        if key == "rms_error":
+            ax.axvline(summary["targets"]["rms_error_max_rad"], color="k", ls="--", lw=1, label="target")
+        ax.set_xlabel(label)
+        ax.set_ylabel("samples")
+        ax.set_title(f"{summary['n']} samples, spread +-{summary['spread']:g}: "
+                     f"{100 * (summary['success_rate'] or 0):.1f} % track", fontsize=10)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
+        ax.grid(True, alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        paths.append(out / name)
+    ranked = list(summary["correlation_with_failure"])
+    if len(ranked) >= 2:
+        a, b = ranked[:2]
+        fig, ax = plt.subplots(figsize=(5.5, 4.2))
+        for lab, grp, mk in (("tracks", good, "o"), ("does not track", bad, "x")):
+            if grp:
+                ax.scatter([r[a] for r in grp], [r[b] for r in grp], s=12, marker=mk, label=f"{lab} ({len(grp)})")
+        corr = summary["correlation_with_failure"]
+        ax.set_xlabel(f"{a} (corr. with failure {corr[a]:+.2f})")
+        ax.set_ylabel(f"{b} (corr. {corr[b]:+.2f})")
+        ax.set_title("the two drawn parameters most correlated with failure", fontsize=10)
+        ax.legend(fontsize=8)
+        ax.grid(True, alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(out / "scatter_failure.png", dpi=110)
+        plt.close(fig)
+        paths.append(out / "scatter_failure.png")
+    return paths
+
+
+# --------------------------------------------------------------------------- execution
+
+class StudyStopped(RuntimeError):
+    """A worker died before the study was complete; the completed rows are written."""
+
+
+@dataclass
+class Study:
+    """What :func:`run_study` did."""
+
+    rows: list[dict[str, Any]]
+    summary: dict[str, Any]
+    out: Path
+    complete: bool
+    wall_s: float
+    samples_per_s: float
+    files: list[Path] = field(default_factory=list)
+
+
+def _config(base: Settings) -> dict[str, Any]:
+    return {"settings_toml": settings_to_toml(base), "columns": list(COLUMNS)}
+
+
+def _executor(workers: int, scheduler: str | None):
+    """(submit, as_completed, shutdown) of the chosen backend."""
+    if scheduler is None:
+        import concurrent.futures as cf
+        import multiprocessing
+        pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+        return pool.submit, cf.as_completed, lambda: pool.shutdown(wait=False, cancel_futures=True)
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise SettingsError("--scheduler needs dask.distributed: pip install 'dask[distributed]'") from None
+    if scheduler == "local":
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        client = Client(cluster)
+    else:
+        try:
+            client, cluster = Client(scheduler, timeout="10s"), None
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise SettingsError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+
+    def shutdown():
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return (lambda fn, *a: client.submit(fn, *a, pure=False)), as_completed, shutdown
+
+
+def run_study(settings: Settings, out: str | Path, workers: int = 1, scheduler: str | None = None,
+              resume: bool = False, progress: Callable[[int, int], None] | None = None) -> Study:
+    """Run (or complete, with ``resume``) the study of ``settings.montecarlo`` into ``out``.
+
+    Writes ``samples.csv``, ``timings.csv``, ``study.json`` (the settings it ran, to check a
+    resume against), ``summary.json`` and the figures. A KeyboardInterrupt or a dead worker
+    stops the study with the completed rows written; call again with ``resume=True``.
+    """
+    wall = time.perf_counter()
+    out = prepare_folder(out)
+    base = study_base(settings)
+    config = _config(base)
+    rows: dict[int, dict[str, Any]] = {}
+    timings: dict[int, float] = {}
+    if resume:
+        if not (out / "study.json").exists():
+            raise SettingsError(f"--resume: {out} holds no study.json (nothing to resume)")
+        if json.loads((out / "study.json").read_text()) != config:
+            raise SettingsError(f"--resume: the settings differ from those of the study in {out}; "
+                                "resume with the same --config/--set, or use a new --out")
+        if (out / "samples.csv").exists():
+            rows = {r["index"]: r for r in read_samples(out / "samples.csv")}
+        if (out / "timings.csv").exists():
+            for line in (out / "timings.csv").read_text().splitlines()[1:]:
+                i, w = line.split(",")
+                timings[int(i)] = float(w)
+    write_json(out / "study.json", config)
+    todo = [i for i in range(base.montecarlo.n) if i not in rows]
+    last_write = [0.0]
+
+    def flush(force: bool = False):
+        if force or time.perf_counter() - last_write[0] > _WRITE_EVERY_S:
+            write_text(out / "samples.csv", rows_to_csv(rows.values()))
+            write_text(out / "timings.csv", "index,wall_s\n" + "".join(
+                f"{i},{timings[i]!r}\n" for i in sorted(timings)))
+            last_write[0] = time.perf_counter()
+
+    done_now = 0
+    complete = False
+    try:
+        if todo and workers == 1 and scheduler is None:
+            for i in todo:
+                rows[i], timings[i] = run_sample(base, i)
+                done_now += 1
+                flush()
+                if progress:
+                    progress(len(rows), base.montecarlo.n)
+        elif todo:
+            from concurrent.futures.process import BrokenProcessPool
+            submit, as_completed, shutdown = _executor(workers, scheduler)
+            try:
+                futures = [submit(run_sample, base, i) for i in todo]
+                for fut in as_completed(futures):
+                    try:
+                        row, w = fut.result()
+                    except BrokenProcessPool:
+                        raise StudyStopped(f"a worker process died after {len(rows)} of {base.montecarlo.n} samples; "
+                                           "the completed rows are in samples.csv: rerun with --resume") from None
+                    rows[row["index"]], timings[row["index"]] = row, w
+                    done_now += 1
+                    flush()
+                    if progress:
+                        progress(len(rows), base.montecarlo.n)
+            finally:
+                shutdown()
+        complete = len(rows) == base.montecarlo.n
+    finally:
+        flush(force=True)
+    summary = summarise_study(list(rows.values()), base)
+    elapsed = time.perf_counter() - wall
+    summary["complete"] = complete
+    summary["samples_per_s_this_run"] = done_now / elapsed if elapsed > 0 else None
+    summary["workers"] = workers
+    summary["scheduler"] = scheduler or "processes"
+    files = [out / "samples.csv", out / "timings.csv", out / "study.json",
+             write_json(out / "summary.json", summary)]
+    files += save_figures(list(rows.values()), summary, out)
+    return Study(rows=[rows[i] for i in sorted(rows)], summary=summary, out=out, complete=complete,
+                 wall_s=elapsed, samples_per_s=summary["samples_per_s_this_run"] or 0.0, files=files)
