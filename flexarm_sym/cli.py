@@ -18,6 +18,11 @@ from .outputs import to_json
 from .settings import Settings, apply_overrides, load_settings, paper_settings, parse_override
 
 EXIT_STATUS = {"ok": 0, "diverged": 1, "integrator_failed": 3}
+# Ranges of the planners' arguments: a join over more than a few periods of the 2*pi-s sine
+# teaches nothing new, and these sizes keep IPOPT's problem to seconds.
+MAX_JOIN_S = 100.0
+MAX_INTERVALS = 5000
+MAX_POINTS = 20000
 
 
 def _settings_args(p: argparse.ArgumentParser) -> None:
@@ -50,14 +55,17 @@ def _g(v, unit: str = "") -> str:
 
 
 def write_run(out: Path, r, summary: dict) -> list[Path]:
-    """trajectory.npz, summary.json and settings.toml of one run, each written atomically."""
-    from .outputs import write_json, write_npz
+    """trajectory.npz, summary.json and settings.toml of one run, each written atomically and
+    the three under one folder lock (two runs into one --out leave one run's set)."""
+    from .outputs import folder_lock, write_json, write_npz
     from .settings import save_settings
-    npz = write_npz(out / "trajectory.npz", t=r.t, X=r.X, state_names=np.array(r.state_names), y=r.signals["y"],
-                    yr=r.signals["y_r"], v=r.signals["v"], u=r.signals["u"], p=r.p, p_names=np.array(r.p_names),
-                    n_grid=np.array(r.n_grid))
-    save_settings(r.settings, out / "settings.toml")
-    return [npz, write_json(out / "summary.json", summary), out / "settings.toml"]
+    with folder_lock(out):
+        npz = write_npz(out / "trajectory.npz", t=r.t, X=r.X, state_names=np.array(r.state_names),
+                        y=r.signals["y"], yr=r.signals["y_r"], v=r.signals["v"], u=r.signals["u"], p=r.p,
+                        p_names=np.array(r.p_names), n_grid=np.array(r.n_grid),
+                        settings_sha256=np.array(summary["settings_sha256"]))
+        save_settings(r.settings, out / "settings.toml")
+        return [npz, write_json(out / "summary.json", summary), out / "settings.toml"]
 
 
 def cmd_simulate(args) -> int:
@@ -94,6 +102,8 @@ def cmd_reproduce(args) -> int:
 def cmd_stability(args) -> int:
     from .stability import certificate, search_feasible
     s = settings_from_args(args)
+    if args.q is not None:
+        s = apply_overrides(s, {"stability.q": args.q})    # validated like the setting it stands for
     cert = certificate(s, q=args.q, optimise_q=args.q_opt)
     data = dict(cert.data)
     if args.search:
@@ -102,6 +112,9 @@ def cmd_stability(args) -> int:
         from .simulation import simulate
         from .stability import ultimate_bound
         r = simulate(s)
+        if r.n_grid < 2:
+            raise SettingsError(f"--bound needs a simulated trajectory, but the run stopped at once ({r.message}); "
+                                "check initial.x and the gains")
         extra = ultimate_bound(cert, r)
         data["D"], data["bound"] = extra["D"], extra["bound"]
         data["bound_detail"] = extra | {"simulation": r.message}
@@ -144,10 +157,10 @@ def cmd_start_voltage(args) -> int:
     from .planning import minimum_peak_voltage, sine_voltage
     s = settings_from_args(args)
     for t_join in args.t_join:
-        if not (np.isfinite(t_join) and t_join > 0):
-            raise SettingsError(f"--t-join {t_join}: must be a finite time > 0 [s]")
-    if args.intervals < 1:
-        raise SettingsError(f"--intervals {args.intervals}: must be >= 1")
+        if not (np.isfinite(t_join) and 0 < t_join <= MAX_JOIN_S):
+            raise SettingsError(f"--t-join {t_join}: must be a time in (0, {MAX_JOIN_S:g}] [s]")
+    if not 1 <= args.intervals <= MAX_INTERVALS:
+        raise SettingsError(f"--intervals {args.intervals}: must be a whole number in [1, {MAX_INTERVALS}]")
     steady = sine_voltage(s)
     rows = [{"t_join": t, "least_peak_voltage": minimum_peak_voltage(s, t, args.intervals)["peak_voltage"]}
             for t in args.t_join]
@@ -165,10 +178,10 @@ def cmd_start_voltage(args) -> int:
 def cmd_plan_reference(args) -> int:
     from .planning import minimum_peak_voltage, plan_join
     s = settings_from_args(args)
-    if not (np.isfinite(args.join_time) and args.join_time > 0):
-        raise SettingsError(f"--join-time {args.join_time}: must be a finite time > 0 [s]")
-    if args.points < 10:
-        raise SettingsError(f"--points {args.points}: must be >= 10")
+    if not (np.isfinite(args.join_time) and 0 < args.join_time <= MAX_JOIN_S):
+        raise SettingsError(f"--join-time {args.join_time}: must be a time in (0, {MAX_JOIN_S:g}] [s]")
+    if not 10 <= args.points <= MAX_POINTS:
+        raise SettingsError(f"--points {args.points}: must be a whole number in [10, {MAX_POINTS}]")
     plan = plan_join(s, args.join_time, args.points)
     plan["least_peak_voltage_any_input"] = minimum_peak_voltage(s, args.join_time)["peak_voltage"]
     if args.json:
@@ -183,7 +196,8 @@ def cmd_plan_reference(args) -> int:
 
 def cmd_codegen(args) -> int:
     from .codegen import check, generate
-    out = Path(args.out)
+    from .outputs import prepare_folder
+    out = Path(args.out) if args.check else prepare_folder(args.out)
     if args.check:
         stale = check(out)
         if stale:
@@ -270,9 +284,26 @@ def cmd_montecarlo(args) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line (the command, the error, where to look) and status 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def one_line(exc: BaseException) -> str:
+    """An error's message on one line: solver and compiler texts keep their last informative line."""
+    text = str(exc)
+    if "return_status is" in text:            # IPOPT through CasADi's Opti: say how it ended
+        head = text.split(" (", 1)[0]
+        status = text.split("return_status is", 1)[1].strip(" ')\n").strip("'")
+        return f"{head}: IPOPT ended with {status}"
+    return " ".join(text.split())
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="flexarm", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = _Parser(prog="flexarm", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p = sub.add_parser("simulate", help="simulate the closed loop, write trajectory.npz and summary.json")
     _settings_args(p)
     p.add_argument("--out", default="out/simulate", metavar="DIR")
@@ -346,7 +377,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except (SettingsError, DesignError, CodegenError, SimulationInputError) as exc:
-        print(f"flexarm: error: {exc}", file=sys.stderr)
+        print(f"flexarm: error: {one_line(exc)}", file=sys.stderr)
         return 2
 
 

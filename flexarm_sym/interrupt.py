@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import re
 import signal
 import sys
 import threading
@@ -57,9 +58,13 @@ def _force_exit() -> None:
     os._exit(130)
 
 
+_NOISE = re.compile(r"^\s*(rhs\w*|psetup|psolve|jtimes\w*|lsetup|lsolve|res\w*) failed:")
+
+
 class _QuietStream:
-    """sys.stderr without CasADi's "<callback> failed: KeyboardInterrupt" lines (a Ctrl-C
-    is reported once, by the CLI)."""
+    """sys.stderr without the lines CasADi prints when a SUNDIALS callback fails
+    ("psetup failed: ...", "rhs failed: KeyboardInterrupt"): the solver retries or gives up,
+    and the CLI reports the outcome once (a status, or the Ctrl-C)."""
 
     def __init__(self, stream):
         self._stream = stream
@@ -70,7 +75,7 @@ class _QuietStream:
         self._pending += text
         while "\n" in self._pending:
             line, self._pending = self._pending.split("\n", 1)
-            if not ("failed" in line and "KeyboardInterrupt" in line):
+            if not _NOISE.match(line):
                 self._stream.write(line + "\n")
         return len(text)
 

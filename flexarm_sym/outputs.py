@@ -6,6 +6,8 @@ file or the new one (pip's ``adjacent_tmp_file`` habit).
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import io
 import json
 import os
@@ -34,10 +36,33 @@ def prepare_folder(out: str | Path, option: str = "--out") -> Path:
     return path
 
 
+@contextlib.contextmanager
+def folder_lock(folder: str | Path):
+    """Hold an exclusive lock on ``folder`` while a command writes its set of files, so that
+    two runs writing one folder at once leave one run's complete set, never a mix."""
+    fd = os.open(Path(folder) / ".flexarm.lock", os.O_CREAT | os.O_RDWR, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        os.close(fd)
+
+
+def _file_mode() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+_MODE = _file_mode()   # what open() would give a new file (mkstemp's are 0600)
+
+
 def write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.fchmod(fd, _MODE)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)

@@ -296,8 +296,16 @@ _CHOICES = {("observer", "input"): ("u", "v"), ("observer", "input_direction"): 
 
 def _number(name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise SettingsError(f"{name} = {value!r}: must be a number")
-    return float(value)
+        raise SettingsError(f"{name} = {_short(value)}: must be a number")
+    try:
+        return float(value)
+    except OverflowError:
+        raise SettingsError(f"{name} = {_short(value)}: too large for a double (|x| < 1.8e308)") from None
+
+
+def _short(value: Any, limit: int = 40) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def _pole(name: str, value: Any) -> complex:
@@ -367,7 +375,10 @@ def apply_overrides(base: Settings, overrides: dict[str, Any]) -> Settings:
     """
     overrides = dict(overrides)
     if "preset" in overrides:
-        base = preset(overrides.pop("preset"))
+        name = overrides.pop("preset")
+        if not isinstance(name, str):
+            raise SettingsError(f"preset = {_short(name)}: must be a name, one of {', '.join(PRESETS)}")
+        base = preset(name)
     per_section: dict[str, dict[str, Any]] = {}
     for dotted, value in overrides.items():
         section, _, key = dotted.partition(".")
@@ -418,9 +429,24 @@ def check_simulation_size(sim: "Simulation", t_final: float) -> None:
                                 "raise fixed_step or max_steps")
 
 
+def _check_types(s: Settings) -> None:
+    """Each section of the right class, each field of the right type and length: what TOML
+    loading checks, also for settings built directly as dataclasses."""
+    if not isinstance(s, Settings):
+        raise SettingsError(f"settings: must be a flexarm_sym.Settings, got {type(s).__name__}")
+    for section, cls in SECTIONS.items():
+        obj = getattr(s, section)
+        if not isinstance(obj, cls):
+            raise SettingsError(f"settings.{section}: must be a flexarm_sym.settings.{cls.__name__}, "
+                                f"got {type(obj).__name__}")
+        for f in fields(cls):
+            _coerce(section, f.name, getattr(obj, f.name))
+
+
 def validate(s: Settings) -> Settings:
-    """Raise :class:`SettingsError` for the first setting out of its allowed range."""
-    _check(s.preset in PRESETS, "preset", s.preset, f"one of {', '.join(PRESETS)}")
+    """Raise :class:`SettingsError` for the first setting of the wrong type or out of its allowed range."""
+    _check_types(s)
+    _check(isinstance(s.preset, str) and s.preset in PRESETS, "preset", s.preset, f"one of {', '.join(PRESETS)}")
     a = s.arm
     for key in ("J1", "J2", "K", "N", "Kt", "R", "L"):
         v = getattr(a, key)
@@ -456,10 +482,14 @@ def validate(s: Settings) -> Settings:
     if o.poles is not None:
         from .design import gains_from_poles
         from .errors import DesignError
+        for i, v in enumerate(o.poles):
+            _check(math.isfinite(v.real) and math.isfinite(v.imag), f"observer.poles[{i}]", v, "finite")
         try:
-            gains_from_poles(o.poles)
+            gains = gains_from_poles(o.poles)
         except DesignError as exc:
             raise SettingsError(str(exc)) from None
+        _check(all(math.isfinite(g) for g in gains), "observer.poles", o.poles,
+               "poles whose placed gains k1..k5 are finite (|pole|^5 below 1.8e308)")
     _check(math.isfinite(o.input_gain) and o.input_gain != 0, "observer.input_gain", o.input_gain, "finite and non-zero")
     c = s.controller
     for i, v in enumerate(c.c):
@@ -609,13 +639,38 @@ def _flatten(d: dict[str, Any], where: str) -> dict[str, Any]:
     return out
 
 
+MAX_SETTINGS_BYTES = 1 << 20   # a settings file is a few kB; this bounds reading /dev/zero or a wrong file
+
+
+def read_settings_text(path: str | Path) -> str:
+    """The text of a settings file, or a one-line SettingsError saying why it cannot be one."""
+    path = Path(path)
+    where = f"settings file {str(path)!r}"
+    try:
+        if path.is_dir():
+            raise SettingsError(f"{where} is a folder: give a TOML file")
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_SETTINGS_BYTES + 1)
+    except FileNotFoundError:
+        raise SettingsError(f"{where} not found") from None
+    except OSError as exc:
+        raise SettingsError(f"{where}: cannot be read ({exc.strerror or exc})") from None
+    if len(data) > MAX_SETTINGS_BYTES:
+        raise SettingsError(f"{where} is larger than {MAX_SETTINGS_BYTES} bytes: not a settings file")
+    if b"\x00" in data:
+        raise SettingsError(f"{where} is binary: give a TOML text file")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SettingsError(f"{where} is not UTF-8 text (byte {exc.start}): save it as UTF-8") from None
+
+
 def load_settings(path: str | Path) -> Settings:
     """Read a TOML settings file: ``preset = name`` plus tables that override it."""
     path = Path(path)
+    text = read_settings_text(path)
     try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise SettingsError(f"settings file {str(path)!r} not found") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SettingsError(f"{path}: not valid TOML ({exc})") from None
     flat = _flatten(data, str(path))
@@ -653,6 +708,12 @@ def settings_to_toml(s: Settings) -> str:
     """The complete settings as TOML text; :func:`load_settings` of it gives back an equal object."""
     import tomli_w
     return tomli_w.dumps(settings_to_dict(s))
+
+
+def settings_hash(s: Settings) -> str:
+    """SHA-256 of the settings' TOML text: the same for equal settings, recorded in every output."""
+    import hashlib
+    return hashlib.sha256(settings_to_toml(s).encode()).hexdigest()
 
 
 def save_settings(s: Settings, path: str | Path) -> None:

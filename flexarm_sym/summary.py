@@ -44,7 +44,11 @@ def summarise(r: SimulationResult) -> dict:
     late = t >= SETTLE_S
     zeta = X[:, SLICES["zeta"].start] if n else np.zeros(0)
     est = X[:, SLICES["x"]] - sig["xh_physical"] if n else np.zeros((0, 5))
+    from . import __version__
+    from .settings import settings_hash
     return {
+        "flexarm_sym_version": __version__,
+        "settings_sha256": settings_hash(r.settings),
         "preset": r.settings.preset,
         "status": r.status,
         "message": r.message,

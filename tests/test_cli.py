@@ -80,3 +80,161 @@ def test_config_with_a_preset_override_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "--set preset=paper with --config" in err[0]
     assert not (tmp_path / "o").exists()
+
+
+# --------------------------------------------------------------------------- bad input
+# Each case: the arguments and a piece of the one stderr line it must give (exit status 2,
+# no traceback, nothing half-written in --out). {tmp} is a scratch folder; {file}, {dir},
+# {binary}, {latin1}, {big} are a plain file, a folder, a binary file, a Latin-1 file and
+# a 2-MB file in it.
+BAD_INPUT = [
+    (["simulate", "--config", "{dir}"], "is a folder"),
+    (["simulate", "--config", "{binary}"], "is binary"),
+    (["simulate", "--config", "{latin1}"], "is not UTF-8"),
+    (["simulate", "--config", "{big}"], "larger than"),
+    (["simulate", "--config", "/dev/zero"], "not a settings file"),
+    (["simulate", "--config", "{tmp}/missing.toml"], "not found"),
+    (["simulate", "--config", "{file}"], "not valid TOML"),
+    (["simulate", "--set", "preset=[1,2]"], "preset = [1, 2]: must be a name"),
+    (["simulate", "--set", "preset=3"], "preset = 3: must be a name"),
+    (["simulate", "--set", "preset={a=1}"], "must be a name"),
+    (["simulate", "--set", "preset=nope"], "preset = 'nope': unknown; known: paper, consistent, designed"),
+    (["simulate", "--set", "preset=designd"], "did you mean 'designed'?"),
+    (["simulate", "--set", "arm.J1=" + "9" * 400], "too large for a double"),
+    (["simulate", "--set", "arm.J1=1e400"], "arm.J1 = inf"),
+    (["simulate", "--set", "arm.J1=-3"], "arm.J1 = -3.0: must be a finite number > 0"),
+    (["simulate", "--set", "arm.J1=true"], "arm.J1 = True: must be a number"),
+    (["simulate", "--set", "arm.J1="], "arm.J1 = '': must be a number"),
+    (["simulate", "--set", "arm.J1=[1,2]"], "must be a number"),
+    (["simulate", "--set", "arm.Kb=nan"], "arm.Kb = nan"),
+    (["simulate", "--set", "arm.input_gain_sign=2"], "+1 or -1"),
+    (["simulate", "--set", "arm.unknown=1"], "unknown setting 'arm.unknown'"),
+    (["simulate", "--set", "unknown.x=1"], "unknown section 'unknown'"),
+    (["simulate", "--set", "arm.J1"], "write it as section.key=value"),
+    (["simulate", "--set", "=3"], "write it as section.key=value"),
+    (["simulate", "--set", "dead_zone.b_r=-1"], "dead_zone.b_r"),
+    (["simulate", "--set", "dead_zone.b_l=1"], "dead_zone.b_l"),
+    (["simulate", "--set", "nominal.K=0"], "nominal.K = 0.0"),
+    (["simulate", "--set", "nominal.b_l=1"], "nominal.b_l = 1.0"),
+    (["simulate", "--set", "observer.poles=[nan,-1,-1,-1,-1]"], "observer.poles[0]"),
+    (["simulate", "--set", "observer.poles=[inf,-1,-1,-1,-1]"], "observer.poles[0]"),
+    (["simulate", "--set", "observer.poles=[-1e80,-1e80,-1e80,-1e80,-1e80]"], "placed gains k1..k5 are finite"),
+    (["simulate", "--set", "observer.poles=[-1,-1,-1,-1,\"-2+1j\"]"], "no conjugate partner"),
+    (["simulate", "--set", "observer.poles=[\"a\",\"b\",\"c\",\"d\",\"e\"]"], "observer.poles[0] = 'a'"),
+    (["simulate", "--set", "observer.poles=[-1,-1]"], "observer.poles has 2 entries"),
+    (["simulate", "--set", "observer.k=[1,2,3,4,5]", "--set", "observer.poles=[-1,-1,-1,-1,-1]"], "both given"),
+    (["simulate", "--set", "observer.k=[1,2,3,4,nan]"], "observer.k[4]"),
+    (["simulate", "--set", "observer.input=w"], "observer.input = 'w'"),
+    (["simulate", "--set", "observer.input_gain=0"], "observer.input_gain"),
+    (["simulate", "--set", "controller.c=[1,2,3]"], "controller.c has 3 entries"),
+    (["simulate", "--set", "controller.c=\"abc\""], "must be a list of 5 values"),
+    (["simulate", "--set", "controller.c=[1,2,3,4,-5]"], "controller.c[4]"),
+    (["simulate", "--set", "controller.sigma=[1,1,0]"], "controller.sigma[2]"),
+    (["simulate", "--set", "controller.omega_n=0"], "controller.omega_n"),
+    (["simulate", "--set", "controller.varsigma=1.5"], "controller.varsigma"),
+    (["simulate", "--set", "controller.nussbaum_gain=-1"], "controller.nussbaum_gain"),
+    (["simulate", "--set", "controller.v_max=-inf"], "controller.v_max"),
+    (["simulate", "--set", "controller.limit_compensation=1"], "must be true or false"),
+    (["simulate", "--set", "controller.consistent_init=fast"], "controller.consistent_init"),
+    (["simulate", "--set", "fuzzy.width=0"], "fuzzy.width"),
+    (["simulate", "--set", "fuzzy.centres=[1,2]"], "fuzzy.centres has 2 entries"),
+    (["simulate", "--set", "filter.tau=-1"], "filter.tau"),
+    (["simulate", "--set", "reference.frequency=inf"], "reference.frequency"),
+    (["simulate", "--set", "reference.join_time=-1"], "reference.join_time"),
+    (["simulate", "--set", "reference.join_coefficients=[1,2]"], "has 2 entries"),
+    (["simulate", "--set", "reference.join_time=5", "--set", "reference.transition_rate=1"], "choose one transition"),
+    (["simulate", "--set", "initial.x=[nan,0,0,0,0]"], "initial.x[0] = nan"),
+    (["simulate", "--set", "initial.xhat=[0,0]"], "initial.xhat has 2 entries"),
+    (["simulate", "--set", "simulation.t_final=0"], "simulation.t_final = 0.0"),
+    (["simulate", "--set", "simulation.t_final=1e308"], "simulation.t_final = 1e+308"),
+    (["simulate", "--set", "simulation.dt_out=1e-300"], "simulation.dt_out = 1e-300"),
+    (["simulate", "--set", "simulation.dt_out=50"], "simulation.dt_out"),
+    (["simulate", "--set", "simulation.integrator=euler"], "simulation.integrator = 'euler'"),
+    (["simulate", "--set", "simulation.integrator='rk'", "--set", "simulation.fixed_step=1e-12"], "simulation.fixed_step = 1e-12"),
+    (["simulate", "--set", "simulation.rtol=0"], "simulation.rtol"),
+    (["simulate", "--set", "simulation.atol=2"], "simulation.atol"),
+    (["simulate", "--set", "simulation.zeta_limit=30"], "simulation.zeta_limit"),
+    (["simulate", "--set", "simulation.voltage_limit=nan"], "simulation.voltage_limit"),
+    (["simulate", "--set", "simulation.state_limit=-1"], "simulation.state_limit"),
+    (["simulate", "--set", "simulation.max_steps=1e300"], "simulation.max_steps"),
+    (["simulate", "--set", "simulation.linear_solver=lu"], "simulation.linear_solver"),
+    (["simulate", "--set", "simulation.fallback=euler"], "simulation.fallback"),
+    (["simulate", "--set", "stability.Q=[[1,2],[3,4]]"], "5x5 matrix"),
+    (["simulate", "--set", "stability.q=nan"], "stability.q"),
+    (["simulate", "--set", "montecarlo.n=1.5"], "montecarlo.n = 1.5: must be a whole number"),
+    (["simulate", "--set", "montecarlo.seed=-1"], "montecarlo.seed"),
+    (["simulate", "--set", "montecarlo.x0_spread=[1,2]"], "montecarlo.x0_spread has 2 entries"),
+    (["simulate", "--out", "{file}"], "is a file"),
+    (["simulate", "--out", ""], "give a folder name"),
+    (["simulate", "--out", "/proc/flexarm/x"], "cannot create the folder"),
+    (["simulate", "--bogus"], "unrecognized arguments: --bogus"),
+    (["bogus"], "invalid choice: 'bogus'"),
+    ([], "required: command"),
+    (["stability", "--q", "nan"], "stability.q = nan"),
+    (["stability", "--q", "inf"], "stability.q = inf"),
+    (["stability", "--q", "-1"], "stability.q = -1.0"),
+    (["stability", "--q", "0"], "stability.q = 0.0"),
+    (["stability", "--q", "x"], "argument --q: invalid float value"),
+    (["stability", "--bound", "--set", "initial.x=[1e300,0,0,0,0]"], "--bound needs a simulated trajectory"),
+    (["audit", "--set", "stability.Q=[[1,2],[3,4]]"], "5x5 matrix"),
+    (["start-voltage", "--t-join", "nan"], "--t-join nan"),
+    (["start-voltage", "--t-join", "1e9"], "--t-join 1000000000.0"),
+    (["start-voltage", "--t-join", "-1"], "--t-join -1.0"),
+    (["start-voltage", "--intervals", "0"], "--intervals 0"),
+    (["start-voltage", "--intervals", "100000000"], "--intervals 100000000"),
+    (["start-voltage", "--t-join", "1e-9"], "IPOPT ended with"),
+    (["plan-reference", "--points", "5"], "--points 5"),
+    (["plan-reference", "--join-time", "0"], "--join-time 0.0"),
+    (["plan-reference", "--join-time", "1e6"], "--join-time 1000000.0"),
+    (["reproduce", "--preset", "nope"], "invalid choice: 'nope'"),
+    (["reproduce", "--set", "preset=designed"], "--preset NAME"),
+    (["reproduce", "--out", "{file}"], "is a file"),
+    (["reproduce", "--set", "simulation.t_final=-1"], "simulation.t_final = -1.0"),
+    (["codegen", "--out", "{file}"], "is a file"),
+    (["codegen", "--out", ""], "give a folder name"),
+    (["montecarlo", "--n", "0"], "montecarlo.n = 0"),
+    (["montecarlo", "--n", "1e9"], "argument --n: invalid int value"),
+    (["montecarlo", "--spread", "nan"], "montecarlo.spread = nan"),
+    (["montecarlo", "--spread", "1"], "montecarlo.spread = 1.0"),
+    (["montecarlo", "--workers", "0"], "--workers 0"),
+    (["montecarlo", "--sample", "-1"], "--sample -1"),
+    (["montecarlo", "--sample", "99999999999999999999"], "--sample 99999999999999999999"),
+    (["montecarlo", "--timeout-per-sample", "0"], "montecarlo.timeout_per_sample = 0.0"),
+    (["montecarlo", "--resume", "--out", "{tmp}/fresh"], "holds no study.json"),
+    (["montecarlo", "--out", "{file}"], "is a file"),
+]
+
+
+@pytest.fixture
+def hostile_files(tmp_path):
+    (tmp_path / "dir").mkdir()
+    (tmp_path / "file").write_text("not = [toml")
+    (tmp_path / "binary.toml").write_bytes(b"\x00\x01\x02\xff")
+    (tmp_path / "latin1.toml").write_bytes(b'preset = "designed"\n[arm]\nJ1 = "\xe9"\n')
+    (tmp_path / "big.toml").write_bytes(b"# " + b"x" * (2 << 20))
+    return {"tmp": str(tmp_path), "dir": str(tmp_path / "dir"), "file": str(tmp_path / "file"),
+            "binary": str(tmp_path / "binary.toml"), "latin1": str(tmp_path / "latin1.toml"),
+            "big": str(tmp_path / "big.toml")}
+
+
+@pytest.mark.parametrize("args, needle", BAD_INPUT, ids=[" ".join(a)[:60] for a, _ in BAD_INPUT])
+def test_bad_input_is_one_line_and_exit_2(args, needle, hostile_files, capsys):
+    for key, value in hostile_files.items():
+        args = [a.replace("{" + key + "}", value) for a in args]
+    out = str(__import__("pathlib").Path(hostile_files["tmp"]) / "out")
+    if args and args[0] in ("simulate", "reproduce", "montecarlo") and "--out" not in args:
+        args += ["--out", out]
+    try:
+        rc = main(args)
+    except SystemExit as exc:          # argparse's own errors exit from inside parse_args
+        rc = exc.code
+    captured = capsys.readouterr()
+    lines = [line for line in captured.err.splitlines() if line.strip()]
+    assert rc == 2 and len(lines) == 1 and needle in lines[0], (args, rc, lines)
+    assert "Traceback" not in captured.err
+    folder = __import__("pathlib").Path(out)
+    assert not folder.exists() or not any(p.name.endswith(".tmp") for p in folder.iterdir())
+
+
+def test_the_bad_input_table_is_large():
+    assert len(BAD_INPUT) >= 60
