@@ -19,7 +19,7 @@ from .compensation import compensation
 from .control_law import adaptation_laws, control, virtual_laws
 from .dead_zone import dead_zone
 from .fuzzy import N_RULES, fuzzy_basis
-from .nussbaum import control_direction, nussbaum
+from .nussbaum import control_direction, nussbaum_gain
 from .observer import observer
 from .parameters import SymbolicParameters
 from .plant import _sym, chain_scaling, n_parameters, plant, pure_feedback
@@ -91,27 +91,34 @@ def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "
     z = ca.vertcat(y - y_r, est[1] - ab[0], est[2] - ab[1], est[3] - ab[2], est[4] - ab[3])
     r = z - w
     alpha = virtual_laws()(z, r, y_r_dot, F, ab_dot, p)
-    n_zeta = nussbaum()(zeta)
+    n_zeta = nussbaum_gain()(zeta, p)
     a, v_cmd, zeta_dot = control()(z[4], r[3], r[4], F[2], ab_dot[3], n_zeta, p)
     if true_model:
-        v = u = u_believed = v_cmd
+        v = u = v_cmd
     else:
         v_max = P["controller.v_max"]
         v = ca.fmin(ca.fmax(v_cmd, -v_max), v_max)
-        u_believed = dead_zone("nominal")(v, p)
-        u = dead_zone()(v, p) if plant_model == "arm" else u_believed
-    # The observer's u of eq. (21) is what the controller believes the dead zone makes of
-    # v (its nominal model), never the true actuator's output, which it cannot see.
-    u_obs = ca.if_else(P["observer.input_is_v"] > 0.5, v, u_believed)
+        u = dead_zone("dead_zone" if plant_model == "arm" else "nominal")(v, p)
     # The observer's input term assumes the input gain's sign; with input_direction =
     # 'nussbaum' it takes the sign the control currently acts with instead.
-    u_obs = ca.if_else(P["observer.nussbaum_direction"] > 0.5, control_direction()(n_zeta), 1) * u_obs
+    direction = ca.if_else(P["observer.nussbaum_direction"] > 0.5, control_direction()(n_zeta), 1)
+
+    def observed(volts):
+        """The observer's u of eq. (21) for an applied voltage: what the controller believes
+        the dead zone makes of it (its nominal model; it cannot see the true actuator's output),
+        in the direction it believes the input acts."""
+        if true_model:
+            return volts
+        return direction * ca.if_else(P["observer.input_is_v"] > 0.5, volts, dead_zone("nominal")(volts, p))
+
+    u_obs = observed(v)
 
     dx = plant(plant_model)(x, u, p)
     dxh = observer()(xh, y, F, u_obs, p)
     dth2, dth4, dth5 = adaptation_laws()(r, phi2, phi4, phi5, part["theta2"], part["theta4"], part["theta5"], p)
     dkappa = ca.vertcat(*[filt(kap[i], alpha[i], p)[0] for i in range(4)])
-    dw = compensation()(w, ab, alpha, v - v_cmd, p)
+    # the limit's cut as the observer sees it (its term b d u_obs), which w5 must absorb
+    dw = compensation()(w, ab, alpha, u_obs - observed(v_cmd), p)
     tau = P["filter.tau"]
     # u_f is filtered in chain units (b_obs u_obs), the units of the rest of phi5's inputs
     u_chain = P["observer.input_gain"] * u_obs
@@ -128,7 +135,8 @@ def build_functions(true_model: bool = False) -> dict[str, ca.Function]:
 
     ``closed_loop(t, X, p) -> dX``; ``signals(t, X, p) -> y, y_r, ...``;
     ``alpha_dot(t, X, p) -> d alpha/dt`` along the closed loop (automatic
-    differentiation); ``initial_state(p) -> X0``; ``monitor(t, X, p) -> v_cmd``, the
+    differentiation); ``initial_state(p) -> X0`` and ``initial_residual(p)``, how far X0's
+    filter states are from the fixed point of Lemma 2's passes; ``monitor(t, X, p) -> v_cmd``, the
     one signal (besides the state) that the simulation's divergence limits look at.
     """
     suffix = "_true_model" if true_model else ""
@@ -151,10 +159,10 @@ def build_functions(true_model: bool = False) -> dict[str, ca.Function]:
     accel_b = ca.jtimes(rate_b, X, dX_b) + ca.jacobian(rate_b, t)
     belief = ca.Function("alpha_dot_nominal" + suffix, [t, X, p], [alpha, rate_b, accel_b], ["t", "X", "p"],
                          ["alpha", "alpha_dot", "alpha_ddot"])
-    init = _initial_state(p, signals, belief, suffix)
+    init, init_residual = _initial_state(p, signals, belief, suffix)
     monitor = ca.Function("monitor" + suffix, [t, X, p], [sig["v_cmd"]], ["t", "X", "p"], ["v_cmd"])
     return {"closed_loop": closed, "signals": signals, "alpha_dot": alpha_dot_f, "initial_state": init,
-            "monitor": monitor}
+            "initial_residual": init_residual, "monitor": monitor}
 
 
 _INIT_PASSES = 6   # fixed-point passes; the coupling between stages is O(1/omega_n)
@@ -211,4 +219,16 @@ def _initial_state(p, signals: ca.Function, alpha_dot: ca.Function, suffix: str)
             X[xhs + i + 1] = ca.if_else(matched, X[ks + 2 * i], X[xhs + i + 1])
             sync_filters()
     X[fs + 2] = P["observer.input_gain"] * signals(0, ca.vertcat(*X), p)[SIGNAL_NAMES.index("u_obs")]
-    return ca.Function("initial_state" + suffix, [p], [ca.vertcat(*X)], ["p"], ["X0"])
+    # How far the result is from the fixed point it stands for: the filter states one more
+    # pass would set, against those it has (relative to 1 + their size).
+    alpha, rate, accel = alpha_dot(0, ca.vertcat(*believed, *X[SLICES["x"].stop:]), p)
+    gaps = []
+    for i in range(4):
+        offset = ca.if_else(mode > 1.5, (accel[i] + 2 * damping * wn * rate[i]) / wn**2, 0)
+        for have, want in ((X[ks + 2 * i], alpha[i] - offset), (X[ks + 2 * i + 1], ca.if_else(mode > 0.5, rate[i] / wn, 0))):
+            gaps.append(ca.fabs(have - want) / (1 + ca.fabs(want)))
+    residual = gaps[0]
+    for g in gaps[1:]:
+        residual = ca.fmax(residual, g)
+    return (ca.Function("initial_state" + suffix, [p], [ca.vertcat(*X)], ["p"], ["X0"]),
+            ca.Function("initial_residual" + suffix, [p], [residual], ["p"], ["residual"]))

@@ -16,10 +16,13 @@ def compensation() -> ca.Function:
 
     With ``controller.limit_compensation`` the voltage limit is compensated the same way
     (command-filtered backstepping, Farrell, Polycarpou & Sharma, IEEE TAC 54(6), 2009):
-    w5' = -c5 w5 + b_obs (v - v_cmd), where ``limit_error`` = v - v_cmd is the part of the
-    commanded voltage the limit cut off. r5 then evolves as if there were no limit, so
-    the adaptation and the Nussbaum argument, which integrate r, do not wind up; the
-    cut-off is carried by w and released at rates c_i once the limit lets go.
+    w5' = -c5 w5 + b_obs limit_error, where ``limit_error`` = u_obs(v) - u_obs(v_cmd) is the
+    change the limit makes in the observer's input term (its nominal dead zone of the
+    applied v against that of the commanded v, in the direction d the observer uses:
+    with ``observer.input_direction = 'nussbaum'`` that is d = N/max(|N|, 1), not 1).
+    z5 = xh5 - ab4 sees exactly that change, so r5 = z5 - w5 evolves as if there were no
+    limit: the adaptation and the Nussbaum argument, which integrate r, do not wind up;
+    the cut-off is carried by w and released at rates c_i once the limit lets go.
     """
     w, ab, alpha, cut, p = _sym("w", 5), _sym("ab", 4), _sym("alpha", 4), _sym("limit_error"), _sym("p", n_parameters())
     P = SymbolicParameters(p)

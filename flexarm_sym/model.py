@@ -10,10 +10,16 @@ import numpy as np
 
 from .closed_loop import N_STATES, SIGNAL_NAMES, SLICES, build_functions, state_names
 from .parameters import parameter_names, parameter_vector
+from .errors import SettingsError
 from .settings import Settings, validate
 
 
 _SIGNAL_BLOCK = 2000
+# Lemma 2's start is a fixed point reached by a few passes; a start further from it than
+# this (relative) is not the start the setting asks for. Measured: 0 for 'none' and 'rate'
+# (one pass settles them), 8.6e-7 for 'rate_acceleration' on the designed preset
+# (omega_n = 60), 2.5e-4 at omega_n = 10, 4.8 at omega_n = 2 (ab' and alpha' 140 apart).
+INITIAL_RESIDUAL_TOL = 1e-3
 
 
 @lru_cache(maxsize=64)
@@ -73,6 +79,13 @@ def build_model(settings: Settings, true_model: bool = False) -> Model:
     f = build_functions(true_model)
     p = parameter_vector(settings)
     x0 = np.asarray(f["initial_state"](p)).ravel()
+    residual = float(f["initial_residual"](p))
+    if not residual <= INITIAL_RESIDUAL_TOL:
+        c = settings.controller
+        raise SettingsError(
+            f"controller.consistent_init = {c.consistent_init!r}: the command filters' start did not settle "
+            f"(relative residual {residual:.3g} after the fixed-point passes, tolerance {INITIAL_RESIDUAL_TOL:g}): "
+            f"the stages do not decouple at controller.omega_n = {c.omega_n:g}; raise omega_n or use 'none'")
     return Model(settings=settings, closed_loop=f["closed_loop"], signals=f["signals"],
                  alpha_dot=f["alpha_dot"], initial_state_function=f["initial_state"], monitor=f["monitor"], p=p,
                  p_names=parameter_names(), state_names=state_names(), initial_state=x0,

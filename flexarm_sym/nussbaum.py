@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .plant import _sym
+from .parameters import SymbolicParameters
+from .plant import _sym, n_parameters
 
 
 def nussbaum() -> ca.Function:
@@ -15,6 +16,21 @@ def nussbaum() -> ca.Function:
     """
     zeta = _sym("zeta")
     return ca.Function("nussbaum", [zeta], [ca.exp(zeta**2) * ca.cos(ca.pi * zeta / 2)], ["zeta"], ["N"])
+
+
+def nussbaum_gain() -> ca.Function:
+    """``nussbaum_gain(zeta, p) -> N``: the gain the control applies, eq. (5) with an optional cap.
+
+    N = exp(min(zeta^2, ln cap)) cos(pi zeta / 2), cap = ``controller.nussbaum_cap``: with
+    cap = inf (the paper) this is :func:`nussbaum` exactly; a finite cap bounds the lobes
+    at |N| <= cap, so that finding the control direction does not also multiply the
+    voltage by exp(zeta^2) (e^4 = 55 in the middle of the first negative lobe). Lemma 1's
+    proof needs unbounded lobes: with a cap the sign search is a design choice, not a theorem.
+    """
+    zeta, p = _sym("zeta"), _sym("p", n_parameters())
+    cap = SymbolicParameters(p)["controller.nussbaum_cap"]
+    envelope = ca.exp(ca.fmin(zeta**2, ca.log(cap)))
+    return ca.Function("nussbaum_gain", [zeta, p], [envelope * ca.cos(ca.pi * zeta / 2)], ["zeta", "p"], ["N"])
 
 
 def control_direction() -> ca.Function:

@@ -48,7 +48,7 @@ def _entries(s: Settings):
         yield f"controller.c[{i}]", v
     for i, v in enumerate(c.sigma):
         yield f"controller.sigma[{i}]", v
-    for key in ("omega_n", "varsigma", "nussbaum_gain", "nominal_b", "v_max"):
+    for key in ("omega_n", "varsigma", "nussbaum_gain", "nominal_b", "nussbaum_cap", "nussbaum_rate_scale", "v_max"):
         yield f"controller.{key}", float(getattr(c, key))
     yield "controller.limit_compensation", float(c.limit_compensation)
     yield "controller.consistent_init", float(("none", "rate", "rate_acceleration").index(c.consistent_init))

@@ -124,6 +124,11 @@ class Controller:
     varsigma: float = _f(0.9, "1", "Section 5", "command-filter damping, 0 < varsigma <= 1")
     nussbaum_gain: float = _f(1.0, "1", "eq. (50)", "gamma in zeta' = gamma r5 a (paper: 1)")
     nominal_b: float = _f(1.0, "chain units/V", "[design]", "v = -N(zeta) a / nominal_b (paper: 1)")
+    nussbaum_cap: float = _f(math.inf, "1", "[design]",
+                             "largest |N(zeta)|: N = exp(min(zeta^2, ln cap)) cos(pi zeta / 2), bounded lobes "
+                             "(paper: inf, the unbounded lobes Lemma 1 needs)")
+    nussbaum_rate_scale: float = _f(math.inf, "chain units^2/s", "[design]",
+                                    "s0 in zeta' = gamma r5 a / (1 + |r5 a| / s0): |zeta'| <= gamma s0 (paper: inf)")
     v_max: float = _f(math.inf, "V", "[design]", "actuator voltage limit |v| <= v_max (paper: inf)")
     limit_compensation: bool = _f(False, "-", "[design]", "add b_obs (v - v_cmd) to w5' (anti-windup; paper: off)")
     consistent_init: str = _f("none", "-", "[design]",
@@ -500,6 +505,10 @@ def validate(s: Settings) -> Settings:
     _check(0 < c.varsigma <= 1, "controller.varsigma", c.varsigma, "in (0, 1]")
     _check(math.isfinite(c.nussbaum_gain) and c.nussbaum_gain > 0, "controller.nussbaum_gain", c.nussbaum_gain, "a finite number > 0")
     _check(math.isfinite(c.nominal_b) and c.nominal_b > 0, "controller.nominal_b", c.nominal_b, "a finite number > 0")
+    _check(c.nussbaum_cap >= 1 and not math.isnan(c.nussbaum_cap), "controller.nussbaum_cap", c.nussbaum_cap,
+           ">= 1 (N(0) = 1), or inf for the paper's unbounded lobes")
+    _check(c.nussbaum_rate_scale > 0 and not math.isnan(c.nussbaum_rate_scale), "controller.nussbaum_rate_scale",
+           c.nussbaum_rate_scale, "> 0, or inf for the paper's zeta' = gamma r5 a")
     _check(c.v_max > 0, "controller.v_max", c.v_max, "> 0 (inf for no limit)")
     for i, v in enumerate(s.fuzzy.centres):
         _check(math.isfinite(v), f"fuzzy.centres[{i}]", v, "finite")

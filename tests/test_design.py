@@ -50,18 +50,36 @@ def test_reference_transition_starts_on_the_arm_and_joins_the_sine(lam):
         assert max(tail) < 2e-3
 
 
-def test_voltage_limit_and_its_compensation(rng):
+def _dz(v, dz):
+    return np.where(v > dz.b_r, dz.m_r * (v - dz.b_r), np.where(v < dz.b_l, dz.m_l * (v - dz.b_l), 0.0))
+
+
+@pytest.mark.parametrize("zeta", [None, 1.5, 2.0, 2.9])
+def test_voltage_limit_and_its_compensation(zeta, rng):
+    """w5' = -c5 w5 + b d (DZ(v) - DZ(v_cmd)): the change the limit makes in the observer's
+    input term b d u_obs, with d = N/max(|N|, 1) its direction. At zeta ~ 0 (along a run) d = 1;
+    at zeta = 1.5, 2, 2.9 d is -1 or close to it, where the compensation must turn with the
+    observer's term (issue 13: scaling only the observer left the reversed loop winding up)."""
     s = fa.designed_settings().replace({"controller.v_max": 50.0, "controller.limit_compensation": True})
     m = fa.build_model(s)
     r = fa.simulate(s, model=m, t_final=0.2)
     assert np.abs(r.signals["v"]).max() <= 50.0 and np.abs(r.signals["v_cmd"]).max() > 50.0
-    # w5' = -c5 w5 + b_obs (v - v_cmd) exactly, at states where the limit cuts
-    for i in rng.integers(0, len(r.t), 20):
-        dX = np.asarray(m.closed_loop(r.t[i], r.X[i], m.p)).ravel()
-        w5 = r.X[i, SLICES["w"]][4]
-        cut = r.signals["v"][i] - r.signals["v_cmd"][i]
-        expected = -s.controller.c[4] * w5 + s.observer.input_gain * cut
-        assert dX[SLICES["w"]][4] == pytest.approx(expected, rel=1e-12, abs=1e-15)
+    cut_rows = np.flatnonzero(np.abs(r.signals["v_cmd"]) > 50.0)
+    for i in rng.choice(cut_rows, 20):
+        X = r.X[i].copy()
+        if zeta is not None:
+            X[SLICES["zeta"].start] = zeta
+        dX = np.asarray(m.closed_loop(r.t[i], X, m.p)).ravel()
+        sig = m.evaluate_signals([r.t[i]], X[None, :])
+        v, v_cmd, N = sig["v"][0], sig["v_cmd"][0], sig["N"][0]
+        if abs(v_cmd) <= 50.0:
+            continue
+        d = N / max(abs(N), 1.0)
+        cut = d * (_dz(np.array(v), s.dead_zone) - _dz(np.array(v_cmd), s.dead_zone))
+        expected = -s.controller.c[4] * X[SLICES["w"]][4] + s.observer.input_gain * cut
+        assert dX[SLICES["w"]][4] == pytest.approx(expected, rel=1e-12, abs=1e-12)
+        if zeta == 2.0:
+            assert d == pytest.approx(-1.0)
 
 
 def test_observer_input_direction_follows_the_nussbaum_gain():
@@ -87,8 +105,10 @@ def test_observer_input_direction_follows_the_nussbaum_gain():
         assert d_dir[xh5] - d_nom[xh5] == pytest.approx((sign - 1.0) * b * u, rel=1e-9, abs=1e-12)
         tau = nominal.filter.tau
         assert d_dir[u_f] - d_nom[u_f] == pytest.approx((sign - 1.0) * b * u / tau, rel=1e-9, abs=1e-12)
+        # the limit compensation turns with the observer's term (test_voltage_limit_and_its_compensation)
+        w5 = SLICES["w"].start + 4
         others = np.ones(len(X), bool)
-        others[[xh5, u_f]] = False
+        others[[xh5, u_f, w5]] = False
         np.testing.assert_array_equal(d_dir[others], d_nom[others])
 
 

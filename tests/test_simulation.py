@@ -95,6 +95,30 @@ def test_consistent_initialisation(mode):
         np.testing.assert_allclose(ab_ddot, accel, rtol=1e-3, atol=1e-6)
 
 
+def test_rate_start_where_it_changes_the_initial_state():
+    """On the paper's reference (no join: alpha_i'(0) != 0) 'rate' moves every kappa2_i off 0
+    and makes ab_i'(0) = alpha_i'(0); on the designed preset it would change X0 by 2e-11 only,
+    so that case could not show a wrong 'rate' start."""
+    base = fa.designed_settings().replace({"reference.join_time": 0.0})
+    m_none = fa.build_model(base)
+    s = base.replace({"controller.consistent_init": "rate"})
+    m = fa.build_model(s)
+    k_none, k = m_none.initial_state[SLICES["kappa"]], m.initial_state[SLICES["kappa"]]
+    assert np.all(k_none[1::2] == 0) and np.all(np.abs(k[1::2]) > 1e-3)
+    alpha, rate, _ = (np.asarray(a).ravel() for a in m.alpha_dot(0, m.initial_state, m.p))
+    np.testing.assert_allclose(s.controller.omega_n * k[1::2], rate, rtol=1e-9)
+    np.testing.assert_allclose(k[0::2], alpha, rtol=1e-12)
+
+
+def test_an_initial_state_that_does_not_settle_is_refused():
+    """'rate_acceleration' at omega_n = 2: the stages do not decouple and six passes leave
+    ab' and alpha' 140 apart; the model refuses it instead of starting from it."""
+    s = fa.designed_settings().replace({"controller.consistent_init": "rate_acceleration", "controller.omega_n": 2.0})
+    with pytest.raises(fa.SettingsError, match=r"did not settle \(relative residual 4.8.*raise omega_n"):
+        fa.build_model(s)
+    fa.build_model(s.replace({"controller.omega_n": 10.0}))      # 2.5e-4: within the 1e-3 tolerance
+
+
 def test_matched_observer_start_zeroes_z():
     s = fa.designed_settings().replace({"observer.start": "matched"})
     m = fa.build_model(s)
@@ -235,18 +259,21 @@ def test_verify_reruns_tighter_and_reports_the_difference():
     assert rk.verification["rerun"] == "fixed_step = 0.0005 s" and 0 < rk.verification["max_abs_dy"] < 1e-6
 
 
-def test_reversed_designed_preset_diverges_where_converged_rk4_says_it_does():
-    """With the actuator reversed the designed preset's gamma = 1e-6 never turns N: v_cmd runs
-    away near 10.13 s (cvodes). RK4 at 1e-4 s and 5e-5 s put the exit within 5 ms of that."""
+def test_reversed_designed_preset_ends_as_converged_rk4_says_it_does():
+    """With the actuator reversed the designed preset's gamma = 1e-6 never turns N: the arm is
+    lost (RMS e ~ 1e3 rad, the limit holding v at 3 kV), yet the loop's state stays within its
+    limits (|v_cmd| <= 1.2e8 V). cvodes and RK4 at 1e-4 s and 5e-5 s all reach t_final and agree
+    on y to 1e-3 of its range (the loop chatters at the clip, which costs every method its order)."""
     s = fa.designed_settings().replace({"arm.input_gain_sign": -1.0})
     m = fa.build_model(s)
     r = fa.simulate(s, model=m)
-    assert r.status == "diverged" and "voltage_limit" in r.message and 10.0 < r.t_diverged < 10.3
+    late = r.t >= 5
+    assert r.status == "ok" and np.sqrt(np.mean((r.signals["y"] - r.signals["y_r"])[late] ** 2)) > 100
+    span = np.ptp(r.X[:, 0])
     for h in (1e-4, 5e-5):
-        rk = fa.simulate(s.replace({"simulation.integrator": "rk", "simulation.fixed_step": h,
-                                    "simulation.t_final": 10.5}), model=m)
-        assert rk.status == "diverged" and "voltage_limit" in rk.message
-        assert abs(rk.t_diverged - r.t_diverged) < 5e-3, (h, rk.t_diverged, r.t_diverged)
+        rk = fa.simulate(s.replace({"simulation.integrator": "rk", "simulation.fixed_step": h}), model=m)
+        assert rk.status == "ok"
+        assert np.abs(rk.X[:, 0] - r.X[:, 0]).max() < 1e-3 * span, (h, np.abs(rk.X[:, 0] - r.X[:, 0]).max(), span)
 
 
 def test_designed_preset_tracks_under_cvodes():
