@@ -36,11 +36,12 @@ def audit(s: Settings | None = None, simulate_paper: bool = True) -> list[dict[s
         "fixed")
     row("C divides by lambda_min(P) (eq. 62)", "(lambda_min(Q) - 3) / lambda_min(P)",
         "(lambda_min(Q) - 3) / lambda_max(P): V0 = e^T P e <= lambda_max(P) |e|^2", "fixed")
-    premises = cert["premises"]
-    broken = [k for k, v in premises.items() if not v["holds"]]
-    row("premises of Theorem 1 at the paper's values", "C > 0 by choosing the design parameters",
-        f"C = {cert['C']:.4g} (binding {cert['C_binding']}); broken: {', '.join(broken) or 'none'}",
-        "fails" if broken or cert["C"] <= 0 else "holds")
+    broken = cert["failing_premises"]
+    # C is computed only when every premise holds: otherwise there is no number to print
+    computed = (f"C = {cert['C']:.4g} (binding {cert['C_binding']}); every premise holds" if not broken
+                else f"no C: failing premises {', '.join(broken)}")
+    row("premises of Theorem 1 at the paper's values", "C > 0 by choosing the design parameters", computed,
+        "fails" if broken else "holds")
     row("values the paper never gives", "-",
         f"d = {a.d} m, dead zone m_r = m_l = {s.dead_zone.m_r}, b_r = {s.dead_zone.b_r}, b_l = {s.dead_zone.b_l}; "
         f"Q = {s.stability.q} I; filters tau = {s.filter.tau} s; horizon {s.simulation.t_final} s; xh(0) = {s.initial.xhat}",

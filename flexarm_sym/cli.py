@@ -117,8 +117,12 @@ def cmd_stability(args) -> int:
     print(f"Lyapunov A^T P + P A = -{data['q']:g} I: residual {data['lyapunov_residual']:.2e}, "
           f"P > 0 (Sylvester, exact): {data['P_positive_definite']}, lambda(P) in "
           f"[{data['lambda_min_P']:.6g}, {data['lambda_max_P']:.6g}], ||P|| = {data['norm_P']:.6g}")
-    print("Theorem 1: C = min{" + ", ".join(f"{k}: {v:.4g}" for k, v in data["C_terms"].items()) +
-          "} = " + f"{data['C']:.6g}")
+    print(f"  P exact: {'none (singular Lyapunov equation)' if data['P_exact'] is None else data['P_exact']}")
+    print(f"  Sylvester minors (exact): {data['sylvester_minors']}")
+    # a term that rests on a failing premise has no number (None): print '-' for it
+    print("Theorem 1: C = min{" + ", ".join(f"{k}: {_g(v)}" for k, v in data["C_terms"].items()) +
+          "} = " + (_g(data["C"]) if data["C"] is not None else
+                    f"- (not computed: {', '.join(data['failing_premises'])} fail)"))
     for name, pr in data["premises"].items():
         print(f"  premise {name}: {'holds' if pr['holds'] else 'FAILS'} ({pr['detail']})")
     if args.search:
@@ -126,9 +130,14 @@ def cmd_stability(args) -> int:
         print(f"search over Q = q I and poles all at -p: feasible = {data['search']['feasible']}; best: {b}")
     if args.bound:
         d = data["bound_detail"]
-        print(f"D = {d['D']:.6g} (h_bar = {d['h_bar']:g}, eps = "
-              f"{[round(f['eps'], 6) for f in d['fits'].values()]}); bound sqrt(2D/C) = {d['bound']}; "
-              f"observed max |z1| over the second half = {d['observed_max_abs_z1_second_half']} ({d['simulation']})")
+        if d["bound"] is None:
+            print(f"no bound: {d['reason']}; observed max |z1| over the second half = "
+                  f"{_g(d['observed_max_abs_z1_second_half'])} ({d['simulation']})")
+        else:
+            print(f"D = {d['D']:.6g} (h_bar = {d['h_bar']:g}, eps = "
+                  f"{[round(f['eps'], 6) for f in d['fits'].values()]}); bound sqrt(2D/C) = {d['bound']:.6g}; "
+                  f"observed max |z1| over the second half = {_g(d['observed_max_abs_z1_second_half'])} "
+                  f"({d['simulation']})")
     print(data["message"])
     return 0
 

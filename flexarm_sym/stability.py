@@ -1,9 +1,15 @@
 """The stability certificate: Hurwitz gains, the Lyapunov matrix P, Theorem 1's constants.
 
-Exact where exactness is possible: the observer gains are turned into rationals (from
-their decimal representation), the Routh table, the Hurwitz minors, P of
-A^T P + P A = -Q and Sylvester's criterion are computed over the rationals with sympy;
-scipy gives the numerical twins, and the certificate reports both.
+Exact where exactness is possible: the observer gains, Q, sigma and c are turned into
+rationals (from their decimal representation, 0.01 -> 1/100), and the Routh table, the
+Hurwitz minors, P of A^T P + P A = -Q, Sylvester's criterion and every premise of
+Theorem 1 are decided over the rationals with sympy (no float and no ``nsimplify`` in
+between: nsimplify turns large rationals into radicals). Exact numbers are printed as
+fractions p/q. scipy gives the numerical twins, and the certificate reports both.
+
+Theorem 1's C, D and the bound are numbers only when every premise they rest on holds
+(:data:`PREMISE_NAMES`); otherwise the certificate names the premises that fail and
+gives None in their place.
 """
 
 from __future__ import annotations
@@ -39,13 +45,45 @@ def characteristic_polynomial(k) -> sp.Poly:
     return sp.Poly((S * sp.eye(5) - A).det(), S)
 
 
-def exact_gains_from_poles(poles) -> list[sp.Expr]:
-    """Gains from poles over the rationals: exact rationals in, exact rationals out."""
+def exact_str(x) -> str:
+    """An exact rational as the fraction p/q (or the integer p) it is.
+
+    Raises
+    ------
+    TypeError
+        If ``x`` is not a sympy Rational: a certificate never prints a float or a
+        radical where it claims an exact number.
+    """
+    if not isinstance(x, sp.Rational):
+        raise TypeError(f"{x!r} is not an exact rational")
+    return str(x)
+
+
+def exact_gains_from_poles(poles) -> list[sp.Rational]:
+    """k1..k5 of prod(s - pole) = s^5 + k1 s^4 + ... + k5 over the rationals (eq. 22).
+
+    Parameters
+    ----------
+    poles
+        Five numbers (floats, complex, strings such as "-0.9+0.35j", sympy numbers);
+        each float part is read as the exact decimal it prints as (:func:`rational`).
+
+    Returns
+    -------
+    list of sympy.Rational
+        The gains, exactly.
+
+    Raises
+    ------
+    ValueError
+        If the poles do not come in conjugate pairs (a gain would not be real).
+    """
     expr = sp.expand(sp.prod([S - rational(p) for p in poles]))
-    coeffs = sp.Poly(expr, S).all_coeffs()[1:]
-    out = [sp.nsimplify(sp.re(c)) if sp.im(c) == 0 else c for c in coeffs]
-    if any(sp.im(c) != 0 for c in out):
+    coeffs = [sp.expand(c) for c in sp.Poly(expr, S).all_coeffs()[1:]]
+    if any(sp.im(c) != 0 for c in coeffs):
         raise ValueError("poles must come in conjugate pairs for real gains")
+    out = [sp.re(c) for c in coeffs]
+    assert all(isinstance(c, sp.Rational) for c in out), out  # rationals in, rationals out
     return out
 
 
@@ -143,8 +181,17 @@ def lyapunov_exact(A: sp.Matrix, Q: sp.Matrix) -> sp.Matrix | None:
 
 
 def sylvester(P: sp.Matrix) -> list[sp.Expr]:
-    """Leading principal minors of P (all > 0 iff P > 0)."""
-    return [sp.nsimplify(P[:m, :m].det()) for m in range(1, P.shape[0] + 1)]
+    """Leading principal minors of the symmetric P (all > 0 iff P > 0, Sylvester's criterion).
+
+    Computed by fraction-free (Bareiss) elimination, so a rational P gives rational
+    minors, exactly.
+    """
+    return [P[:m, :m].det(method="bareiss") for m in range(1, P.shape[0] + 1)]
+
+
+def positive_definite(M: sp.Matrix) -> bool:
+    """M = M^T > 0, decided exactly by Sylvester's criterion (M rational)."""
+    return all(m > 0 for m in sylvester(M))
 
 
 @dataclass
@@ -155,31 +202,110 @@ class Certificate:
         return self.data[key]
 
 
-def _pstr(x) -> str:
-    return str(sp.nsimplify(x))
+SIGMA_INDICES = (2, 4, 5)   # the fuzzy terms theta_k^T phi_k, k = 2, 4, 5 (eq. 21)
+
+#: Every premise Theorem 1's C, D and bound rest on, in the order they are checked.
+PREMISE_NAMES = ("A Hurwitz", "P > 0", "lambda_min(Q) > 3", "c_i > 0",
+                 *(f"sigma{k} > 1/2 + ||P||^2" for k in SIGMA_INDICES))
 
 
-def theorem_constants(P: np.ndarray, Q: np.ndarray, c, sigma) -> dict[str, Any]:
-    """The terms of C = min{(lambda_min(Q) - 3)/lambda_max(P), 2 c_i, 2 sigma_k - 1 - 2||P||^2}.
+def theorem_premises(rt: RouthResult, P_exact: sp.Matrix | None, Q_exact: sp.Matrix, c, sigma,
+                     P: np.ndarray, Q: np.ndarray) -> dict[str, dict[str, Any]]:
+    """Each premise of Theorem 1 (eq. 23, 59-62), decided exactly over the rationals.
+
+    - A Hurwitz: the Routh table of p(s) (eq. 22);
+    - P > 0: Sylvester's criterion on the exact P of A^T P + P A = -Q (eq. 23);
+    - lambda_min(Q) > 3: Q - 3 I > 0 by Sylvester (the 3 |e|^2 of V0's Young bounds);
+    - c_i > 0 for i = 1..5 (the 2 c_i of C);
+    - sigma_k > 1/2 + ||P||^2 for k = 2, 4, 5: (sigma_k - 1/2) I - P^2 > 0 by Sylvester,
+      which for a symmetric P is the same inequality (the eigenvalues of P^2 are
+      lambda_i(P)^2, the largest ||P||^2) without the irrational ||P||.
+
+    Parameters
+    ----------
+    rt
+        The Routh result of p(s).
+    P_exact, Q_exact
+        The exact Lyapunov pair (P_exact None: the equation has no unique solution).
+    c, sigma
+        The controller's c1..c5 and sigma2, sigma4, sigma5 (read as exact decimals).
+    P, Q
+        Their float twins, for the margins printed in each ``detail``.
+
+    Returns
+    -------
+    dict
+        name -> {"holds": bool, "detail": str}, the names of :data:`PREMISE_NAMES`.
+    """
+    out = {}
+    axis = " and roots on the imaginary axis" if rt.axis_roots else ""
+    out["A Hurwitz"] = {"holds": bool(rt.hurwitz), "detail": f"{rt.rhp_roots} roots in the right half-plane{axis}"}
+    if P_exact is None:
+        out["P > 0"] = {"holds": False, "detail": "A and -A^T share an eigenvalue: A^T P + P A = -Q has no unique P"}
+    else:
+        signs = "".join("+" if m > 0 else ("0" if m == 0 else "-") for m in sylvester(P_exact))
+        out["P > 0"] = {"holds": positive_definite(P_exact),
+                        "detail": f"Sylvester's criterion over the rationals: minors' signs {signs}"}
+    lam_q = float(np.min(np.linalg.eigvalsh(Q)))
+    out["lambda_min(Q) > 3"] = {"holds": positive_definite(Q_exact - 3 * sp.eye(Q_exact.shape[0])),
+                                "detail": f"lambda_min(Q) = {lam_q:.6g}"}
+    out["c_i > 0"] = {"holds": all(rational(ci) > 0 for ci in c), "detail": f"c = {tuple(c)}"}
+    norm_p = float(np.linalg.norm(P, 2))
+    for k, sg in zip(SIGMA_INDICES, sigma):
+        name = f"sigma{k} > 1/2 + ||P||^2"
+        if P_exact is None:
+            out[name] = {"holds": False, "detail": "no P"}
+            continue
+        margin = (rational(sg) - sp.Rational(1, 2)) * sp.eye(P_exact.shape[0]) - P_exact * P_exact
+        out[name] = {"holds": positive_definite(margin), "detail": f"{sg:g} vs {0.5 + norm_p**2:.6g}"}
+    return out
+
+
+def theorem_constants(P: np.ndarray, Q: np.ndarray, c, sigma, premises: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """The terms of C = min{(lambda_min(Q) - 3)/lambda_max(P), 2 c_i, 2 sigma_k - 1 - 2||P||^2} (eq. 62).
 
     [fix] the paper divides by lambda_min(P); V0 = e^T P e <= lambda_max(P) |e|^2 needs lambda_max.
+
+    A term is a number only if what it rests on holds: the observer and sigma terms
+    need V0 = e^T P e to be a Lyapunov function (A Hurwitz and P > 0; for an indefinite P
+    lambda_max(P) bounds nothing), and C itself needs every premise in ``premises``
+    (then every term is > 0). Otherwise the term, C and the binding term are None.
+
+    Returns
+    -------
+    dict
+        ``C_terms`` (name -> float or None), ``C`` (float or None), ``binding`` (the name
+        of the least term, or None) and ``lambda_min_Q``.
     """
     lam_q = float(np.min(np.linalg.eigvalsh(Q)))
-    ev = np.linalg.eigvalsh(P)
-    lam_max = float(ev.max())
+    lyapunov = premises["A Hurwitz"]["holds"] and premises["P > 0"]["holds"]
+    lam_max = float(np.linalg.eigvalsh(P).max())
     norm_p = float(np.linalg.norm(P, 2))
-    terms = {"observer": (lam_q - 3) / lam_max if lam_max > 0 else -np.inf}
+    terms: dict[str, float | None] = {"observer": (lam_q - 3) / lam_max if lyapunov else None}
     for i, ci in enumerate(c):
         terms[f"2c{i + 1}"] = 2 * ci
-    for k, s in zip((2, 4, 5), sigma):
-        terms[f"sigma{k}"] = 2 * s - 1 - 2 * norm_p**2
-    binding = min(terms, key=terms.get)
-    return {"C_terms": terms, "C": float(terms[binding]), "binding": binding, "lambda_min_Q": lam_q}
+    for k, s in zip(SIGMA_INDICES, sigma):
+        terms[f"sigma{k}"] = 2 * s - 1 - 2 * norm_p**2 if lyapunov else None
+    C, binding = None, None
+    if all(p["holds"] for p in premises.values()):
+        binding = min(terms, key=terms.get)
+        C = float(terms[binding])
+    return {"C_terms": terms, "C": C, "binding": binding, "lambda_min_Q": lam_q}
 
 
 def optimal_q(P1: np.ndarray, c, sigma) -> tuple[float | None, float]:
-    """q maximising C for Q = q I (P scales with q). Returns (q, C) or (None, best C <= 0)."""
-    lam1 = float(np.linalg.eigvalsh(P1).max())
+    """q maximising C for Q = q I (P scales with q). Returns (q, C) or (None, best C <= 0).
+
+    Raises
+    ------
+    ValueError
+        If P1 (the P of Q = I) is not positive definite: then A is not Hurwitz and no q
+        makes e^T P e a Lyapunov function.
+    """
+    ev = np.linalg.eigvalsh(P1)
+    if ev.min() <= 0:
+        raise ValueError("optimal_q: P(Q = I) is not positive definite (A is not Hurwitz)")
+    lam1 = float(ev.max())
 
     def C_of(q):
         return min((q - 3) / (q * lam1), 2 * min(c), 2 * min(sigma) - 1 - 2 * (q * lam1) ** 2)
@@ -191,7 +317,28 @@ def optimal_q(P1: np.ndarray, c, sigma) -> tuple[float | None, float]:
 
 
 def certificate(s: Settings, q: float | None = None, optimise_q: bool = False) -> Certificate:
-    """Hurwitz verdict, P, Sylvester, Theorem 1's C for the settings ``s``."""
+    """Hurwitz verdict, P, Sylvester, Theorem 1's premises and C for the settings ``s``.
+
+    Parameters
+    ----------
+    s
+        The settings (observer gains or poles, controller c and sigma, stability.q/Q).
+    q
+        Q = q Q0 (default ``stability.q``).
+    optimise_q
+        Choose q to maximise C instead (only when A is Hurwitz).
+
+    Returns
+    -------
+    Certificate
+        The keys of ``flexarm stability --json`` (README, *Stability certificate and
+        audit*). Exact numbers (``observer_gains_exact``, ``hurwitz_minors``, ``P_exact``,
+        ``sylvester_minors``) are fractions p/q. ``premises`` holds each premise of
+        :data:`PREMISE_NAMES` with ``holds`` and ``detail``; ``premises_hold`` says whether
+        all do and ``failing_premises`` names those that do not. ``C`` and ``C_binding``
+        are None unless every premise holds (then C > 0); ``D`` and ``bound`` are None
+        (:func:`ultimate_bound` computes them from a run).
+    """
     k = observer_gains(s)
     # Poles give exact gains by expansion over the rationals; printed gains are read as exact decimals.
     k_exact = (exact_gains_from_poles(s.observer.poles) if s.observer.poles is not None
@@ -207,7 +354,9 @@ def certificate(s: Settings, q: float | None = None, optimise_q: bool = False) -
     q_used = s.stability.q if q is None else q
     msgs = []
     Q0 = np.eye(5) if s.stability.Q is None else np.array(s.stability.Q, float)
-    if optimise_q:
+    if optimise_q and not rt.hurwitz:
+        msgs.append(f"q not optimised: A(k) is not Hurwitz, so no Q gives P > 0 (q = {q_used:g} kept)")
+    elif optimise_q:
         # optimal_q works with lambda_min(Q) = q: normalise Q0 to lambda_min = 1, then undo it
         lam0 = float(np.linalg.eigvalsh(Q0).min())
         P1, _ = lyapunov_numeric(A, Q0 / lam0)
@@ -219,56 +368,56 @@ def certificate(s: Settings, q: float | None = None, optimise_q: bool = False) -
             q_used = q_best / lam0
     Q0_exact = sp.eye(5) if s.stability.Q is None else sp.Matrix([[rational(v) for v in r] for r in s.stability.Q])
     Q = q_used * Q0
+    Q_exact = rational(q_used) * Q0_exact
     P, residual = lyapunov_numeric(A, Q)
-    P_exact = lyapunov_exact(A_exact, rational(q_used) * Q0_exact)
+    P_exact = lyapunov_exact(A_exact, Q_exact)
     syl = sylvester(P_exact) if P_exact is not None else []
-    pd_exact = bool(syl) and all(m > 0 for m in syl)
+    premises = theorem_premises(rt, P_exact, Q_exact, c, sigma, P, Q)
+    pd_exact = premises["P > 0"]["holds"]
     ev = np.linalg.eigvalsh(P)
-    th = theorem_constants(P, Q, c, sigma)
-    norm_p = float(np.linalg.norm(P, 2))
-    premises = {
-        "A Hurwitz": {"holds": rt.hurwitz, "detail": f"{rt.rhp_roots} roots in the right half-plane"},
-        "P > 0": {"holds": pd_exact, "detail": "Sylvester's criterion over the rationals"},
-        "lambda_min(Q) > 3": {"holds": th["lambda_min_Q"] > 3, "detail": f"lambda_min(Q) = {th['lambda_min_Q']:.6g}"},
-    }
-    for kk, sg in zip((2, 4, 5), sigma):
-        premises[f"sigma{kk} > 1/2 + ||P||^2"] = {"holds": sg > 0.5 + norm_p**2,
-                                                 "detail": f"{sg:g} vs {0.5 + norm_p**2:.6g}"}
+    th = theorem_constants(P, Q, c, sigma, premises)
+    failing = [name for name, pr in premises.items() if not pr["holds"]]
     if not rt.hurwitz:
         msgs.append(f"A(k) is not Hurwitz: {rt.rhp_roots} roots in the right half-plane"
                     + (" (and roots on the imaginary axis)" if rt.axis_roots else "")
-                    + "; P solves the Lyapunov equation but is indefinite" * (not pd_exact))
-    if th["C"] <= 0:
-        msgs.append(f"C = {th['C']:.6g} <= 0 (binding term: {th['binding']}): Theorem 1 gives no bound")
+                    + "; P solves the Lyapunov equation but is indefinite" * (P_exact is not None and not pd_exact))
+    if failing:
+        msgs.append("Theorem 1 gives no C and no bound: failing premise"
+                    + "s" * (len(failing) > 1) + ": "
+                    + "; ".join(f"{name} ({premises[name]['detail']})" for name in failing))
+    else:
+        msgs.append(f"all premises of Theorem 1 hold: C = {th['C']:.6g} (binding term: {th['binding']})")
     data = {
         "observer_gains": list(k),
-        "observer_gains_exact": [_pstr(v) for v in k_exact],
+        "observer_gains_exact": [exact_str(v) for v in k_exact],
         "char_poly_roots": [[float(r.real), float(r.imag)] for r in roots],
         "hurwitz": bool(rt.hurwitz),
         "rhp_roots": int(rt.rhp_roots),
         "imaginary_axis_roots": bool(rt.axis_roots),
         "routh_first_column": [str(v) for v in rt.first_column],
-        "hurwitz_minors": [_pstr(m) for m in minors],
+        "hurwitz_minors": [exact_str(m) for m in minors],
         "hurwitz_conditions": [f"{sp.sstr(m)} > 0" for m in hurwitz_minors()],
         "stability_margin": margin,
         "Q": Q.tolist(),
         "q": q_used,
         "P": P.tolist(),
-        "P_exact": [[_pstr(v) for v in row] for row in P_exact.tolist()] if P_exact is not None else None,
-        "sylvester_minors": [_pstr(m) for m in syl],
+        "P_exact": [[exact_str(v) for v in row] for row in P_exact.tolist()] if P_exact is not None else None,
+        "sylvester_minors": [exact_str(m) for m in syl],
         "P_positive_definite": pd_exact,
         "lyapunov_residual": residual,
         "lambda_min_P": float(ev.min()),
         "lambda_max_P": float(ev.max()),
-        "norm_P": norm_p,
+        "norm_P": float(np.linalg.norm(P, 2)),
         "condition_number_P": float(abs(ev).max() / abs(ev).min()) if abs(ev).min() > 0 else float("inf"),
         "C_terms": th["C_terms"],
         "C": th["C"],
         "C_binding": th["binding"],
         "premises": premises,
+        "premises_hold": not failing,
+        "failing_premises": failing,
         "D": None,
         "bound": None,
-        "message": "; ".join(msgs) if msgs else "all premises of Theorem 1 hold",
+        "message": "; ".join(msgs),
     }
     return Certificate(data)
 
@@ -327,23 +476,47 @@ def ultimate_bound(cert: Certificate, result) -> dict[str, Any]:
     """D of Theorem 1 from the minimax fit, the bound sqrt(2 D / C) on |z1|, and |z1| observed.
 
     D = sum_k sigma_k ||theta_k*||^2 + 1/2 sum_k eps_k^2 + 1/2 h_bar^2 + ||P||^2 sum_k eps_k^2,
-    k = 2, 4, 5 (eq. (24): eps = (0, eps2, 0, eps4, eps5)).
+    k = 2, 4, 5 (eq. (24): eps = (0, eps2, 0, eps4, eps5); eq. (62)).
+
+    Parameters
+    ----------
+    cert
+        The certificate of ``result.settings`` (:func:`certificate`).
+    result
+        A simulated run of the same settings.
+
+    Returns
+    -------
+    dict
+        ``D``, ``bound`` (None with ``reason`` saying why unless every premise of Theorem 1
+        holds and the run reached its end), ``fits`` (theta_k* and eps_k, None when
+        refused), ``h_bar``, ``observed_max_abs_z1_second_half`` and ``conservatism``
+        (bound / observed).
     """
     s = result.settings
-    fits = approximation_errors(result)
     h_bar = dead_zone_residual_bound(s)
+    z1 = np.abs(result.signals["y"] - result.signals["y_r"])
+    late = result.t >= result.t[-1] / 2
+    observed = float(z1[late].max()) if late.any() and np.isfinite(z1[late]).all() else None
+    out = {"fits": None, "h_bar": h_bar, "D": None, "bound": None, "reason": None,
+           "observed_max_abs_z1_second_half": observed, "conservatism": None}
+    if not cert["premises_hold"]:
+        out["reason"] = ("Theorem 1 gives no bound: failing premise" + "s" * (len(cert["failing_premises"]) > 1)
+                         + ": " + ", ".join(cert["failing_premises"]))
+        return out
+    if not result.success:
+        # theta* and eps are fitted over the visited states: a run that stopped early visits too few
+        out["reason"] = f"no bound from a run that did not reach its end ({result.status}: {result.message})"
+        return out
+    fits = approximation_errors(result)
     norm_p = cert["norm_P"]
     eps2 = sum(f["eps"] ** 2 for f in fits.values())
     D = (sum(sg * float(np.dot(f["theta_star"], f["theta_star"])) for sg, f in zip(s.controller.sigma, fits.values()))
          + 0.5 * eps2 + 0.5 * h_bar**2 + norm_p**2 * eps2)
-    C = cert["C"]
-    z1 = np.abs(result.signals["y"] - result.signals["y_r"])
-    late = result.t >= result.t[-1] / 2
-    observed = float(z1[late].max()) if late.any() else None
-    bound = float(np.sqrt(2 * D / C)) if C > 0 else None
-    return {"fits": {str(k): v for k, v in fits.items()}, "h_bar": h_bar, "D": float(D), "bound": bound,
-            "observed_max_abs_z1_second_half": observed,
-            "conservatism": (bound / observed) if bound and observed else None}
+    bound = float(np.sqrt(2 * D / cert["C"]))
+    out.update({"fits": {str(k): v for k, v in fits.items()}, "D": float(D), "bound": bound,
+                "conservatism": (bound / observed) if observed else None})
+    return out
 
 
 def search_feasible(s: Settings, pole_grid=(0.5, 1.0, 1.5, 2.0, 3.0, 5.0, 10.0)) -> dict[str, Any]:

@@ -2,6 +2,7 @@
 
 import json
 import math
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -115,7 +116,7 @@ def test_no_bound_with_q_identity_and_a_feasible_variant_of_the_designed_preset(
     """Q = I breaks lambda_min(Q) > 3. With poles at -1.5 and sigma = 2500 (search_feasible's
     answer) q > 3 gives C > 0, and the bound sqrt(2 D / C) holds along the simulated run."""
     cert = certificate(fa.designed_settings())
-    assert cert["C"] <= 0 and "no bound" in cert["message"]
+    assert cert["C"] is None and "no bound" in cert["message"] and "lambda_min(Q) > 3" in cert["failing_premises"]
     s = fa.designed_settings().replace({"observer.poles": [-1.5] * 5, "controller.sigma": [2500.0] * 3,
                                         "simulation.integrator": "rk", "controller.v_max": math.inf,
                                         "controller.limit_compensation": False})
@@ -125,6 +126,117 @@ def test_no_bound_with_q_identity_and_a_feasible_variant_of_the_designed_preset(
     assert r.success
     b = ultimate_bound(cert, r)
     assert b["bound"] is not None and b["observed_max_abs_z1_second_half"] <= b["bound"]
+
+
+ISSUE_POLES = (-1.3, -2.7, complex(-0.9, 0.35), complex(-0.9, -0.35), -5.1)
+
+
+def _fraction_gains(poles) -> list[Fraction]:
+    """k1..k5 of prod(s - pole) with Python's Fraction (independent of sympy): real poles
+    as (s - r), each conjugate pair as s^2 - 2 Re s + |pole|^2, from the decimals printed."""
+    poly = [Fraction(1)]
+    factors = []
+    for p in poles:
+        z = complex(p)
+        if z.imag < 0:
+            continue
+        re, im = Fraction(repr(z.real)), Fraction(repr(z.imag))
+        factors.append([Fraction(1), -re] if im == 0 else [Fraction(1), -2 * re, re * re + im * im])
+    for f in factors:
+        out = [Fraction(0)] * (len(poly) + len(f) - 1)
+        for i, a in enumerate(poly):
+            for j, b in enumerate(f):
+                out[i + j] += a * b
+        poly = out
+    return poly[1:]
+
+
+def _check_exact(cert, poles, q):
+    """Every exact number of the certificate is a fraction p/q (Fraction parses it; a radical
+    such as 2**(19/41) does not), the gains are those of the Fraction expansion, and the
+    parsed P solves A^T P + P A = -q I exactly; the minors are P's, to float rounding."""
+    strings = (cert["observer_gains_exact"] + cert["hurwitz_minors"] + cert["sylvester_minors"]
+               + [v for row in cert["P_exact"] for v in row])
+    assert all("**" not in v and "sqrt" not in v for v in strings)
+    gains = [Fraction(v) for v in cert["observer_gains_exact"]]
+    assert gains == _fraction_gains(poles)
+    A = sp.Matrix(companion_matrix([sp.Rational(g.numerator, g.denominator) for g in gains]))
+    P = sp.Matrix([[sp.Rational(v) for v in row] for row in cert["P_exact"]])
+    assert A.T * P + P * A + rational(q) * sp.eye(5) == sp.zeros(5, 5)
+    minors = [Fraction(v) for v in cert["sylvester_minors"]]
+    Pf = np.array(cert["P"])
+    np.testing.assert_allclose([float(m) for m in minors], [np.linalg.det(Pf[:m, :m]) for m in range(1, 6)],
+                               rtol=1e-7)
+
+
+def test_decimal_poles_give_exact_rational_P_and_minors():
+    """The issue's poles with q = 3.07: nsimplify printed P[0][2] as -75*2**(19/41)*3**(358/451)...;
+    now P, its minors and the gains are sympy Rationals and print as fractions."""
+    s = fa.designed_settings().replace({"observer.poles": list(ISSUE_POLES), "stability.q": 3.07})
+    cert = certificate(s)
+    _check_exact(cert, ISSUE_POLES, 3.07)
+    k = exact_gains_from_poles(ISSUE_POLES)
+    A = sp.Matrix(companion_matrix(k))
+    P = lyapunov_exact(A, rational(3.07) * sp.eye(5))
+    assert all(isinstance(v, sp.Rational) for v in k + list(P) + sylvester(P))
+    assert cert["P_positive_definite"] and all(Fraction(m) > 0 for m in cert["sylvester_minors"])
+
+
+decimal = st.integers(1, 60).map(lambda n: -n / 10)          # -0.1 .. -6.0, as the floats they print as
+
+
+@st.composite
+def hurwitz_decimal_poles(draw):
+    """Five stable poles with decimal parts, a conjugate pair or two included."""
+    poles = []
+    while len(poles) < 5:
+        if len(poles) <= 3 and draw(st.booleans()):
+            re, im = draw(decimal), draw(st.integers(1, 99)) / 100
+            poles += [complex(re, im), complex(re, -im)]
+        else:
+            poles.append(draw(decimal))
+    return poles
+
+
+@settings(max_examples=25, deadline=None)
+@given(hurwitz_decimal_poles(), st.integers(301, 900).map(lambda n: n / 100),
+       st.floats(1.0, 1e4).map(lambda v: float(f"{v:.3g}")))
+@example(list(ISSUE_POLES), 3.07, 2500.0)
+def test_exact_certificate_over_random_decimal_poles(poles, q, sigma):
+    """Exact P, minors and gains for random decimal poles (conjugate pairs included); the
+    exact sigma premise (sigma - 1/2) I - P^2 > 0 agrees with sigma > 1/2 + ||P||^2 in
+    floats wherever the margin is clear."""
+    s = fa.designed_settings().replace({"observer.poles": poles, "stability.q": q,
+                                        "controller.sigma": [sigma] * 3})
+    cert = certificate(s)
+    _check_exact(cert, poles, q)
+    assert cert["premises"]["A Hurwitz"]["holds"] and cert["premises"]["P > 0"]["holds"]
+    need = 0.5 + cert["norm_P"] ** 2
+    if abs(sigma - need) > 1e-6 * need:
+        assert cert["premises"]["sigma2 > 1/2 + ||P||^2"]["holds"] == (sigma > need)
+    assert (cert["C"] is not None) == cert["premises_hold"]
+    if cert["C"] is not None:
+        assert cert["C"] > 0 and cert["C_terms"]["observer"] == pytest.approx((q - 3) / cert["lambda_max_P"])
+
+
+def test_no_C_and_no_bound_on_failing_premises(capsys):
+    """The paper's (non-Hurwitz) gains with sigma = 1e12 and q = 4: every inequality of C
+    holds in floats (the old code printed C = +1.16e-4 and a bound), but A is not Hurwitz and
+    P is indefinite, so there is no C, no observer term and no bound."""
+    over = ["--set", "controller.sigma=[1e12, 1e12, 1e12]", "--set", "stability.q=4"]
+    assert main(["stability", "--json", *over]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["C"] is None and data["C_binding"] is None and data["C_terms"]["observer"] is None
+    assert data["premises_hold"] is False and data["failing_premises"] == ["A Hurwitz", "P > 0"]
+    assert "A Hurwitz" in data["message"] and "P > 0" in data["message"]
+    assert data["premises"]["lambda_min(Q) > 3"]["holds"] and data["premises"]["sigma5 > 1/2 + ||P||^2"]["holds"]
+    s = fa.paper_settings().replace({"controller.sigma": [1e12] * 3, "stability.q": 4.0})
+    r = fa.simulate(s, t_final=0.002)
+    b = ultimate_bound(certificate(s), r)
+    assert b["bound"] is None and b["D"] is None and "A Hurwitz" in b["reason"] and "P > 0" in b["reason"]
+    assert main(["stability", *over]) == 0
+    out = capsys.readouterr().out
+    assert "not computed: A Hurwitz, P > 0 fail" in out and "observer: -" in out
 
 
 def test_stability_and_audit_json(capsys):
