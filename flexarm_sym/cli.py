@@ -150,7 +150,7 @@ def cmd_audit(args) -> int:
 
 
 def cmd_start_voltage(args) -> int:
-    from .planning import minimum_peak_voltage, sine_voltage
+    from .planning import minimum_peak_voltage, peak_input_lower_bound, sine_voltage
     s = settings_from_args(args)
     for t_join in args.t_join:
         if not (np.isfinite(t_join) and t_join > 0):
@@ -158,33 +158,47 @@ def cmd_start_voltage(args) -> int:
     if args.intervals < 1:
         raise SettingsError(f"--intervals {args.intervals}: must be >= 1")
     steady = sine_voltage(s)
-    rows = [{"t_join": t, "least_peak_voltage": minimum_peak_voltage(s, t, args.intervals)["peak_voltage"]}
-            for t in args.t_join]
+    rows = []
+    for t in args.t_join:
+        pc = minimum_peak_voltage(s, t, args.intervals)["peak_voltage"]
+        lb = peak_input_lower_bound(s, t)
+        # least_peak_voltage keeps its meaning (the piecewise-constant optimum); the bounds are new keys
+        rows.append({"t_join": t, "least_peak_voltage": pc, "peak_u_lower_bound": lb["peak_u_lower_bound"],
+                     "peak_v_lower_bound": lb["peak_v_lower_bound"], "gap": 1.0 - lb["peak_u_lower_bound"] / pc})
     if args.json:
         print(to_json({"steady_reference_voltage": steady, "rows": rows}))
         return 0
-    print(f"least max |u| [V] that brings the arm from initial.x = {list(s.initial.x)} onto y_r by t_join "
-          f"(multiple shooting, {args.intervals} intervals, IPOPT); following y_r afterwards needs {steady:.4g} V")
-    print("| t_join [s] | least peak voltage [V] |\n|---|---|")
+    print(f"peak |u| [V] (u = DZ(v), the plant's input) that brings the arm from initial.x = {list(s.initial.x)} onto "
+          f"y_r by t_join: a certified lower bound for every input (dual of the problem, gravity as a bounded "
+          f"unknown) and the least peak over piecewise-constant inputs ({args.intervals} intervals, RK4, IPOPT: at or "
+          f"above the true least peak); |v| must reach the last column. Following y_r afterwards needs {steady:.4g} V")
+    print("| t_join [s] | lower bound on max \\|u\\| [V] | least max \\|u\\|, piecewise-constant [V] | gap | "
+          "lower bound on max \\|v\\| [V] |\n|---|---|---|---|---|")
     for row in rows:
-        print(f"| {row['t_join']:g} | {row['least_peak_voltage']:.4g} |")
+        print(f"| {row['t_join']:g} | {row['peak_u_lower_bound']:.4g} | {row['least_peak_voltage']:.4g} | "
+              f"{100 * row['gap']:.2g} % | {row['peak_v_lower_bound']:.4g} |")
     return 0
 
 
 def cmd_plan_reference(args) -> int:
-    from .planning import minimum_peak_voltage, plan_join
+    from .planning import minimum_peak_voltage, peak_input_lower_bound, plan_join
     s = settings_from_args(args)
     if not (np.isfinite(args.join_time) and args.join_time > 0):
         raise SettingsError(f"--join-time {args.join_time}: must be a finite time > 0 [s]")
     if args.points < 10:
         raise SettingsError(f"--points {args.points}: must be >= 10")
     plan = plan_join(s, args.join_time, args.points)
-    plan["least_peak_voltage_any_input"] = minimum_peak_voltage(s, args.join_time)["peak_voltage"]
+    pc = minimum_peak_voltage(s, args.join_time)["peak_voltage"]
+    # kept for compatibility: the piecewise-constant optimum, an estimate from above, not a bound for any input
+    plan["least_peak_voltage_any_input"] = pc
+    plan["least_peak_u_piecewise_constant"] = pc
+    plan["peak_u_lower_bound"] = peak_input_lower_bound(s, args.join_time)["peak_u_lower_bound"]
     if args.json:
         print(to_json(plan))
         return 0
-    print(f"# join at T = {args.join_time:g} s: max |u*| = {plan['grid_peak_voltage']:.4g} V "
-          f"(no input at all can join by then with less than {plan['least_peak_voltage_any_input']:.4g} V)")
+    print(f"# join at T = {args.join_time:g} s: max |u*| = {plan['grid_peak_voltage']:.4g} V (no input whatever "
+          f"brings the arm from initial.x onto the sine by then with peak |u| below {plan['peak_u_lower_bound']:.4g} V; "
+          f"the best piecewise-constant one needs {pc:.4g} V)")
     coeffs = ", ".join(repr(c) for c in plan["join_coefficients"])
     print(f"[reference]\ntransition_rate = 0.0\njoin_time = {args.join_time!r}\njoin_coefficients = [{coeffs}]")
     return 0
@@ -258,11 +272,12 @@ def build_parser() -> argparse.ArgumentParser:
     _settings_args(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_audit)
-    p = sub.add_parser("start-voltage", help="the least peak voltage with which the arm can join y_r by a time")
+    p = sub.add_parser("start-voltage", help="bounds on the least peak |u| (dead-zone output) with which the arm "
+                       "can join y_r by a time: a certified lower bound and the piecewise-constant optimum")
     _settings_args(p)
     p.add_argument("--t-join", type=float, nargs="+", default=[3.0, 4.0, 5.0, 8.0], metavar="T",
                    help="join times [s] (default 3 4 5 8)")
-    p.add_argument("--intervals", type=int, default=200, help="piecewise-constant input intervals (default 200)")
+    p.add_argument("--intervals", type=int, default=200, help="intervals of the piecewise-constant optimum (default 200)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_start_voltage)
     p = sub.add_parser("plan-reference", help="choose the join polynomial of y_r for the least peak voltage")

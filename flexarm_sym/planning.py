@@ -1,21 +1,38 @@
-"""The least peak voltage with which the arm can join its reference: a physical lower bound.
+"""The least peak input with which the arm can join its reference: a certified lower bound
+and the best piecewise-constant input.
 
-Whatever the controller, the arm must get from x(0) onto the reference. The smallest
+Whatever the controller, the arm must get from x(0) onto the reference. The least
 max |u| that brings the plant of eq. (2) from ``initial.x`` to the flat state x*(T) of the
-paper's y_r (flatness.py, transition off) at time T is the optimal control problem
+paper's y_r (flatness.py, transition off) at time T is the infimum U* of the optimal
+control problem
 
     min U  s.t.  x' = f(x, u),  x(0) = x0,  x(T) = x*(T),  |u(t)| <= U,
 
-solved here by direct multiple shooting (piecewise-constant u, one RK4 step of the plant
-per interval, IPOPT). After T, following y_r exactly needs max |u*| of the sine itself.
-So no loop that tracks y_r from T on can start with a smaller voltage than
-max(U(T), max |u*|): the figure a motor driver must at least deliver.
+over all measurable inputs u. u is the plant's input, the dead zone's output u = DZ(v)
+(eq. 4). Two numbers bracket U*:
+
+- :func:`peak_input_lower_bound`: a certified lower bound U_lb <= U*, from the dual of
+  the problem (every input, every controller; see its docstring);
+- :func:`minimum_peak_voltage`: the least peak over piecewise-constant inputs, solved by
+  direct multiple shooting (one RK4 step of the plant per interval, IPOPT). Piecewise-
+  constant inputs are a subset of all inputs, so this value U_pc is at or above U*: an
+  estimate from above (up to the RK4 transcription: its input, re-simulated with cvodes,
+  lands within 1e-6 of x*(T)), not a lower bound.
+
+After T, following y_r exactly needs max |u*| of the sine itself. So no loop that tracks
+y_r from T on can start with a smaller peak |u| than max(U_lb(T), max |u*|). For the
+controller's voltage v: u != 0 only outside the dead band, where v = u/m_r + b_r (u > 0)
+or v = u/m_l + b_l (u < 0), so max |v| >= min(U_lb/m_r + b_r, U_lb/m_l + |b_l|) whenever
+U_lb > 0 (:func:`peak_voltage_lower_bound`).
 """
 
 from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+import scipy.linalg
+import scipy.sparse
+from scipy.optimize import linprog
 
 from .errors import DesignError
 from .flatness import reference_input
@@ -55,10 +72,33 @@ def _solve(opti: ca.Opti, what: str, max_iter: int):
 
 
 def minimum_peak_voltage(settings, t_join: float, intervals: int = 200) -> dict:
-    """U(T) of the module docstring for T = ``t_join`` [s]; returns the bound, u(t), x(t).
+    """U_pc(T): the least peak |u| over piecewise-constant inputs that join by T = ``t_join``.
 
-    The reference is the paper's (transition off), x0 is ``initial.x``, the arm and its
-    input sign come from ``settings``. Raises DesignError if IPOPT finds no solution.
+    Not a lower bound: piecewise-constant inputs are a restriction, so U_pc >= U* (the
+    infimum over all inputs), converging to it as ``intervals`` grows (0.07 % between 100
+    and 200 intervals at T = 5 s); :func:`peak_input_lower_bound` gives U_lb <= U*. u is
+    the dead zone's output; see the module docstring for what that implies for v.
+
+    Parameters
+    ----------
+    settings
+        The reference is the paper's (transition off), x0 is ``initial.x``, the arm and
+        its input sign come from ``settings``.
+    t_join
+        The join time T [s].
+    intervals
+        Number of piecewise-constant input intervals (one RK4 step of the plant each).
+
+    Returns
+    -------
+    dict
+        ``peak_voltage`` (U_pc [V], a peak of u), ``u`` (the intervals' inputs), ``x``
+        (the states at the nodes), ``t``, ``x_target``, ``t_join``, ``intervals``.
+
+    Raises
+    ------
+    DesignError
+        If IPOPT finds no solution.
     """
     s = paper_reference(settings)
     p = parameter_vector(s)
@@ -86,12 +126,169 @@ def minimum_peak_voltage(settings, t_join: float, intervals: int = 200) -> dict:
             "intervals": intervals}
 
 
+def linear_plant(settings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A, B, E with eq. (2) written x' = A x + B u + E cos(x1), which is exact for this arm.
+
+    Only the gravity torque m g d cos(x1) is nonlinear: E = (0, -m g d / J1, 0, 0, 0).
+    A and B are the Jacobians of f(x, u) - E cos(x1) (CasADi AD).
+
+    Raises
+    ------
+    DesignError
+        If f(x, u) differs from A x + B u + E cos(x1) at random states and inputs (the
+        plant would no longer have this structure, and the dual bound would not apply).
+    """
+    p = parameter_vector(settings)
+    a = settings.arm
+    E = np.array([0.0, -a.m * a.g * a.d / a.J1, 0.0, 0.0, 0.0])
+    x, u = ca.SX.sym("x", 5), ca.SX.sym("u")
+    f = plant()(x, u, p)
+    lin = f - ca.DM(E) * ca.cos(x[0])
+    jac = ca.Function("linear_part", [x, u], [ca.jacobian(lin, ca.vertcat(x, u))])
+    J = np.asarray(jac(np.zeros(5), 0.0))
+    A, B = J[:, :5], J[:, 5]
+    rng = np.random.default_rng(0)
+    X, U = rng.uniform(-10, 10, (5, 50)), rng.uniform(-1e4, 1e4, 50)
+    F = np.asarray(ca.Function("plant_at_p", [x, u], [f]).map(50)(X, U))
+    model = A @ X + np.outer(B, U) + np.outer(E, np.cos(X[0]))
+    if not np.allclose(F, model, rtol=1e-12, atol=1e-12 * np.abs(F).max()):
+        raise DesignError("linear_plant: the plant is not A x + B u + E cos(x1): the dual bound does not apply")
+    return A, B, E
+
+
+def _kernels(A: np.ndarray, T: float, n: int) -> np.ndarray:
+    """e^{A tau_j} at the n interval midpoints tau_j = (j + 1/2) T / n of [0, T]: (n, 5, 5)."""
+    h = T / n
+    step = scipy.linalg.expm(A * h)
+    out = np.empty((n, *A.shape))
+    out[0] = scipy.linalg.expm(A * h / 2)
+    for j in range(1, n):
+        out[j] = step @ out[j - 1]
+    return out
+
+
+def _abs_integral_upper(lam: np.ndarray, Phi: np.ndarray, A: np.ndarray, b: np.ndarray, T: float) -> tuple[float, float]:
+    """An upper bound of int_0^T |lam^T e^{A tau} b| d tau, and its midpoint-rule part.
+
+    On the interval of width h around a midpoint tau_j, f(tau) = lam^T e^{A tau} b is
+    a_j + b_j delta + r(delta) with a_j = f(tau_j), b_j = f'(tau_j) = lam^T A e^{A tau_j} b
+    and |r| <= M_j delta^2 / 2, where M_j >= sup |f''| because
+    f''(tau_j + delta) = lam^T A^2 e^{A tau_j} e^{A delta} b and ||e^{A delta}|| <= e^{||A|| h/2}.
+    So int |f| <= sum_j [int_{-h/2}^{h/2} |a_j + b_j delta| d delta + M_j h^3 / 24], the first
+    integral in closed form (h |a| if the line has no root in the interval, else
+    |b| (h^2/4 + (a/b)^2)). Rigorous up to the floating-point rounding of expm and the
+    sums (~1e-13 relative).
+    """
+    n = Phi.shape[0]
+    h = T / n
+    Phib = Phi @ b
+    a = Phib @ lam
+    slope = (Phib @ A.T) @ lam                 # lam^T A e^{A tau_j} b
+    M = (np.linalg.norm(np.einsum("l,jlk->jk", lam @ A @ A, Phi), axis=1)
+         * np.exp(np.linalg.norm(A, 2) * h / 2) * np.linalg.norm(b))
+    root_inside = np.abs(a) < np.abs(slope) * h / 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        line = np.where(root_inside, np.abs(slope) * (h * h / 4 + (a / slope) ** 2), h * np.abs(a))
+    return float(line.sum() + M.sum() * h**3 / 24), h * float(np.abs(a).sum())
+
+
+def peak_input_lower_bound(settings, t_join: float, lp_intervals: int = 1000, check_intervals: int = 20000) -> dict:
+    """U_lb(T) <= U*(T): a certified lower bound on the least peak |u| that joins by T.
+
+    Derivation (the dual of the module docstring's problem). By :func:`linear_plant`,
+    x' = A x + B u + E cos(x1) exactly, so every input that brings x0 to x_T = x*(T) obeys
+
+        x_T = e^{AT} x0 + int_0^T e^{A(T-s)} (B u(s) + E cos x1(s)) ds.
+
+    For any lambda in R^5 put d = x_T - e^{AT} x0, b(s) = lambda^T e^{A(T-s)} B and
+    e(s) = lambda^T e^{A(T-s)} E. Then lambda^T d = int b u + int e cos x1, and with
+    |u| <= U and |cos x1| <= 1 (the gravity torque treated as an unknown disturbance
+    bounded by m g d)
+
+        U >= (lambda^T d - int |e|) / int |b|          for every lambda.
+
+    Without gravity (E = 0) the supremum over lambda is U* itself (L-infinity minimum-norm
+    control duality, Neustadt 1964); gravity adds the gap of treating cos x1 as unknown.
+    lambda is chosen by a linear program (midpoint rule on ``lp_intervals`` intervals):
+    max lambda^T d - int |e| s.t. int |b| <= 1. Any lambda gives a valid bound, and the
+    bound is then evaluated for that lambda with rigorous upper bounds of both integrals
+    on ``check_intervals`` intervals (:func:`_abs_integral_upper`), so no discretisation
+    error enters it. It bounds u = DZ(v); :func:`peak_voltage_lower_bound` turns it into
+    a bound on v.
+
+    Parameters
+    ----------
+    settings
+        As for :func:`minimum_peak_voltage` (paper's reference, ``initial.x``, the arm).
+    t_join
+        The join time T [s].
+    lp_intervals
+        Grid of the linear program that chooses lambda.
+    check_intervals
+        Grid of the rigorous evaluation.
+
+    Returns
+    -------
+    dict
+        ``peak_u_lower_bound`` (U_lb [V], >= 0), ``peak_v_lower_bound`` [V], ``lambda``,
+        ``lp_value`` (the program's own midpoint-rule optimum), ``integral_correction``
+        (the relative share of the rigorous remainder in int |b|), ``t_join``.
+
+    Raises
+    ------
+    DesignError
+        If the plant is not of that structure or the linear program fails.
+    """
+    s = paper_reference(settings)
+    p = parameter_vector(s)
+    A, B, E = linear_plant(s)
+    x_target = np.asarray(reference_input()(t_join, p)[0]).ravel()
+    d = x_target - scipy.linalg.expm(A * t_join) @ np.asarray(s.initial.x, float)
+    # the linear program: variables lambda (5), t_j >= |b(s_j)|, r_j >= |e(s_j)|
+    n = lp_intervals
+    h = t_join / n
+    Phi = _kernels(A, t_join, n)
+    KB, KE = Phi @ B, Phi @ E
+    I = scipy.sparse.identity(n, format="csr")
+    Z = scipy.sparse.csr_matrix((n, n))
+    rows = [scipy.sparse.hstack([KB, -I, Z]), scipy.sparse.hstack([-KB, -I, Z]),
+            scipy.sparse.hstack([KE, Z, -I]), scipy.sparse.hstack([-KE, Z, -I]),
+            scipy.sparse.csr_matrix(np.r_[np.zeros(5), h * np.ones(n), np.zeros(n)])]
+    res = linprog(np.r_[-d, np.zeros(n), h * np.ones(n)], A_ub=scipy.sparse.vstack(rows, format="csr"),
+                  b_ub=np.r_[np.zeros(4 * n), 1.0], bounds=[(None, None)] * 5 + [(0, None)] * (2 * n),
+                  method="highs")
+    if not res.success:
+        raise DesignError(f"peak_input_lower_bound(t_join = {t_join}): the linear program failed ({res.message})")
+    lam = res.x[:5]
+    Phi = _kernels(A, t_join, check_intervals)
+    int_b, mid_b = _abs_integral_upper(lam, Phi, A, B, t_join)
+    int_e, _ = _abs_integral_upper(lam, Phi, A, E, t_join)
+    U = max(0.0, (float(lam @ d) - int_e) / int_b)
+    return {"t_join": t_join, "peak_u_lower_bound": U, "peak_v_lower_bound": peak_voltage_lower_bound(s, U),
+            "lambda": lam.tolist(), "lp_value": float(-res.fun), "integral_correction": (int_b - mid_b) / int_b}
+
+
+def peak_voltage_lower_bound(settings, peak_u: float) -> float:
+    """A lower bound on max |v| from one on max |u|, u = DZ(v) (eq. 4).
+
+    u != 0 only outside the dead band, where v = u/m_r + b_r (u > 0) or v = u/m_l + b_l
+    (u < 0); so max |u| >= U > 0 forces max |v| >= min(U/m_r + b_r, U/m_l + |b_l|).
+    """
+    if peak_u <= 0:
+        return 0.0
+    dz = settings.dead_zone
+    return min(peak_u / dz.m_r + dz.b_r, peak_u / dz.m_l + abs(dz.b_l))
+
+
 def plan_join(settings, join_time: float, points: int = 400) -> dict:
     """The join polynomial's free coefficients that minimise max |u*(t)| over [0, T].
 
     u* is the flat input of the reference (flatness.py), so the result is the smoothest
-    (C^5) reference the arm can follow exactly with the least peak voltage that this
-    polynomial family allows; :func:`minimum_peak_voltage` bounds it from below.
+    (C^5) reference the arm can follow exactly with the least peak |u| that this
+    polynomial family allows. The join matches the arm's y and y' at t = 0 but sets
+    y''(0) .. y^(5)(0) to 0, so x*(0) differs from ``initial.x`` (in x3, x4, x5) and u* is
+    not itself an input from x0: :func:`peak_input_lower_bound` is the yardstick for it,
+    not a strict bound on it.
     Returns ``{"join_coefficients", "peak_voltage", "grid_peak_voltage"}`` (the peak on a
     grid 10x finer than the one optimised on).
     """

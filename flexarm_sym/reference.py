@@ -31,9 +31,12 @@ def join_offset(t, p):
     """delta(t) of the polynomial join: y_r = sine + delta, delta = 0 for t >= T.
 
     delta(t) = sum_j c_j B_j,17(t / T) (Bernstein basis) on [0, T]. c_0..c_5 make
-    y_r^(k)(0) equal the arm's (x1(0), x2(0), 0, 0, 0, 0), c_12..c_17 = 0 make delta and
-    its first five derivatives vanish at T, so y_r is C^5 and is the paper's sine from T
-    on; c_6..c_11 are free (``reference.join_coefficients``; planning.plan_join chooses them).
+    (y_r, y_r', ..., y_r^(5)) at t = 0 equal (x1(0), x2(0), 0, 0, 0, 0): y_r matches the
+    arm's y and y' only; its y''(0) .. y^(5)(0) are set to 0, not to the arm's (which is
+    not at rest: under gravity and the spring its y''(0) = -0.0218 rad/s^2 at Section 5's
+    x(0)). c_12..c_17 = 0 make delta and its first five derivatives vanish at T, so y_r is
+    C^5 and is the paper's sine from T on; c_6..c_11 are free
+    (``reference.join_coefficients``; planning.plan_join chooses them).
     """
     P = SymbolicParameters(p)
     arm_k, base_k = _arm_and_base_derivatives(P)
@@ -64,7 +67,8 @@ def reference() -> ca.Function:
     the paper's reference, lambda = 0, asks the fifth-order cascade for that step at
     once.) delta and its derivative decay like t^5 exp(-lambda t).
     With ``reference.join_time`` T > 0 the offset is instead the polynomial of
-    :func:`join_offset`, zero from T on.
+    :func:`join_offset`, zero from T on (it too matches y(0), y'(0) of the arm and sets
+    the higher derivatives at t = 0 to 0).
     """
     t, p = _sym("t"), _sym("p", n_parameters())
     P = SymbolicParameters(p)

@@ -115,8 +115,8 @@ class Reference:
     offset: float = _f(-1.0, "rad", "Section 5", "offset")
     transition_rate: float = _f(0.0, "1/s", "[design]", "lambda > 0: start y_r at y(0), y'(0) and join the sine at rate lambda (paper: 0)")
     join_time: float = _f(0.0, "s", "[design]",
-                          "T > 0: start y_r on the arm's state and join the sine exactly at t = T with a "
-                          "degree-17 polynomial (paper: 0)")
+                          "T > 0: start y_r at the arm's y(0), y'(0) with y_r''(0) .. y_r^(5)(0) = 0 and join the "
+                          "sine exactly (up to the fifth derivative) at t = T with a degree-17 polynomial (paper: 0)")
     join_coefficients: tuple[float, ...] = _f(
         (0.0,) * 6, "rad", "[design]",
         "the join polynomial's 6 free Bernstein coefficients (flexarm plan-reference chooses them)")

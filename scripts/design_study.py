@@ -4,8 +4,9 @@ Runs each step with the preset's integrator (cvodes; the consistent preset: RK4)
 scripts/design_study.md) RMS and max |y - y_r| over [5, 20] s against the paper's
 y_r = sin t - 1, the divergence time, max |v|, max |u*| (the input with which the arm
 follows that step's reference exactly, flatness.py: what any close tracker must deliver)
-and max |zeta|; then the least peak voltage with which the arm can join y_r at all
-(planning.py) for a few join times. Usage:
+and max |zeta|; then, for a few join times, the peak |u| with which the arm can join y_r
+at all (planning.py): a certified lower bound for every input, and the least peak over
+piecewise-constant inputs (an estimate from above). Usage:
 
     python scripts/design_study.py [--out scripts/design_study.md]
 """
@@ -21,7 +22,7 @@ import numpy as np
 import flexarm_sym as fa
 from flexarm_sym.closed_loop import SLICES
 from flexarm_sym.design import unit_chain_input_gain
-from flexarm_sym.planning import minimum_peak_voltage
+from flexarm_sym.planning import minimum_peak_voltage, peak_input_lower_bound
 from flexarm_sym.summary import reference_voltage
 
 B = unit_chain_input_gain(fa.paper_settings().arm)
@@ -98,13 +99,15 @@ def main() -> None:
     for label, name, ov in STEPS:
         lines.append("| " + " | ".join(row(label, name, ov)) + " |")
         print(lines[-1], flush=True)
-    bound = ["| join by t [s] | least peak voltage [V] |", "|---|---|"]
+    bound = ["| join by t [s] | lower bound on max \\|u\\| [V] | least max \\|u\\|, piecewise-constant [V] |",
+             "|---|---|---|"]
     for t_join in (3.0, 4.0, 5.0, 8.0, 10.0):
-        bound.append(f"| {t_join:g} | {minimum_peak_voltage(fa.designed_settings(), t_join)['peak_voltage']:.4g} |")
+        lb = peak_input_lower_bound(fa.designed_settings(), t_join)["peak_u_lower_bound"]
+        bound.append(f"| {t_join:g} | {lb:.4g} | {minimum_peak_voltage(fa.designed_settings(), t_join)['peak_voltage']:.4g} |")
         print(bound[-1], flush=True)
     Path(args.out).write_text(
         "# Design study (20 s; e against y_r = sin t - 1)\n\n" + "\n".join(lines) + "\n\n"
-        "## Least peak voltage that brings the arm from x(0) onto y_r = sin t - 1 by t (flexarm start-voltage)\n\n"
+        "## Peak \\|u\\| that brings the arm from x(0) onto y_r = sin t - 1 by t (flexarm start-voltage)\n\n"
         + "\n".join(bound) + "\n")
 
 
