@@ -98,13 +98,18 @@ def cmd_stability(args) -> int:
     data = dict(cert.data)
     if args.search:
         data["search"] = search_feasible(s)
-    if args.bound:
+    r = None
+    if args.bound or args.tighter:
         from .simulation import simulate
-        from .stability import ultimate_bound
         r = simulate(s)
+    if args.bound:
+        from .stability import ultimate_bound
         extra = ultimate_bound(cert, r)
         data["D"], data["bound"] = extra["D"], extra["bound"]
         data["bound_detail"] = extra | {"simulation": r.message}
+    if args.tighter:
+        from .stability import tighter_bound
+        data["tighter_bound"] = tighter_bound(r) | {"simulation": r.message}
     if args.json:
         print(to_json(data))
         return 0
@@ -138,6 +143,17 @@ def cmd_stability(args) -> int:
                   f"{[round(f['eps'], 6) for f in d['fits'].values()]}); bound sqrt(2D/C) = {d['bound']:.6g}; "
                   f"observed max |z1| over the second half = {_g(d['observed_max_abs_z1_second_half'])} "
                   f"({d['simulation']})")
+    if args.tighter:
+        tb = data["tighter_bound"]
+        if tb["bound"] is None:
+            print(f"no peak-to-peak bound: {tb['reason']}")
+        else:
+            t0, t1 = tb["window"]
+            print(f"peak-to-peak bound (a posteriori, from the magnitudes of d, q, f over [{t0:g}, {t1:g}] s): "
+                  f"|z1| <= {tb['bound']:.4g} rad against an observed max {tb['observed_max_abs_z1']:.4g} rad "
+                  f"({tb['conservatism']:.3g}x; pointwise along the run: {'holds' if tb['pointwise_holds'] else 'FAILS'}); "
+                  f"from the observer's model error: {_g(tb['bound_from_model_error'], ' rad')}; "
+                  f"quadratic V with optimised Young weights: {tb['bound_quadratic']:.4g} rad ({tb['simulation']})")
     print(data["message"])
     return 0
 
@@ -266,6 +282,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--search", action="store_true", help="also search poles all at -p and q for C > 0")
     p.add_argument("--bound", action="store_true",
                    help="simulate, fit theta* and eps by minimax, and report D and the bound sqrt(2D/C)")
+    p.add_argument("--tighter", action="store_true",
+                   help="simulate and report the a-posteriori peak-to-peak bound on |z1| (stability.tighter_bound)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_stability)
     p = sub.add_parser("audit", help="each computable claim of the paper and a verdict")

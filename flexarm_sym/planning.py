@@ -36,6 +36,7 @@ from scipy.optimize import linprog
 
 from .errors import DesignError
 from .flatness import reference_input
+from .kernels import abs_integral_upper, midpoint_exponentials
 from .parameters import parameter_names, parameter_vector
 from .plant import plant
 from .reference import JOIN_FREE
@@ -156,42 +157,6 @@ def linear_plant(settings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return A, B, E
 
 
-def _kernels(A: np.ndarray, T: float, n: int) -> np.ndarray:
-    """e^{A tau_j} at the n interval midpoints tau_j = (j + 1/2) T / n of [0, T]: (n, 5, 5)."""
-    h = T / n
-    step = scipy.linalg.expm(A * h)
-    out = np.empty((n, *A.shape))
-    out[0] = scipy.linalg.expm(A * h / 2)
-    for j in range(1, n):
-        out[j] = step @ out[j - 1]
-    return out
-
-
-def _abs_integral_upper(lam: np.ndarray, Phi: np.ndarray, A: np.ndarray, b: np.ndarray, T: float) -> tuple[float, float]:
-    """An upper bound of int_0^T |lam^T e^{A tau} b| d tau, and its midpoint-rule part.
-
-    On the interval of width h around a midpoint tau_j, f(tau) = lam^T e^{A tau} b is
-    a_j + b_j delta + r(delta) with a_j = f(tau_j), b_j = f'(tau_j) = lam^T A e^{A tau_j} b
-    and |r| <= M_j delta^2 / 2, where M_j >= sup |f''| because
-    f''(tau_j + delta) = lam^T A^2 e^{A tau_j} e^{A delta} b and ||e^{A delta}|| <= e^{||A|| h/2}.
-    So int |f| <= sum_j [int_{-h/2}^{h/2} |a_j + b_j delta| d delta + M_j h^3 / 24], the first
-    integral in closed form (h |a| if the line has no root in the interval, else
-    |b| (h^2/4 + (a/b)^2)). Rigorous up to the floating-point rounding of expm and the
-    sums (~1e-13 relative).
-    """
-    n = Phi.shape[0]
-    h = T / n
-    Phib = Phi @ b
-    a = Phib @ lam
-    slope = (Phib @ A.T) @ lam                 # lam^T A e^{A tau_j} b
-    M = (np.linalg.norm(np.einsum("l,jlk->jk", lam @ A @ A, Phi), axis=1)
-         * np.exp(np.linalg.norm(A, 2) * h / 2) * np.linalg.norm(b))
-    root_inside = np.abs(a) < np.abs(slope) * h / 2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        line = np.where(root_inside, np.abs(slope) * (h * h / 4 + (a / slope) ** 2), h * np.abs(a))
-    return float(line.sum() + M.sum() * h**3 / 24), h * float(np.abs(a).sum())
-
-
 def peak_input_lower_bound(settings, t_join: float, lp_intervals: int = 1000, check_intervals: int = 20000) -> dict:
     """U_lb(T) <= U*(T): a certified lower bound on the least peak |u| that joins by T.
 
@@ -212,7 +177,7 @@ def peak_input_lower_bound(settings, t_join: float, lp_intervals: int = 1000, ch
     lambda is chosen by a linear program (midpoint rule on ``lp_intervals`` intervals):
     max lambda^T d - int |e| s.t. int |b| <= 1. Any lambda gives a valid bound, and the
     bound is then evaluated for that lambda with rigorous upper bounds of both integrals
-    on ``check_intervals`` intervals (:func:`_abs_integral_upper`), so no discretisation
+    on ``check_intervals`` intervals (:func:`flexarm_sym.kernels.abs_integral_upper`), so no discretisation
     error enters it. It bounds u = DZ(v); :func:`peak_voltage_lower_bound` turns it into
     a bound on v.
 
@@ -247,7 +212,7 @@ def peak_input_lower_bound(settings, t_join: float, lp_intervals: int = 1000, ch
     # the linear program: variables lambda (5), t_j >= |b(s_j)|, r_j >= |e(s_j)|
     n = lp_intervals
     h = t_join / n
-    Phi = _kernels(A, t_join, n)
+    Phi = midpoint_exponentials(A, t_join, n)
     KB, KE = Phi @ B, Phi @ E
     I = scipy.sparse.identity(n, format="csr")
     Z = scipy.sparse.csr_matrix((n, n))
@@ -260,9 +225,9 @@ def peak_input_lower_bound(settings, t_join: float, lp_intervals: int = 1000, ch
     if not res.success:
         raise DesignError(f"peak_input_lower_bound(t_join = {t_join}): the linear program failed ({res.message})")
     lam = res.x[:5]
-    Phi = _kernels(A, t_join, check_intervals)
-    int_b, mid_b = _abs_integral_upper(lam, Phi, A, B, t_join)
-    int_e, _ = _abs_integral_upper(lam, Phi, A, E, t_join)
+    Phi = midpoint_exponentials(A, t_join, check_intervals)
+    int_b, mid_b = abs_integral_upper(lam, Phi, A, B, t_join)
+    int_e, _ = abs_integral_upper(lam, Phi, A, E, t_join)
     U = max(0.0, (float(lam @ d) - int_e) / int_b)
     return {"t_join": t_join, "peak_u_lower_bound": U, "peak_v_lower_bound": peak_voltage_lower_bound(s, U),
             "lambda": lam.tolist(), "lp_value": float(-res.fun), "integral_correction": (int_b - mid_b) / int_b}

@@ -270,3 +270,106 @@ def test_a_general_q_matrix(tmp_path):
         s.replace({"stability.Q": [[1, 2, 0, 0, 0]] + np.eye(5)[1:].tolist()})
     with pytest.raises(fa.SettingsError, match="stability.Q.*positive definite"):
         s.replace({"stability.Q": (-np.eye(5)).tolist()})
+
+
+def _identity_residuals(damping=None):
+    """r' - (A_r r + d + e5 q), w' - (A_w w + f), e' - (A e + m) and their scales, symbolically."""
+    import casadi as ca
+    from flexarm_sym.closed_loop import N_STATES, SIGNAL_NAMES, SLICES, build_functions
+    from flexarm_sym.parameters import SymbolicParameters
+    from flexarm_sym.plant import chain_scaling
+    from flexarm_sym.stability import LAW_DAMPING, driving_terms
+    f = build_functions(False)
+    t, X, p = ca.SX.sym("t"), ca.SX.sym("X", N_STATES), ca.SX.sym("p", len(fa.parameter_names()))
+    dX = f["closed_loop"](t, X, p)
+    sig = dict(zip(SIGNAL_NAMES, f["signals"](t, X, p)))
+    P = SymbolicParameters(p)
+    c, k = ca.vertcat(*P.vector("controller.c")), P.vector("observer.k")
+    damping = ca.DM(LAW_DAMPING if damping is None else damping)
+    d, q, fw, m = driving_terms()(t, X, p)
+    r, w = sig["r"], X[SLICES["w"]]
+    e = chain_scaling()(p) * X[SLICES["x"]] - X[SLICES["xh"]]
+    shift_up = lambda v: ca.vertcat(v[1:], 0)          # noqa: E731  (v_{i+1})
+    shift_down = lambda v: ca.vertcat(0, v[:-1])       # noqa: E731  (v_{i-1})
+    model_r = -(c + damping) * r + shift_up(r) - shift_down(r) + d + ca.vertcat(0, 0, 0, 0, q)
+    model_w = -c * w + shift_up(w) + fw
+    model_e = ca.vertcat(e[1] - k[0] * e[0], e[2] - k[1] * e[0], e[3] - k[2] * e[0], e[4] - k[3] * e[0],
+                         -k[4] * e[0]) + m
+    rates = [ca.jtimes(v, X, dX) + ca.jacobian(v, t) for v in (r, w, e)]
+    out = [rate - model for rate, model in zip(rates, (model_r, model_w, model_e))]
+    scale = [ca.fabs(rate) + ca.fabs(model) for rate, model in zip(rates, (model_r, model_w, model_e))]
+    return ca.Function("identities", [t, X, p], [ca.vertcat(*out), ca.vertcat(*scale)])
+
+
+@pytest.mark.parametrize("name,overrides", [
+    ("designed", {}),
+    ("designed", {"controller.v_max": 1.0, "arm.input_gain_sign": -1.0}),   # clipped, limit compensation on
+    ("paper", {}),
+    ("designed", {"observer.input": "v", "observer.input_direction": "nominal"}),
+])
+def test_compensated_errors_obey_the_linear_system(name, overrides, rng):
+    """tighter_bound's derivation: r' = A_r r + d + e5 q, w' = A_w w + f, e' = A e + m hold
+    identically in the observer loop (1000 random states, 1e-9 relative), with A_r from
+    error_system's LAW_DAMPING; a wrong damping (step 3's 1/2 read as 1) breaks it."""
+    s = fa.preset(name).replace(overrides)
+    p = fa.parameter_vector(s)
+    n = 1000
+    X = rng.normal(size=(42, n))
+    X[38] = rng.uniform(-2, 2, n)          # zeta: keep exp(zeta^2) in a sane range
+    t = rng.uniform(0, 20, n)
+    args = (t[None, :], X, np.repeat(p[:, None], n, 1))
+    out, scale = (np.asarray(a) for a in _identity_residuals().map(n)(*args))
+    assert np.all(np.abs(out) <= 1e-9 * scale + 1e-300), np.max(np.abs(out) / scale)
+    out, scale = (np.asarray(a) for a in _identity_residuals([0.5, 1.0, 1.0, 1.0, 1.5]).map(n)(*args))
+    assert np.mean(np.abs(out[2]) > 1e-9 * scale[2]) > 0.95
+
+
+def test_l1_norms_of_known_kernels():
+    """int |e^{-a tau}| = 1/a; a lightly damped oscillator's |impulse response| against
+    scipy's quad over its half-periods (independent). Upper bounds: within 1e-6 for the
+    exponential, 1e-4 for the oscillator (measured 4e-5: the Taylor remainder, h^2 |f''| / 24)."""
+    from scipy.integrate import quad
+    from flexarm_sym.kernels import l1_norm_upper
+    got = l1_norm_upper(np.array([1.0]), np.array([[-2.0]]), np.array([[1.0]]), 20.0, 2000)[0]
+    assert 0.5 <= got <= 0.5 * (1 + 1e-6)
+    zeta, w = 0.1, 3.0
+    A = np.array([[0.0, 1.0], [-w * w, -2 * zeta * w]])
+    wd = w * np.sqrt(1 - zeta**2)
+    h = lambda tau: np.exp(-zeta * w * tau) * np.sin(wd * tau) / wd    # noqa: E731
+    exact = sum(quad(lambda tau: abs(h(tau)), j * np.pi / wd, (j + 1) * np.pi / wd, epsabs=1e-14)[0]
+                for j in range(200))
+    got = l1_norm_upper(np.array([1.0, 0.0]), A, np.array([[0.0], [1.0]]), 40.0 / (zeta * w), 20000)[0]
+    assert exact <= got <= exact * (1 + 1e-4)
+
+
+def test_tighter_bound_along_a_cvodes_run():
+    """The sigma = 2500 variant of the designed preset (poles -1.5, no voltage limit; cvodes):
+    every premise holds and Theorem 1's bound exists (4.5e5 rad, measured); the peak-to-peak
+    bound (0.311 rad measured) and its two weaker variants (0.69 and 0.77 rad) sit between
+    the observed max |z1| over [10, 20] s (0.240 rad) and Theorem 1's, and the bound with its
+    decaying term is above |z1(t)| at every output time of the window."""
+    from flexarm_sym.stability import tighter_bound
+    s = fa.designed_settings().replace({"observer.poles": [-1.5] * 5, "controller.sigma": [2500.0] * 3,
+                                        "controller.v_max": math.inf, "controller.limit_compensation": False})
+    assert s.simulation.integrator == "cvodes"
+    cert = certificate(s, optimise_q=True)
+    assert cert["premises_hold"]
+    r = fa.simulate(s)
+    assert r.success
+    theorem = ultimate_bound(cert, r)["bound"]
+    tb = tighter_bound(r)
+    observed = tb["observed_max_abs_z1"]
+    assert observed <= tb["bound"] < 2 * observed and tb["pointwise_holds"]
+    for key in ("bound", "bound_quadratic", "bound_from_model_error"):
+        assert observed <= tb[key] < 1e-3 * theorem, key
+    assert observed == pytest.approx(np.abs(r.signals["y"] - r.signals["y_r"])[r.t >= 10.0].max())
+
+
+def test_stability_tighter_flag(capsys):
+    """--tighter on the designed preset (Theorem 1 gives no bound there): 0.0351 rad against an
+    observed 0.0206 rad (measured); on the paper's diverging loop no bound and the reason."""
+    assert main(["stability", "--set", "preset=designed", "--tighter", "--json"]) == 0
+    tb = json.loads(capsys.readouterr().out)["tighter_bound"]
+    assert tb["observed_max_abs_z1"] <= tb["bound"] < 2 * tb["observed_max_abs_z1"] and tb["pointwise_holds"]
+    assert main(["stability", "--tighter"]) == 0
+    assert "no peak-to-peak bound: no bound from a run that did not reach its end" in capsys.readouterr().out
