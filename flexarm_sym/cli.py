@@ -108,16 +108,18 @@ def cmd_stability(args) -> int:
     data = dict(cert.data)
     if args.search:
         data["search"] = search_feasible(s)
-    if args.bound:
+    r = None
+    if args.bound or args.tighter:
         from .simulation import simulate
-        from .stability import ultimate_bound
         r = simulate(s)
-        if r.n_grid < 2:
-            raise SettingsError(f"--bound needs a simulated trajectory, but the run stopped at once ({r.message}); "
-                                "check initial.x and the gains")
+    if args.bound:
+        from .stability import ultimate_bound
         extra = ultimate_bound(cert, r)
         data["D"], data["bound"] = extra["D"], extra["bound"]
         data["bound_detail"] = extra | {"simulation": r.message}
+    if args.tighter:
+        from .stability import tighter_bound
+        data["tighter_bound"] = tighter_bound(r) | {"simulation": r.message}
     if args.json:
         print(to_json(data))
         return 0
@@ -130,8 +132,12 @@ def cmd_stability(args) -> int:
     print(f"Lyapunov A^T P + P A = -{data['q']:g} I: residual {data['lyapunov_residual']:.2e}, "
           f"P > 0 (Sylvester, exact): {data['P_positive_definite']}, lambda(P) in "
           f"[{data['lambda_min_P']:.6g}, {data['lambda_max_P']:.6g}], ||P|| = {data['norm_P']:.6g}")
-    print("Theorem 1: C = min{" + ", ".join(f"{k}: {v:.4g}" for k, v in data["C_terms"].items()) +
-          "} = " + f"{data['C']:.6g}")
+    print(f"  P exact: {'none (singular Lyapunov equation)' if data['P_exact'] is None else data['P_exact']}")
+    print(f"  Sylvester minors (exact): {data['sylvester_minors']}")
+    # a term that rests on a failing premise has no number (None): print '-' for it
+    print("Theorem 1: C = min{" + ", ".join(f"{k}: {_g(v)}" for k, v in data["C_terms"].items()) +
+          "} = " + (_g(data["C"]) if data["C"] is not None else
+                    f"- (not computed: {', '.join(data['failing_premises'])} fail)"))
     for name, pr in data["premises"].items():
         print(f"  premise {name}: {'holds' if pr['holds'] else 'FAILS'} ({pr['detail']})")
     if args.search:
@@ -139,9 +145,25 @@ def cmd_stability(args) -> int:
         print(f"search over Q = q I and poles all at -p: feasible = {data['search']['feasible']}; best: {b}")
     if args.bound:
         d = data["bound_detail"]
-        print(f"D = {d['D']:.6g} (h_bar = {d['h_bar']:g}, eps = "
-              f"{[round(f['eps'], 6) for f in d['fits'].values()]}); bound sqrt(2D/C) = {d['bound']}; "
-              f"observed max |z1| over the second half = {d['observed_max_abs_z1_second_half']} ({d['simulation']})")
+        if d["bound"] is None:
+            print(f"no bound: {d['reason']}; observed max |z1| over the second half = "
+                  f"{_g(d['observed_max_abs_z1_second_half'])} ({d['simulation']})")
+        else:
+            print(f"D = {d['D']:.6g} (h_bar = {d['h_bar']:g}, eps = "
+                  f"{[round(f['eps'], 6) for f in d['fits'].values()]}); bound sqrt(2D/C) = {d['bound']:.6g}; "
+                  f"observed max |z1| over the second half = {_g(d['observed_max_abs_z1_second_half'])} "
+                  f"({d['simulation']})")
+    if args.tighter:
+        tb = data["tighter_bound"]
+        if tb["bound"] is None:
+            print(f"no peak-to-peak bound: {tb['reason']}")
+        else:
+            t0, t1 = tb["window"]
+            print(f"peak-to-peak bound (a posteriori, from the magnitudes of d, q, f over [{t0:g}, {t1:g}] s): "
+                  f"|z1| <= {tb['bound']:.4g} rad against an observed max {tb['observed_max_abs_z1']:.4g} rad "
+                  f"({tb['conservatism']:.3g}x; pointwise along the run: {'holds' if tb['pointwise_holds'] else 'FAILS'}); "
+                  f"from the observer's model error: {_g(tb['bound_from_model_error'], ' rad')}; "
+                  f"quadratic V with optimised Young weights: {tb['bound_quadratic']:.4g} rad ({tb['simulation']})")
     print(data["message"])
     return 0
 
@@ -154,7 +176,7 @@ def cmd_audit(args) -> int:
 
 
 def cmd_start_voltage(args) -> int:
-    from .planning import minimum_peak_voltage, sine_voltage
+    from .planning import minimum_peak_voltage, peak_input_lower_bound, sine_voltage
     s = settings_from_args(args)
     for t_join in args.t_join:
         if not (np.isfinite(t_join) and 0 < t_join <= MAX_JOIN_S):
@@ -162,33 +184,47 @@ def cmd_start_voltage(args) -> int:
     if not 1 <= args.intervals <= MAX_INTERVALS:
         raise SettingsError(f"--intervals {args.intervals}: must be a whole number in [1, {MAX_INTERVALS}]")
     steady = sine_voltage(s)
-    rows = [{"t_join": t, "least_peak_voltage": minimum_peak_voltage(s, t, args.intervals)["peak_voltage"]}
-            for t in args.t_join]
+    rows = []
+    for t in args.t_join:
+        pc = minimum_peak_voltage(s, t, args.intervals)["peak_voltage"]
+        lb = peak_input_lower_bound(s, t)
+        # least_peak_voltage keeps its meaning (the piecewise-constant optimum); the bounds are new keys
+        rows.append({"t_join": t, "least_peak_voltage": pc, "peak_u_lower_bound": lb["peak_u_lower_bound"],
+                     "peak_v_lower_bound": lb["peak_v_lower_bound"], "gap": 1.0 - lb["peak_u_lower_bound"] / pc})
     if args.json:
         print(to_json({"steady_reference_voltage": steady, "rows": rows}))
         return 0
-    print(f"least max |u| [V] that brings the arm from initial.x = {list(s.initial.x)} onto y_r by t_join "
-          f"(multiple shooting, {args.intervals} intervals, IPOPT); following y_r afterwards needs {steady:.4g} V")
-    print("| t_join [s] | least peak voltage [V] |\n|---|---|")
+    print(f"peak |u| [V] (u = DZ(v), the plant's input) that brings the arm from initial.x = {list(s.initial.x)} onto "
+          f"y_r by t_join: a certified lower bound for every input (dual of the problem, gravity as a bounded "
+          f"unknown) and the least peak over piecewise-constant inputs ({args.intervals} intervals, RK4, IPOPT: at or "
+          f"above the true least peak); |v| must reach the last column. Following y_r afterwards needs {steady:.4g} V")
+    print("| t_join [s] | lower bound on max \\|u\\| [V] | least max \\|u\\|, piecewise-constant [V] | gap | "
+          "lower bound on max \\|v\\| [V] |\n|---|---|---|---|---|")
     for row in rows:
-        print(f"| {row['t_join']:g} | {row['least_peak_voltage']:.4g} |")
+        print(f"| {row['t_join']:g} | {row['peak_u_lower_bound']:.4g} | {row['least_peak_voltage']:.4g} | "
+              f"{100 * row['gap']:.2g} % | {row['peak_v_lower_bound']:.4g} |")
     return 0
 
 
 def cmd_plan_reference(args) -> int:
-    from .planning import minimum_peak_voltage, plan_join
+    from .planning import minimum_peak_voltage, peak_input_lower_bound, plan_join
     s = settings_from_args(args)
     if not (np.isfinite(args.join_time) and 0 < args.join_time <= MAX_JOIN_S):
         raise SettingsError(f"--join-time {args.join_time}: must be a time in (0, {MAX_JOIN_S:g}] [s]")
     if not 10 <= args.points <= MAX_POINTS:
         raise SettingsError(f"--points {args.points}: must be a whole number in [10, {MAX_POINTS}]")
     plan = plan_join(s, args.join_time, args.points)
-    plan["least_peak_voltage_any_input"] = minimum_peak_voltage(s, args.join_time)["peak_voltage"]
+    pc = minimum_peak_voltage(s, args.join_time)["peak_voltage"]
+    # kept for compatibility: the piecewise-constant optimum, an estimate from above, not a bound for any input
+    plan["least_peak_voltage_any_input"] = pc
+    plan["least_peak_u_piecewise_constant"] = pc
+    plan["peak_u_lower_bound"] = peak_input_lower_bound(s, args.join_time)["peak_u_lower_bound"]
     if args.json:
         print(to_json(plan))
         return 0
-    print(f"# join at T = {args.join_time:g} s: max |u*| = {plan['grid_peak_voltage']:.4g} V "
-          f"(no input at all can join by then with less than {plan['least_peak_voltage_any_input']:.4g} V)")
+    print(f"# join at T = {args.join_time:g} s: max |u*| = {plan['grid_peak_voltage']:.4g} V (no input whatever "
+          f"brings the arm from initial.x onto the sine by then with peak |u| below {plan['peak_u_lower_bound']:.4g} V; "
+          f"the best piecewise-constant one needs {pc:.4g} V)")
     coeffs = ", ".join(repr(c) for c in plan["join_coefficients"])
     print(f"[reference]\ntransition_rate = 0.0\njoin_time = {args.join_time!r}\njoin_coefficients = [{coeffs}]")
     return 0
@@ -326,17 +362,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--search", action="store_true", help="also search poles all at -p and q for C > 0")
     p.add_argument("--bound", action="store_true",
                    help="simulate, fit theta* and eps by minimax, and report D and the bound sqrt(2D/C)")
+    p.add_argument("--tighter", action="store_true",
+                   help="simulate and report the a-posteriori peak-to-peak bound on |z1| (stability.tighter_bound)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_stability)
     p = sub.add_parser("audit", help="each computable claim of the paper and a verdict")
     _settings_args(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_audit)
-    p = sub.add_parser("start-voltage", help="the least peak voltage with which the arm can join y_r by a time")
+    p = sub.add_parser("start-voltage", help="bounds on the least peak |u| (dead-zone output) with which the arm "
+                       "can join y_r by a time: a certified lower bound and the piecewise-constant optimum")
     _settings_args(p)
     p.add_argument("--t-join", type=float, nargs="+", default=[3.0, 4.0, 5.0, 8.0], metavar="T",
                    help="join times [s] (default 3 4 5 8)")
-    p.add_argument("--intervals", type=int, default=200, help="piecewise-constant input intervals (default 200)")
+    p.add_argument("--intervals", type=int, default=200, help="intervals of the piecewise-constant optimum (default 200)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_start_voltage)
     p = sub.add_parser("plan-reference", help="choose the join polynomial of y_r for the least peak voltage")
@@ -383,9 +422,14 @@ def main(argv: list[str] | None = None) -> int:
 
 def run() -> None:
     """The console entry point: :func:`main` with Ctrl-C answered by one line and status 130."""
+    import warnings
+
     from . import interrupt
     from .simulation import interrupted
     interrupt.install()
+    # numpy/scipy RuntimeWarnings (overflow on an absurd setting, a perturbed Lyapunov solve)
+    # are not the user's business: the command reports what came of the computation
+    warnings.simplefilter("ignore", RuntimeWarning)
     try:
         code = main()
     except (KeyboardInterrupt, RuntimeError) as exc:

@@ -52,7 +52,7 @@ def state_names() -> list[str]:
 
 
 SIGNAL_NAMES = ["y", "y_r", "y_r_dot", "v_cmd", "v", "u", "u_obs", "alpha", "ab", "ab_dot", "z", "r",
-                "a", "N", "zeta_dot", "F", "xh_physical", "T"]
+                "a", "N", "zeta_dot", "F", "xh_physical", "T", "limit_error"]
 
 
 def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "arm") -> tuple[ca.SX, dict[str, ca.SX]]:
@@ -118,14 +118,16 @@ def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "
     dth2, dth4, dth5 = adaptation_laws()(r, phi2, phi4, phi5, part["theta2"], part["theta4"], part["theta5"], p)
     dkappa = ca.vertcat(*[filt(kap[i], alpha[i], p)[0] for i in range(4)])
     # the limit's cut as the observer sees it (its term b d u_obs), which w5 must absorb
-    dw = compensation()(w, ab, alpha, u_obs - observed(v_cmd), p)
+    limit_error = u_obs - observed(v_cmd)
+    dw = compensation()(w, ab, alpha, limit_error, p)
     tau = P["filter.tau"]
     # u_f is filtered in chain units (b_obs u_obs), the units of the rest of phi5's inputs
     u_chain = P["observer.input_gain"] * u_obs
     dfilt = ca.vertcat((xh[2] - xh3_f) / tau, (xh[4] - xh5_f) / tau, (u_chain - u_f) / tau)
     dX = ca.vertcat(dx, dxh, dth2, dth4, dth5, dkappa, dw, zeta_dot, dfilt)
     signals = dict(y=y, y_r=y_r, y_r_dot=y_r_dot, v_cmd=v_cmd, v=v, u=u, u_obs=u_obs, alpha=alpha, ab=ab,
-                   ab_dot=ab_dot, z=z, r=r, a=a, N=n_zeta, zeta_dot=zeta_dot, F=F, xh_physical=xh / T, T=T)
+                   ab_dot=ab_dot, z=z, r=r, a=a, N=n_zeta, zeta_dot=zeta_dot, F=F, xh_physical=xh / T, T=T,
+                   limit_error=limit_error)
     return dX, signals
 
 

@@ -1,9 +1,15 @@
 """The stability certificate: Hurwitz gains, the Lyapunov matrix P, Theorem 1's constants.
 
-Exact where exactness is possible: the observer gains are turned into rationals (from
-their decimal representation), the Routh table, the Hurwitz minors, P of
-A^T P + P A = -Q and Sylvester's criterion are computed over the rationals with sympy;
-scipy gives the numerical twins, and the certificate reports both.
+Exact where exactness is possible: the observer gains, Q, sigma and c are turned into
+rationals (from their decimal representation, 0.01 -> 1/100), and the Routh table, the
+Hurwitz minors, P of A^T P + P A = -Q, Sylvester's criterion and every premise of
+Theorem 1 are decided over the rationals with sympy (no float and no ``nsimplify`` in
+between: nsimplify turns large rationals into radicals). Exact numbers are printed as
+fractions p/q. scipy gives the numerical twins, and the certificate reports both.
+
+Theorem 1's C, D and the bound are numbers only when every premise they rest on holds
+(:data:`PREMISE_NAMES`); otherwise the certificate names the premises that fail and
+gives None in their place.
 """
 
 from __future__ import annotations
@@ -11,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+import casadi as ca
 import numpy as np
 import scipy.linalg
 import sympy as sp
@@ -39,13 +46,45 @@ def characteristic_polynomial(k) -> sp.Poly:
     return sp.Poly((S * sp.eye(5) - A).det(), S)
 
 
-def exact_gains_from_poles(poles) -> list[sp.Expr]:
-    """Gains from poles over the rationals: exact rationals in, exact rationals out."""
+def exact_str(x) -> str:
+    """An exact rational as the fraction p/q (or the integer p) it is.
+
+    Raises
+    ------
+    TypeError
+        If ``x`` is not a sympy Rational: a certificate never prints a float or a
+        radical where it claims an exact number.
+    """
+    if not isinstance(x, sp.Rational):
+        raise TypeError(f"{x!r} is not an exact rational")
+    return str(x)
+
+
+def exact_gains_from_poles(poles) -> list[sp.Rational]:
+    """k1..k5 of prod(s - pole) = s^5 + k1 s^4 + ... + k5 over the rationals (eq. 22).
+
+    Parameters
+    ----------
+    poles
+        Five numbers (floats, complex, strings such as "-0.9+0.35j", sympy numbers);
+        each float part is read as the exact decimal it prints as (:func:`rational`).
+
+    Returns
+    -------
+    list of sympy.Rational
+        The gains, exactly.
+
+    Raises
+    ------
+    ValueError
+        If the poles do not come in conjugate pairs (a gain would not be real).
+    """
     expr = sp.expand(sp.prod([S - rational(p) for p in poles]))
-    coeffs = sp.Poly(expr, S).all_coeffs()[1:]
-    out = [sp.nsimplify(sp.re(c)) if sp.im(c) == 0 else c for c in coeffs]
-    if any(sp.im(c) != 0 for c in out):
+    coeffs = [sp.expand(c) for c in sp.Poly(expr, S).all_coeffs()[1:]]
+    if any(sp.im(c) != 0 for c in coeffs):
         raise ValueError("poles must come in conjugate pairs for real gains")
+    out = [sp.re(c) for c in coeffs]
+    assert all(isinstance(c, sp.Rational) for c in out), out  # rationals in, rationals out
     return out
 
 
@@ -143,8 +182,17 @@ def lyapunov_exact(A: sp.Matrix, Q: sp.Matrix) -> sp.Matrix | None:
 
 
 def sylvester(P: sp.Matrix) -> list[sp.Expr]:
-    """Leading principal minors of P (all > 0 iff P > 0)."""
-    return [sp.nsimplify(P[:m, :m].det()) for m in range(1, P.shape[0] + 1)]
+    """Leading principal minors of the symmetric P (all > 0 iff P > 0, Sylvester's criterion).
+
+    Computed by fraction-free (Bareiss) elimination, so a rational P gives rational
+    minors, exactly.
+    """
+    return [P[:m, :m].det(method="bareiss") for m in range(1, P.shape[0] + 1)]
+
+
+def positive_definite(M: sp.Matrix) -> bool:
+    """M = M^T > 0, decided exactly by Sylvester's criterion (M rational)."""
+    return all(m > 0 for m in sylvester(M))
 
 
 @dataclass
@@ -155,31 +203,110 @@ class Certificate:
         return self.data[key]
 
 
-def _pstr(x) -> str:
-    return str(sp.nsimplify(x))
+SIGMA_INDICES = (2, 4, 5)   # the fuzzy terms theta_k^T phi_k, k = 2, 4, 5 (eq. 21)
+
+#: Every premise Theorem 1's C, D and bound rest on, in the order they are checked.
+PREMISE_NAMES = ("A Hurwitz", "P > 0", "lambda_min(Q) > 3", "c_i > 0",
+                 *(f"sigma{k} > 1/2 + ||P||^2" for k in SIGMA_INDICES))
 
 
-def theorem_constants(P: np.ndarray, Q: np.ndarray, c, sigma) -> dict[str, Any]:
-    """The terms of C = min{(lambda_min(Q) - 3)/lambda_max(P), 2 c_i, 2 sigma_k - 1 - 2||P||^2}.
+def theorem_premises(rt: RouthResult, P_exact: sp.Matrix | None, Q_exact: sp.Matrix, c, sigma,
+                     P: np.ndarray, Q: np.ndarray) -> dict[str, dict[str, Any]]:
+    """Each premise of Theorem 1 (eq. 23, 59-62), decided exactly over the rationals.
+
+    - A Hurwitz: the Routh table of p(s) (eq. 22);
+    - P > 0: Sylvester's criterion on the exact P of A^T P + P A = -Q (eq. 23);
+    - lambda_min(Q) > 3: Q - 3 I > 0 by Sylvester (the 3 |e|^2 of V0's Young bounds);
+    - c_i > 0 for i = 1..5 (the 2 c_i of C);
+    - sigma_k > 1/2 + ||P||^2 for k = 2, 4, 5: (sigma_k - 1/2) I - P^2 > 0 by Sylvester,
+      which for a symmetric P is the same inequality (the eigenvalues of P^2 are
+      lambda_i(P)^2, the largest ||P||^2) without the irrational ||P||.
+
+    Parameters
+    ----------
+    rt
+        The Routh result of p(s).
+    P_exact, Q_exact
+        The exact Lyapunov pair (P_exact None: the equation has no unique solution).
+    c, sigma
+        The controller's c1..c5 and sigma2, sigma4, sigma5 (read as exact decimals).
+    P, Q
+        Their float twins, for the margins printed in each ``detail``.
+
+    Returns
+    -------
+    dict
+        name -> {"holds": bool, "detail": str}, the names of :data:`PREMISE_NAMES`.
+    """
+    out = {}
+    axis = " and roots on the imaginary axis" if rt.axis_roots else ""
+    out["A Hurwitz"] = {"holds": bool(rt.hurwitz), "detail": f"{rt.rhp_roots} roots in the right half-plane{axis}"}
+    if P_exact is None:
+        out["P > 0"] = {"holds": False, "detail": "A and -A^T share an eigenvalue: A^T P + P A = -Q has no unique P"}
+    else:
+        signs = "".join("+" if m > 0 else ("0" if m == 0 else "-") for m in sylvester(P_exact))
+        out["P > 0"] = {"holds": positive_definite(P_exact),
+                        "detail": f"Sylvester's criterion over the rationals: minors' signs {signs}"}
+    lam_q = float(np.min(np.linalg.eigvalsh(Q)))
+    out["lambda_min(Q) > 3"] = {"holds": positive_definite(Q_exact - 3 * sp.eye(Q_exact.shape[0])),
+                                "detail": f"lambda_min(Q) = {lam_q:.6g}"}
+    out["c_i > 0"] = {"holds": all(rational(ci) > 0 for ci in c), "detail": f"c = {tuple(c)}"}
+    norm_p = float(np.linalg.norm(P, 2))
+    for k, sg in zip(SIGMA_INDICES, sigma):
+        name = f"sigma{k} > 1/2 + ||P||^2"
+        if P_exact is None:
+            out[name] = {"holds": False, "detail": "no P"}
+            continue
+        margin = (rational(sg) - sp.Rational(1, 2)) * sp.eye(P_exact.shape[0]) - P_exact * P_exact
+        out[name] = {"holds": positive_definite(margin), "detail": f"{sg:g} vs {0.5 + norm_p**2:.6g}"}
+    return out
+
+
+def theorem_constants(P: np.ndarray, Q: np.ndarray, c, sigma, premises: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """The terms of C = min{(lambda_min(Q) - 3)/lambda_max(P), 2 c_i, 2 sigma_k - 1 - 2||P||^2} (eq. 62).
 
     [fix] the paper divides by lambda_min(P); V0 = e^T P e <= lambda_max(P) |e|^2 needs lambda_max.
+
+    A term is a number only if what it rests on holds: the observer and sigma terms
+    need V0 = e^T P e to be a Lyapunov function (A Hurwitz and P > 0; for an indefinite P
+    lambda_max(P) bounds nothing), and C itself needs every premise in ``premises``
+    (then every term is > 0). Otherwise the term, C and the binding term are None.
+
+    Returns
+    -------
+    dict
+        ``C_terms`` (name -> float or None), ``C`` (float or None), ``binding`` (the name
+        of the least term, or None) and ``lambda_min_Q``.
     """
     lam_q = float(np.min(np.linalg.eigvalsh(Q)))
-    ev = np.linalg.eigvalsh(P)
-    lam_max = float(ev.max())
+    lyapunov = premises["A Hurwitz"]["holds"] and premises["P > 0"]["holds"]
+    lam_max = float(np.linalg.eigvalsh(P).max())
     norm_p = float(np.linalg.norm(P, 2))
-    terms = {"observer": (lam_q - 3) / lam_max if lam_max > 0 else -np.inf}
+    terms: dict[str, float | None] = {"observer": (lam_q - 3) / lam_max if lyapunov else None}
     for i, ci in enumerate(c):
         terms[f"2c{i + 1}"] = 2 * ci
-    for k, s in zip((2, 4, 5), sigma):
-        terms[f"sigma{k}"] = 2 * s - 1 - 2 * norm_p**2
-    binding = min(terms, key=terms.get)
-    return {"C_terms": terms, "C": float(terms[binding]), "binding": binding, "lambda_min_Q": lam_q}
+    for k, s in zip(SIGMA_INDICES, sigma):
+        terms[f"sigma{k}"] = 2 * s - 1 - 2 * norm_p**2 if lyapunov else None
+    C, binding = None, None
+    if all(p["holds"] for p in premises.values()):
+        binding = min(terms, key=terms.get)
+        C = float(terms[binding])
+    return {"C_terms": terms, "C": C, "binding": binding, "lambda_min_Q": lam_q}
 
 
 def optimal_q(P1: np.ndarray, c, sigma) -> tuple[float | None, float]:
-    """q maximising C for Q = q I (P scales with q). Returns (q, C) or (None, best C <= 0)."""
-    lam1 = float(np.linalg.eigvalsh(P1).max())
+    """q maximising C for Q = q I (P scales with q). Returns (q, C) or (None, best C <= 0).
+
+    Raises
+    ------
+    ValueError
+        If P1 (the P of Q = I) is not positive definite: then A is not Hurwitz and no q
+        makes e^T P e a Lyapunov function.
+    """
+    ev = np.linalg.eigvalsh(P1)
+    if ev.min() <= 0:
+        raise ValueError("optimal_q: P(Q = I) is not positive definite (A is not Hurwitz)")
+    lam1 = float(ev.max())
 
     def C_of(q):
         return min((q - 3) / (q * lam1), 2 * min(c), 2 * min(sigma) - 1 - 2 * (q * lam1) ** 2)
@@ -191,7 +318,28 @@ def optimal_q(P1: np.ndarray, c, sigma) -> tuple[float | None, float]:
 
 
 def certificate(s: Settings, q: float | None = None, optimise_q: bool = False) -> Certificate:
-    """Hurwitz verdict, P, Sylvester, Theorem 1's C for the settings ``s``."""
+    """Hurwitz verdict, P, Sylvester, Theorem 1's premises and C for the settings ``s``.
+
+    Parameters
+    ----------
+    s
+        The settings (observer gains or poles, controller c and sigma, stability.q/Q).
+    q
+        Q = q Q0 (default ``stability.q``).
+    optimise_q
+        Choose q to maximise C instead (only when A is Hurwitz).
+
+    Returns
+    -------
+    Certificate
+        The keys of ``flexarm stability --json`` (README, *Stability certificate and
+        audit*). Exact numbers (``observer_gains_exact``, ``hurwitz_minors``, ``P_exact``,
+        ``sylvester_minors``) are fractions p/q. ``premises`` holds each premise of
+        :data:`PREMISE_NAMES` with ``holds`` and ``detail``; ``premises_hold`` says whether
+        all do and ``failing_premises`` names those that do not. ``C`` and ``C_binding``
+        are None unless every premise holds (then C > 0); ``D`` and ``bound`` are None
+        (:func:`ultimate_bound` computes them from a run).
+    """
     k = observer_gains(s)
     # Poles give exact gains by expansion over the rationals; printed gains are read as exact decimals.
     k_exact = (exact_gains_from_poles(s.observer.poles) if s.observer.poles is not None
@@ -207,7 +355,9 @@ def certificate(s: Settings, q: float | None = None, optimise_q: bool = False) -
     q_used = s.stability.q if q is None else q
     msgs = []
     Q0 = np.eye(5) if s.stability.Q is None else np.array(s.stability.Q, float)
-    if optimise_q:
+    if optimise_q and not rt.hurwitz:
+        msgs.append(f"q not optimised: A(k) is not Hurwitz, so no Q gives P > 0 (q = {q_used:g} kept)")
+    elif optimise_q:
         # optimal_q works with lambda_min(Q) = q: normalise Q0 to lambda_min = 1, then undo it
         lam0 = float(np.linalg.eigvalsh(Q0).min())
         P1, _ = lyapunov_numeric(A, Q0 / lam0)
@@ -219,56 +369,60 @@ def certificate(s: Settings, q: float | None = None, optimise_q: bool = False) -
             q_used = q_best / lam0
     Q0_exact = sp.eye(5) if s.stability.Q is None else sp.Matrix([[rational(v) for v in r] for r in s.stability.Q])
     Q = q_used * Q0
+    Q_exact = rational(q_used) * Q0_exact
     P, residual = lyapunov_numeric(A, Q)
-    P_exact = lyapunov_exact(A_exact, rational(q_used) * Q0_exact)
+    if not (np.isfinite(A).all() and np.isfinite(P).all()):
+        from .errors import SettingsError
+        raise SettingsError(f"observer gains k = {tuple(k)}: A^T P + P A = -Q has no P representable in double "
+                            "for these gains (it overflows); give smaller gains or observer.poles")
+    P_exact = lyapunov_exact(A_exact, Q_exact)
     syl = sylvester(P_exact) if P_exact is not None else []
-    pd_exact = bool(syl) and all(m > 0 for m in syl)
+    premises = theorem_premises(rt, P_exact, Q_exact, c, sigma, P, Q)
+    pd_exact = premises["P > 0"]["holds"]
     ev = np.linalg.eigvalsh(P)
-    th = theorem_constants(P, Q, c, sigma)
-    norm_p = float(np.linalg.norm(P, 2))
-    premises = {
-        "A Hurwitz": {"holds": rt.hurwitz, "detail": f"{rt.rhp_roots} roots in the right half-plane"},
-        "P > 0": {"holds": pd_exact, "detail": "Sylvester's criterion over the rationals"},
-        "lambda_min(Q) > 3": {"holds": th["lambda_min_Q"] > 3, "detail": f"lambda_min(Q) = {th['lambda_min_Q']:.6g}"},
-    }
-    for kk, sg in zip((2, 4, 5), sigma):
-        premises[f"sigma{kk} > 1/2 + ||P||^2"] = {"holds": sg > 0.5 + norm_p**2,
-                                                 "detail": f"{sg:g} vs {0.5 + norm_p**2:.6g}"}
+    th = theorem_constants(P, Q, c, sigma, premises)
+    failing = [name for name, pr in premises.items() if not pr["holds"]]
     if not rt.hurwitz:
         msgs.append(f"A(k) is not Hurwitz: {rt.rhp_roots} roots in the right half-plane"
                     + (" (and roots on the imaginary axis)" if rt.axis_roots else "")
-                    + "; P solves the Lyapunov equation but is indefinite" * (not pd_exact))
-    if th["C"] <= 0:
-        msgs.append(f"C = {th['C']:.6g} <= 0 (binding term: {th['binding']}): Theorem 1 gives no bound")
+                    + "; P solves the Lyapunov equation but is indefinite" * (P_exact is not None and not pd_exact))
+    if failing:
+        msgs.append("Theorem 1 gives no C and no bound: failing premise"
+                    + "s" * (len(failing) > 1) + ": "
+                    + "; ".join(f"{name} ({premises[name]['detail']})" for name in failing))
+    else:
+        msgs.append(f"all premises of Theorem 1 hold: C = {th['C']:.6g} (binding term: {th['binding']})")
     data = {
         "observer_gains": list(k),
-        "observer_gains_exact": [_pstr(v) for v in k_exact],
+        "observer_gains_exact": [exact_str(v) for v in k_exact],
         "char_poly_roots": [[float(r.real), float(r.imag)] for r in roots],
         "hurwitz": bool(rt.hurwitz),
         "rhp_roots": int(rt.rhp_roots),
         "imaginary_axis_roots": bool(rt.axis_roots),
         "routh_first_column": [str(v) for v in rt.first_column],
-        "hurwitz_minors": [_pstr(m) for m in minors],
+        "hurwitz_minors": [exact_str(m) for m in minors],
         "hurwitz_conditions": [f"{sp.sstr(m)} > 0" for m in hurwitz_minors()],
         "stability_margin": margin,
         "Q": Q.tolist(),
         "q": q_used,
         "P": P.tolist(),
-        "P_exact": [[_pstr(v) for v in row] for row in P_exact.tolist()] if P_exact is not None else None,
-        "sylvester_minors": [_pstr(m) for m in syl],
+        "P_exact": [[exact_str(v) for v in row] for row in P_exact.tolist()] if P_exact is not None else None,
+        "sylvester_minors": [exact_str(m) for m in syl],
         "P_positive_definite": pd_exact,
         "lyapunov_residual": residual,
         "lambda_min_P": float(ev.min()),
         "lambda_max_P": float(ev.max()),
-        "norm_P": norm_p,
+        "norm_P": float(np.linalg.norm(P, 2)),
         "condition_number_P": float(abs(ev).max() / abs(ev).min()) if abs(ev).min() > 0 else float("inf"),
         "C_terms": th["C_terms"],
         "C": th["C"],
         "C_binding": th["binding"],
         "premises": premises,
+        "premises_hold": not failing,
+        "failing_premises": failing,
         "D": None,
         "bound": None,
-        "message": "; ".join(msgs) if msgs else "all premises of Theorem 1 hold",
+        "message": "; ".join(msgs),
     }
     return Certificate(data)
 
@@ -327,23 +481,47 @@ def ultimate_bound(cert: Certificate, result) -> dict[str, Any]:
     """D of Theorem 1 from the minimax fit, the bound sqrt(2 D / C) on |z1|, and |z1| observed.
 
     D = sum_k sigma_k ||theta_k*||^2 + 1/2 sum_k eps_k^2 + 1/2 h_bar^2 + ||P||^2 sum_k eps_k^2,
-    k = 2, 4, 5 (eq. (24): eps = (0, eps2, 0, eps4, eps5)).
+    k = 2, 4, 5 (eq. (24): eps = (0, eps2, 0, eps4, eps5); eq. (62)).
+
+    Parameters
+    ----------
+    cert
+        The certificate of ``result.settings`` (:func:`certificate`).
+    result
+        A simulated run of the same settings.
+
+    Returns
+    -------
+    dict
+        ``D``, ``bound`` (None with ``reason`` saying why unless every premise of Theorem 1
+        holds and the run reached its end), ``fits`` (theta_k* and eps_k, None when
+        refused), ``h_bar``, ``observed_max_abs_z1_second_half`` and ``conservatism``
+        (bound / observed).
     """
     s = result.settings
-    fits = approximation_errors(result)
     h_bar = dead_zone_residual_bound(s)
+    z1 = np.abs(result.signals["y"] - result.signals["y_r"])
+    late = result.t >= result.t[-1] / 2 if len(result.t) else np.zeros(0, bool)
+    observed = float(z1[late].max()) if late.any() and np.isfinite(z1[late]).all() else None
+    out = {"fits": None, "h_bar": h_bar, "D": None, "bound": None, "reason": None,
+           "observed_max_abs_z1_second_half": observed, "conservatism": None}
+    if not cert["premises_hold"]:
+        out["reason"] = ("Theorem 1 gives no bound: failing premise" + "s" * (len(cert["failing_premises"]) > 1)
+                         + ": " + ", ".join(cert["failing_premises"]))
+        return out
+    if not result.success:
+        # theta* and eps are fitted over the visited states: a run that stopped early visits too few
+        out["reason"] = f"no bound from a run that did not reach its end ({result.status}: {result.message})"
+        return out
+    fits = approximation_errors(result)
     norm_p = cert["norm_P"]
     eps2 = sum(f["eps"] ** 2 for f in fits.values())
     D = (sum(sg * float(np.dot(f["theta_star"], f["theta_star"])) for sg, f in zip(s.controller.sigma, fits.values()))
          + 0.5 * eps2 + 0.5 * h_bar**2 + norm_p**2 * eps2)
-    C = cert["C"]
-    z1 = np.abs(result.signals["y"] - result.signals["y_r"])
-    late = result.t >= result.t[-1] / 2
-    observed = float(z1[late].max()) if late.any() else None
-    bound = float(np.sqrt(2 * D / C)) if C > 0 else None
-    return {"fits": {str(k): v for k, v in fits.items()}, "h_bar": h_bar, "D": float(D), "bound": bound,
-            "observed_max_abs_z1_second_half": observed,
-            "conservatism": (bound / observed) if bound and observed else None}
+    bound = float(np.sqrt(2 * D / cert["C"]))
+    out.update({"fits": {str(k): v for k, v in fits.items()}, "D": float(D), "bound": bound,
+                "conservatism": (bound / observed) if observed else None})
+    return out
 
 
 def search_feasible(s: Settings, pole_grid=(0.5, 1.0, 1.5, 2.0, 3.0, 5.0, 10.0)) -> dict[str, Any]:
@@ -364,3 +542,210 @@ def search_feasible(s: Settings, pole_grid=(0.5, 1.0, 1.5, 2.0, 3.0, 5.0, 10.0))
     feasible = [r for r in rows if r["q"] is not None]
     best = max(feasible, key=lambda r: r["C"]) if feasible else min(rows, key=lambda r: r["sigma_needed"])
     return {"rows": rows, "feasible": bool(feasible), "best": best}
+
+
+# --------------------------------------------------------------------------------------
+# A tighter bound: the exact linear structure of the compensated errors
+
+#: The extra damping each step's law puts on r_i: -r1/2 in alpha1, -r2 in alpha2, -r3/2 in
+#: alpha3, -r4 in alpha4 and 3/2 r5 in a (eq. 32, 35, 38, 41, 49; control_law.py).
+LAW_DAMPING = (0.5, 1.0, 0.5, 1.0, 1.5)
+
+
+def error_system(s: Settings) -> tuple[np.ndarray, np.ndarray]:
+    """A_r and A_w of r' = A_r r + d + e5 q and w' = A_w w + f (see :func:`tighter_bound`).
+
+    A_r = -diag(c_i + LAW_DAMPING_i) + (couplings +1 above, -1 below the diagonal): the
+    backstepping cross terms r_i r_{i+1} cancel in r^T A_r r, which is why the paper's V
+    works; A_w = -diag(c_i) + (+1 above the diagonal), eq. (33)-(51).
+    """
+    c = np.asarray(s.controller.c, float)
+    A_r = np.diag(-(c + np.asarray(LAW_DAMPING))) + np.diag(np.ones(4), 1) - np.diag(np.ones(4), -1)
+    A_w = np.diag(-c) + np.diag(np.ones(4), 1)
+    return A_r, A_w
+
+
+def driving_terms():
+    """``driving_terms(t, X, p) -> (d[5], q, f[5], m[5])``: what drives r, w and e (CasADi).
+
+    In chain coordinates, with e = T x - xh the observer error (e1 = y - xh1):
+
+    - d = (e2, k2 e1, k3 e1, k4 e1, k5 e1): the observer injections that the r-steps see
+      (y' = xh2 + e2 in step 1, the k_i e1 of eq. (21) in steps 2..5; the paper's
+      "eps_i = k_i (y - xh1)", which its proof treats as constants);
+    - q = a + b_obs u_obs - [limit compensation] b_obs limit_error: what the input leaves in
+      step 5 (the Nussbaum term (1 - b_obs m N / nominal_b) a and the dead-zone residual
+      b_obs h, eq. (17), (49));
+    - f = (ab_1 - alpha_1, ..., ab_4 - alpha_4, [limit compensation] b_obs limit_error): the
+      command filters' errors that drive the compensation signals w (limit_error, a signal, is
+      the change the voltage limit makes in the observer's input u_obs);
+    - m = (0, f2 - theta2'phi2, 0, f4 - theta4'phi4, f5 + g u - theta5'phi5 - b_obs u_obs):
+      the observer's model error, e' = A e + m (eq. 24: Theorem 1's eps + theta~'phi).
+    """
+    from .closed_loop import N_STATES, SIGNAL_NAMES, SLICES, build_functions
+    from .parameters import SymbolicParameters
+    from .plant import _sym, chain_scaling, n_parameters, pure_feedback
+    f = build_functions(False)
+    t, X, p = _sym("t"), _sym("X", N_STATES), _sym("p", n_parameters())
+    sig = dict(zip(SIGNAL_NAMES, f["signals"](t, X, p)))
+    P = SymbolicParameters(p)
+    k = P.vector("observer.k")
+    x, xh = X[SLICES["x"]], X[SLICES["xh"]]
+    e = chain_scaling()(p) * x - xh
+    d = ca.vertcat(e[1], k[1] * e[0], k[2] * e[0], k[3] * e[0], k[4] * e[0])
+    b_obs = P["observer.input_gain"]
+    limit = ca.if_else(P["controller.limit_compensation"] > 0.5, b_obs * sig["limit_error"], 0)
+    q = sig["a"] + b_obs * sig["u_obs"] - limit
+    fw = ca.vertcat(sig["ab"] - sig["alpha"], limit)
+    f2, f4, f5, g = pure_feedback()(x, p)
+    F = sig["F"]
+    m = ca.vertcat(0, f2 - F[0], 0, f4 - F[1], f5 + g * sig["u"] - F[2] - b_obs * sig["u_obs"])
+    return ca.Function("driving_terms", [t, X, p], [d, q, fw, m], ["t", "X", "p"], ["d", "q", "f", "m"])
+
+
+def _free_response(A: np.ndarray, x0: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """e^{A tau_j} x0 for increasing tau (tau_0 = 0), stepping by e^{A (tau_j - tau_{j-1})}.
+
+    The output grid is uniform up to rounding, so one expm per distinct step (to 1e-12 s)
+    serves the whole window.
+    """
+    out = np.empty((len(tau), len(x0)))
+    out[0] = x0
+    steps: dict[float, np.ndarray] = {}
+    for j in range(1, len(tau)):
+        h = round(float(tau[j] - tau[j - 1]), 12)
+        if h not in steps:
+            steps[h] = scipy.linalg.expm(A * h)
+        out[j] = steps[h] @ out[j - 1]
+    return out
+
+
+def tighter_bound(result, window_start: float = 0.5, horizon_factor: float = 40.0,
+                  intervals: int = 8000) -> dict[str, Any]:
+    """An a-posteriori peak-to-peak bound on |z1| along a run, from the loop's exact structure.
+
+    Derivation. With the laws of eq. (32)-(49) and the compensation signals of eq.
+    (33)-(51), the compensated errors r = z - w obey, exactly (no Young inequality),
+
+        r' = A_r r + d + e5 q,        w' = A_w w + f,        e' = A e + m,
+
+    with A_r, A_w of :func:`error_system`, A the observer's companion matrix and d, q, f, m
+    of :func:`driving_terms` (tests/test_stability.py checks each identity symbolically at
+    random states). V = r^T r / 2 gives V' = -sum (c_i + LAW_DAMPING_i) r_i^2 + r^T (d + e5 q):
+    the identity behind the paper's steps 1-5, whose Young bounds (1/2 each) only trade
+    the damping for the squares of d, q, theta~ and h. Since z1 = r1 + w1 is the output of
+    a linear system driven by d, q and f, its sharpest bound from the magnitudes alone is
+    the peak-to-peak (L1) gain: for t >= t0
+
+        |z1(t)| <= |e1^T e^{A_r (t - t0)} r(t0) + e1^T e^{A_w (t - t0)} w(t0)|
+                   + sum_j ||e1^T e^{A_r tau} e_j||_1 dbar_j + ||e1^T e^{A_r tau} e5||_1 qbar
+                   + sum_j ||e1^T e^{A_w tau} e_j||_1 fbar_j,
+
+    where dbar, qbar, fbar are the largest |d_j|, |q|, |f_j| over [t0, t]; the last three
+    terms are ``bound`` (the ultimate bound if the magnitudes persist), the first decays.
+    The L1 norms are bounded from above rigorously (:func:`flexarm_sym.kernels.l1_norm_upper`).
+    Two weaker variants are reported beside it: ``bound_from_model_error`` drives the
+    cascade (e -> d -> r1) by the observer's model error m instead of d (Theorem 1's
+    ingredients, eps + theta~'phi, measured rather than fitted; needs A Hurwitz), and
+    ``bound_quadratic`` bounds |r1| by V = r^T r / 2 with the Young weights optimised
+    (r_i delta_i <= beta_i r_i^2 / 2 + delta_i^2 / (2 beta_i), delta = d + e5 q; C and D of
+    V' <= -C V + D traded by a scalar minimisation of D / C), plus the L1 bound on |w1|.
+
+    What it is: a bound along the run, rigorous given the measured magnitudes (that is,
+    a posteriori, like Theorem 1's D, whose theta* and eps are fitted along the run too);
+    it does not prove that d, q and f stay bounded. It needs neither lambda_min(Q) > 3 nor
+    sigma_k > 1/2 + ||P||^2. (Theorem 1's own proof, as printed, rests on
+    -sigma theta~^T theta_hat <= -sigma |theta~|^2 + sigma |theta*|^2, which fails whenever
+    theta*^T theta_hat < 0 (the valid split gives -sigma/2 |theta~|^2 + sigma/2 |theta*|^2),
+    and on treating k_i (y - xh1) as constants.)
+
+    Parameters
+    ----------
+    result
+        A simulated run (it must have reached its end).
+    window_start
+        t0 as a fraction of the run's end time.
+    horizon_factor, intervals
+        The L1 integrals run to horizon_factor / (slowest decay rate) on ``intervals``
+        intervals, with a rigorous tail beyond.
+
+    Returns
+    -------
+    dict
+        ``bound``, ``bound_from_model_error`` (None with ``reason_model_error`` if A is not
+        Hurwitz), ``bound_quadratic``, ``observed_max_abs_z1`` (over [t0, end]),
+        ``conservatism`` (bound / observed), ``pointwise_holds`` and ``pointwise_min_margin``
+        (the bound with its decaying term against |z1(t)| at every output time in
+        [t0, end]), ``window``, ``bars`` (dbar, qbar, fbar, mbar) and ``gains`` (the L1 norms).
+        With ``bound`` None, ``reason`` says why.
+
+    Raises
+    ------
+    ValueError
+        If ``window_start`` is not in [0, 1).
+    """
+    from .closed_loop import SLICES
+    from .kernels import l1_norm_upper
+    if not 0.0 <= window_start < 1.0:
+        raise ValueError(f"window_start = {window_start}: must be in [0, 1)")
+    if not result.success:
+        return {"bound": None, "reason": f"no bound from a run that did not reach its end ({result.message})"}
+    s = result.settings
+    A_r, A_w = error_system(s)
+    if min(s.controller.c) <= 0:
+        return {"bound": None, "reason": "c_i > 0 fails: A_w is not Hurwitz"}
+    t, X = result.t, result.X
+    t0 = window_start * t[-1]
+    win = t >= t0
+    n = int(win.sum())
+    terms = driving_terms().map(n)(t[win][None, :], X[win].T, np.repeat(result.p[:, None], n, 1))
+    d, q, fw, m = (np.atleast_2d(np.asarray(v)).T for v in terms)
+    dbar, qbar, fbar, mbar = (np.abs(v).max(axis=0) for v in (d, q, fw, m))
+    e1 = np.eye(5)[0]
+
+    def gains(c_out, A, B):
+        rate = float(-np.max(np.linalg.eigvals(A).real))
+        return l1_norm_upper(c_out, A, B, horizon_factor / rate, intervals)
+
+    g_r = gains(e1, A_r, np.eye(5))
+    g_w = gains(e1, A_w, np.eye(5))
+    w_part = float(g_w @ fbar)
+    bound = float(g_r @ dbar + g_r[4] * qbar[0] + w_part)
+    # the cascade e -> d -> r1 driven by the model error m (components 2, 4, 5)
+    k = np.asarray(observer_gains(s), float)
+    A = np.array(companion_matrix(k), float)
+    out = {"reason_model_error": None, "bound_from_model_error": None}
+    if np.max(np.linalg.eigvals(A).real) < 0:
+        De = np.zeros((5, 5))
+        De[0, 1] = 1.0
+        De[1:, 0] = k[1:]
+        big = np.block([[A, np.zeros((5, 5))], [De, A_r]])
+        Bm = np.vstack([np.eye(5), np.zeros((5, 5))])[:, [1, 3, 4]]
+        g_m = gains(np.r_[np.zeros(5), e1], big, Bm)
+        out["bound_from_model_error"] = float(g_m @ mbar[[1, 3, 4]] + g_r[4] * qbar[0] + w_part)
+        out["gains_model_error"] = g_m.tolist()
+    else:
+        out["reason_model_error"] = "A is not Hurwitz: the observer error is not driven stably by m"
+    # the quadratic Lyapunov bound with optimised Young weights: V' <= -C V + D,
+    # C = min 2 (lam_i - beta_i / 2), D = sum delta_i^2 / (2 beta_i); beta_i = 2 lam_i - C is best
+    from scipy.optimize import minimize_scalar
+    lam = np.asarray(s.controller.c, float) + np.asarray(LAW_DAMPING)
+    delta = dbar.copy()
+    delta[4] += qbar[0]
+    res = minimize_scalar(lambda C: float(np.sum(delta**2 / (2 * (2 * lam - C)))) / C,
+                          bounds=(1e-12, 2 * lam.min() * (1 - 1e-9)), method="bounded")
+    bound_quadratic = float(np.sqrt(2 * res.fun)) + w_part
+    # along the run: the decaying response from r(t0), w(t0) plus the bound
+    tau = t[win] - t[win][0]
+    r0, w0 = result.signals["r"][win][0], X[win][0, SLICES["w"]]
+    free = np.abs(_free_response(A_r, r0, tau)[:, 0] + _free_response(A_w, w0, tau)[:, 0])
+    z1 = np.abs(result.signals["y"] - result.signals["y_r"])[win]
+    observed = float(z1.max())
+    margin = free + bound - z1
+    out.update({"bound": bound, "bound_quadratic": bound_quadratic, "observed_max_abs_z1": observed,
+                "conservatism": bound / observed if observed > 0 else None,
+                "pointwise_holds": bool(np.all(margin >= 0)), "pointwise_min_margin": float(margin.min()),
+                "window": [float(t0), float(t[-1])],
+                "bars": {"d": dbar.tolist(), "q": float(qbar[0]), "f": fbar.tolist(), "m": mbar.tolist()},
+                "gains": {"r": g_r.tolist(), "w": g_w.tolist()}, "reason": None})
+    return out

@@ -140,7 +140,7 @@ const casadi_int* flexarm_signals_sparsity_out(casadi_int i);
 int flexarm_signals_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int flexarm_signals_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define flexarm_signals_SZ_ARG 3
-#define flexarm_signals_SZ_RES 18
+#define flexarm_signals_SZ_RES 19
 #define flexarm_signals_SZ_IW 0
 #define flexarm_signals_SZ_W 0
 void flexarm_casadi_version(int* major, int* minor, int* patch);

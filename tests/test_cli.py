@@ -175,7 +175,6 @@ BAD_INPUT = [
     (["stability", "--q", "-1"], "stability.q = -1.0"),
     (["stability", "--q", "0"], "stability.q = 0.0"),
     (["stability", "--q", "x"], "argument --q: invalid float value"),
-    (["stability", "--bound", "--set", "initial.x=[1e300,0,0,0,0]"], "--bound needs a simulated trajectory"),
     (["audit", "--set", "stability.Q=[[1,2],[3,4]]"], "5x5 matrix"),
     (["start-voltage", "--t-join", "nan"], "--t-join nan"),
     (["start-voltage", "--t-join", "1e9"], "--t-join 1000000000.0"),
