@@ -52,7 +52,8 @@ def control() -> ca.Function:
 
     ``control(z5, r4, r5, F5, ab4_dot, zeta, N, p) -> (a, v_cmd, zeta_dot)`` with
     a = c5 z5 + theta5'phi5 - ab4' + r4 + 3/2 r5, v_cmd = -N(zeta) a / nominal_b and
-    zeta' = gamma r5 a / (1 + |r5 a| / s0), s0 = ``controller.nussbaum_rate_scale``.
+    zeta' = gamma e a / (1 + |e a| / s0), s0 = ``controller.nussbaum_rate_scale``, e = r5 (the
+    paper) or z5 (``controller.nussbaum_evidence = 'z5'``).
     (nominal_b = gamma = 1 and s0 = inf are the paper's law.) A finite s0 bounds the rate
     at gamma s0, so that the cascade's start-up peaking (|r5 a| ~ 1e6 and more) cannot
     carry zeta through several lobes before the evidence on the control direction is in.
@@ -62,7 +63,9 @@ def control() -> ca.Function:
     P = SymbolicParameters(p)
     c5 = P.vector("controller.c")[4]
     a = c5 * z5 + F5 - abd4 + r4 + 1.5 * r5
-    evidence = r5 * a
+    # the paper's evidence on the control direction is r5 a; with evidence = 'z5' it is z5 a,
+    # which the limit compensation w5 (r5 = z5 - w5) cannot hide while v is clipped
+    evidence = ca.if_else(P["controller.nussbaum_evidence_z"] > 0.5, z5, r5) * a
     rate = P["controller.nussbaum_gain"] * evidence / (1 + ca.fabs(evidence) / P["controller.nussbaum_rate_scale"])
     return ca.Function("control", [z5, r4, r5, F5, abd4, zeta_n, p],
                        [a, -zeta_n * a / P["controller.nominal_b"], rate],

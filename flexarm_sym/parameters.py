@@ -51,6 +51,7 @@ def _entries(s: Settings):
     for key in ("omega_n", "varsigma", "nussbaum_gain", "nominal_b", "nussbaum_cap", "nussbaum_rate_scale", "v_max"):
         yield f"controller.{key}", float(getattr(c, key))
     yield "controller.limit_compensation", float(c.limit_compensation)
+    yield "controller.nussbaum_evidence_z", float(c.nussbaum_evidence == "z5")
     yield "controller.consistent_init", float(("none", "rate", "rate_acceleration").index(c.consistent_init))
     for i, v in enumerate(s.fuzzy.centres):
         yield f"fuzzy.centres[{i}]", v

@@ -128,7 +128,10 @@ class Controller:
                              "largest |N(zeta)|: N = exp(min(zeta^2, ln cap)) cos(pi zeta / 2), bounded lobes "
                              "(paper: inf, the unbounded lobes Lemma 1 needs)")
     nussbaum_rate_scale: float = _f(math.inf, "chain units^2/s", "[design]",
-                                    "s0 in zeta' = gamma r5 a / (1 + |r5 a| / s0): |zeta'| <= gamma s0 (paper: inf)")
+                                    "s0 in zeta' = gamma e a / (1 + |e a| / s0): |zeta'| <= gamma s0 (paper: inf)")
+    nussbaum_evidence: str = _f("r5", "-", "[design]",
+                                "e in zeta' = gamma e a: 'r5' (paper, eq. (50)) or 'z5' (the uncompensated error, "
+                                "which the limit compensation cannot hide while v is clipped)")
     v_max: float = _f(math.inf, "V", "[design]", "actuator voltage limit |v| <= v_max (paper: inf)")
     limit_compensation: bool = _f(False, "-", "[design]", "add b_obs (v - v_cmd) to w5' (anti-windup; paper: off)")
     consistent_init: str = _f("none", "-", "[design]",
@@ -294,6 +297,7 @@ _CHOICES = {("observer", "input"): ("u", "v"), ("observer", "input_direction"): 
             ("observer", "scaling"): ("none", "unit_chain"),
             ("observer", "start"): ("given", "matched"),
             ("controller", "consistent_init"): ("none", "rate", "rate_acceleration"),
+            ("controller", "nussbaum_evidence"): ("r5", "z5"),
             ("simulation", "integrator"): ("cvodes", "idas", "rk", "collocation"),
             ("simulation", "linear_solver"): ("csparse", "qr"),
             ("simulation", "fallback"): ("rk", "none")}
