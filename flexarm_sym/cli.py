@@ -15,7 +15,7 @@ import numpy as np
 
 from .errors import CodegenError, DesignError, SettingsError, SimulationInputError
 from .outputs import to_json
-from .settings import Settings, apply_overrides, load_settings, paper_settings, parse_override
+from .settings import PRESETS, Settings, apply_overrides, load_settings, paper_settings, parse_override
 
 EXIT_STATUS = {"ok": 0, "diverged": 1, "integrator_failed": 3}
 
@@ -182,17 +182,18 @@ def cmd_plan_reference(args) -> int:
 
 
 def cmd_codegen(args) -> int:
-    from .codegen import check, generate
+    from .codegen import BUILDS, check, generate
     out = Path(args.out)
+    reals = tuple(args.real) if args.real else tuple(BUILDS)
     if args.check:
-        stale = check(out)
+        stale = check(out, reals)
         if stale:
             print(f"flexarm: error: {out} is stale: {', '.join(stale)} differ from a fresh generation; "
                   "run `flexarm codegen` and commit", file=sys.stderr)
             return 1
         print(f"{out}: up to date")
         return 0
-    for path in generate(out):
+    for path in generate(out, reals):
         print(f"wrote {path}")
     return 0
 
@@ -230,7 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_simulate)
     p = sub.add_parser("reproduce", help="Figures 4-12 and report.md for every preset")
     p.add_argument("--out", default="out/reproduce", metavar="DIR")
-    p.add_argument("--preset", action="append", choices=["paper", "consistent", "designed"],
+    p.add_argument("--preset", action="append", choices=list(PRESETS),
                    help="only this preset (repeatable; default all)")
     p.add_argument("--set", dest="overrides", metavar="SECTION.KEY=VALUE", action="append", default=[],
                    help="override a setting in every preset, e.g. --set simulation.t_final=5")
@@ -262,8 +263,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--points", type=int, default=400, help="grid points on [0, T] (default 400)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_plan_reference)
-    p = sub.add_parser("codegen", help="generate flexarm.c / flexarm.h / manifest.json")
+    p = sub.add_parser("codegen", help="generate the C builds (flexarm.c, flexarm_f.c), their headers and manifests")
     p.add_argument("--out", default="generated", metavar="DIR")
+    p.add_argument("--real", action="append", choices=["double", "float"],
+                   help="only this build (repeatable; default both): double = flexarm.c, float = flexarm_f.c")
     p.add_argument("--check", action="store_true", help="exit 1 naming the stale files if DIR differs")
     p.set_defaults(func=cmd_codegen)
     p = sub.add_parser("validate-c", help="compile the generated C and prove it equal to the Python side")

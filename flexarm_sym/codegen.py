@@ -2,16 +2,30 @@
 
 Nothing here writes a law a second time: every exported C function is CasADi's code
 for a Function built from :func:`flexarm_sym.closed_loop.build_functions`. The output
-is deterministic for a CasADi version (file name and function order fixed, every
+is deterministic for a CasADi version (file names and function order fixed, every
 physical value in p), so ``flexarm codegen --check`` can compare byte for byte.
+
+Two builds, each its own library and manifest (:data:`BUILDS`):
+
+* ``double`` (``flexarm.c``, functions ``flexarm_*``, ``manifest.json``);
+* ``float`` (``flexarm_f.c``, functions ``flexarm_f_*``, ``manifest_f.json``):
+  ``casadi_real = float``, the SX Functions only (no rollout), with one guard:
+  every exp(x^2) (the Nussbaum gain's exp(zeta^2)) becomes exp(min(x^2,
+  :data:`FLOAT_EXP_LIMIT`)), since a float's exp overflows past 88.72.
+
+Beside them ``flexarm_constants.h`` (sizes, indices, work sizes, documented input
+ranges, tracking targets) is shared by both builds and the hand-written C.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import re
 import shutil
+import subprocess
 import tempfile
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
@@ -21,19 +35,100 @@ from .closed_loop import N_STATES, SIGNAL_NAMES, SLICES, _loop, build_functions,
 from .errors import CodegenError
 from .parameters import parameter_names
 from .rk4 import rk4
+from .summary import SETTLE_S
 
 ROLLOUT_STEPS = 1000          # steps per flexarm_rollout call (a loop in C, never unrolled)
-N_CONTROLLER = N_STATES - SLICES["x"].stop
+N_PLANT = SLICES["x"].stop
+N_CONTROLLER = N_STATES - N_PLANT
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-Werror", "-Wno-unused-parameter",
           "-ffp-contract=off"]
-OPTIONS = {"with_header": True, "casadi_real": "double", "casadi_int": "long long int"}
-GENERATED = ["flexarm.c", "flexarm.h"]
-PARAMS = ["params_paper.txt", "params_designed.txt"]
+CASADI_INT = "long long int"
+CONSTANTS_HEADER = "flexarm_constants.h"
+
+# ln(FLT_MAX) = 88.72: exp of a larger argument overflows a float (and converting C's
+# double exp of it to float is undefined behaviour). The float build clamps the exponent
+# of exp(x^2) here: N(zeta) = exp(zeta^2) cos(pi zeta / 2) is exact for |zeta| <= sqrt(88)
+# = 9.38 and e^88 cos(pi zeta / 2) (|N| <= 1.65e38) beyond.
+FLOAT_EXP_LIMIT = 88.0
+
+# The tracking targets the deployed preset must meet (RMS and max |y - y_r| over
+# [SETTLE_S, t_final]); the SIL run and validate-c check them.
+TARGET_RMS_ERROR = 0.02       # rad
+TARGET_MAX_ERROR = 0.05       # rad
+
+# Documented input ranges of flexarm_controller_step and flexarm_rk4_step inside which
+# every output of the double build is finite (the fuzz test checks it: a range twice as wide
+# in the states gives non-finite outputs, the next zeta passing 1e40). The designed preset's
+# 20-s run stays inside them: its largest |xc_i| is 3.5 (kappa1_4), |zeta| <= 2.6e-6, |x5| <=
+# 12 A, |y| <= 2 rad (tests check it).
+INPUT_RANGES = {
+    "state": 10.0,            # |xc_i| (zeta excepted) and |x2..x4| [state units]
+    "zeta": 2.0,              # |zeta| (N(2) = -54.6)
+    "current": 50.0,          # |x5| [A]
+    "y": 6.3,                 # |y|, |y_r| and |x1| [rad] (about 2 pi)
+    "y_r_dot": 10.0,          # |y_r'| [rad/s]
+    "t_max": 20.0,            # t in [0, t_max] [s]
+    "dt_min": 1e-5,           # dt in [dt_min, dt_max] [s]
+    "dt_max": 1e-3,
+    "p_scale_min": 0.5,       # p: the designed preset's, every entry but the P_FLAGS switches
+    "p_scale_max": 2.0,       # scaled by a factor in [p_scale_min, p_scale_max]
+}
+RANGE_PRESET = "designed"
+# The entries of p that are switches (0/1/2 choices, the actuator's sign): the documented
+# range keeps them at the preset's values while it scales the others.
+P_FLAGS = ("arm.input_gain_sign", "observer.input_is_v", "observer.nussbaum_direction", "observer.unit_chain",
+           "observer.start_matched", "controller.limit_compensation", "controller.consistent_init")
+
+
+@dataclass(frozen=True)
+class Build:
+    """One generated library: its real type, symbol prefix (= file stem) and manifest."""
+
+    real: str
+    prefix: str
+    manifest: str
+
+    @property
+    def source(self) -> str:
+        return f"{self.prefix}.c"
+
+    @property
+    def header(self) -> str:
+        return f"{self.prefix}.h"
+
+    @property
+    def options(self) -> dict:
+        return {"with_header": True, "casadi_real": self.real, "casadi_int": CASADI_INT}
+
+    @property
+    def files(self) -> list[str]:
+        return [self.source, self.header]
+
+
+BUILDS = {"double": Build("double", "flexarm", "manifest.json"),
+          "float": Build("float", "flexarm_f", "manifest_f.json")}
+OPTIONS = BUILDS["double"].options
+GENERATED = BUILDS["double"].files
+
+
+def _presets() -> list[str]:
+    from .settings import PRESETS
+    return list(PRESETS)
+
+
+def params_files() -> list[str]:
+    """The p files ``flexarm codegen`` writes.
+
+    Returns
+    -------
+    list of str
+        ``params_<preset>.txt`` for every preset of :data:`flexarm_sym.settings.PRESETS`.
+    """
+    return [f"params_{name}.txt" for name in _presets()]
 
 
 @lru_cache(maxsize=None)
-def exported_functions() -> list[ca.Function]:
-    """The Functions compiled into flexarm.c, in a fixed order."""
+def _double_functions() -> tuple[ca.Function, ...]:
     f = build_functions(False)
     n_p = len(parameter_names())
     t, X, p, dt = ca.SX.sym("t"), ca.SX.sym("X", N_STATES), ca.SX.sym("p", n_p), ca.SX.sym("dt")
@@ -56,7 +151,7 @@ def exported_functions() -> list[ca.Function]:
     def ctrl_rhs(tt, xcc):
         Xc = ca.vertcat(y, ca.SX.zeros(4), xcc)
         dX, _ = _loop(tt, Xc, p, False, reference_values=(yr, yrd))
-        return dX[SLICES["x"].stop:]
+        return dX[N_PLANT:]
 
     Xc0 = ca.vertcat(y, ca.SX.zeros(4), xc)
     _, sig0 = _loop(t, Xc0, p, False, reference_values=(yr, yrd))
@@ -66,6 +161,7 @@ def exported_functions() -> list[ca.Function]:
     # The plant alone, RK4 with the voltage held over the step (for closing the controller around it).
     from .dead_zone import dead_zone
     from .plant import plant
+    from .reference import reference
     xp, vin = ca.SX.sym("x", 5), ca.SX.sym("v")
     u_held = dead_zone()(vin, p)
     plant_next = rk4(lambda tt, xx: plant()(xx, u_held, p), t, xp, dt)
@@ -73,50 +169,300 @@ def exported_functions() -> list[ca.Function]:
                              ["x_next"])
     init = ca.Function("flexarm_initial_state", [p], [f["initial_state"](p)], ["p"], ["X0"])
     signals = ca.Function("flexarm_signals", [t, X, p], f["signals"](t, X, p), ["t", "X", "p"], SIGNAL_NAMES)
-    return [closed, step, rollout, controller, plant_step, init, signals]
+    # The reference generator (with the planned join polynomial), so that C can feed the
+    # controller without a second implementation of y_r. Appended last: the functions
+    # before it keep their generated code.
+    ref = ca.Function("flexarm_reference", [t, p], list(reference()(t, p)), ["t", "p"], ["y_r", "y_r_dot"])
+    return (closed, step, rollout, controller, plant_step, init, signals, ref)
+
+
+def guard_exp_of_squares(fn: ca.Function, limit: float, name: str) -> tuple[ca.Function, int]:
+    """Rebuild an SX Function with every exp(x^2) replaced by exp(min(x^2, limit)).
+
+    The graph is replayed instruction by instruction, so every other operation is the
+    same; with ``limit = inf`` the result equals ``fn`` bit for bit.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        An SX Function.
+    limit : float
+        The largest exponent passed to exp.
+    name : str
+        The new Function's name.
+
+    Returns
+    -------
+    (casadi.Function, int)
+        The guarded Function and the number of exp nodes it guards.
+
+    Raises
+    ------
+    CodegenError
+        If ``fn`` is not an SX Function or holds an instruction this replay does not know.
+    """
+    if not fn.is_a("SXFunction"):
+        raise CodegenError(f"{fn.name()}: only SX Functions can be guarded (it is {fn.class_name()})")
+    inputs = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
+    outputs = [ca.SX(fn.sparsity_out(i)) for i in range(fn.n_out())]
+    work: dict[int, ca.SX] = {}
+    squares: set[int] = set()        # work slots that currently hold a sq(.)
+    guarded = 0
+    for k in range(fn.n_instructions()):
+        op, i_in, i_out = fn.instruction_id(k), fn.instruction_input(k), fn.instruction_output(k)
+        if op == ca.OP_INPUT:
+            work[i_out[0]] = inputs[i_in[0]].nz[i_in[1]]
+        elif op == ca.OP_OUTPUT:
+            outputs[i_out[0]].nz[i_out[1]] = work[i_in[0]]
+            continue
+        elif op == ca.OP_CONST:
+            work[i_out[0]] = ca.SX(fn.instruction_constant(k))
+        elif op in (ca.OP_PARAMETER, ca.OP_CALL):
+            raise CodegenError(f"{fn.name()}: instruction {op} cannot be replayed")
+        elif len(i_in) == 1:
+            arg = work[i_in[0]]
+            if op == ca.OP_EXP and i_in[0] in squares:
+                arg = ca.fmin(arg, limit)
+                guarded += 1
+            work[i_out[0]] = ca.SX.unary(op, arg)
+        else:
+            work[i_out[0]] = ca.SX.binary(op, work[i_in[0]], work[i_in[1]])
+        if op == ca.OP_SQ:
+            squares.add(i_out[0])
+        else:
+            squares.discard(i_out[0])
+    names_in = [fn.name_in(i) for i in range(fn.n_in())]
+    names_out = [fn.name_out(i) for i in range(fn.n_out())]
+    return ca.Function(name, inputs, outputs, names_in, names_out), guarded
+
+
+@lru_cache(maxsize=None)
+def _float_functions() -> tuple[tuple[ca.Function, int], ...]:
+    prefix = BUILDS["double"].prefix + "_"
+    out = []
+    for fn in _double_functions():
+        if fn.is_a("SXFunction"):
+            new = BUILDS["float"].prefix + "_" + fn.name()[len(prefix):]
+            out.append(guard_exp_of_squares(fn, FLOAT_EXP_LIMIT, new))
+    return tuple(out)
+
+
+def exported_functions(real: str = "double") -> list[ca.Function]:
+    """The Functions compiled into the ``real`` build (see :data:`BUILDS`), in a fixed order.
+
+    Parameters
+    ----------
+    real : {"double", "float"}
+
+    Returns
+    -------
+    list of casadi.Function
+
+    Raises
+    ------
+    CodegenError
+        For an unknown ``real``.
+    """
+    if real == "double":
+        return list(_double_functions())
+    if real == "float":
+        return [fn for fn, _ in _float_functions()]
+    raise CodegenError(f"--real {real!r}: must be one of {', '.join(BUILDS)}")
 
 
 def controller_state_names() -> list[str]:
-    return state_names()[SLICES["x"].stop:]
+    return state_names()[N_PLANT:]
+
+
+def p_dependencies(fn: ca.Function) -> list[str]:
+    """The entries of p that ``fn``'s outputs depend on, from the structural sparsity of
+    the Jacobian of every output with respect to p (an entry is listed if any output's
+    expression graph reaches it; a numerical zero derivative does not remove it).
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        A Function with an input named ``p``.
+
+    Returns
+    -------
+    list of str
+        Names from :func:`flexarm_sym.parameter_names`, in p's order.
+    """
+    names = parameter_names()
+    i = fn.index_in("p")
+    used: set[int] = set()
+    for o in range(fn.n_out()):
+        used |= set(fn.jac_sparsity(o, i).get_col())
+    return [names[j] for j in sorted(used)]
 
 
 def _sha(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def generate(out: Path) -> list[Path]:
-    """Write flexarm.c, flexarm.h and manifest.json into ``out``; return their paths."""
-    out.mkdir(parents=True, exist_ok=True)
-    cg = ca.CodeGenerator("flexarm.c", OPTIONS)
-    for fn in exported_functions():
+def _c_name(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9]+", "_", name).strip("_").upper()
+
+
+def _work_sizes(functions) -> dict[str, int]:
+    sizes = {"arg": 1, "res": 1, "iw": 1, "w": 1}
+    for fn in functions:
+        for key, value in (("arg", fn.sz_arg()), ("res", fn.sz_res()), ("iw", fn.sz_iw()), ("w", fn.sz_w())):
+            sizes[key] = max(sizes[key], int(value))
+    return sizes
+
+
+def constants_header() -> str:
+    """The text of ``flexarm_constants.h``.
+
+    Returns
+    -------
+    str
+        Every size and index the hand-written C needs (N_P, N_STATES, the layout of X, the
+        signal and p indices, the presets), the plain API's work sizes (the largest of both
+        builds), the documented input ranges, the tracking targets and the float guard.
+    """
+    from .closed_loop import LAYOUT
+    lines = ["/* Generated by `flexarm codegen` (do not edit): the sizes and indices of the generated code,",
+             " * the work sizes of the plain controller API, its documented input ranges and the tracking",
+             " * targets. Shared by flexarm.c (double) and flexarm_f.c (float). */",
+             "#ifndef FLEXARM_CONSTANTS_H", "#define FLEXARM_CONSTANTS_H", "",
+             f"#define FLEXARM_N_P {len(parameter_names())}",
+             f"#define FLEXARM_N_STATES {N_STATES}",
+             f"#define FLEXARM_N_PLANT {N_PLANT}",
+             f"#define FLEXARM_N_CONTROLLER {N_CONTROLLER}",
+             f"#define FLEXARM_ROLLOUT_STEPS {ROLLOUT_STEPS}",
+             f"#define FLEXARM_N_SIGNALS {len(SIGNAL_NAMES)}", "",
+             "/* Start and length of each part of X (closed_loop.LAYOUT); subtract FLEXARM_N_PLANT for xc. */"]
+    for part, n in LAYOUT:
+        lines += [f"#define FLEXARM_X_{_c_name(part)} {SLICES[part].start}", f"#define FLEXARM_X_{_c_name(part)}_LEN {n}"]
+    lines += [f"#define FLEXARM_XC_ZETA {SLICES['zeta'].start - N_PLANT}", "",
+              "/* Output index of each signal of flexarm_signals (res[i]). */"]
+    lines += [f"#define FLEXARM_SIGNAL_{_c_name(s)} {i}" for i, s in enumerate(SIGNAL_NAMES)]
+    lines += ["", "/* Index of each entry of p (manifest.json's p_names). */"]
+    lines += [f"#define FLEXARM_P_{_c_name(s)} {i}" for i, s in enumerate(parameter_names())]
+    presets = _presets()
+    lines += ["", "/* The presets whose p is written as params_<name>.txt. */",
+              f"#define FLEXARM_N_PRESETS {len(presets)}",
+              "#define FLEXARM_PRESET_NAMES " + ", ".join(f'"{n}"' for n in presets)]
+    api = [fn for fn in _double_functions() + tuple(exported_functions("float"))
+           if fn.name().endswith(("_controller_step", "_initial_state"))]
+    sizes = _work_sizes(api)
+    lines += ["", "/* Work sizes of the plain controller API: the largest of flexarm_controller_step and",
+              " * flexarm_initial_state in either build, at least 1 (a C array cannot be empty). */"]
+    lines += [f"#define FLEXARM_CTRL_SZ_{key.upper()} {value}" for key, value in sizes.items()]
+    lines += ["", "/* Documented input ranges (README, flexarm_controller.h): inside them every output of",
+              " * flexarm_controller_step and flexarm_rk4_step is finite (the fuzz test checks it). */"]
+    lines += [f"#define FLEXARM_RANGE_{_c_name(k)} {float(v)!r}" for k, v in INPUT_RANGES.items()]
+    flags = [parameter_names().index(name) for name in P_FLAGS]
+    lines += [f'#define FLEXARM_RANGE_PRESET "{RANGE_PRESET}"',
+              "/* The switches of p (0/1/2 choices, the actuator's sign), which the range does not scale. */",
+              f"#define FLEXARM_N_P_FLAGS {len(flags)}",
+              "#define FLEXARM_P_FLAGS {" + ", ".join(map(str, flags)) + "}", "",
+              "/* Tracking targets: RMS and max |y - y_r| over [FLEXARM_TARGET_T_START, t_final] [rad, s]. */",
+              f"#define FLEXARM_TARGET_RMS_ERROR {TARGET_RMS_ERROR!r}",
+              f"#define FLEXARM_TARGET_MAX_ERROR {TARGET_MAX_ERROR!r}",
+              f"#define FLEXARM_TARGET_T_START {SETTLE_S!r}", "",
+              "/* The float build clamps the exponent of exp(zeta^2) here (FLT_MAX = e^88.72). */",
+              f"#define FLEXARM_F_EXP_LIMIT {FLOAT_EXP_LIMIT!r}", "", "#endif", ""]
+    return "\n".join(lines)
+
+
+def _function_entry(fn: ca.Function) -> dict:
+    return {"name": fn.name(),
+            "inputs": [[fn.name_in(i), fn.nnz_in(i)] for i in range(fn.n_in())],
+            "outputs": [[fn.name_out(i), fn.nnz_out(i)] for i in range(fn.n_out())],
+            "p_dependencies": p_dependencies(fn)}
+
+
+def _generate_build(build: Build, out: Path) -> list[Path]:
+    cg = ca.CodeGenerator(build.source, build.options)
+    functions = exported_functions(build.real)
+    for fn in functions:
         cg.add(fn)
     with tempfile.TemporaryDirectory() as tmp:
         cg.generate(tmp + "/")
-        for name in GENERATED:
+        for name in build.files:
             shutil.copyfile(Path(tmp) / name, out / name)
-    from .parameters import parameter_vector
-    from .settings import preset
-    for name in ("paper", "designed"):
-        (out / f"params_{name}.txt").write_text("".join(f"{float(v)!r}\n" for v in parameter_vector(preset(name))))
     manifest = {
         "casadi_version": ca.__version__,
-        "options": OPTIONS,
+        "real": build.real,
+        "options": build.options,
         "cflags": CFLAGS,
-        "rollout_steps": ROLLOUT_STEPS,
-        "functions": [fn.name() for fn in exported_functions()],
+        "constants_header": CONSTANTS_HEADER,
+        "functions": [_function_entry(fn) for fn in functions],
         "p_names": parameter_names(),
         "state_names": state_names(),
         "controller_state_names": controller_state_names(),
-        "sha256": {name: _sha(out / name) for name in GENERATED + PARAMS},
     }
-    (out / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
-    return [out / name for name in GENERATED + PARAMS] + [out / "manifest.json"]
+    if build.real == "double":
+        manifest["rollout_steps"] = ROLLOUT_STEPS
+    else:
+        manifest["exp_guard"] = {
+            "what": "exp(x^2) -> exp(min(x^2, limit)): the Nussbaum gain exp(zeta^2) cos(pi zeta/2)",
+            "limit": FLOAT_EXP_LIMIT, "zeta_exact_up_to": FLOAT_EXP_LIMIT ** 0.5,
+            "guarded_nodes": {fn.name(): n for fn, n in _float_functions()}}
+    shared = [CONSTANTS_HEADER, *params_files()]
+    manifest["sha256"] = {name: _sha(out / name) for name in build.files + shared}
+    (out / build.manifest).write_text(json.dumps(manifest, indent=2) + "\n")
+    return [out / name for name in build.files] + [out / build.manifest]
 
 
-def check(out: Path) -> list[str]:
-    """Regenerate into a temporary folder; return the names of files in ``out`` that differ."""
+def generate(out: Path, reals=tuple(BUILDS)) -> list[Path]:
+    """Write the builds ``reals`` and the shared files into ``out``.
+
+    Parameters
+    ----------
+    out : Path
+        Target folder (created if missing).
+    reals : iterable of str
+        Keys of :data:`BUILDS` to write; the shared files (``flexarm_constants.h``,
+        ``params_<preset>.txt``) are written every time.
+
+    Returns
+    -------
+    list of Path
+        Every file written.
+
+    Raises
+    ------
+    CodegenError
+        For an unknown build.
+    """
+    unknown = [r for r in reals if r not in BUILDS]
+    if unknown:
+        raise CodegenError(f"--real {unknown[0]!r}: must be one of {', '.join(BUILDS)}")
+    from .parameters import parameter_vector
+    from .settings import preset
+    out.mkdir(parents=True, exist_ok=True)
+    (out / CONSTANTS_HEADER).write_text(constants_header())
+    written = [out / CONSTANTS_HEADER]
+    for name, file in zip(_presets(), params_files()):
+        (out / file).write_text("".join(f"{float(v)!r}\n" for v in parameter_vector(preset(name))))
+        written.append(out / file)
+    for real in reals:
+        written += _generate_build(BUILDS[real], out)
+    return written
+
+
+def check(out: Path, reals=tuple(BUILDS)) -> list[str]:
+    """Regenerate into a temporary folder; return the names of files in ``out`` that differ.
+
+    Parameters
+    ----------
+    out : Path
+        The folder to check.
+    reals : iterable of str
+        The builds to check (the shared files always are).
+
+    Returns
+    -------
+    list of str
+        Stale or missing file names (empty when up to date).
+    """
     with tempfile.TemporaryDirectory() as tmp:
-        fresh = generate(Path(tmp))
+        fresh = generate(Path(tmp), reals)
         stale = []
         for path in fresh:
             mine = out / path.name
@@ -125,14 +471,46 @@ def check(out: Path) -> list[str]:
     return stale
 
 
-def compile_shared(src_dir: Path, build: Path, cflags=None, compiler: str = "gcc") -> Path:
-    """Compile flexarm.c into a shared library with the pinned flags; raise CodegenError on failure."""
-    import subprocess
+def require_compiler(compiler: str = "gcc") -> None:
+    """Check that ``compiler`` is on PATH.
+
+    Raises
+    ------
+    CodegenError
+        With one line naming the compiler and how to install it.
+    """
     if shutil.which(compiler) is None:
         raise CodegenError(f"no C compiler '{compiler}' on PATH: install gcc (e.g. apt-get install gcc)")
+
+
+def compile_shared(src_dir: Path, build: Path, cflags=None, compiler: str = "gcc",
+                   source: str = "flexarm.c") -> Path:
+    """Compile ``src_dir/source`` into a shared library with the pinned flags.
+
+    Parameters
+    ----------
+    src_dir, build : Path
+        Where the C file is, and where the library goes.
+    cflags : list of str, optional
+        Flags instead of :data:`CFLAGS`.
+    compiler : str
+    source : str
+        ``flexarm.c`` or ``flexarm_f.c``; the library is ``lib<stem>.so``.
+
+    Returns
+    -------
+    Path
+        The shared library.
+
+    Raises
+    ------
+    CodegenError
+        If the compiler is missing or the compilation fails.
+    """
+    require_compiler(compiler)
     build.mkdir(parents=True, exist_ok=True)
-    lib = build / "libflexarm.so"
-    cmd = [compiler, *(cflags or CFLAGS), "-fPIC", "-shared", str(src_dir / "flexarm.c"), "-o", str(lib), "-lm"]
+    lib = build / f"lib{Path(source).stem}.so"
+    cmd = [compiler, *(cflags or CFLAGS), "-fPIC", "-shared", str(src_dir / source), "-o", str(lib), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise CodegenError(f"{' '.join(cmd)} failed: {proc.stderr.strip().splitlines()[:3]}")

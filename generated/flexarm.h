@@ -143,6 +143,24 @@ int flexarm_signals_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define flexarm_signals_SZ_RES 18
 #define flexarm_signals_SZ_IW 0
 #define flexarm_signals_SZ_W 0
+int flexarm_reference(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int flexarm_reference_checkout(void);
+void flexarm_reference_release(int mem);
+void flexarm_reference_incref(void);
+void flexarm_reference_decref(void);
+casadi_int flexarm_reference_n_in(void);
+casadi_int flexarm_reference_n_out(void);
+casadi_real flexarm_reference_default_in(casadi_int i);
+const char* flexarm_reference_name_in(casadi_int i);
+const char* flexarm_reference_name_out(casadi_int i);
+const casadi_int* flexarm_reference_sparsity_in(casadi_int i);
+const casadi_int* flexarm_reference_sparsity_out(casadi_int i);
+int flexarm_reference_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int flexarm_reference_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define flexarm_reference_SZ_ARG 2
+#define flexarm_reference_SZ_RES 2
+#define flexarm_reference_SZ_IW 0
+#define flexarm_reference_SZ_W 0
 void flexarm_casadi_version(int* major, int* minor, int* patch);
 int flexarm_casadi_int_size(void);
 int flexarm_casadi_real_size(void);

@@ -12,8 +12,7 @@
 #include <stdlib.h>
 
 #include "flexarm.h"
-
-#define NX 42
+#include "flexarm_constants.h"
 
 typedef int (*work_fn)(casadi_int*, casadi_int*, casadi_int*, casadi_int*);
 
@@ -30,7 +29,7 @@ static int sizes(work_fn f, casadi_int* n_arg, casadi_int* n_res, casadi_int* n_
 int main(int argc, char** argv) {
   casadi_int n_arg = 0, n_res = 0, n_iw = 0, n_w = 0, np, k, n_steps;
   const casadi_real** arg;
-  casadi_real **res, *w, *p, x[NX], x_next[NX], t, dt, t_final, y, yr, v, u;
+  casadi_real **res, *w, *p, x[FLEXARM_N_STATES], x_next[FLEXARM_N_STATES], t, dt, t_final, y, yr, v, u;
   casadi_int* iw;
   FILE* fp;
   int status = 0;
@@ -45,6 +44,10 @@ int main(int argc, char** argv) {
     return 2;
   }
   np = flexarm_initial_state_sparsity_in(0)[0];
+  if (np != FLEXARM_N_P || flexarm_rk4_step_sparsity_in(1)[0] != FLEXARM_N_STATES) {
+    fprintf(stderr, "flexarm_main: flexarm.c and flexarm_constants.h disagree: regenerate both\n");
+    return 2;
+  }
   p = malloc(sizeof(casadi_real) * (size_t)np);
   fp = fopen(argv[1], "r");
   if (!fp || !p) {
@@ -78,7 +81,7 @@ int main(int argc, char** argv) {
     casadi_int j;
     arg[0] = &t; arg[1] = x; arg[2] = p;
     for (j = 0; j < n_res; ++j) res[j] = 0;
-    res[0] = &y; res[1] = &yr; res[4] = &v; res[5] = &u;
+    res[FLEXARM_SIGNAL_Y] = &y; res[FLEXARM_SIGNAL_Y_R] = &yr; res[FLEXARM_SIGNAL_V] = &v; res[FLEXARM_SIGNAL_U] = &u;
     if (flexarm_signals(arg, res, iw, w, 0)) return 2;
     printf("%.17g,%.17g,%.17g,%.17g,%.17g\n", t, y, yr, v, u);
     if (!isfinite(y) || !isfinite(v)) { status = 3; break; }
@@ -87,7 +90,7 @@ int main(int argc, char** argv) {
     for (j = 0; j < n_res; ++j) res[j] = 0;
     res[0] = x_next;
     if (flexarm_rk4_step(arg, res, iw, w, 0)) return 2;
-    for (j = 0; j < NX; ++j) x[j] = x_next[j];
+    for (j = 0; j < FLEXARM_N_STATES; ++j) x[j] = x_next[j];
     t = (casadi_real)(k + 1) * dt;
   }
   free(p); free((void*)arg); free(res); free(iw); free(w);
