@@ -130,14 +130,24 @@ def _build_example(tmp_path, extra_flags=()):
     return exe
 
 
+def _make_copy(tmp_path):
+    for name in GENERATED.iterdir():
+        if name.is_file():
+            shutil.copy(name, tmp_path / name.name)
+    return tmp_path
+
+
 @pytest.mark.skipif(shutil.which("make") is None or shutil.which("gcc") is None, reason="make/gcc missing")
-def test_makefile_builds_the_library_and_runs_the_c_test(tmp_path):
-    _build_example(tmp_path)
-    proc = subprocess.run(["make", "-s", "test"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    assert (tmp_path / "libflexarm.a").exists()
-    last = (tmp_path / "designed.csv").read_text().strip().splitlines()[-1].split(",")
+def test_make_test_runs_the_example_the_api_test_and_the_sil(tmp_path):
+    work = _make_copy(tmp_path)
+    proc = subprocess.run(["make", "-s", "-j2", "test"], cwd=work, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert (work / "libflexarm.a").exists() and (work / "libflexarm_f.a").exists()
+    last = (work / "designed.csv").read_text().strip().splitlines()[-1].split(",")
     assert float(last[0]) == pytest.approx(20.0) and abs(float(last[1]) - float(last[2])) < 0.05
+    assert re.search(r"^(\d+) checks passed, 0 failed, 0 heap calls$", proc.stdout, re.M)
+    sil = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
+    assert [s["counts"] for s in sil] == [0, 2 ** 20] and all(s["targets_met"] for s in sil)
 
 
 @pytest.mark.skipif(shutil.which("valgrind") is None or shutil.which("gcc") is None, reason="valgrind/gcc missing")

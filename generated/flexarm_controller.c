@@ -1,0 +1,9 @@
+/* Hand-written (not regenerated): the plain controller API, double build (see flexarm_controller.h).
+ * Link with flexarm.c. */
+#include "flexarm.h"
+
+#define REAL double
+#define CTX flexarm_ctrl
+#define API(x) flexarm_ctrl_##x
+#define GEN(x) flexarm_##x
+#include "flexarm_controller_impl.h"
