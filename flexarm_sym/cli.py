@@ -1,6 +1,6 @@
 """The ``flexarm`` command line.
 
-Exit status: 0 success; 1 a simulated loop diverged (or validate-c found a mismatch);
+Exit status: 0 success; 1 a simulated loop diverged (or a validate-c check failed);
 2 a user's mistake (bad setting, missing file, missing compiler), one line on stderr;
 3 the integrator failed while the loop's state was within its limits.
 """
@@ -198,24 +198,53 @@ def cmd_codegen(args) -> int:
     return 0
 
 
+def _verdict(passed) -> str:
+    return {True: "PASS", False: "FAIL", None: "N/A "}[passed]
+
+
+def _check_line(c: dict) -> str:
+    """One line of measurements for a validate-c check."""
+    name = c["check"]
+    if name == "tier1_sizes" and "casadi_real_size" in c:
+        return f"casadi_real {c['casadi_real_size']} bytes, casadi_int {c['casadi_int_size']} bytes"
+    if name == "tier2_functions" and "functions" in c:
+        same = sum(r["bit_identical"] for r in c["functions"].values())
+        worst = max(r["max_rel_error"] for r in c["functions"].values())
+        return f"{same}/{len(c['functions'])} functions bit-identical, max rel error {worst:.3g}"
+    if name.startswith(("tier3", "tier4")) and "table" in c:
+        rows = ", ".join(f"{r['dt']:g}: {r['max_abs_error']:.3g}" for r in c["table"] if "max_abs_error" in r)
+        tail = f", order {c['order']:.3g}" if "order" in c else ""
+        return f"max |dy| at dt {rows}{tail}" if rows else ""
+    if name == "float_vs_double" and "max_abs_dy" in c:
+        d, f = c["double"], c["float"]
+        return (f"max |y_f - y_d| {c['max_abs_dy']:.3g} rad; RMS e double {d['rms_error_after_5s']:.4g}, float "
+                f"{f['rms_error_after_5s']:.4g} ({100 * c['rms_relative_difference']:.2g} %); max e double "
+                f"{d['max_abs_error_after_5s']:.4g}, float {f['max_abs_error_after_5s']:.4g}; from {c['v_window_start']:g} s "
+                f"max |v| double {c['max_abs_v_double']:.4g} V, float {c['max_abs_v_float']:.4g} V, RMS |v_f - v_d| "
+                f"{c['rms_v_difference']:.4g} V")
+    if name == "sil_sample_period" and "rows" in c:
+        enc = "; ".join(f"2^{e['bits']} counts: " + (f"{e['largest_Ts']:.3g} s" if e["largest_Ts"] else
+                                                      f"none (RMS e >= {min(r['rms_error_after_5s'] for r in e['rows']):.3g} rad)")
+                        for e in c["encoders"])
+        noise = ", ".join(f"{n['noise']:g} rad: {'met' if n['targets_met'] else 'missed'}" for n in c["noise"])
+        largest = f"{c['largest_Ts']:.3g} s" if c["largest_Ts"] else "none"
+        return f"largest Ts meeting the targets: exact y {largest}; {enc}; noise at Ts = 2.5e-4 s: {noise}"
+    return ""
+
+
 def cmd_validate_c(args) -> int:
     from .validate_c import validate
     result = validate(Path(args.src))
     if args.json:
         print(to_json(result))
     else:
-        print(f"tier 1 (real/int sizes): {result['tier1']}")
-        for name, r in result["tier2"]["functions"].items():
-            print(f"tier 2 {name}: bit-identical {r['bit_identical']}, max rel error {r['max_rel_error']:.3g} "
-                  f"({r['n_points']} points)")
-        for r in result["tier3"]:
-            rows = ", ".join(f"dt={row['dt']:g}: {row['max_abs_error']:.3g}" for row in r["table"])
-            print(f"tier 3 {r['preset']} over [0, {r['t_end']:.3g}] s, max |y_C - y_cvodes|: {rows} "
-                  f"({'passed' if r['passed'] else 'FAILED'}; reference {r['reference']})")
-        t4 = result["tier4"]
-        rows = ", ".join(f"dt={row['dt']:g}: {row['max_abs_error']:.3g}" for row in t4["table"])
-        print(f"tier 4 controller step around the compiled plant vs the closed-loop rollout, {t4['preset']} over "
-              f"[0, {t4['t_end']:g}] s, max |dy|: {rows} ({'passed' if t4['passed'] else 'FAILED'})")
+        for c in result["checks"]:
+            line = _check_line(c)
+            print(f"{_verdict(c['passed'])} {c['check']}: {line}" if line else f"{_verdict(c['passed'])} {c['check']}")
+            if c["passed"] is not True and c["reason"]:
+                print(f"     {c['reason']}")
+        print(f"validate-c: {result['n_passed']} passed, {result['n_failed']} failed, "
+              f"{result['n_not_applicable']} not applicable: {'PASSED' if result['passed'] else 'FAILED'}")
     return 0 if result["passed"] else 1
 
 
@@ -269,7 +298,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="only this build (repeatable; default both): double = flexarm.c, float = flexarm_f.c")
     p.add_argument("--check", action="store_true", help="exit 1 naming the stale files if DIR differs")
     p.set_defaults(func=cmd_codegen)
-    p = sub.add_parser("validate-c", help="compile the generated C and prove it equal to the Python side")
+    p = sub.add_parser("validate-c", help="compile the generated C and check it against the Python side "
+                       "(exit 0 when every applicable check passes, 1 otherwise)")
     p.add_argument("--src", default="generated", metavar="DIR")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_validate_c)

@@ -1,5 +1,7 @@
-"""Generated C: reproducible, compiles clean, equal to the CasADi VM, and to cvodes."""
+"""Generated C: reproducible, compiles clean, equal to the CasADi VM and to cvodes; the float
+build, the plain controller API and its SIL run; validate-c as a gate."""
 
+import ctypes
 import json
 import math
 import re
@@ -7,23 +9,28 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 
 import flexarm_sym as fa
+from flexarm_sym import c_build
 from flexarm_sym.closed_loop import SIGNAL_NAMES, SLICES, state_names
-from flexarm_sym.codegen import (CFLAGS, FLOAT_EXP_LIMIT, P_FLAGS, check, compile_shared, exported_functions, generate,
-                                 guard_exp_of_squares, params_files)
-from flexarm_sym.validate_c import _random_inputs, tier1_sizes, tier2_functions, tier3_rollout, tier4_controller
+from flexarm_sym.codegen import (CFLAGS, FLOAT_EXP_LIMIT, N_PLANT, P_FLAGS, check, exported_functions,
+                                 generate, guard_exp_of_squares, params_files)
+from flexarm_sym.validate_c import (DEPLOYED_PRESET, TIER3_TOLERANCE, TIER4_ORDER, _random_inputs, tier3_rollout,
+                                    tier4_controller, validate)
 
 ROOT = Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "generated"
 needs_gcc = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
+# the Makefile's sanitizer flags without -g (which triples the compile time of flexarm.c)
+SANITIZE = ["-O1", "-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
 
 
 def test_generated_folder_is_up_to_date():
-    """CI's staleness guard: regenerating gives the committed bytes."""
-    assert check(ROOT / "generated") == []
+    """CI's staleness guard: regenerating gives the committed bytes (both builds, shared files)."""
+    assert check(GENERATED) == []
 
 
 def test_generation_is_deterministic(tmp_path):
@@ -60,6 +67,14 @@ def test_params_files_come_from_the_presets():
         np.testing.assert_array_equal(values, fa.parameter_vector(fa.preset(name)))
 
 
+def test_codegen_check_cli_names_stale_files(tmp_path, capsys):
+    from flexarm_sym.cli import main
+    generate(tmp_path)
+    (tmp_path / "flexarm.h").write_text("stale")
+    assert main(["codegen", "--out", str(tmp_path), "--check"]) == 1
+    assert "flexarm.h" in capsys.readouterr().err
+
+
 def _macros(path: Path) -> dict[str, str]:
     return dict(re.findall(r"^#define (\w+) (.+)$", path.read_text(), re.M))
 
@@ -80,130 +95,194 @@ def test_constants_header_matches_the_model():
     assert m["FLEXARM_PRESET_NAMES"] == ", ".join(f'"{n}"' for n in fa.settings.PRESETS)
 
 
-@pytest.fixture(scope="module")
-def library(tmp_path_factory):
-    if shutil.which("gcc") is None:
-        pytest.skip("gcc is not installed")
-    return compile_shared(ROOT / "generated", tmp_path_factory.mktemp("build"))
-
-
 @needs_gcc
 @pytest.mark.parametrize("source", ["flexarm.c", "flexarm_f.c"])
-@pytest.mark.parametrize("opt", ["-O2", "-O3"])
-def test_compiles_with_warnings_as_errors(opt, source, tmp_path):
-    flags = [f if f != "-O2" else opt for f in CFLAGS]
+def test_generated_code_compiles_at_O3_with_warnings_as_errors(source, tmp_path):
+    """(-O2 is what validate-c compiles with, below.)"""
+    flags = [f if f != "-O2" else "-O3" for f in CFLAGS]
     proc = subprocess.run(["gcc", *flags, "-c", str(GENERATED / source), "-o", str(tmp_path / "f.o")],
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
 
 
-def test_tier1_sizes(library):
-    assert tier1_sizes(library)["passed"]
+HAND_WRITTEN_C = ["flexarm_controller.c", "flexarm_f_controller.c", "flexarm_sil.c", "test_controller.c",
+                  "main.c", "test_flexarm.c"]
 
 
-def test_tier2_every_function_is_bit_identical_to_the_vm(library):
-    report = tier2_functions(library, n_points=1000)
-    for name, r in report["functions"].items():
-        assert r["bit_identical"], (name, r)
+@needs_gcc
+def test_hand_written_c_compiles_with_warnings_as_errors(tmp_path):
+    objs = c_build.compile_objects(GENERATED, tmp_path, HAND_WRITTEN_C)
+    objs += c_build.compile_objects(GENERATED, tmp_path / "no_float", ["flexarm_sil.c"],
+                                    extra=("-DFLEXARM_SIL_NO_FLOAT",))
+    assert all(o.exists() for o in objs)
 
 
-def test_tier3_rollout_matches_cvodes(library):
-    r = tier3_rollout(library, "designed", t_end=20.0)
-    assert r["max_abs_error"] <= 1e-6, r
+# --------------------------------------------------------------------------- validate-c
+
+@pytest.fixture(scope="module")
+def validated(tmp_path_factory):
+    """One validate-c run on the committed code; its build folder serves the tests below."""
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc is not installed")
+    build = tmp_path_factory.mktemp("build")
+    result = validate(GENERATED, build=build)
+    return {"result": result, "build": build, "checks": {c["check"]: c for c in result["checks"]},
+            "lib": build / "libflexarm.so", "sil": build / "flexarm_sil"}
 
 
-def test_codegen_check_cli_names_stale_files(tmp_path, capsys):
+def test_validate_c_passes_on_the_committed_code(validated):
+    r = validated["result"]
+    assert r["passed"] and r["n_failed"] == 0, [c for c in r["checks"] if c["passed"] is False]
+    na = [c["check"] for c in r["checks"] if c["passed"] is None]
+    assert na == ["tier3_rollout[paper]"]
+    reason = validated["checks"]["tier3_rollout[paper]"]["reason"]
+    # the reason is computed: zeta'(0) of the paper's loop and the compiled first steps
+    assert "zeta'(0) = 4.98e+12" in reason and "finite at dt = none" in reason
+
+
+def test_validate_c_exit_status_and_report(validated, monkeypatch, capsys):
+    from flexarm_sym import cli, validate_c
+    result = validated["result"]
+    monkeypatch.setattr(validate_c, "validate", lambda src: result)
+    assert cli.main(["validate-c"]) == 0
+    out = capsys.readouterr().out
+    assert "N/A  tier3_rollout[paper]" in out and "PASSED" in out and "FAIL " not in out
+    broken = json.loads(json.dumps(result))
+    broken["checks"][-1]["passed"], broken["passed"] = False, False
+    monkeypatch.setattr(validate_c, "validate", lambda src: broken)
+    assert cli.main(["validate-c", "--json"]) == 1
+    assert json.loads(capsys.readouterr().out)["passed"] is False
+
+
+def test_tier1_and_tier2_on_the_committed_code(validated):
+    c = validated["checks"]
+    assert c["tier1_sizes"]["casadi_real_size"] == 8 and c["tier1_sizes"]["casadi_int_size"] == 8
+    functions = c["tier2_functions"]["functions"]
+    assert set(functions) == {f.name() for f in exported_functions()}
+    assert all(r["bit_identical"] for r in functions.values()), functions
+
+
+def test_tier3_rollout_matches_cvodes(validated):
+    designed, consistent = validated["checks"]["tier3_rollout[designed]"], validated["checks"]["tier3_rollout[consistent]"]
+    assert designed["passed"] and consistent["passed"]
+    # measured 5e-9 rad: well inside the gate's 2e-4, so a loss of RK4 accuracy shows here
+    assert designed["max_abs_error"] <= 1e-6, designed["table"]
+    assert consistent["max_abs_error"] <= TIER3_TOLERANCE
+
+
+def test_tier3_fails_when_the_smallest_step_cannot_follow_the_loop(validated):
+    """RK4 at 5e-4 s on the consistent preset is 0.07 rad off cvodes within 2 s: the check says so."""
+    r = tier3_rollout(validated["lib"], "consistent", t_end=2.0, dts=(5e-4,))
+    assert r["passed"] is False and r["max_abs_error"] > TIER3_TOLERANCE
+
+
+def test_tier4_sampled_controller_is_first_order(validated):
+    r = validated["checks"]["tier4_controller"]
+    lo, hi = TIER4_ORDER
+    errs = [row["max_abs_error"] for row in r["table"]]
+    assert r["passed"] and lo <= r["order"] <= hi and len(errs) >= 3, r
+    assert errs == sorted(errs, reverse=True)
+
+
+def test_tier4_fails_on_a_second_order_loop(validated, tmp_path):
+    """Without the voltage limit the designed loop's sampling error is second order in dt
+    (measured: 6.6e-3, 1.6e-3, 4.1e-4 rad at 1e-3, 5e-4, 2.5e-4 s): outside [0.7, 1.3]."""
+    r = tier4_controller(validated["lib"], validated["sil"], tmp_path, t_end=2.0, dts=(1e-3, 5e-4, 2.5e-4),
+                         overrides={"controller.v_max": math.inf})
+    assert r["passed"] is False and r["order"] > TIER4_ORDER[1], r
+
+
+def test_plain_api_around_the_plant_equals_the_generated_functions_called_from_python(validated, tmp_path):
+    """The SIL program (flexarm_ctrl_* around flexarm_plant_step, plant step = Ts) against the
+    generated controller and plant steps called one by one through casadi.external."""
+    lib, dt, n = validated["lib"], 5e-4, 400
+    p = fa.parameter_vector(fa.preset(DEPLOYED_PRESET))
+    ctrl, plant = ca.external("flexarm_controller_step", str(lib)), ca.external("flexarm_plant_step", str(lib))
+    ref = ca.external("flexarm_reference", str(lib))
+    X0 = np.asarray(ca.external("flexarm_initial_state", str(lib))(p)).ravel()
+    x, xc, ys = X0[:N_PLANT].copy(), X0[N_PLANT:].copy(), []
+    for k in range(n):
+        ys.append(x[0])
+        yr, yrd = (float(v) for v in ref(k * dt, p))
+        v, xc_next = ctrl(k * dt, x[0], yr, yrd, xc, p, dt)
+        x, xc = np.asarray(plant(k * dt, x, v, p, dt)).ravel(), np.asarray(xc_next).ravel()
+    params = c_build.write_params(tmp_path / "p.txt", p)
+    c_build.run_sil(validated["sil"], params, n * dt, dt, plant_dt=dt, trace=tmp_path / "t.csv")
+    np.testing.assert_array_equal(c_build.read_trace(tmp_path / "t.csv")["y"], ys)
+
+
+def test_float_build_follows_the_double_build(validated):
+    r = validated["checks"]["float_vs_double"]
+    assert r["passed"] and r["rms_relative_difference"] <= 0.1, r
+    assert r["double"]["targets_met"] and r["float"]["targets_met"]
+
+
+def test_sil_largest_sample_period(validated):
+    r = validated["checks"]["sil_sample_period"]
+    assert r["passed"] and r["largest_Ts"] is not None
+    met = [row["Ts"] for row in r["rows"] if row["targets_met"]]
+    missed = [row["Ts"] for row in r["rows"] if not row["targets_met"]]
+    assert max(met) == r["largest_Ts"] and min(missed) > r["largest_Ts"]
+    # five bisections of the bracket (1e-3, 2e-3) s: within 2e-3 / 32 of the first miss
+    assert min(missed) - r["largest_Ts"] <= 1e-3 / 2 ** 5 + 1e-12
+    # the design finding the README states: a 16-bit encoder misses the targets at every Ts
+    enc = {e["bits"]: e for e in r["encoders"]}
+    assert enc[16]["largest_Ts"] is None and enc[20]["largest_Ts"] is not None
+
+
+def test_sil_at_a_short_sample_period_reproduces_the_continuous_loop(validated, tmp_path):
+    """Independent of the C: cvodes on the Python model. The sampled loop's statistics differ
+    by O(Ts^2) (measured 0.5 % at 1.25e-4 s, 0.12 % at 6.25e-5 s); ask for 0.5 %."""
+    from flexarm_sym.summary import summarise
+    s = summarise(fa.simulate(fa.preset(DEPLOYED_PRESET)))
+    params = c_build.write_params(tmp_path / "p.txt", fa.parameter_vector(fa.preset(DEPLOYED_PRESET)))
+    out = c_build.run_sil(validated["sil"], params, 20.0, 6.25e-5)
+    assert out["rms_error_after_5s"] == pytest.approx(s["rms_error_after_5s"], rel=5e-3)
+    assert out["max_abs_error_after_5s"] == pytest.approx(s["max_abs_error_after_5s"], rel=5e-3)
+
+
+def _copy_generated(dst: Path) -> Path:
+    shutil.copytree(GENERATED, dst)
+    return dst
+
+
+def test_validate_c_exits_1_on_a_changed_constant(tmp_path, capsys):
+    """pi in the controller step's Nussbaum gain, one ulp up: tier 2 names the function."""
     from flexarm_sym.cli import main
-    generate(tmp_path)
-    (tmp_path / "flexarm.h").write_text("stale")
-    assert main(["codegen", "--out", str(tmp_path), "--check"]) == 1
-    assert "flexarm.h" in capsys.readouterr().err
+    src = _copy_generated(tmp_path / "src")
+    text = (src / "flexarm.c").read_text()
+    start = text.index("/* flexarm_controller_step:")
+    old = "=3.1415926535897931e+00;"
+    at = text.index(old, start)
+    (src / "flexarm.c").write_text(text[:at] + "=3.1415926535897936e+00;" + text[at + len(old):])
+    assert main(["validate-c", "--src", str(src), "--json"]) == 1
+    result = json.loads(capsys.readouterr().out)
+    checks = {c["check"]: c for c in result["checks"]}
+    assert checks["tier1_sizes"]["passed"] and checks["tier2_functions"]["passed"] is False
+    assert not checks["tier2_functions"]["functions"]["flexarm_controller_step"]["bit_identical"]
+    assert checks["tier2_functions"]["functions"]["flexarm_closed_loop"]["bit_identical"]
+    assert "not run: tier2_functions failed" in checks["tier4_controller"]["reason"]
 
 
-def _build_example(tmp_path, extra_flags=()):
-    for name in ("flexarm.c", "flexarm.h", "flexarm_constants.h", "main.c", "Makefile", "params_paper.txt",
-                 "params_designed.txt"):
-        shutil.copy(ROOT / "generated" / name, tmp_path / name)
-    exe = tmp_path / "flexarm_main"
-    subprocess.run(["gcc", *CFLAGS, *extra_flags, str(tmp_path / "main.c"), str(tmp_path / "flexarm.c"), "-lm",
-                    "-o", str(exe)], check=True, capture_output=True)
-    return exe
+def test_validate_c_exits_1_on_a_float_library_loaded_as_double(tmp_path, capsys):
+    from flexarm_sym.cli import main
+    src = _copy_generated(tmp_path / "src")
+    (src / "flexarm.c").write_text((GENERATED / "flexarm_f.c").read_text().replace("flexarm_f_", "flexarm_"))
+    assert main(["validate-c", "--src", str(src), "--json"]) == 1
+    checks = {c["check"]: c for c in json.loads(capsys.readouterr().out)["checks"]}
+    assert checks["tier1_sizes"]["passed"] is False and checks["tier1_sizes"]["casadi_real_size"] == 4
+    assert all(c["passed"] is None for name, c in checks.items() if name != "tier1_sizes")
 
 
-def _make_copy(tmp_path):
-    for name in GENERATED.iterdir():
-        if name.is_file():
-            shutil.copy(name, tmp_path / name.name)
-    return tmp_path
+def test_validate_c_without_gcc_is_one_line_and_status_2(tmp_path, monkeypatch, capsys):
+    from flexarm_sym.cli import main
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    assert main(["validate-c", "--src", str(GENERATED)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no C compiler 'gcc'" in err[0]
 
 
-@pytest.mark.skipif(shutil.which("make") is None or shutil.which("gcc") is None, reason="make/gcc missing")
-def test_make_test_runs_the_example_the_api_test_and_the_sil(tmp_path):
-    work = _make_copy(tmp_path)
-    proc = subprocess.run(["make", "-s", "-j2", "test"], cwd=work, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    assert (work / "libflexarm.a").exists() and (work / "libflexarm_f.a").exists()
-    last = (work / "designed.csv").read_text().strip().splitlines()[-1].split(",")
-    assert float(last[0]) == pytest.approx(20.0) and abs(float(last[1]) - float(last[2])) < 0.05
-    assert re.search(r"^(\d+) checks passed, 0 failed, 0 heap calls$", proc.stdout, re.M)
-    sil = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
-    assert [s["counts"] for s in sil] == [0, 2 ** 20] and all(s["targets_met"] for s in sil)
-
-
-@pytest.mark.skipif(shutil.which("valgrind") is None or shutil.which("gcc") is None, reason="valgrind/gcc missing")
-def test_example_is_clean_under_valgrind(tmp_path):
-    exe = _build_example(tmp_path)
-    proc = subprocess.run(["valgrind", "--error-exitcode=99", "--leak-check=full", str(exe),
-                           str(tmp_path / "params_designed.txt"), "0.01", "2.5e-4"],
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    assert "ERROR SUMMARY: 0 errors" in proc.stderr
-
-
-@needs_gcc
-def test_example_survives_extreme_inputs_under_sanitizers(tmp_path):
-    exe = _build_example(tmp_path, ["-fsanitize=address,undefined", "-fno-sanitize-recover=undefined", "-g"])
-    base = (tmp_path / "params_designed.txt").read_text().split()
-    for i, bad in enumerate(["nan", "inf", "-inf", "1e300", "-1e300", "0"]):
-        values = list(base)
-        for j in range(i, len(values), 7):
-            values[j] = bad
-        path = tmp_path / f"p{i}.txt"
-        path.write_text("\n".join(values) + "\n")
-        proc = subprocess.run([str(exe), str(path), "0.002", "2.5e-4"], capture_output=True, text=True, timeout=120)
-        assert proc.returncode in (0, 3), (bad, proc.returncode, proc.stderr[-1500:])
-        assert "runtime error" not in proc.stderr and "AddressSanitizer" not in proc.stderr
-
-
-def test_tier4_controller_step_closed_around_the_plant(library):
-    """Sampled controller (y and y_r held over a step) vs the closed-loop rollout: O(dt) agreement."""
-    r = tier4_controller(library, t_end=2.0, dts=(1e-3, 2.5e-4), overrides={"controller.v_max": math.inf})
-    errs = [row["max_abs_error"] for row in r["table"]]
-    # a sample-and-hold controller converges at first order: dt / 4 should cut the error ~4x; ask for 2x
-    assert errs[1] < errs[0] / 2 and errs[1] < 1e-4, r
-
-
-def test_tier4_with_the_voltage_limit_active(library):
-    """The designed preset clips v at 10 kV until ~1.3 s: the order drops, the error still shrinks."""
-    r = tier4_controller(library, t_end=2.0, dts=(1e-3, 2.5e-4))
-    errs = [row["max_abs_error"] for row in r["table"]]
-    # measured 7.7e-4 and 4.7e-4 rad: 1e-3 rad is 5 % of the 0.02-rad tracking target
-    assert r["passed"] and errs[1] < errs[0] and errs[1] < 1e-3, r
-
-
-@needs_gcc
-def test_step_functions_survive_extreme_states_under_sanitizers(tmp_path):
-    """NaN, +-inf, +-1e300 and 0 in X, xc and p through every step function: no sanitizer report."""
-    for name in ("flexarm.c", "flexarm.h", "flexarm_constants.h", "test_flexarm.c", "params_paper.txt"):
-        shutil.copy(ROOT / "generated" / name, tmp_path / name)
-    exe = tmp_path / "test_flexarm"
-    subprocess.run(["gcc", *CFLAGS, "-fsanitize=address,undefined", "-fno-sanitize-recover=undefined", "-g",
-                    str(tmp_path / "test_flexarm.c"), str(tmp_path / "flexarm.c"), "-lm", "-o", str(exe)],
-                   check=True, capture_output=True)
-    proc = subprocess.run([str(exe), str(tmp_path / "params_paper.txt")], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-1500:]
-    assert proc.stdout.strip() == "126 calls" and "runtime error" not in proc.stderr
-
+# --------------------------------------------------------------------------- float build and its guard
 
 def test_guard_replays_the_graph_exactly_and_clamps_only_exp_of_squares(rng):
     for fn in exported_functions():
@@ -226,6 +305,47 @@ def test_guard_replays_the_graph_exactly_and_clamps_only_exp_of_squares(rng):
         assert float(signals(0, X, p)[i_n]) == pytest.approx(exact, rel=1e-12)
         assert float(guarded(0, X, p)[i_n]) == pytest.approx(clamped, rel=1e-12)
 
+
+def _call(lib: ctypes.CDLL, name: str, args: list, real: type) -> list[np.ndarray]:
+    """Call a generated function (CasADi's arg/res/iw/w convention) of a library of ``real``."""
+    sizes = [ctypes.c_longlong() for _ in range(4)]
+    getattr(lib, name + "_work")(*map(ctypes.byref, sizes))
+    n_arg, n_res, n_iw, n_w = (max(1, s.value) for s in sizes)
+    sparsity = getattr(lib, name + "_sparsity_out")
+    sparsity.restype = ctypes.POINTER(ctypes.c_longlong)
+    ins = [np.ascontiguousarray(np.atleast_1d(a), dtype=real) for a in args]
+    outs = []
+    for i in range(getattr(lib, name + "_n_out")()):
+        sp = sparsity(i)
+        outs.append(np.zeros(sp[0] * sp[1], dtype=real))
+    arg = (ctypes.c_void_p * n_arg)(*[a.ctypes.data for a in ins])
+    res = (ctypes.c_void_p * n_res)(*[o.ctypes.data for o in outs])
+    iw, w = np.zeros(n_iw, dtype=np.int64), np.zeros(n_w, dtype=real)
+    assert getattr(lib, name)(arg, res, iw.ctypes.data_as(ctypes.c_void_p), w.ctypes.data_as(ctypes.c_void_p), 0) == 0
+    return outs
+
+
+def test_float_guard_keeps_exp_of_zeta_squared_finite_at_the_boundary(validated):
+    """The compiled float build's N(zeta) at, below and above |zeta| = sqrt(88)."""
+    lib = ctypes.CDLL(str(c_build.link([validated["build"] / "flexarm_f.o"], validated["build"] / "libflexarm_f.so",
+                                       shared=True)))
+    assert lib.flexarm_f_casadi_real_size() == 4
+    p = fa.parameter_vector(fa.preset("designed"))
+    bound = math.sqrt(FLOAT_EXP_LIMIT)
+    i_n = SIGNAL_NAMES.index("N")
+    for zeta in (bound * (1 - 1e-4), bound, bound * (1 + 1e-4), 10.0, 26.6, 1e3, -bound * (1 + 1e-4)):
+        X = np.zeros(42)
+        X[SLICES["zeta"].start] = zeta
+        z = float(np.float32(zeta))
+        n = float(_call(lib, "flexarm_f_signals", [0.0, X, p], np.float32)[i_n][0])
+        expected = math.exp(min(z * z, FLOAT_EXP_LIMIT)) * math.cos(math.pi * z / 2)
+        assert math.isfinite(n)
+        # float rounding of zeta^2 ~ 88 (6e-8 relative) moves exp by ~5e-6; cos near a zero more
+        assert n == pytest.approx(expected, rel=1e-4), zeta
+    assert math.exp(89.0) > float(np.finfo(np.float32).max)      # what the guard prevents: exp(89) overflows a float
+
+
+# --------------------------------------------------------------------------- what the controller knows
 
 def _deps(manifest: str) -> dict[str, list[str]]:
     m = json.loads((GENERATED / manifest).read_text())
@@ -267,3 +387,121 @@ def test_p_dependencies_agree_with_perturbing_p(rng):
                 assert not changed, (fn.name(), name)
             elif name not in P_FLAGS and fn.name() != "flexarm_reference":
                 assert changed, (fn.name(), name)
+
+
+# --------------------------------------------------------------------------- C programs
+
+
+def _make_copy(tmp_path):
+    for name in GENERATED.iterdir():
+        if name.is_file():
+            shutil.copy(name, tmp_path / name.name)
+    return tmp_path
+
+
+@pytest.mark.skipif(shutil.which("make") is None or shutil.which("gcc") is None, reason="make/gcc missing")
+def test_make_test_runs_the_example_the_api_test_and_the_sil(tmp_path):
+    work = _make_copy(tmp_path)
+    proc = subprocess.run(["make", "-s", "-j2", "test"], cwd=work, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert (work / "libflexarm.a").exists() and (work / "libflexarm_f.a").exists()
+    last = (work / "designed.csv").read_text().strip().splitlines()[-1].split(",")
+    assert float(last[0]) == pytest.approx(20.0) and abs(float(last[1]) - float(last[2])) < 0.05
+    assert re.search(r"^(\d+) checks passed, 0 failed, 0 heap calls$", proc.stdout, re.M)
+    sil = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
+    assert [s["counts"] for s in sil] == [0, 2 ** 20] and all(s["targets_met"] for s in sil)
+
+
+@pytest.fixture(scope="module")
+def sanitized(tmp_path_factory):
+    """Both generated builds compiled once with ASan + UBSan, for the C tests below."""
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc is not installed")
+    build = tmp_path_factory.mktemp("sanitized")
+    c_build.compile_objects(GENERATED, build, ["flexarm.c", "flexarm_f.c"], extra=SANITIZE)
+    return build
+
+
+def _sanitized_exe(sanitized: Path, sources: list[str], objects: list[str], name: str) -> Path:
+    objs = c_build.compile_objects(GENERATED, sanitized / name, sources, extra=SANITIZE)
+    return c_build.link([*objs, *(sanitized / o for o in objects)], sanitized / name / name, extra=SANITIZE)
+
+
+def _clean(proc) -> bool:
+    return "runtime error" not in proc.stderr and "AddressSanitizer" not in proc.stderr
+
+
+@needs_gcc
+def test_step_functions_survive_extreme_states_under_sanitizers(sanitized):
+    """NaN, +-inf, +-1e300 and 0 in X, xc and p through every step function: no sanitizer report."""
+    exe = _sanitized_exe(sanitized, ["test_flexarm.c"], ["flexarm.o"], "extreme")
+    proc = subprocess.run([str(exe), str(GENERATED / "params_paper.txt")], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0 and _clean(proc), proc.stderr[-1500:]
+    assert proc.stdout.strip() == "126 calls"
+
+
+@needs_gcc
+def test_example_survives_extreme_parameters_under_sanitizers(sanitized, tmp_path):
+    exe = _sanitized_exe(sanitized, ["main.c"], ["flexarm.o"], "example")
+    base = (GENERATED / "params_designed.txt").read_text().split()
+    for i, bad in enumerate(["nan", "inf", "-inf", "1e300", "-1e300", "0"]):
+        values = list(base)
+        for j in range(i, len(values), 7):
+            values[j] = bad
+        path = tmp_path / f"p{i}.txt"
+        path.write_text("\n".join(values) + "\n")
+        proc = subprocess.run([str(exe), str(path), "0.002", "2.5e-4"], capture_output=True, text=True, timeout=120)
+        assert proc.returncode in (0, 3) and _clean(proc), (bad, proc.returncode, proc.stderr[-1500:])
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None or shutil.which("gcc") is None, reason="valgrind/gcc missing")
+def test_example_is_clean_under_valgrind(validated):
+    build = validated["build"]
+    obj = c_build.compile_objects(GENERATED, build / "example", ["main.c"])
+    exe = c_build.link([*obj, build / "flexarm.o"], build / "example" / "flexarm_main")
+    proc = subprocess.run(["valgrind", "--error-exitcode=99", "--leak-check=full", str(exe),
+                           str(GENERATED / "params_designed.txt"), "0.01", "2.5e-4"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "ERROR SUMMARY: 0 errors" in proc.stderr
+
+
+def _api_test(validated, tmp_path, edits=()) -> subprocess.CompletedProcess:
+    """test_controller.c against the plain API, with flexarm_controller_impl.h edited by ``edits``."""
+    src = _make_copy(tmp_path)
+    impl = src / "flexarm_controller_impl.h"
+    for old, new in edits:
+        assert old in impl.read_text()
+        impl.write_text(impl.read_text().replace(old, new))
+    build = validated["build"]
+    objs = c_build.compile_objects(src, tmp_path / "b", ["test_controller.c", "flexarm_controller.c",
+                                                         "flexarm_f_controller.c"])
+    exe = c_build.link([*objs, build / "flexarm.o", build / "flexarm_f.o"], tmp_path / "test_controller",
+                       extra=["-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc,--wrap=free"])
+    return subprocess.run([str(exe), str(src / "params_designed.txt")], capture_output=True, text=True, timeout=300)
+
+
+def test_plain_api_c_test(validated, tmp_path):
+    proc = _api_test(validated, tmp_path)
+    assert proc.returncode == 0 and re.match(r"\d+ checks passed, 0 failed, 0 heap calls", proc.stdout), proc.stderr
+
+
+@pytest.mark.parametrize("edits, message", [
+    ([("#include <string.h>", "#include <string.h>\n#include <stdlib.h>"), ("  ctx->k += 1;", "  ctx->k += 1;\n  { void* volatile q = malloc(1); free(q); }")],
+     "no heap call"),
+    ([("  for (i = 0; i < FLEXARM_N_CONTROLLER; ++i) ctx->xc[i] = ctx->xc_next[i];\n", "")], "bit for bit"),
+    ([("  ctx->k += 1;", "")], "t advances"),
+])
+def test_plain_api_c_test_fails_on_a_broken_api(validated, tmp_path, edits, message):
+    proc = _api_test(validated, tmp_path, edits)
+    assert proc.returncode == 1 and message in proc.stderr, (proc.stdout, proc.stderr)
+
+
+def test_no_writable_global_state_in_the_libraries(validated):
+    """No .data or .bss symbol in the generated builds or the plain API (two contexts share nothing)."""
+    build = validated["build"]
+    for obj in ("flexarm.o", "flexarm_f.o", "flexarm_controller.o", "flexarm_f_controller.o"):
+        out = subprocess.run(["nm", str(build / obj)], capture_output=True, text=True, check=True).stdout
+        writable = [line for line in out.splitlines()
+                    if len(line.split()) >= 2 and line.split()[-2] in {"D", "d", "B", "b", "C", "G", "g", "S", "s"}]
+        assert writable == [], (obj, writable)
