@@ -3,6 +3,8 @@
 CC ?= gcc
 CFLAGS ?= -std=c99 -O2 -Wall -Wextra -pedantic -Werror -Wno-unused-parameter -ffp-contract=off
 SANITIZE = -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all
+FUZZ_CASES = 100000
+FUZZ_SEED = 1
 
 all: libflexarm.a libflexarm_f.a flexarm_main flexarm_sil
 
@@ -51,8 +53,13 @@ sanitize: test_flexarm.c flexarm.c flexarm.h
 	$(CC) $(CFLAGS) $(SANITIZE) test_flexarm.c flexarm.c -lm -o test_flexarm
 	./test_flexarm params_paper.txt
 
+# FUZZ_CASES random and extreme inputs through the step functions under ASan + UBSan.
+fuzz: fuzz_flexarm.c flexarm.c flexarm_f.c flexarm.h flexarm_constants.h
+	$(CC) $(CFLAGS) $(SANITIZE) fuzz_flexarm.c flexarm.c flexarm_f.c -lm -o fuzz_flexarm
+	./fuzz_flexarm params_designed.txt $(FUZZ_CASES) $(FUZZ_SEED)
+
 clean:
-	rm -f *.o libflexarm.a libflexarm_f.a flexarm_main flexarm_sil test_controller test_flexarm \
+	rm -f *.o libflexarm.a libflexarm_f.a flexarm_main flexarm_sil test_controller test_flexarm fuzz_flexarm \
 	  designed.csv paper.csv
 
-.PHONY: all test sanitize clean
+.PHONY: all test sanitize fuzz clean

@@ -41,7 +41,9 @@
  * Documented input ranges (FLEXARM_RANGE_* of flexarm_constants.h): with p the designed preset's,
  * every entry but the switches FLEXARM_P_FLAGS scaled by a factor in [0.5, 2], |xc_i| <= 10
  * (|zeta| <= 2), |y|, |y_r| <= 6.3 rad, |y_r_dot| <= 10 rad/s and Ts in [1e-5, 1e-3] s, every
- * output of the double build is finite.
+ * output of the double build is finite (`make fuzz`, 1e5 cases, seed 1: 0 non-finite in 59931
+ * in-range cases). The float build overflows on a few (7 of 30047: FLT_MAX = 3.4e38, which the
+ * next zeta passes).
  * Outside the ranges the code still runs without undefined behaviour, but outputs may be inf
  * or NaN (then status becomes FLEXARM_CTRL_ENONFINITE).
  */

@@ -16,7 +16,7 @@ import pytest
 import flexarm_sym as fa
 from flexarm_sym import c_build
 from flexarm_sym.closed_loop import SIGNAL_NAMES, SLICES, state_names
-from flexarm_sym.codegen import (CFLAGS, FLOAT_EXP_LIMIT, N_PLANT, P_FLAGS, check, exported_functions,
+from flexarm_sym.codegen import (CFLAGS, FLOAT_EXP_LIMIT, INPUT_RANGES, N_PLANT, P_FLAGS, check, exported_functions,
                                  generate, guard_exp_of_squares, params_files)
 from flexarm_sym.validate_c import (DEPLOYED_PRESET, TIER3_TOLERANCE, TIER4_ORDER, _random_inputs, tier3_rollout,
                                     tier4_controller, validate)
@@ -106,7 +106,7 @@ def test_generated_code_compiles_at_O3_with_warnings_as_errors(source, tmp_path)
 
 
 HAND_WRITTEN_C = ["flexarm_controller.c", "flexarm_f_controller.c", "flexarm_sil.c", "test_controller.c",
-                  "main.c", "test_flexarm.c"]
+                  "fuzz_flexarm.c", "main.c", "test_flexarm.c"]
 
 
 @needs_gcc
@@ -391,6 +391,18 @@ def test_p_dependencies_agree_with_perturbing_p(rng):
 
 # --------------------------------------------------------------------------- C programs
 
+def test_designed_run_stays_inside_the_documented_ranges():
+    r = fa.simulate(fa.preset("designed"))
+    X, s = r.X, r.signals
+    zi = SLICES["zeta"].start
+    xc = np.delete(X[:, N_PLANT:], zi - N_PLANT, axis=1)
+    assert np.abs(xc).max() <= INPUT_RANGES["state"] / 2                  # measured 3.5
+    assert np.abs(X[:, zi]).max() <= INPUT_RANGES["zeta"]
+    assert np.abs(X[:, 1:4]).max() <= INPUT_RANGES["state"] and np.abs(X[:, 4]).max() <= INPUT_RANGES["current"]
+    assert max(np.abs(X[:, 0]).max(), np.abs(s["y_r"]).max()) <= INPUT_RANGES["y"]
+    assert np.abs(s["y_r_dot"]).max() <= INPUT_RANGES["y_r_dot"]
+    assert INPUT_RANGES["dt_min"] <= 2.5e-4 <= INPUT_RANGES["dt_max"]
+
 
 def _make_copy(tmp_path):
     for name in GENERATED.iterdir():
@@ -429,6 +441,30 @@ def _sanitized_exe(sanitized: Path, sources: list[str], objects: list[str], name
 
 def _clean(proc) -> bool:
     return "runtime error" not in proc.stderr and "AddressSanitizer" not in proc.stderr
+
+
+@needs_gcc
+def test_fuzz_controller_and_rk4_step_under_sanitizers(sanitized):
+    """1e5 seeded random and extreme inputs: no crash, no sanitizer report, every output of an
+    in-range case finite (the README's figures)."""
+    exe = _sanitized_exe(sanitized, ["fuzz_flexarm.c"], ["flexarm.o", "flexarm_f.o"], "fuzz")
+    proc = subprocess.run([str(exe), str(GENERATED / "params_designed.txt"), "100000", "1"], capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0 and _clean(proc), proc.stderr[-2000:]
+    r = json.loads(proc.stdout)
+    for fn in ("controller_step", "rk4_step"):
+        assert r[fn]["nonfinite_in_range"] == 0 and r[fn]["in_range"] > 29000 and r[fn]["extreme"] > 19000
+    assert r["controller_step"]["nonfinite_extreme"] > 0        # the extreme cases do reach non-finite outputs
+
+
+@needs_gcc
+def test_fuzz_reports_non_finite_outputs(sanitized):
+    """The same driver on the paper's p (its loop overflows within a step) exits 1."""
+    exe = _sanitized_exe(sanitized, ["fuzz_flexarm.c"], ["flexarm.o", "flexarm_f.o"], "fuzz")
+    proc = subprocess.run([str(exe), str(GENERATED / "params_paper.txt"), "2000", "1"], capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 1 and _clean(proc)
+    assert json.loads(proc.stdout)["controller_step"]["nonfinite_in_range"] > 0
 
 
 @needs_gcc
