@@ -248,6 +248,28 @@ def cmd_validate_c(args) -> int:
     return 0 if result["passed"] else 1
 
 
+def cmd_c_cost(args) -> int:
+    import tempfile
+
+    from .c_cost import cost
+    with tempfile.TemporaryDirectory() as tmp:
+        result = cost(Path(args.src), Path(tmp))
+    if args.out:
+        from .outputs import write_text
+        write_text(args.out, to_json(result) + "\n")
+    if args.json:
+        print(to_json(result))
+    else:
+        print(f"{result['cpu']} ({result['machine']}), {result['gcc']}")
+        for opt, r in result["levels"].items():
+            tm = r["timing"]
+            parts = [f"{root}: .text {r[root]['text_bytes']} B, stack {r[root]['stack_bytes']} B"
+                     for root in result["entry_points"]]
+            print(f"{opt}: " + "; ".join(parts) + f"; ns per call: ctrl_step {tm['ctrl_step_ns']:.0f}, "
+                  f"closed_loop (RHS) {tm['closed_loop_ns']:.0f}, rk4_step {tm['rk4_step_ns']:.0f}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="flexarm", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -303,6 +325,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--src", default="generated", metavar="DIR")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_validate_c)
+    p = sub.add_parser("c-cost", help="the controller's .text, worst-case stack and ns per step at -Os and -O2")
+    p.add_argument("--src", default="generated", metavar="DIR")
+    p.add_argument("--out", metavar="FILE", help="also write the result as JSON (e.g. generated/cost.json)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_c_cost)
     return parser
 
 

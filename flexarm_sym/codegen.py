@@ -395,6 +395,9 @@ def _generate_build(build: Build, out: Path) -> list[Path]:
         "p_names": parameter_names(),
         "state_names": state_names(),
         "controller_state_names": controller_state_names(),
+        # machine-dependent, so outside this byte-reproducible manifest:
+        "cost": "cost.json (.text, worst-case stack and ns per step at -Os and -O2; written by `flexarm c-cost "
+                "--out generated/cost.json` on the machine it names)",
     }
     if build.real == "double":
         manifest["rollout_steps"] = ROLLOUT_STEPS

@@ -58,8 +58,13 @@ fuzz: fuzz_flexarm.c flexarm.c flexarm_f.c flexarm.h flexarm_constants.h
 	$(CC) $(CFLAGS) $(SANITIZE) fuzz_flexarm.c flexarm.c flexarm_f.c -lm -o fuzz_flexarm
 	./fuzz_flexarm params_designed.txt $(FUZZ_CASES) $(FUZZ_SEED)
 
+# ns per controller step and per closed-loop RHS on this machine (flexarm c-cost adds sizes).
+cost: cost_flexarm.c libflexarm.a
+	$(CC) $(CFLAGS) cost_flexarm.c -L. -lflexarm -lm -o cost_flexarm
+	./cost_flexarm params_designed.txt 20000
+
 clean:
 	rm -f *.o libflexarm.a libflexarm_f.a flexarm_main flexarm_sil test_controller test_flexarm fuzz_flexarm \
-	  designed.csv paper.csv
+	  cost_flexarm designed.csv paper.csv
 
-.PHONY: all test sanitize fuzz clean
+.PHONY: all test sanitize fuzz cost clean

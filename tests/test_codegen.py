@@ -106,7 +106,7 @@ def test_generated_code_compiles_at_O3_with_warnings_as_errors(source, tmp_path)
 
 
 HAND_WRITTEN_C = ["flexarm_controller.c", "flexarm_f_controller.c", "flexarm_sil.c", "test_controller.c",
-                  "fuzz_flexarm.c", "main.c", "test_flexarm.c"]
+                  "fuzz_flexarm.c", "cost_flexarm.c", "main.c", "test_flexarm.c"]
 
 
 @needs_gcc
@@ -541,3 +541,39 @@ def test_no_writable_global_state_in_the_libraries(validated):
         writable = [line for line in out.splitlines()
                     if len(line.split()) >= 2 and line.split()[-2] in {"D", "d", "B", "b", "C", "G", "g", "S", "s"}]
         assert writable == [], (obj, writable)
+
+
+# --------------------------------------------------------------------------- size and cost
+
+def test_footprint_on_a_known_call_graph(tmp_path):
+    """.text and stack of a three-function program, against nm and -fstack-usage directly."""
+    from flexarm_sym.c_cost import call_graph, footprint, symbol_sizes
+    from flexarm_sym.errors import CodegenError
+    (tmp_path / "g.c").write_text(
+        "double leaf(double x) { volatile double a[16]; int i; for (i = 0; i < 16; ++i) a[i] = x * i; return a[3]; }\n"
+        "double mid(double x) { volatile double b[8]; b[0] = x; return leaf(b[0]) + 1; }\n"
+        "double top(double x) { return mid(x) + leaf(x); }\n"
+        "int rec(int n) { return n > 0 ? rec(n - 1) + 1 : 0; }\n")
+    obj = c_build.compile_objects(tmp_path, tmp_path, ["g.c"], cflags=["-O0", "-fstack-usage", "-fcallgraph-info=su",
+                                                                      "-ffunction-sections"])[0]
+    frames, calls = call_graph([obj.with_suffix(".ci")])
+    sizes = symbol_sizes([obj])
+    su = {line.split("\t")[0].rsplit(":", 1)[-1]: int(line.split("\t")[1])
+          for line in obj.with_suffix(".su").read_text().splitlines()}
+    f = footprint("top", frames, calls, sizes)
+    assert f["functions"] == ["leaf", "mid", "top"] and f["bounded"]
+    assert f["text_bytes"] == sizes["top"] + sizes["mid"] + sizes["leaf"]
+    assert f["stack_bytes"] == su["top"] + su["mid"] + su["leaf"]
+    with pytest.raises(CodegenError, match="recursion"):
+        footprint("rec", frames, calls, sizes)
+
+
+def test_cost_program_runs(validated):
+    build = validated["build"]
+    obj = c_build.compile_objects(GENERATED, build / "cost", ["cost_flexarm.c", "flexarm_controller.c"])
+    exe = c_build.link([*obj, build / "flexarm.o"], build / "cost" / "cost_flexarm")
+    proc = subprocess.run([str(exe), str(GENERATED / "params_designed.txt"), "200"], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    r = json.loads(proc.stdout)
+    assert r["n"] == 200 and all(r[k] > 0 for k in ("ctrl_step_ns", "closed_loop_ns", "rk4_step_ns"))
