@@ -3,22 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import casadi as ca
 import numpy as np
 
 from .closed_loop import N_STATES, SIGNAL_NAMES, SLICES, build_functions, state_names
+from .fastcall import SampleMap
 from .parameters import parameter_names, parameter_vector
 from .settings import Settings, validate
-
-
-_SIGNAL_BLOCK = 2000
-
-
-@lru_cache(maxsize=64)
-def _signal_map(signals: ca.Function, n: int) -> ca.Function:
-    return signals.map(n)
 
 
 @dataclass(frozen=True)
@@ -43,24 +35,16 @@ class Model:
     def n_states(self) -> int:
         return N_STATES
 
-    def evaluate_signals(self, t: np.ndarray, X: np.ndarray) -> dict[str, np.ndarray]:
-        """Signals along a trajectory: arrays of shape (n,) or (n, k)."""
+    def evaluate_signals(self, t: np.ndarray, X: np.ndarray, signals: ca.Function | None = None) -> dict[str, np.ndarray]:
+        """Signals along a trajectory: arrays of shape (n,) or (n, k).
+
+        ``signals`` evaluates them instead of :attr:`signals` (the same Function compiled,
+        for one); it must have the same inputs and outputs.
+        """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         X = np.atleast_2d(np.asarray(X, dtype=float))
-        parts: list[list[np.ndarray]] = [[] for _ in self.signal_names]
-        # one map of _SIGNAL_BLOCK evaluations reused block by block: building a map
-        # Function of n = 20 000 costs more than evaluating it
-        for start in range(0, len(t), _SIGNAL_BLOCK):
-            tb, Xb = t[start:start + _SIGNAL_BLOCK], X[start:start + _SIGNAL_BLOCK]
-            n = len(tb)
-            f = _signal_map(self.signals, _SIGNAL_BLOCK if n == _SIGNAL_BLOCK else n)
-            for k, value in enumerate(f(tb[None, :], Xb.T, self.p)):
-                parts[k].append(np.asarray(value).T)
-        result = {}
-        for name, chunks in zip(self.signal_names, parts):
-            arr = np.concatenate(chunks) if chunks else np.zeros((0, 1))
-            result[name] = arr[:, 0] if arr.shape[1] == 1 else arr
-        return result
+        values = SampleMap(self.signals if signals is None else signals)(t, X, self.p)
+        return dict(zip(self.signal_names, values))
 
 
 def build_model(settings: Settings, true_model: bool = False) -> Model:

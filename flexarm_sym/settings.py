@@ -204,6 +204,11 @@ class Simulation:
     fixed_step: float = _f(2.5e-4, "s", "[default]",
                            "largest step of 'rk', 'collocation' and the fallback (the command filters' poles near "
                            "-810 +- 392j at omega_n = 900 need RK4 steps below ~3e-3 s)")
+    rhs: str = _f(
+        "compiled", "-", "[default]",
+        "how the loop's Functions are evaluated: 'compiled' (CasADi's C code built by the system C compiler, cached "
+        "on disk by the hash of the code; the CasADi VM, said once on stderr, when no compiler is found) or 'vm' "
+        "(CasADi's virtual machine); the results agree to 1e-12")
 
 
 @dataclass(frozen=True)
@@ -265,7 +270,8 @@ _CHOICES = {("observer", "input"): ("u", "v"), ("observer", "input_direction"): 
             ("controller", "consistent_init"): ("none", "rate", "rate_acceleration"),
             ("simulation", "integrator"): ("cvodes", "idas", "rk", "collocation"),
             ("simulation", "linear_solver"): ("csparse", "qr"),
-            ("simulation", "fallback"): ("rk", "none")}
+            ("simulation", "fallback"): ("rk", "none"),
+            ("simulation", "rhs"): ("compiled", "vm")}
 
 
 def _number(name: str, value: Any) -> float:

@@ -29,6 +29,16 @@ Fixed-step methods ('rk', 'collocation', the fallback) take uniform steps of at 
 ``simulation.fixed_step`` inside every output interval: a step Function folded over the
 interval, mapped over the chunk (CasADi's own fixed-step integrators, given an output
 grid, spread ``number_of_finite_elements`` over the whole grid instead).
+
+Speed: ``simulation.rhs = "compiled"`` (the default) evaluates the loop's Functions (the
+DAE and the Jacobian cvodes's Newton iteration needs, the RK4 step, the limits' monitor,
+the signals) as C compiled once per machine (:mod:`flexarm_sym.compiled`), with the same
+results as ``"vm"`` (CasADi's virtual machine) to 1e-12; without a C compiler it says so
+once on stderr and uses the VM. Every Function is called on numpy buffers
+(:mod:`flexarm_sym.fastcall`), and the integrators are built once per process. An
+interval of a chunk that needs more than 500 adaptive steps sends the chunk through one
+interval at a time, so that a loop that has left its limits stops there instead of being
+followed in blow-up to the chunk's end.
 """
 
 from __future__ import annotations
@@ -43,7 +53,9 @@ import numpy as np
 
 from . import interrupt
 from .closed_loop import SLICES
+from .compiled import compile_functions
 from .errors import SimulationInputError
+from .fastcall import Buffered, SampleMap
 from .model import Model, build_model
 from .rk4 import rk4
 from .settings import Settings, check_simulation_size
@@ -52,7 +64,15 @@ STATUSES = ("ok", "diverged", "integrator_failed")
 _CHUNK = 250             # output intervals per integrator call: amortises call overhead
 _REFINE_LEVELS = 3       # a failing interval is cut into 10, then 10 again, ...
 _REFINE_FACTOR = 10
-_ADAPTIVE_STEPS_PER_CALL = 20000   # cvodes/idas give up on one call after this many steps
+_ADAPTIVE_STEPS_PER_CALL = 20000   # cvodes/idas give up on one output interval after this many steps
+# ... but on an interval of a chunk after this many: a loop that has left its limits in a
+# chunk is otherwise followed, in blow-up, to the chunk's end (measured: 185 000 steps, 4.6 s,
+# for the designed preset with the paper's gains, 3 400 steps per 1-ms interval), while the
+# bounded runs of every preset take at most 254 (one interval per call, the hardest case).
+# A chunk that needs more is gone through one interval at a time, as after any failure, each
+# interval with the full budget, so that the limits stop the run at the interval where it
+# left them. (Refined intervals, at most 10 per call, keep the full budget.)
+_CHUNK_STEPS_PER_INTERVAL = 500
 _STATS_KEYS = ("nsteps", "nfevals", "netfails", "nlinsetups")
 
 
@@ -124,121 +144,200 @@ def _increments(q: np.ndarray) -> np.ndarray:
     return np.where(np.isnan(d), np.inf, d)
 
 
+@dataclass
+class LoopFunctions:
+    """The Functions a simulation evaluates, built once per model and kind of evaluation.
+
+    The DAE's parameter is ``[p, t0, limits]``: time enters through t0 (one Function
+    serves every chunk) and the four limits (simulation.voltage_limit, current_limit,
+    zeta_limit, state_limit) through the last entries, so that nothing of a setting is
+    folded into the expressions and one compiled library serves every setting. Beside the
+    state, the DAE integrates four quadratures, the excess of |v_cmd|, |x5|, |zeta| and
+    max |X_i| over their limits: a quadrature that grows on an interval shows that the
+    loop left its limits inside it, even where the samples at the interval's ends are back
+    within them (a spike between output points), for every method alike.
+    """
+
+    dae: dict                 # SX: t, x, p = [p, t0, limits], ode, quad
+    oracle: Any               # what cvodes/idas integrate: the SX dae, or its compiled Function
+    substep: ca.Function      # (tXq, [p, limits], h) -> tXq after one RK4 step of h; t in tXq[0]
+    monitor: ca.Function      # (t, X, p) -> v_cmd
+    signals: ca.Function      # (t, X, p) -> the model's signals
+    rhs: str                  # what is used: "compiled" or "vm"
+    n_p: int
+
+
+_LOOPS: dict[tuple, tuple[LoopFunctions, tuple]] = {}
+
+
+def _limits(sim) -> np.ndarray:
+    return np.array([float(getattr(sim, key)) for key in LIMITS])
+
+
+def loop_functions(model: Model, rhs: str = "vm") -> LoopFunctions:
+    """The simulation's Functions for ``model``: in CasADi's VM (``rhs="vm"``) or compiled
+    (``"compiled"``, cached on disk by :mod:`flexarm_sym.compiled`; the VM's if no compiler)."""
+    key = (id(model.closed_loop), id(model.monitor), id(model.signals), rhs)
+    if key in _LOOPS:
+        return _LOOPS[key][0]
+    n_x, n_p, n_q = model.n_states, len(model.p), len(LIMITS)
+    t, X, p, t0, lim = (ca.SX.sym("t"), ca.SX.sym("X", n_x), ca.SX.sym("p", n_p), ca.SX.sym("t0"),
+                        ca.SX.sym("limits", n_q))
+    # one graph for dX and v_cmd, common subexpressions shared (ca.cse: 975 instructions
+    # against 1276 + 95 for the two Functions called apart)
+    both = ca.cse(ca.vertcat(model.closed_loop(t0 + t, X, p), model.monitor(t0 + t, X, p)))
+    ode, v_cmd = both[:n_x], both[n_x]
+    over = [ca.fabs(v_cmd) - lim[0], ca.fabs(X[SLICES["x"].start + 4]) - lim[1],
+            ca.fabs(X[SLICES["zeta"].start]) - lim[2], ca.mmax(ca.fabs(X)) - lim[3]]
+    quad = ca.vertcat(*[ca.fmax(0, e) for e in over])
+    pq = ca.vertcat(p, t0, lim)
+    dae = {"t": t, "x": X, "p": pq, "ode": ode, "quad": quad}
+    rhs_f = ca.Function("rhs", [t, X, pq], [ode, quad])
+
+    tXq, pl, h = ca.SX.sym("tXq", 1 + n_x + n_q), ca.SX.sym("pl", n_p + n_q), ca.SX.sym("h")
+
+    def f(tt, zz):
+        dx, dq = rhs_f(0, zz[:n_x], ca.vertcat(pl[:n_p], tt, pl[n_p:]))
+        return ca.vertcat(dx, dq)
+
+    suffix = model.closed_loop.name().replace("closed_loop", "")
+    substep = ca.Function("substep" + suffix, [tXq, pl, h], [ca.vertcat(tXq[0] + h, rk4(f, tXq[0], tXq[1:], h))],
+                          ["tXq", "pl", "h"], ["tXq_next"])
+    loop = LoopFunctions(dae=dae, oracle=dae, substep=substep, monitor=model.monitor, signals=model.signals,
+                         rhs="vm", n_p=n_p)
+    if rhs == "compiled":
+        z, u = ca.SX.sym("z", 0), ca.SX.sym("u", 0)
+        dae_f = ca.Function("dae" + suffix, [t, X, z, pq, u], [ode, ca.SX(0, 1), quad, ca.SX(0, 1)],
+                            ca.dyn_in(), ca.dyn_out())
+        # the Jacobian is cvodes's Newton matrix (and idas's); casadi.external finds it as jac_<name>
+        parts = [dae_f, dae_f.jacobian(), substep, model.monitor, model.signals]
+        lib = compile_functions("flexarm_loop" + suffix, parts,
+                                load=[dae_f.name(), substep.name(), model.monitor.name(), model.signals.name()])
+        if lib is not None:
+            loop = LoopFunctions(dae=dae, oracle=lib[0], substep=lib[1], monitor=lib[2], signals=lib[3],
+                                 rhs="compiled", n_p=n_p)
+    _LOOPS[key] = (loop, (model.closed_loop, model.monitor, model.signals))   # keep the keys' objects alive
+    return loop
+
+
+_INTEGRATORS: dict[tuple, Buffered] = {}
+_CHUNKS: dict[tuple, Buffered] = {}
+
+
 class _Stepper:
     """Advances the closed loop over n equal output intervals and counts the work.
 
-    Time enters through a parameter t_start, so one Function serves every chunk. Beside
-    the state, each method integrates four quadratures, the excess of |v_cmd|, |x5|,
-    |zeta| and max |X_i| over their limits: a quadrature that grows on an interval shows
-    that the loop left its limits inside it, even where the samples at the interval's
-    ends are back within them (a spike between output points), for every method alike.
+    See :class:`LoopFunctions` for the DAE and its quadratures. The integrators and the
+    fixed-step chunks are built once per process and shape, and called on numpy buffers.
     """
 
     def __init__(self, model: Model, sim):
         self.model, self.sim = model, sim
-        t, X, p, t0 = ca.SX.sym("t"), ca.SX.sym("X", model.n_states), ca.SX.sym("p", len(model.p)), ca.SX.sym("t0")
-        # one graph for dX and v_cmd, common subexpressions shared (ca.cse: 975 instructions
-        # against 1276 + 95 for the two Functions called apart)
-        both = ca.cse(ca.vertcat(model.closed_loop(t0 + t, X, p), model.monitor(t0 + t, X, p)))
-        ode, v_cmd = both[:model.n_states], both[model.n_states]
-        over = [ca.fabs(v_cmd) - sim.voltage_limit, ca.fabs(X[SLICES["x"].start + 4]) - sim.current_limit,
-                ca.fabs(X[SLICES["zeta"].start]) - sim.zeta_limit, ca.mmax(ca.fabs(X)) - sim.state_limit]
-        self.dae = {"t": t, "x": X, "p": ca.vertcat(p, t0), "ode": ode,
-                    "quad": ca.vertcat(*[ca.fmax(0, e) for e in over])}
+        self.loop = loop_functions(model, sim.rhs)
+        self.limits = _limits(sim)
         self.adaptive = sim.integrator in ("cvodes", "idas")
         self.has_fallback = self.adaptive and sim.fallback == "rk"
-        self.cache: dict[tuple, ca.Function] = {}
         self.stats: dict[str, Any] = {k: 0 for k in _STATS_KEYS} | {"n_calls": 0, "fixed_steps": 0}
 
-    def step(self, t0: float, x: np.ndarray, h: float, n: int, fallback: bool = False):
+    def step(self, t0: float, x: np.ndarray, h: float, n: int, fallback: bool = False, probe: bool = False):
         """(states at t0 + h, ..., t0 + n h, shape (n, n_states); each interval's excess over
-        the limits, shape (n, 4)). Raises RuntimeError if the method fails."""
+        the limits, shape (n, 4)). Raises RuntimeError if the method fails; ``probe``: an
+        adaptive method gives up after _CHUNK_STEPS_PER_INTERVAL steps on an interval."""
         if self.stats["nsteps"] >= self.sim.max_steps:
             raise _Budget()
         try:
             if self.adaptive and not fallback:
-                return self._adaptive(t0, x, h, n)
+                return self._adaptive(t0, x, h, n, probe)
             return self._fixed("rk" if fallback else self.sim.integrator, t0, x, h, n)
         finally:
             interrupt.check()
 
-    def _adaptive(self, t0, x, h, n):
-        key = ("adaptive", h, n)
-        if key not in self.cache:
-            sim = self.sim
-            opts = {"abstol": sim.atol, "reltol": sim.rtol, "max_num_steps": _ADAPTIVE_STEPS_PER_CALL,
+    def _adaptive(self, t0, x, h, n, probe):
+        sim = self.sim
+        budget = _CHUNK_STEPS_PER_INTERVAL if probe else _ADAPTIVE_STEPS_PER_CALL
+        key = (id(self.loop), sim.integrator, h, n, sim.atol, sim.rtol, sim.linear_solver, budget)
+        if key not in _INTEGRATORS:
+            opts = {"abstol": sim.atol, "reltol": sim.rtol, "max_num_steps": budget,
                     "linear_solver": sim.linear_solver, "disable_internal_warnings": True,
                     "show_eval_warnings": False}
-            self.cache[key] = ca.integrator("F", sim.integrator, self.dae, 0.0, [h * (i + 1) for i in range(n)], opts)
-        F = self.cache[key]
+            F = ca.integrator("F", sim.integrator, self.loop.oracle, 0.0, [h * (i + 1) for i in range(n)], opts)
+            _INTEGRATORS[key] = Buffered(F, inputs=[0, 2], outputs=[0, 2])   # x0, p -> xf, qf (never the adjoints)
+        F = _INTEGRATORS[key]
         try:
-            out = F(x0=x, p=np.append(self.model.p, t0))
+            xf, qf = F(x, np.r_[self.model.p, t0, self.limits])
         finally:
             self.stats["n_calls"] += 1
+            try:
+                stats = F.stats()
+            except RuntimeError:          # an evaluation that stopped before CasADi set up its statistics
+                stats = {}
             for k in _STATS_KEYS:
-                self.stats[k] += int(F.stats().get(k, 0) or 0)
-        return np.asarray(out["xf"]).T, _increments(np.asarray(out["qf"]))
+                self.stats[k] += int(stats.get(k, 0) or 0)
+        return xf.reshape(n, -1), _increments(qf.reshape(n, -1).T)
 
     def _fixed(self, method: str, t0, x, h, n):
         # the 1e-9 keeps a float quotient such as 1e-3 / 5e-4 = 2.0000000000000004 from adding a step
         nsub = max(1, math.ceil(h / self.sim.fixed_step - 1e-9))
         if self.stats["nsteps"] + nsub * n > self.sim.max_steps:
             raise _Budget()
-        key = (method, h / nsub, nsub, n)
-        if key not in self.cache:
-            self.cache[key] = self._fixed_function(method, h / nsub, nsub).mapaccum(n)
-        out = np.asarray(self.cache[key](np.r_[t0, x, np.zeros(len(LIMITS))], self.model.p))
+        out = self._chunk(method, h / nsub, nsub, n)(np.r_[t0, x, np.zeros(len(LIMITS))],
+                                                     np.r_[self.model.p, self.limits], h / nsub)[0]
+        out = out.reshape(n, -1)
         self.stats["n_calls"] += 1
         self.stats["nsteps"] += nsub * n
         self.stats["fixed_steps"] += nsub * n
         self.stats["nfevals"] += (4 if method == "rk" else 1) * nsub * n
         n_x = self.model.n_states
         # a non-finite state is the limits' business, not an error
-        return out[1:1 + n_x, :].T, _increments(out[1 + n_x:, :])
+        return out[:, 1:1 + n_x], _increments(out[:, 1 + n_x:].T)
 
-    def _fixed_function(self, method: str, h_sub: float, nsub: int) -> ca.Function:
-        """``interval(tXq, p) -> tXq``: nsub uniform steps of h_sub; t in tXq[0], the quadratures last."""
-        n_x, n_q, n_p = self.model.n_states, len(LIMITS), len(self.model.p)
-        dae = self.dae
-        rhs = ca.Function("rhs", [dae["t"], dae["x"], dae["p"]], [dae["ode"], dae["quad"]])
-        if method == "rk":
-            tXq, p = ca.SX.sym("tXq", 1 + n_x + n_q), ca.SX.sym("p", n_p)
+    def _chunk(self, method: str, h_sub: float, nsub: int, n: int) -> Buffered:
+        """``chunk(tXq, [p, limits], h_sub) -> tXq`` after each of n intervals of nsub uniform steps.
 
-            def f(tt, z):
-                dx, dq = rhs(0, z[:n_x], ca.vertcat(p, tt))
-                return ca.vertcat(dx, dq)
+        The shared inputs are replicated inside the graph (``repmat``), not by the caller:
+        a DM replicated at every call costs more than the steps.
+        """
+        key = (id(self.loop), method, nsub, n, h_sub if method == "collocation" else None)
+        if key in _CHUNKS:
+            return _CHUNKS[key]
+        step = self.loop.substep if method == "rk" else self._collocation_step(h_sub)
+        tXq, pl, hh = ca.MX.sym("tXq", step.size1_in(0)), ca.MX.sym("pl", step.size1_in(1)), ca.MX.sym("h")
+        inner = step.fold(nsub)
+        interval = ca.Function("interval", [tXq, pl, hh], [inner(tXq, ca.repmat(pl, 1, nsub), ca.repmat(hh, 1, nsub))])
+        many = interval.mapaccum(n)
+        chunk = ca.Function("chunk", [tXq, pl, hh], [many(tXq, ca.repmat(pl, 1, n), ca.repmat(hh, 1, n))],
+                            ["tXq", "pl", "h"], ["traj"])
+        _CHUNKS[key] = Buffered(chunk)
+        return _CHUNKS[key]
 
-            z_next = rk4(f, tXq[0], tXq[1:], h_sub)
-        else:
-            step = ca.integrator("step", "collocation", dae, 0.0, h_sub,
-                                 {"number_of_finite_elements": 1, "rootfinder": "fast_newton",
-                                  "show_eval_warnings": False})
-            tXq, p = ca.MX.sym("tXq", 1 + n_x + n_q), ca.MX.sym("p", n_p)
-            out = step(x0=tXq[1:1 + n_x], p=ca.vertcat(p, tXq[0]))
-            z_next = ca.vertcat(out["xf"], tXq[1 + n_x:] + out["qf"])
-        sub = ca.Function("substep", [tXq, p], [ca.vertcat(tXq[0] + h_sub, z_next)], ["tXq", "p"], ["tXq_next"])
-        return sub.fold(nsub)
+    def _collocation_step(self, h_sub: float) -> ca.Function:
+        """One collocation step of h_sub in the substep's signature (h_sub is built in)."""
+        n_x, n_q, n_p = self.model.n_states, len(LIMITS), self.loop.n_p
+        step = ca.integrator("step", "collocation", self.loop.dae, 0.0, h_sub,
+                             {"number_of_finite_elements": 1, "rootfinder": "fast_newton",
+                              "show_eval_warnings": False})
+        tXq, pl, hh = ca.MX.sym("tXq", 1 + n_x + n_q), ca.MX.sym("pl", n_p + n_q), ca.MX.sym("h")
+        out = step(x0=tXq[1:1 + n_x], p=ca.vertcat(pl[:n_p], tXq[0], pl[n_p:]))
+        return ca.Function("collocation_step", [tXq, pl, hh],
+                           [ca.vertcat(tXq[0] + h_sub, out["xf"], tXq[1 + n_x:] + out["qf"])])
 
 
 class _Limits:
     """The loop's limits: which sample (or interval) of a trajectory first leaves them, and why."""
 
-    def __init__(self, model: Model, sim):
+    def __init__(self, model: Model, sim, loop: LoopFunctions):
         self.model, self.sim = model, sim
         self.zi, self.x5 = SLICES["zeta"].start, SLICES["x"].start + 4
-        self.maps: dict[int, ca.Function] = {}
+        self.monitor = SampleMap(loop.monitor)
 
     def first_violation(self, t: np.ndarray, X: np.ndarray, excess: np.ndarray | None = None) -> tuple[int, str] | None:
         """Row of the first sample out of limits, or of the first interval (ending at t[i]) whose
         quadratures show an excursion between its end samples."""
         sim, names = self.sim, self.model.state_names
-        n = len(t)
-        if n not in self.maps:
-            self.maps[n] = self.model.monitor.map(n)
         finite = np.isfinite(X).all(axis=1)
         Xf = np.where(np.isfinite(X), X, 0.0)
         with np.errstate(all="ignore"):
-            v_cmd = np.asarray(self.maps[n](t[None, :], Xf.T, self.model.p)).ravel()
+            v_cmd = self.monitor(t, Xf, self.model.p)[0]
         v_abs = np.where(np.isfinite(v_cmd), np.abs(v_cmd), np.inf)
         checks = [
             (~finite, lambda i: f"state {names[int(np.argmax(~np.isfinite(X[i])))]} became non-finite"),
@@ -293,7 +392,7 @@ class _March:
             use_fallback = self.fallback_left > 0
             error = reason = None
             try:
-                rows, excess = self.stepper.step(ta, x, h, n, fallback=use_fallback)
+                rows, excess = self.stepper.step(ta, x, h, n, fallback=use_fallback, probe=level == 0 and n > 1)
                 bad = self.limits.first_violation(ta + h * np.arange(1, n + 1), rows, excess)
             except _Budget:
                 return pts, [], self._budget_stop(ta)
@@ -392,7 +491,8 @@ def _grid_segments(t_final: float, dt_out: float) -> list[tuple[float, float, in
 
 
 def _run(model: Model, sim, t_final: float, X0: np.ndarray):
-    stepper, limits = _Stepper(model, sim), _Limits(model, sim)
+    stepper = _Stepper(model, sim)
+    limits = _Limits(model, sim, stepper.loop)
     march = _March(stepper, limits)
     ts, Xs, tail, stop = [0.0], [X0], [], None
     first = limits.first_violation(np.zeros(1), X0[None, :])
@@ -407,7 +507,7 @@ def _run(model: Model, sim, t_final: float, X0: np.ndarray):
             break
     if stop is None and len(ts) > 1:
         ts[-1] = t_final
-    method: dict[str, Any] = {"integrator": sim.integrator}
+    method: dict[str, Any] = {"integrator": sim.integrator, "rhs": stepper.loop.rhs}
     if stepper.adaptive:
         method |= {"linear_solver": sim.linear_solver, "rtol": sim.rtol, "atol": sim.atol, "fallback": sim.fallback,
                    "fallback_intervals": march.fallback_intervals, "fallback_starts": march.fallback_starts}
@@ -483,7 +583,7 @@ def simulate(settings: Settings, model: Model | None = None, t_final: float | No
     t_final = sim.t_final if t_final is None else t_final
     X0 = _check_inputs(model, sim, t_final, x0)
     t, X, n_grid, stop, stats, method = _run(model, sim, float(t_final), X0)
-    signals = model.evaluate_signals(t, X)
+    signals = model.evaluate_signals(t, X, signals=loop_functions(model, sim.rhs).signals)
     t, X, signals, n_grid, stop = _drop_nonfinite_signals(t, X, signals, n_grid, stop)
     if stop is None:
         status, message, t_stop, solver = "ok", f"reached t = {float(t_final):g} s", None, None

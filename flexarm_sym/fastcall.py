@@ -1,0 +1,114 @@
+"""Evaluating CasADi Functions on numpy arrays without conversions.
+
+Calling a Function from Python converts every argument to a DM and every result back,
+element by element, and an argument narrower than a mapped input (one p for n samples)
+is first replicated as a sparse DM: for the loop's Functions that costs several times
+the arithmetic (measured: 4-5 us per sample of ``signals.map(2000)`` with p broadcast,
+against 0.5-2 us of evaluation). Here instead:
+
+* :class:`Buffered` evaluates through :meth:`casadi.Function.buffer`, which reads and
+  writes numpy memory in place (CasADi's column-major ``rows x cols`` matrix is a
+  C-ordered numpy array of shape ``(cols, rows)``);
+* :class:`SampleMap` evaluates ``f(t, X, p)`` at many samples, in blocks of a map whose
+  p input is shared (``reduce_in``), not replicated.
+
+The results are the Function's own, bit for bit.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+
+def _dense(fn: ca.Function) -> ca.Function:
+    """``fn`` with every input and output dense (a buffer holds the nonzeros only)."""
+    if all(fn.nnz_in(i) == fn.numel_in(i) for i in range(fn.n_in())) and \
+            all(fn.nnz_out(i) == fn.numel_out(i) for i in range(fn.n_out())):
+        return fn
+    ins = [ca.MX.sym(fn.name_in(i), fn.size_in(i)) for i in range(fn.n_in())]
+    outs = fn.call(ins)
+    return ca.Function(fn.name() + "_dense", ins, [ca.densify(o) for o in outs], fn.name_in(), fn.name_out())
+
+
+def _shape(rows: int, cols: int) -> tuple[int, ...]:
+    return (rows,) if cols == 1 else (cols, rows)
+
+
+class Buffered:
+    """A Function called on numpy arrays in place.
+
+    ``f(*args)`` takes one array per input chosen at construction (default all; anything
+    numpy reads as float64 with the input's number of entries, in CasADi's column-major
+    order; inputs not chosen are zero) and returns fresh numpy
+    arrays for the outputs chosen at construction (default all), shaped ``(rows,)`` for a
+    column and ``(cols, rows)`` otherwise. Outputs not chosen stay unset, so they are not
+    computed (an integrator's adjoint outputs, for one). An evaluation that fails (a
+    failing integrator) raises RuntimeError, as a normal call does; ``stats()`` are those
+    of the last evaluation.
+    """
+
+    def __init__(self, fn: ca.Function, inputs: list[int] | None = None, outputs: list[int] | None = None):
+        self.fn = _dense(fn)
+        self.buffer, self.trigger = self.fn.buffer()
+        self._inputs = list(range(self.fn.n_in())) if inputs is None else list(inputs)
+        self._outputs = list(range(self.fn.n_out())) if outputs is None else list(outputs)
+        self._shapes = [_shape(*self.fn.size_out(j)) for j in self._outputs]
+        self._keep: list[np.ndarray] = []
+
+    def __call__(self, *args) -> list[np.ndarray]:
+        keep = []
+        for i, a in zip(self._inputs, args, strict=True):
+            arr = np.ascontiguousarray(a, dtype=float).reshape(-1)
+            if arr.size != self.fn.numel_in(i):
+                raise ValueError(f"{self.fn.name()}: input {self.fn.name_in(i)} has {arr.size} entries, "
+                                 f"expected {self.fn.numel_in(i)}")
+            self.buffer.set_arg(i, memoryview(arr))
+            keep.append(arr)
+        res = []
+        for j, shape in zip(self._outputs, self._shapes):
+            out = np.empty(shape)
+            self.buffer.set_res(j, memoryview(out.reshape(-1)))
+            res.append(out)
+        self._keep = keep      # the buffer holds raw pointers: keep the inputs alive while it may read them
+        self.trigger()
+        return res
+
+    def stats(self) -> dict:
+        return self.buffer.stats()
+
+
+@lru_cache(maxsize=256)
+def _block_map(fn: ca.Function, n: int, shared: tuple[int, ...]) -> Buffered:
+    return Buffered(fn.map(f"{fn.name()}_map{n}", "serial", n, list(shared), []))
+
+
+class SampleMap:
+    """``fn(t, X, p)`` at n samples: t (n,), X (n, n_x) and one p (the inputs in ``shared``).
+
+    Evaluated in blocks of ``block`` samples by a map built once per block size (building
+    a map of 20 000 samples costs more than evaluating it). Returns one array per output,
+    shaped (n,) or (n, rows).
+    """
+
+    def __init__(self, fn: ca.Function, shared: tuple[int, ...] = (2,), block: int = 2000):
+        self.fn, self.shared, self.block = fn, tuple(shared), block
+
+    def __call__(self, *args) -> list[np.ndarray]:
+        per_sample = [i for i in range(self.fn.n_in()) if i not in self.shared]
+        n = len(args[per_sample[0]])
+        parts: list[list[np.ndarray]] = [[] for _ in range(self.fn.n_out())]
+        for start in range(0, n, self.block):
+            m = min(self.block, n - start)
+            f = _block_map(self.fn, m, self.shared)
+            block_args = [a if i in self.shared else np.asarray(a)[start:start + m] for i, a in enumerate(args)]
+            for k, value in enumerate(f(*block_args)):
+                parts[k].append(value.reshape(m, -1))
+        out = []
+        for k, chunks in enumerate(parts):
+            rows = self.fn.size1_out(k)
+            arr = np.concatenate(chunks) if chunks else np.zeros((0, rows))
+            out.append(arr[:, 0] if rows == 1 else arr)
+        return out
