@@ -81,13 +81,30 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
+    import time
+
     from .reproduce import reproduce
     presets = args.preset or None
     pairs = dict(parse_override(text) for text in args.overrides)
     if "preset" in pairs:
         raise SettingsError("reproduce runs every preset: choose them with --preset NAME, not --set preset=...")
-    report = reproduce(Path(args.out), presets, pairs)
-    print(f"wrote {report} and the figures beside it")
+    if args.jobs is not None and args.jobs < 1:
+        raise SettingsError(f"--jobs {args.jobs}: must be >= 1 (1 runs everything in this process)")
+    wall = time.perf_counter()
+    report = reproduce(Path(args.out), presets, pairs, jobs=args.jobs,
+                       progress=not args.json and sys.stderr.isatty())
+    wall = time.perf_counter() - wall
+    if args.json:
+        import json
+        from .settings import PRESETS
+        runs = {}
+        for name in presets or list(PRESETS):
+            summaries = json.loads((report.parent / name / "summary.json").read_text())
+            runs[name] = {label: {k: sm[k] for k in ("status", "t_end", "rms_error_after_5s", "message")}
+                          for label, sm in summaries.items()}
+        print(to_json({"report": str(report), "wall_s": wall, "runs": runs}))
+    else:
+        print(f"wrote {report} and the figures beside it ({wall:.1f} s)")
     return 0
 
 
@@ -234,6 +251,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="only this preset (repeatable; default all)")
     p.add_argument("--set", dest="overrides", metavar="SECTION.KEY=VALUE", action="append", default=[],
                    help="override a setting in every preset, e.g. --set simulation.t_final=5")
+    p.add_argument("--jobs", type=int, metavar="N",
+                   help="worker processes (default: one per core; 1 runs everything in this process)")
+    p.add_argument("--json", action="store_true", help="print what was written as JSON (and no progress bars)")
     p.set_defaults(func=cmd_reproduce)
     p = sub.add_parser("stability", help="the stability certificate: Hurwitz, P, Theorem 1's constants")
     _settings_args(p)

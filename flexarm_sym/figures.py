@@ -93,8 +93,14 @@ def plot_sweep(results: dict[str, SimulationResult], quantity: str, ax=None):
     return ax
 
 
-def save_figures(r: SimulationResult, sweep: dict[str, SimulationResult], out: Path) -> list[Path]:
-    """Write fig04.png ... fig12.png into ``out``; return their paths."""
+FIGURES = [f"fig{i:02d}.png" for i in range(4, 13)]
+# what a figure reads of a result: the plant's states and these signals
+PLOTTED_SIGNALS = ("y", "y_r", "xh_physical", "v", "u")
+
+
+def save_figures(r: SimulationResult, sweep: dict[str, SimulationResult], out: Path,
+                 only: list[str] | None = None) -> list[Path]:
+    """Write fig04.png ... fig12.png (or the ``only`` ones) into ``out``; return their paths."""
     out.mkdir(parents=True, exist_ok=True)
     jobs = [("fig04.png", lambda ax: plot_tracking(r, ax))]
     jobs += [(f"fig{5 + i:02d}.png", lambda ax, i=i: plot_state(r, i, ax)) for i in range(5)]
@@ -103,6 +109,8 @@ def save_figures(r: SimulationResult, sweep: dict[str, SimulationResult], out: P
              ("fig12.png", lambda ax: plot_sweep({k: v for k, v in sweep.items() if k != "e1"}, "v", ax))]
     paths = []
     for name, draw in jobs:
+        if only is not None and name not in only:
+            continue
         fig, ax = plt.subplots(figsize=(7, 3.6))
         draw(ax)
         fig.tight_layout()

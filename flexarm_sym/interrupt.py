@@ -63,6 +63,12 @@ class _QuietStream:
         return getattr(self._stream, name)
 
 
+def terminal_stderr():
+    """sys.stderr without the filter of :func:`install` (a progress bar redraws its line with
+    carriage returns, which the filter, judging whole lines, would hold back)."""
+    return sys.stderr._stream if isinstance(sys.stderr, _QuietStream) else sys.stderr
+
+
 def install(grace: float = 1.5) -> None:
     """Install the SIGINT handler described in the module docstring (main thread only)."""
     if not isinstance(sys.stderr, _QuietStream):

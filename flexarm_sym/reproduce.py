@@ -1,10 +1,22 @@
-"""``flexarm reproduce``: the paper's scenario and gain sweep for every preset, as figures and a report."""
+"""``flexarm reproduce``: the paper's scenario and gain sweep for every preset, as figures and a report.
+
+The runs are independent (each preset's own run and the gain sets of Figures 11-12), so
+they go to a pool of worker processes (``concurrent.futures``, spawned, one per core by
+default), and so do the figures of each preset once its runs are in; the files written
+are those of a serial run (``jobs=1``) but for the wall times in ``summary.json``.
+Progress goes to stderr as one bar per preset when asked for.
+"""
 
 from __future__ import annotations
 
+import dataclasses
+import multiprocessing
+import os
+import sys
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
 
-from .figures import SWEEP, save_figures
+from .figures import FIGURES, PLOTTED_SIGNALS, SWEEP, save_figures
 from .outputs import prepare_folder, write_json, write_text
 from .settings import PRESETS, Settings, preset, save_settings
 from .simulation import SimulationResult, simulate
@@ -19,13 +31,110 @@ FIGURE_NOTES = {
 }
 
 
-def run_preset(s: Settings) -> tuple[SimulationResult, dict[str, SimulationResult]]:
-    """The preset's own run and the Figure 11-12 sweep over c (e1 reuses the run when c agrees)."""
-    base = simulate(s)
-    sweep = {}
+def preset_runs(s: Settings) -> dict[str, Settings | None]:
+    """The runs of one preset: ``"run"`` (its own settings) and e1..e4 of the sweep over c;
+    None for a gain set equal to the preset's own (that run is reused)."""
+    runs: dict[str, Settings | None] = {"run": s}
     for label, c in SWEEP.items():
-        sweep[label] = base if tuple(s.controller.c) == c else simulate(s.replace({"controller.c": list(c)}))
-    return base, sweep
+        runs[label] = None if tuple(s.controller.c) == c else s.replace({"controller.c": list(c)})
+    return runs
+
+
+# the figures of a preset in three tasks of similar cost (the sweep's two are the heaviest)
+FIGURE_GROUPS = [FIGURES[:3], FIGURES[3:6], FIGURES[6:]]
+
+
+def _for_figures(r: SimulationResult) -> SimulationResult:
+    """What the figures read of a result (a tenth of its size, for sending between processes)."""
+    return dataclasses.replace(r, X=r.X[:, :5].copy(), signals={k: r.signals[k] for k in PLOTTED_SIGNALS})
+
+
+def _simulate_task(s: Settings) -> tuple[SimulationResult, dict]:
+    r = simulate(s)
+    return _for_figures(r), summarise(r)
+
+
+def _figures_task(base: SimulationResult, sweep: dict[str, SimulationResult], folder: Path,
+                  only: list[str]) -> None:
+    save_figures(base, sweep, folder, only)
+
+
+def _worker_init() -> None:
+    # a worker stops on Ctrl-C like the CLI does (CasADi would otherwise swallow it inside CVODES)
+    from . import interrupt
+    interrupt.install()
+
+
+class _Progress:
+    """One tqdm bar per preset on stderr (runs, then the figures), or nothing."""
+
+    def __init__(self, totals: dict[str, int], show: bool):
+        self.bars = {}
+        if show:
+            from tqdm import tqdm
+
+            from .interrupt import terminal_stderr
+            self.bars = {name: tqdm(total=n, desc=f"{name:<10}", unit="step", position=i, file=terminal_stderr(),
+                                    leave=True, dynamic_ncols=True, bar_format="{desc} {bar} {n_fmt}/{total_fmt} "
+                                    "[{elapsed}]{postfix}")
+                         for i, (name, n) in enumerate(totals.items())}
+
+    def step(self, name: str, note: str) -> None:
+        if name in self.bars:
+            self.bars[name].set_postfix_str(note, refresh=False)
+            self.bars[name].update(1)
+
+    def close(self) -> None:
+        for bar in self.bars.values():
+            bar.close()
+
+
+def _execute(chosen: dict[str, Settings], out: Path, jobs: int, progress: _Progress):
+    """Run every simulation and draw every figure; return {preset: {label: (result, summary)}}."""
+    tasks = {(name, label): r for name, s in chosen.items() for label, r in preset_runs(s).items() if r is not None}
+    done: dict[str, dict[str, tuple[SimulationResult, dict]]] = {name: {} for name in chosen}
+
+    def finished(name: str) -> bool:
+        return len(done[name]) == sum(1 for (n, _) in tasks if n == name)
+
+    def collect(name: str):
+        runs = preset_runs(chosen[name])
+        base = done[name]["run"][0]
+        sweep = {label: base if r is None else done[name][label][0] for label, r in runs.items() if label != "run"}
+        return base, sweep
+
+    if jobs <= 1:
+        for (name, label), s in tasks.items():
+            done[name][label] = _simulate_task(s)
+            progress.step(name, f"{label}: {done[name][label][0].status}")
+        for name in chosen:
+            for group in FIGURE_GROUPS:
+                _figures_task(*collect(name), prepare_folder(out / name), group)
+                progress.step(name, f"{group[0]} ... {group[-1]}")
+        return done
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_worker_init) as pool:
+        pending: dict[Future, tuple[str, str]] = {pool.submit(_simulate_task, s): key for key, s in tasks.items()}
+        try:
+            while pending:
+                ready, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for future in ready:
+                    name, label = pending.pop(future)
+                    if label.startswith("fig"):
+                        future.result()
+                        progress.step(name, label)
+                        continue
+                    done[name][label] = future.result()
+                    progress.step(name, f"{label}: {done[name][label][0].status}")
+                    if finished(name):
+                        folder = prepare_folder(out / name)
+                        for group in FIGURE_GROUPS:
+                            future = pool.submit(_figures_task, *collect(name), folder, group)
+                            pending[future] = (name, f"{group[0]} ... {group[-1]}")
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+    return done
 
 
 def _fmt(v) -> str:
@@ -36,14 +145,36 @@ def _fmt(v) -> str:
     return str(v)
 
 
-def reproduce(out: Path, presets: list[str] | None = None, overrides: dict | None = None) -> Path:
+def reproduce(out: Path, presets: list[str] | None = None, overrides: dict | None = None,
+              jobs: int | None = None, progress: bool = False) -> Path:
     """Write ``out/<preset>/fig04.png ... fig12.png``, ``summary.json``, ``settings.toml`` (and
     ``settings_e2.toml`` ... for the sweep runs that differ from it) and ``out/report.md``.
 
-    ``overrides`` (``{"section.key": value}``) apply on top of every preset.
+    Parameters
+    ----------
+    out : Path
+        Output folder.
+    presets : list of str, optional
+        Presets to run (default all).
+    overrides : dict, optional
+        ``{"section.key": value}`` applied on top of every preset.
+    jobs : int, optional
+        Worker processes (default: one per core, at most one per run); 1 runs everything
+        in this process.
+    progress : bool
+        One progress bar per preset on stderr (tqdm).
     """
     out = prepare_folder(out)
     chosen = {name: preset(name).replace(overrides or {}) for name in (presets or list(PRESETS))}
+    n_tasks = sum(1 for s in chosen.values() for r in preset_runs(s).values() if r is not None)
+    jobs = max(1, min(jobs or os.cpu_count() or 1, n_tasks))
+    totals = {name: sum(1 for r in preset_runs(s).values() if r is not None) + len(FIGURE_GROUPS)
+              for name, s in chosen.items()}
+    bars = _Progress(totals, progress)
+    try:
+        done = _execute(chosen, out, jobs, bars)
+    finally:
+        bars.close()
     lines = ["# flexarm_sym: the paper's figures for each preset", "",
              "Generated by `flexarm reproduce`. A run that stopped early (status `diverged`: the loop left "
              "its limits; `integrator_failed`: the numerics gave up with the state in range) is drawn up to "
@@ -53,15 +184,14 @@ def reproduce(out: Path, presets: list[str] | None = None, overrides: dict | Non
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     sections = []
     for name, s in chosen.items():
-        base, sweep = run_preset(s)
         folder = prepare_folder(out / name)
-        save_figures(base, sweep, folder)
-        summaries = {"run": summarise(base)} | {k: summarise(v) for k, v in sweep.items()}
+        runs = preset_runs(s)
+        summaries = {label: done[name]["run" if r is None else label][1] for label, r in runs.items()}
         write_json(folder / "summary.json", summaries)
         save_settings(s, folder / "settings.toml")
-        for label, r in sweep.items():
-            if r is not base:
-                save_settings(r.settings, folder / f"settings_{label}.toml")
+        for label, r in runs.items():
+            if r is not None and label != "run":
+                save_settings(r, folder / f"settings_{label}.toml")
         for run, sm in summaries.items():
             table.append("| " + " | ".join([name, run, sm["status"], _fmt(sm["t_end"]), _fmt(sm["rms_error_after_5s"]),
                                              _fmt(sm["max_abs_error_after_5s"]), _fmt(sm["max_abs_v"]),
@@ -79,5 +209,3 @@ def reproduce(out: Path, presets: list[str] | None = None, overrides: dict | Non
     report = out / "report.md"
     write_text(report, "\n".join(lines + table + [""] + sections))
     return report
-
-

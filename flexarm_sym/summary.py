@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import hashlib
+from functools import lru_cache
+
+import casadi as ca
 import numpy as np
 
 from .closed_loop import SLICES
+from .compiled import compile_functions
+from .fastcall import SampleMap
 from .flatness import reference_input
 from .parameters import parameter_vector
 from .simulation import SimulationResult
@@ -20,12 +26,41 @@ def _max(a: np.ndarray) -> float | None:
     return float(np.max(np.abs(a))) if a.size else None
 
 
+@lru_cache(maxsize=None)
+def _u_star(rhs: str) -> tuple[ca.Function, np.ndarray]:
+    """u*(t, p) alone with its common subexpressions merged (2 200 instructions instead of
+    the 14 700 of reference_input's five nested derivatives), compiled for rhs = 'compiled';
+    and the indices of the p entries it depends on."""
+    t, p = ca.SX.sym("t"), ca.SX.sym("p", reference_input().size1_in(1))
+    u = ca.cse(reference_input()(t, p)[1])
+    f = ca.Function("flexarm_u_star", [t, p], [u], ["t", "p"], ["u_star"])
+    depends = np.flatnonzero([ca.depends_on(u, p[i]) for i in range(p.numel())])
+    if rhs == "compiled":
+        lib = compile_functions("flexarm_u_star", [f])
+        f = lib[0] if lib is not None else f
+    return f, depends
+
+
+_U_CACHE: dict[tuple, np.ndarray] = {}
+
+
 def reference_voltage(settings, t: np.ndarray) -> np.ndarray:
-    """u*(t) of :func:`flexarm_sym.flatness.reference_input` on the grid t [V]."""
+    """u*(t) of :func:`flexarm_sym.flatness.reference_input` on the grid t [V].
+
+    Kept for the last few (p entries u* depends on, t) pairs: the runs of a gain sweep
+    share their reference and their arm, so they share u*.
+    """
+    t = np.asarray(t, dtype=float)
     if not len(t):
         return np.zeros(0)
-    f = reference_input().map(len(t))
-    return np.asarray(f(np.asarray(t)[None, :], np.tile(parameter_vector(settings)[:, None], len(t)))[1]).ravel()
+    f, depends = _u_star(settings.simulation.rhs)
+    p = parameter_vector(settings)
+    key = (p[depends].tobytes(), hashlib.sha256(t.tobytes()).hexdigest(), settings.simulation.rhs)
+    if key not in _U_CACHE:
+        if len(_U_CACHE) >= 8:
+            _U_CACHE.pop(next(iter(_U_CACHE)))
+        _U_CACHE[key] = SampleMap(f, shared=(1,))(t, p)[0]
+    return _U_CACHE[key].copy()
 
 
 def summarise(r: SimulationResult) -> dict:

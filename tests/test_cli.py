@@ -80,3 +80,42 @@ def test_config_with_a_preset_override_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "--set preset=paper with --config" in err[0]
     assert not (tmp_path / "o").exists()
+
+
+def _files_without_wall_times(folder):
+    out = {}
+    for path in sorted(folder.rglob("*")):
+        if path.is_file():
+            data = path.read_bytes()
+            if path.name == "summary.json":
+                summaries = json.loads(data)
+                for sm in summaries.values():
+                    sm.pop("wall_s")
+                data = json.dumps(summaries, sort_keys=True).encode()
+            out[str(path.relative_to(folder))] = data
+    return out
+
+
+def test_parallel_reproduce_writes_what_the_serial_one_writes(tmp_path, capsys):
+    """Two worker processes against one process: the same files, byte for byte, but for the
+    wall times in summary.json; no progress bars when stderr is not a terminal."""
+    common = ["--preset", "paper", "--preset", "designed", "--set", "simulation.t_final=0.3"]
+    assert main(["reproduce", "--out", str(tmp_path / "serial"), "--jobs", "1", *common]) == 0
+    assert "wrote" in capsys.readouterr().out
+    assert main(["reproduce", "--out", str(tmp_path / "parallel"), "--jobs", "2", "--json", *common]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == ""
+    printed = json.loads(captured.out)
+    assert set(printed["runs"]) == {"paper", "designed"} and printed["runs"]["designed"]["run"]["status"] == "ok"
+    serial, parallel = _files_without_wall_times(tmp_path / "serial"), _files_without_wall_times(tmp_path / "parallel")
+    # per preset 9 figures, summary.json, settings.toml and settings_eK.toml for each gain set that is
+    # not the preset's own (paper: e2-e4; designed: e1-e4); and report.md
+    assert list(serial) == list(parallel) and len(serial) == (9 + 2 + 3) + (9 + 2 + 4) + 1
+    for name in serial:
+        assert serial[name] == parallel[name], name
+
+
+def test_reproduce_refuses_zero_jobs(tmp_path, capsys):
+    assert main(["reproduce", "--out", str(tmp_path), "--jobs", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--jobs 0" in err[0]
