@@ -235,6 +235,21 @@ def cmd_validate_c(args) -> int:
     return 0 if result["passed"] else 1
 
 
+def cmd_bench(args) -> int:
+    from .bench import format_table, main_log, run
+    try:
+        import control  # noqa: F401
+        import numba  # noqa: F401
+    except ImportError as exc:
+        raise SettingsError(f"flexarm bench needs numba and control ({exc}): pip install -e \".[bench]\"") from None
+    if args.repeat < 3:
+        raise SettingsError(f"--repeat {args.repeat}: must be >= 3 (each time is the median of the runs)")
+    report = run(quick=args.quick, repeat=args.repeat, src=args.src,
+                 log=None if args.json or not sys.stderr.isatty() else main_log)
+    print(to_json(report) if args.json else format_table(report))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="flexarm", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -286,6 +301,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="generated", metavar="DIR")
     p.add_argument("--check", action="store_true", help="exit 1 naming the stale files if DIR differs")
     p.set_defaults(func=cmd_codegen)
+    p = sub.add_parser("bench", help="time every way of simulating the designed preset at the same accuracy")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.add_argument("--quick", action="store_true", help="1 s of the scenario instead of 20 s (a smoke test)")
+    p.add_argument("--repeat", type=int, default=3, help="timed runs per contender, median reported (default 3)")
+    p.add_argument("--src", default=None, metavar="DIR",
+                   help="folder with the generated flexarm.c (default: the repository's generated/)")
+    p.set_defaults(func=cmd_bench)
     p = sub.add_parser("validate-c", help="compile the generated C and prove it equal to the Python side")
     p.add_argument("--src", default="generated", metavar="DIR")
     p.add_argument("--json", action="store_true")

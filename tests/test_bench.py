@@ -1,0 +1,90 @@
+"""The benchmark's contenders and one quick run of it (its timings are printed, never asserted)."""
+
+import json
+
+import numpy as np
+import pytest
+
+import flexarm_sym as fa
+from flexarm_sym import compiled
+
+numba_loop = pytest.importorskip("flexarm_sym.bench_numba")
+
+VARIANTS = {
+    "paper": ("paper", {}),
+    "consistent": ("consistent", {}),
+    "designed": ("designed", {}),
+    # the branches the presets leave out: the exponential transition, u_obs = v, the nominal observer
+    # direction, no limit compensation, a controller's model off the true arm, a reversed actuator
+    "variant": ("designed", {"reference.join_time": 0.0, "reference.transition_rate": 3.0, "observer.input": "v",
+                             "observer.input_direction": "nominal", "controller.limit_compensation": False,
+                             "nominal.L": 80.0, "nominal.b_r": 0.7, "arm.input_gain_sign": -1.0,
+                             "observer.scaling": "none"}),
+}
+
+
+@pytest.mark.parametrize("name", list(VARIANTS))
+def test_numba_loop_is_the_law(name, rng):
+    """The hand-written numba loop against Model.closed_loop at 300 random states and times, to
+    1e-12 of max(1, |dX_i|): two implementations of the same arithmetic (measured <= 1.5e-14)."""
+    base, overrides = VARIANTS[name]
+    s = fa.preset(base).replace(overrides)
+    m = fa.build_model(s)
+    q = numba_loop.parameters(s)
+    dX = np.empty(m.n_states)
+    for _ in range(300):
+        X = rng.standard_normal(m.n_states) * rng.choice([0.01, 1.0, 100.0])
+        X[38] = rng.uniform(-2, 2)                     # zeta: exp(zeta^2) stays representable
+        t = rng.uniform(0, 6) if rng.uniform() < 0.5 else rng.uniform(6, 20)   # in and after the join
+        ref = np.asarray(m.closed_loop(t, X, m.p)).ravel()
+        numba_loop.closed_loop(t, X, q, dX)
+        assert np.all(np.abs(dX - ref) <= 1e-12 * np.maximum(1.0, np.abs(ref))), (t, np.argmax(np.abs(dX - ref)))
+
+
+def test_numba_rk4_is_the_generated_rollout():
+    """numba's RK4 and the project's RK4 (simulation.integrator = 'rk') over 1 s of the designed
+    preset at 5e-4 s: the same steps of the same law, to 1e-10 rad (rounding only)."""
+    s = fa.designed_settings()
+    m = fa.build_model(s)
+    y, _ = numba_loop.rk4_rollout(m.initial_state, numba_loop.parameters(s), 5e-4, 2000, 2)
+    r = fa.simulate(s.replace({"simulation.integrator": "rk", "simulation.fixed_step": 5e-4}), model=m, t_final=1.0)
+    np.testing.assert_allclose(y, r.X[:, 0], rtol=0, atol=1e-10)
+
+
+@pytest.mark.skipif(compiled.find_compiler() is None, reason="no C compiler")
+def test_batch_rollout_is_the_single_rollout():
+    """Four Monte Carlo samples on two threads, each against its own RK4 run of simulate."""
+    from flexarm_sym.batch import batch_inputs, batch_rollout
+    s = fa.designed_settings().with_nominal_pinned()
+    samples = [s.replace({"arm.J1": s.arm.J1 * f, "arm.L": s.arm.L / f}) for f in (0.95, 1.0, 1.03, 1.05)]
+    P, X0 = batch_inputs(samples)
+    out = batch_rollout(P, X0, t_final=0.5, dt=5e-4, dt_out=1e-3, threads=2)
+    assert out.y.shape == (4, 501) and out.finite.all() and out.threads == 2
+    for i, sample in enumerate(samples):
+        m = fa.build_model(sample)
+        np.testing.assert_array_equal(X0[i], m.initial_state)
+        r = fa.simulate(sample.replace({"simulation.integrator": "rk", "simulation.fixed_step": 5e-4}), model=m,
+                        t_final=0.5)
+        np.testing.assert_allclose(out.y[i], r.X[:, 0], rtol=0, atol=1e-10)
+
+
+BENCH_KEYS = {"contenders", "speedup_vs_scipy", "speedup_vs_python_control", "speedup_vs_numba",
+              "speedup_compiled_vs_vm", "ratio_to_limit", "controller_step_ns", "rhs_ns", "throughput_runs_per_s"}
+
+
+@pytest.mark.skipif(compiled.find_compiler() is None, reason="no C compiler")
+def test_quick_bench_prints_every_key(capsys):
+    from flexarm_sym.cli import main
+    assert main(["bench", "--quick", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert BENCH_KEYS <= set(report)
+    names = [c["name"] for c in report["contenders"]]
+    assert names == ["scipy LSODA (CasADi Jacobian)", "scipy RK45", "python-control nlsys", "numba RK4",
+                     "simulate (VM)", "simulate (compiled)", "C rollout (flexarm_rollout)",
+                     "limit (rollout evaluations x compiled evaluation)"]
+    for c in report["contenders"]:
+        assert set(c) >= {"name", "seconds", "max_abs_dy", "evaluations"}
+        assert c["max_abs_dy"] <= 1e-6 and c["seconds"] > 0 and c["evaluations"] > 0, c
+        assert c["name"].startswith("limit") or len(c["times"]) == 3
+    for key in BENCH_KEYS - {"contenders"}:
+        assert report[key] > 0, key
