@@ -55,6 +55,7 @@ class Entry:
     setting: Any = None              # the ladder's value (an rtol, a step divisor, ...)
     times: list[float] = field(default_factory=list)
     tried: list[dict] = field(default_factory=list)   # every setting tried: config, max_abs_dy
+    timed: list[dict] = field(default_factory=list)   # each ladder's first setting within the accuracy: config, seconds
 
 
 @dataclass
@@ -75,6 +76,7 @@ def tune_and_time(c: Contender, y_ref: np.ndarray, repeat: int, log=None) -> Ent
     """Walk each ladder to the first setting within ACCURACY, time it, keep the fastest."""
     best: Entry | None = None
     tried: list[dict] = []
+    timed: list[dict] = []
     last = None
     for ladder in c.ladders:
         for setting in ladder:
@@ -92,13 +94,14 @@ def tune_and_time(c: Contender, y_ref: np.ndarray, repeat: int, log=None) -> Ent
                 c.run(setting)
                 times.append(time.perf_counter() - start)
             entry = Entry(c.name, statistics.median(times), err, evals, c.describe(setting), setting, times)
+            timed.append({"config": entry.config, "seconds": entry.seconds, "max_abs_dy": err, "evaluations": evals})
             if best is None or entry.seconds < best.seconds:
                 best = entry
             break
     if best is None:
         setting, err, evals = last
         best = Entry(c.name, None, err, evals, c.describe(setting) + " (accuracy not reached)", setting)
-    best.tried = tried
+    best.tried, best.timed = tried, timed
     return best
 
 

@@ -59,6 +59,14 @@ def _figures_task(base: SimulationResult, sweep: dict[str, SimulationResult], fo
     save_figures(base, sweep, folder, only)
 
 
+def _cores() -> int:
+    """The cores this process may run on (a container's CPU set, not the host's count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
 def _worker_init() -> None:
     # a worker stops on Ctrl-C like the CLI does (CasADi would otherwise swallow it inside CVODES)
     from . import interrupt
@@ -167,7 +175,7 @@ def reproduce(out: Path, presets: list[str] | None = None, overrides: dict | Non
     out = prepare_folder(out)
     chosen = {name: preset(name).replace(overrides or {}) for name in (presets or list(PRESETS))}
     n_tasks = sum(1 for s in chosen.values() for r in preset_runs(s).values() if r is not None)
-    jobs = max(1, min(jobs or os.cpu_count() or 1, n_tasks))
+    jobs = max(1, min(jobs or _cores(), n_tasks))
     totals = {name: sum(1 for r in preset_runs(s).values() if r is not None) + len(FIGURE_GROUPS)
               for name, s in chosen.items()}
     bars = _Progress(totals, progress)

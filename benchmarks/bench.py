@@ -1,0 +1,32 @@
+"""flexarm bench as a script: the table on stdout, the JSON report under results/ with --save."""
+
+import argparse
+import datetime
+import platform
+import sys
+from pathlib import Path
+
+from flexarm_sym.bench import format_table, main_log, run
+from flexarm_sym.outputs import to_json
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--quick", action="store_true", help="1 s of the scenario instead of 20 s")
+    parser.add_argument("--repeat", type=int, default=3, help="timed runs per contender (median; >= 3)")
+    parser.add_argument("--save", action="store_true", help="write results/<date>-<host>-bench.json")
+    args = parser.parse_args()
+    report = run(quick=args.quick, repeat=args.repeat, log=main_log if sys.stderr.isatty() else None)
+    print(format_table(report))
+    if args.save:
+        out = Path(__file__).parent / "results"
+        out.mkdir(exist_ok=True)
+        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M")
+        path = out / f"{stamp}-{platform.node()}-bench{'-quick' if args.quick else ''}.json"
+        path.write_text(to_json(report) + "\n")
+        print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
