@@ -17,6 +17,7 @@ The results are the Function's own, bit for bit.
 
 from __future__ import annotations
 
+import threading
 from functools import lru_cache
 
 import casadi as ca
@@ -47,7 +48,8 @@ class Buffered:
     column and ``(cols, rows)`` otherwise. Outputs not chosen stay unset, so they are not
     computed (an integrator's adjoint outputs, for one). An evaluation that fails (a
     failing integrator) raises RuntimeError, as a normal call does; ``stats()`` are those
-    of the last evaluation.
+    of the last evaluation. One buffer serves one call at a time: calls from several
+    threads take turns (a lock), so a Buffered may be shared.
     """
 
     def __init__(self, fn: ca.Function, inputs: list[int] | None = None, outputs: list[int] | None = None):
@@ -57,8 +59,13 @@ class Buffered:
         self._outputs = list(range(self.fn.n_out())) if outputs is None else list(outputs)
         self._shapes = [_shape(*self.fn.size_out(j)) for j in self._outputs]
         self._keep: list[np.ndarray] = []
+        self._lock = threading.Lock()
 
     def __call__(self, *args) -> list[np.ndarray]:
+        with self._lock:
+            return self._call(args)
+
+    def _call(self, args) -> list[np.ndarray]:
         keep = []
         for i, a in zip(self._inputs, args, strict=True):
             arr = np.ascontiguousarray(a, dtype=float).reshape(-1)
@@ -76,8 +83,19 @@ class Buffered:
         self.trigger()
         return res
 
-    def stats(self) -> dict:
-        return self.buffer.stats()
+    def call_with_stats(self, *args) -> tuple[list[np.ndarray] | None, dict, Exception | None]:
+        """(results or None, the evaluation's statistics, the error or None), in one turn of
+        the lock: an integrator's step counts belong to the call that made them."""
+        with self._lock:
+            try:
+                res, error = self._call(args), None
+            except RuntimeError as exc:
+                res, error = None, exc
+            try:
+                stats = self.buffer.stats()
+            except RuntimeError:          # stopped before CasADi set up its statistics
+                stats = {}
+            return res, stats, error
 
 
 @lru_cache(maxsize=256)

@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -220,8 +221,23 @@ def loop_functions(model: Model, rhs: str = "vm") -> LoopFunctions:
     return loop
 
 
-_INTEGRATORS: dict[tuple, Buffered] = {}
-_CHUNKS: dict[tuple, Buffered] = {}
+class _Kept(OrderedDict):
+    """The last ``size`` built integrators or chunks, by key (each holds solver memory)."""
+
+    def __init__(self, size: int):
+        super().__init__()
+        self.size = size
+
+    def keep(self, key, value):
+        self[key] = value
+        self.move_to_end(key)
+        while len(self) > self.size:
+            self.popitem(last=False)
+        return value
+
+
+_INTEGRATORS = _Kept(64)
+_CHUNKS = _Kept(64)
 
 
 class _Stepper:
@@ -261,18 +277,16 @@ class _Stepper:
                     "linear_solver": sim.linear_solver, "disable_internal_warnings": True,
                     "show_eval_warnings": False}
             F = ca.integrator("F", sim.integrator, self.loop.oracle, 0.0, [h * (i + 1) for i in range(n)], opts)
-            _INTEGRATORS[key] = Buffered(F, inputs=[0, 2], outputs=[0, 2])   # x0, p -> xf, qf (never the adjoints)
+            _INTEGRATORS.keep(key, Buffered(F, inputs=[0, 2], outputs=[0, 2]))   # x0, p -> xf, qf (never the adjoints)
         F = _INTEGRATORS[key]
-        try:
-            xf, qf = F(x, np.r_[self.model.p, t0, self.limits])
-        finally:
-            self.stats["n_calls"] += 1
-            try:
-                stats = F.stats()
-            except RuntimeError:          # an evaluation that stopped before CasADi set up its statistics
-                stats = {}
-            for k in _STATS_KEYS:
-                self.stats[k] += int(stats.get(k, 0) or 0)
+        _INTEGRATORS.move_to_end(key)
+        out, stats, error = F.call_with_stats(x, np.r_[self.model.p, t0, self.limits])
+        self.stats["n_calls"] += 1
+        for k in _STATS_KEYS:
+            self.stats[k] += int(stats.get(k, 0) or 0)
+        if error is not None:
+            raise error
+        xf, qf = out
         return xf.reshape(n, -1), _increments(qf.reshape(n, -1).T)
 
     def _fixed(self, method: str, t0, x, h, n):
@@ -307,8 +321,7 @@ class _Stepper:
         many = interval.mapaccum(n)
         chunk = ca.Function("chunk", [tXq, pl, hh], [many(tXq, ca.repmat(pl, 1, n), ca.repmat(hh, 1, n))],
                             ["tXq", "pl", "h"], ["traj"])
-        _CHUNKS[key] = Buffered(chunk)
-        return _CHUNKS[key]
+        return _CHUNKS.keep(key, Buffered(chunk))
 
     def _collocation_step(self, h_sub: float) -> ca.Function:
         """One collocation step of h_sub in the substep's signature (h_sub is built in)."""

@@ -87,3 +87,16 @@ def test_without_a_compiler_the_vm_is_used_and_said_once(monkeypatch, capsys):
 def test_rhs_is_validated():
     with pytest.raises(fa.SettingsError, match="simulation.rhs = 'jit': must be one of 'compiled', 'vm'"):
         fa.designed_settings().replace({"simulation.rhs": "jit"})
+
+
+def test_simulations_in_threads_equal_the_serial_ones():
+    """The integrators and maps are built once per process and shared: four threads at once
+    must each get their own run (the buffers take turns), bit for bit the serial results."""
+    from concurrent.futures import ThreadPoolExecutor
+    variants = [fa.designed_settings().replace({"controller.c": [c] * 5}) for c in (2.0, 2.5, 3.0, 1.5)]
+    serial = [fa.simulate(v, t_final=1.0) for v in variants]
+    with ThreadPoolExecutor(4) as pool:
+        threaded = list(pool.map(lambda v: fa.simulate(v, t_final=1.0), variants))
+    for a, b in zip(serial, threaded):
+        np.testing.assert_array_equal(a.X, b.X)
+        assert a.stats == b.stats and a.status == b.status
