@@ -98,7 +98,8 @@ def batch_rollout(P: np.ndarray, X0: np.ndarray, t_final: float, dt: float, dt_o
     k, n_out = round(dt_out / dt), round(t_final / dt_out)
     if not (k >= 1 and math.isclose(k * dt, dt_out, rel_tol=1e-9) and n_out >= 1
             and math.isclose(n_out * dt_out, t_final, rel_tol=1e-9)):
-        raise ValueError(f"dt_out = {dt_out:g} s must be a multiple of dt = {dt:g} s and t_final = {t_final:g} s of dt_out")
+        raise ValueError(f"dt_out = {dt_out:g} s must be a multiple of dt = {dt:g} s, and t_final = {t_final:g} s "
+                         "a multiple of dt_out")
     threads = max(1, min(threads or os.cpu_count() or 1, n))
     tX = np.c_[np.zeros(n), X0]
     ys, done, is_compiled = [X0[:, :1]], 0, True

@@ -114,7 +114,8 @@ def _build(code: str, lib: Path, compiler: str) -> None:
         os.replace(out, lib)     # atomic: a reader sees no library or a whole one
 
 
-def compile_functions(name: str, functions: list[ca.Function], load: list[str] | None = None) -> list[ca.Function] | None:
+def compile_functions(name: str, functions: list[ca.Function],
+                      load: list[str] | None = None) -> list[ca.Function] | None:
     """Compiled versions of ``functions`` (all in one library), or None without a compiler.
 
     Parameters
