@@ -89,13 +89,30 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
+    import time
+
     from .reproduce import reproduce
     presets = args.preset or None
     pairs = dict(parse_override(text) for text in args.overrides)
     if "preset" in pairs:
         raise SettingsError("reproduce runs every preset: choose them with --preset NAME, not --set preset=...")
-    report = reproduce(Path(args.out), presets, pairs)
-    print(f"wrote {report} and the figures beside it")
+    if args.jobs is not None and args.jobs < 1:
+        raise SettingsError(f"--jobs {args.jobs}: must be >= 1 (1 runs everything in this process)")
+    wall = time.perf_counter()
+    report = reproduce(Path(args.out), presets, pairs, jobs=args.jobs,
+                       progress=not args.json and sys.stderr.isatty())
+    wall = time.perf_counter() - wall
+    if args.json:
+        import json
+        from .settings import PRESETS
+        runs = {}
+        for name in presets or list(PRESETS):
+            summaries = json.loads((report.parent / name / "summary.json").read_text())
+            runs[name] = {label: {k: sm[k] for k in ("status", "t_end", "rms_error_after_5s", "message")}
+                          for label, sm in summaries.items()}
+        print(to_json({"report": str(report), "wall_s": wall, "runs": runs}))
+    else:
+        print(f"wrote {report} and the figures beside it ({wall:.1f} s)")
     return 0
 
 
@@ -389,6 +406,21 @@ def cmd_c_cost(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    from .bench import format_table, main_log, run
+    try:
+        import control  # noqa: F401
+        import numba  # noqa: F401
+    except ImportError as exc:
+        raise SettingsError(f"flexarm bench needs numba and control ({exc}): pip install -e \".[bench]\"") from None
+    if args.repeat < 3:
+        raise SettingsError(f"--repeat {args.repeat}: must be >= 3 (each time is the median of the runs)")
+    report = run(quick=args.quick, repeat=args.repeat, src=args.src,
+                 log=None if args.json or not sys.stderr.isatty() else main_log)
+    print(to_json(report) if args.json else format_table(report))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="flexarm", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -405,6 +437,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="only this preset (repeatable; default all)")
     p.add_argument("--set", dest="overrides", metavar="SECTION.KEY=VALUE", action="append", default=[],
                    help="override a setting in every preset, e.g. --set simulation.t_final=5")
+    p.add_argument("--jobs", type=int, metavar="N",
+                   help="worker processes (default: one per core; 1 runs everything in this process)")
+    p.add_argument("--json", action="store_true", help="print what was written as JSON (and no progress bars)")
     p.set_defaults(func=cmd_reproduce)
     p = sub.add_parser("stability", help="the stability certificate: Hurwitz, P, Theorem 1's constants")
     _settings_args(p)
@@ -457,6 +492,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="only this build (repeatable; default both): double = flexarm.c, float = flexarm_f.c")
     p.add_argument("--check", action="store_true", help="exit 1 naming the stale files if DIR differs")
     p.set_defaults(func=cmd_codegen)
+    p = sub.add_parser("bench", help="time every way of simulating the designed preset at the same accuracy")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.add_argument("--quick", action="store_true", help="1 s of the scenario instead of 20 s (a smoke test)")
+    p.add_argument("--repeat", type=int, default=3, help="timed runs per contender, median reported (default 3)")
+    p.add_argument("--src", default=None, metavar="DIR",
+                   help="folder with the generated flexarm.c (default: the repository's generated/)")
+    p.set_defaults(func=cmd_bench)
     p = sub.add_parser("validate-c", help="compile the generated C and check it against the Python side "
                        "(exit 0 when every applicable check passes, 1 otherwise)")
     p.add_argument("--src", default="generated", metavar="DIR")
