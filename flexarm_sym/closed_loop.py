@@ -51,7 +51,7 @@ def state_names() -> list[str]:
     return names + [f"w{i}" for i in range(1, 6)] + ["zeta", "xh3_f", "xh5_f", "u_f"]
 
 
-SIGNAL_NAMES = ["y", "y_r", "y_r_dot", "v_cmd", "v", "u", "u_obs", "alpha", "ab", "ab_dot", "z", "r",
+SIGNAL_NAMES = ["y", "y_measured", "y_r", "y_r_dot", "v_cmd", "v", "u", "u_obs", "alpha", "ab", "ab_dot", "z", "r",
                 "a", "N", "zeta_dot", "F", "xh_physical", "T", "limit_error"]
 
 
@@ -68,7 +68,9 @@ def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "
     x, xh, kappa, w, zeta = part["x"], part["xh"], part["kappa"], part["w"], part["zeta"]
     xh3_f, xh5_f, u_f = part["filtered"][0], part["filtered"][1], part["filtered"][2]
     T = chain_scaling()(p)
-    y = x[0]
+    # what the controller measures: x1 through the sensor (its offset; the simulation adds its
+    # noise there too); the deployable controller is handed the measurement itself
+    y = x[0] if reference_values is not None else x[0] + P["sensor.y_bias"]
     y_r, y_r_dot = reference()(t, p) if reference_values is None else reference_values
 
     if true_model:
@@ -125,7 +127,7 @@ def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "
     u_chain = P["observer.input_gain"] * u_obs
     dfilt = ca.vertcat((xh[2] - xh3_f) / tau, (xh[4] - xh5_f) / tau, (u_chain - u_f) / tau)
     dX = ca.vertcat(dx, dxh, dth2, dth4, dth5, dkappa, dw, zeta_dot, dfilt)
-    signals = dict(y=y, y_r=y_r, y_r_dot=y_r_dot, v_cmd=v_cmd, v=v, u=u, u_obs=u_obs, alpha=alpha, ab=ab,
+    signals = dict(y=x[0], y_measured=y, y_r=y_r, y_r_dot=y_r_dot, v_cmd=v_cmd, v=v, u=u, u_obs=u_obs, alpha=alpha, ab=ab,
                    ab_dot=ab_dot, z=z, r=r, a=a, N=n_zeta, zeta_dot=zeta_dot, F=F, xh_physical=xh / T, T=T,
                    limit_error=limit_error)
     return dX, signals
@@ -204,7 +206,7 @@ def _initial_state(p, signals: ca.Function, alpha_dot: ca.Function, suffix: str)
     for i in range(5):
         X[xs + i] = x0[i]
         X[xhs + i] = T[i] * xhat0[i]
-    X[xhs] = ca.if_else(matched, x0[0], X[xhs])
+    X[xhs] = ca.if_else(matched, x0[0] + P["sensor.y_bias"], X[xhs])    # the measured y(0)
 
     def sync_filters():
         X[fs], X[fs + 1] = X[xhs + 2], X[xhs + 4]

@@ -43,15 +43,21 @@ class Model:
     def n_states(self) -> int:
         return N_STATES
 
-    def evaluate_signals(self, t: np.ndarray, X: np.ndarray, signals: ca.Function | None = None) -> dict[str, np.ndarray]:
+    def evaluate_signals(self, t: np.ndarray, X: np.ndarray, signals: ca.Function | None = None,
+                         p_rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Signals along a trajectory: arrays of shape (n,) or (n, k).
 
         ``signals`` evaluates them instead of :attr:`signals` (the same Function compiled,
-        for one); it must have the same inputs and outputs.
+        for one); it must have the same inputs and outputs. ``p_rows`` (n, n_p) gives each
+        sample its own p (the measurement's noise), instead of :attr:`p` for all.
         """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         X = np.atleast_2d(np.asarray(X, dtype=float))
-        values = SampleMap(self.signals if signals is None else signals)(t, X, self.p)
+        fn = self.signals if signals is None else signals
+        if p_rows is None:
+            values = SampleMap(fn)(t, X, self.p)
+        else:
+            values = SampleMap(fn, shared=())(t, X, np.asarray(p_rows, dtype=float))
         return dict(zip(self.signal_names, values))
 
 

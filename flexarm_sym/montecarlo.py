@@ -3,7 +3,7 @@
 Each sample i draws the true plant's physical parameters (:data:`PERTURBED`) independently
 and uniformly within +-``montecarlo.spread`` of their configured values, and the optional
 disturbances (a reversed actuator in a share of samples, a different true x(0), white
-sensor noise on y), all from ``numpy.random.default_rng([seed, i])``, in a fixed order, so
+sensor noise on y of ``sensor.noise_std``), all from ``numpy.random.default_rng([seed, i])``, in a fixed order, so
 that any sample can be re-run alone and the rows do not depend on how many workers ran
 them or in which order. The controller keeps its nominal model: the configured values
 are pinned first (:meth:`~flexarm_sym.settings.Settings.with_nominal_pinned`), so only the
@@ -53,7 +53,6 @@ class Sample:
     index: int
     settings: Settings
     drawn: dict[str, float]
-    noise: np.ndarray | None = None
 
 
 def _get(s: Settings, dotted: str) -> float:
@@ -71,8 +70,8 @@ def draw(base: Settings, index: int) -> Sample:
     """Sample ``index`` of the study on ``base`` (which :func:`study_base` returned).
 
     The draws come from ``default_rng([seed, index])`` in a fixed order (the parameter
-    factors, the sign flip, the x(0) offsets, then the noise), so switching a disturbance
-    on does not change the plants drawn.
+    factors, the sign flip, the x(0) offsets, then the seed of the sample's sensor noise),
+    so switching a disturbance on does not change the plants drawn.
     """
     mc = base.montecarlo
     if not (isinstance(index, int) and 0 <= index < mc.n):
@@ -81,17 +80,15 @@ def draw(base: Settings, index: int) -> Sample:
     factors = rng.uniform(1 - mc.spread, 1 + mc.spread, size=len(PERTURBED))
     flip = rng.uniform() < mc.sign_flip_share
     offsets = rng.uniform(-1.0, 1.0, size=5) * np.asarray(mc.x0_spread)
+    noise_seed = int(rng.integers(2**63))
     changes: dict[str, Any] = {name: _get(base, name) * f for name, f in zip(PERTURBED, factors)}
     changes[SIGN] = -base.arm.input_gain_sign if flip else base.arm.input_gain_sign
     changes["initial.x"] = [float(v) for v in np.asarray(base.initial.x) + offsets]
+    changes["sensor.noise_seed"] = noise_seed      # used when sensor.noise_std > 0
     s = base.replace(changes)
-    noise = None
-    if mc.noise_std > 0:
-        from .simulation import output_intervals
-        noise = rng.normal(0.0, mc.noise_std, size=output_intervals(s.simulation.t_final, s.simulation.dt_out))
     drawn = {name: float(changes[name]) for name in PERTURBED} | {SIGN: float(changes[SIGN])}
     drawn |= {name: float(v) for name, v in zip(X0, changes["initial.x"])}
-    return Sample(index=index, settings=s, drawn=drawn, noise=noise)
+    return Sample(index=index, settings=s, drawn=drawn)
 
 
 def _metrics(r, mc) -> dict[str, Any]:
@@ -123,7 +120,7 @@ def run_sample(base: Settings, index: int) -> tuple[dict[str, Any], float]:
     row: dict[str, Any] = {"index": index} | sample.drawn
     try:
         with interrupt.deadline(base.montecarlo.timeout_per_sample):
-            r = simulate(sample.settings) if sample.noise is None else simulate(sample.settings, y_noise=sample.noise)
+            r = simulate(sample.settings)
         row |= {"status": r.status, "message": r.message} | _metrics(r, base.montecarlo)
     except (Exception, TimeoutError) as exc:      # a sample's failure is data, never a lost sample
         text = str(exc).strip().splitlines()
@@ -210,7 +207,7 @@ def summarise_study(rows: list[dict[str, Any]], base: Settings) -> dict[str, Any
         "success_rate_wilson_95": [lo, hi], "status_counts": statuses,
         "targets": {"rms_error_max_rad": mc.rms_target, "max_abs_error_max_rad": mc.max_target,
                     "after_s": SETTLE_S},
-        "spread": mc.spread, "seed": mc.seed, "noise_std": mc.noise_std, "sign_flip_share": mc.sign_flip_share,
+        "spread": mc.spread, "seed": mc.seed, "noise_std": base.sensor.noise_std, "sign_flip_share": mc.sign_flip_share,
         "x0_spread": list(mc.x0_spread),
         "percentiles": percentiles,
         "correlation_with_failure": {k: correlations[k] for k in ranked},

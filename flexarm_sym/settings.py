@@ -57,6 +57,17 @@ class DeadZone:
 
 
 @dataclass(frozen=True)
+class Sensor:
+    """The angle sensor: what the controller measures of y = x1."""
+
+    y_bias: float = _f(0.0, "rad", "[design]", "constant offset: the controller measures x1 + y_bias (paper: 0)")
+    noise_std: float = _f(0.0, "rad", "[design]",
+                          "standard deviation of white noise added to the measured y, one value held over each "
+                          "output interval simulation.dt_out (the sample period; paper: 0)")
+    noise_seed: int = _f(0, "1", "[design]", "seed of that noise: numpy's default_rng(noise_seed)")
+
+
+@dataclass(frozen=True)
 class Nominal:
     """What the controller believes about the arm: its own model, apart from the true plant.
 
@@ -235,15 +246,12 @@ class MonteCarlo:
     Each sample draws the true plant's physical parameters (``PERTURBED`` in
     montecarlo.py) independently and uniformly within +-spread of their configured values;
     the controller keeps its nominal model (the configured values, pinned). Disturbances
-    are off at their defaults.
+    are off at their defaults; sensor noise is ``sensor.noise_std`` (each sample its own seed).
     """
 
     n: int = _f(100, "1", "[default]", "number of samples")
     spread: float = _f(0.2, "1", "[default]", "relative half-width S of the uniform draws, in [0, 1)")
     seed: int = _f(0, "1", "[default]", "seed; sample i draws from numpy's default_rng([seed, i])")
-    noise_std: float = _f(0.0, "rad", "[default]",
-                          "standard deviation of white sensor noise on y, one value held over each output "
-                          "interval simulation.dt_out (the sample period); 0 = none")
     sign_flip_share: float = _f(0.0, "1", "[default]", "share of samples whose actuator is reversed, in [0, 1]")
     x0_spread: tuple[float, ...] = _f(
         (0.0, 0.0, 0.0, 0.0, 0.0), "rad, rad/s, rad, rad/s, A", "[default]",
@@ -254,7 +262,7 @@ class MonteCarlo:
 
 
 SECTIONS: dict[str, type] = {
-    "arm": Arm, "dead_zone": DeadZone, "nominal": Nominal, "observer": Observer, "controller": Controller,
+    "arm": Arm, "dead_zone": DeadZone, "sensor": Sensor, "nominal": Nominal, "observer": Observer, "controller": Controller,
     "fuzzy": Fuzzy, "filter": Filter, "reference": Reference, "initial": Initial,
     "simulation": Simulation, "stability": Stability, "montecarlo": MonteCarlo,
 }
@@ -267,6 +275,7 @@ class Settings:
     preset: str = "paper"
     arm: Arm = field(default_factory=Arm)
     dead_zone: DeadZone = field(default_factory=DeadZone)
+    sensor: Sensor = field(default_factory=Sensor)
     nominal: Nominal = field(default_factory=Nominal)
     observer: Observer = field(default_factory=Observer)
     controller: Controller = field(default_factory=Controller)
@@ -554,12 +563,15 @@ def validate(s: Settings) -> Settings:
     _check(math.isfinite(sim.fixed_step) and sim.fixed_step > 0, "simulation.fixed_step", sim.fixed_step,
            "a finite step > 0 [s]")
     check_simulation_size(sim, sim.t_final)
+    sn = s.sensor
+    _check(math.isfinite(sn.y_bias), "sensor.y_bias", sn.y_bias, "finite [rad]")
+    _check(math.isfinite(sn.noise_std) and sn.noise_std >= 0, "sensor.noise_std", sn.noise_std,
+           "a finite standard deviation >= 0 [rad]")
+    _check(0 <= sn.noise_seed < 2**63, "sensor.noise_seed", sn.noise_seed, "a whole number in [0, 2^63)")
     mc = s.montecarlo
     _check(1 <= mc.n <= 10**7, "montecarlo.n", mc.n, "a whole number in [1, 1e7]")
     _check(0 <= mc.spread < 1, "montecarlo.spread", mc.spread, "in [0, 1) (a relative half-width)")
     _check(0 <= mc.seed < 2**63, "montecarlo.seed", mc.seed, "a whole number in [0, 2^63)")
-    _check(math.isfinite(mc.noise_std) and mc.noise_std >= 0, "montecarlo.noise_std", mc.noise_std,
-           "a finite standard deviation >= 0 [rad]")
     _check(0 <= mc.sign_flip_share <= 1, "montecarlo.sign_flip_share", mc.sign_flip_share, "in [0, 1]")
     for i, v in enumerate(mc.x0_spread):
         _check(math.isfinite(v) and v >= 0, f"montecarlo.x0_spread[{i}]", v, "a finite half-width >= 0")

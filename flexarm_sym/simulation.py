@@ -240,15 +240,51 @@ _INTEGRATORS = _Kept(64)
 _CHUNKS = _Kept(64)
 
 
+class Measurement:
+    """p as the controller's measurement makes it over time: the sensor's white noise
+    (``sensor.noise_std``), one value held over each output interval (the sample period
+    dt_out), added to the entry ``sensor.y_bias`` of p. Without noise, p itself."""
+
+    def __init__(self, model: Model, settings: Settings, t_final: float):
+        sensor, sim = settings.sensor, settings.simulation
+        self.p, self.dt = model.p, sim.dt_out
+        self.index = model.p_names.index("sensor.y_bias")
+        self.noise = None
+        if sensor.noise_std > 0:
+            rng = np.random.default_rng(sensor.noise_seed)
+            self.noise = rng.normal(0.0, sensor.noise_std, size=output_intervals(t_final, sim.dt_out))
+
+    def at(self, t: float) -> np.ndarray:
+        """p on the sample period that holds at t (the one that starts there, at a grid point)."""
+        if self.noise is None:
+            return self.p
+        k = min(int(math.floor(t / self.dt + 1e-9)), len(self.noise) - 1)
+        p = self.p.copy()
+        p[self.index] += self.noise[k]
+        return p
+
+    def rows(self, t: np.ndarray) -> np.ndarray:
+        """p at each time of t, shape (n, n_p) (every row p itself without noise)."""
+        if self.noise is None:
+            return np.broadcast_to(self.p, (len(t), len(self.p)))
+        k = np.minimum(np.floor(np.asarray(t) / self.dt + 1e-9).astype(int), len(self.noise) - 1)
+        P = np.repeat(self.p[None, :], len(t), axis=0)
+        P[:, self.index] += self.noise[k]
+        return P
+
+
 class _Stepper:
     """Advances the closed loop over n equal output intervals and counts the work.
 
     See :class:`LoopFunctions` for the DAE and its quadratures. The integrators and the
     fixed-step chunks are built once per process and shape, and called on numpy buffers.
+    With sensor noise every call covers one sample period, over which the noise is held.
     """
 
-    def __init__(self, model: Model, sim):
-        self.model, self.sim = model, sim
+    def __init__(self, model: Model, sim, measurement: Measurement):
+        self.model, self.sim, self.measurement = model, sim, measurement
+        # an adaptive call takes one p; a fixed-step chunk takes one per interval
+        self.one_interval_per_call = measurement.noise is not None and sim.integrator in ("cvodes", "idas")
         self.loop = loop_functions(model, sim.rhs)
         self.limits = _limits(sim)
         self.adaptive = sim.integrator in ("cvodes", "idas")
@@ -280,7 +316,7 @@ class _Stepper:
             _INTEGRATORS.keep(key, Buffered(F, inputs=[0, 2], outputs=[0, 2]))   # x0, p -> xf, qf (never the adjoints)
         F = _INTEGRATORS[key]
         _INTEGRATORS.move_to_end(key)
-        out, stats, error = F.call_with_stats(x, np.r_[self.model.p, t0, self.limits])
+        out, stats, error = F.call_with_stats(x, np.r_[self.measurement.at(t0), t0, self.limits])
         self.stats["n_calls"] += 1
         for k in _STATS_KEYS:
             self.stats[k] += int(stats.get(k, 0) or 0)
@@ -294,8 +330,12 @@ class _Stepper:
         nsub = max(1, math.ceil(h / self.sim.fixed_step - 1e-9))
         if self.stats["nsteps"] + nsub * n > self.sim.max_steps:
             raise _Budget()
-        out = self._chunk(method, h / nsub, nsub, n)(np.r_[t0, x, np.zeros(len(LIMITS))],
-                                                     np.r_[self.model.p, self.limits], h / nsub)[0]
+        start = np.r_[t0, x, np.zeros(len(LIMITS))]
+        if self.measurement.noise is None:
+            out = self._chunk(method, h / nsub, nsub, n)(start, np.r_[self.model.p, self.limits], h / nsub)[0]
+        else:
+            pl = np.c_[self.measurement.rows(t0 + h * np.arange(n)), np.broadcast_to(self.limits, (n, len(LIMITS)))]
+            out = self._chunk(method, h / nsub, nsub, n, per_interval_p=True)(start, pl, h / nsub)[0]
         out = out.reshape(n, -1)
         self.stats["n_calls"] += 1
         self.stats["nsteps"] += nsub * n
@@ -305,13 +345,14 @@ class _Stepper:
         # a non-finite state is the limits' business, not an error
         return out[:, 1:1 + n_x], _increments(out[:, 1 + n_x:].T)
 
-    def _chunk(self, method: str, h_sub: float, nsub: int, n: int) -> Buffered:
+    def _chunk(self, method: str, h_sub: float, nsub: int, n: int, per_interval_p: bool = False) -> Buffered:
         """``chunk(tXq, [p, limits], h_sub) -> tXq`` after each of n intervals of nsub uniform steps.
 
         The shared inputs are replicated inside the graph (``repmat``), not by the caller:
-        a DM replicated at every call costs more than the steps.
+        a DM replicated at every call costs more than the steps. With ``per_interval_p`` the
+        second input has one column per interval (p as the sensor's noise makes it).
         """
-        key = (id(self.loop), method, nsub, n, h_sub if method == "collocation" else None)
+        key = (id(self.loop), method, nsub, n, h_sub if method == "collocation" else None, per_interval_p)
         if key in _CHUNKS:
             return _CHUNKS[key]
         step = self.loop.substep if method == "rk" else self._collocation_step(h_sub)
@@ -319,7 +360,9 @@ class _Stepper:
         inner = step.fold(nsub)
         interval = ca.Function("interval", [tXq, pl, hh], [inner(tXq, ca.repmat(pl, 1, nsub), ca.repmat(hh, 1, nsub))])
         many = interval.mapaccum(n)
-        chunk = ca.Function("chunk", [tXq, pl, hh], [many(tXq, ca.repmat(pl, 1, n), ca.repmat(hh, 1, n))],
+        pls = ca.MX.sym("pls", step.size1_in(1), n) if per_interval_p else pl
+        chunk = ca.Function("chunk", [tXq, pls, hh], [many(tXq, pls if per_interval_p else ca.repmat(pl, 1, n),
+                                                             ca.repmat(hh, 1, n))],
                             ["tXq", "pl", "h"], ["traj"])
         return _CHUNKS.keep(key, Buffered(chunk))
 
@@ -338,10 +381,11 @@ class _Stepper:
 class _Limits:
     """The loop's limits: which sample (or interval) of a trajectory first leaves them, and why."""
 
-    def __init__(self, model: Model, sim, loop: LoopFunctions):
-        self.model, self.sim = model, sim
+    def __init__(self, model: Model, sim, loop: LoopFunctions, measurement: Measurement):
+        self.model, self.sim, self.measurement = model, sim, measurement
         self.zi, self.x5 = SLICES["zeta"].start, SLICES["x"].start + 4
         self.monitor = SampleMap(loop.monitor)
+        self.monitor_rows = SampleMap(loop.monitor, shared=())
 
     def first_violation(self, t: np.ndarray, X: np.ndarray, excess: np.ndarray | None = None) -> tuple[int, str] | None:
         """Row of the first sample out of limits, or of the first interval (ending at t[i]) whose
@@ -350,7 +394,10 @@ class _Limits:
         finite = np.isfinite(X).all(axis=1)
         Xf = np.where(np.isfinite(X), X, 0.0)
         with np.errstate(all="ignore"):
-            v_cmd = self.monitor(t, Xf, self.model.p)[0]
+            if self.measurement.noise is None:
+                v_cmd = self.monitor(t, Xf, self.model.p)[0]
+            else:
+                v_cmd = self.monitor_rows(t, Xf, self.measurement.rows(t))[0]
         v_abs = np.where(np.isfinite(v_cmd), np.abs(v_cmd), np.inf)
         checks = [
             (~finite, lambda i: f"state {names[int(np.argmax(~np.isfinite(X[i])))]} became non-finite"),
@@ -400,7 +447,7 @@ class _March:
         j, single_until = 0, 0
         while j < m:
             x = pts[-1][1] if pts else x0
-            n = 1 if j < single_until else min(_CHUNK, m - j)
+            n = 1 if j < single_until or self.stepper.one_interval_per_call else min(_CHUNK, m - j)
             ta = t0 + j * h
             use_fallback = self.fallback_left > 0
             error = reason = None
@@ -508,9 +555,9 @@ def output_intervals(t_final: float, dt_out: float) -> int:
     return sum(count for _, _, count in _grid_segments(t_final, dt_out))
 
 
-def _run(model: Model, sim, t_final: float, X0: np.ndarray):
-    stepper = _Stepper(model, sim)
-    limits = _Limits(model, sim, stepper.loop)
+def _run(model: Model, sim, t_final: float, X0: np.ndarray, measurement: Measurement):
+    stepper = _Stepper(model, sim, measurement)
+    limits = _Limits(model, sim, stepper.loop, measurement)
     march = _March(stepper, limits)
     ts, Xs, tail, stop = [0.0], [X0], [], None
     first = limits.first_violation(np.zeros(1), X0[None, :])
@@ -600,8 +647,13 @@ def simulate(settings: Settings, model: Model | None = None, t_final: float | No
     sim = settings.simulation
     t_final = sim.t_final if t_final is None else t_final
     X0 = _check_inputs(model, sim, t_final, x0)
-    t, X, n_grid, stop, stats, method = _run(model, sim, float(t_final), X0)
-    signals = model.evaluate_signals(t, X, signals=loop_functions(model, sim.rhs).signals)
+    measurement = Measurement(model, settings, float(t_final))
+    t, X, n_grid, stop, stats, method = _run(model, sim, float(t_final), X0, measurement)
+    signals = model.evaluate_signals(t, X, signals=loop_functions(model, sim.rhs).signals,
+                                     p_rows=None if measurement.noise is None else measurement.rows(t))
+    if measurement.noise is not None:
+        method["sensor_noise"] = {"std": settings.sensor.noise_std, "seed": settings.sensor.noise_seed,
+                                  "held_over_s": sim.dt_out}
     t, X, signals, n_grid, stop = _drop_nonfinite_signals(t, X, signals, n_grid, stop)
     if stop is None:
         status, message, t_stop, solver = "ok", f"reached t = {float(t_final):g} s", None, None

@@ -358,3 +358,41 @@ def test_shipped_sign_robust_file_is_the_tested_variant():
     from pathlib import Path
     s = fa.load_settings(Path(__file__).parents[1] / "scripts" / "sign_robust.toml")
     assert s == fa.designed_settings().replace(SIGN_ROBUST)
+
+
+def test_sensor_bias_shifts_what_the_loop_tracks():
+    """The controller measures x1 + y_bias and tracks that: the arm settles y_bias lower (the
+    observer starts on the measured y(0): from x(0) itself, a 1e-3 rad offset alone makes the
+    designed preset's high-gain observer peak into its 3-kV limit and lose the arm, RMS 66 rad)."""
+    base = fa.designed_settings()
+    shifts = []
+    for bias in (0.0, 0.01):
+        r = fa.simulate(base.replace({"sensor.y_bias": bias, "initial.xhat": [0.03 + bias, 0.01, 0.0, 0.0, 0.0]}))
+        late = r.t >= 8
+        assert r.success
+        shifts.append(np.mean(r.signals["y"][late] - r.signals["y_r"][late]))
+        np.testing.assert_allclose(r.signals["y_measured"] - r.signals["y"], bias, atol=1e-15)
+    assert abs(shifts[1] - shifts[0] + 0.01) < 1e-3
+
+
+def test_sensor_noise_is_held_over_each_sample_and_seeded():
+    """White noise of sensor.noise_std, one value per output interval: what the controller
+    measures differs from x1 by a piecewise-constant sequence of that spread; the same seed
+    gives the same run, another seed another; cvodes (one call per sample) and RK4 (one p per
+    interval inside a chunk) follow the same noisy loop (1e-6 rad of noise, which it tracks)."""
+    base = fa.designed_settings().replace({"sensor.noise_std": 1e-6, "sensor.noise_seed": 11,
+                                           "simulation.t_final": 2.0})
+    m = fa.build_model(base)
+    a = fa.simulate(base, model=m)
+    n = a.n_grid
+    noise = (a.signals["y_measured"] - a.signals["y"])[:n - 1]        # the sample held from each t_k
+    assert 0.8e-6 < noise.std() < 1.2e-6 and abs(noise.mean()) < 1e-7
+    assert a.method["sensor_noise"] == {"std": 1e-6, "seed": 11, "held_over_s": 1e-3}
+    again = fa.simulate(base, model=m)
+    np.testing.assert_array_equal(a.X, again.X)
+    other = fa.simulate(base.replace({"sensor.noise_seed": 12}), model=m)
+    assert not np.array_equal(a.X, other.X)
+    # measured: 1.9e-8 rad at rtol 1e-8 (halving the RK4 step changes y by 2e-8)
+    tight = fa.simulate(base.replace({"simulation.rtol": 1e-8, "simulation.atol": 1e-10}), model=m)
+    rk = fa.simulate(base.replace({"simulation.integrator": "rk", "simulation.fixed_step": 2.5e-4}), model=m)
+    assert tight.success and rk.success and np.abs(tight.X[:n, 0] - rk.X[:n, 0]).max() < 1e-7
