@@ -31,6 +31,7 @@ from typing import Any, Callable, Iterable
 import numpy as np
 
 from .closed_loop import SLICES
+from .design import unit_chain_input_gain
 from .errors import SettingsError
 from .outputs import prepare_folder, write_json, write_text
 from .settings import Settings, settings_to_toml
@@ -182,9 +183,25 @@ def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
+B_RATIO = "b/b_nominal"
+
+
+def _by_input_gain(ratio: np.ndarray | None, fail: np.ndarray) -> dict[str, Any] | None:
+    """Failure rate of the samples whose chain input gain is below / at or above the nominal."""
+    if ratio is None or not len(ratio):
+        return None
+    out = {}
+    for label, mask in (("b < 0.8 b_nominal", ratio < 0.8), ("b < b_nominal", ratio < 1),
+                        ("b >= b_nominal", ratio >= 1)):
+        out[label] = {"n": int(mask.sum()), "failure_rate": float(fail[mask].mean()) if mask.any() else None}
+    return out
+
+
 def summarise_study(rows: list[dict[str, Any]], base: Settings) -> dict[str, Any]:
     """Success rate (tracking targets met) with its Wilson interval, status counts,
-    percentiles of each metric, and the drawn parameters ranked by their correlation with failure."""
+    percentiles of each metric, the drawn parameters (and the chain's input gain b against
+    the nominal one) ranked by their correlation with failure, and the failure rate on
+    either side of b = b_nominal."""
     n = len(rows)
     ok = [r for r in rows if r["tracks"]]
     statuses = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
@@ -195,10 +212,17 @@ def summarise_study(rows: list[dict[str, Any]], base: Settings) -> dict[str, Any
         percentiles[m] = ({f"p{q}": float(np.percentile(vals, q)) for q in (5, 25, 50, 75, 95)} | {"n": int(vals.size)}
                           if vals.size else {"n": 0})
     fail = np.array([0.0 if r["tracks"] else 1.0 for r in rows])
+    columns = {name: np.array([r[name] for r in rows], float) for name in (*PERTURBED, SIGN, *X0)}
+    # the one combination the controller's design rests on: the chain's input gain
+    # b = Kt K / (J1 J2 N L) of the drawn arm against the nominal one it was designed with
+    if n:
+        b_nominal = unit_chain_input_gain(base.arm)
+        columns[B_RATIO] = (columns["arm.Kt"] * columns["arm.K"] / (columns["arm.J1"] * columns["arm.J2"]
+                            * base.arm.N * columns["arm.L"])) / b_nominal
     correlations = {}
-    for name in (*PERTURBED, SIGN, *X0):
-        x = np.array([r[name] for r in rows], float)
-        if n > 2 and x.std() > 0 and fail.std() > 0:
+    for name, x in columns.items():
+        # ptp, not std: the std of a constant column is a rounding error, not a spread
+        if n > 2 and np.ptp(x) > 0 and np.ptp(fail) > 0:
             correlations[name] = float(np.corrcoef(x, fail)[0, 1])
     ranked = sorted(correlations, key=lambda k: -abs(correlations[k]))
     mc = base.montecarlo
@@ -211,7 +235,8 @@ def summarise_study(rows: list[dict[str, Any]], base: Settings) -> dict[str, Any
         "x0_spread": list(mc.x0_spread),
         "percentiles": percentiles,
         "correlation_with_failure": {k: correlations[k] for k in ranked},
-        "most_correlated_with_failure": ranked[0] if ranked else None,
+        "most_correlated_with_failure": next((k for k in ranked if k != B_RATIO), None),
+        "failure_rate_by_input_gain": _by_input_gain(columns.get(B_RATIO), fail),
     }
 
 
@@ -249,7 +274,7 @@ def save_figures(rows: list[dict[str, Any]], summary: dict[str, Any], out: Path)
         fig.savefig(out / name, dpi=110)
         plt.close(fig)
         paths.append(out / name)
-    ranked = list(summary["correlation_with_failure"])
+    ranked = [k for k in summary["correlation_with_failure"] if k != B_RATIO]     # drawn columns only
     if len(ranked) >= 2:
         a, b = ranked[:2]
         fig, ax = plt.subplots(figsize=(5.5, 4.2))

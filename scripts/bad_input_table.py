@@ -1,0 +1,70 @@
+"""Write docs/bad_input.md: every case of the CLI's bad-input table and the one line it answers.
+
+The cases are tests/test_cli.py's BAD_INPUT (each must exit 2 with one stderr line and no
+traceback; the suite checks that); this runs them and records the answers.
+
+    python scripts/bad_input_table.py
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.util
+import io
+import tempfile
+from pathlib import Path
+
+from flexarm_sym.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def load_cases():
+    spec = importlib.util.spec_from_file_location("test_cli", ROOT / "tests" / "test_cli.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.BAD_INPUT
+
+
+def run(args: list[str], files: dict[str, str]) -> tuple[int, str]:
+    for key, value in files.items():
+        args = [a.replace("{" + key + "}", value) for a in args]
+    if args and args[0] in ("simulate", "reproduce", "montecarlo") and "--out" not in args:
+        args = args + ["--out", files["tmp"] + "/out"]
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            rc = main(args)
+        except SystemExit as exc:
+            rc = exc.code
+    text = err.getvalue().strip().replace(files["tmp"], "TMP")
+    return rc, text
+
+
+def main_() -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        t = Path(tmp)
+        (t / "dir").mkdir()
+        (t / "file").write_text("not = [toml")
+        (t / "binary.toml").write_bytes(b"\x00\x01\x02\xff")
+        (t / "latin1.toml").write_bytes(b'preset = "designed"\n[arm]\nJ1 = "\xe9"\n')
+        (t / "big.toml").write_bytes(b"# " + b"x" * (2 << 20))
+        files = {"tmp": tmp, "dir": f"{tmp}/dir", "file": f"{tmp}/file", "binary": f"{tmp}/binary.toml",
+                 "latin1": f"{tmp}/latin1.toml", "big": f"{tmp}/big.toml"}
+        rows = ["| command | exit | the one line on stderr |", "|---|---|---|"]
+        for args, _ in load_cases():
+            rc, text = run(list(args), files)
+            shown = " ".join(a if len(a) < 60 else a[:40] + "..." for a in args).replace("|", "\\|")
+            rows.append(f"| `flexarm {shown}` | {rc} | {text.replace('|', chr(92) + '|')} |")
+    out = ROOT / "docs" / "bad_input.md"
+    out.write_text("# Bad input, answered\n\nWritten by `python scripts/bad_input_table.py` from the cases of "
+                   "`tests/test_cli.py` (each: exit status 2, one line on stderr naming the setting and what is "
+                   "allowed, no traceback, nothing half-written in `--out`; the suite checks every one). TMP "
+                   "stands for a scratch folder; `{file}`, `{dir}`, `{binary}`, `{latin1}`, `{big}` are a text "
+                   "file that is not TOML, a folder, a binary file, a Latin-1 file and a 2-MB file.\n\n"
+                   + "\n".join(rows) + "\n")
+    print(f"wrote {out} ({len(rows) - 2} cases)")
+
+
+if __name__ == "__main__":
+    main_()
