@@ -5,16 +5,10 @@ Pipeline: settings -> symbolic model (casadi.Function) -> stability certificate
 -> simulation -> figures / C code -> validation report.
 """
 
-from importlib.metadata import PackageNotFoundError, version as _version
-
-try:
-    __version__ = _version("flexarm_sym")
-except PackageNotFoundError:     # run from a source tree that was never installed
-    __version__ = "0+unknown"
-
+from ._version import __version__
 from .errors import CodegenError, DesignError, SettingsError, SimulationInputError
-from .model import Model, build_model
-from .parameters import observer_gains, parameter_names, parameter_vector
+from .model.model import Model, build_model
+from .model.parameters import observer_gains, parameter_names, parameter_vector
 from .settings import (Settings, consistent_settings, designed_settings, load_settings, paper_settings,
                        preset, save_settings)
 
@@ -25,17 +19,17 @@ __all__ = ["__version__", "CodegenError", "DesignError", "SettingsError", "Simul
 
 def simulate(settings, **kwargs):
     """Simulate the closed loop; see :func:`flexarm_sym.simulation.simulate`."""
-    from .simulation import simulate as _simulate
+    from .simulation.simulation import simulate as _simulate
     return _simulate(settings, **kwargs)
 
 
 def linearize(settings, x_op, v_op):
-    """The plant linearised as a ``control.StateSpace``; see :func:`flexarm_sym.interop.linearize`."""
-    from .interop import linearize as _linearize
+    """The plant linearised as a ``control.StateSpace``; see :func:`flexarm_sym.analysis.interop.linearize`."""
+    from .analysis.interop import linearize as _linearize
     return _linearize(settings, x_op, v_op)
 
 
 def to_nlsys(model):
-    """The closed loop as a ``control.nlsys``; see :func:`flexarm_sym.interop.to_nlsys`."""
-    from .interop import to_nlsys as _to_nlsys
+    """The closed loop as a ``control.nlsys``; see :func:`flexarm_sym.analysis.interop.to_nlsys`."""
+    from .analysis.interop import to_nlsys as _to_nlsys
     return _to_nlsys(model)

@@ -70,8 +70,8 @@ def write_run(out: Path, r, summary: dict) -> list[Path]:
 
 def cmd_simulate(args) -> int:
     from .outputs import prepare_folder
-    from .simulation import simulate
-    from .summary import summarise
+    from .simulation.simulation import simulate
+    from .simulation.summary import summarise
     s = settings_from_args(args)
     out = prepare_folder(args.out)
     r = simulate(s, verify=args.verify)
@@ -91,7 +91,7 @@ def cmd_simulate(args) -> int:
 def cmd_reproduce(args) -> int:
     import time
 
-    from .reproduce import reproduce
+    from .report.reproduce import reproduce
     presets = args.preset or None
     pairs = dict(parse_override(text) for text in args.overrides)
     if "preset" in pairs:
@@ -117,7 +117,7 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_stability(args) -> int:
-    from .stability import certificate, search_feasible
+    from .analysis.stability import certificate, search_feasible
     s = settings_from_args(args)
     if args.q is not None:
         s = apply_overrides(s, {"stability.q": args.q})    # validated like the setting it stands for
@@ -127,15 +127,15 @@ def cmd_stability(args) -> int:
         data["search"] = search_feasible(s)
     r = None
     if args.bound or args.tighter:
-        from .simulation import simulate
+        from .simulation.simulation import simulate
         r = simulate(s)
     if args.bound:
-        from .stability import ultimate_bound
+        from .analysis.stability import ultimate_bound
         extra = ultimate_bound(cert, r)
         data["D"], data["bound"] = extra["D"], extra["bound"]
         data["bound_detail"] = extra | {"simulation": r.message}
     if args.tighter:
-        from .stability import tighter_bound
+        from .analysis.stability import tighter_bound
         data["tighter_bound"] = tighter_bound(r) | {"simulation": r.message}
     if args.json:
         print(to_json(data))
@@ -186,14 +186,14 @@ def cmd_stability(args) -> int:
 
 
 def cmd_audit(args) -> int:
-    from .audit import audit, format_table
+    from .analysis.audit import audit, format_table
     rows = audit(settings_from_args(args))
     print(to_json(rows) if args.json else format_table(rows))
     return 0
 
 
 def cmd_start_voltage(args) -> int:
-    from .planning import minimum_peak_voltage, peak_input_lower_bound, sine_voltage
+    from .analysis.planning import minimum_peak_voltage, peak_input_lower_bound, sine_voltage
     s = settings_from_args(args)
     for t_join in args.t_join:
         if not (np.isfinite(t_join) and 0 < t_join <= MAX_JOIN_S):
@@ -224,7 +224,7 @@ def cmd_start_voltage(args) -> int:
 
 
 def cmd_plan_reference(args) -> int:
-    from .planning import minimum_peak_voltage, peak_input_lower_bound, plan_join
+    from .analysis.planning import minimum_peak_voltage, peak_input_lower_bound, plan_join
     s = settings_from_args(args)
     if not (np.isfinite(args.join_time) and 0 < args.join_time <= MAX_JOIN_S):
         raise SettingsError(f"--join-time {args.join_time}: must be a time in (0, {MAX_JOIN_S:g}] [s]")
@@ -248,7 +248,7 @@ def cmd_plan_reference(args) -> int:
 
 
 def cmd_codegen(args) -> int:
-    from .codegen import BUILDS, check, generate
+    from .codegen.codegen import BUILDS, check, generate
     from .outputs import prepare_folder
     out = Path(args.out) if args.check else prepare_folder(args.out)
     reals = tuple(args.real) if args.real else tuple(BUILDS)
@@ -300,7 +300,7 @@ def _check_line(c: dict) -> str:
 
 
 def cmd_validate_c(args) -> int:
-    from .validate_c import validate
+    from .codegen.validate_c import validate
     result = validate(Path(args.src))
     if args.json:
         print(to_json(result))
@@ -327,7 +327,7 @@ def _progress_bar(total: int, enabled: bool, what: str):
 
 
 def cmd_montecarlo(args) -> int:
-    from .montecarlo import StudyStopped, run_sample, run_study, study_base
+    from .simulation.montecarlo import StudyStopped, run_sample, run_study, study_base
     s = settings_from_args(args)
     cli = {"montecarlo.n": args.n, "montecarlo.spread": args.spread, "montecarlo.seed": args.seed,
            "montecarlo.timeout_per_sample": args.timeout_per_sample}
@@ -387,7 +387,7 @@ def one_line(exc: BaseException) -> str:
 def cmd_c_cost(args) -> int:
     import tempfile
 
-    from .c_cost import cost
+    from .codegen.c_cost import cost
     with tempfile.TemporaryDirectory() as tmp:
         result = cost(Path(args.src), Path(tmp))
     if args.out:
@@ -407,7 +407,7 @@ def cmd_c_cost(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from .bench import format_table, main_log, run
+    from .report.bench import format_table, main_log, run
     try:
         import control  # noqa: F401
         import numba  # noqa: F401
@@ -527,7 +527,7 @@ def run() -> None:
     import warnings
 
     from . import interrupt
-    from .simulation import interrupted
+    from .simulation.simulation import interrupted
     interrupt.install()
     # numpy/scipy RuntimeWarnings (overflow on an absurd setting, a perturbed Lyapunov solve)
     # are not the user's business: the command reports what came of the computation

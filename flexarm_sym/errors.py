@@ -2,7 +2,7 @@
 
 A user's mistake (a bad setting, a missing compiler) is raised as one of these and the
 CLI prints its message as a single line; a numerical failure (a diverging loop) is never
-raised but returned as data in :class:`flexarm_sym.simulation.SimulationResult`.
+raised but returned as data in :class:`flexarm_sym.simulation.simulation.SimulationResult`.
 """
 
 

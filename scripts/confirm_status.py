@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 import flexarm_sym as fa
-from flexarm_sym.figures import SWEEP
+from flexarm_sym.report.figures import SWEEP
 
 BOUNDED = {"observer.k": [10.0, 40.0, 80.0, 80.0, 32.0], "controller.c": [1.0] * 5, "controller.sigma": [20.0] * 3,
            "controller.omega_n": 30.0, "controller.varsigma": 0.9, "controller.nussbaum_gain": 1e-3,

@@ -18,7 +18,7 @@ import shutil
 from pathlib import Path
 
 import flexarm_sym as fa
-from flexarm_sym.montecarlo import run_study
+from flexarm_sym.simulation.montecarlo import run_study
 
 ROOT = Path(__file__).resolve().parents[1]
 NOISE = {"sensor.noise_std": 1e-4, "simulation.integrator": "rk", "simulation.fixed_step": 5e-4}

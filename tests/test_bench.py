@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import flexarm_sym as fa
-from flexarm_sym import compiled
+from flexarm_sym.simulation import compiled
 
-numba_loop = pytest.importorskip("flexarm_sym.bench_numba")
+numba_loop = pytest.importorskip("flexarm_sym.report.bench_numba")
 
 VARIANTS = {
     "paper": ("paper", {}),
@@ -57,7 +57,7 @@ def test_numba_rk4_is_the_generated_rollout():
 @pytest.mark.skipif(compiled.find_compiler() is None, reason="no C compiler")
 def test_batch_rollout_is_the_single_rollout():
     """Four Monte Carlo samples on two threads, each against its own RK4 run of simulate."""
-    from flexarm_sym.batch import batch_inputs, batch_rollout
+    from flexarm_sym.simulation.batch import batch_inputs, batch_rollout
     s = fa.designed_settings().with_nominal_pinned()
     samples = [s.replace({"arm.J1": s.arm.J1 * f, "arm.L": s.arm.L / f}) for f in (0.95, 1.0, 1.03, 1.05)]
     P, X0 = batch_inputs(samples)

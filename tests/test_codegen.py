@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 
 import flexarm_sym as fa
-from flexarm_sym import c_build
-from flexarm_sym.closed_loop import SIGNAL_NAMES, SLICES, state_names
-from flexarm_sym.codegen import (CFLAGS, FLOAT_EXP_LIMIT, INPUT_RANGES, N_PLANT, P_FLAGS, check, exported_functions,
+from flexarm_sym.codegen import c_build
+from flexarm_sym.model.closed_loop import SIGNAL_NAMES, SLICES, state_names
+from flexarm_sym.codegen.codegen import (CFLAGS, FLOAT_EXP_LIMIT, INPUT_RANGES, N_PLANT, P_FLAGS, check, exported_functions,
                                  generate, guard_exp_of_squares, params_files)
-from flexarm_sym.validate_c import (DEPLOYED_PRESET, TIER3_TOLERANCE, TIER4_ORDER, _random_inputs, tier3_rollout,
+from flexarm_sym.codegen.validate_c import (DEPLOYED_PRESET, TIER3_TOLERANCE, TIER4_ORDER, _random_inputs, tier3_rollout,
                                     tier4_controller, validate)
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -141,7 +141,8 @@ def test_validate_c_passes_on_the_committed_code(validated):
 
 
 def test_validate_c_exit_status_and_report(validated, monkeypatch, capsys):
-    from flexarm_sym import cli, validate_c
+    from flexarm_sym import cli
+    from flexarm_sym.codegen import validate_c
     result = validated["result"]
     monkeypatch.setattr(validate_c, "validate", lambda src: result)
     assert cli.main(["validate-c"]) == 0
@@ -233,7 +234,7 @@ def test_sil_largest_sample_period(validated):
 def test_sil_at_a_short_sample_period_reproduces_the_continuous_loop(validated, tmp_path):
     """Independent of the C: cvodes on the Python model. The sampled loop's statistics differ
     by O(Ts^2) (measured 0.5 % at 1.25e-4 s, 0.12 % at 6.25e-5 s); ask for 0.5 %."""
-    from flexarm_sym.summary import summarise
+    from flexarm_sym.simulation.summary import summarise
     s = summarise(fa.simulate(fa.preset(DEPLOYED_PRESET)))
     params = c_build.write_params(tmp_path / "p.txt", fa.parameter_vector(fa.preset(DEPLOYED_PRESET)))
     out = c_build.run_sil(validated["sil"], params, 20.0, 6.25e-5)
@@ -550,7 +551,7 @@ def test_no_writable_global_state_in_the_libraries(validated):
 
 def test_footprint_on_a_known_call_graph(tmp_path):
     """.text and stack of a three-function program, against nm and -fstack-usage directly."""
-    from flexarm_sym.c_cost import call_graph, footprint, symbol_sizes
+    from flexarm_sym.codegen.c_cost import call_graph, footprint, symbol_sizes
     from flexarm_sym.errors import CodegenError
     (tmp_path / "g.c").write_text(
         "double leaf(double x) { volatile double a[16]; int i; for (i = 0; i < 16; ++i) a[i] = x * i; return a[3]; }\n"

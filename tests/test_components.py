@@ -6,12 +6,12 @@ import pytest
 import sympy as sp
 
 import flexarm_sym as fa
-from flexarm_sym.command_filter import command_filter
-from flexarm_sym.dead_zone import dead_zone
-from flexarm_sym.fuzzy import fuzzy_basis
-from flexarm_sym.lagrange import casadi_to_sympy, euler_lagrange_plant
-from flexarm_sym.nussbaum import nussbaum
-from flexarm_sym.plant import chain_scaling, plant, pure_feedback
+from flexarm_sym.model.command_filter import command_filter
+from flexarm_sym.model.dead_zone import dead_zone
+from flexarm_sym.model.fuzzy import fuzzy_basis
+from flexarm_sym.model.lagrange import casadi_to_sympy, euler_lagrange_plant
+from flexarm_sym.model.nussbaum import nussbaum
+from flexarm_sym.model.plant import chain_scaling, plant, pure_feedback
 
 
 def test_plant_equals_the_euler_lagrange_derivation():

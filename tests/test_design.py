@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 import flexarm_sym as fa
-from flexarm_sym.closed_loop import SLICES
+from flexarm_sym.model.closed_loop import SLICES
 from flexarm_sym.design import chain_scaling, gains_from_poles
-from flexarm_sym.plant import chain_scaling as chain_scaling_function
-from flexarm_sym.reference import reference
+from flexarm_sym.model.plant import chain_scaling as chain_scaling_function
+from flexarm_sym.model.reference import reference
 
 
 def test_pole_placement_reproduces_the_poles():
@@ -85,7 +85,7 @@ def test_voltage_limit_and_its_compensation(zeta, rng):
 def test_observer_input_direction_follows_the_nussbaum_gain():
     """With input_direction = 'nussbaum' the observer's input term is d(N) b u_obs,
     d = N / max(|N|, 1): unchanged at zeta = 0 (N = 1), reversed at zeta = 2 (N = -e^4)."""
-    from flexarm_sym.nussbaum import control_direction
+    from flexarm_sym.model.nussbaum import control_direction
     assert [float(control_direction()(n)) for n in (1.0, 0.5, 0.0, -0.25, -54.6)] == [1.0, 0.5, 0.0, -0.25, -1.0]
     nominal = fa.designed_settings().replace({"observer.input_direction": "nominal"})
     directed = fa.designed_settings()
@@ -115,7 +115,7 @@ def test_observer_input_direction_follows_the_nussbaum_gain():
 def test_reference_join_matches_the_arm_at_zero_and_is_the_sine_from_the_join_time():
     """reference.join_time = T: y_r^(k)(0) = (x1(0), x2(0), 0, 0, 0, 0) and y_r = sin t - 1 from T on,
     with y_r C^5 across T (the derivatives just before and after T agree)."""
-    from flexarm_sym.flatness import reference_derivatives
+    from flexarm_sym.model.flatness import reference_derivatives
     s = fa.designed_settings()
     assert s.reference.join_time == 5.0
     p = fa.parameter_vector(s)

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import flexarm_sym as fa
-from flexarm_sym.flatness import flat_inverse, reference_input
-from flexarm_sym.plant import plant
-from flexarm_sym.reference import reference
-from flexarm_sym.summary import reference_voltage
+from flexarm_sym.model.flatness import flat_inverse, reference_input
+from flexarm_sym.model.plant import plant
+from flexarm_sym.model.reference import reference
+from flexarm_sym.simulation.summary import reference_voltage
 
 
 def _open_loop_error(s, scale=1.0, t_final=3.0):

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import flexarm_sym as fa
-from flexarm_sym import interop
+from flexarm_sym.analysis import interop
 
 
 @pytest.fixture(scope="module")

@@ -17,9 +17,10 @@ import numpy as np
 import pytest
 
 import flexarm_sym as fa
-from flexarm_sym.closed_loop import N_STATES, SIGNAL_NAMES, SLICES, build_functions
-from flexarm_sym.observer import companion_matrix
-from flexarm_sym.plant import chain_scaling, pure_feedback
+from flexarm_sym.model.closed_loop import N_STATES, SIGNAL_NAMES, SLICES, build_functions
+from flexarm_sym.model.observer import companion_matrix
+from flexarm_sym.model.parameters import SymbolicParameters
+from flexarm_sym.model.plant import chain_scaling, pure_feedback
 
 CASES = [("paper", {}), ("designed", {}), ("designed", {"arm.input_gain_sign": -1.0}),
          ("consistent", {"observer.input": "v"})]
@@ -34,7 +35,7 @@ def observer_residual() -> ca.Function:
     t, X, p = _symbols()
     dX = f["closed_loop"](t, X, p)
     sig = dict(zip(SIGNAL_NAMES, f["signals"](t, X, p)))
-    P = fa.parameters.SymbolicParameters(p)
+    P = SymbolicParameters(p)
     T = chain_scaling()(p)
     x, xh = X[SLICES["x"]], X[SLICES["xh"]]
     e = T * x - xh
@@ -115,14 +116,14 @@ def test_adaptation_identity(name, overrides, rng):
 
 def _mutated_observer(term: str, index: int):
     """observer() with one term's sign flipped: 'gain' (k_i e1), 'fuzzy' (F) or 'input' (b u_obs)."""
-    from flexarm_sym.observer import observer
+    from flexarm_sym.model.observer import observer
     original = observer()
 
     def build():
         xh, y, F, u_obs, p = (ca.SX.sym("xh", 5), ca.SX.sym("y"), ca.SX.sym("F", 3), ca.SX.sym("u_obs"),
                               ca.SX.sym("p", len(fa.parameter_names())))
         d = original(xh, y, F, u_obs, p)
-        P = fa.parameters.SymbolicParameters(p)
+        P = SymbolicParameters(p)
         e1 = y - xh[0]
         flip = [0] * 5
         if term == "gain":
@@ -136,7 +137,7 @@ def _mutated_observer(term: str, index: int):
 
 
 def _mutated_adaptation(which: int, term: str):
-    from flexarm_sym.control_law import adaptation_laws
+    from flexarm_sym.model.control_law import adaptation_laws
     original = adaptation_laws()
 
     def build():
@@ -145,7 +146,7 @@ def _mutated_adaptation(which: int, term: str):
         thetas = [ca.SX.sym(f"theta{k}", 5) for k in (2, 4, 5)]
         out = list(original(r, *phis, *thetas, p))
         k = (2, 4, 5)[which]
-        sigma = fa.parameters.SymbolicParameters(p).vector("controller.sigma")[which]
+        sigma = SymbolicParameters(p).vector("controller.sigma")[which]
         out[which] = out[which] + (-2 * r[k - 1] * phis[which] if term == "r phi" else 2 * sigma * thetas[which])
         return ca.Function("adaptation_laws", [r, *phis, *thetas, p], out)
     return build
@@ -154,7 +155,7 @@ def _mutated_adaptation(which: int, term: str):
 @pytest.mark.parametrize("term,index", [("gain", i) for i in range(5)] + [("fuzzy", i) for i in range(3)]
                          + [("input", 0)])
 def test_observer_identity_catches_each_flipped_sign(term, index, rng, monkeypatch):
-    import flexarm_sym.closed_loop as cl
+    import flexarm_sym.model.closed_loop as cl
     monkeypatch.setattr(cl, "observer", _mutated_observer(term, index))
     cl.build_functions.cache_clear()
     try:
@@ -172,7 +173,7 @@ def test_observer_identity_catches_each_flipped_sign(term, index, rng, monkeypat
 
 @pytest.mark.parametrize("which,term", [(w, t) for w in range(3) for t in ("r phi", "sigma")])
 def test_adaptation_identity_catches_each_flipped_sign(which, term, rng, monkeypatch):
-    import flexarm_sym.closed_loop as cl
+    import flexarm_sym.model.closed_loop as cl
     monkeypatch.setattr(cl, "adaptation_laws", _mutated_adaptation(which, term))
     cl.build_functions.cache_clear()
     try:

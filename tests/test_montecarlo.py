@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import flexarm_sym as fa
-from flexarm_sym import montecarlo as mc
+from flexarm_sym.simulation import montecarlo as mc
 from flexarm_sym.cli import main
 
 SHORT = {"montecarlo.n": 12, "montecarlo.spread": 0.2, "montecarlo.seed": 7, "simulation.t_final": 6.0}
@@ -83,7 +83,7 @@ def test_resume_completes_an_interrupted_study_without_redoing_rows(base, tmp_pa
 
 
 def test_a_failing_or_slow_sample_is_an_error_row_never_a_lost_one(base, tmp_path, monkeypatch):
-    import flexarm_sym.simulation as simulation
+    import flexarm_sym.simulation.simulation as simulation
     real = simulation.simulate
 
     def flaky(settings, **kw):

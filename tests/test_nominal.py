@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import flexarm_sym as fa
-from flexarm_sym.closed_loop import SLICES, build_functions
+from flexarm_sym.model.closed_loop import SLICES, build_functions
 
 TRUE_PLANT = {"arm.J1": 61.0, "arm.J2": 42.0, "arm.F1": 0.02, "arm.F2": 0.005, "arm.K": 17.0, "arm.N": 1.2,
               "arm.m": 0.13, "arm.d": 0.4, "arm.Kt": 11.5, "arm.Kb": 0.8, "arm.R": 2.4, "arm.L": 90.0,

@@ -12,9 +12,9 @@ import pytest
 
 import flexarm_sym as fa
 from flexarm_sym.cli import main
-from flexarm_sym.planning import (linear_plant, minimum_peak_voltage, peak_input_lower_bound,
+from flexarm_sym.analysis.planning import (linear_plant, minimum_peak_voltage, peak_input_lower_bound,
                                   peak_voltage_lower_bound)
-from flexarm_sym.plant import plant
+from flexarm_sym.model.plant import plant
 
 
 @pytest.fixture(scope="module")
@@ -112,8 +112,8 @@ def test_planned_join_is_near_the_optimum_and_the_preset_holds_the_plan():
     """The C^5 join the designed preset stores needs little more than the best
     piecewise-constant input (1.56 kV against 1.15 kV), and re-planning on a coarser grid
     finds nothing better (the coarse plan's own peak, checked on a 10x finer grid, is not lower)."""
-    from flexarm_sym.planning import plan_join
-    from flexarm_sym.summary import reference_voltage
+    from flexarm_sym.analysis.planning import plan_join
+    from flexarm_sym.simulation.summary import reference_voltage
     s = fa.designed_settings()
     stored = float(np.max(np.abs(reference_voltage(s, np.linspace(0.0, 5.0, 4001)))))
     best = minimum_peak_voltage(s, 5.0, 200)["peak_voltage"]

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import flexarm_sym as fa
-from flexarm_sym.closed_loop import SLICES
+from flexarm_sym.model.closed_loop import SLICES
 
 
 def _all_finite(r):

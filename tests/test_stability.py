@@ -13,8 +13,8 @@ from hypothesis import strategies as st
 import flexarm_sym as fa
 from flexarm_sym.cli import main
 from flexarm_sym.design import gains_from_poles
-from flexarm_sym.observer import companion_matrix
-from flexarm_sym.stability import (certificate, exact_gains_from_poles, hurwitz_minors, lyapunov_exact,
+from flexarm_sym.model.observer import companion_matrix
+from flexarm_sym.analysis.stability import (certificate, exact_gains_from_poles, hurwitz_minors, lyapunov_exact,
                                    lyapunov_numeric, rational, routh, sylvester, ultimate_bound)
 
 small = st.fractions(min_value=-5, max_value=5, max_denominator=4)
@@ -275,10 +275,10 @@ def test_a_general_q_matrix(tmp_path):
 def _identity_residuals(damping=None):
     """r' - (A_r r + d + e5 q), w' - (A_w w + f), e' - (A e + m) and their scales, symbolically."""
     import casadi as ca
-    from flexarm_sym.closed_loop import N_STATES, SIGNAL_NAMES, SLICES, build_functions
-    from flexarm_sym.parameters import SymbolicParameters
-    from flexarm_sym.plant import chain_scaling
-    from flexarm_sym.stability import LAW_DAMPING, driving_terms
+    from flexarm_sym.model.closed_loop import N_STATES, SIGNAL_NAMES, SLICES, build_functions
+    from flexarm_sym.model.parameters import SymbolicParameters
+    from flexarm_sym.model.plant import chain_scaling
+    from flexarm_sym.analysis.stability import LAW_DAMPING, driving_terms
     f = build_functions(False)
     t, X, p = ca.SX.sym("t"), ca.SX.sym("X", N_STATES), ca.SX.sym("p", len(fa.parameter_names()))
     dX = f["closed_loop"](t, X, p)
@@ -329,7 +329,7 @@ def test_l1_norms_of_known_kernels():
     scipy's quad over its half-periods (independent). Upper bounds: within 1e-6 for the
     exponential, 1e-4 for the oscillator (measured 4e-5: the Taylor remainder, h^2 |f''| / 24)."""
     from scipy.integrate import quad
-    from flexarm_sym.kernels import l1_norm_upper
+    from flexarm_sym.analysis.kernels import l1_norm_upper
     got = l1_norm_upper(np.array([1.0]), np.array([[-2.0]]), np.array([[1.0]]), 20.0, 2000)[0]
     assert 0.5 <= got <= 0.5 * (1 + 1e-6)
     zeta, w = 0.1, 3.0
@@ -348,7 +348,7 @@ def test_tighter_bound_along_a_cvodes_run():
     bound (0.311 rad measured) and its two weaker variants (0.69 and 0.77 rad) sit between
     the observed max |z1| over [10, 20] s (0.240 rad) and Theorem 1's, and the bound with its
     decaying term is above |z1(t)| at every output time of the window."""
-    from flexarm_sym.stability import tighter_bound
+    from flexarm_sym.analysis.stability import tighter_bound
     s = fa.designed_settings().replace({"observer.poles": [-1.5] * 5, "controller.sigma": [2500.0] * 3,
                                         "controller.v_max": math.inf, "controller.limit_compensation": False})
     assert s.simulation.integrator == "cvodes"

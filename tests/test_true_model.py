@@ -17,8 +17,9 @@ import numpy as np
 import pytest
 
 import flexarm_sym as fa
-from flexarm_sym.closed_loop import N_STATES, SIGNAL_NAMES, build_functions
-from flexarm_sym.plant import chain_scaling
+from flexarm_sym.model.closed_loop import N_STATES, SIGNAL_NAMES, build_functions
+from flexarm_sym.model.parameters import SymbolicParameters
+from flexarm_sym.model.plant import chain_scaling
 
 EXTRA = np.array([0.5, 1.0, 0.5, 1.0, 1.5])
 
@@ -31,7 +32,7 @@ def identity_residual():
     r = sig["r"]
     V = 0.5 * ca.sumsqr(r)
     Vdot = ca.jtimes(V, X, dX) + ca.jacobian(V, t)
-    P = fa.parameters.SymbolicParameters(p)
+    P = SymbolicParameters(p)
     c = ca.vertcat(*P.vector("controller.c"))
     g = P["arm.input_gain_sign"] * chain_scaling()(p)[4] / P["arm.L"]
     nussbaum_term = (1 - g * sig["N"] / P["controller.nominal_b"]) * r[4] * sig["a"]
@@ -62,7 +63,7 @@ def test_lyapunov_identity_at_random_states(name, overrides, rng):
 @pytest.mark.parametrize("stage", [0, 1, 2, 3])
 def test_identity_detects_a_sign_error(stage, rng, monkeypatch):
     """The check can fail: flip the sign of the -r_i coupling term in alpha_i and it breaks."""
-    import flexarm_sym.closed_loop as cl
+    import flexarm_sym.model.closed_loop as cl
     original = cl.virtual_laws()
 
     def mutated():

@@ -2,7 +2,7 @@
 
 For Monte Carlo studies and parameter sweeps: one compiled Function runs a whole horizon
 for one parameter vector p and initial state X0 (RK4 steps folded per output sample,
-accumulated over the samples: loops in C, :mod:`flexarm_sym.compiled`), and
+accumulated over the samples: loops in C, :mod:`flexarm_sym.simulation.compiled`), and
 ``casadi.Function.map(n, "thread", threads)`` runs it over the batch on that many threads
 at once (CasADi's threads, outside Python's lock). The VM evaluates it when no compiler
 is found.
@@ -23,11 +23,11 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from .closed_loop import N_STATES, build_functions
+from ..model.closed_loop import N_STATES, build_functions
 from .compiled import compile_functions
-from .fastcall import Buffered
-from .parameters import parameter_names, parameter_vector
-from .rk4 import rk4
+from ..model.fastcall import Buffered
+from ..model.parameters import parameter_names, parameter_vector
+from ..model.rk4 import rk4
 
 
 @dataclass

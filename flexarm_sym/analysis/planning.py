@@ -34,14 +34,14 @@ import scipy.linalg
 import scipy.sparse
 from scipy.optimize import linprog
 
-from .errors import DesignError
-from .flatness import reference_input
+from ..errors import DesignError
+from ..model.flatness import reference_input
 from .kernels import abs_integral_upper, midpoint_exponentials
-from .parameters import parameter_names, parameter_vector
-from .plant import plant
-from .reference import JOIN_FREE
-from .rk4 import rk4
-from .summary import reference_voltage
+from ..model.parameters import parameter_names, parameter_vector
+from ..model.plant import plant
+from ..model.reference import JOIN_FREE
+from ..model.rk4 import rk4
+from ..simulation.summary import reference_voltage
 
 
 def _rk4_plant() -> ca.Function:
@@ -177,7 +177,7 @@ def peak_input_lower_bound(settings, t_join: float, lp_intervals: int = 1000, ch
     lambda is chosen by a linear program (midpoint rule on ``lp_intervals`` intervals):
     max lambda^T d - int |e| s.t. int |b| <= 1. Any lambda gives a valid bound, and the
     bound is then evaluated for that lambda with rigorous upper bounds of both integrals
-    on ``check_intervals`` intervals (:func:`flexarm_sym.kernels.abs_integral_upper`), so no discretisation
+    on ``check_intervals`` intervals (:func:`flexarm_sym.analysis.kernels.abs_integral_upper`), so no discretisation
     error enters it. It bounds u = DZ(v); :func:`peak_voltage_lower_bound` turns it into
     a bound on v.
 

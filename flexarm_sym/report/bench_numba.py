@@ -21,7 +21,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from .parameters import observer_gains
+from ..model.parameters import observer_gains
 
 N_RULES = 5
 JOIN_DEGREE = 17

@@ -32,10 +32,10 @@ grid, spread ``number_of_finite_elements`` over the whole grid instead).
 
 Speed: ``simulation.rhs = "compiled"`` (the default) evaluates the loop's Functions (the
 DAE and the Jacobian cvodes's Newton iteration needs, the RK4 step, the limits' monitor,
-the signals) as C compiled once per machine (:mod:`flexarm_sym.compiled`), with the same
+the signals) as C compiled once per machine (:mod:`flexarm_sym.simulation.compiled`), with the same
 results as ``"vm"`` (CasADi's virtual machine) to 1e-12; without a C compiler it says so
 once on stderr and uses the VM. Every Function is called on numpy buffers
-(:mod:`flexarm_sym.fastcall`), and the integrators are built once per process. An
+(:mod:`flexarm_sym.model.fastcall`), and the integrators are built once per process. An
 interval of a chunk that needs more than 500 adaptive steps sends the chunk through one
 interval at a time, so that a loop that has left its limits stops there instead of being
 followed in blow-up to the chunk's end.
@@ -52,14 +52,14 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from . import interrupt
-from .closed_loop import SLICES
+from .. import interrupt
+from ..model.closed_loop import SLICES
 from .compiled import compile_functions
-from .errors import SimulationInputError
-from .fastcall import Buffered, SampleMap
-from .model import Model, build_model
-from .rk4 import rk4
-from .settings import Settings, check_simulation_size
+from ..errors import SimulationInputError
+from ..model.fastcall import Buffered, SampleMap
+from ..model.model import Model, build_model
+from ..model.rk4 import rk4
+from ..settings import Settings, check_simulation_size
 
 STATUSES = ("ok", "diverged", "integrator_failed")
 _CHUNK = 250             # output intervals per integrator call: amortises call overhead
@@ -177,7 +177,7 @@ def _limits(sim) -> np.ndarray:
 
 def loop_functions(model: Model, rhs: str = "vm") -> LoopFunctions:
     """The simulation's Functions for ``model``: in CasADi's VM (``rhs="vm"``) or compiled
-    (``"compiled"``, cached on disk by :mod:`flexarm_sym.compiled`; the VM's if no compiler)."""
+    (``"compiled"``, cached on disk by :mod:`flexarm_sym.simulation.compiled`; the VM's if no compiler)."""
     key = (id(model.closed_loop), id(model.monitor), id(model.signals), rhs)
     if key in _LOOPS:
         return _LOOPS[key][0]

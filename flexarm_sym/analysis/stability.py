@@ -22,9 +22,9 @@ import numpy as np
 import scipy.linalg
 import sympy as sp
 
-from .observer import companion_matrix
-from .parameters import observer_gains
-from .settings import Settings
+from ..model.observer import companion_matrix
+from ..model.parameters import observer_gains
+from ..settings import Settings
 
 S = sp.Symbol("s")
 K_SYMBOLS = sp.symbols("k1:6", real=True)
@@ -372,7 +372,7 @@ def certificate(s: Settings, q: float | None = None, optimise_q: bool = False) -
     Q_exact = rational(q_used) * Q0_exact
     P, residual = lyapunov_numeric(A, Q)
     if not (np.isfinite(A).all() and np.isfinite(P).all()):
-        from .errors import SettingsError
+        from ..errors import SettingsError
         raise SettingsError(f"observer gains k = {tuple(k)}: A^T P + P A = -Q has no P representable in double "
                             "for these gains (it overflows); give smaller gains or observer.poles")
     P_exact = lyapunov_exact(A_exact, Q_exact)
@@ -452,10 +452,10 @@ def approximation_errors(result, max_samples: int = 3000) -> dict[str, Any]:
     The targets are what each fuzzy term stands for in the observer: f2 = s2' - s3,
     f4 = s4' - s5 and f5 = s5' - b_obs u_obs (chain coordinates, exact plant).
     """
-    from .closed_loop import SLICES
-    from .fuzzy import fuzzy_basis
-    from .parameters import parameter_vector
-    from .plant import pure_feedback
+    from ..model.closed_loop import SLICES
+    from ..model.fuzzy import fuzzy_basis
+    from ..model.parameters import parameter_vector
+    from ..model.plant import pure_feedback
     s = result.settings
     p = parameter_vector(s)
     idx = np.linspace(0, len(result.t) - 1, min(max_samples, len(result.t))).astype(int)
@@ -530,7 +530,7 @@ def search_feasible(s: Settings, pole_grid=(0.5, 1.0, 1.5, 2.0, 3.0, 5.0, 10.0))
     P scales with q, so for each p the best q is found on a grid; if none gives C > 0 the
     sigma that would is reported: sigma_k > 1/2 + (q ||P(Q = I)||)^2 with q just above 3.
     """
-    from .design import gains_from_poles
+    from ..design import gains_from_poles
     rows = []
     for pole in pole_grid:
         k = gains_from_poles([-pole] * 5)
@@ -582,9 +582,9 @@ def driving_terms():
     - m = (0, f2 - theta2'phi2, 0, f4 - theta4'phi4, f5 + g u - theta5'phi5 - b_obs u_obs):
       the observer's model error, e' = A e + m (eq. 24: Theorem 1's eps + theta~'phi).
     """
-    from .closed_loop import N_STATES, SIGNAL_NAMES, SLICES, build_functions
-    from .parameters import SymbolicParameters
-    from .plant import _sym, chain_scaling, n_parameters, pure_feedback
+    from ..model.closed_loop import N_STATES, SIGNAL_NAMES, SLICES, build_functions
+    from ..model.parameters import SymbolicParameters
+    from ..model.plant import _sym, chain_scaling, n_parameters, pure_feedback
     f = build_functions(False)
     t, X, p = _sym("t"), _sym("X", N_STATES), _sym("p", n_parameters())
     sig = dict(zip(SIGNAL_NAMES, f["signals"](t, X, p)))
@@ -643,7 +643,7 @@ def tighter_bound(result, window_start: float = 0.5, horizon_factor: float = 40.
 
     where dbar, qbar, fbar are the largest |d_j|, |q|, |f_j| over [t0, t]; the last three
     terms are ``bound`` (the ultimate bound if the magnitudes persist), the first decays.
-    The L1 norms are bounded from above rigorously (:func:`flexarm_sym.kernels.l1_norm_upper`).
+    The L1 norms are bounded from above rigorously (:func:`flexarm_sym.analysis.kernels.l1_norm_upper`).
     Two weaker variants are reported beside it: ``bound_from_model_error`` drives the
     cascade (e -> d -> r1) by the observer's model error m instead of d (Theorem 1's
     ingredients, eps + theta~'phi, measured rather than fitted; needs A Hurwitz), and
@@ -684,7 +684,7 @@ def tighter_bound(result, window_start: float = 0.5, horizon_factor: float = 40.
     ValueError
         If ``window_start`` is not in [0, 1).
     """
-    from .closed_loop import SLICES
+    from ..model.closed_loop import SLICES
     from .kernels import l1_norm_upper
     if not 0.0 <= window_start < 1.0:
         raise ValueError(f"window_start = {window_start}: must be in [0, 1)")

@@ -1,4 +1,4 @@
-/* Hand-written: times calls of one generated CasADi function (flexarm_sym.clib).
+/* Hand-written: times calls of one generated CasADi function (flexarm_sym.codegen.clib).
  *
  * Compiled into the same shared library as generated/flexarm.c, so that a single ctypes
  * call measures many C calls: per-call cost without the ~1 us of a call from Python.

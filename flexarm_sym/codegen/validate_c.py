@@ -32,12 +32,12 @@ import casadi as ca
 import numpy as np
 
 from . import c_build
-from .closed_loop import SIGNAL_NAMES, SLICES
+from ..model.closed_loop import SIGNAL_NAMES, SLICES
 from .codegen import (BUILDS, CFLAGS, N_PLANT, ROLLOUT_STEPS, TARGET_MAX_ERROR, TARGET_RMS_ERROR,
                       exported_functions)
-from .errors import CodegenError
-from .parameters import parameter_vector
-from .settings import PRESETS, preset
+from ..errors import CodegenError
+from ..model.parameters import parameter_vector
+from ..settings import PRESETS, preset
 
 N_POINTS = 1000
 DEPLOYED_PRESET = "designed"      # the preset the C controller is validated for deployment with
@@ -207,8 +207,8 @@ def tier3_rollout(lib: Path, name: str, t_end: float | None = None, dts=TIER3_DT
         The check, with the error-versus-dt table (and, per dt, whether the first compiled
         step from X(0) is finite).
     """
-    from .model import build_model
-    from .simulation import simulate
+    from ..model.model import build_model
+    from ..simulation.simulation import simulate
     check = f"tier3_rollout[{name}]"
     base = preset(name)
     t_end = base.simulation.t_final if t_end is None else t_end

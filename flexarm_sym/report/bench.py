@@ -12,13 +12,13 @@ warm-up), median of ``repeat`` (>= 3) runs. A contender's entry is its fastest l
 
 Contenders: SciPy ``solve_ivp`` with the CasADi Function called from Python as its
 right-hand side (LSODA with the CasADi Jacobian, and RK45: what most users write);
-python-control (:func:`flexarm_sym.interop.to_nlsys` with ``input_output_response``, its
+python-control (:func:`flexarm_sym.analysis.interop.to_nlsys` with ``input_output_response``, its
 default RK45 and LSODA);
-numba (:mod:`flexarm_sym.bench_numba`, a hand-written njit loop and RK4); the project's
+numba (:mod:`flexarm_sym.report.bench_numba`, a hand-written njit loop and RK4); the project's
 ``simulate`` with the CasADi VM and compiled (ladders: cvodes tolerances, RK4 steps);
 the generated C's ``flexarm_rollout`` (RK4, ladder of steps: the largest that meets the
 accuracy). "limit" is that rollout's evaluations times the measured cost of one compiled
-``flexarm_closed_loop``. Throughput: :func:`flexarm_sym.batch.batch_rollout` of
+``flexarm_closed_loop``. Throughput: :func:`flexarm_sym.simulation.batch.batch_rollout` of
 Monte Carlo samples of the designed preset (arm parameters +-5 %, controller's model
 pinned) on every core, in 20-s runs per second.
 """
@@ -35,7 +35,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .settings import Settings, designed_settings
+from ..settings import Settings, designed_settings
 
 ACCURACY = 1e-6          # rad: max |y - y_ref| on the output grid every contender must reach
 REFERENCE = {"simulation.rtol": 1e-12, "simulation.atol": 1e-14}
@@ -113,8 +113,10 @@ def _contenders(s: Settings, model, t_final: float, grid: np.ndarray, src) -> tu
     import casadi as ca
     from scipy.integrate import solve_ivp
 
-    from . import bench_numba, clib, interop
-    from .simulation import simulate
+    from . import bench_numba
+    from ..codegen import clib
+    from ..analysis import interop
+    from ..simulation.simulation import simulate
 
     p, X0 = model.p, model.initial_state
     dt_out = float(grid[1] - grid[0])
@@ -204,8 +206,8 @@ def _contenders(s: Settings, model, t_final: float, grid: np.ndarray, src) -> tu
 def _call_costs(lib, model, X_traj: np.ndarray, n_calls: int) -> tuple[float, float]:
     """ns per call of flexarm_closed_loop and of flexarm_controller_step (one RK4 step of the
     controller), median of 3, on states along the reference trajectory."""
-    from . import clib
-    from .closed_loop import SLICES
+    from ..codegen import clib
+    from ..model.closed_loop import SLICES
     n_x = SLICES["x"].stop
     rhs = [clib.time_calls(lib, "flexarm_closed_loop", [np.array([3.0]), X_traj[0], model.p], 1, X_traj, n_calls)
            for _ in range(3)]
@@ -216,7 +218,7 @@ def _call_costs(lib, model, X_traj: np.ndarray, n_calls: int) -> tuple[float, fl
 
 
 def _throughput(s: Settings, t_final: float, dt: float, dt_out: float, n_samples: int, repeat: int) -> dict:
-    from .batch import batch_inputs, batch_rollout
+    from ..simulation.batch import batch_inputs, batch_rollout
     rng = np.random.default_rng(20231019)
     pinned = s.with_nominal_pinned()
     keys = ("J1", "J2", "F1", "F2", "K", "Kt", "Kb", "R", "L")
@@ -264,8 +266,8 @@ def machine() -> dict:
 
 def run(quick: bool = False, repeat: int = 3, src=None, log=None) -> dict:
     """The whole benchmark; returns the JSON-ready report (see the module docstring)."""
-    from .model import build_model
-    from .simulation import simulate
+    from ..model.model import build_model
+    from ..simulation.simulation import simulate
     if repeat < 3 and not quick:
         raise ValueError("repeat must be >= 3 (the median of at least three runs)")
     wall = time.perf_counter()

@@ -23,14 +23,14 @@ import casadi as ca
 import control
 import numpy as np
 
-from .closed_loop import N_STATES, _loop
-from .dead_zone import dead_zone
-from .fastcall import Buffered, SampleMap
-from .model import Model
-from .parameters import parameter_vector
-from .plant import plant
-from .reference import reference
-from .settings import Settings
+from ..model.closed_loop import N_STATES, _loop
+from ..model.dead_zone import dead_zone
+from ..model.fastcall import Buffered, SampleMap
+from ..model.model import Model
+from ..model.parameters import parameter_vector
+from ..model.plant import plant
+from ..model.reference import reference
+from ..settings import Settings
 
 PLANT_STATES = ["x1", "x2", "x3", "x4", "x5"]   # q1 [rad], q1' [rad/s], q2 [rad], q2' [rad/s], i [A]
 

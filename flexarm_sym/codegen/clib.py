@@ -1,9 +1,9 @@
 """The generated C library (``generated/flexarm.c``) from Python, through ctypes on numpy buffers.
 
 :func:`build` compiles ``flexarm.c`` as it is (with the pinned flags of
-:data:`flexarm_sym.codegen.CFLAGS` at ``-O3``, the level the issue measured) together
+:data:`flexarm_sym.codegen.codegen.CFLAGS` at ``-O3``, the level the issue measured) together
 with the timing harness ``time_calls.c`` into a shared library cached like
-:mod:`flexarm_sym.compiled` (by the hash of both sources, the flags and the compiler).
+:mod:`flexarm_sym.simulation.compiled` (by the hash of both sources, the flags and the compiler).
 :class:`CFunction` calls one exported function with numpy arrays and no CasADi in the
 loop; :func:`rollout` runs the RK4 rollout for a whole horizon; :func:`time_calls`
 measures a function's cost per call inside C.
@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import compiled
+from ..simulation import compiled
 from .codegen import CFLAGS, ROLLOUT_STEPS
-from .errors import CodegenError
+from ..errors import CodegenError
 
 HARNESS = Path(__file__).with_name("time_calls.c")
 BENCH_CFLAGS = [f if f != "-O2" else "-O3" for f in CFLAGS]
@@ -39,7 +39,7 @@ def source_dir(src: str | Path | None = None) -> Path:
         if not (path / "flexarm.c").exists():
             raise CodegenError(f"--src {str(path)!r}: no flexarm.c there (run `flexarm codegen --out {path}`)")
         return path
-    shipped = Path(__file__).resolve().parents[1] / "generated"
+    shipped = Path(__file__).resolve().parents[2] / "generated"
     if (shipped / "flexarm.c").exists():
         return shipped
     import casadi as ca

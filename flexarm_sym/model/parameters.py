@@ -13,8 +13,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .design import gains_from_poles
-from .settings import NOMINAL_SOURCE, Settings
+from ..design import gains_from_poles
+from ..settings import NOMINAL_SOURCE, Settings
 
 _SCALARS = [
     ("arm", ["J1", "J2", "F1", "F2", "K", "N", "m", "g", "d", "Kt", "Kb", "R", "L", "input_gain_sign"]),

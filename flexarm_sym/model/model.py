@@ -10,8 +10,8 @@ import numpy as np
 from .closed_loop import N_STATES, SIGNAL_NAMES, SLICES, build_functions, state_names
 from .fastcall import SampleMap
 from .parameters import parameter_names, parameter_vector
-from .errors import SettingsError
-from .settings import Settings, validate
+from ..errors import SettingsError
+from ..settings import Settings, validate
 
 
 # Lemma 2's start is a fixed point reached by a few passes; a start further from it than

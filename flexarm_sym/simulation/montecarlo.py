@@ -30,10 +30,10 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
-from .closed_loop import SLICES
-from .errors import SettingsError
-from .outputs import prepare_folder, write_json, write_text
-from .settings import Settings, settings_to_toml
+from ..model.closed_loop import SLICES
+from ..errors import SettingsError
+from ..outputs import prepare_folder, write_json, write_text
+from ..settings import Settings, settings_to_toml
 
 PERTURBED = ("arm.J1", "arm.J2", "arm.F1", "arm.F2", "arm.K", "arm.m", "arm.d", "arm.Kt", "arm.Kb", "arm.R",
              "arm.L", "dead_zone.m_r", "dead_zone.m_l", "dead_zone.b_r", "dead_zone.b_l")
@@ -113,7 +113,7 @@ def run_sample(base: Settings, index: int) -> tuple[dict[str, Any], float]:
     Never raises for a sample that fails: an exception or a timeout
     (``montecarlo.timeout_per_sample``) is a row with status ``error`` and its message.
     """
-    from . import interrupt
+    from .. import interrupt
     from .simulation import simulate
     wall = time.perf_counter()
     sample = draw(base, index)

@@ -8,11 +8,11 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from .closed_loop import SLICES
+from ..model.closed_loop import SLICES
 from .compiled import compile_functions
-from .fastcall import SampleMap
-from .flatness import reference_input
-from .parameters import parameter_vector
+from ..model.fastcall import SampleMap
+from ..model.flatness import reference_input
+from ..model.parameters import parameter_vector
 from .simulation import SimulationResult
 
 SETTLE_S = 5.0  # the error statistics "after 5 s" exclude the start-up transient
@@ -45,7 +45,7 @@ _U_CACHE: dict[tuple, np.ndarray] = {}
 
 
 def reference_voltage(settings, t: np.ndarray) -> np.ndarray:
-    """u*(t) of :func:`flexarm_sym.flatness.reference_input` on the grid t [V].
+    """u*(t) of :func:`flexarm_sym.model.flatness.reference_input` on the grid t [V].
 
     Kept for the last few (p entries u* depends on, t) pairs: the runs of a gain sweep
     share their reference and their arm, so they share u*.
@@ -79,8 +79,8 @@ def summarise(r: SimulationResult) -> dict:
     late = t >= SETTLE_S
     zeta = X[:, SLICES["zeta"].start] if n else np.zeros(0)
     est = X[:, SLICES["x"]] - sig["xh_physical"] if n else np.zeros((0, 5))
-    from . import __version__
-    from .settings import settings_hash
+    from .._version import __version__
+    from ..settings import settings_hash
     return {
         "flexarm_sym_version": __version__,
         "settings_sha256": settings_hash(r.settings),

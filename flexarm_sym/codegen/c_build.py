@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .codegen import BUILDS, CFLAGS, require_compiler
-from .errors import CodegenError
+from ..errors import CodegenError
 
 API_SOURCES = {"double": "flexarm_controller.c", "float": "flexarm_f_controller.c"}
 SIL_SOURCE = "flexarm_sil.c"
@@ -51,7 +51,7 @@ def compile_objects(src: Path, build: Path, sources: list[str], cflags=None, com
     sources : list of str
         C file names in ``src``.
     cflags : list of str, optional
-        Instead of :data:`flexarm_sym.codegen.CFLAGS`.
+        Instead of :data:`flexarm_sym.codegen.codegen.CFLAGS`.
     compiler : str
     extra : sequence of str
         Flags added after ``cflags`` (e.g. sanitizers).
@@ -118,7 +118,7 @@ def libraries(src: Path, build: Path, reals=("double", "float")) -> dict[str, Pa
     ----------
     src, build : Path
     reals : sequence of str
-        Keys of :data:`flexarm_sym.codegen.BUILDS`.
+        Keys of :data:`flexarm_sym.codegen.codegen.BUILDS`.
 
     Returns
     -------

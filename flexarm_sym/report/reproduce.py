@@ -16,10 +16,10 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from pathlib import Path
 
 from .figures import FIGURES, PLOTTED_SIGNALS, SWEEP, save_figures
-from .outputs import prepare_folder, write_json, write_text
-from .settings import PRESETS, Settings, preset, save_settings
-from .simulation import SimulationResult, simulate
-from .summary import summarise
+from ..outputs import prepare_folder, write_json, write_text
+from ..settings import PRESETS, Settings, preset, save_settings
+from ..simulation.simulation import SimulationResult, simulate
+from ..simulation.summary import summarise
 
 FIGURE_NOTES = {
     "fig04.png": "Figure 4: link angle y and reference y_r.",
@@ -68,7 +68,7 @@ def _cores() -> int:
 
 def _worker_init() -> None:
     # a worker stops on Ctrl-C like the CLI does (CasADi would otherwise swallow it inside CVODES)
-    from . import interrupt
+    from .. import interrupt
     interrupt.install()
 
 
@@ -80,7 +80,7 @@ class _Progress:
         if show:
             from tqdm import tqdm
 
-            from .interrupt import terminal_stderr
+            from ..interrupt import terminal_stderr
             self.bars = {name: tqdm(total=n, desc=f"{name:<10}", unit="step", position=i, file=terminal_stderr(),
                                     leave=True, dynamic_ncols=True, bar_format="{desc} {bar} {n_fmt}/{total_fmt} "
                                     "[{elapsed}]{postfix}")

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from .design import premise_inductance, unit_chain_input_gain
-from .settings import Settings, paper_settings
+from ..design import premise_inductance, unit_chain_input_gain
+from ..settings import Settings, paper_settings
 from .stability import certificate
 
 
@@ -47,7 +47,7 @@ def audit(s: Settings | None = None, simulate_paper: bool = True) -> list[dict[s
         f"Q = {s.stability.q} I; filters tau = {s.filter.tau} s; horizon {s.simulation.t_final} s; xh(0) = {s.initial.xhat}",
         "missing")
     if simulate_paper:
-        from .simulation import simulate
+        from ..simulation.simulation import simulate
         r = simulate(s, t_final=min(s.simulation.t_final, 0.05))
         row("the paper's simulation settings track (Figures 4-12)", "y tracks y_r; the observer estimates the state",
             r.message, "holds" if r.success else "fails")

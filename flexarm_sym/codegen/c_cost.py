@@ -19,9 +19,9 @@ from pathlib import Path
 
 from . import c_build
 from .codegen import BUILDS, CFLAGS, require_compiler
-from .errors import CodegenError
-from .parameters import parameter_vector
-from .settings import preset
+from ..errors import CodegenError
+from ..model.parameters import parameter_vector
+from ..settings import preset
 
 OPT_LEVELS = ("-Os", "-O2")
 ENTRY_POINTS = ("flexarm_ctrl_step", "flexarm_ctrl_init")

@@ -15,7 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .simulation import SimulationResult  # noqa: E402
+from ..simulation.simulation import SimulationResult  # noqa: E402
 
 STATE_LABELS = [("x1 = q1", "rad"), ("x2 = q1'", "rad/s"), ("x3 = q2", "rad"), ("x4 = q2'", "rad/s"),
                 ("x5 = i", "A")]

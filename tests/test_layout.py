@@ -1,0 +1,137 @@
+"""The package's layout follows the pipeline: every import goes from a later stage to an earlier one.
+
+Stages, in order (README, *Pipeline*): the foundations (errors, outputs, interrupt, the
+version), settings (with the design formulas its presets are derived from), the symbolic
+model, simulation, analysis, C code, reports, and the command line. A module may import
+from its own stage or an earlier one, never from a later one (lazy imports inside
+functions included), and nothing inside the package imports the facade ``flexarm_sym``.
+"""
+
+from __future__ import annotations
+
+import ast
+import tomllib
+from pathlib import Path
+
+import pytest
+
+import flexarm_sym as fa
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = ROOT / "flexarm_sym"
+
+#: stage of each top-level module and of each subpackage (every module in it)
+STAGES = {
+    "flexarm_sym._version": 0,
+    "flexarm_sym.errors": 0,
+    "flexarm_sym.outputs": 0,
+    "flexarm_sym.interrupt": 0,
+    "flexarm_sym.settings": 1,
+    "flexarm_sym.design": 1,
+    "flexarm_sym.model": 2,
+    "flexarm_sym.simulation": 3,
+    "flexarm_sym.analysis": 4,
+    "flexarm_sym.codegen": 5,
+    "flexarm_sym.report": 6,
+    "flexarm_sym.cli": 7,
+}
+FACADE = "flexarm_sym"
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _is_module(name: str) -> bool:
+    rel = Path(*name.split("."))
+    return (ROOT / rel).with_suffix(".py").exists() or (ROOT / rel / "__init__.py").exists()
+
+
+def stage(name: str) -> int | None:
+    """The stage of module ``name``: its own entry, else its subpackage's; None if it has none."""
+    parts = name.split(".")
+    for k in range(len(parts), 1, -1):
+        key = ".".join(parts[:k])
+        if key in STAGES:
+            return STAGES[key]
+    return None
+
+
+def _modules() -> list[Path]:
+    return sorted(PACKAGE.rglob("*.py"))
+
+
+def imports(path: Path) -> list[tuple[int, str]]:
+    """(line, module) of every flexarm_sym module ``path`` imports, relative imports resolved."""
+    name = _module_name(path)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            out += [(node.lineno, a.name) for a in node.names if a.name.split(".")[0] == FACADE]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - (node.level - 1)]
+                source = ".".join(base + ([node.module] if node.module else []))
+            else:
+                source = node.module or ""
+            if source.split(".")[0] != FACADE:
+                continue
+            for a in node.names:      # `from pkg import module` imports the module
+                target = f"{source}.{a.name}"
+                out.append((node.lineno, target if _is_module(target) else source))
+    return out
+
+
+def test_every_module_has_a_stage():
+    missing = [_module_name(p) for p in _modules() if p != PACKAGE / "__init__.py" and stage(_module_name(p)) is None]
+    assert not missing, f"modules without a stage in tests/test_layout.py STAGES: {missing}"
+
+
+def test_imports_follow_the_pipeline():
+    wrong = []
+    for path in _modules():
+        name = _module_name(path)
+        if name == FACADE:          # the facade re-exports the public names of every stage
+            continue
+        mine = stage(name)
+        for line, target in imports(path):
+            if target == FACADE:
+                wrong.append(f"{path.relative_to(ROOT)}:{line} imports the facade flexarm_sym")
+                continue
+            theirs = stage(target)
+            if theirs is None or theirs > mine:
+                wrong.append(f"{path.relative_to(ROOT)}:{line} (stage {mine}) imports {target} (stage {theirs})")
+    assert not wrong, "imports against the pipeline's order:\n" + "\n".join(wrong)
+
+
+def test_the_check_catches_an_import_up_the_pipeline(tmp_path):
+    """The parser resolves relative imports, lazy ones and `from . import module`."""
+    text = ("from ..simulation.simulation import simulate\n"
+            "def f():\n    from ..report import figures\n    from . import plant\n")
+    fake = PACKAGE / "model" / "_layout_probe.py"
+    try:
+        fake.write_text(text)
+        found = imports(fake)
+    finally:
+        fake.unlink()
+    assert found == [(1, "flexarm_sym.simulation.simulation"), (3, "flexarm_sym.report.figures"),
+                     (4, "flexarm_sym.model.plant")]
+    assert [stage(t) for _, t in found] == [3, 6, 2]
+
+
+@pytest.mark.parametrize("name", fa.__all__)
+def test_public_names(name):
+    assert getattr(fa, name) is not None
+
+
+def test_package_data_ships_every_c_file_and_py_typed():
+    """What the code compiles or declares beside the modules is listed as package data."""
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
+    listed = {(pkg, pattern) for pkg, patterns in config.items() for pattern in patterns}
+    needed = {(_module_name(p.parent / "__init__.py"), p.name) for p in PACKAGE.rglob("*") if p.suffix in (".c", ".h")}
+    needed.add(("flexarm_sym", "py.typed"))
+    assert needed <= listed
+    assert (PACKAGE / "py.typed").exists()
