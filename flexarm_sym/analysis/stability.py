@@ -317,8 +317,111 @@ def optimal_q(P1: np.ndarray, c, sigma) -> tuple[float | None, float]:
     return (float(qs[i]), float(vals[i])) if vals[i] > 0 else (None, float(vals[i]))
 
 
+@dataclass
+class _Hurwitz:
+    """The characteristic polynomial's verdict: Routh table, roots, margin and Hurwitz minors."""
+
+    routh: RouthResult
+    roots: np.ndarray
+    margin: float                 # max Re of the roots
+    minors: list[sp.Expr]         # the Hurwitz minors at the exact gains
+
+
+@dataclass
+class _Lyapunov:
+    """Q = q Q0 and P of A^T P + P A = -Q, in floats and over the rationals (P_exact None: singular)."""
+
+    Q: np.ndarray
+    Q_exact: sp.Matrix
+    P: np.ndarray
+    residual: float
+    P_exact: sp.Matrix | None
+
+
+def _gains(s: Settings) -> tuple[tuple[float, ...], list[sp.Rational]]:
+    """The observer gains k1..k5 as floats and exactly: poles give exact gains by expansion over
+    the rationals; printed gains are read as exact decimals."""
+    k = observer_gains(s)
+    k_exact = (exact_gains_from_poles(s.observer.poles) if s.observer.poles is not None
+               else [rational(v) for v in k])
+    return k, k_exact
+
+
+def _hurwitz(k, k_exact) -> _Hurwitz:
+    """The Routh table of p(s) over the rationals, its roots in floats and the Hurwitz minors."""
+    rt = routh([1] + list(k_exact))
+    roots = np.roots([1.0, *k])
+    return _Hurwitz(routh=rt, roots=roots, margin=float(np.max(roots.real)), minors=hurwitz_minors(k_exact))
+
+
+def _choose_q(s: Settings, A: np.ndarray, Q0: np.ndarray, hurwitz: bool, q: float | None,
+              optimise_q: bool) -> tuple[float, list[str]]:
+    """q of Q = q Q0: ``q``, else ``stability.q``, or with ``optimise_q`` the q maximising C
+    (:func:`optimal_q`) when A is Hurwitz; and the messages saying what was not done."""
+    c, sigma = s.controller.c, s.controller.sigma
+    q_used = s.stability.q if q is None else q
+    msgs = []
+    if optimise_q and not hurwitz:
+        msgs.append(f"q not optimised: A(k) is not Hurwitz, so no Q gives P > 0 (q = {q_used:g} kept)")
+    elif optimise_q:
+        # optimal_q works with lambda_min(Q) = q: normalise Q0 to lambda_min = 1, then undo it
+        lam0 = float(np.linalg.eigvalsh(Q0).min())
+        P1, _ = lyapunov_numeric(A, Q0 / lam0)
+        q_best, C_best = optimal_q(P1, c, sigma)
+        if q_best is None:
+            msgs.append(f"no Q = q I gives C > 0 (best C = {C_best:.3g}): sigma_k > 1/2 + ||P||^2 and "
+                        "lambda_min(Q) > 3 cannot hold together for these gains")
+        else:
+            q_used = q_best / lam0
+    return q_used, msgs
+
+
+def _lyapunov(s: Settings, k, A: np.ndarray, A_exact: sp.Matrix, Q0: np.ndarray, q_used: float) -> _Lyapunov:
+    """Q = q Q0 and P of A^T P + P A = -Q, by scipy and over the rationals.
+
+    Raises
+    ------
+    SettingsError
+        If P (or A) is not representable in double: the gains make it overflow.
+    """
+    Q0_exact = sp.eye(5) if s.stability.Q is None else sp.Matrix([[rational(v) for v in r] for r in s.stability.Q])
+    Q = q_used * Q0
+    Q_exact = rational(q_used) * Q0_exact
+    P, residual = lyapunov_numeric(A, Q)
+    if not (np.isfinite(A).all() and np.isfinite(P).all()):
+        from ..errors import SettingsError
+        raise SettingsError(f"observer gains k = {tuple(k)}: A^T P + P A = -Q has no P representable in double "
+                            "for these gains (it overflows); give smaller gains or observer.poles")
+    return _Lyapunov(Q=Q, Q_exact=Q_exact, P=P, residual=residual, P_exact=lyapunov_exact(A_exact, Q_exact))
+
+
+def _verdict(rt: RouthResult, ly: _Lyapunov, premises: dict[str, dict[str, Any]], th: dict[str, Any]) -> list[str]:
+    """The certificate's message in parts: A not Hurwitz (and P indefinite), the failing premises
+    or C with its binding term."""
+    msgs = []
+    failing = [name for name, pr in premises.items() if not pr["holds"]]
+    if not rt.hurwitz:
+        msgs.append(f"A(k) is not Hurwitz: {rt.rhp_roots} roots in the right half-plane"
+                    + (" (and roots on the imaginary axis)" if rt.axis_roots else "")
+                    + "; P solves the Lyapunov equation but is indefinite"
+                    * (ly.P_exact is not None and not premises["P > 0"]["holds"]))
+    if failing:
+        msgs.append("Theorem 1 gives no C and no bound: failing premise"
+                    + "s" * (len(failing) > 1) + ": "
+                    + "; ".join(f"{name} ({premises[name]['detail']})" for name in failing))
+    else:
+        msgs.append(f"all premises of Theorem 1 hold: C = {th['C']:.6g} (binding term: {th['binding']})")
+    return msgs
+
+
 def certificate(s: Settings, q: float | None = None, optimise_q: bool = False) -> Certificate:
     """Hurwitz verdict, P, Sylvester, Theorem 1's premises and C for the settings ``s``.
+
+    The steps: the observer gains, exact (:func:`_gains`); the Routh table, roots and
+    Hurwitz minors of p(s) (:func:`_hurwitz`); the q of Q = q Q0 (:func:`_choose_q`);
+    the Lyapunov pair P, numerically and exactly (:func:`_lyapunov`); Theorem 1's
+    premises (:func:`theorem_premises`) and constants (:func:`theorem_constants`); the
+    verdict in words (:func:`_verdict`).
 
     Parameters
     ----------
@@ -340,76 +443,40 @@ def certificate(s: Settings, q: float | None = None, optimise_q: bool = False) -
         are None unless every premise holds (then C > 0); ``D`` and ``bound`` are None
         (:func:`ultimate_bound` computes them from a run).
     """
-    k = observer_gains(s)
-    # Poles give exact gains by expansion over the rationals; printed gains are read as exact decimals.
-    k_exact = (exact_gains_from_poles(s.observer.poles) if s.observer.poles is not None
-               else [rational(v) for v in k])
-    coeffs = [1] + list(k_exact)
-    rt = routh(coeffs)
-    roots = np.roots([1.0, *k])
-    margin = float(np.max(roots.real))
-    minors = hurwitz_minors(k_exact)
+    k, k_exact = _gains(s)
+    hz = _hurwitz(k, k_exact)
+    rt = hz.routh
     A = np.array(companion_matrix(k), dtype=float)
     A_exact = sp.Matrix(companion_matrix(k_exact))
-    c, sigma = s.controller.c, s.controller.sigma
-    q_used = s.stability.q if q is None else q
-    msgs = []
     Q0 = np.eye(5) if s.stability.Q is None else np.array(s.stability.Q, float)
-    if optimise_q and not rt.hurwitz:
-        msgs.append(f"q not optimised: A(k) is not Hurwitz, so no Q gives P > 0 (q = {q_used:g} kept)")
-    elif optimise_q:
-        # optimal_q works with lambda_min(Q) = q: normalise Q0 to lambda_min = 1, then undo it
-        lam0 = float(np.linalg.eigvalsh(Q0).min())
-        P1, _ = lyapunov_numeric(A, Q0 / lam0)
-        q_best, C_best = optimal_q(P1, c, sigma)
-        if q_best is None:
-            msgs.append(f"no Q = q I gives C > 0 (best C = {C_best:.3g}): sigma_k > 1/2 + ||P||^2 and "
-                        "lambda_min(Q) > 3 cannot hold together for these gains")
-        else:
-            q_used = q_best / lam0
-    Q0_exact = sp.eye(5) if s.stability.Q is None else sp.Matrix([[rational(v) for v in r] for r in s.stability.Q])
-    Q = q_used * Q0
-    Q_exact = rational(q_used) * Q0_exact
-    P, residual = lyapunov_numeric(A, Q)
-    if not (np.isfinite(A).all() and np.isfinite(P).all()):
-        from ..errors import SettingsError
-        raise SettingsError(f"observer gains k = {tuple(k)}: A^T P + P A = -Q has no P representable in double "
-                            "for these gains (it overflows); give smaller gains or observer.poles")
-    P_exact = lyapunov_exact(A_exact, Q_exact)
-    syl = sylvester(P_exact) if P_exact is not None else []
-    premises = theorem_premises(rt, P_exact, Q_exact, c, sigma, P, Q)
-    pd_exact = premises["P > 0"]["holds"]
-    ev = np.linalg.eigvalsh(P)
-    th = theorem_constants(P, Q, c, sigma, premises)
+    q_used, msgs = _choose_q(s, A, Q0, rt.hurwitz, q, optimise_q)
+    ly = _lyapunov(s, k, A, A_exact, Q0, q_used)
+    c, sigma = s.controller.c, s.controller.sigma
+    premises = theorem_premises(rt, ly.P_exact, ly.Q_exact, c, sigma, ly.P, ly.Q)
+    th = theorem_constants(ly.P, ly.Q, c, sigma, premises)
+    msgs += _verdict(rt, ly, premises, th)
     failing = [name for name, pr in premises.items() if not pr["holds"]]
-    if not rt.hurwitz:
-        msgs.append(f"A(k) is not Hurwitz: {rt.rhp_roots} roots in the right half-plane"
-                    + (" (and roots on the imaginary axis)" if rt.axis_roots else "")
-                    + "; P solves the Lyapunov equation but is indefinite" * (P_exact is not None and not pd_exact))
-    if failing:
-        msgs.append("Theorem 1 gives no C and no bound: failing premise"
-                    + "s" * (len(failing) > 1) + ": "
-                    + "; ".join(f"{name} ({premises[name]['detail']})" for name in failing))
-    else:
-        msgs.append(f"all premises of Theorem 1 hold: C = {th['C']:.6g} (binding term: {th['binding']})")
+    P, P_exact = ly.P, ly.P_exact
+    syl = sylvester(P_exact) if P_exact is not None else []
+    ev = np.linalg.eigvalsh(P)
     data = {
         "observer_gains": list(k),
         "observer_gains_exact": [exact_str(v) for v in k_exact],
-        "char_poly_roots": [[float(r.real), float(r.imag)] for r in roots],
+        "char_poly_roots": [[float(r.real), float(r.imag)] for r in hz.roots],
         "hurwitz": bool(rt.hurwitz),
         "rhp_roots": int(rt.rhp_roots),
         "imaginary_axis_roots": bool(rt.axis_roots),
         "routh_first_column": [str(v) for v in rt.first_column],
-        "hurwitz_minors": [exact_str(m) for m in minors],
+        "hurwitz_minors": [exact_str(m) for m in hz.minors],
         "hurwitz_conditions": [f"{sp.sstr(m)} > 0" for m in hurwitz_minors()],
-        "stability_margin": margin,
-        "Q": Q.tolist(),
+        "stability_margin": hz.margin,
+        "Q": ly.Q.tolist(),
         "q": q_used,
         "P": P.tolist(),
         "P_exact": [[exact_str(v) for v in row] for row in P_exact.tolist()] if P_exact is not None else None,
         "sylvester_minors": [exact_str(m) for m in syl],
-        "P_positive_definite": pd_exact,
-        "lyapunov_residual": residual,
+        "P_positive_definite": premises["P > 0"]["holds"],
+        "lyapunov_residual": ly.residual,
         "lambda_min_P": float(ev.min()),
         "lambda_max_P": float(ev.max()),
         "norm_P": float(np.linalg.norm(P, 2)),

@@ -522,6 +522,8 @@ class _March:
 
 
 def _check_inputs(model: Model, sim, t_final: float, x0) -> np.ndarray:
+    """Step 1 of :func:`simulate`: t_final a finite time > 0 within the step budget, and X(0):
+    the model's (Lemma 2) or ``x0`` checked for shape and finiteness."""
     if isinstance(t_final, bool) or not isinstance(t_final, (int, float)) or not (math.isfinite(t_final) and t_final > 0):
         raise SimulationInputError(f"t_final = {t_final!r}: must be a finite time > 0 [s]")
     check_simulation_size(sim, float(t_final))
@@ -555,7 +557,25 @@ def output_intervals(t_final: float, dt_out: float) -> int:
     return sum(count for _, _, count in _grid_segments(t_final, dt_out))
 
 
-def _run(model: Model, sim, t_final: float, X0: np.ndarray, measurement: Measurement):
+@dataclass(frozen=True)
+class _Trajectory:
+    """What the march over the output grid gave: the samples, where it stopped, the work done."""
+
+    t: np.ndarray
+    X: np.ndarray
+    n_grid: int                  # samples on the output grid; refined samples past it approach the stop
+    stop: _Stop | None
+    stats: dict[str, Any]
+    method: dict[str, Any]
+
+
+def _integrate(model: Model, sim, t_final: float, X0: np.ndarray, measurement: Measurement) -> _Trajectory:
+    """Step 3 of :func:`simulate`: march the loop over the output grid until t_final or its limits.
+
+    A start already out of the limits stops at t = 0. The grid times are built from
+    integers (0.1 + 0.2 never shows as 0.30000000000000004), the last one is t_final
+    exactly, and the refined samples of a stopped run follow the grid's.
+    """
     stepper = _Stepper(model, sim, measurement)
     limits = _Limits(model, sim, stepper.loop, measurement)
     march = _March(stepper, limits)
@@ -565,27 +585,56 @@ def _run(model: Model, sim, t_final: float, X0: np.ndarray, measurement: Measure
         stop = _Stop("diverged", 0.0, f"the initial state is already out of range: {first[1]}")
     for t_start, h, count in _grid_segments(t_final, sim.dt_out) if stop is None else []:
         pts, tail, stop = march.advance(t_start, Xs[-1], h, count)
-        # grid times from integers, so that 0.1 + 0.2 never shows as 0.30000000000000004
         ts.extend(t_start + h * (q + 1) for q in range(len(pts)))
         Xs.extend(x for _, x in pts)
         if stop is not None:
             break
     if stop is None and len(ts) > 1:
         ts[-1] = t_final
+    n_grid = len(ts)
+    ts.extend(t for t, _ in tail)
+    Xs.extend(x for _, x in tail)
+    return _Trajectory(np.asarray(ts), np.asarray(Xs), n_grid, stop, stepper.stats,
+                       _method(sim, stepper, march))
+
+
+def _method(sim, stepper: _Stepper, march: _March) -> dict[str, Any]:
+    """What integrated the run (``SimulationResult.method``): the integrator, the RHS, its options
+    and, for an adaptive method, how often and from when the fallback carried it."""
     method: dict[str, Any] = {"integrator": sim.integrator, "rhs": stepper.loop.rhs}
     if stepper.adaptive:
         method |= {"linear_solver": sim.linear_solver, "rtol": sim.rtol, "atol": sim.atol, "fallback": sim.fallback,
                    "fallback_intervals": march.fallback_intervals, "fallback_starts": march.fallback_starts}
     else:
         method["fixed_step"] = sim.fixed_step
-    n_grid = len(ts)
-    ts.extend(t for t, _ in tail)
-    Xs.extend(x for _, x in tail)
-    return np.asarray(ts), np.asarray(Xs), n_grid, stop, stepper.stats, method
+    return method
+
+
+def _evaluate_signals(model: Model, settings: Settings, run: _Trajectory,
+                      measurement: Measurement) -> tuple[_Trajectory, dict[str, np.ndarray]]:
+    """Step 4 of :func:`simulate`: the model's signals along the run, with p as the sensor made it
+    at each sample; the run is cut before the first sample whose signals are not finite."""
+    sim = settings.simulation
+    signals = model.evaluate_signals(run.t, run.X, signals=loop_functions(model, sim.rhs).signals,
+                                     p_rows=None if measurement.noise is None else measurement.rows(run.t))
+    method = run.method
+    if measurement.noise is not None:
+        method = method | {"sensor_noise": {"std": settings.sensor.noise_std, "seed": settings.sensor.noise_seed,
+                                            "held_over_s": sim.dt_out}}
+    t, X, signals, n_grid, stop = _drop_nonfinite_signals(run.t, run.X, signals, run.n_grid, run.stop)
+    return _Trajectory(t, X, n_grid, stop, run.stats, method), signals
+
+
+def _outcome(stop: _Stop | None, t_final: float) -> tuple[str, str]:
+    """Step 5 of :func:`simulate`: the run's status (one of :data:`STATUSES`) and its message."""
+    if stop is None:
+        return "ok", f"reached t = {t_final:g} s"
+    word = "diverged" if stop.status == "diverged" else "integrator failed"
+    return stop.status, f"{word} at t = {stop.t:.6g} s: {stop.reason}"
 
 
 def _drop_nonfinite_signals(t, X, signals, n_grid, stop):
-    """Cut the run before the first sample whose signals are not finite (it then diverged there)."""
+    """Part of step 4 of :func:`simulate`: cut the run before the first sample whose signals are not finite (it then diverged there)."""
     finite = np.ones(len(t), bool)
     for v in signals.values():
         finite &= np.isfinite(v.reshape(len(t), -1)).all(axis=1)
@@ -611,9 +660,27 @@ def verification_settings(settings: Settings) -> tuple[Settings, str]:
     return settings.replace({f"simulation.{k}": v for k, v in tighter.items()}), what
 
 
+def _verify(settings: Settings, model: Model, t_final: float, X0: np.ndarray, run: _Trajectory) -> dict[str, Any]:
+    """Step 6 of :func:`simulate` (``verify=True``): rerun with :func:`verification_settings` and
+    compare y on the output grid the two runs share (``SimulationResult.verification``)."""
+    tight, what = verification_settings(settings)
+    other = simulate(tight, model=model, t_final=t_final, x0=X0)   # p does not hold simulation settings
+    n = min(run.n_grid, other.n_grid)
+    dy = float(np.max(np.abs(run.X[:n, 0] - other.X[:n, 0]))) if n else None
+    return {"rerun": what, "status": other.status, "message": other.message,
+            "compared_until": float(run.t[n - 1]) if n else None, "max_abs_dy": dy}
+
+
 def simulate(settings: Settings, model: Model | None = None, t_final: float | None = None,
              x0: np.ndarray | None = None, verify: bool = False) -> SimulationResult:
     """Integrate the closed loop of ``settings`` on the grid 0, dt_out, ..., t_final.
+
+    The steps: (1) check ``t_final`` and ``x0``; (2) the measurement, p with the sensor's
+    noise held over each sample period (:class:`Measurement`); (3) the march over the
+    output grid, refining where it fails or leaves the limits (:func:`_integrate`); (4)
+    the signals along the run, cut at the first non-finite one (:func:`_evaluate_signals`);
+    (5) the status and message (:func:`_outcome`); (6) with ``verify``, a tighter rerun
+    (:func:`_verify`).
 
     Parameters
     ----------
@@ -646,30 +713,16 @@ def simulate(settings: Settings, model: Model | None = None, t_final: float | No
     model = model or build_model(settings)
     sim = settings.simulation
     t_final = sim.t_final if t_final is None else t_final
-    X0 = _check_inputs(model, sim, t_final, x0)
-    measurement = Measurement(model, settings, float(t_final))
-    t, X, n_grid, stop, stats, method = _run(model, sim, float(t_final), X0, measurement)
-    signals = model.evaluate_signals(t, X, signals=loop_functions(model, sim.rhs).signals,
-                                     p_rows=None if measurement.noise is None else measurement.rows(t))
-    if measurement.noise is not None:
-        method["sensor_noise"] = {"std": settings.sensor.noise_std, "seed": settings.sensor.noise_seed,
-                                  "held_over_s": sim.dt_out}
-    t, X, signals, n_grid, stop = _drop_nonfinite_signals(t, X, signals, n_grid, stop)
-    if stop is None:
-        status, message, t_stop, solver = "ok", f"reached t = {float(t_final):g} s", None, None
-    else:
-        status, t_stop, solver = stop.status, stop.t, stop.solver_message
-        word = "diverged" if stop.status == "diverged" else "integrator failed"
-        message = f"{word} at t = {stop.t:.6g} s: {stop.reason}"
-    result = SimulationResult(t=t, X=X, signals=signals, status=status, message=message, stats=stats,
-                              settings=settings, t_stop=t_stop, solver_message=solver, method=method, n_grid=n_grid,
-                              state_names=model.state_names, p=model.p.copy(), p_names=list(model.p_names))
-    if verify:
-        tight, what = verification_settings(settings)
-        other = simulate(tight, model=model, t_final=t_final, x0=X0)   # p does not hold simulation settings
-        n = min(result.n_grid, other.n_grid)
-        dy = float(np.max(np.abs(result.X[:n, 0] - other.X[:n, 0]))) if n else None
-        result.verification = {"rerun": what, "status": other.status, "message": other.message,
-                               "compared_until": float(result.t[n - 1]) if n else None, "max_abs_dy": dy}
-    result.wall_s = time.perf_counter() - wall
-    return result
+    X0 = _check_inputs(model, sim, t_final, x0)                               # 1. the inputs
+    t_final = float(t_final)
+    measurement = Measurement(model, settings, t_final)                       # 2. p as the sensor makes it
+    run = _integrate(model, sim, t_final, X0, measurement)                    # 3. the march over the grid
+    run, signals = _evaluate_signals(model, settings, run, measurement)       # 4. the signals along it
+    status, message = _outcome(run.stop, t_final)                             # 5. how it ended
+    verification = _verify(settings, model, t_final, X0, run) if verify else None   # 6. a tighter rerun
+    stop = run.stop
+    return SimulationResult(t=run.t, X=run.X, signals=signals, status=status, message=message, stats=run.stats,
+                            settings=settings, t_stop=None if stop is None else stop.t,
+                            solver_message=None if stop is None else stop.solver_message, method=run.method,
+                            verification=verification, n_grid=run.n_grid, wall_s=time.perf_counter() - wall,
+                            state_names=model.state_names, p=model.p.copy(), p_names=list(model.p_names))
