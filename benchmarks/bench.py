@@ -23,7 +23,7 @@ def main() -> int:
         out.mkdir(exist_ok=True)
         stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M")
         path = out / f"{stamp}-{platform.node()}-bench{'-quick' if args.quick else ''}.json"
-        path.write_text(to_json(report) + "\n")
+        path.write_text(to_json(report.to_dict()) + "\n")
         print(f"wrote {path}")
     return 0
 

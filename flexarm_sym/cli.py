@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._version import __version__
 from .errors import CodegenError, DesignError, SettingsError, SimulationInputError
 from .outputs import to_json
 from .settings import PRESETS, Settings, apply_overrides, load_settings, paper_settings, parse_override
@@ -122,7 +123,7 @@ def cmd_stability(args) -> int:
     if args.q is not None:
         s = apply_overrides(s, {"stability.q": args.q})    # validated like the setting it stands for
     cert = certificate(s, q=args.q, optimise_q=args.q_opt)
-    data = dict(cert.data)
+    data = cert.to_dict()
     if args.search:
         data["search"] = search_feasible(s)
     r = None
@@ -188,7 +189,7 @@ def cmd_stability(args) -> int:
 def cmd_audit(args) -> int:
     from .analysis.audit import audit, format_table
     rows = audit(settings_from_args(args))
-    print(to_json(rows) if args.json else format_table(rows))
+    print(to_json([r.to_dict() for r in rows]) if args.json else format_table(rows))
     return 0
 
 
@@ -303,16 +304,16 @@ def cmd_validate_c(args) -> int:
     from .codegen.validate_c import validate
     result = validate(Path(args.src))
     if args.json:
-        print(to_json(result))
+        print(to_json(result.to_dict()))
     else:
-        for c in result["checks"]:
+        for c in result.checks:
             line = _check_line(c)
             print(f"{_verdict(c['passed'])} {c['check']}: {line}" if line else f"{_verdict(c['passed'])} {c['check']}")
             if c["passed"] is not True and c["reason"]:
                 print(f"     {c['reason']}")
-        print(f"validate-c: {result['n_passed']} passed, {result['n_failed']} failed, "
-              f"{result['n_not_applicable']} not applicable: {'PASSED' if result['passed'] else 'FAILED'}")
-    return 0 if result["passed"] else 1
+        print(f"validate-c: {result.n_passed} passed, {result.n_failed} failed, "
+              f"{result.n_not_applicable} not applicable: {'PASSED' if result.passed else 'FAILED'}")
+    return 0 if result.passed else 1
 
 
 def _progress_bar(total: int, enabled: bool, what: str):
@@ -417,12 +418,13 @@ def cmd_bench(args) -> int:
         raise SettingsError(f"--repeat {args.repeat}: must be >= 3 (each time is the median of the runs)")
     report = run(quick=args.quick, repeat=args.repeat, src=args.src,
                  log=None if args.json or not sys.stderr.isatty() else main_log)
-    print(to_json(report) if args.json else format_table(report))
+    print(to_json(report.to_dict()) if args.json else format_table(report))
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="flexarm", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"flexarm_sym {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p = sub.add_parser("simulate", help="simulate the closed loop, write trajectory.npz and summary.json")
     _settings_args(p)

@@ -7,6 +7,7 @@ file or the new one (pip's ``adjacent_tmp_file`` habit).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import fcntl
 import io
 import json
@@ -18,6 +19,31 @@ from typing import Any
 import numpy as np
 
 from .errors import SettingsError
+
+
+@dataclasses.dataclass(frozen=True)
+class Record:
+    """The common form of the package's results: a frozen dataclass with typed fields.
+
+    :meth:`to_dict` gives the fields as the JSON the CLI prints and the files hold (the
+    keys are the field names, in order); ``record["name"]`` reads a field like a dict's
+    item, so code written against the dicts the results once were keeps working.
+    """
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fields by name, in order (values as they are: :func:`to_json` writes arrays as lists).
+
+        Returns
+        -------
+        dict
+            ``{field name: value}``.
+        """
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    def __getitem__(self, key: str) -> Any:
+        if key not in {f.name for f in dataclasses.fields(self)}:
+            raise KeyError(key)
+        return getattr(self, key)
 
 
 def prepare_folder(out: str | Path, option: str = "--out") -> Path:
@@ -80,7 +106,9 @@ def write_text(path: str | Path, text: str) -> Path:
     return write_bytes(path, text.encode())
 
 
-def _json_default(o: Any):
+def _json_default(o: Any) -> Any:
+    if isinstance(o, Record):
+        return o.to_dict()
     if isinstance(o, (np.floating, np.integer)):
         return o.item()
     if isinstance(o, np.bool_):

@@ -72,7 +72,8 @@ def test_batch_rollout_is_the_single_rollout():
 
 
 BENCH_KEYS = {"contenders", "speedup_vs_scipy", "speedup_vs_python_control", "speedup_vs_numba",
-              "speedup_compiled_vs_vm", "ratio_to_limit", "controller_step_ns", "rhs_ns", "throughput_runs_per_s"}
+              "speedup_compiled_vs_vm", "ratio_to_limit", "controller_step_ns", "rhs_ns", "throughput_runs_per_s",
+              "flexarm_sym_version", "settings_sha256"}
 
 
 @pytest.mark.skipif(compiled.find_compiler() is None, reason="no C compiler")
@@ -89,5 +90,7 @@ def test_quick_bench_prints_every_key(capsys):
         assert set(c) >= {"name", "seconds", "max_abs_dy", "evaluations"}
         assert c["max_abs_dy"] <= 1e-6 and c["seconds"] > 0 and c["evaluations"] > 0, c
         assert c["name"].startswith("limit") or len(c["times"]) == 3
-    for key in BENCH_KEYS - {"contenders"}:
+    for key in BENCH_KEYS - {"contenders", "flexarm_sym_version", "settings_sha256"}:
         assert report[key] > 0, key
+    assert report["flexarm_sym_version"] == fa.__version__
+    assert report["settings_sha256"] == fa.settings.settings_hash(fa.designed_settings())

@@ -49,6 +49,12 @@ def test_reproduce_writes_figures_and_report(tmp_path):
     assert all(f"paper/{name}" in report for name in names) and "diverged at t =" in report
     assert "max abs u* of y_r [V]" in report
     summary = json.loads((tmp_path / "paper" / "summary.json").read_text())
+    # every run records the version and its settings' hash, in summary.json and in the report
+    assert summary["run"]["flexarm_sym_version"] == fa.__version__ and f"flexarm_sym {fa.__version__}" in report
+    run_settings = fa.load_settings(tmp_path / "paper" / "settings.toml")
+    assert summary["run"]["settings_sha256"] == fa.settings.settings_hash(run_settings)
+    assert f"| paper | run | `{summary['run']['settings_sha256']}` |" in report
+    assert f"| paper | e2 | `{summary['e2']['settings_sha256']}` |" in report
     # the paper's sine from its start: the arm would need ~232 V to follow it exactly (test_flatness)
     assert 200 < summary["run"]["max_abs_u_reference"] < 260
 
@@ -276,3 +282,9 @@ def test_reproduce_refuses_zero_jobs(tmp_path, capsys):
     assert main(["reproduce", "--out", str(tmp_path), "--jobs", "0"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--jobs 0" in err[0]
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0 and capsys.readouterr().out == f"flexarm_sym {fa.__version__}\n"

@@ -1,6 +1,7 @@
 """Generated C: reproducible, compiles clean, equal to the CasADi VM and to cvodes; the float
 build, the plain controller API and its SIL run; validate-c as a gate."""
 
+import dataclasses
 import ctypes
 import json
 import math
@@ -15,6 +16,7 @@ import pytest
 
 import flexarm_sym as fa
 from flexarm_sym.codegen import c_build
+from flexarm_sym.outputs import to_json
 from flexarm_sym.model.closed_loop import SIGNAL_NAMES, SLICES, state_names
 from flexarm_sym.codegen.codegen import (CFLAGS, FLOAT_EXP_LIMIT, INPUT_RANGES, N_PLANT, P_FLAGS, check, exported_functions,
                                  generate, guard_exp_of_squares, params_files)
@@ -38,9 +40,10 @@ def test_generation_is_deterministic(tmp_path):
     for x, y in zip(a, b):
         assert x.read_bytes() == y.read_bytes()
     manifest = json.loads((tmp_path / "a" / "manifest.json").read_text())
-    assert {"casadi_version", "options", "cflags", "p_names", "state_names", "controller_state_names",
+    assert {"flexarm_sym_version", "casadi_version", "options", "cflags", "p_names", "state_names", "controller_state_names",
             "functions", "sha256"} <= set(manifest)
     assert len(manifest["state_names"]) == 42 and len(manifest["controller_state_names"]) == 37
+    assert manifest["flexarm_sym_version"] == fa.__version__
     assert [f["name"] for f in manifest["functions"]] == [f.name() for f in exported_functions()]
     float_manifest = json.loads((tmp_path / "a" / "manifest_f.json").read_text())
     assert float_manifest["options"]["casadi_real"] == "float"
@@ -135,6 +138,8 @@ def test_validate_c_passes_on_the_committed_code(validated):
     assert r["passed"] and r["n_failed"] == 0, [c for c in r["checks"] if c["passed"] is False]
     na = [c["check"] for c in r["checks"] if c["passed"] is None]
     assert na == ["tier3_rollout[paper]"]
+    assert r.flexarm_sym_version == fa.__version__
+    assert r.settings_sha256 == {name: fa.settings.settings_hash(fa.preset(name)) for name in fa.settings.PRESETS}
     reason = validated["checks"]["tier3_rollout[paper]"]["reason"]
     # the reason is computed: zeta'(0) of the paper's loop and the compiled first steps
     assert "zeta'(0) = 4.98e+12" in reason and "finite at dt = none" in reason
@@ -148,8 +153,9 @@ def test_validate_c_exit_status_and_report(validated, monkeypatch, capsys):
     assert cli.main(["validate-c"]) == 0
     out = capsys.readouterr().out
     assert "N/A  tier3_rollout[paper]" in out and "PASSED" in out and "FAIL " not in out
-    broken = json.loads(json.dumps(result))
-    broken["checks"][-1]["passed"], broken["passed"] = False, False
+    checks = json.loads(to_json(result.checks))
+    checks[-1]["passed"] = False
+    broken = dataclasses.replace(result, checks=checks, passed=False)
     monkeypatch.setattr(validate_c, "validate", lambda src: broken)
     assert cli.main(["validate-c", "--json"]) == 1
     assert json.loads(capsys.readouterr().out)["passed"] is False

@@ -51,6 +51,8 @@ def test_rows_are_byte_identical_serially_in_processes_and_on_a_dask_cluster(bas
     k, n = summary["tracks"], summary["n"]
     lo, hi = summary["success_rate_wilson_95"]
     assert n == 12 and lo <= k / n <= hi and summary["most_correlated_with_failure"] in summary["correlation_with_failure"]
+    assert summary["flexarm_sym_version"] == fa.__version__
+    assert summary["settings_sha256"] == fa.settings.settings_hash(mc.study_base(base))
     for name in ("hist_rms_error.png", "hist_max_abs_v.png", "samples.csv", "timings.csv"):
         assert (tmp_path / "serial" / name).stat().st_size > 0
 

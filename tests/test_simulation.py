@@ -1,9 +1,12 @@
 """Simulation: divergence as data, agreement of two integrators, initial state, Nussbaum sign."""
 
+import json
+import dataclasses
 import numpy as np
 import pytest
 
 import flexarm_sym as fa
+from flexarm_sym.outputs import to_json
 from flexarm_sym.model.closed_loop import SLICES
 
 
@@ -396,3 +399,12 @@ def test_sensor_noise_is_held_over_each_sample_and_seeded():
     tight = fa.simulate(base.replace({"simulation.rtol": 1e-8, "simulation.atol": 1e-10}), model=m)
     rk = fa.simulate(base.replace({"simulation.integrator": "rk", "simulation.fixed_step": 2.5e-4}), model=m)
     assert tight.success and rk.success and np.abs(tight.X[:n, 0] - rk.X[:n, 0]).max() < 1e-7
+
+
+def test_result_is_frozen_and_to_dict_is_json():
+    r = fa.simulate(fa.designed_settings(), t_final=0.01)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        r.status = "ok"
+    d = json.loads(to_json(r.to_dict()))
+    assert d["status"] == r["status"] == "ok" and np.array_equal(np.array(d["X"]), r.X)
+    assert d["settings"]["preset"] == "designed" and d["success"] is True and d["t_diverged"] is None

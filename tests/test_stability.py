@@ -1,5 +1,6 @@
 """The certificate against constructions with a known answer."""
 
+import dataclasses
 import json
 import math
 from fractions import Fraction
@@ -247,9 +248,15 @@ def test_stability_and_audit_json(capsys):
                 "lambda_max_P", "norm_P", "Q", "C_terms", "C", "D", "bound", "premises", "message"):
         assert key in data
     assert data["hurwitz"] is False and all("holds" in v for v in data["premises"].values())
+    cert = certificate(fa.paper_settings())
+    assert list(data) == list(cert.to_dict()) and cert["C"] is cert.C and cert["premises"] is cert.premises
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cert.C = 1.0
+    with pytest.raises(KeyError):
+        cert["no such key"]
     assert main(["audit", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
-    assert len(rows) >= 9 and all(set(r) == {"claim", "paper", "computed", "verdict"} for r in rows)
+    assert len(rows) >= 9 and all(list(r) == ["claim", "paper", "computed", "verdict"] for r in rows)
     verdicts = [r["verdict"] for r in rows]
     assert verdicts[:3] == ["fails", "fails", "fails"] and verdicts.count("fixed") == 3 and "missing" in verdicts
 

@@ -2,29 +2,45 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Literal
+
 from ..design import premise_inductance, unit_chain_input_gain
+from ..outputs import Record
 from ..settings import Settings, paper_settings
 from .stability import certificate
 
+Verdict = Literal["holds", "fails", "fixed", "missing"]
 
-def audit(s: Settings | None = None, simulate_paper: bool = True) -> list[dict[str, str]]:
+
+@dataclass(frozen=True)
+class AuditRow(Record):
+    """One computable claim of the paper: what it says, what we compute, and the verdict."""
+
+    claim: str
+    paper: str          # what the paper says
+    computed: str       # what flexarm_sym computes
+    verdict: Verdict    # holds / fails / fixed (a typo or error we correct) / missing (a value never given)
+
+
+def audit(s: Settings | None = None, simulate_paper: bool = True) -> list[AuditRow]:
     """Rows with keys claim, paper, computed, verdict (holds / fails / fixed / missing)."""
     s = s or paper_settings()
     cert = certificate(s)
     a = s.arm
-    rows = []
+    rows: list[AuditRow] = []
 
-    def row(claim, paper, computed, verdict):
-        rows.append({"claim": claim, "paper": paper, "computed": computed, "verdict": verdict})
+    def row(claim: str, paper: str, computed: str, verdict: Verdict) -> None:
+        rows.append(AuditRow(claim=claim, paper=paper, computed=computed, verdict=verdict))
 
-    roots = ", ".join(f"{r[0]:.4g}{r[1]:+.4g}j" for r in cert["char_poly_roots"])
-    row("observer gains are Hurwitz (Section 3)", f"k = {tuple(cert['observer_gains'])} chosen so that p(s) is Hurwitz",
-        f"Routh first column {cert['routh_first_column']}: {cert['rhp_roots']} roots in the right half-plane; roots {roots}",
-        "holds" if cert["hurwitz"] else "fails")
+    roots = ", ".join(f"{r[0]:.4g}{r[1]:+.4g}j" for r in cert.char_poly_roots)
+    row("observer gains are Hurwitz (Section 3)", f"k = {tuple(cert.observer_gains)} chosen so that p(s) is Hurwitz",
+        f"Routh first column {cert.routh_first_column}: {cert.rhp_roots} roots in the right half-plane; roots {roots}",
+        "holds" if cert.hurwitz else "fails")
     row("P = P^T > 0 with A^T P + P A = -Q exists (eq. 23)", "P > 0 exists for the chosen k",
-        f"P solves the equation (residual {cert['lyapunov_residual']:.1e}); Sylvester minors "
-        f"{'all > 0' if cert['P_positive_definite'] else 'not all > 0: P is indefinite'}",
-        "holds" if cert["P_positive_definite"] else "fails")
+        f"P solves the equation (residual {cert.lyapunov_residual:.1e}); Sylvester minors "
+        f"{'all > 0' if cert.P_positive_definite else 'not all > 0: P is indefinite'}",
+        "holds" if cert.P_positive_definite else "fails")
     lhs, rhs = a.Kt * a.K, a.J1 * a.J2 * a.N * a.L
     row("Kt K = J1 J2 N L (premise of eq. 2)", "assumed",
         f"Kt K = {lhs:g}, J1 J2 N L = {rhs:g} under Table 1 (b = {unit_chain_input_gain(a):.3g}; "
@@ -36,9 +52,9 @@ def audit(s: Settings | None = None, simulate_paper: bool = True) -> list[dict[s
         "fixed")
     row("C divides by lambda_min(P) (eq. 62)", "(lambda_min(Q) - 3) / lambda_min(P)",
         "(lambda_min(Q) - 3) / lambda_max(P): V0 = e^T P e <= lambda_max(P) |e|^2", "fixed")
-    broken = cert["failing_premises"]
+    broken = cert.failing_premises
     # C is computed only when every premise holds: otherwise there is no number to print
-    computed = (f"C = {cert['C']:.4g} (binding {cert['C_binding']}); every premise holds" if not broken
+    computed = (f"C = {cert.C:.4g} (binding {cert.C_binding}); every premise holds" if not broken
                 else f"no C: failing premises {', '.join(broken)}")
     row("premises of Theorem 1 at the paper's values", "C > 0 by choosing the design parameters", computed,
         "fails" if broken else "holds")
@@ -54,9 +70,9 @@ def audit(s: Settings | None = None, simulate_paper: bool = True) -> list[dict[s
     return rows
 
 
-def format_table(rows: list[dict[str, str]]) -> str:
+def format_table(rows: list[AuditRow]) -> str:
     """A short plain-text table: verdict, claim, what was computed."""
     lines = []
     for r in rows:
-        lines.append(f"[{r['verdict']:>7}] {r['claim']}\n          paper: {r['paper']}\n          computed: {r['computed']}")
+        lines.append(f"[{r.verdict:>7}] {r.claim}\n          paper: {r.paper}\n          computed: {r.computed}")
     return "\n".join(lines)

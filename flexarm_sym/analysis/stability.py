@@ -14,8 +14,8 @@ gives None in their place.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, TypedDict
 
 import casadi as ca
 import numpy as np
@@ -24,6 +24,7 @@ import sympy as sp
 
 from ..model.observer import companion_matrix
 from ..model.parameters import observer_gains
+from ..outputs import Record
 from ..settings import Settings
 
 S = sp.Symbol("s")
@@ -88,8 +89,10 @@ def exact_gains_from_poles(poles) -> list[sp.Rational]:
     return out
 
 
-@dataclass
+@dataclass(frozen=True)
 class RouthResult:
+    """The Routh table's verdict on a polynomial (:func:`routh`)."""
+
     first_column: list[sp.Expr]
     rhp_roots: int
     axis_roots: bool          # a zero row appeared: roots symmetric about the origin (on the axis or mirrored)
@@ -195,12 +198,52 @@ def positive_definite(M: sp.Matrix) -> bool:
     return all(m > 0 for m in sylvester(M))
 
 
-@dataclass
-class Certificate:
-    data: dict[str, Any] = field(default_factory=dict)
+class Premise(TypedDict):
+    """One premise of Theorem 1: whether it holds, decided exactly, and the numbers behind it."""
 
-    def __getitem__(self, key):
-        return self.data[key]
+    holds: bool
+    detail: str
+
+
+@dataclass(frozen=True)
+class Certificate(Record):
+    """The stability certificate of one setting (:func:`certificate`; ``flexarm stability --json``).
+
+    Exact numbers are fractions p/q as strings; their float twins are beside them.
+    ``cert["C"]`` reads a field like the dict the certificate once was; :meth:`to_dict`
+    gives the JSON keys of ``flexarm stability --json``, in this order.
+    """
+
+    observer_gains: list[float]
+    observer_gains_exact: list[str]
+    char_poly_roots: list[list[float]]      # [re, im] of each root of p(s)
+    hurwitz: bool
+    rhp_roots: int
+    imaginary_axis_roots: bool
+    routh_first_column: list[str]
+    hurwitz_minors: list[str]               # at the exact gains
+    hurwitz_conditions: list[str]           # in the symbols k1..k5
+    stability_margin: float                 # max Re of the roots
+    Q: list[list[float]]
+    q: float
+    P: list[list[float]]
+    P_exact: list[list[str]] | None         # None: A^T P + P A = -Q has no unique solution
+    sylvester_minors: list[str]
+    P_positive_definite: bool
+    lyapunov_residual: float
+    lambda_min_P: float
+    lambda_max_P: float
+    norm_P: float
+    condition_number_P: float
+    C_terms: dict[str, float | None]
+    C: float | None                         # None unless every premise holds
+    C_binding: str | None
+    premises: dict[str, Premise]
+    premises_hold: bool
+    failing_premises: list[str]
+    D: float | None = None                  # from a run: :func:`ultimate_bound`
+    bound: float | None = None
+    message: str = ""
 
 
 SIGMA_INDICES = (2, 4, 5)   # the fuzzy terms theta_k^T phi_k, k = 2, 4, 5 (eq. 21)
@@ -211,7 +254,7 @@ PREMISE_NAMES = ("A Hurwitz", "P > 0", "lambda_min(Q) > 3", "c_i > 0",
 
 
 def theorem_premises(rt: RouthResult, P_exact: sp.Matrix | None, Q_exact: sp.Matrix, c, sigma,
-                     P: np.ndarray, Q: np.ndarray) -> dict[str, dict[str, Any]]:
+                     P: np.ndarray, Q: np.ndarray) -> dict[str, Premise]:
     """Each premise of Theorem 1 (eq. 23, 59-62), decided exactly over the rationals.
 
     - A Hurwitz: the Routh table of p(s) (eq. 22);
@@ -262,7 +305,7 @@ def theorem_premises(rt: RouthResult, P_exact: sp.Matrix | None, Q_exact: sp.Mat
     return out
 
 
-def theorem_constants(P: np.ndarray, Q: np.ndarray, c, sigma, premises: dict[str, dict[str, Any]]) -> dict[str, Any]:
+def theorem_constants(P: np.ndarray, Q: np.ndarray, c, sigma, premises: dict[str, Premise]) -> dict[str, Any]:
     """The terms of C = min{(lambda_min(Q) - 3)/lambda_max(P), 2 c_i, 2 sigma_k - 1 - 2||P||^2} (eq. 62).
 
     [fix] the paper divides by lambda_min(P); V0 = e^T P e <= lambda_max(P) |e|^2 needs lambda_max.
@@ -395,7 +438,7 @@ def _lyapunov(s: Settings, k, A: np.ndarray, A_exact: sp.Matrix, Q0: np.ndarray,
     return _Lyapunov(Q=Q, Q_exact=Q_exact, P=P, residual=residual, P_exact=lyapunov_exact(A_exact, Q_exact))
 
 
-def _verdict(rt: RouthResult, ly: _Lyapunov, premises: dict[str, dict[str, Any]], th: dict[str, Any]) -> list[str]:
+def _verdict(rt: RouthResult, ly: _Lyapunov, premises: dict[str, Premise], th: dict[str, Any]) -> list[str]:
     """The certificate's message in parts: A not Hurwitz (and P indefinite), the failing premises
     or C with its binding term."""
     msgs = []
@@ -459,39 +502,38 @@ def certificate(s: Settings, q: float | None = None, optimise_q: bool = False) -
     P, P_exact = ly.P, ly.P_exact
     syl = sylvester(P_exact) if P_exact is not None else []
     ev = np.linalg.eigvalsh(P)
-    data = {
-        "observer_gains": list(k),
-        "observer_gains_exact": [exact_str(v) for v in k_exact],
-        "char_poly_roots": [[float(r.real), float(r.imag)] for r in hz.roots],
-        "hurwitz": bool(rt.hurwitz),
-        "rhp_roots": int(rt.rhp_roots),
-        "imaginary_axis_roots": bool(rt.axis_roots),
-        "routh_first_column": [str(v) for v in rt.first_column],
-        "hurwitz_minors": [exact_str(m) for m in hz.minors],
-        "hurwitz_conditions": [f"{sp.sstr(m)} > 0" for m in hurwitz_minors()],
-        "stability_margin": hz.margin,
-        "Q": ly.Q.tolist(),
-        "q": q_used,
-        "P": P.tolist(),
-        "P_exact": [[exact_str(v) for v in row] for row in P_exact.tolist()] if P_exact is not None else None,
-        "sylvester_minors": [exact_str(m) for m in syl],
-        "P_positive_definite": premises["P > 0"]["holds"],
-        "lyapunov_residual": ly.residual,
-        "lambda_min_P": float(ev.min()),
-        "lambda_max_P": float(ev.max()),
-        "norm_P": float(np.linalg.norm(P, 2)),
-        "condition_number_P": float(abs(ev).max() / abs(ev).min()) if abs(ev).min() > 0 else float("inf"),
-        "C_terms": th["C_terms"],
-        "C": th["C"],
-        "C_binding": th["binding"],
-        "premises": premises,
-        "premises_hold": not failing,
-        "failing_premises": failing,
-        "D": None,
-        "bound": None,
-        "message": "; ".join(msgs),
-    }
-    return Certificate(data)
+    return Certificate(
+        observer_gains=list(k),
+        observer_gains_exact=[exact_str(v) for v in k_exact],
+        char_poly_roots=[[float(r.real), float(r.imag)] for r in hz.roots],
+        hurwitz=bool(rt.hurwitz),
+        rhp_roots=int(rt.rhp_roots),
+        imaginary_axis_roots=bool(rt.axis_roots),
+        routh_first_column=[str(v) for v in rt.first_column],
+        hurwitz_minors=[exact_str(m) for m in hz.minors],
+        hurwitz_conditions=[f"{sp.sstr(m)} > 0" for m in hurwitz_minors()],
+        stability_margin=hz.margin,
+        Q=ly.Q.tolist(),
+        q=q_used,
+        P=P.tolist(),
+        P_exact=[[exact_str(v) for v in row] for row in P_exact.tolist()] if P_exact is not None else None,
+        sylvester_minors=[exact_str(m) for m in syl],
+        P_positive_definite=premises["P > 0"]["holds"],
+        lyapunov_residual=ly.residual,
+        lambda_min_P=float(ev.min()),
+        lambda_max_P=float(ev.max()),
+        norm_P=float(np.linalg.norm(P, 2)),
+        condition_number_P=float(abs(ev).max() / abs(ev).min()) if abs(ev).min() > 0 else float("inf"),
+        C_terms=th["C_terms"],
+        C=th["C"],
+        C_binding=th["binding"],
+        premises=premises,
+        premises_hold=not failing,
+        failing_premises=failing,
+        D=None,
+        bound=None,
+        message="; ".join(msgs),
+    )
 
 
 def dead_zone_residual_bound(s: Settings) -> float:
@@ -572,20 +614,20 @@ def ultimate_bound(cert: Certificate, result) -> dict[str, Any]:
     observed = float(z1[late].max()) if late.any() and np.isfinite(z1[late]).all() else None
     out = {"fits": None, "h_bar": h_bar, "D": None, "bound": None, "reason": None,
            "observed_max_abs_z1_second_half": observed, "conservatism": None}
-    if not cert["premises_hold"]:
-        out["reason"] = ("Theorem 1 gives no bound: failing premise" + "s" * (len(cert["failing_premises"]) > 1)
-                         + ": " + ", ".join(cert["failing_premises"]))
+    if not cert.premises_hold:
+        out["reason"] = ("Theorem 1 gives no bound: failing premise" + "s" * (len(cert.failing_premises) > 1)
+                         + ": " + ", ".join(cert.failing_premises))
         return out
     if not result.success:
         # theta* and eps are fitted over the visited states: a run that stopped early visits too few
         out["reason"] = f"no bound from a run that did not reach its end ({result.status}: {result.message})"
         return out
     fits = approximation_errors(result)
-    norm_p = cert["norm_P"]
+    norm_p = cert.norm_P
     eps2 = sum(f["eps"] ** 2 for f in fits.values())
     D = (sum(sg * float(np.dot(f["theta_star"], f["theta_star"])) for sg, f in zip(s.controller.sigma, fits.values()))
          + 0.5 * eps2 + 0.5 * h_bar**2 + norm_p**2 * eps2)
-    bound = float(np.sqrt(2 * D / cert["C"]))
+    bound = float(np.sqrt(2 * D / cert.C))
     out.update({"fits": {str(k): v for k, v in fits.items()}, "D": float(D), "bound": bound,
                 "conservatism": (bound / observed) if observed else None})
     return out

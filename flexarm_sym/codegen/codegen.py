@@ -32,6 +32,7 @@ from pathlib import Path
 import casadi as ca
 
 from ..model.closed_loop import N_STATES, SIGNAL_NAMES, SLICES, _loop, build_functions, state_names
+from .._version import __version__
 from ..errors import CodegenError
 from ..model.parameters import FLAGS, parameter_names
 from ..model.rk4 import rk4
@@ -386,6 +387,7 @@ def _generate_build(build: Build, out: Path) -> list[Path]:
         for name in build.files:
             shutil.copyfile(Path(tmp) / name, out / name)
     manifest = {
+        "flexarm_sym_version": __version__,   # the package's version string: the same for every build of a commit
         "casadi_version": ca.__version__,
         "real": build.real,
         "options": build.options,

@@ -26,7 +26,9 @@ from __future__ import annotations
 import ctypes
 import math
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -35,9 +37,11 @@ from . import c_build
 from ..model.closed_loop import SIGNAL_NAMES, SLICES
 from .codegen import (BUILDS, CFLAGS, N_PLANT, ROLLOUT_STEPS, TARGET_MAX_ERROR, TARGET_RMS_ERROR,
                       exported_functions)
+from .._version import __version__
 from ..errors import CodegenError
 from ..model.parameters import parameter_vector
-from ..settings import PRESETS, preset
+from ..outputs import Record
+from ..settings import PRESETS, preset, settings_hash
 
 N_POINTS = 1000
 DEPLOYED_PRESET = "designed"      # the preset the C controller is validated for deployment with
@@ -66,6 +70,22 @@ SIL_BISECTIONS = 5                # halvings of the bracket around the largest T
 SIL_ENCODERS = (2 ** 24, 2 ** 20, 2 ** 16)    # counts per revolution
 SIL_NOISE = (1e-7, 1e-6, 1e-5)    # rad, standard deviation, exact encoder, at RECOMMENDED_DT
 SIL_SEED = 1
+
+
+@dataclass(frozen=True)
+class ValidationReport(Record):
+    """What ``flexarm validate-c`` found (:func:`validate`): each check and the verdict.
+
+    ``to_dict()`` is the JSON of ``flexarm validate-c --json``.
+    """
+
+    checks: list[dict[str, Any]]    # each check's dict, in order: check, passed (True/False/None), criterion, reason, ...
+    passed: bool                    # no check failed and at least one applied
+    n_passed: int
+    n_failed: int
+    n_not_applicable: int
+    flexarm_sym_version: str
+    settings_sha256: dict[str, str]  # the settings of each preset the checks ran, by name
 
 
 def _check(name: str, passed, criterion: str, reason: str = "", **data) -> dict:
@@ -418,7 +438,7 @@ def float_vs_double(sil: Path, work: Path, name: str = DEPLOYED_PRESET, t_final:
                   double=_sil_row(runs["double"]), float=_sil_row(runs["float"]))
 
 
-def validate(src: Path, presets=None, build: Path | None = None) -> dict:
+def validate(src: Path, presets=None, build: Path | None = None) -> ValidationReport:
     """Compile the generated C in ``src`` with the pinned flags and run every check.
 
     Parameters
@@ -434,9 +454,10 @@ def validate(src: Path, presets=None, build: Path | None = None) -> dict:
 
     Returns
     -------
-    dict
+    ValidationReport
         ``checks`` (each check's dict, in order), ``passed`` (no check failed and one
-        applied), ``n_passed``, ``n_failed``, ``n_not_applicable``.
+        applied), ``n_passed``, ``n_failed``, ``n_not_applicable``, the package's version
+        and the hash of each preset's settings the checks ran.
 
     Raises
     ------
@@ -475,5 +496,8 @@ def validate(src: Path, presets=None, build: Path | None = None) -> dict:
                                      "run `flexarm codegen --real float`"))
             checks.append(sil_sample_period(sil, build))
     status = [c["passed"] for c in checks]
-    return {"checks": checks, "passed": False not in status and True in status,
-            "n_passed": status.count(True), "n_failed": status.count(False), "n_not_applicable": status.count(None)}
+    used = dict.fromkeys([*presets, DEPLOYED_PRESET])
+    return ValidationReport(checks=checks, passed=False not in status and True in status,
+                            n_passed=status.count(True), n_failed=status.count(False),
+                            n_not_applicable=status.count(None), flexarm_sym_version=__version__,
+                            settings_sha256={name: settings_hash(preset(name)) for name in used})

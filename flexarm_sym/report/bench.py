@@ -35,7 +35,9 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..settings import Settings, designed_settings
+from .._version import __version__
+from ..outputs import Record
+from ..settings import Settings, designed_settings, settings_hash
 
 ACCURACY = 1e-6          # rad: max |y - y_ref| on the output grid every contender must reach
 REFERENCE = {"simulation.rtol": 1e-12, "simulation.atol": 1e-14}
@@ -56,6 +58,28 @@ class Entry:
     times: list[float] = field(default_factory=list)
     tried: list[dict] = field(default_factory=list)   # every setting tried: config, max_abs_dy
     timed: list[dict] = field(default_factory=list)   # each ladder's first setting within the accuracy: config, seconds
+
+
+@dataclass(frozen=True)
+class BenchResult(Record):
+    """What ``flexarm bench`` measured (:func:`run`); ``to_dict()`` is the JSON of ``flexarm bench --json``."""
+
+    scenario: dict[str, Any]                 # preset, t_final, dt_out, accuracy, reference, repeat, quick
+    contenders: list[dict[str, Any]]         # each :class:`Entry` as a dict (its ladder's setting left out)
+    speedup_vs_scipy: float | None           # the best SciPy contender's time / the C rollout's
+    speedup_vs_scipy_method: str | None
+    speedup_vs_python_control: float | None
+    speedup_vs_numba: float | None
+    speedup_compiled_vs_vm: float | None
+    ratio_to_limit: float | None             # the C rollout's time / its evaluations times one evaluation
+    controller_step_ns: float
+    rhs_ns: float
+    throughput_runs_per_s: float
+    throughput: dict[str, Any]
+    machine: dict[str, Any]
+    wall_s: float
+    flexarm_sym_version: str
+    settings_sha256: str                     # of the scenario's settings (the designed preset)
 
 
 @dataclass
@@ -264,7 +288,7 @@ def machine() -> dict:
             "versions": versions}
 
 
-def run(quick: bool = False, repeat: int = 3, src=None, log=None) -> dict:
+def run(quick: bool = False, repeat: int = 3, src=None, log=None) -> BenchResult:
     """The whole benchmark; returns the JSON-ready report (see the module docstring)."""
     from ..model.model import build_model
     from ..simulation.simulation import simulate
@@ -303,49 +327,50 @@ def run(quick: bool = False, repeat: int = 3, src=None, log=None) -> dict:
     scipy_best = min((by[n] for n in ("scipy LSODA (CasADi Jacobian)", "scipy RK45") if by[n].seconds is not None),
                      key=lambda e: e.seconds, default=None)
     c_s = c_roll.seconds
-    report = {
-        "scenario": {"preset": "designed", "t_final": t_final, "dt_out": float(grid[1] - grid[0]),
+    return BenchResult(
+        scenario={"preset": "designed", "t_final": t_final, "dt_out": float(grid[1] - grid[0]),
                      "accuracy": ACCURACY, "reference": "cvodes rtol 1e-12 atol 1e-14", "repeat": repeat,
                      "quick": quick},
-        "contenders": [{k: v for k, v in asdict(e).items() if k != "setting"} for e in entries],
-        "speedup_vs_scipy": scipy_best.seconds / c_s if scipy_best and c_s else None,
-        "speedup_vs_scipy_method": scipy_best.name if scipy_best else None,
-        "speedup_vs_python_control": ratio("python-control nlsys", "C rollout (flexarm_rollout)"),
-        "speedup_vs_numba": ratio("numba RK4", "C rollout (flexarm_rollout)"),
-        "speedup_compiled_vs_vm": ratio("simulate (VM)", "simulate (compiled)"),
-        "ratio_to_limit": c_s / limit_s if c_s and limit_s else None,
-        "controller_step_ns": ctrl_ns,
-        "rhs_ns": rhs_ns,
-        "throughput_runs_per_s": throughput["runs_per_s"],
-        "throughput": throughput,
-        "machine": before | {"load_average_after": machine()["load_average"]},
-        "wall_s": time.perf_counter() - wall,
-    }
-    return report
+        contenders=[{k: v for k, v in asdict(e).items() if k != "setting"} for e in entries],
+        speedup_vs_scipy=scipy_best.seconds / c_s if scipy_best and c_s else None,
+        speedup_vs_scipy_method=scipy_best.name if scipy_best else None,
+        speedup_vs_python_control=ratio("python-control nlsys", "C rollout (flexarm_rollout)"),
+        speedup_vs_numba=ratio("numba RK4", "C rollout (flexarm_rollout)"),
+        speedup_compiled_vs_vm=ratio("simulate (VM)", "simulate (compiled)"),
+        ratio_to_limit=c_s / limit_s if c_s and limit_s else None,
+        controller_step_ns=ctrl_ns,
+        rhs_ns=rhs_ns,
+        throughput_runs_per_s=throughput["runs_per_s"],
+        throughput=throughput,
+        machine=before | {"load_average_after": machine()["load_average"]},
+        wall_s=time.perf_counter() - wall,
+        flexarm_sym_version=__version__,
+        settings_sha256=settings_hash(s),
+    )
 
 
-def format_table(report: dict) -> str:
+def format_table(report: BenchResult) -> str:
     """The report as the README's Markdown table plus the ratios."""
     rows = ["| contender | setting | seconds | max abs dy [rad] | evaluations |", "|---|---|---|---|---|"]
-    for e in report["contenders"]:
+    for e in report.contenders:
         sec = "-" if e["seconds"] is None else f"{e['seconds']:.4g}"
         ev = "-" if e["evaluations"] is None else f"{e['evaluations']:,}".replace(",", " ")
         rows.append(f"| {e['name']} | {e['config']} | {sec} | {e['max_abs_dy']:.2g} | {ev} |")
 
-    def g(key, fmt="{:.3g}"):
+    def g(key: str, fmt: str = "{:.3g}") -> str:
         v = report[key]
         return "-" if v is None else fmt.format(v)
 
-    m = report["machine"]
-    rows += ["", f"C rollout vs {report['speedup_vs_scipy_method']}: {g('speedup_vs_scipy')}x; "
+    m = report.machine
+    rows += ["", f"C rollout vs {report.speedup_vs_scipy_method}: {g('speedup_vs_scipy')}x; "
              f"vs python-control: {g('speedup_vs_python_control')}x; vs numba: {g('speedup_vs_numba')}x; "
              f"simulate compiled vs VM: {g('speedup_compiled_vs_vm')}x; rollout / limit: {g('ratio_to_limit')}; "
              f"flexarm_closed_loop {g('rhs_ns', '{:.0f}')} ns, flexarm_controller_step "
              f"{g('controller_step_ns', '{:.0f}')} ns; batch: {g('throughput_runs_per_s', '{:.1f}')} designed 20-s "
-             f"runs/s on {report['throughput']['threads']} threads",
+             f"runs/s on {report.throughput['threads']} threads",
              f"machine: {m['cpu']}, {m['cores']} cores, load average {m['load_average']} -> "
-             f"{m['load_average_after']}; {report['scenario']['t_final']:g} s of the designed preset, median of "
-             f"{report['scenario']['repeat']}"]
+             f"{m['load_average_after']}; {report.scenario['t_final']:g} s of the designed preset, median of "
+             f"{report.scenario['repeat']}"]
     return "\n".join(rows)
 
 

@@ -30,10 +30,11 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
+from .._version import __version__
 from ..model.closed_loop import SLICES
 from ..errors import SettingsError
 from ..outputs import prepare_folder, write_json, write_text
-from ..settings import Settings, settings_to_toml
+from ..settings import Settings, settings_hash, settings_to_toml
 
 PERTURBED = ("arm.J1", "arm.J2", "arm.F1", "arm.F2", "arm.K", "arm.m", "arm.d", "arm.Kt", "arm.Kb", "arm.R",
              "arm.L", "dead_zone.m_r", "dead_zone.m_l", "dead_zone.b_r", "dead_zone.b_l")
@@ -387,7 +388,8 @@ def run_study(settings: Settings, out: str | Path, workers: int = 1, scheduler: 
         complete = len(rows) == base.montecarlo.n
     finally:
         flush(force=True)
-    summary = summarise_study(list(rows.values()), base)
+    summary = {"flexarm_sym_version": __version__, "settings_sha256": settings_hash(base)} | summarise_study(
+        list(rows.values()), base)
     elapsed = time.perf_counter() - wall
     summary["complete"] = complete
     summary["samples_per_s_this_run"] = done_now / elapsed if elapsed > 0 else None

@@ -59,7 +59,8 @@ from ..errors import SimulationInputError
 from ..model.fastcall import Buffered, SampleMap
 from ..model.model import Model, build_model
 from ..model.rk4 import rk4
-from ..settings import Settings, check_simulation_size
+from ..outputs import Record
+from ..settings import Settings, check_simulation_size, settings_to_dict
 
 STATUSES = ("ok", "diverged", "integrator_failed")
 _CHUNK = 250             # output intervals per integrator call: amortises call overhead
@@ -77,12 +78,13 @@ _CHUNK_STEPS_PER_INTERVAL = 500
 _STATS_KEYS = ("nsteps", "nfevals", "netfails", "nlinsetups")
 
 
-@dataclass
-class SimulationResult:
+@dataclass(frozen=True)
+class SimulationResult(Record):
     """Trajectory on the output grid and what happened (scipy's OdeResult habit).
 
     ``t[:n_grid]`` is the output grid 0, dt_out, ..., (and t_final); a run that left
-    its limits may add a few refined samples after it, approaching the exit.
+    its limits may add a few refined samples after it, approaching the exit. Frozen:
+    :func:`dataclasses.replace` makes a changed copy.
     """
 
     t: np.ndarray
@@ -104,12 +106,27 @@ class SimulationResult:
 
     @property
     def success(self) -> bool:
+        """Whether the run reached t_final (status ``"ok"``)."""
         return self.status == "ok"
 
     @property
     def t_diverged(self) -> float | None:
         """The time the loop left its limits, or None if it did not."""
         return self.t_stop if self.status == "diverged" else None
+
+    def to_dict(self) -> dict[str, Any]:
+        """Every field, JSON-ready: arrays as nested lists, the settings as their sections' dicts.
+
+        Returns
+        -------
+        dict
+            The field names as keys, plus ``success`` and ``t_diverged``.
+        """
+        out = super().to_dict()
+        out |= {"t": self.t.tolist(), "X": self.X.tolist(), "signals": {k: v.tolist() for k, v in self.signals.items()},
+                "settings": settings_to_dict(self.settings), "p": self.p.tolist(),
+                "success": self.success, "t_diverged": self.t_diverged}
+        return out
 
 
 @dataclass
