@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 import flexarm_sym as fa
+from flexarm_sym.model.closed_loop import SLICES
 
 GRIDS = [
     {"controller.nussbaum_gain": [0.3, 1.0, 3.0, 10.0], "controller.nussbaum_cap": [np.inf, 1.5, 2.0, 3.0],
@@ -45,7 +46,7 @@ def run(job):
     rms = float(np.sqrt(np.mean(e[late] ** 2))) if late.any() else float("nan")
     mx = float(np.abs(e[late]).max()) if late.any() else float("nan")
     tracks = r.status == "ok" and rms <= RMS_TARGET and mx <= MAX_TARGET
-    return {"status": r.status, "rms": rms, "max": mx, "zeta": float(r.X[n - 1, 38]), "tracks": tracks}
+    return {"status": r.status, "rms": rms, "max": mx, "zeta": float(r.X[n - 1, SLICES["zeta"].start]), "tracks": tracks}
 
 
 def _fmt(v: float) -> str:

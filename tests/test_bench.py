@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import flexarm_sym as fa
+from flexarm_sym.model.closed_loop import SLICES
 from flexarm_sym.simulation import compiled
 
 numba_loop = pytest.importorskip("flexarm_sym.report.bench_numba")
@@ -37,7 +38,7 @@ def test_numba_loop_is_the_law(name, rng):
     dX = np.empty(m.n_states)
     for _ in range(300):
         X = rng.standard_normal(m.n_states) * rng.choice([0.01, 1.0, 100.0])
-        X[38] = rng.uniform(-2, 2)                     # zeta: exp(zeta^2) stays representable
+        X[SLICES["zeta"].start] = rng.uniform(-2, 2)   # zeta: exp(zeta^2) stays representable
         t = rng.uniform(0, 6) if rng.uniform() < 0.5 else rng.uniform(6, 20)   # in and after the join
         ref = np.asarray(m.closed_loop(t, X, m.p)).ravel()
         numba_loop.closed_loop(t, X, q, dX)

@@ -7,6 +7,7 @@ import pytest
 
 import flexarm_sym as fa
 from flexarm_sym.cli import main
+from flexarm_sym.model.closed_loop import N_STATES
 
 SUMMARY_KEYS = {"status", "message", "solver_message", "t_end", "t_stop", "rms_error", "rms_error_after_5s",
                 "max_abs_error_after_5s", "max_abs_v", "max_abs_v_cmd", "max_abs_x5", "max_abs_u_reference",
@@ -23,7 +24,7 @@ def test_simulate_writes_trajectory_and_summary(tmp_path, capsys):
     assert json.loads((tmp_path / "summary.json").read_text()) == summary
     data = np.load(tmp_path / "trajectory.npz")
     n = len(data["t"])
-    assert data["X"].shape == (n, 42) and data["state_names"].shape == (42,)
+    assert data["X"].shape == (n, N_STATES) and data["state_names"].shape == (N_STATES,)
     for key in ("y", "yr", "v", "u"):
         assert data[key].shape == (n,)
     # the settings in effect, round-trippable, and the p they gave

@@ -17,7 +17,7 @@ import pytest
 import flexarm_sym as fa
 from flexarm_sym.codegen import c_build
 from flexarm_sym.outputs import to_json
-from flexarm_sym.model.closed_loop import SIGNAL_NAMES, SLICES, state_names
+from flexarm_sym.model.closed_loop import N_STATES, SIGNAL_NAMES, SLICES, state_names
 from flexarm_sym.codegen.codegen import (CFLAGS, FLOAT_EXP_LIMIT, INPUT_RANGES, N_PLANT, P_FLAGS, check, exported_functions,
                                  generate, guard_exp_of_squares, params_files)
 from flexarm_sym.codegen.validate_c import (DEPLOYED_PRESET, TIER3_TOLERANCE, TIER4_ORDER, _random_inputs, tier3_rollout,
@@ -42,7 +42,7 @@ def test_generation_is_deterministic(tmp_path):
     manifest = json.loads((tmp_path / "a" / "manifest.json").read_text())
     assert {"flexarm_sym_version", "casadi_version", "options", "cflags", "p_names", "state_names", "controller_state_names",
             "functions", "sha256"} <= set(manifest)
-    assert len(manifest["state_names"]) == 42 and len(manifest["controller_state_names"]) == 37
+    assert len(manifest["state_names"]) == N_STATES and len(manifest["controller_state_names"]) == N_STATES - N_PLANT
     assert manifest["flexarm_sym_version"] == fa.__version__
     assert [f["name"] for f in manifest["functions"]] == [f.name() for f in exported_functions()]
     float_manifest = json.loads((tmp_path / "a" / "manifest_f.json").read_text())
@@ -87,8 +87,9 @@ def test_constants_header_matches_the_model():
     m = _macros(GENERATED / "flexarm_constants.h")
     names = state_names()
     assert int(m["FLEXARM_N_P"]) == len(fa.parameter_names()) and int(m["FLEXARM_N_STATES"]) == len(names)
-    assert int(m["FLEXARM_N_CONTROLLER"]) == len(names) - int(m["FLEXARM_N_PLANT"]) == 37
-    assert int(m["FLEXARM_X_ZETA"]) == names.index("zeta") and int(m["FLEXARM_XC_ZETA"]) == names.index("zeta") - 5
+    n_plant = names.index("xh1")      # the plant's states come first
+    assert int(m["FLEXARM_N_CONTROLLER"]) == len(names) - int(m["FLEXARM_N_PLANT"]) == len(names) - n_plant
+    assert int(m["FLEXARM_X_ZETA"]) == names.index("zeta") and int(m["FLEXARM_XC_ZETA"]) == names.index("zeta") - n_plant
     assert int(m["FLEXARM_X_KAPPA"]) == names.index("kappa1_1") and int(m["FLEXARM_X_W"]) == names.index("w1")
     for i, s in enumerate(SIGNAL_NAMES):
         assert int(m[f"FLEXARM_SIGNAL_{s.upper()}"]) == i
@@ -303,7 +304,7 @@ def test_guard_replays_the_graph_exactly_and_clamps_only_exp_of_squares(rng):
     signals = next(f for f in exported_functions() if f.name() == "flexarm_signals")
     guarded, n = guard_exp_of_squares(signals, FLOAT_EXP_LIMIT, "g")
     assert n == 1
-    X, p = np.zeros(42), fa.parameter_vector(fa.preset("designed"))
+    X, p = np.zeros(N_STATES), fa.parameter_vector(fa.preset("designed"))
     i_n = SIGNAL_NAMES.index("N")
     for zeta in (3.0, math.sqrt(FLOAT_EXP_LIMIT), 10.0, 20.0):
         X[SLICES["zeta"].start] = zeta
@@ -341,7 +342,7 @@ def test_float_guard_keeps_exp_of_zeta_squared_finite_at_the_boundary(validated)
     bound = math.sqrt(FLOAT_EXP_LIMIT)
     i_n = SIGNAL_NAMES.index("N")
     for zeta in (bound * (1 - 1e-4), bound, bound * (1 + 1e-4), 10.0, 26.6, 1e3, -bound * (1 + 1e-4)):
-        X = np.zeros(42)
+        X = np.zeros(N_STATES)
         X[SLICES["zeta"].start] = zeta
         z = float(np.float32(zeta))
         n = float(_call(lib, "flexarm_f_signals", [0.0, X, p], np.float32)[i_n][0])
@@ -408,8 +409,9 @@ def test_designed_run_stays_inside_the_documented_ranges():
     xc = np.delete(X[:, N_PLANT:], zi - N_PLANT, axis=1)
     assert np.abs(xc).max() <= INPUT_RANGES["state"] / 2                  # measured 3.5
     assert np.abs(X[:, zi]).max() <= INPUT_RANGES["zeta"]
-    assert np.abs(X[:, 1:4]).max() <= INPUT_RANGES["state"] and np.abs(X[:, 4]).max() <= INPUT_RANGES["current"]
-    assert max(np.abs(X[:, 0]).max(), np.abs(s["y_r"]).max()) <= INPUT_RANGES["y"]
+    x = X[:, SLICES["x"]]
+    assert np.abs(x[:, 1:4]).max() <= INPUT_RANGES["state"] and np.abs(x[:, 4]).max() <= INPUT_RANGES["current"]
+    assert max(np.abs(x[:, 0]).max(), np.abs(s["y_r"]).max()) <= INPUT_RANGES["y"]
     assert np.abs(s["y_r_dot"]).max() <= INPUT_RANGES["y_r_dot"]
     assert INPUT_RANGES["dt_min"] <= 2.5e-4 <= INPUT_RANGES["dt_max"]
 

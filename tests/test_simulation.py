@@ -7,7 +7,7 @@ import pytest
 
 import flexarm_sym as fa
 from flexarm_sym.outputs import to_json
-from flexarm_sym.model.closed_loop import SLICES
+from flexarm_sym.model.closed_loop import N_STATES, SLICES
 
 
 def _all_finite(r):
@@ -243,11 +243,11 @@ def test_end_time_off_the_grid_is_honoured():
 def test_malformed_initial_state_is_an_error_not_a_failure():
     s = fa.designed_settings()
     m = fa.build_model(s)
-    with pytest.raises(fa.SimulationInputError, match=r"shape \(5,\): must be \(42,\)"):
+    with pytest.raises(fa.SimulationInputError, match=rf"shape \(5,\): must be \({N_STATES},\)"):
         fa.simulate(s, model=m, x0=np.zeros(5))
     with pytest.raises(fa.SimulationInputError, match="not finite"):
-        fa.simulate(s, model=m, x0=np.full(42, np.nan))
-    with pytest.raises(fa.SimulationInputError, match="42 numbers"):
+        fa.simulate(s, model=m, x0=np.full(N_STATES, np.nan))
+    with pytest.raises(fa.SimulationInputError, match=f"{N_STATES} numbers"):
         fa.simulate(s, model=m, x0="zeros")
 
 

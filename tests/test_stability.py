@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 import flexarm_sym as fa
 from flexarm_sym.cli import main
 from flexarm_sym.design import gains_from_poles
+from flexarm_sym.model.closed_loop import N_STATES, SLICES
 from flexarm_sym.model.observer import companion_matrix
 from flexarm_sym.analysis.stability import (certificate, exact_gains_from_poles, hurwitz_minors, lyapunov_exact,
                                    lyapunov_numeric, rational, routh, sylvester, ultimate_bound)
@@ -321,8 +322,8 @@ def test_compensated_errors_obey_the_linear_system(name, overrides, rng):
     s = fa.preset(name).replace(overrides)
     p = fa.parameter_vector(s)
     n = 1000
-    X = rng.normal(size=(42, n))
-    X[38] = rng.uniform(-2, 2, n)          # zeta: keep exp(zeta^2) in a sane range
+    X = rng.normal(size=(N_STATES, n))
+    X[SLICES["zeta"].start] = rng.uniform(-2, 2, n)          # zeta: keep exp(zeta^2) in a sane range
     t = rng.uniform(0, 20, n)
     args = (t[None, :], X, np.repeat(p[:, None], n, 1))
     out, scale = (np.asarray(a) for a in _identity_residuals().map(n)(*args))

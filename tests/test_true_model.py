@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import flexarm_sym as fa
-from flexarm_sym.model.closed_loop import N_STATES, SIGNAL_NAMES, build_functions
+from flexarm_sym.model.closed_loop import N_STATES, SIGNAL_NAMES, SLICES, build_functions
 from flexarm_sym.model.parameters import SymbolicParameters
 from flexarm_sym.model.plant import chain_scaling
 
@@ -53,7 +53,7 @@ def test_lyapunov_identity_at_random_states(name, overrides, rng):
     res = identity_residual()
     n = 1000
     X = rng.normal(size=(N_STATES, n))
-    X[38] = rng.uniform(-2, 2, n)          # zeta: keep exp(zeta^2) in a sane range
+    X[SLICES["zeta"].start] = rng.uniform(-2, 2, n)          # zeta: keep exp(zeta^2) in a sane range
     t = rng.uniform(0, 20, n)
     out, scale = (np.asarray(a).ravel() for a in res.map(n)(t[None, :], X, np.repeat(p[:, None], n, 1)))
     # Terms are O(1e2..1e6); 1e-9 relative leaves room for cancellation in double.
@@ -81,7 +81,7 @@ def test_identity_detects_a_sign_error(stage, rng, monkeypatch):
         p = fa.parameter_vector(fa.paper_settings())
         n = 200
         X = rng.normal(size=(N_STATES, n))
-        X[38] = rng.uniform(-1, 1, n)
+        X[SLICES["zeta"].start] = rng.uniform(-1, 1, n)
         out, scale = (np.asarray(a).ravel() for a in res.map(n)(np.ones((1, n)), X, np.repeat(p[:, None], n, 1)))
         # the same tolerance that the correct law meets is broken at (nearly) every point
         assert np.mean(np.abs(out) > 1e-9 * scale) > 0.95

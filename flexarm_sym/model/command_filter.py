@@ -17,7 +17,7 @@ def command_filter() -> ca.Function:
     """
     kappa, alpha, p = _sym("kappa", 2), _sym("alpha"), _sym("p", n_parameters())
     P = SymbolicParameters(p)
-    wn, zeta = P["controller.omega_n"], P["controller.varsigma"]
-    dk = ca.vertcat(wn * kappa[1], -2 * zeta * wn * kappa[1] - wn * (kappa[0] - alpha))
+    wn, varsigma = P["controller.omega_n"], P["controller.varsigma"]
+    dk = ca.vertcat(wn * kappa[1], -2 * varsigma * wn * kappa[1] - wn * (kappa[0] - alpha))
     return ca.Function("command_filter", [kappa, alpha, p], [dk, kappa[0], wn * kappa[1]],
                        ["kappa", "alpha", "p"], ["dkappa", "ab", "ab_dot"])

@@ -1,7 +1,7 @@
 """The closed loop written out by hand for numba: the benchmark's performance-minded contender.
 
-Nothing here calls CasADi or the project's law modules: every equation of the 42-state
-loop is typed again from ``CONTROL_LAW.md`` and the settings (the plant reads ``arm.*``
+Nothing here calls CasADi or the project's law modules (only the state layout,
+``closed_loop.SLICES``, is shared): every equation of the 42-state loop is typed again from ``CONTROL_LAW.md`` and the settings (the plant reads ``arm.*``
 and ``dead_zone.*``; the controller's chain scaling and its dead zone read the nominal
 model, :meth:`Settings.nominal_value`). It is therefore also one more independent check of
 the law: the test suite compares :func:`closed_loop` with ``Model.closed_loop`` at random
@@ -21,6 +21,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
+from ..model.closed_loop import SLICES
 from ..model.parameters import observer_gains
 
 N_RULES = 5
@@ -57,6 +58,8 @@ OFFSET, N_PARAMS = _offsets()
 NAMES = [name if n == 1 else f"{name}[{j}]" for name, n in LAYOUT for j in range(n)]
 # the offsets as a namedtuple: numba reads a global one as compile-time constants
 _O = namedtuple("Offsets", list(OFFSET))(**OFFSET)
+# where each block of the state starts (Model.state_names' order), likewise
+_X = namedtuple("States", list(SLICES))(**{name: s.start for name, s in SLICES.items()})
 
 
 def _reference_coefficients(s) -> tuple[list[float], list[float], list[float]]:
@@ -188,27 +191,27 @@ def _dead_zone(v, m_r, m_l, b_r, b_l):
 
 @njit(cache=True)
 def closed_loop(t, X, q, dX):
-    """dX = f(t, X) of the closed loop into ``dX`` (42 entries), for the parameters q.
+    """dX = f(t, X) of the closed loop into ``dX`` (N_STATES entries), for the parameters q.
 
     Written with scalars, no temporary arrays: an allocation costs about as much as a
     tenth of the arithmetic here.
     """
-    y, xh0, xh1, xh2, xh3, xh4 = X[0], X[5], X[6], X[7], X[8], X[9]
-    zeta, xh3f, xh5f, uf = X[38], X[39], X[40], X[41]
+    y, xh0, xh1, xh2, xh3, xh4 = X[_X.x], X[_X.xh], X[_X.xh + 1], X[_X.xh + 2], X[_X.xh + 3], X[_X.xh + 4]
+    zeta, xh3f, xh5f, uf = X[_X.zeta], X[_X.filtered], X[_X.filtered + 1], X[_X.filtered + 2]
     yr, yrd = _reference(t, q)
     phi2 = _softmax_basis(y + xh1 + xh3f, q, 3)
     phi4 = _softmax_basis(y + xh1 + xh2 + xh3 + xh5f, q, 5)
     phi5 = _softmax_basis(y + xh1 + xh2 + xh3 + xh4 + uf, q, 6)
     F2 = F4 = F5 = 0.0
     for l in range(N_RULES):
-        F2 += X[10 + l] * phi2[l]
-        F4 += X[15 + l] * phi4[l]
-        F5 += X[20 + l] * phi5[l]
+        F2 += X[_X.theta2 + l] * phi2[l]
+        F4 += X[_X.theta4 + l] * phi4[l]
+        F5 += X[_X.theta5 + l] * phi5[l]
     wn = q[_O.omega_n]
     c0, c1, c2, c3, c4 = q[_O.c], q[_O.c + 1], q[_O.c + 2], q[_O.c + 3], q[_O.c + 4]
-    ab0, ab1, ab2, ab3 = X[25], X[27], X[29], X[31]
-    abd0, abd1, abd2, abd3 = wn * X[26], wn * X[28], wn * X[30], wn * X[32]
-    w0, w1, w2, w3, w4 = X[33], X[34], X[35], X[36], X[37]
+    ab0, ab1, ab2, ab3 = X[_X.kappa], X[_X.kappa + 2], X[_X.kappa + 4], X[_X.kappa + 6]
+    abd0, abd1, abd2, abd3 = wn * X[_X.kappa + 1], wn * X[_X.kappa + 3], wn * X[_X.kappa + 5], wn * X[_X.kappa + 7]
+    w0, w1, w2, w3, w4 = X[_X.w], X[_X.w + 1], X[_X.w + 2], X[_X.w + 3], X[_X.w + 4]
     z0, z1, z2, z3, z4 = y - yr, xh1 - ab0, xh2 - ab1, xh3 - ab2, xh4 - ab3
     r0, r1, r2, r3, r4 = z0 - w0, z1 - w1, z2 - w2, z3 - w3, z4 - w4
     # virtual laws, eq. (32), (35), (38), (41)
@@ -231,52 +234,52 @@ def closed_loop(t, X, q, dX):
         u_obs = direction * _dead_zone(v, q[dzn], q[dzn + 1], q[dzn + 2], q[dzn + 3])
         u_obs_cmd = direction * _dead_zone(v_cmd, q[dzn], q[dzn + 1], q[dzn + 2], q[dzn + 3])
     # the arm, eq. (1)-(2)
-    x0, x1, x2, x3, x4 = X[0], X[1], X[2], X[3], X[4]
+    x0, x1, x2, x3, x4 = X[_X.x], X[_X.x + 1], X[_X.x + 2], X[_X.x + 3], X[_X.x + 4]
     K, N = q[_O.K], q[_O.N]
     spring = K * (x0 - x2 / N)
     gravity = q[_O.m] * q[_O.g] * q[_O.d] * math.cos(x0)
-    dX[0] = x1
-    dX[1] = (-gravity - q[_O.F1] * x1 - spring) / q[_O.J1]
-    dX[2] = x3
-    dX[3] = (spring / N - q[_O.F2] * x3 + q[_O.Kt] * x4) / q[_O.J2]
-    dX[4] = (-q[_O.R] * x4 - q[_O.Kb] * x3 + q[_O.sign] * u) / q[_O.L]
+    dX[_X.x] = x1
+    dX[_X.x + 1] = (-gravity - q[_O.F1] * x1 - spring) / q[_O.J1]
+    dX[_X.x + 2] = x3
+    dX[_X.x + 3] = (spring / N - q[_O.F2] * x3 + q[_O.Kt] * x4) / q[_O.J2]
+    dX[_X.x + 4] = (-q[_O.R] * x4 - q[_O.Kb] * x3 + q[_O.sign] * u) / q[_O.L]
     # the observer, eq. (21)
     b_obs = q[_O.b_obs]
     e1 = y - xh0
-    dX[5] = xh1 + q[_O.k] * e1
-    dX[6] = F2 + xh2 + q[_O.k + 1] * e1
-    dX[7] = xh3 + q[_O.k + 2] * e1
-    dX[8] = F4 + xh4 + q[_O.k + 3] * e1
-    dX[9] = F5 + b_obs * u_obs + q[_O.k + 4] * e1
+    dX[_X.xh] = xh1 + q[_O.k] * e1
+    dX[_X.xh + 1] = F2 + xh2 + q[_O.k + 1] * e1
+    dX[_X.xh + 2] = xh3 + q[_O.k + 2] * e1
+    dX[_X.xh + 3] = F4 + xh4 + q[_O.k + 3] * e1
+    dX[_X.xh + 4] = F5 + b_obs * u_obs + q[_O.k + 4] * e1
     # adaptation with sigma-modification, eq. (36), (42), (52)
     s2, s4, s5 = q[_O.sigma], q[_O.sigma + 1], q[_O.sigma + 2]
     for l in range(N_RULES):
-        dX[10 + l] = r1 * phi2[l] - s2 * X[10 + l]
-        dX[15 + l] = r3 * phi4[l] - s4 * X[15 + l]
-        dX[20 + l] = r4 * phi5[l] - s5 * X[20 + l]
+        dX[_X.theta2 + l] = r1 * phi2[l] - s2 * X[_X.theta2 + l]
+        dX[_X.theta4 + l] = r3 * phi4[l] - s4 * X[_X.theta4 + l]
+        dX[_X.theta5 + l] = r4 * phi5[l] - s5 * X[_X.theta5 + l]
     # command filters, eq. (26)-(27)
     damping = q[_O.varsigma]
-    dX[25] = wn * X[26]
-    dX[26] = -2 * damping * wn * X[26] - wn * (ab0 - al0)
-    dX[27] = wn * X[28]
-    dX[28] = -2 * damping * wn * X[28] - wn * (ab1 - al1)
-    dX[29] = wn * X[30]
-    dX[30] = -2 * damping * wn * X[30] - wn * (ab2 - al2)
-    dX[31] = wn * X[32]
-    dX[32] = -2 * damping * wn * X[32] - wn * (ab3 - al3)
+    dX[_X.kappa] = wn * X[_X.kappa + 1]
+    dX[_X.kappa + 1] = -2 * damping * wn * X[_X.kappa + 1] - wn * (ab0 - al0)
+    dX[_X.kappa + 2] = wn * X[_X.kappa + 3]
+    dX[_X.kappa + 3] = -2 * damping * wn * X[_X.kappa + 3] - wn * (ab1 - al1)
+    dX[_X.kappa + 4] = wn * X[_X.kappa + 5]
+    dX[_X.kappa + 5] = -2 * damping * wn * X[_X.kappa + 5] - wn * (ab2 - al2)
+    dX[_X.kappa + 6] = wn * X[_X.kappa + 7]
+    dX[_X.kappa + 7] = -2 * damping * wn * X[_X.kappa + 7] - wn * (ab3 - al3)
     # compensation signals, with the voltage limit's cut-off in w5
-    dX[33] = -c0 * w0 + w1 + (ab0 - al0)
-    dX[34] = -c1 * w1 + w2 + (ab1 - al1)
-    dX[35] = -c2 * w2 + w3 + (ab2 - al2)
-    dX[36] = -c3 * w3 + w4 + (ab3 - al3)
+    dX[_X.w] = -c0 * w0 + w1 + (ab0 - al0)
+    dX[_X.w + 1] = -c1 * w1 + w2 + (ab1 - al1)
+    dX[_X.w + 2] = -c2 * w2 + w3 + (ab2 - al2)
+    dX[_X.w + 3] = -c3 * w3 + w4 + (ab3 - al3)
     # the limit's cut as the observer sees it, in the direction its input term uses
-    dX[37] = -c4 * w4 + (b_obs * (u_obs - u_obs_cmd) if q[_O.limit_compensation] > 0.5 else 0.0)
+    dX[_X.w + 4] = -c4 * w4 + (b_obs * (u_obs - u_obs_cmd) if q[_O.limit_compensation] > 0.5 else 0.0)
     evidence = (z4 if q[_O.evidence_z] > 0.5 else r4) * a
-    dX[38] = q[_O.gamma] * evidence / (1 + abs(evidence) / q[_O.rate_scale])
+    dX[_X.zeta] = q[_O.gamma] * evidence / (1 + abs(evidence) / q[_O.rate_scale])
     tau = q[_O.tau]
-    dX[39] = (xh2 - xh3f) / tau
-    dX[40] = (xh4 - xh5f) / tau
-    dX[41] = (b_obs * u_obs - uf) / tau
+    dX[_X.filtered] = (xh2 - xh3f) / tau
+    dX[_X.filtered + 1] = (xh4 - xh5f) / tau
+    dX[_X.filtered + 2] = (b_obs * u_obs - uf) / tau
 
 
 @njit(cache=True)
@@ -287,7 +290,7 @@ def rk4_rollout(X0, q, dt, n_steps, stride):
     X = X0.copy()
     k1, k2, k3, k4, tmp = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     ys = np.empty(n_steps // stride + 1)
-    ys[0] = X[0]
+    ys[0] = X[_X.x]
     for step in range(n_steps):
         t = step * dt
         closed_loop(t, X, q, k1)
@@ -303,5 +306,5 @@ def rk4_rollout(X0, q, dt, n_steps, stride):
         for i in range(n):
             X[i] = X[i] + dt / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i])
         if (step + 1) % stride == 0:
-            ys[(step + 1) // stride] = X[0]
+            ys[(step + 1) // stride] = X[_X.x]
     return ys, X

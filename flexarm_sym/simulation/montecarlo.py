@@ -35,6 +35,7 @@ from ..model.closed_loop import SLICES
 from ..errors import SettingsError
 from ..outputs import prepare_folder, write_json, write_text
 from ..settings import Settings, settings_hash, settings_to_toml
+from .summary import SETTLE_S      # the error statistics exclude the start-up transient, as summary.json's do
 
 PERTURBED = ("arm.J1", "arm.J2", "arm.F1", "arm.F2", "arm.K", "arm.m", "arm.d", "arm.Kt", "arm.Kb", "arm.R",
              "arm.L", "dead_zone.m_r", "dead_zone.m_l", "dead_zone.b_r", "dead_zone.b_l")
@@ -43,7 +44,6 @@ X0 = tuple(f"initial.x[{i}]" for i in range(5))
 METRICS = ("t_end", "rms_error", "max_abs_error", "max_abs_v", "max_abs_x5", "zeta_final")
 COLUMNS = ("index", *PERTURBED, SIGN, *X0, "status", "tracks", *METRICS, "message")
 STATUSES = ("ok", "diverged", "integrator_failed", "error")
-SETTLE_S = 5.0        # the error statistics exclude the start-up transient, as summary.py does
 _WRITE_EVERY_S = 0.5  # samples.csv is rewritten at most this often while a study runs
 
 
@@ -101,7 +101,7 @@ def _metrics(r, mc) -> dict[str, Any]:
                            "rms_error": float(np.sqrt(np.mean(e[late] ** 2))) if late.any() else None,
                            "max_abs_error": float(np.max(np.abs(e[late]))) if late.any() else None,
                            "max_abs_v": float(np.max(np.abs(r.signals["v"][:n]))) if n else None,
-                           "max_abs_x5": float(np.max(np.abs(r.X[:n, 4]))) if n else None,
+                           "max_abs_x5": float(np.max(np.abs(r.X[:n, SLICES["x"].start + 4]))) if n else None,
                            "zeta_final": float(r.X[n - 1, SLICES["zeta"].start]) if n else None}
     out["tracks"] = bool(r.success and out["rms_error"] is not None and out["rms_error"] <= mc.rms_target
                          and out["max_abs_error"] <= mc.max_target)
