@@ -16,8 +16,12 @@ from pathlib import Path
 def wall(args: list[str]) -> float:
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
-        subprocess.run(["flexarm", "reproduce", "--out", out, *args], check=True, stdout=subprocess.DEVNULL,
-                       stderr=subprocess.DEVNULL)
+        subprocess.run(
+            ["flexarm", "reproduce", "--out", out, *args],
+            check=True,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         return time.perf_counter() - start
 
 
@@ -26,7 +30,7 @@ def main() -> int:
     parser.add_argument("--repeat", type=int, default=3, help="runs per variant (median)")
     parser.add_argument("--save", action="store_true", help="write results/<date>-<host>-reproduce.json")
     args = parser.parse_args()
-    wall([])     # warm the compiled-Function cache (a first run on a machine compiles for ~10 s)
+    wall([])  # warm the compiled-Function cache (a first run on a machine compiles for ~10 s)
     rows = {}
     for label, extra in (("worker processes (default)", []), ("one process (--jobs 1)", ["--jobs", "1"])):
         times = [wall(extra) for _ in range(args.repeat)]

@@ -28,8 +28,14 @@ MAX_POINTS = 20000
 
 def _settings_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="FILE", help="TOML settings file (preset = ... plus overrides)")
-    p.add_argument("--set", dest="overrides", metavar="SECTION.KEY=VALUE", action="append", default=[],
-                   help="override one setting, e.g. --set controller.omega_n=300 or --set preset=designed")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        metavar="SECTION.KEY=VALUE",
+        action="append",
+        default=[],
+        help="override one setting, e.g. --set controller.omega_n=300 or --set preset=designed",
+    )
 
 
 def settings_from_args(args) -> Settings:
@@ -41,8 +47,10 @@ def settings_from_args(args) -> Settings:
     pairs = [parse_override(text) for text in args.overrides]
     presets = [v for k, v in pairs if k == "preset"]
     if presets and args.config:
-        raise SettingsError(f"--set preset={presets[-1]} with --config {args.config}: the file names its own base "
-                            "preset; write preset = ... in the file, or drop --config")
+        raise SettingsError(
+            f"--set preset={presets[-1]} with --config {args.config}: the file names its own base "
+            "preset; write preset = ... in the file, or drop --config"
+        )
     s = load_settings(args.config) if args.config else paper_settings()
     if presets:
         s = apply_overrides(s, {"preset": presets[-1]})
@@ -60,11 +68,22 @@ def write_run(out: Path, r, summary: dict) -> list[Path]:
     the three under one folder lock (two runs into one --out leave one run's set)."""
     from .outputs import folder_lock, write_json, write_npz
     from .settings import save_settings
+
     with folder_lock(out):
-        npz = write_npz(out / "trajectory.npz", t=r.t, X=r.X, state_names=np.array(r.state_names),
-                        y=r.signals["y"], yr=r.signals["y_r"], v=r.signals["v"], u=r.signals["u"], p=r.p,
-                        p_names=np.array(r.p_names), n_grid=np.array(r.n_grid),
-                        settings_sha256=np.array(summary["settings_sha256"]))
+        npz = write_npz(
+            out / "trajectory.npz",
+            t=r.t,
+            X=r.X,
+            state_names=np.array(r.state_names),
+            y=r.signals["y"],
+            yr=r.signals["y_r"],
+            v=r.signals["v"],
+            u=r.signals["u"],
+            p=r.p,
+            p_names=np.array(r.p_names),
+            n_grid=np.array(r.n_grid),
+            settings_sha256=np.array(summary["settings_sha256"]),
+        )
         save_settings(r.settings, out / "settings.toml")
         return [npz, write_json(out / "summary.json", summary), out / "settings.toml"]
 
@@ -73,6 +92,7 @@ def cmd_simulate(args) -> int:
     from .outputs import prepare_folder
     from .simulation.simulation import simulate
     from .simulation.summary import summarise
+
     s = settings_from_args(args)
     out = prepare_folder(args.out)
     r = simulate(s, verify=args.verify)
@@ -84,8 +104,10 @@ def cmd_simulate(args) -> int:
         check = ""
         if r.verification:
             check = f"; verify ({r.verification['rerun']}): max |dy| = {_g(r.verification['max_abs_dy'], ' rad')}"
-        print(f"{s.preset}: {r.status}: {r.message}; RMS(e) after 5 s = {_g(summary['rms_error_after_5s'], ' rad')}, "
-              f"max |v| = {_g(summary['max_abs_v'], ' V')}{check}; wrote {', '.join(str(p) for p in written)}")
+        print(
+            f"{s.preset}: {r.status}: {r.message}; RMS(e) after 5 s = {_g(summary['rms_error_after_5s'], ' rad')}, "
+            f"max |v| = {_g(summary['max_abs_v'], ' V')}{check}; wrote {', '.join(str(p) for p in written)}"
+        )
     return EXIT_STATUS[r.status]
 
 
@@ -93,6 +115,7 @@ def cmd_reproduce(args) -> int:
     import time
 
     from .report.reproduce import reproduce
+
     presets = args.preset or None
     pairs = dict(parse_override(text) for text in args.overrides)
     if "preset" in pairs:
@@ -100,17 +123,19 @@ def cmd_reproduce(args) -> int:
     if args.jobs is not None and args.jobs < 1:
         raise SettingsError(f"--jobs {args.jobs}: must be >= 1 (1 runs everything in this process)")
     wall = time.perf_counter()
-    report = reproduce(Path(args.out), presets, pairs, jobs=args.jobs,
-                       progress=not args.json and sys.stderr.isatty())
+    report = reproduce(Path(args.out), presets, pairs, jobs=args.jobs, progress=not args.json and sys.stderr.isatty())
     wall = time.perf_counter() - wall
     if args.json:
         import json
         from .settings import PRESETS
+
         runs = {}
         for name in presets or list(PRESETS):
             summaries = json.loads((report.parent / name / "summary.json").read_text())
-            runs[name] = {label: {k: sm[k] for k in ("status", "t_end", "rms_error_after_5s", "message")}
-                          for label, sm in summaries.items()}
+            runs[name] = {
+                label: {k: sm[k] for k in ("status", "t_end", "rms_error_after_5s", "message")}
+                for label, sm in summaries.items()
+            }
         print(to_json({"report": str(report), "wall_s": wall, "runs": runs}))
     else:
         print(f"wrote {report} and the figures beside it ({wall:.1f} s)")
@@ -119,9 +144,10 @@ def cmd_reproduce(args) -> int:
 
 def cmd_stability(args) -> int:
     from .analysis.stability import certificate, search_feasible
+
     s = settings_from_args(args)
     if args.q is not None:
-        s = apply_overrides(s, {"stability.q": args.q})    # validated like the setting it stands for
+        s = apply_overrides(s, {"stability.q": args.q})  # validated like the setting it stands for
     cert = certificate(s, q=args.q, optimise_q=args.q_opt)
     data = cert.to_dict()
     if args.search:
@@ -129,33 +155,43 @@ def cmd_stability(args) -> int:
     r = None
     if args.bound or args.tighter:
         from .simulation.simulation import simulate
+
         r = simulate(s)
     if args.bound:
         from .analysis.stability import ultimate_bound
+
         extra = ultimate_bound(cert, r)
         data["D"], data["bound"] = extra["D"], extra["bound"]
         data["bound_detail"] = extra | {"simulation": r.message}
     if args.tighter:
         from .analysis.stability import tighter_bound
+
         data["tighter_bound"] = tighter_bound(r) | {"simulation": r.message}
     if args.json:
         print(to_json(data))
         return 0
     print(f"observer gains k = {tuple(data['observer_gains'])} (exact {data['observer_gains_exact']})")
     print(f"  Routh first column: {data['routh_first_column']}")
-    print(f"  Hurwitz: {data['hurwitz']} ({data['rhp_roots']} roots with Re > 0); margin max Re = "
-          f"{data['stability_margin']:.6g}")
+    print(
+        f"  Hurwitz: {data['hurwitz']} ({data['rhp_roots']} roots with Re > 0); margin max Re = "
+        f"{data['stability_margin']:.6g}"
+    )
     print(f"  Hurwitz conditions: {'; '.join(data['hurwitz_conditions'])}")
     print(f"  minors at k: {data['hurwitz_minors']}")
-    print(f"Lyapunov A^T P + P A = -{data['q']:g} I: residual {data['lyapunov_residual']:.2e}, "
-          f"P > 0 (Sylvester, exact): {data['P_positive_definite']}, lambda(P) in "
-          f"[{data['lambda_min_P']:.6g}, {data['lambda_max_P']:.6g}], ||P|| = {data['norm_P']:.6g}")
+    print(
+        f"Lyapunov A^T P + P A = -{data['q']:g} I: residual {data['lyapunov_residual']:.2e}, "
+        f"P > 0 (Sylvester, exact): {data['P_positive_definite']}, lambda(P) in "
+        f"[{data['lambda_min_P']:.6g}, {data['lambda_max_P']:.6g}], ||P|| = {data['norm_P']:.6g}"
+    )
     print(f"  P exact: {'none (singular Lyapunov equation)' if data['P_exact'] is None else data['P_exact']}")
     print(f"  Sylvester minors (exact): {data['sylvester_minors']}")
     # a term that rests on a failing premise has no number (None): print '-' for it
-    print("Theorem 1: C = min{" + ", ".join(f"{k}: {_g(v)}" for k, v in data["C_terms"].items()) +
-          "} = " + (_g(data["C"]) if data["C"] is not None else
-                    f"- (not computed: {', '.join(data['failing_premises'])} fail)"))
+    print(
+        "Theorem 1: C = min{"
+        + ", ".join(f"{k}: {_g(v)}" for k, v in data["C_terms"].items())
+        + "} = "
+        + (_g(data["C"]) if data["C"] is not None else f"- (not computed: {', '.join(data['failing_premises'])} fail)")
+    )
     for name, pr in data["premises"].items():
         print(f"  premise {name}: {'holds' if pr['holds'] else 'FAILS'} ({pr['detail']})")
     if args.search:
@@ -164,30 +200,37 @@ def cmd_stability(args) -> int:
     if args.bound:
         d = data["bound_detail"]
         if d["bound"] is None:
-            print(f"no bound: {d['reason']}; observed max |z1| over the second half = "
-                  f"{_g(d['observed_max_abs_z1_second_half'])} ({d['simulation']})")
+            print(
+                f"no bound: {d['reason']}; observed max |z1| over the second half = "
+                f"{_g(d['observed_max_abs_z1_second_half'])} ({d['simulation']})"
+            )
         else:
-            print(f"D = {d['D']:.6g} (h_bar = {d['h_bar']:g}, eps = "
-                  f"{[round(f['eps'], 6) for f in d['fits'].values()]}); bound sqrt(2D/C) = {d['bound']:.6g}; "
-                  f"observed max |z1| over the second half = {_g(d['observed_max_abs_z1_second_half'])} "
-                  f"({d['simulation']})")
+            print(
+                f"D = {d['D']:.6g} (h_bar = {d['h_bar']:g}, eps = "
+                f"{[round(f['eps'], 6) for f in d['fits'].values()]}); bound sqrt(2D/C) = {d['bound']:.6g}; "
+                f"observed max |z1| over the second half = {_g(d['observed_max_abs_z1_second_half'])} "
+                f"({d['simulation']})"
+            )
     if args.tighter:
         tb = data["tighter_bound"]
         if tb["bound"] is None:
             print(f"no peak-to-peak bound: {tb['reason']}")
         else:
             t0, t1 = tb["window"]
-            print(f"peak-to-peak bound (a posteriori, from the magnitudes of d, q, f over [{t0:g}, {t1:g}] s): "
-                  f"|z1| <= {tb['bound']:.4g} rad against an observed max {tb['observed_max_abs_z1']:.4g} rad "
-                  f"({tb['conservatism']:.3g}x; pointwise along the run: {'holds' if tb['pointwise_holds'] else 'FAILS'}); "
-                  f"from the observer's model error: {_g(tb['bound_from_model_error'], ' rad')}; "
-                  f"quadratic V with optimised Young weights: {tb['bound_quadratic']:.4g} rad ({tb['simulation']})")
+            print(
+                f"peak-to-peak bound (a posteriori, from the magnitudes of d, q, f over [{t0:g}, {t1:g}] s): "
+                f"|z1| <= {tb['bound']:.4g} rad against an observed max {tb['observed_max_abs_z1']:.4g} rad "
+                f"({tb['conservatism']:.3g}x; pointwise along the run: {'holds' if tb['pointwise_holds'] else 'FAILS'}); "
+                f"from the observer's model error: {_g(tb['bound_from_model_error'], ' rad')}; "
+                f"quadratic V with optimised Young weights: {tb['bound_quadratic']:.4g} rad ({tb['simulation']})"
+            )
     print(data["message"])
     return 0
 
 
 def cmd_audit(args) -> int:
     from .analysis.audit import audit, format_table
+
     rows = audit(settings_from_args(args))
     print(to_json([r.to_dict() for r in rows]) if args.json else format_table(rows))
     return 0
@@ -195,6 +238,7 @@ def cmd_audit(args) -> int:
 
 def cmd_start_voltage(args) -> int:
     from .analysis.planning import minimum_peak_voltage, peak_input_lower_bound, sine_voltage
+
     s = settings_from_args(args)
     for t_join in args.t_join:
         if not (np.isfinite(t_join) and 0 < t_join <= MAX_JOIN_S):
@@ -207,25 +251,39 @@ def cmd_start_voltage(args) -> int:
         pc = minimum_peak_voltage(s, t, args.intervals)["peak_voltage"]
         lb = peak_input_lower_bound(s, t)
         # least_peak_voltage keeps its meaning (the piecewise-constant optimum); the bounds are new keys
-        rows.append({"t_join": t, "least_peak_voltage": pc, "peak_u_lower_bound": lb["peak_u_lower_bound"],
-                     "peak_v_lower_bound": lb["peak_v_lower_bound"], "gap": 1.0 - lb["peak_u_lower_bound"] / pc})
+        rows.append(
+            {
+                "t_join": t,
+                "least_peak_voltage": pc,
+                "peak_u_lower_bound": lb["peak_u_lower_bound"],
+                "peak_v_lower_bound": lb["peak_v_lower_bound"],
+                "gap": 1.0 - lb["peak_u_lower_bound"] / pc,
+            }
+        )
     if args.json:
         print(to_json({"steady_reference_voltage": steady, "rows": rows}))
         return 0
-    print(f"peak |u| [V] (u = DZ(v), the plant's input) that brings the arm from initial.x = {list(s.initial.x)} onto "
-          f"y_r by t_join: a certified lower bound for every input (dual of the problem, gravity as a bounded "
-          f"unknown) and the least peak over piecewise-constant inputs ({args.intervals} intervals, RK4, IPOPT: at or "
-          f"above the true least peak); |v| must reach the last column. Following y_r afterwards needs {steady:.4g} V")
-    print("| t_join [s] | lower bound on max \\|u\\| [V] | least max \\|u\\|, piecewise-constant [V] | gap | "
-          "lower bound on max \\|v\\| [V] |\n|---|---|---|---|---|")
+    print(
+        f"peak |u| [V] (u = DZ(v), the plant's input) that brings the arm from initial.x = {list(s.initial.x)} onto "
+        f"y_r by t_join: a certified lower bound for every input (dual of the problem, gravity as a bounded "
+        f"unknown) and the least peak over piecewise-constant inputs ({args.intervals} intervals, RK4, IPOPT: at or "
+        f"above the true least peak); |v| must reach the last column. Following y_r afterwards needs {steady:.4g} V"
+    )
+    print(
+        "| t_join [s] | lower bound on max \\|u\\| [V] | least max \\|u\\|, piecewise-constant [V] | gap | "
+        "lower bound on max \\|v\\| [V] |\n|---|---|---|---|---|"
+    )
     for row in rows:
-        print(f"| {row['t_join']:g} | {row['peak_u_lower_bound']:.4g} | {row['least_peak_voltage']:.4g} | "
-              f"{100 * row['gap']:.2g} % | {row['peak_v_lower_bound']:.4g} |")
+        print(
+            f"| {row['t_join']:g} | {row['peak_u_lower_bound']:.4g} | {row['least_peak_voltage']:.4g} | "
+            f"{100 * row['gap']:.2g} % | {row['peak_v_lower_bound']:.4g} |"
+        )
     return 0
 
 
 def cmd_plan_reference(args) -> int:
     from .analysis.planning import minimum_peak_voltage, peak_input_lower_bound, plan_join
+
     s = settings_from_args(args)
     if not (np.isfinite(args.join_time) and 0 < args.join_time <= MAX_JOIN_S):
         raise SettingsError(f"--join-time {args.join_time}: must be a time in (0, {MAX_JOIN_S:g}] [s]")
@@ -240,9 +298,11 @@ def cmd_plan_reference(args) -> int:
     if args.json:
         print(to_json(plan))
         return 0
-    print(f"# join at T = {args.join_time:g} s: max |u*| = {plan['grid_peak_voltage']:.4g} V (no input whatever "
-          f"brings the arm from initial.x onto the sine by then with peak |u| below {plan['peak_u_lower_bound']:.4g} V; "
-          f"the best piecewise-constant one needs {pc:.4g} V)")
+    print(
+        f"# join at T = {args.join_time:g} s: max |u*| = {plan['grid_peak_voltage']:.4g} V (no input whatever "
+        f"brings the arm from initial.x onto the sine by then with peak |u| below {plan['peak_u_lower_bound']:.4g} V; "
+        f"the best piecewise-constant one needs {pc:.4g} V)"
+    )
     coeffs = ", ".join(repr(c) for c in plan["join_coefficients"])
     print(f"[reference]\ntransition_rate = 0.0\njoin_time = {args.join_time!r}\njoin_coefficients = [{coeffs}]")
     return 0
@@ -251,13 +311,17 @@ def cmd_plan_reference(args) -> int:
 def cmd_codegen(args) -> int:
     from .codegen.codegen import BUILDS, check, generate
     from .outputs import prepare_folder
+
     out = Path(args.out) if args.check else prepare_folder(args.out)
     reals = tuple(args.real) if args.real else tuple(BUILDS)
     if args.check:
         stale = check(out, reals)
         if stale:
-            print(f"flexarm: error: {out} is stale: {', '.join(stale)} differ from a fresh generation; "
-                  "run `flexarm codegen` and commit", file=sys.stderr)
+            print(
+                f"flexarm: error: {out} is stale: {', '.join(stale)} differ from a fresh generation; "
+                "run `flexarm codegen` and commit",
+                file=sys.stderr,
+            )
             return 1
         print(f"{out}: up to date")
         return 0
@@ -285,15 +349,23 @@ def _check_line(c: dict) -> str:
         return f"max |dy| at dt {rows}{tail}" if rows else ""
     if name == "float_vs_double" and "max_abs_dy" in c:
         d, f = c["double"], c["float"]
-        return (f"max |y_f - y_d| {c['max_abs_dy']:.3g} rad; RMS e double {d['rms_error_after_5s']:.4g}, float "
-                f"{f['rms_error_after_5s']:.4g} ({100 * c['rms_relative_difference']:.2g} %); max e double "
-                f"{d['max_abs_error_after_5s']:.4g}, float {f['max_abs_error_after_5s']:.4g}; from {c['v_window_start']:g} s "
-                f"max |v| double {c['max_abs_v_double']:.4g} V, float {c['max_abs_v_float']:.4g} V, RMS |v_f - v_d| "
-                f"{c['rms_v_difference']:.4g} V")
+        return (
+            f"max |y_f - y_d| {c['max_abs_dy']:.3g} rad; RMS e double {d['rms_error_after_5s']:.4g}, float "
+            f"{f['rms_error_after_5s']:.4g} ({100 * c['rms_relative_difference']:.2g} %); max e double "
+            f"{d['max_abs_error_after_5s']:.4g}, float {f['max_abs_error_after_5s']:.4g}; from {c['v_window_start']:g} s "
+            f"max |v| double {c['max_abs_v_double']:.4g} V, float {c['max_abs_v_float']:.4g} V, RMS |v_f - v_d| "
+            f"{c['rms_v_difference']:.4g} V"
+        )
     if name == "sil_sample_period" and "rows" in c:
-        enc = "; ".join(f"2^{e['bits']} counts: " + (f"{e['largest_Ts']:.3g} s" if e["largest_Ts"] else
-                                                      f"none (RMS e >= {min(r['rms_error_after_5s'] for r in e['rows']):.3g} rad)")
-                        for e in c["encoders"])
+        enc = "; ".join(
+            f"2^{e['bits']} counts: "
+            + (
+                f"{e['largest_Ts']:.3g} s"
+                if e["largest_Ts"]
+                else f"none (RMS e >= {min(r['rms_error_after_5s'] for r in e['rows']):.3g} rad)"
+            )
+            for e in c["encoders"]
+        )
         noise = ", ".join(f"{n['noise']:g} rad: {'met' if n['targets_met'] else 'missed'}" for n in c["noise"])
         largest = f"{c['largest_Ts']:.3g} s" if c["largest_Ts"] else "none"
         return f"largest Ts meeting the targets: exact y {largest}; {enc}; noise at Ts = 2.5e-4 s: {noise}"
@@ -302,6 +374,7 @@ def _check_line(c: dict) -> str:
 
 def cmd_validate_c(args) -> int:
     from .codegen.validate_c import validate
+
     result = validate(Path(args.src))
     if args.json:
         print(to_json(result.to_dict()))
@@ -311,8 +384,10 @@ def cmd_validate_c(args) -> int:
             print(f"{_verdict(c['passed'])} {c['check']}: {line}" if line else f"{_verdict(c['passed'])} {c['check']}")
             if c["passed"] is not True and c["reason"]:
                 print(f"     {c['reason']}")
-        print(f"validate-c: {result.n_passed} passed, {result.n_failed} failed, "
-              f"{result.n_not_applicable} not applicable: {'PASSED' if result.passed else 'FAILED'}")
+        print(
+            f"validate-c: {result.n_passed} passed, {result.n_failed} failed, "
+            f"{result.n_not_applicable} not applicable: {'PASSED' if result.passed else 'FAILED'}"
+        )
     return 0 if result.passed else 1
 
 
@@ -329,14 +404,19 @@ def _progress_bar(total: int, enabled: bool, what: str):
 
 def cmd_montecarlo(args) -> int:
     from .simulation.montecarlo import StudyStopped, run_sample, run_study, study_base
+
     s = settings_from_args(args)
-    cli = {"montecarlo.n": args.n, "montecarlo.spread": args.spread, "montecarlo.seed": args.seed,
-           "montecarlo.timeout_per_sample": args.timeout_per_sample}
+    cli = {
+        "montecarlo.n": args.n,
+        "montecarlo.spread": args.spread,
+        "montecarlo.seed": args.seed,
+        "montecarlo.timeout_per_sample": args.timeout_per_sample,
+    }
     s = apply_overrides(s, {k: v for k, v in cli.items() if v is not None})
     if args.workers is not None and not (1 <= args.workers <= 256):
         raise SettingsError(f"--workers {args.workers}: must be a whole number in [1, 256]")
     if args.sample is not None:
-        row, wall = run_sample(study_base(s), args.sample)    # draw() refuses an index out of range
+        row, wall = run_sample(study_base(s), args.sample)  # draw() refuses an index out of range
         print(to_json(row | {"wall_s": wall}))
         return 0
     bar = _progress_bar(s.montecarlo.n, not args.json, "montecarlo")
@@ -346,9 +426,11 @@ def cmd_montecarlo(args) -> int:
         if bar is not None:
             bar.update(k - done[0])
             done[0] = k
+
     try:
-        study = run_study(s, args.out, workers=args.workers or 1, scheduler=args.scheduler, resume=args.resume,
-                          progress=progress)
+        study = run_study(
+            s, args.out, workers=args.workers or 1, scheduler=args.scheduler, resume=args.resume, progress=progress
+        )
     except StudyStopped as exc:
         print(f"flexarm: {exc}", file=sys.stderr)
         return 3
@@ -360,11 +442,13 @@ def cmd_montecarlo(args) -> int:
         print(to_json(sm))
     else:
         lo, hi = sm["success_rate_wilson_95"]
-        print(f"{sm['tracks']} of {sm['n']} samples track (RMS e <= {sm['targets']['rms_error_max_rad']:g} rad and "
-              f"max |e| <= {sm['targets']['max_abs_error_max_rad']:g} rad after {sm['targets']['after_s']:g} s): "
-              f"{100 * sm['success_rate']:.1f} % (95 % Wilson {100 * lo:.1f}-{100 * hi:.1f} %); statuses "
-              f"{sm['status_counts']}; most correlated with failure: {sm['most_correlated_with_failure']}; "
-              f"{study.samples_per_s:.3g} samples/s; wrote {study.out}")
+        print(
+            f"{sm['tracks']} of {sm['n']} samples track (RMS e <= {sm['targets']['rms_error_max_rad']:g} rad and "
+            f"max |e| <= {sm['targets']['max_abs_error_max_rad']:g} rad after {sm['targets']['after_s']:g} s): "
+            f"{100 * sm['success_rate']:.1f} % (95 % Wilson {100 * lo:.1f}-{100 * hi:.1f} %); statuses "
+            f"{sm['status_counts']}; most correlated with failure: {sm['most_correlated_with_failure']}; "
+            f"{study.samples_per_s:.3g} samples/s; wrote {study.out}"
+        )
     return 0
 
 
@@ -378,7 +462,7 @@ class _Parser(argparse.ArgumentParser):
 def one_line(exc: BaseException) -> str:
     """An error's message on one line: solver and compiler texts keep their last informative line."""
     text = str(exc)
-    if "return_status is" in text:            # IPOPT through CasADi's Opti: say how it ended
+    if "return_status is" in text:  # IPOPT through CasADi's Opti: say how it ended
         head = text.split(" (", 1)[0]
         status = text.split("return_status is", 1)[1].strip(" ')\n").strip("'")
         return f"{head}: IPOPT ended with {status}"
@@ -389,10 +473,12 @@ def cmd_c_cost(args) -> int:
     import tempfile
 
     from .codegen.c_cost import cost
+
     with tempfile.TemporaryDirectory() as tmp:
         result = cost(Path(args.src), Path(tmp))
     if args.out:
         from .outputs import write_text
+
         write_text(args.out, to_json(result) + "\n")
     if args.json:
         print(to_json(result))
@@ -400,24 +486,33 @@ def cmd_c_cost(args) -> int:
         print(f"{result['cpu']} ({result['machine']}), {result['gcc']}")
         for opt, r in result["levels"].items():
             tm = r["timing"]
-            parts = [f"{root}: .text {r[root]['text_bytes']} B, stack {r[root]['stack_bytes']} B"
-                     for root in result["entry_points"]]
-            print(f"{opt}: " + "; ".join(parts) + f"; ns per call: ctrl_step {tm['ctrl_step_ns']:.0f}, "
-                  f"closed_loop (RHS) {tm['closed_loop_ns']:.0f}, rk4_step {tm['rk4_step_ns']:.0f}")
+            parts = [
+                f"{root}: .text {r[root]['text_bytes']} B, stack {r[root]['stack_bytes']} B"
+                for root in result["entry_points"]
+            ]
+            print(
+                f"{opt}: " + "; ".join(parts) + f"; ns per call: ctrl_step {tm['ctrl_step_ns']:.0f}, "
+                f"closed_loop (RHS) {tm['closed_loop_ns']:.0f}, rk4_step {tm['rk4_step_ns']:.0f}"
+            )
     return 0
 
 
 def cmd_bench(args) -> int:
     from .report.bench import format_table, main_log, run
+
     try:
         import control  # noqa: F401
         import numba  # noqa: F401
     except ImportError as exc:
-        raise SettingsError(f"flexarm bench needs numba and control ({exc}): pip install -e \".[bench]\"") from None
+        raise SettingsError(f'flexarm bench needs numba and control ({exc}): pip install -e ".[bench]"') from None
     if args.repeat < 3:
         raise SettingsError(f"--repeat {args.repeat}: must be >= 3 (each time is the median of the runs)")
-    report = run(quick=args.quick, repeat=args.repeat, src=args.src,
-                 log=None if args.json or not sys.stderr.isatty() else main_log)
+    report = run(
+        quick=args.quick,
+        repeat=args.repeat,
+        src=args.src,
+        log=None if args.json or not sys.stderr.isatty() else main_log,
+    )
     print(to_json(report.to_dict()) if args.json else format_table(report))
     return 0
 
@@ -430,17 +525,31 @@ def build_parser() -> argparse.ArgumentParser:
     _settings_args(p)
     p.add_argument("--out", default="out/simulate", metavar="DIR")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
-    p.add_argument("--verify", action="store_true",
-                   help="rerun with tolerances / 10 (or half the fixed step) and report max |dy| in summary.json")
+    p.add_argument(
+        "--verify",
+        action="store_true",
+        help="rerun with tolerances / 10 (or half the fixed step) and report max |dy| in summary.json",
+    )
     p.set_defaults(func=cmd_simulate)
     p = sub.add_parser("reproduce", help="Figures 4-12 and report.md for every preset")
     p.add_argument("--out", default="out/reproduce", metavar="DIR")
-    p.add_argument("--preset", action="append", choices=list(PRESETS),
-                   help="only this preset (repeatable; default all)")
-    p.add_argument("--set", dest="overrides", metavar="SECTION.KEY=VALUE", action="append", default=[],
-                   help="override a setting in every preset, e.g. --set simulation.t_final=5")
-    p.add_argument("--jobs", type=int, metavar="N",
-                   help="worker processes (default: one per core; 1 runs everything in this process)")
+    p.add_argument(
+        "--preset", action="append", choices=list(PRESETS), help="only this preset (repeatable; default all)"
+    )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        metavar="SECTION.KEY=VALUE",
+        action="append",
+        default=[],
+        help="override a setting in every preset, e.g. --set simulation.t_final=5",
+    )
+    p.add_argument(
+        "--jobs",
+        type=int,
+        metavar="N",
+        help="worker processes (default: one per core; 1 runs everything in this process)",
+    )
     p.add_argument("--json", action="store_true", help="print what was written as JSON (and no progress bars)")
     p.set_defaults(func=cmd_reproduce)
     p = sub.add_parser("stability", help="the stability certificate: Hurwitz, P, Theorem 1's constants")
@@ -449,22 +558,39 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--q", type=float, help="Q = q I (default stability.q)")
     g.add_argument("--q-opt", action="store_true", help="choose q to maximise C")
     p.add_argument("--search", action="store_true", help="also search poles all at -p and q for C > 0")
-    p.add_argument("--bound", action="store_true",
-                   help="simulate, fit theta* and eps by minimax, and report D and the bound sqrt(2D/C)")
-    p.add_argument("--tighter", action="store_true",
-                   help="simulate and report the a-posteriori peak-to-peak bound on |z1| (stability.tighter_bound)")
+    p.add_argument(
+        "--bound",
+        action="store_true",
+        help="simulate, fit theta* and eps by minimax, and report D and the bound sqrt(2D/C)",
+    )
+    p.add_argument(
+        "--tighter",
+        action="store_true",
+        help="simulate and report the a-posteriori peak-to-peak bound on |z1| (stability.tighter_bound)",
+    )
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_stability)
     p = sub.add_parser("audit", help="each computable claim of the paper and a verdict")
     _settings_args(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_audit)
-    p = sub.add_parser("start-voltage", help="bounds on the least peak |u| (dead-zone output) with which the arm "
-                       "can join y_r by a time: a certified lower bound and the piecewise-constant optimum")
+    p = sub.add_parser(
+        "start-voltage",
+        help="bounds on the least peak |u| (dead-zone output) with which the arm "
+        "can join y_r by a time: a certified lower bound and the piecewise-constant optimum",
+    )
     _settings_args(p)
-    p.add_argument("--t-join", type=float, nargs="+", default=[3.0, 4.0, 5.0, 8.0], metavar="T",
-                   help="join times [s] (default 3 4 5 8)")
-    p.add_argument("--intervals", type=int, default=200, help="intervals of the piecewise-constant optimum (default 200)")
+    p.add_argument(
+        "--t-join",
+        type=float,
+        nargs="+",
+        default=[3.0, 4.0, 5.0, 8.0],
+        metavar="T",
+        help="join times [s] (default 3 4 5 8)",
+    )
+    p.add_argument(
+        "--intervals", type=int, default=200, help="intervals of the piecewise-constant optimum (default 200)"
+    )
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_start_voltage)
     p = sub.add_parser("plan-reference", help="choose the join polynomial of y_r for the least peak voltage")
@@ -479,30 +605,48 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--spread", type=float, metavar="S", help="relative half-width of the draws (montecarlo.spread)")
     p.add_argument("--seed", type=int, metavar="K", help="seed (montecarlo.seed)")
     p.add_argument("--workers", type=int, metavar="W", help="parallel workers (default 1)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="run on Dask: 'local' starts a LocalCluster of W workers, tcp://host:port uses a running one")
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on Dask: 'local' starts a LocalCluster of W workers, tcp://host:port uses a running one",
+    )
     p.add_argument("--out", default="out/montecarlo", metavar="DIR")
     p.add_argument("--resume", action="store_true", help="complete the study in DIR without redoing its rows")
     p.add_argument("--sample", type=int, metavar="I", help="run sample I alone and print its row")
-    p.add_argument("--timeout-per-sample", type=float, metavar="SECONDS",
-                   help="a sample still running after this is an error row (montecarlo.timeout_per_sample)")
+    p.add_argument(
+        "--timeout-per-sample",
+        type=float,
+        metavar="SECONDS",
+        help="a sample still running after this is an error row (montecarlo.timeout_per_sample)",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_montecarlo)
     p = sub.add_parser("codegen", help="generate the C builds (flexarm.c, flexarm_f.c), their headers and manifests")
     p.add_argument("--out", default="generated", metavar="DIR")
-    p.add_argument("--real", action="append", choices=["double", "float"],
-                   help="only this build (repeatable; default both): double = flexarm.c, float = flexarm_f.c")
+    p.add_argument(
+        "--real",
+        action="append",
+        choices=["double", "float"],
+        help="only this build (repeatable; default both): double = flexarm.c, float = flexarm_f.c",
+    )
     p.add_argument("--check", action="store_true", help="exit 1 naming the stale files if DIR differs")
     p.set_defaults(func=cmd_codegen)
     p = sub.add_parser("bench", help="time every way of simulating the designed preset at the same accuracy")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--quick", action="store_true", help="1 s of the scenario instead of 20 s (a smoke test)")
     p.add_argument("--repeat", type=int, default=3, help="timed runs per contender, median reported (default 3)")
-    p.add_argument("--src", default=None, metavar="DIR",
-                   help="folder with the generated flexarm.c (default: the repository's generated/)")
+    p.add_argument(
+        "--src",
+        default=None,
+        metavar="DIR",
+        help="folder with the generated flexarm.c (default: the repository's generated/)",
+    )
     p.set_defaults(func=cmd_bench)
-    p = sub.add_parser("validate-c", help="compile the generated C and check it against the Python side "
-                       "(exit 0 when every applicable check passes, 1 otherwise)")
+    p = sub.add_parser(
+        "validate-c",
+        help="compile the generated C and check it against the Python side "
+        "(exit 0 when every applicable check passes, 1 otherwise)",
+    )
     p.add_argument("--src", default="generated", metavar="DIR")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_validate_c)
@@ -530,6 +674,7 @@ def run() -> None:
 
     from . import interrupt
     from .simulation.simulation import interrupted
+
     interrupt.install()
     # numpy/scipy RuntimeWarnings (overflow on an absurd setting, a perturbed Lyapunov solve)
     # are not the user's business: the command reports what came of the computation

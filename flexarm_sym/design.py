@@ -26,7 +26,9 @@ def gains_from_poles(poles) -> tuple[float, ...]:
         if abs(p.imag) > 0:
             match = [i for i, q in enumerate(remaining) if abs(q - p.conjugate()) <= 1e-12 * max(1.0, abs(p))]
             if not match:
-                raise DesignError(f"observer.poles: {p} has no conjugate partner; complex poles come in pairs (add {p.conjugate()})")
+                raise DesignError(
+                    f"observer.poles: {p} has no conjugate partner; complex poles come in pairs (add {p.conjugate()})"
+                )
             remaining.pop(match[0])
     coeffs = np.poly(poles)
     return tuple(float(c) for c in np.real(coeffs[1:]))

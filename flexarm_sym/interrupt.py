@@ -22,7 +22,7 @@ import time
 
 _requested = threading.Event()
 _watchdog: list[threading.Timer] = []
-_local = threading.local()        # per-thread deadline (a Monte Carlo sample's timeout)
+_local = threading.local()  # per-thread deadline (a Monte Carlo sample's timeout)
 
 
 def requested() -> bool:
@@ -99,6 +99,7 @@ def install(grace: float = 1.5) -> None:
     """Install the SIGINT handler described in the module docstring (main thread only)."""
     if not isinstance(sys.stderr, _QuietStream):
         sys.stderr = _QuietStream(sys.stderr)
+
     def handler(signum, frame):
         if _requested.is_set():
             _force_exit()

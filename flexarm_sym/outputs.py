@@ -81,7 +81,7 @@ def _file_mode() -> int:
     return 0o666 & ~mask
 
 
-_MODE = _file_mode()   # what open() would give a new file (mkstemp's are 0600)
+_MODE = _file_mode()  # what open() would give a new file (mkstemp's are 0600)
 
 
 def write_bytes(path: str | Path, data: bytes) -> Path:

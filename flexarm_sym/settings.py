@@ -61,9 +61,13 @@ class Sensor:
     """The angle sensor: what the controller measures of y = x1."""
 
     y_bias: float = _f(0.0, "rad", "[design]", "constant offset: the controller measures x1 + y_bias (paper: 0)")
-    noise_std: float = _f(0.0, "rad", "[design]",
-                          "standard deviation of white noise added to the measured y, one value held over each "
-                          "output interval simulation.dt_out (the sample period; paper: 0)")
+    noise_std: float = _f(
+        0.0,
+        "rad",
+        "[design]",
+        "standard deviation of white noise added to the measured y, one value held over each "
+        "output interval simulation.dt_out (the sample period; paper: 0)",
+    )
     noise_seed: int = _f(0, "1", "[design]", "seed of that noise: numpy's default_rng(noise_seed)")
 
 
@@ -102,7 +106,8 @@ class Nominal:
 
 # Where each nominal value comes from when it is unset.
 NOMINAL_SOURCE = {k: "arm" for k in ("J1", "J2", "F1", "F2", "K", "N", "m", "g", "d", "Kt", "Kb", "R", "L")} | {
-    k: "dead_zone" for k in ("m_r", "m_l", "b_r", "b_l")}
+    k: "dead_zone" for k in ("m_r", "m_l", "b_r", "b_l")
+}
 # Those that must be > 0 (the rest >= 0, as in the arm; b_l < 0).
 _NOMINAL_POSITIVE = ("J1", "J2", "K", "N", "Kt", "R", "L", "m_r", "m_l", "b_r")
 
@@ -111,16 +116,17 @@ _NOMINAL_POSITIVE = ("J1", "J2", "K", "N", "Kt", "R", "L", "m_r", "m_l", "b_r")
 class Observer:
     """Fuzzy adaptive state observer, eq. (21)-(22)."""
 
-    k: tuple[float, ...] | None = _f(
-        (10.0, 10.0, 2.0, 2.0, 0.01), "1/s^i", "Section 5", "gains k1..k5 (or give poles)")
-    poles: tuple[complex, ...] | None = _f(
-        None, "1/s", "[design]", "poles of A(k); the gains follow by pole placement")
+    k: tuple[float, ...] | None = _f((10.0, 10.0, 2.0, 2.0, 0.01), "1/s^i", "Section 5", "gains k1..k5 (or give poles)")
+    poles: tuple[complex, ...] | None = _f(None, "1/s", "[design]", "poles of A(k); the gains follow by pole placement")
     input: str = _f("u", "-", "eq. (21)", "signal driving xh5: 'u' (dead-zone output, as printed) or 'v'")
     input_gain: float = _f(1.0, "chain units/V", "[design]", "nominal b multiplying u_obs in xh5' (paper: 1)")
     input_direction: str = _f(
-        "nominal", "-", "[design]",
+        "nominal",
+        "-",
+        "[design]",
         "'nominal' (paper: u_obs enters xh5' with the sign of input_gain) or 'nussbaum' "
-        "(with the control direction the Nussbaum gain currently applies)")
+        "(with the control direction the Nussbaum gain currently applies)",
+    )
     scaling: str = _f("none", "-", "[design]", "'none' (paper) or 'unit_chain': observe s = T x")
     start: str = _f("given", "-", "[design]", "'given' (initial.xhat) or 'matched' (z2..z5 = 0 at t = 0)")
 
@@ -135,18 +141,31 @@ class Controller:
     varsigma: float = _f(0.9, "1", "Section 5", "command-filter damping, 0 < varsigma <= 1")
     nussbaum_gain: float = _f(1.0, "1", "eq. (50)", "gamma in zeta' = gamma r5 a (paper: 1)")
     nominal_b: float = _f(1.0, "chain units/V", "[design]", "v = -N(zeta) a / nominal_b (paper: 1)")
-    nussbaum_cap: float = _f(math.inf, "1", "[design]",
-                             "largest |N(zeta)|: N = exp(min(zeta^2, ln cap)) cos(pi zeta / 2), bounded lobes "
-                             "(paper: inf, the unbounded lobes Lemma 1 needs)")
-    nussbaum_rate_scale: float = _f(math.inf, "chain units^2/s", "[design]",
-                                    "s0 in zeta' = gamma e a / (1 + |e a| / s0): |zeta'| <= gamma s0 (paper: inf)")
-    nussbaum_evidence: str = _f("r5", "-", "[design]",
-                                "e in zeta' = gamma e a: 'r5' (paper, eq. (50)) or 'z5' (the uncompensated error, "
-                                "which the limit compensation cannot hide while v is clipped)")
+    nussbaum_cap: float = _f(
+        math.inf,
+        "1",
+        "[design]",
+        "largest |N(zeta)|: N = exp(min(zeta^2, ln cap)) cos(pi zeta / 2), bounded lobes "
+        "(paper: inf, the unbounded lobes Lemma 1 needs)",
+    )
+    nussbaum_rate_scale: float = _f(
+        math.inf,
+        "chain units^2/s",
+        "[design]",
+        "s0 in zeta' = gamma e a / (1 + |e a| / s0): |zeta'| <= gamma s0 (paper: inf)",
+    )
+    nussbaum_evidence: str = _f(
+        "r5",
+        "-",
+        "[design]",
+        "e in zeta' = gamma e a: 'r5' (paper, eq. (50)) or 'z5' (the uncompensated error, "
+        "which the limit compensation cannot hide while v is clipped)",
+    )
     v_max: float = _f(math.inf, "V", "[design]", "actuator voltage limit |v| <= v_max (paper: inf)")
     limit_compensation: bool = _f(False, "-", "[design]", "add b_obs (v - v_cmd) to w5' (anti-windup; paper: off)")
-    consistent_init: str = _f("none", "-", "[design]",
-                              "command-filter start: 'none' (paper), 'rate' or 'rate_acceleration'")
+    consistent_init: str = _f(
+        "none", "-", "[design]", "command-filter start: 'none' (paper), 'rate' or 'rate_acceleration'"
+    )
 
 
 @dataclass(frozen=True)
@@ -172,13 +191,22 @@ class Reference:
     frequency: float = _f(1.0, "rad/s", "Section 5", "angular frequency")
     phase: float = _f(0.0, "rad", "Section 5", "phase")
     offset: float = _f(-1.0, "rad", "Section 5", "offset")
-    transition_rate: float = _f(0.0, "1/s", "[design]", "lambda > 0: start y_r at y(0), y'(0) and join the sine at rate lambda (paper: 0)")
-    join_time: float = _f(0.0, "s", "[design]",
-                          "T > 0: start y_r at the arm's y(0), y'(0) with y_r''(0) .. y_r^(5)(0) = 0 and join the "
-                          "sine exactly (up to the fifth derivative) at t = T with a degree-17 polynomial (paper: 0)")
+    transition_rate: float = _f(
+        0.0, "1/s", "[design]", "lambda > 0: start y_r at y(0), y'(0) and join the sine at rate lambda (paper: 0)"
+    )
+    join_time: float = _f(
+        0.0,
+        "s",
+        "[design]",
+        "T > 0: start y_r at the arm's y(0), y'(0) with y_r''(0) .. y_r^(5)(0) = 0 and join the "
+        "sine exactly (up to the fifth derivative) at t = T with a degree-17 polynomial (paper: 0)",
+    )
     join_coefficients: tuple[float, ...] = _f(
-        (0.0,) * 6, "rad", "[design]",
-        "the join polynomial's 6 free Bernstein coefficients (flexarm plan-reference chooses them)")
+        (0.0,) * 6,
+        "rad",
+        "[design]",
+        "the join polynomial's 6 free Bernstein coefficients (flexarm plan-reference chooses them)",
+    )
 
 
 @dataclass(frozen=True)
@@ -186,8 +214,12 @@ class Initial:
     """Initial plant state and observer state (physical units)."""
 
     x: tuple[float, ...] = _f((0.03, 0.01, 0.0, 0.0, 0.0), "rad, rad/s, rad, rad/s, A", "Section 5", "x(0)")
-    xhat: tuple[float, ...] = _f((0.0, 0.0, 0.0, 0.0, 0.0), "as x", "[default]",
-                                 "xh(0): the controller's belief of x(0), from which the reference transitions start")
+    xhat: tuple[float, ...] = _f(
+        (0.0, 0.0, 0.0, 0.0, 0.0),
+        "as x",
+        "[default]",
+        "xh(0): the controller's belief of x(0), from which the reference transitions start",
+    )
 
 
 @dataclass(frozen=True)
@@ -197,37 +229,67 @@ class Simulation:
     t_final: float = _f(20.0, "s", "[default]", "horizon")
     dt_out: float = _f(1e-3, "s", "[default]", "output grid step")
     integrator: str = _f("cvodes", "-", "[default]", "'cvodes' | 'idas' | 'rk' | 'collocation'")
-    rtol: float = _f(1e-6, "1", "[default]", "relative tolerance (tighter makes cvodes chase the sliding motion at the dead-zone edge)")
+    rtol: float = _f(
+        1e-6,
+        "1",
+        "[default]",
+        "relative tolerance (tighter makes cvodes chase the sliding motion at the dead-zone edge)",
+    )
     atol: float = _f(1e-8, "state units", "[default]", "absolute tolerance")
     linear_solver: str = _f(
-        "csparse", "-", "[default]",
+        "csparse",
+        "-",
+        "[default]",
         "linear solver of cvodes/idas's Newton iteration: 'csparse' (sparse LU) or 'qr' (CasADi's default, which "
-        "returns NaN on this loop's Newton matrix once adapted weights decay to ~1e-48: casadi issue #2717)")
+        "returns NaN on this loop's Newton matrix once adapted weights decay to ~1e-48: casadi issue #2717)",
+    )
     fallback: str = _f(
-        "rk", "-", "[default]",
+        "rk",
+        "-",
+        "[default]",
         "'rk': an output interval on which cvodes/idas fails, with the state within its limits, is integrated by "
         "RK4 at fixed_step (and the rest of its chunk), then the adaptive method resumes; 'none': stop as "
-        "integrator_failed")
-    zeta_limit: float = _f(20.0, "1", "[default]", "|zeta| past which the run is declared diverged (exp(zeta^2) overflows at 26.6)")
+        "integrator_failed",
+    )
+    zeta_limit: float = _f(
+        20.0, "1", "[default]", "|zeta| past which the run is declared diverged (exp(zeta^2) overflows at 26.6)"
+    )
     voltage_limit: float = _f(
-        1e10, "V", "[default]",
+        1e10,
+        "V",
+        "[default]",
         "|v_cmd| (the commanded voltage, before the actuator limit) past which the loop counts as diverged "
-        "(the paper preset passes it within 0.1 ms; the consistent preset, which tracks, peaks at 1.3e9 V)")
+        "(the paper preset passes it within 0.1 ms; the consistent preset, which tracks, peaks at 1.3e9 V)",
+    )
     current_limit: float = _f(
-        1e9, "A", "[default]",
-        "|x5| (armature current) past which the loop counts as diverged (the consistent preset peaks at 2.3e7 A)")
+        1e9,
+        "A",
+        "[default]",
+        "|x5| (armature current) past which the loop counts as diverged (the consistent preset peaks at 2.3e7 A)",
+    )
     state_limit: float = _f(1e12, "state units", "[default]", "|X_i| past which the run is declared diverged")
-    max_steps: float = _f(2e6, "1", "[default]",
-                          "integrator steps (adaptive and fixed, every output interval at least one) after which the "
-                          "run stops as integrator_failed; a fixed-step run that would need more is refused")
-    fixed_step: float = _f(2.5e-4, "s", "[default]",
-                           "largest step of 'rk', 'collocation' and the fallback (the command filters' poles near "
-                           "-810 +- 392j at omega_n = 900 need RK4 steps below ~3e-3 s)")
+    max_steps: float = _f(
+        2e6,
+        "1",
+        "[default]",
+        "integrator steps (adaptive and fixed, every output interval at least one) after which the "
+        "run stops as integrator_failed; a fixed-step run that would need more is refused",
+    )
+    fixed_step: float = _f(
+        2.5e-4,
+        "s",
+        "[default]",
+        "largest step of 'rk', 'collocation' and the fallback (the command filters' poles near "
+        "-810 +- 392j at omega_n = 900 need RK4 steps below ~3e-3 s)",
+    )
     rhs: str = _f(
-        "compiled", "-", "[default]",
+        "compiled",
+        "-",
+        "[default]",
         "how the loop's Functions are evaluated: 'compiled' (CasADi's C code built by the system C compiler, cached "
         "on disk by the hash of the code; the CasADi VM, said once on stderr, when no compiler is found) or 'vm' "
-        "(CasADi's virtual machine); the results agree to 1e-12")
+        "(CasADi's virtual machine); the results agree to 1e-12",
+    )
 
 
 @dataclass(frozen=True)
@@ -236,7 +298,8 @@ class Stability:
 
     q: float = _f(1.0, "1", "[default]", "Q = q Q0 in A^T P + P A = -Q")
     Q: tuple[tuple[float, ...], ...] | None = _f(
-        None, "1", "[default]", "Q0: a symmetric positive definite 5x5 matrix (default: the identity)")
+        None, "1", "[default]", "Q0: a symmetric positive definite 5x5 matrix (default: the identity)"
+    )
 
 
 @dataclass(frozen=True)
@@ -254,17 +317,30 @@ class MonteCarlo:
     seed: int = _f(0, "1", "[default]", "seed; sample i draws from numpy's default_rng([seed, i])")
     sign_flip_share: float = _f(0.0, "1", "[default]", "share of samples whose actuator is reversed, in [0, 1]")
     x0_spread: tuple[float, ...] = _f(
-        (0.0, 0.0, 0.0, 0.0, 0.0), "rad, rad/s, rad, rad/s, A", "[default]",
-        "half-width of the uniform draw of the true x(0) around initial.x (the controller still believes initial.xhat)")
+        (0.0, 0.0, 0.0, 0.0, 0.0),
+        "rad, rad/s, rad, rad/s, A",
+        "[default]",
+        "half-width of the uniform draw of the true x(0) around initial.x (the controller still believes initial.xhat)",
+    )
     rms_target: float = _f(0.02, "rad", "[design]", "a sample tracks if RMS e over [5 s, t_final] is at most this ...")
     max_target: float = _f(0.05, "rad", "[design]", "... and max |e| over [5 s, t_final] at most this")
     timeout_per_sample: float = _f(math.inf, "s", "[default]", "wall time after which a sample is stopped as an error")
 
 
 SECTIONS: dict[str, type] = {
-    "arm": Arm, "dead_zone": DeadZone, "sensor": Sensor, "nominal": Nominal, "observer": Observer, "controller": Controller,
-    "fuzzy": Fuzzy, "filter": Filter, "reference": Reference, "initial": Initial,
-    "simulation": Simulation, "stability": Stability, "montecarlo": MonteCarlo,
+    "arm": Arm,
+    "dead_zone": DeadZone,
+    "sensor": Sensor,
+    "nominal": Nominal,
+    "observer": Observer,
+    "controller": Controller,
+    "fuzzy": Fuzzy,
+    "filter": Filter,
+    "reference": Reference,
+    "initial": Initial,
+    "simulation": Simulation,
+    "stability": Stability,
+    "montecarlo": MonteCarlo,
 }
 
 
@@ -304,18 +380,29 @@ class Settings:
 
 # --------------------------------------------------------------------------- coercion
 
-_LENGTHS = {("observer", "k"): 5, ("observer", "poles"): 5, ("controller", "c"): 5,
-            ("controller", "sigma"): 3, ("reference", "join_coefficients"): 6, ("fuzzy", "centres"): 5, ("initial", "x"): 5,
-            ("initial", "xhat"): 5, ("montecarlo", "x0_spread"): 5}
-_CHOICES = {("observer", "input"): ("u", "v"), ("observer", "input_direction"): ("nominal", "nussbaum"),
-            ("observer", "scaling"): ("none", "unit_chain"),
-            ("observer", "start"): ("given", "matched"),
-            ("controller", "consistent_init"): ("none", "rate", "rate_acceleration"),
-            ("controller", "nussbaum_evidence"): ("r5", "z5"),
-            ("simulation", "integrator"): ("cvodes", "idas", "rk", "collocation"),
-            ("simulation", "linear_solver"): ("csparse", "qr"),
-            ("simulation", "fallback"): ("rk", "none"),
-            ("simulation", "rhs"): ("compiled", "vm")}
+_LENGTHS = {
+    ("observer", "k"): 5,
+    ("observer", "poles"): 5,
+    ("controller", "c"): 5,
+    ("controller", "sigma"): 3,
+    ("reference", "join_coefficients"): 6,
+    ("fuzzy", "centres"): 5,
+    ("initial", "x"): 5,
+    ("initial", "xhat"): 5,
+    ("montecarlo", "x0_spread"): 5,
+}
+_CHOICES = {
+    ("observer", "input"): ("u", "v"),
+    ("observer", "input_direction"): ("nominal", "nussbaum"),
+    ("observer", "scaling"): ("none", "unit_chain"),
+    ("observer", "start"): ("given", "matched"),
+    ("controller", "consistent_init"): ("none", "rate", "rate_acceleration"),
+    ("controller", "nussbaum_evidence"): ("r5", "z5"),
+    ("simulation", "integrator"): ("cvodes", "idas", "rk", "collocation"),
+    ("simulation", "linear_solver"): ("csparse", "qr"),
+    ("simulation", "fallback"): ("rk", "none"),
+    ("simulation", "rhs"): ("compiled", "vm"),
+}
 
 
 def _number(name: str, value: Any) -> float:
@@ -329,7 +416,7 @@ def _number(name: str, value: Any) -> float:
 
 def _short(value: Any, limit: int = 40) -> str:
     text = repr(value)
-    return text if len(text) <= limit else text[:limit - 3] + "..."
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _pole(name: str, value: Any) -> complex:
@@ -337,7 +424,7 @@ def _pole(name: str, value: Any) -> complex:
         try:
             return complex(value.replace(" ", ""))
         except ValueError:
-            raise SettingsError(f"{name} = {value!r}: a complex pole is written like \"-2+1j\"") from None
+            raise SettingsError(f'{name} = {value!r}: a complex pole is written like "-2+1j"') from None
     if isinstance(value, (list, tuple)) and len(value) == 2:
         return complex(_number(name, value[0]), _number(name, value[1]))
     if isinstance(value, complex):
@@ -351,8 +438,11 @@ def _coerce(section: str, key: str, value: Any) -> Any:
     if (section, key) == ("stability", "Q"):
         if value is None:
             return None
-        if not (isinstance(value, (list, tuple)) and len(value) == 5
-                and all(isinstance(r, (list, tuple)) and len(r) == 5 for r in value)):
+        if not (
+            isinstance(value, (list, tuple))
+            and len(value) == 5
+            and all(isinstance(r, (list, tuple)) and len(r) == 5 for r in value)
+        ):
             raise SettingsError(f"{name}: must be a 5x5 matrix written as 5 lists of 5 numbers")
         return tuple(tuple(_number(f"{name}[{i}][{j}]", v) for j, v in enumerate(r)) for i, r in enumerate(value))
     if (section, key) in _LENGTHS:
@@ -407,7 +497,9 @@ def apply_overrides(base: Settings, overrides: dict[str, Any]) -> Settings:
     for dotted, value in overrides.items():
         section, _, key = dotted.partition(".")
         if section not in SECTIONS:
-            raise SettingsError(f"unknown section {section!r} in {dotted!r}; {_did_you_mean(section, ['preset', *SECTIONS])}")
+            raise SettingsError(
+                f"unknown section {section!r} in {dotted!r}; {_did_you_mean(section, ['preset', *SECTIONS])}"
+            )
         names = [f.name for f in fields(SECTIONS[section])]
         if key not in names:
             raise SettingsError(f"unknown setting {dotted!r}; {_did_you_mean(key, names)}")
@@ -429,6 +521,7 @@ def apply_overrides(base: Settings, overrides: dict[str, Any]) -> Settings:
 
 # --------------------------------------------------------------------------- validation
 
+
 def _check(cond: bool, name: str, value: Any, allowed: str) -> None:
     if not cond:
         raise SettingsError(f"{name} = {value!r}: must be {allowed}")
@@ -442,15 +535,19 @@ def check_simulation_size(sim: "Simulation", t_final: float) -> None:
     """
     points = t_final / sim.dt_out
     if points > sim.max_steps * (1 + 1e-9):
-        raise SettingsError(f"simulation.t_final = {t_final:g} s at simulation.dt_out = {sim.dt_out:g} s gives "
-                            f"{points:.3g} output intervals, more than simulation.max_steps = {sim.max_steps:g}: "
-                            "shorten t_final, or raise dt_out or max_steps")
+        raise SettingsError(
+            f"simulation.t_final = {t_final:g} s at simulation.dt_out = {sim.dt_out:g} s gives "
+            f"{points:.3g} output intervals, more than simulation.max_steps = {sim.max_steps:g}: "
+            "shorten t_final, or raise dt_out or max_steps"
+        )
     if sim.integrator in ("rk", "collocation"):
         steps = t_final / sim.fixed_step
         if steps > sim.max_steps * (1 + 1e-9):
-            raise SettingsError(f"simulation.fixed_step = {sim.fixed_step:g}: {sim.integrator} needs {steps:.3g} steps "
-                                f"over t_final = {t_final:g} s, more than simulation.max_steps = {sim.max_steps:g}: "
-                                "raise fixed_step or max_steps")
+            raise SettingsError(
+                f"simulation.fixed_step = {sim.fixed_step:g}: {sim.integrator} needs {steps:.3g} steps "
+                f"over t_final = {t_final:g} s, more than simulation.max_steps = {sim.max_steps:g}: "
+                "raise fixed_step or max_steps"
+            )
 
 
 def _check_types(s: Settings) -> None:
@@ -461,8 +558,9 @@ def _check_types(s: Settings) -> None:
     for section, cls in SECTIONS.items():
         obj = getattr(s, section)
         if not isinstance(obj, cls):
-            raise SettingsError(f"settings.{section}: must be a flexarm_sym.settings.{cls.__name__}, "
-                                f"got {type(obj).__name__}")
+            raise SettingsError(
+                f"settings.{section}: must be a flexarm_sym.settings.{cls.__name__}, got {type(obj).__name__}"
+            )
         for f in fields(cls):
             _coerce(section, f.name, getattr(obj, f.name))
 
@@ -506,15 +604,22 @@ def validate(s: Settings) -> Settings:
     if o.poles is not None:
         from .design import gains_from_poles
         from .errors import DesignError
+
         for i, v in enumerate(o.poles):
             _check(math.isfinite(v.real) and math.isfinite(v.imag), f"observer.poles[{i}]", v, "finite")
         try:
             gains = gains_from_poles(o.poles)
         except DesignError as exc:
             raise SettingsError(str(exc)) from None
-        _check(all(math.isfinite(g) for g in gains), "observer.poles", o.poles,
-               "poles whose placed gains k1..k5 are finite (|pole|^5 below 1.8e308)")
-    _check(math.isfinite(o.input_gain) and o.input_gain != 0, "observer.input_gain", o.input_gain, "finite and non-zero")
+        _check(
+            all(math.isfinite(g) for g in gains),
+            "observer.poles",
+            o.poles,
+            "poles whose placed gains k1..k5 are finite (|pole|^5 below 1.8e308)",
+        )
+    _check(
+        math.isfinite(o.input_gain) and o.input_gain != 0, "observer.input_gain", o.input_gain, "finite and non-zero"
+    )
     c = s.controller
     for i, v in enumerate(c.c):
         _check(math.isfinite(v) and v > 0, f"controller.c[{i}]", v, "a finite number > 0")
@@ -522,12 +627,25 @@ def validate(s: Settings) -> Settings:
         _check(math.isfinite(v) and v > 0, f"controller.sigma[{i}]", v, "a finite number > 0")
     _check(math.isfinite(c.omega_n) and c.omega_n > 0, "controller.omega_n", c.omega_n, "a finite number > 0")
     _check(0 < c.varsigma <= 1, "controller.varsigma", c.varsigma, "in (0, 1]")
-    _check(math.isfinite(c.nussbaum_gain) and c.nussbaum_gain > 0, "controller.nussbaum_gain", c.nussbaum_gain, "a finite number > 0")
+    _check(
+        math.isfinite(c.nussbaum_gain) and c.nussbaum_gain > 0,
+        "controller.nussbaum_gain",
+        c.nussbaum_gain,
+        "a finite number > 0",
+    )
     _check(math.isfinite(c.nominal_b) and c.nominal_b > 0, "controller.nominal_b", c.nominal_b, "a finite number > 0")
-    _check(c.nussbaum_cap >= 1 and not math.isnan(c.nussbaum_cap), "controller.nussbaum_cap", c.nussbaum_cap,
-           ">= 1 (N(0) = 1), or inf for the paper's unbounded lobes")
-    _check(c.nussbaum_rate_scale > 0 and not math.isnan(c.nussbaum_rate_scale), "controller.nussbaum_rate_scale",
-           c.nussbaum_rate_scale, "> 0, or inf for the paper's zeta' = gamma r5 a")
+    _check(
+        c.nussbaum_cap >= 1 and not math.isnan(c.nussbaum_cap),
+        "controller.nussbaum_cap",
+        c.nussbaum_cap,
+        ">= 1 (N(0) = 1), or inf for the paper's unbounded lobes",
+    )
+    _check(
+        c.nussbaum_rate_scale > 0 and not math.isnan(c.nussbaum_rate_scale),
+        "controller.nussbaum_rate_scale",
+        c.nussbaum_rate_scale,
+        "> 0, or inf for the paper's zeta' = gamma r5 a",
+    )
     _check(c.v_max > 0, "controller.v_max", c.v_max, "> 0 (inf for no limit)")
     for i, v in enumerate(s.fuzzy.centres):
         _check(math.isfinite(v), f"fuzzy.centres[{i}]", v, "finite")
@@ -537,36 +655,69 @@ def validate(s: Settings) -> Settings:
         v = getattr(s.reference, key)
         _check(math.isfinite(v), f"reference.{key}", v, "finite")
     ref = s.reference
-    _check(math.isfinite(ref.join_time) and ref.join_time >= 0, "reference.join_time", ref.join_time,
-           "a finite time >= 0 [s] (0 = off)")
-    _check(not (ref.join_time > 0 and ref.transition_rate > 0), "reference.join_time", ref.join_time,
-           "0 while reference.transition_rate > 0 (choose one transition)")
+    _check(
+        math.isfinite(ref.join_time) and ref.join_time >= 0,
+        "reference.join_time",
+        ref.join_time,
+        "a finite time >= 0 [s] (0 = off)",
+    )
+    _check(
+        not (ref.join_time > 0 and ref.transition_rate > 0),
+        "reference.join_time",
+        ref.join_time,
+        "0 while reference.transition_rate > 0 (choose one transition)",
+    )
     for i, v in enumerate(ref.join_coefficients):
         _check(math.isfinite(v), f"reference.join_coefficients[{i}]", v, "finite")
-    _check(math.isfinite(s.reference.transition_rate) and s.reference.transition_rate >= 0,
-           "reference.transition_rate", s.reference.transition_rate, "a finite number >= 0 (0 = the paper's reference)")
+    _check(
+        math.isfinite(s.reference.transition_rate) and s.reference.transition_rate >= 0,
+        "reference.transition_rate",
+        s.reference.transition_rate,
+        "a finite number >= 0 (0 = the paper's reference)",
+    )
     for key in ("x", "xhat"):
         for i, v in enumerate(getattr(s.initial, key)):
             _check(math.isfinite(v), f"initial.{key}[{i}]", v, "finite")
     sim = s.simulation
     _check(math.isfinite(sim.t_final) and sim.t_final > 0, "simulation.t_final", sim.t_final, "a finite number > 0 [s]")
-    _check(math.isfinite(sim.dt_out) and 0 < sim.dt_out <= sim.t_final, "simulation.dt_out", sim.dt_out,
-           f"in (0, t_final = {sim.t_final:g}] [s]")
+    _check(
+        math.isfinite(sim.dt_out) and 0 < sim.dt_out <= sim.t_final,
+        "simulation.dt_out",
+        sim.dt_out,
+        f"in (0, t_final = {sim.t_final:g}] [s]",
+    )
     _check(0 < sim.rtol < 1, "simulation.rtol", sim.rtol, "in (0, 1)")
     _check(0 < sim.atol < 1, "simulation.atol", sim.atol, "in (0, 1)")
-    _check(0 < sim.zeta_limit <= 26, "simulation.zeta_limit", sim.zeta_limit, "in (0, 26] (exp(zeta^2) overflows past 26.6)")
+    _check(
+        0 < sim.zeta_limit <= 26,
+        "simulation.zeta_limit",
+        sim.zeta_limit,
+        "in (0, 26] (exp(zeta^2) overflows past 26.6)",
+    )
     for key, unit in (("voltage_limit", "V"), ("current_limit", "A"), ("state_limit", "state units")):
         v = getattr(sim, key)
         _check(v > 0 and not math.isnan(v), f"simulation.{key}", v, f"> 0 [{unit}] (inf for none)")
-    _check(math.isfinite(sim.max_steps) and 1 <= sim.max_steps <= 1e12, "simulation.max_steps", sim.max_steps,
-           "a number in [1, 1e12]")
-    _check(math.isfinite(sim.fixed_step) and sim.fixed_step > 0, "simulation.fixed_step", sim.fixed_step,
-           "a finite step > 0 [s]")
+    _check(
+        math.isfinite(sim.max_steps) and 1 <= sim.max_steps <= 1e12,
+        "simulation.max_steps",
+        sim.max_steps,
+        "a number in [1, 1e12]",
+    )
+    _check(
+        math.isfinite(sim.fixed_step) and sim.fixed_step > 0,
+        "simulation.fixed_step",
+        sim.fixed_step,
+        "a finite step > 0 [s]",
+    )
     check_simulation_size(sim, sim.t_final)
     sn = s.sensor
     _check(math.isfinite(sn.y_bias), "sensor.y_bias", sn.y_bias, "finite [rad]")
-    _check(math.isfinite(sn.noise_std) and sn.noise_std >= 0, "sensor.noise_std", sn.noise_std,
-           "a finite standard deviation >= 0 [rad]")
+    _check(
+        math.isfinite(sn.noise_std) and sn.noise_std >= 0,
+        "sensor.noise_std",
+        sn.noise_std,
+        "a finite standard deviation >= 0 [rad]",
+    )
     _check(0 <= sn.noise_seed < 2**63, "sensor.noise_seed", sn.noise_seed, "a whole number in [0, 2^63)")
     mc = s.montecarlo
     _check(1 <= mc.n <= 10**7, "montecarlo.n", mc.n, "a whole number in [1, 1e7]")
@@ -578,18 +729,29 @@ def validate(s: Settings) -> Settings:
     for key in ("rms_target", "max_target"):
         v = getattr(mc, key)
         _check(v > 0 and not math.isnan(v), f"montecarlo.{key}", v, "> 0 [rad]")
-    _check(mc.timeout_per_sample > 0 and not math.isnan(mc.timeout_per_sample), "montecarlo.timeout_per_sample",
-           mc.timeout_per_sample, "> 0 [s] (inf for none)")
+    _check(
+        mc.timeout_per_sample > 0 and not math.isnan(mc.timeout_per_sample),
+        "montecarlo.timeout_per_sample",
+        mc.timeout_per_sample,
+        "> 0 [s] (inf for none)",
+    )
     _check(math.isfinite(s.stability.q) and s.stability.q > 0, "stability.q", s.stability.q, "a finite number > 0")
     if s.stability.Q is not None:
         import numpy as np
+
         Q = np.array(s.stability.Q)
-        _check(bool(np.all(np.isfinite(Q))) and np.array_equal(Q, Q.T), "stability.Q", s.stability.Q, "finite and symmetric")
+        _check(
+            bool(np.all(np.isfinite(Q))) and np.array_equal(Q, Q.T),
+            "stability.Q",
+            s.stability.Q,
+            "finite and symmetric",
+        )
         _check(bool(np.linalg.eigvalsh(Q).min() > 0), "stability.Q", s.stability.Q, "positive definite")
     return s
 
 
 # --------------------------------------------------------------------------- presets
+
 
 def paper_settings() -> Settings:
     """The paper's printed values (Table 1, Section 5) and the [default]s of CONTROL_LAW.md."""
@@ -605,12 +767,16 @@ def consistent_settings() -> Settings:
     stall at 0.85 s was CasADi's qr linear solver, see ``simulation.linear_solver``).
     """
     from .design import premise_inductance
+
     s = Settings(preset="consistent")
-    return apply_overrides(s, {
-        "arm.L": premise_inductance(s.arm),
-        "observer.poles": [-5.0] * 5,
-        "controller.nussbaum_gain": 1e-12,
-    })
+    return apply_overrides(
+        s,
+        {
+            "arm.L": premise_inductance(s.arm),
+            "observer.poles": [-5.0] * 5,
+            "controller.nussbaum_gain": 1e-12,
+        },
+    )
 
 
 def designed_settings() -> Settings:
@@ -619,6 +785,7 @@ def designed_settings() -> Settings:
     See ``scripts/design_study.py`` and the README for how each value was chosen.
     """
     from .design import unit_chain_input_gain
+
     s = Settings(preset="designed")
     b = unit_chain_input_gain(s.arm)
     return apply_overrides(s, DESIGNED_OVERRIDES | {"observer.input_gain": b, "controller.nominal_b": b})
@@ -626,8 +793,14 @@ def designed_settings() -> Settings:
 
 # The join coefficients are the output of `flexarm plan-reference --join-time 5` on this
 # preset (planning.plan_join: least max |u*| = 1.56 kV; tests/test_planning.py re-plans).
-DESIGNED_JOIN_COEFFICIENTS = (-0.16110172175778503, -0.0765097433447914, -0.14483719348665114,
-                              0.11614319580548507, -0.07035801996028625, 0.05794879926843653)
+DESIGNED_JOIN_COEFFICIENTS = (
+    -0.16110172175778503,
+    -0.0765097433447914,
+    -0.14483719348665114,
+    0.11614319580548507,
+    -0.07035801996028625,
+    0.05794879926843653,
+)
 
 DESIGNED_OVERRIDES: dict[str, Any] = {
     "observer.poles": [-20.0] * 5,
@@ -655,6 +828,7 @@ def preset(name: str) -> Settings:
 
 # --------------------------------------------------------------------------- TOML
 
+
 def _flatten(d: dict[str, Any], where: str) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for section, table in d.items():
@@ -662,7 +836,9 @@ def _flatten(d: dict[str, Any], where: str) -> dict[str, Any]:
             out["preset"] = table
             continue
         if section not in SECTIONS:
-            raise SettingsError(f"{where}: unknown section [{section}]; {_did_you_mean(section, ['preset', *SECTIONS])}")
+            raise SettingsError(
+                f"{where}: unknown section [{section}]; {_did_you_mean(section, ['preset', *SECTIONS])}"
+            )
         if not isinstance(table, dict):
             raise SettingsError(f"{where}: [{section}] must be a table of settings")
         for key, value in table.items():
@@ -670,7 +846,7 @@ def _flatten(d: dict[str, Any], where: str) -> dict[str, Any]:
     return out
 
 
-MAX_SETTINGS_BYTES = 1 << 20   # a settings file is a few kB; this bounds reading /dev/zero or a wrong file
+MAX_SETTINGS_BYTES = 1 << 20  # a settings file is a few kB; this bounds reading /dev/zero or a wrong file
 
 
 def read_settings_text(path: str | Path) -> str:
@@ -730,26 +906,30 @@ def settings_to_dict(s: Settings) -> dict[str, Any]:
     out: dict[str, Any] = {"preset": s.preset}
     for section in SECTIONS:
         obj = getattr(s, section)
-        out[section] = {f.name: _toml_value(getattr(obj, f.name)) for f in fields(obj)
-                        if getattr(obj, f.name) is not None}
+        out[section] = {
+            f.name: _toml_value(getattr(obj, f.name)) for f in fields(obj) if getattr(obj, f.name) is not None
+        }
     return out
 
 
 def settings_to_toml(s: Settings) -> str:
     """The complete settings as TOML text; :func:`load_settings` of it gives back an equal object."""
     import tomli_w
+
     return tomli_w.dumps(settings_to_dict(s))
 
 
 def settings_hash(s: Settings) -> str:
     """SHA-256 of the settings' TOML text: the same for equal settings, recorded in every output."""
     import hashlib
+
     return hashlib.sha256(settings_to_toml(s).encode()).hexdigest()
 
 
 def save_settings(s: Settings, path: str | Path) -> None:
     """Write the complete settings to TOML (atomically); :func:`load_settings` gives back an equal object."""
     from .outputs import write_text
+
     write_text(path, settings_to_toml(s))
 
 
@@ -773,8 +953,15 @@ def describe_schema() -> list[tuple[str, str, str, str, str]]:
     rows = []
     for section, cls in SECTIONS.items():
         for f in fields(cls):
-            rows.append((f"{section}.{f.name}", repr(_toml_value(getattr(getattr(s, section), f.name))),
-                         f.metadata["unit"], f.metadata["source"], f.metadata["doc"]))
+            rows.append(
+                (
+                    f"{section}.{f.name}",
+                    repr(_toml_value(getattr(getattr(s, section), f.name))),
+                    f.metadata["unit"],
+                    f.metadata["source"],
+                    f.metadata["doc"],
+                )
+            )
     return rows
 
 
@@ -784,21 +971,32 @@ def settings_reference() -> str:
     ``tests/test_docs.py`` fails when the committed page differs: regenerate it with
     ``python scripts/settings_reference.py``.
     """
+
     def cell(text: str) -> str:
         return text.replace("|", "\\|")
 
-    out = ["# Settings reference", "",
-           "Generated from the settings' own metadata by `python scripts/settings_reference.py`; "
-           "a test fails when this page is stale.", "",
-           "A TOML file names its base preset (`preset = \"designed\"`) and overrides any field below in its "
-           "section's table; the CLI takes `--config FILE` and any number of `--set section.key=value` (values "
-           "are TOML). Source legend: *Table 1*, *Section 5* and equation numbers are the paper's; *[default]* "
-           "is a value the paper never gives; *[design]* is an instrument the paper does not have (its paper "
-           "value switches it off). The paper value is the `paper` preset's; `preset(name)` gives the others.",
-           ""]
+    out = [
+        "# Settings reference",
+        "",
+        "Generated from the settings' own metadata by `python scripts/settings_reference.py`; "
+        "a test fails when this page is stale.",
+        "",
+        'A TOML file names its base preset (`preset = "designed"`) and overrides any field below in its '
+        "section's table; the CLI takes `--config FILE` and any number of `--set section.key=value` (values "
+        "are TOML). Source legend: *Table 1*, *Section 5* and equation numbers are the paper's; *[default]* "
+        "is a value the paper never gives; *[design]* is an instrument the paper does not have (its paper "
+        "value switches it off). The paper value is the `paper` preset's; `preset(name)` gives the others.",
+        "",
+    ]
     for section, cls in SECTIONS.items():
-        out += [f"## `[{section}]`", "", " ".join((cls.__doc__ or "").split()), "",
-                "| setting | paper value | unit | source | meaning |", "|---|---|---|---|---|"]
+        out += [
+            f"## `[{section}]`",
+            "",
+            " ".join((cls.__doc__ or "").split()),
+            "",
+            "| setting | paper value | unit | source | meaning |",
+            "|---|---|---|---|---|",
+        ]
         for name, value, unit, source, doc in describe_schema():
             if name.split(".")[0] == section:
                 out.append(f"| `{name}` | {cell(value)} | {cell(unit)} | {source} | {cell(doc)} |")

@@ -28,8 +28,9 @@ def studies(n: int):
     for spread in (0.1, 0.2, 0.3):
         for noisy in (False, True):
             name = f"spread{spread:g}" + ("_noise1e-4" if noisy else "")
-            s = fa.designed_settings().replace({"montecarlo.n": n, "montecarlo.spread": spread, "montecarlo.seed": 1}
-                                               | (NOISE if noisy else {}))
+            s = fa.designed_settings().replace(
+                {"montecarlo.n": n, "montecarlo.spread": spread, "montecarlo.seed": 1} | (NOISE if noisy else {})
+            )
             yield name, spread, noisy, s
 
 
@@ -41,9 +42,11 @@ def main() -> None:
     out = ROOT / "scripts" / "montecarlo"
     figures = ROOT / "docs" / "figures" / "montecarlo"
     figures.mkdir(parents=True, exist_ok=True)
-    rows = ["| study | spread | sensor noise [rad] | N | track | 95 % Wilson | diverged | integrator failed | "
-            "errors | median RMS e [rad] | most correlated with failure (r) | samples/s |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    rows = [
+        "| study | spread | sensor noise [rad] | N | track | 95 % Wilson | diverged | integrator failed | "
+        "errors | median RMS e [rad] | most correlated with failure (r) | samples/s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for name, spread, noisy, s in studies(args.n):
         study = run_study(s, out / name, workers=args.workers, resume=(out / name / "study.json").exists())
         sm = study.summary
@@ -54,15 +57,19 @@ def main() -> None:
         corr = f"{top} ({sm['correlation_with_failure'][top]:+.2f})" if top else "-"
         med = sm["percentiles"]["rms_error"].get("p50")
         c = sm["status_counts"]
-        rows.append(f"| {name} | {spread:g} | {1e-4 if noisy else 0:g} | {sm['n']} | {100 * sm['success_rate']:.1f} % | "
-                    f"{100 * lo:.1f}-{100 * hi:.1f} % | {c['diverged']} | {c['integrator_failed']} | {c['error']} | "
-                    f"{'-' if med is None else f'{med:.3g}'} | {corr} | {study.samples_per_s:.3g} |")
+        rows.append(
+            f"| {name} | {spread:g} | {1e-4 if noisy else 0:g} | {sm['n']} | {100 * sm['success_rate']:.1f} % | "
+            f"{100 * lo:.1f}-{100 * hi:.1f} % | {c['diverged']} | {c['integrator_failed']} | {c['error']} | "
+            f"{'-' if med is None else f'{med:.3g}'} | {corr} | {study.samples_per_s:.3g} |"
+        )
         print(rows[-1], flush=True)
     (out / "README.md").write_text(
         "# Monte Carlo study of the designed preset\n\nWritten by `python scripts/montecarlo_study.py`: "
         "the plant's parameters drawn within +-S of Table 1 (the controller keeps its nominal model), "
         "20 s, tracking = reached 20 s with RMS e <= 0.02 rad and max |e| <= 0.05 rad over [5, 20] s.\n\n"
-        + "\n".join(rows) + "\n")
+        + "\n".join(rows)
+        + "\n"
+    )
 
 
 if __name__ == "__main__":

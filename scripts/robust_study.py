@@ -25,10 +25,17 @@ import flexarm_sym as fa
 from flexarm_sym.model.closed_loop import SLICES
 
 GRIDS = [
-    {"controller.nussbaum_gain": [0.3, 1.0, 3.0, 10.0], "controller.nussbaum_cap": [np.inf, 1.5, 2.0, 3.0],
-     "controller.nussbaum_rate_scale": [0.3, 1.0, 3.0, 10.0, 30.0]},
-    {"controller.nussbaum_evidence": ["z5"], "controller.nussbaum_gain": [0.01, 0.1, 1.0, 3.0],
-     "controller.nussbaum_cap": [np.inf, 2.0], "controller.nussbaum_rate_scale": [1.0, 10.0, np.inf]},
+    {
+        "controller.nussbaum_gain": [0.3, 1.0, 3.0, 10.0],
+        "controller.nussbaum_cap": [np.inf, 1.5, 2.0, 3.0],
+        "controller.nussbaum_rate_scale": [0.3, 1.0, 3.0, 10.0, 30.0],
+    },
+    {
+        "controller.nussbaum_evidence": ["z5"],
+        "controller.nussbaum_gain": [0.01, 0.1, 1.0, 3.0],
+        "controller.nussbaum_cap": [np.inf, 2.0],
+        "controller.nussbaum_rate_scale": [1.0, 10.0, np.inf],
+    },
 ]
 RMS_TARGET, MAX_TARGET = 0.02, 0.05
 # A run the loop cannot follow grinds cvodes; this budget (a third of the default) keeps the
@@ -46,7 +53,13 @@ def run(job):
     rms = float(np.sqrt(np.mean(e[late] ** 2))) if late.any() else float("nan")
     mx = float(np.abs(e[late]).max()) if late.any() else float("nan")
     tracks = r.status == "ok" and rms <= RMS_TARGET and mx <= MAX_TARGET
-    return {"status": r.status, "rms": rms, "max": mx, "zeta": float(r.X[n - 1, SLICES["zeta"].start]), "tracks": tracks}
+    return {
+        "status": r.status,
+        "rms": rms,
+        "max": mx,
+        "zeta": float(r.X[n - 1, SLICES["zeta"].start]),
+        "tracks": tracks,
+    }
 
 
 def _fmt(v: float) -> str:
@@ -62,28 +75,43 @@ def main() -> None:
     jobs = [(ov, sign) for ov in settings for sign in (1.0, -1.0)]
     with ProcessPoolExecutor(args.workers) as ex:
         results = list(ex.map(run, jobs))
-    head = ["evidence", "gamma", "cap", "rate scale s0", "+1: status, RMS e, max e [rad], zeta end",
-            "-1: status, RMS e, max e [rad], zeta end", "both track"]
+    head = [
+        "evidence",
+        "gamma",
+        "cap",
+        "rate scale s0",
+        "+1: status, RMS e, max e [rad], zeta end",
+        "-1: status, RMS e, max e [rad], zeta end",
+        "both track",
+    ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     both = 0
     for i, ov in enumerate(settings):
         a, b = results[2 * i], results[2 * i + 1]
         both += a["tracks"] and b["tracks"]
-        cells = [ov.get("controller.nussbaum_evidence", "r5"), f"{ov['controller.nussbaum_gain']:g}",
-                 f"{ov['controller.nussbaum_cap']:g}", f"{ov['controller.nussbaum_rate_scale']:g}"]
+        cells = [
+            ov.get("controller.nussbaum_evidence", "r5"),
+            f"{ov['controller.nussbaum_gain']:g}",
+            f"{ov['controller.nussbaum_cap']:g}",
+            f"{ov['controller.nussbaum_rate_scale']:g}",
+        ]
         for r in (a, b):
-            cells.append(f"{r['status']}, {_fmt(r['rms'])}, {_fmt(r['max'])}, {r['zeta']:.3g}"
-                         + (" (tracks)" if r["tracks"] else ""))
+            cells.append(
+                f"{r['status']}, {_fmt(r['rms'])}, {_fmt(r['max'])}, {r['zeta']:.3g}"
+                + (" (tracks)" if r["tracks"] else "")
+            )
         cells.append("yes" if a["tracks"] and b["tracks"] else "no")
         lines.append("| " + " | ".join(cells) + " |")
     tracks_plus = sum(r["tracks"] for r in results[0::2])
     tracks_minus = sum(r["tracks"] for r in results[1::2])
-    text = ("# Robust-actuator study: the designed preset at 3 kV with either actuator sign\n\n"
-            "Written by `python scripts/robust_study.py`. Base: the designed preset (v_max = 3 kV, limit "
-            "compensation); targets RMS e <= 0.02 rad and max |e| <= 0.05 rad over [5, 20] s; cvodes, 20 s, "
-            f"at most {STEP_BUDGET:g} steps.\n\n"
-            f"{len(settings)} settings: {tracks_plus} track with the actuator as designed, {tracks_minus} with it "
-            f"reversed, **{both} with both**.\n\n" + "\n".join(lines) + "\n")
+    text = (
+        "# Robust-actuator study: the designed preset at 3 kV with either actuator sign\n\n"
+        "Written by `python scripts/robust_study.py`. Base: the designed preset (v_max = 3 kV, limit "
+        "compensation); targets RMS e <= 0.02 rad and max |e| <= 0.05 rad over [5, 20] s; cvodes, 20 s, "
+        f"at most {STEP_BUDGET:g} steps.\n\n"
+        f"{len(settings)} settings: {tracks_plus} track with the actuator as designed, {tracks_minus} with it "
+        f"reversed, **{both} with both**.\n\n" + "\n".join(lines) + "\n"
+    )
     Path(args.out).write_text(text)
     print(text)
 

@@ -1,6 +1,6 @@
 """Write docs/settings.md, the settings reference, from the settings' own metadata.
 
-    python scripts/settings_reference.py
+python scripts/settings_reference.py
 """
 
 from pathlib import Path

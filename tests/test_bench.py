@@ -16,14 +16,31 @@ VARIANTS = {
     "consistent": ("consistent", {}),
     "designed": ("designed", {}),
     # the Nussbaum design options, off in every preset
-    "nussbaum_options": ("designed", {"controller.nussbaum_cap": 2.0, "controller.nussbaum_rate_scale": 10.0,
-                                      "controller.nussbaum_evidence": "z5", "controller.nussbaum_gain": 3.0}),
+    "nussbaum_options": (
+        "designed",
+        {
+            "controller.nussbaum_cap": 2.0,
+            "controller.nussbaum_rate_scale": 10.0,
+            "controller.nussbaum_evidence": "z5",
+            "controller.nussbaum_gain": 3.0,
+        },
+    ),
     # the branches the presets leave out: the exponential transition, u_obs = v, the nominal observer
     # direction, no limit compensation, a controller's model off the true arm, a reversed actuator
-    "variant": ("designed", {"reference.join_time": 0.0, "reference.transition_rate": 3.0, "observer.input": "v",
-                             "observer.input_direction": "nominal", "controller.limit_compensation": False,
-                             "nominal.L": 80.0, "nominal.b_r": 0.7, "arm.input_gain_sign": -1.0,
-                             "observer.scaling": "none"}),
+    "variant": (
+        "designed",
+        {
+            "reference.join_time": 0.0,
+            "reference.transition_rate": 3.0,
+            "observer.input": "v",
+            "observer.input_direction": "nominal",
+            "controller.limit_compensation": False,
+            "nominal.L": 80.0,
+            "nominal.b_r": 0.7,
+            "arm.input_gain_sign": -1.0,
+            "observer.scaling": "none",
+        },
+    ),
 }
 
 
@@ -38,8 +55,8 @@ def test_numba_loop_is_the_law(name, rng):
     dX = np.empty(m.n_states)
     for _ in range(300):
         X = rng.standard_normal(m.n_states) * rng.choice([0.01, 1.0, 100.0])
-        X[SLICES["zeta"].start] = rng.uniform(-2, 2)   # zeta: exp(zeta^2) stays representable
-        t = rng.uniform(0, 6) if rng.uniform() < 0.5 else rng.uniform(6, 20)   # in and after the join
+        X[SLICES["zeta"].start] = rng.uniform(-2, 2)  # zeta: exp(zeta^2) stays representable
+        t = rng.uniform(0, 6) if rng.uniform() < 0.5 else rng.uniform(6, 20)  # in and after the join
         ref = np.asarray(m.closed_loop(t, X, m.p)).ravel()
         numba_loop.closed_loop(t, X, q, dX)
         assert np.all(np.abs(dX - ref) <= 1e-12 * np.maximum(1.0, np.abs(ref))), (t, np.argmax(np.abs(dX - ref)))
@@ -59,6 +76,7 @@ def test_numba_rk4_is_the_generated_rollout():
 def test_batch_rollout_is_the_single_rollout():
     """Four Monte Carlo samples on two threads, each against its own RK4 run of simulate."""
     from flexarm_sym.simulation.batch import batch_inputs, batch_rollout
+
     s = fa.designed_settings().with_nominal_pinned()
     samples = [s.replace({"arm.J1": s.arm.J1 * f, "arm.L": s.arm.L / f}) for f in (0.95, 1.0, 1.03, 1.05)]
     P, X0 = batch_inputs(samples)
@@ -67,26 +85,45 @@ def test_batch_rollout_is_the_single_rollout():
     for i, sample in enumerate(samples):
         m = fa.build_model(sample)
         np.testing.assert_array_equal(X0[i], m.initial_state)
-        r = fa.simulate(sample.replace({"simulation.integrator": "rk", "simulation.fixed_step": 5e-4}), model=m,
-                        t_final=0.5)
+        r = fa.simulate(
+            sample.replace({"simulation.integrator": "rk", "simulation.fixed_step": 5e-4}), model=m, t_final=0.5
+        )
         np.testing.assert_allclose(out.y[i], r.X[:, 0], rtol=0, atol=1e-10)
 
 
-BENCH_KEYS = {"contenders", "speedup_vs_scipy", "speedup_vs_python_control", "speedup_vs_numba",
-              "speedup_compiled_vs_vm", "ratio_to_limit", "controller_step_ns", "rhs_ns", "throughput_runs_per_s",
-              "flexarm_sym_version", "settings_sha256"}
+BENCH_KEYS = {
+    "contenders",
+    "speedup_vs_scipy",
+    "speedup_vs_python_control",
+    "speedup_vs_numba",
+    "speedup_compiled_vs_vm",
+    "ratio_to_limit",
+    "controller_step_ns",
+    "rhs_ns",
+    "throughput_runs_per_s",
+    "flexarm_sym_version",
+    "settings_sha256",
+}
 
 
 @pytest.mark.skipif(compiled.find_compiler() is None, reason="no C compiler")
 def test_quick_bench_prints_every_key(capsys):
     from flexarm_sym.cli import main
+
     assert main(["bench", "--quick", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert BENCH_KEYS <= set(report)
     names = [c["name"] for c in report["contenders"]]
-    assert names == ["scipy LSODA (CasADi Jacobian)", "scipy RK45", "python-control nlsys", "numba RK4",
-                     "simulate (VM)", "simulate (compiled)", "C rollout (flexarm_rollout)",
-                     "limit (rollout evaluations x compiled evaluation)"]
+    assert names == [
+        "scipy LSODA (CasADi Jacobian)",
+        "scipy RK45",
+        "python-control nlsys",
+        "numba RK4",
+        "simulate (VM)",
+        "simulate (compiled)",
+        "C rollout (flexarm_rollout)",
+        "limit (rollout evaluations x compiled evaluation)",
+    ]
     for c in report["contenders"]:
         assert set(c) >= {"name", "seconds", "max_abs_dy", "evaluations"}
         assert c["max_abs_dy"] <= 1e-6 and c["seconds"] > 0 and c["evaluations"] > 0, c

@@ -9,15 +9,35 @@ import flexarm_sym as fa
 from flexarm_sym.cli import main
 from flexarm_sym.model.closed_loop import N_STATES
 
-SUMMARY_KEYS = {"status", "message", "solver_message", "t_end", "t_stop", "rms_error", "rms_error_after_5s",
-                "max_abs_error_after_5s", "max_abs_v", "max_abs_v_cmd", "max_abs_x5", "max_abs_u_reference",
-                "zeta_final", "max_abs_zeta", "max_abs_estimation_error", "integrator", "method", "verification",
-                "stats", "wall_s", "n_samples"}
+SUMMARY_KEYS = {
+    "status",
+    "message",
+    "solver_message",
+    "t_end",
+    "t_stop",
+    "rms_error",
+    "rms_error_after_5s",
+    "max_abs_error_after_5s",
+    "max_abs_v",
+    "max_abs_v_cmd",
+    "max_abs_x5",
+    "max_abs_u_reference",
+    "zeta_final",
+    "max_abs_zeta",
+    "max_abs_estimation_error",
+    "integrator",
+    "method",
+    "verification",
+    "stats",
+    "wall_s",
+    "n_samples",
+}
 
 
 def test_simulate_writes_trajectory_and_summary(tmp_path, capsys):
-    rc = main(["simulate", "--set", "preset=designed", "--set", "simulation.t_final=0.2", "--out", str(tmp_path),
-               "--json"])
+    rc = main(
+        ["simulate", "--set", "preset=designed", "--set", "simulation.t_final=0.2", "--out", str(tmp_path), "--json"]
+    )
     assert rc == 0
     summary = json.loads(capsys.readouterr().out)
     assert SUMMARY_KEYS <= set(summary) and summary["status"] == "ok" and summary["t_end"] == pytest.approx(0.2)
@@ -62,9 +82,22 @@ def test_reproduce_writes_figures_and_report(tmp_path):
 
 def test_exit_status_tells_divergence_from_integrator_failure(tmp_path, capsys):
     """0 ok, 1 diverged (the loop left its limits), 3 integrator failed (state within limits)."""
-    bounded = ["--set", "observer.k=[10,40,80,80,32]", "--set", "controller.c=[1,1,1,1,1]",
-               "--set", "controller.omega_n=30.0", "--set", "controller.nussbaum_gain=1e-3",
-               "--set", "reference.offset=0.0", "--set", "simulation.t_final=0.2", "--set", "simulation.linear_solver='qr'"]
+    bounded = [
+        "--set",
+        "observer.k=[10,40,80,80,32]",
+        "--set",
+        "controller.c=[1,1,1,1,1]",
+        "--set",
+        "controller.omega_n=30.0",
+        "--set",
+        "controller.nussbaum_gain=1e-3",
+        "--set",
+        "reference.offset=0.0",
+        "--set",
+        "simulation.t_final=0.2",
+        "--set",
+        "simulation.linear_solver='qr'",
+    ]
     assert main(["simulate", *bounded, "--out", str(tmp_path / "a")]) == 0
     rc = main(["simulate", *bounded, "--set", "simulation.fallback='none'", "--out", str(tmp_path / "b")])
     assert rc == 3 and "integrator failed at t =" in capsys.readouterr().out
@@ -73,8 +106,19 @@ def test_exit_status_tells_divergence_from_integrator_failure(tmp_path, capsys):
 
 
 def test_verify_reports_the_difference_to_a_tighter_run(tmp_path, capsys):
-    rc = main(["simulate", "--set", "preset=designed", "--set", "simulation.t_final=0.5", "--verify", "--json",
-               "--out", str(tmp_path)])
+    rc = main(
+        [
+            "simulate",
+            "--set",
+            "preset=designed",
+            "--set",
+            "simulation.t_final=0.5",
+            "--verify",
+            "--json",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     assert rc == 0
     v = json.loads(capsys.readouterr().out)["verification"]
     assert v["rerun"] == "rtol = 1e-07, atol = 1e-09" and v["status"] == "ok" and 0 < v["max_abs_dy"] < 1e-5
@@ -126,15 +170,15 @@ BAD_INPUT = [
     (["simulate", "--set", "observer.poles=[nan,-1,-1,-1,-1]"], "observer.poles[0]"),
     (["simulate", "--set", "observer.poles=[inf,-1,-1,-1,-1]"], "observer.poles[0]"),
     (["simulate", "--set", "observer.poles=[-1e80,-1e80,-1e80,-1e80,-1e80]"], "placed gains k1..k5 are finite"),
-    (["simulate", "--set", "observer.poles=[-1,-1,-1,-1,\"-2+1j\"]"], "no conjugate partner"),
-    (["simulate", "--set", "observer.poles=[\"a\",\"b\",\"c\",\"d\",\"e\"]"], "observer.poles[0] = 'a'"),
+    (["simulate", "--set", 'observer.poles=[-1,-1,-1,-1,"-2+1j"]'], "no conjugate partner"),
+    (["simulate", "--set", 'observer.poles=["a","b","c","d","e"]'], "observer.poles[0] = 'a'"),
     (["simulate", "--set", "observer.poles=[-1,-1]"], "observer.poles has 2 entries"),
     (["simulate", "--set", "observer.k=[1,2,3,4,5]", "--set", "observer.poles=[-1,-1,-1,-1,-1]"], "both given"),
     (["simulate", "--set", "observer.k=[1,2,3,4,nan]"], "observer.k[4]"),
     (["simulate", "--set", "observer.input=w"], "observer.input = 'w'"),
     (["simulate", "--set", "observer.input_gain=0"], "observer.input_gain"),
     (["simulate", "--set", "controller.c=[1,2,3]"], "controller.c has 3 entries"),
-    (["simulate", "--set", "controller.c=\"abc\""], "must be a list of 5 values"),
+    (["simulate", "--set", 'controller.c="abc"'], "must be a list of 5 values"),
     (["simulate", "--set", "controller.c=[1,2,3,4,-5]"], "controller.c[4]"),
     (["simulate", "--set", "controller.sigma=[1,1,0]"], "controller.sigma[2]"),
     (["simulate", "--set", "controller.omega_n=0"], "controller.omega_n"),
@@ -157,7 +201,10 @@ BAD_INPUT = [
     (["simulate", "--set", "simulation.dt_out=1e-300"], "simulation.dt_out = 1e-300"),
     (["simulate", "--set", "simulation.dt_out=50"], "simulation.dt_out"),
     (["simulate", "--set", "simulation.integrator=euler"], "simulation.integrator = 'euler'"),
-    (["simulate", "--set", "simulation.integrator='rk'", "--set", "simulation.fixed_step=1e-12"], "simulation.fixed_step = 1e-12"),
+    (
+        ["simulate", "--set", "simulation.integrator='rk'", "--set", "simulation.fixed_step=1e-12"],
+        "simulation.fixed_step = 1e-12",
+    ),
     (["simulate", "--set", "simulation.rtol=0"], "simulation.rtol"),
     (["simulate", "--set", "simulation.atol=2"], "simulation.atol"),
     (["simulate", "--set", "simulation.zeta_limit=30"], "simulation.zeta_limit"),
@@ -218,9 +265,14 @@ def hostile_files(tmp_path):
     (tmp_path / "binary.toml").write_bytes(b"\x00\x01\x02\xff")
     (tmp_path / "latin1.toml").write_bytes(b'preset = "designed"\n[arm]\nJ1 = "\xe9"\n')
     (tmp_path / "big.toml").write_bytes(b"# " + b"x" * (2 << 20))
-    return {"tmp": str(tmp_path), "dir": str(tmp_path / "dir"), "file": str(tmp_path / "file"),
-            "binary": str(tmp_path / "binary.toml"), "latin1": str(tmp_path / "latin1.toml"),
-            "big": str(tmp_path / "big.toml")}
+    return {
+        "tmp": str(tmp_path),
+        "dir": str(tmp_path / "dir"),
+        "file": str(tmp_path / "file"),
+        "binary": str(tmp_path / "binary.toml"),
+        "latin1": str(tmp_path / "latin1.toml"),
+        "big": str(tmp_path / "big.toml"),
+    }
 
 
 @pytest.mark.parametrize("args, needle", BAD_INPUT, ids=[" ".join(a)[:60] for a, _ in BAD_INPUT])
@@ -232,7 +284,7 @@ def test_bad_input_is_one_line_and_exit_2(args, needle, hostile_files, capsys):
         args += ["--out", out]
     try:
         rc = main(args)
-    except SystemExit as exc:          # argparse's own errors exit from inside parse_args
+    except SystemExit as exc:  # argparse's own errors exit from inside parse_args
         rc = exc.code
     captured = capsys.readouterr()
     lines = [line for line in captured.err.splitlines() if line.strip()]

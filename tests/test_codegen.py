@@ -18,10 +18,27 @@ import flexarm_sym as fa
 from flexarm_sym.codegen import c_build
 from flexarm_sym.outputs import to_json
 from flexarm_sym.model.closed_loop import N_STATES, SIGNAL_NAMES, SLICES, state_names
-from flexarm_sym.codegen.codegen import (CFLAGS, FLOAT_EXP_LIMIT, INPUT_RANGES, N_PLANT, P_FLAGS, check, exported_functions,
-                                 generate, guard_exp_of_squares, params_files)
-from flexarm_sym.codegen.validate_c import (DEPLOYED_PRESET, TIER3_TOLERANCE, TIER4_ORDER, _random_inputs, tier3_rollout,
-                                    tier4_controller, validate)
+from flexarm_sym.codegen.codegen import (
+    CFLAGS,
+    FLOAT_EXP_LIMIT,
+    INPUT_RANGES,
+    N_PLANT,
+    P_FLAGS,
+    check,
+    exported_functions,
+    generate,
+    guard_exp_of_squares,
+    params_files,
+)
+from flexarm_sym.codegen.validate_c import (
+    DEPLOYED_PRESET,
+    TIER3_TOLERANCE,
+    TIER4_ORDER,
+    _random_inputs,
+    tier3_rollout,
+    tier4_controller,
+    validate,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "generated"
@@ -40,8 +57,17 @@ def test_generation_is_deterministic(tmp_path):
     for x, y in zip(a, b):
         assert x.read_bytes() == y.read_bytes()
     manifest = json.loads((tmp_path / "a" / "manifest.json").read_text())
-    assert {"flexarm_sym_version", "casadi_version", "options", "cflags", "p_names", "state_names", "controller_state_names",
-            "functions", "sha256"} <= set(manifest)
+    assert {
+        "flexarm_sym_version",
+        "casadi_version",
+        "options",
+        "cflags",
+        "p_names",
+        "state_names",
+        "controller_state_names",
+        "functions",
+        "sha256",
+    } <= set(manifest)
     assert len(manifest["state_names"]) == N_STATES and len(manifest["controller_state_names"]) == N_STATES - N_PLANT
     assert manifest["flexarm_sym_version"] == fa.__version__
     assert [f["name"] for f in manifest["functions"]] == [f.name() for f in exported_functions()]
@@ -55,11 +81,12 @@ def test_generation_is_deterministic(tmp_path):
 
 def test_codegen_real_float_writes_only_the_float_build(tmp_path, capsys):
     from flexarm_sym.cli import main
+
     assert main(["codegen", "--out", str(tmp_path), "--real", "float"]) == 0
     names = {p.name for p in tmp_path.iterdir()}
     assert {"flexarm_f.c", "flexarm_f.h", "manifest_f.json", "flexarm_constants.h", *params_files()} == names
     assert main(["codegen", "--out", str(tmp_path), "--real", "float", "--check"]) == 0
-    assert main(["codegen", "--out", str(tmp_path), "--check"]) == 1      # the double build is missing
+    assert main(["codegen", "--out", str(tmp_path), "--check"]) == 1  # the double build is missing
     assert "flexarm.c" in capsys.readouterr().err
 
 
@@ -72,6 +99,7 @@ def test_params_files_come_from_the_presets():
 
 def test_codegen_check_cli_names_stale_files(tmp_path, capsys):
     from flexarm_sym.cli import main
+
     generate(tmp_path)
     (tmp_path / "flexarm.h").write_text("stale")
     assert main(["codegen", "--out", str(tmp_path), "--check"]) == 1
@@ -87,9 +115,11 @@ def test_constants_header_matches_the_model():
     m = _macros(GENERATED / "flexarm_constants.h")
     names = state_names()
     assert int(m["FLEXARM_N_P"]) == len(fa.parameter_names()) and int(m["FLEXARM_N_STATES"]) == len(names)
-    n_plant = names.index("xh1")      # the plant's states come first
+    n_plant = names.index("xh1")  # the plant's states come first
     assert int(m["FLEXARM_N_CONTROLLER"]) == len(names) - int(m["FLEXARM_N_PLANT"]) == len(names) - n_plant
-    assert int(m["FLEXARM_X_ZETA"]) == names.index("zeta") and int(m["FLEXARM_XC_ZETA"]) == names.index("zeta") - n_plant
+    assert (
+        int(m["FLEXARM_X_ZETA"]) == names.index("zeta") and int(m["FLEXARM_XC_ZETA"]) == names.index("zeta") - n_plant
+    )
     assert int(m["FLEXARM_X_KAPPA"]) == names.index("kappa1_1") and int(m["FLEXARM_X_W"]) == names.index("w1")
     for i, s in enumerate(SIGNAL_NAMES):
         assert int(m[f"FLEXARM_SIGNAL_{s.upper()}"]) == i
@@ -104,24 +134,35 @@ def test_constants_header_matches_the_model():
 def test_generated_code_compiles_at_O3_with_warnings_as_errors(source, tmp_path):
     """(-O2 is what validate-c compiles with, below.)"""
     flags = [f if f != "-O2" else "-O3" for f in CFLAGS]
-    proc = subprocess.run(["gcc", *flags, "-c", str(GENERATED / source), "-o", str(tmp_path / "f.o")],
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        ["gcc", *flags, "-c", str(GENERATED / source), "-o", str(tmp_path / "f.o")], capture_output=True, text=True
+    )
     assert proc.returncode == 0, proc.stderr
 
 
-HAND_WRITTEN_C = ["flexarm_controller.c", "flexarm_f_controller.c", "flexarm_sil.c", "test_controller.c",
-                  "fuzz_flexarm.c", "cost_flexarm.c", "main.c", "test_flexarm.c"]
+HAND_WRITTEN_C = [
+    "flexarm_controller.c",
+    "flexarm_f_controller.c",
+    "flexarm_sil.c",
+    "test_controller.c",
+    "fuzz_flexarm.c",
+    "cost_flexarm.c",
+    "main.c",
+    "test_flexarm.c",
+]
 
 
 @needs_gcc
 def test_hand_written_c_compiles_with_warnings_as_errors(tmp_path):
     objs = c_build.compile_objects(GENERATED, tmp_path, HAND_WRITTEN_C)
-    objs += c_build.compile_objects(GENERATED, tmp_path / "no_float", ["flexarm_sil.c"],
-                                    extra=("-DFLEXARM_SIL_NO_FLOAT",))
+    objs += c_build.compile_objects(
+        GENERATED, tmp_path / "no_float", ["flexarm_sil.c"], extra=("-DFLEXARM_SIL_NO_FLOAT",)
+    )
     assert all(o.exists() for o in objs)
 
 
 # --------------------------------------------------------------------------- validate-c
+
 
 @pytest.fixture(scope="module")
 def validated(tmp_path_factory):
@@ -130,8 +171,13 @@ def validated(tmp_path_factory):
         pytest.skip("gcc is not installed")
     build = tmp_path_factory.mktemp("build")
     result = validate(GENERATED, build=build)
-    return {"result": result, "build": build, "checks": {c["check"]: c for c in result["checks"]},
-            "lib": build / "libflexarm.so", "sil": build / "flexarm_sil"}
+    return {
+        "result": result,
+        "build": build,
+        "checks": {c["check"]: c for c in result["checks"]},
+        "lib": build / "libflexarm.so",
+        "sil": build / "flexarm_sil",
+    }
 
 
 def test_validate_c_passes_on_the_committed_code(validated):
@@ -149,6 +195,7 @@ def test_validate_c_passes_on_the_committed_code(validated):
 def test_validate_c_exit_status_and_report(validated, monkeypatch, capsys):
     from flexarm_sym import cli
     from flexarm_sym.codegen import validate_c
+
     result = validated["result"]
     monkeypatch.setattr(validate_c, "validate", lambda src: result)
     assert cli.main(["validate-c"]) == 0
@@ -171,7 +218,10 @@ def test_tier1_and_tier2_on_the_committed_code(validated):
 
 
 def test_tier3_rollout_matches_cvodes(validated):
-    designed, consistent = validated["checks"]["tier3_rollout[designed]"], validated["checks"]["tier3_rollout[consistent]"]
+    designed, consistent = (
+        validated["checks"]["tier3_rollout[designed]"],
+        validated["checks"]["tier3_rollout[consistent]"],
+    )
     assert designed["passed"] and consistent["passed"]
     # measured 5e-9 rad: well inside the gate's 2e-4, so a loss of RK4 accuracy shows here
     assert designed["max_abs_error"] <= 1e-6, designed["table"]
@@ -195,8 +245,14 @@ def test_tier4_sampled_controller_is_first_order(validated):
 def test_tier4_fails_on_a_second_order_loop(validated, tmp_path):
     """Without the voltage limit the designed loop's sampling error is second order in dt
     (measured: 6.6e-3, 1.6e-3, 4.1e-4 rad at 1e-3, 5e-4, 2.5e-4 s): outside [0.7, 1.3]."""
-    r = tier4_controller(validated["lib"], validated["sil"], tmp_path, t_end=2.0, dts=(1e-3, 5e-4, 2.5e-4),
-                         overrides={"controller.v_max": math.inf})
+    r = tier4_controller(
+        validated["lib"],
+        validated["sil"],
+        tmp_path,
+        t_end=2.0,
+        dts=(1e-3, 5e-4, 2.5e-4),
+        overrides={"controller.v_max": math.inf},
+    )
     assert r["passed"] is False and r["order"] > TIER4_ORDER[1], r
 
 
@@ -232,7 +288,7 @@ def test_sil_largest_sample_period(validated):
     missed = [row["Ts"] for row in r["rows"] if not row["targets_met"]]
     assert max(met) == r["largest_Ts"] and min(missed) > r["largest_Ts"]
     # five bisections of the bracket (1e-3, 2e-3) s: within 2e-3 / 32 of the first miss
-    assert min(missed) - r["largest_Ts"] <= 1e-3 / 2 ** 5 + 1e-12
+    assert min(missed) - r["largest_Ts"] <= 1e-3 / 2**5 + 1e-12
     # the design finding the README states: a 16-bit encoder misses the targets at every Ts
     enc = {e["bits"]: e for e in r["encoders"]}
     assert enc[16]["largest_Ts"] is None and enc[20]["largest_Ts"] is not None
@@ -242,6 +298,7 @@ def test_sil_at_a_short_sample_period_reproduces_the_continuous_loop(validated, 
     """Independent of the C: cvodes on the Python model. The sampled loop's statistics differ
     by O(Ts^2) (measured 0.5 % at 1.25e-4 s, 0.12 % at 6.25e-5 s); ask for 0.5 %."""
     from flexarm_sym.simulation.summary import summarise
+
     s = summarise(fa.simulate(fa.preset(DEPLOYED_PRESET)))
     params = c_build.write_params(tmp_path / "p.txt", fa.parameter_vector(fa.preset(DEPLOYED_PRESET)))
     out = c_build.run_sil(validated["sil"], params, 20.0, 6.25e-5)
@@ -257,12 +314,13 @@ def _copy_generated(dst: Path) -> Path:
 def test_validate_c_exits_1_on_a_changed_constant(tmp_path, capsys):
     """pi in the controller step's Nussbaum gain, one ulp up: tier 2 names the function."""
     from flexarm_sym.cli import main
+
     src = _copy_generated(tmp_path / "src")
     text = (src / "flexarm.c").read_text()
     start = text.index("/* flexarm_controller_step:")
     old = "=3.1415926535897931e+00;"
     at = text.index(old, start)
-    (src / "flexarm.c").write_text(text[:at] + "=3.1415926535897936e+00;" + text[at + len(old):])
+    (src / "flexarm.c").write_text(text[:at] + "=3.1415926535897936e+00;" + text[at + len(old) :])
     assert main(["validate-c", "--src", str(src), "--json"]) == 1
     result = json.loads(capsys.readouterr().out)
     checks = {c["check"]: c for c in result["checks"]}
@@ -274,6 +332,7 @@ def test_validate_c_exits_1_on_a_changed_constant(tmp_path, capsys):
 
 def test_validate_c_exits_1_on_a_float_library_loaded_as_double(tmp_path, capsys):
     from flexarm_sym.cli import main
+
     src = _copy_generated(tmp_path / "src")
     (src / "flexarm.c").write_text((GENERATED / "flexarm_f.c").read_text().replace("flexarm_f_", "flexarm_"))
     assert main(["validate-c", "--src", str(src), "--json"]) == 1
@@ -284,6 +343,7 @@ def test_validate_c_exits_1_on_a_float_library_loaded_as_double(tmp_path, capsys
 
 def test_validate_c_without_gcc_is_one_line_and_status_2(tmp_path, monkeypatch, capsys):
     from flexarm_sym.cli import main
+
     monkeypatch.setattr(shutil, "which", lambda name: None)
     assert main(["validate-c", "--src", str(GENERATED)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -292,11 +352,12 @@ def test_validate_c_without_gcc_is_one_line_and_status_2(tmp_path, monkeypatch, 
 
 # --------------------------------------------------------------------------- float build and its guard
 
+
 def test_guard_replays_the_graph_exactly_and_clamps_only_exp_of_squares(rng):
     for fn in exported_functions():
         if not fn.is_a("SXFunction"):
             continue
-        same, n = guard_exp_of_squares(fn, 1e300, "same")      # the clamp is present but never active
+        same, n = guard_exp_of_squares(fn, 1e300, "same")  # the clamp is present but never active
         for args in _random_inputs(fn, rng, 50):
             for u, w in zip(fn.call(args), same.call(args)):
                 u, w = np.asarray(u), np.asarray(w)
@@ -308,8 +369,8 @@ def test_guard_replays_the_graph_exactly_and_clamps_only_exp_of_squares(rng):
     i_n = SIGNAL_NAMES.index("N")
     for zeta in (3.0, math.sqrt(FLOAT_EXP_LIMIT), 10.0, 20.0):
         X[SLICES["zeta"].start] = zeta
-        exact = math.exp(zeta ** 2) * math.cos(math.pi * zeta / 2)
-        clamped = math.exp(min(zeta ** 2, FLOAT_EXP_LIMIT)) * math.cos(math.pi * zeta / 2)
+        exact = math.exp(zeta**2) * math.cos(math.pi * zeta / 2)
+        clamped = math.exp(min(zeta**2, FLOAT_EXP_LIMIT)) * math.cos(math.pi * zeta / 2)
         assert float(signals(0, X, p)[i_n]) == pytest.approx(exact, rel=1e-12)
         assert float(guarded(0, X, p)[i_n]) == pytest.approx(clamped, rel=1e-12)
 
@@ -335,8 +396,9 @@ def _call(lib: ctypes.CDLL, name: str, args: list, real: type) -> list[np.ndarra
 
 def test_float_guard_keeps_exp_of_zeta_squared_finite_at_the_boundary(validated):
     """The compiled float build's N(zeta) at, below and above |zeta| = sqrt(88)."""
-    lib = ctypes.CDLL(str(c_build.link([validated["build"] / "flexarm_f.o"], validated["build"] / "libflexarm_f.so",
-                                       shared=True)))
+    lib = ctypes.CDLL(
+        str(c_build.link([validated["build"] / "flexarm_f.o"], validated["build"] / "libflexarm_f.so", shared=True))
+    )
     assert lib.flexarm_f_casadi_real_size() == 4
     p = fa.parameter_vector(fa.preset("designed"))
     bound = math.sqrt(FLOAT_EXP_LIMIT)
@@ -350,10 +412,11 @@ def test_float_guard_keeps_exp_of_zeta_squared_finite_at_the_boundary(validated)
         assert math.isfinite(n)
         # float rounding of zeta^2 ~ 88 (6e-8 relative) moves exp by ~5e-6; cos near a zero more
         assert n == pytest.approx(expected, rel=1e-4), zeta
-    assert math.exp(89.0) > float(np.finfo(np.float32).max)      # what the guard prevents: exp(89) overflows a float
+    assert math.exp(89.0) > float(np.finfo(np.float32).max)  # what the guard prevents: exp(89) overflows a float
 
 
 # --------------------------------------------------------------------------- what the controller knows
+
 
 def _deps(manifest: str) -> dict[str, list[str]]:
     m = json.loads((GENERATED / manifest).read_text())
@@ -402,12 +465,13 @@ def test_p_dependencies_agree_with_perturbing_p(rng):
 
 # --------------------------------------------------------------------------- C programs
 
+
 def test_designed_run_stays_inside_the_documented_ranges():
     r = fa.simulate(fa.preset("designed"))
     X, s = r.X, r.signals
     zi = SLICES["zeta"].start
     xc = np.delete(X[:, N_PLANT:], zi - N_PLANT, axis=1)
-    assert np.abs(xc).max() <= INPUT_RANGES["state"] / 2                  # measured 3.5
+    assert np.abs(xc).max() <= INPUT_RANGES["state"] / 2  # measured 3.5
     assert np.abs(X[:, zi]).max() <= INPUT_RANGES["zeta"]
     x = X[:, SLICES["x"]]
     assert np.abs(x[:, 1:4]).max() <= INPUT_RANGES["state"] and np.abs(x[:, 4]).max() <= INPUT_RANGES["current"]
@@ -433,7 +497,7 @@ def test_make_test_runs_the_example_the_api_test_and_the_sil(tmp_path):
     assert float(last[0]) == pytest.approx(20.0) and abs(float(last[1]) - float(last[2])) < 0.05
     assert re.search(r"^(\d+) checks passed, 0 failed, 0 heap calls$", proc.stdout, re.M)
     sil = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
-    assert [s["counts"] for s in sil] == [0, 2 ** 20] and all(s["targets_met"] for s in sil)
+    assert [s["counts"] for s in sil] == [0, 2**20] and all(s["targets_met"] for s in sil)
 
 
 @pytest.fixture(scope="module")
@@ -460,21 +524,23 @@ def test_fuzz_controller_and_rk4_step_under_sanitizers(sanitized):
     """1e5 seeded random and extreme inputs: no crash, no sanitizer report, every output of an
     in-range case finite (the README's figures)."""
     exe = _sanitized_exe(sanitized, ["fuzz_flexarm.c"], ["flexarm.o", "flexarm_f.o"], "fuzz")
-    proc = subprocess.run([str(exe), str(GENERATED / "params_designed.txt"), "100000", "1"], capture_output=True,
-                          text=True, timeout=600)
+    proc = subprocess.run(
+        [str(exe), str(GENERATED / "params_designed.txt"), "100000", "1"], capture_output=True, text=True, timeout=600
+    )
     assert proc.returncode == 0 and _clean(proc), proc.stderr[-2000:]
     r = json.loads(proc.stdout)
     for fn in ("controller_step", "rk4_step"):
         assert r[fn]["nonfinite_in_range"] == 0 and r[fn]["in_range"] > 29000 and r[fn]["extreme"] > 19000
-    assert r["controller_step"]["nonfinite_extreme"] > 0        # the extreme cases do reach non-finite outputs
+    assert r["controller_step"]["nonfinite_extreme"] > 0  # the extreme cases do reach non-finite outputs
 
 
 @needs_gcc
 def test_fuzz_reports_non_finite_outputs(sanitized):
     """The same driver on the paper's p (its loop overflows within a step) exits 1."""
     exe = _sanitized_exe(sanitized, ["fuzz_flexarm.c"], ["flexarm.o", "flexarm_f.o"], "fuzz")
-    proc = subprocess.run([str(exe), str(GENERATED / "params_paper.txt"), "2000", "1"], capture_output=True,
-                          text=True, timeout=300)
+    proc = subprocess.run(
+        [str(exe), str(GENERATED / "params_paper.txt"), "2000", "1"], capture_output=True, text=True, timeout=300
+    )
     assert proc.returncode == 1 and _clean(proc)
     assert json.loads(proc.stdout)["controller_step"]["nonfinite_in_range"] > 0
 
@@ -507,9 +573,20 @@ def test_example_is_clean_under_valgrind(validated):
     build = validated["build"]
     obj = c_build.compile_objects(GENERATED, build / "example", ["main.c"])
     exe = c_build.link([*obj, build / "flexarm.o"], build / "example" / "flexarm_main")
-    proc = subprocess.run(["valgrind", "--error-exitcode=99", "--leak-check=full", str(exe),
-                           str(GENERATED / "params_designed.txt"), "0.01", "2.5e-4"],
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [
+            "valgrind",
+            "--error-exitcode=99",
+            "--leak-check=full",
+            str(exe),
+            str(GENERATED / "params_designed.txt"),
+            "0.01",
+            "2.5e-4",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "ERROR SUMMARY: 0 errors" in proc.stderr
 
@@ -522,10 +599,14 @@ def _api_test(validated, tmp_path, edits=()) -> subprocess.CompletedProcess:
         assert old in impl.read_text()
         impl.write_text(impl.read_text().replace(old, new))
     build = validated["build"]
-    objs = c_build.compile_objects(src, tmp_path / "b", ["test_controller.c", "flexarm_controller.c",
-                                                         "flexarm_f_controller.c"])
-    exe = c_build.link([*objs, build / "flexarm.o", build / "flexarm_f.o"], tmp_path / "test_controller",
-                       extra=["-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc,--wrap=free"])
+    objs = c_build.compile_objects(
+        src, tmp_path / "b", ["test_controller.c", "flexarm_controller.c", "flexarm_f_controller.c"]
+    )
+    exe = c_build.link(
+        [*objs, build / "flexarm.o", build / "flexarm_f.o"],
+        tmp_path / "test_controller",
+        extra=["-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc,--wrap=free"],
+    )
     return subprocess.run([str(exe), str(src / "params_designed.txt")], capture_output=True, text=True, timeout=300)
 
 
@@ -534,12 +615,20 @@ def test_plain_api_c_test(validated, tmp_path):
     assert proc.returncode == 0 and re.match(r"\d+ checks passed, 0 failed, 0 heap calls", proc.stdout), proc.stderr
 
 
-@pytest.mark.parametrize("edits, message", [
-    ([("#include <string.h>", "#include <string.h>\n#include <stdlib.h>"), ("  ctx->k += 1;", "  ctx->k += 1;\n  { void* volatile q = malloc(1); free(q); }")],
-     "no heap call"),
-    ([("  for (i = 0; i < FLEXARM_N_CONTROLLER; ++i) ctx->xc[i] = ctx->xc_next[i];\n", "")], "bit for bit"),
-    ([("  ctx->k += 1;", "")], "t advances"),
-])
+@pytest.mark.parametrize(
+    "edits, message",
+    [
+        (
+            [
+                ("#include <string.h>", "#include <string.h>\n#include <stdlib.h>"),
+                ("  ctx->k += 1;", "  ctx->k += 1;\n  { void* volatile q = malloc(1); free(q); }"),
+            ],
+            "no heap call",
+        ),
+        ([("  for (i = 0; i < FLEXARM_N_CONTROLLER; ++i) ctx->xc[i] = ctx->xc_next[i];\n", "")], "bit for bit"),
+        ([("  ctx->k += 1;", "")], "t advances"),
+    ],
+)
 def test_plain_api_c_test_fails_on_a_broken_api(validated, tmp_path, edits, message):
     proc = _api_test(validated, tmp_path, edits)
     assert proc.returncode == 1 and message in proc.stderr, (proc.stdout, proc.stderr)
@@ -550,28 +639,37 @@ def test_no_writable_global_state_in_the_libraries(validated):
     build = validated["build"]
     for obj in ("flexarm.o", "flexarm_f.o", "flexarm_controller.o", "flexarm_f_controller.o"):
         out = subprocess.run(["nm", str(build / obj)], capture_output=True, text=True, check=True).stdout
-        writable = [line for line in out.splitlines()
-                    if len(line.split()) >= 2 and line.split()[-2] in {"D", "d", "B", "b", "C", "G", "g", "S", "s"}]
+        writable = [
+            line
+            for line in out.splitlines()
+            if len(line.split()) >= 2 and line.split()[-2] in {"D", "d", "B", "b", "C", "G", "g", "S", "s"}
+        ]
         assert writable == [], (obj, writable)
 
 
 # --------------------------------------------------------------------------- size and cost
 
+
 def test_footprint_on_a_known_call_graph(tmp_path):
     """.text and stack of a three-function program, against nm and -fstack-usage directly."""
     from flexarm_sym.codegen.c_cost import call_graph, footprint, symbol_sizes
     from flexarm_sym.errors import CodegenError
+
     (tmp_path / "g.c").write_text(
         "double leaf(double x) { volatile double a[16]; int i; for (i = 0; i < 16; ++i) a[i] = x * i; return a[3]; }\n"
         "double mid(double x) { volatile double b[8]; b[0] = x; return leaf(b[0]) + 1; }\n"
         "double top(double x) { return mid(x) + leaf(x); }\n"
-        "int rec(int n) { return n > 0 ? rec(n - 1) + 1 : 0; }\n")
-    obj = c_build.compile_objects(tmp_path, tmp_path, ["g.c"], cflags=["-O0", "-fstack-usage", "-fcallgraph-info=su",
-                                                                      "-ffunction-sections"])[0]
+        "int rec(int n) { return n > 0 ? rec(n - 1) + 1 : 0; }\n"
+    )
+    obj = c_build.compile_objects(
+        tmp_path, tmp_path, ["g.c"], cflags=["-O0", "-fstack-usage", "-fcallgraph-info=su", "-ffunction-sections"]
+    )[0]
     frames, calls = call_graph([obj.with_suffix(".ci")])
     sizes = symbol_sizes([obj])
-    su = {line.split("\t")[0].rsplit(":", 1)[-1]: int(line.split("\t")[1])
-          for line in obj.with_suffix(".su").read_text().splitlines()}
+    su = {
+        line.split("\t")[0].rsplit(":", 1)[-1]: int(line.split("\t")[1])
+        for line in obj.with_suffix(".su").read_text().splitlines()
+    }
     f = footprint("top", frames, calls, sizes)
     assert f["functions"] == ["leaf", "mid", "top"] and f["bounded"]
     assert f["text_bytes"] == sizes["top"] + sizes["mid"] + sizes["leaf"]
@@ -584,8 +682,9 @@ def test_cost_program_runs(validated):
     build = validated["build"]
     obj = c_build.compile_objects(GENERATED, build / "cost", ["cost_flexarm.c", "flexarm_controller.c"])
     exe = c_build.link([*obj, build / "flexarm.o"], build / "cost" / "cost_flexarm")
-    proc = subprocess.run([str(exe), str(GENERATED / "params_designed.txt"), "200"], capture_output=True, text=True,
-                          timeout=120)
+    proc = subprocess.run(
+        [str(exe), str(GENERATED / "params_designed.txt"), "200"], capture_output=True, text=True, timeout=120
+    )
     assert proc.returncode == 0, proc.stderr
     r = json.loads(proc.stdout)
     assert r["n"] == 200 and all(r[k] > 0 for k in ("ctrl_step_ns", "closed_loop_ns", "rk4_step_ns"))

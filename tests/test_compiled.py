@@ -33,8 +33,10 @@ def test_compiled_equals_vm_on_the_designed_preset(integrator):
 
 def test_compiled_stops_where_the_vm_stops():
     """Statuses, stop times and reasons of runs that leave their limits (quadratures included)."""
-    for s, t_final in [(fa.paper_settings(), 0.05),
-                       (fa.designed_settings().replace({"controller.c": list(SWEEP["e4"])}), 2.0)]:
+    for s, t_final in [
+        (fa.paper_settings(), 0.05),
+        (fa.designed_settings().replace({"controller.c": list(SWEEP["e4"])}), 2.0),
+    ]:
         m = fa.build_model(s)
         vm = fa.simulate(s.replace({"simulation.rhs": "vm"}), model=m, t_final=t_final)
         cc = fa.simulate(s.replace({"simulation.rhs": "compiled"}), model=m, t_final=t_final)
@@ -54,6 +56,7 @@ def test_a_run_out_of_its_limits_stops_at_once():
 
 def test_a_second_load_compiles_nothing(tmp_path, monkeypatch):
     import casadi as ca
+
     monkeypatch.setenv("FLEXARM_CACHE_DIR", str(tmp_path))
     x = ca.SX.sym("x", 3)
     f = ca.Function("flexarm_test_square", [x], [x * x])
@@ -93,6 +96,7 @@ def test_simulations_in_threads_equal_the_serial_ones():
     """The integrators and maps are built once per process and shared: four threads at once
     must each get their own run (the buffers take turns), bit for bit the serial results."""
     from concurrent.futures import ThreadPoolExecutor
+
     variants = [fa.designed_settings().replace({"controller.c": [c] * 5}) for c in (2.0, 2.5, 3.0, 1.5)]
     serial = [fa.simulate(v, t_final=1.0) for v in variants]
     with ThreadPoolExecutor(4) as pool:

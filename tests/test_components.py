@@ -54,7 +54,7 @@ def test_nussbaum_values():
     assert float(n(0)) == 1.0
     assert float(n(1)) == pytest.approx(0.0, abs=1e-15)
     assert float(n(2)) == pytest.approx(-np.exp(4), rel=1e-15)
-    assert float(n(-2)) == float(n(2))          # even
+    assert float(n(-2)) == float(n(2))  # even
     assert float(n(4)) == pytest.approx(np.exp(16), rel=1e-15)
 
 

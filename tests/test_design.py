@@ -44,8 +44,8 @@ def test_reference_transition_starts_on_the_arm_and_joins_the_sine(lam):
         assert float(ca.Function("e", [t], [ca.jacobian(y, t) - yd])(tt)) == pytest.approx(0.0, abs=1e-12)
     f = ca.Function("y", [t], [y])
     delta = np.array([float(f(tt)) - (np.sin(tt) - 1) for tt in np.linspace(8, 20, 25)])
-    assert np.all(np.diff(np.abs(delta)) <= 1e-15)       # past its peak the transition only decays (to rounding)
-    if lam == 3.0:                                        # the designed preset: gone by the 5-s mark
+    assert np.all(np.diff(np.abs(delta)) <= 1e-15)  # past its peak the transition only decays (to rounding)
+    if lam == 3.0:  # the designed preset: gone by the 5-s mark
         tail = [abs(float(f(tt)) - (np.sin(tt) - 1)) for tt in np.linspace(5, 20, 61)]
         assert max(tail) < 2e-3
 
@@ -86,6 +86,7 @@ def test_observer_input_direction_follows_the_nussbaum_gain():
     """With input_direction = 'nussbaum' the observer's input term is d(N) b u_obs,
     d = N / max(|N|, 1): unchanged at zeta = 0 (N = 1), reversed at zeta = 2 (N = -e^4)."""
     from flexarm_sym.model.nussbaum import control_direction
+
     assert [float(control_direction()(n)) for n in (1.0, 0.5, 0.0, -0.25, -54.6)] == [1.0, 0.5, 0.0, -0.25, -1.0]
     nominal = fa.designed_settings().replace({"observer.input_direction": "nominal"})
     directed = fa.designed_settings()
@@ -98,8 +99,9 @@ def test_observer_input_direction_follows_the_nussbaum_gain():
         outs = []
         for s in (nominal, directed):
             m = fa.build_model(s)
-            outs.append((np.asarray(m.closed_loop(0.3, X, m.p)).ravel(),
-                         float(m.evaluate_signals([0.3], X[None, :])["u"][0])))
+            outs.append(
+                (np.asarray(m.closed_loop(0.3, X, m.p)).ravel(), float(m.evaluate_signals([0.3], X[None, :])["u"][0]))
+            )
         (d_nom, u), (d_dir, _) = outs
         b = nominal.observer.input_gain
         assert d_dir[xh5] - d_nom[xh5] == pytest.approx((sign - 1.0) * b * u, rel=1e-9, abs=1e-12)
@@ -116,6 +118,7 @@ def test_reference_join_matches_the_arm_at_zero_and_is_the_sine_from_the_join_ti
     """reference.join_time = T: y_r^(k)(0) = (x1(0), x2(0), 0, 0, 0, 0) and y_r = sin t - 1 from T on,
     with y_r C^5 across T (the derivatives just before and after T agree)."""
     from flexarm_sym.model.flatness import reference_derivatives
+
     s = fa.designed_settings()
     assert s.reference.join_time == 5.0
     p = fa.parameter_vector(s)

@@ -15,6 +15,7 @@ def test_settings_reference_is_current():
 
 def test_every_setting_has_unit_source_and_meaning():
     from dataclasses import fields
+
     for section, cls in SECTIONS.items():
         for f in fields(cls):
             for key in ("unit", "source", "doc"):

@@ -60,8 +60,14 @@ def test_closed_loop_nlsys_follows_simulate(designed):
     assert sys_.state_labels == m.state_names and sys_.input_labels == ["y_r", "y_r_dot"]
     assert sys_.output_labels == ["y", "v"]
     T = np.arange(2001) * 1e-3
-    resp = control.input_output_response(sys_, T, interop.reference_inputs(m, T), X0=m.initial_state,
-                                         solve_ivp_method="RK45", solve_ivp_kwargs={"rtol": 1e-8, "atol": 1e-10})
+    resp = control.input_output_response(
+        sys_,
+        T,
+        interop.reference_inputs(m, T),
+        X0=m.initial_state,
+        solve_ivp_method="RK45",
+        solve_ivp_kwargs={"rtol": 1e-8, "atol": 1e-10},
+    )
     r = fa.simulate(s.replace({"simulation.rtol": 1e-10, "simulation.atol": 1e-12}), model=m, t_final=2.0)
     assert r.success
     np.testing.assert_allclose(resp.outputs[0], r.signals["y"], rtol=0, atol=1e-6)

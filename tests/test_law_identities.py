@@ -22,8 +22,12 @@ from flexarm_sym.model.observer import companion_matrix
 from flexarm_sym.model.parameters import SymbolicParameters
 from flexarm_sym.model.plant import chain_scaling, pure_feedback
 
-CASES = [("paper", {}), ("designed", {}), ("designed", {"arm.input_gain_sign": -1.0}),
-         ("consistent", {"observer.input": "v"})]
+CASES = [
+    ("paper", {}),
+    ("designed", {}),
+    ("designed", {"arm.input_gain_sign": -1.0}),
+    ("consistent", {"observer.input": "v"}),
+]
 
 
 def _symbols():
@@ -55,7 +59,7 @@ def observer_residual() -> ca.Function:
 
 
 def _softmax_phi(z: np.ndarray, centres: np.ndarray, width: float) -> np.ndarray:
-    s = -0.5 * (((z[:, None, :] - centres[None, :, None]) / width) ** 2).sum(axis=2)    # (n, rules)
+    s = -0.5 * (((z[:, None, :] - centres[None, :, None]) / width) ** 2).sum(axis=2)  # (n, rules)
     s -= s.max(axis=1, keepdims=True)
     e = np.exp(s)
     return e / e.sum(axis=1, keepdims=True)
@@ -68,7 +72,7 @@ def adaptation_residual(X: np.ndarray, t: np.ndarray, s: fa.Settings, theta_star
     tt, XX, pp = _symbols()
     dX = f["closed_loop"](tt, XX, pp)
     ts = ca.SX.sym("ts", 15)
-    W = 0.5 * ca.sumsqr(ts - XX[SLICES["theta2"].start:SLICES["kappa"].start])
+    W = 0.5 * ca.sumsqr(ts - XX[SLICES["theta2"].start : SLICES["kappa"].start])
     Wdot = ca.Function("Wdot", [tt, XX, pp, ts], [ca.jtimes(W, XX, dX)]).map(n)
     lhs = np.asarray(Wdot(t[None, :], X, np.repeat(p[:, None], n, 1), np.repeat(theta_star[:, None], n, 1))).ravel()
     sig = fa.build_model(s).evaluate_signals(t, X.T)
@@ -76,15 +80,17 @@ def adaptation_residual(X: np.ndarray, t: np.ndarray, s: fa.Settings, theta_star
     Xt = X.T
     y, xh, filt = Xt[:, 0], Xt[:, SLICES["xh"]], Xt[:, SLICES["filtered"]]
     c, w = np.asarray(s.fuzzy.centres), s.fuzzy.width
-    phis = {2: _softmax_phi(np.c_[y, xh[:, 1], filt[:, 0]], c, w),
-            4: _softmax_phi(np.c_[y, xh[:, 1], xh[:, 2], xh[:, 3], filt[:, 1]], c, w),
-            5: _softmax_phi(np.c_[y, xh[:, 1:5], filt[:, 2]], c, w)}
+    phis = {
+        2: _softmax_phi(np.c_[y, xh[:, 1], filt[:, 0]], c, w),
+        4: _softmax_phi(np.c_[y, xh[:, 1], xh[:, 2], xh[:, 3], filt[:, 1]], c, w),
+        5: _softmax_phi(np.c_[y, xh[:, 1:5], filt[:, 2]], c, w),
+    }
     total = np.zeros(n)
     scale = np.abs(lhs)
     for j, (kk, sigma) in enumerate(zip((2, 4, 5), s.controller.sigma)):
         theta = Xt[:, SLICES[f"theta{kk}"]]
-        tilde = theta_star[5 * j:5 * j + 5][None, :] - theta
-        term = (tilde * (r[:, kk - 1:kk] * phis[kk] - sigma * theta)).sum(axis=1)
+        tilde = theta_star[5 * j : 5 * j + 5][None, :] - theta
+        term = (tilde * (r[:, kk - 1 : kk] * phis[kk] - sigma * theta)).sum(axis=1)
         total += term
         scale = scale + np.abs(term)
     return (lhs + total) / scale
@@ -117,11 +123,17 @@ def test_adaptation_identity(name, overrides, rng):
 def _mutated_observer(term: str, index: int):
     """observer() with one term's sign flipped: 'gain' (k_i e1), 'fuzzy' (F) or 'input' (b u_obs)."""
     from flexarm_sym.model.observer import observer
+
     original = observer()
 
     def build():
-        xh, y, F, u_obs, p = (ca.SX.sym("xh", 5), ca.SX.sym("y"), ca.SX.sym("F", 3), ca.SX.sym("u_obs"),
-                              ca.SX.sym("p", len(fa.parameter_names())))
+        xh, y, F, u_obs, p = (
+            ca.SX.sym("xh", 5),
+            ca.SX.sym("y"),
+            ca.SX.sym("F", 3),
+            ca.SX.sym("u_obs"),
+            ca.SX.sym("p", len(fa.parameter_names())),
+        )
         d = original(xh, y, F, u_obs, p)
         P = SymbolicParameters(p)
         e1 = y - xh[0]
@@ -133,11 +145,13 @@ def _mutated_observer(term: str, index: int):
         else:
             flip[4] = -2 * P["observer.input_gain"] * u_obs
         return ca.Function("observer", [xh, y, F, u_obs, p], [d + ca.vertcat(*flip)])
+
     return build
 
 
 def _mutated_adaptation(which: int, term: str):
     from flexarm_sym.model.control_law import adaptation_laws
+
     original = adaptation_laws()
 
     def build():
@@ -149,20 +163,23 @@ def _mutated_adaptation(which: int, term: str):
         sigma = SymbolicParameters(p).vector("controller.sigma")[which]
         out[which] = out[which] + (-2 * r[k - 1] * phis[which] if term == "r phi" else 2 * sigma * thetas[which])
         return ca.Function("adaptation_laws", [r, *phis, *thetas, p], out)
+
     return build
 
 
-@pytest.mark.parametrize("term,index", [("gain", i) for i in range(5)] + [("fuzzy", i) for i in range(3)]
-                         + [("input", 0)])
+@pytest.mark.parametrize(
+    "term,index", [("gain", i) for i in range(5)] + [("fuzzy", i) for i in range(3)] + [("input", 0)]
+)
 def test_observer_identity_catches_each_flipped_sign(term, index, rng, monkeypatch):
     import flexarm_sym.model.closed_loop as cl
+
     monkeypatch.setattr(cl, "observer", _mutated_observer(term, index))
     cl.build_functions.cache_clear()
     try:
         s = fa.designed_settings()
         p = fa.parameter_vector(s)
         X, t = _states(rng, 200)
-        X[SLICES["theta2"].start:SLICES["kappa"].start] = rng.normal(size=(15, 200))   # F != 0
+        X[SLICES["theta2"].start : SLICES["kappa"].start] = rng.normal(size=(15, 200))  # F != 0
         out, scale = (np.asarray(a) for a in observer_residual().map(200)(t[None, :], X, np.repeat(p[:, None], 200, 1)))
         broken = np.any(np.abs(out) > 1e-11 * scale + 1e-300, axis=0)
         assert broken.mean() > 0.95
@@ -174,6 +191,7 @@ def test_observer_identity_catches_each_flipped_sign(term, index, rng, monkeypat
 @pytest.mark.parametrize("which,term", [(w, t) for w in range(3) for t in ("r phi", "sigma")])
 def test_adaptation_identity_catches_each_flipped_sign(which, term, rng, monkeypatch):
     import flexarm_sym.model.closed_loop as cl
+
     monkeypatch.setattr(cl, "adaptation_laws", _mutated_adaptation(which, term))
     cl.build_functions.cache_clear()
     try:

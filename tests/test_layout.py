@@ -79,7 +79,7 @@ def imports(path: Path) -> list[tuple[int, str]]:
                 source = node.module or ""
             if source.split(".")[0] != FACADE:
                 continue
-            for a in node.names:      # `from pkg import module` imports the module
+            for a in node.names:  # `from pkg import module` imports the module
                 target = f"{source}.{a.name}"
                 out.append((node.lineno, target if _is_module(target) else source))
     return out
@@ -94,7 +94,7 @@ def test_imports_follow_the_pipeline():
     wrong = []
     for path in _modules():
         name = _module_name(path)
-        if name == FACADE:          # the facade re-exports the public names of every stage
+        if name == FACADE:  # the facade re-exports the public names of every stage
             continue
         mine = stage(name)
         for line, target in imports(path):
@@ -109,16 +109,21 @@ def test_imports_follow_the_pipeline():
 
 def test_the_check_catches_an_import_up_the_pipeline(tmp_path):
     """The parser resolves relative imports, lazy ones and `from . import module`."""
-    text = ("from ..simulation.simulation import simulate\n"
-            "def f():\n    from ..report import figures\n    from . import plant\n")
+    text = (
+        "from ..simulation.simulation import simulate\n"
+        "def f():\n    from ..report import figures\n    from . import plant\n"
+    )
     fake = PACKAGE / "model" / "_layout_probe.py"
     try:
         fake.write_text(text)
         found = imports(fake)
     finally:
         fake.unlink()
-    assert found == [(1, "flexarm_sym.simulation.simulation"), (3, "flexarm_sym.report.figures"),
-                     (4, "flexarm_sym.model.plant")]
+    assert found == [
+        (1, "flexarm_sym.simulation.simulation"),
+        (3, "flexarm_sym.report.figures"),
+        (4, "flexarm_sym.model.plant"),
+    ]
     assert [stage(t) for _, t in found] == [3, 6, 2]
 
 

@@ -33,7 +33,7 @@ def test_draws_depend_only_on_seed_and_index(base):
     d = mc.draw(flipped, 3)
     assert all(d.drawn[k] == a3.drawn[k] for k in mc.PERTURBED)
     assert d.drawn["arm.input_gain_sign"] == -1.0 and d.drawn["initial.x[0]"] != base.initial.x[0]
-    assert d.settings.initial.xhat == base.initial.xhat      # the controller's belief of x(0) stays
+    assert d.settings.initial.xhat == base.initial.xhat  # the controller's belief of x(0) stays
     with pytest.raises(fa.SettingsError, match="--sample 12: must be a sample index in \\[0, montecarlo.n = 12\\)"):
         mc.draw(b, 12)
 
@@ -50,7 +50,9 @@ def test_rows_are_byte_identical_serially_in_processes_and_on_a_dask_cluster(bas
     summary = json.loads((tmp_path / "serial" / "summary.json").read_text())
     k, n = summary["tracks"], summary["n"]
     lo, hi = summary["success_rate_wilson_95"]
-    assert n == 12 and lo <= k / n <= hi and summary["most_correlated_with_failure"] in summary["correlation_with_failure"]
+    assert (
+        n == 12 and lo <= k / n <= hi and summary["most_correlated_with_failure"] in summary["correlation_with_failure"]
+    )
     assert summary["flexarm_sym_version"] == fa.__version__
     assert summary["settings_sha256"] == fa.settings.settings_hash(mc.study_base(base))
     for name in ("hist_rms_error.png", "hist_max_abs_v.png", "samples.csv", "timings.csv"):
@@ -59,8 +61,18 @@ def test_rows_are_byte_identical_serially_in_processes_and_on_a_dask_cluster(bas
 
 def test_one_sample_rerun_alone_gives_its_row(base, tmp_path, capsys):
     study = mc.run_study(base.replace({"montecarlo.n": 3}), tmp_path, workers=1)
-    rc = main(["montecarlo", "--set", "preset=designed", *[f"--set={k}={v}" for k, v in SHORT.items()],
-               "--sample", "2", "--out", str(tmp_path / "one")])
+    rc = main(
+        [
+            "montecarlo",
+            "--set",
+            "preset=designed",
+            *[f"--set={k}={v}" for k, v in SHORT.items()],
+            "--sample",
+            "2",
+            "--out",
+            str(tmp_path / "one"),
+        ]
+    )
     assert rc == 0
     row = json.loads(capsys.readouterr().out)
     expected = mc.run_sample(mc.study_base(base), 2)[0]
@@ -73,12 +85,12 @@ def test_resume_completes_an_interrupted_study_without_redoing_rows(base, tmp_pa
     part = tmp_path / "part"
     mc.run_study(base.replace({}), part, workers=1)
     lines = (part / "samples.csv").read_text().splitlines(keepends=True)
-    (part / "samples.csv").write_text("".join(lines[:6]))          # as if stopped after 5 rows
+    (part / "samples.csv").write_text("".join(lines[:6]))  # as if stopped after 5 rows
     before = (part / "timings.csv").read_text().splitlines()[1:6]
     resumed = mc.run_study(base, part, workers=1, resume=True)
     assert resumed.complete
     assert (part / "samples.csv").read_bytes() == (tmp_path / "full" / "samples.csv").read_bytes()
-    assert (part / "timings.csv").read_text().splitlines()[1:6] == before   # the 5 kept rows were not redone
+    assert (part / "timings.csv").read_text().splitlines()[1:6] == before  # the 5 kept rows were not redone
     assert full.summary["tracks"] == resumed.summary["tracks"]
     with pytest.raises(fa.SettingsError, match="--resume: the settings differ"):
         mc.run_study(base.replace({"montecarlo.seed": 8}), part, resume=True)
@@ -86,12 +98,14 @@ def test_resume_completes_an_interrupted_study_without_redoing_rows(base, tmp_pa
 
 def test_a_failing_or_slow_sample_is_an_error_row_never_a_lost_one(base, tmp_path, monkeypatch):
     import flexarm_sym.simulation.simulation as simulation
+
     real = simulation.simulate
 
     def flaky(settings, **kw):
         if settings.arm.J1 == mc.draw(mc.study_base(base), 4).settings.arm.J1:
             raise ValueError("boom")
         return real(settings, **kw)
+
     monkeypatch.setattr(simulation, "simulate", flaky)
     study = mc.run_study(base.replace({"montecarlo.n": 6}), tmp_path / "a", workers=1)
     bad = [r for r in study.rows if r["status"] == "error"]
@@ -102,9 +116,13 @@ def test_a_failing_or_slow_sample_is_an_error_row_never_a_lost_one(base, tmp_pat
 
 
 def test_cli_answers_bad_study_arguments_in_one_line(tmp_path, capsys):
-    for args, needle in ((["--n", "0"], "montecarlo.n = 0"), (["--spread", "1.5"], "montecarlo.spread = 1.5"),
-                         (["--workers", "0"], "--workers 0"), (["--sample", "-1"], "--sample -1"),
-                         (["--resume"], "--resume")):
+    for args, needle in (
+        (["--n", "0"], "montecarlo.n = 0"),
+        (["--spread", "1.5"], "montecarlo.spread = 1.5"),
+        (["--workers", "0"], "--workers 0"),
+        (["--sample", "-1"], "--sample -1"),
+        (["--resume"], "--resume"),
+    ):
         rc = main(["montecarlo", "--set", "preset=designed", *args, "--out", str(tmp_path / "x")])
         err = capsys.readouterr().err.strip().splitlines()
         assert rc == 2 and len(err) == 1 and needle in err[0], (args, err)

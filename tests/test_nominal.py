@@ -7,9 +7,24 @@ import pytest
 import flexarm_sym as fa
 from flexarm_sym.model.closed_loop import SLICES, build_functions
 
-TRUE_PLANT = {"arm.J1": 61.0, "arm.J2": 42.0, "arm.F1": 0.02, "arm.F2": 0.005, "arm.K": 17.0, "arm.N": 1.2,
-              "arm.m": 0.13, "arm.d": 0.4, "arm.Kt": 11.5, "arm.Kb": 0.8, "arm.R": 2.4, "arm.L": 90.0,
-              "dead_zone.m_r": 1.3, "dead_zone.m_l": 0.7, "dead_zone.b_r": 0.9, "dead_zone.b_l": -0.2}
+TRUE_PLANT = {
+    "arm.J1": 61.0,
+    "arm.J2": 42.0,
+    "arm.F1": 0.02,
+    "arm.F2": 0.005,
+    "arm.K": 17.0,
+    "arm.N": 1.2,
+    "arm.m": 0.13,
+    "arm.d": 0.4,
+    "arm.Kt": 11.5,
+    "arm.Kb": 0.8,
+    "arm.R": 2.4,
+    "arm.L": 90.0,
+    "dead_zone.m_r": 1.3,
+    "dead_zone.m_l": 0.7,
+    "dead_zone.b_r": 0.9,
+    "dead_zone.b_l": -0.2,
+}
 CONTROLLER_SIGNALS = ("v_cmd", "v", "u_obs", "alpha", "ab_dot", "z", "r", "a", "N", "zeta_dot", "F", "xh_physical", "T")
 
 
@@ -41,7 +56,7 @@ def test_controller_depends_structurally_on_no_true_plant_entry():
     t, X, p = ca.SX.sym("t"), ca.SX.sym("X", SLICES["filtered"].stop), ca.SX.sym("p", len(fa.parameter_names()))
     dX = f["closed_loop"](t, X, p)
     sig = f["signals"].call({"t": t, "X": X, "p": p})
-    ctrl = ca.vertcat(dX[SLICES["x"].stop:], sig["v"], sig["v_cmd"])
+    ctrl = ca.vertcat(dX[SLICES["x"].stop :], sig["v"], sig["v_cmd"])
     used = set(ca.jacobian(ctrl, p).sparsity().get_col())
     names = fa.parameter_names()
     touched = sorted(names[j] for j in used if names[j].startswith(("arm.", "dead_zone.")))
@@ -49,7 +64,7 @@ def test_controller_depends_structurally_on_no_true_plant_entry():
     assert {"nominal.b_r", "nominal.m_l", "controller.c[0]"} <= {names[j] for j in used}
     # the chain scaling T enters where the controller maps physical values into chain units
     x0 = f["initial_state"](p)
-    init_used = {names[j] for j in set(ca.jacobian(x0[SLICES["x"].stop:], p).sparsity().get_col())}
+    init_used = {names[j] for j in set(ca.jacobian(x0[SLICES["x"].stop :], p).sparsity().get_col())}
     assert "nominal.K" in init_used and not any(n.startswith(("arm.", "dead_zone.")) for n in init_used)
     plant_used = {names[j] for j in set(ca.jacobian(dX[:5], p).sparsity().get_col())}
     assert {"arm.J1", "arm.L", "dead_zone.b_r"} <= plant_used
@@ -59,7 +74,7 @@ def test_unset_nominal_values_follow_the_arm_and_pinning_writes_them_out():
     s = fa.designed_settings()
     assert s.nominal.K is None and s.nominal_value("K") == s.arm.K == 20.0
     moved = s.replace({"arm.K": 25.0})
-    assert moved.nominal_value("K") == 25.0            # a preset's controller is designed on its arm
+    assert moved.nominal_value("K") == 25.0  # a preset's controller is designed on its arm
     pinned = s.with_nominal_pinned().replace({"arm.K": 25.0})
     assert pinned.nominal.K == 20.0 and pinned.nominal_value("b_l") == -0.5
     names = fa.parameter_names()

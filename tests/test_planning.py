@@ -12,8 +12,12 @@ import pytest
 
 import flexarm_sym as fa
 from flexarm_sym.cli import main
-from flexarm_sym.analysis.planning import (linear_plant, minimum_peak_voltage, peak_input_lower_bound,
-                                  peak_voltage_lower_bound)
+from flexarm_sym.analysis.planning import (
+    linear_plant,
+    minimum_peak_voltage,
+    peak_input_lower_bound,
+    peak_voltage_lower_bound,
+)
 from flexarm_sym.model.plant import plant
 
 
@@ -27,8 +31,9 @@ def test_optimal_input_lands_the_arm_on_the_reference(join5):
     p = fa.parameter_vector(s)
     x, u = ca.SX.sym("x", 5), ca.SX.sym("u")
     h = join5["t_join"] / join5["intervals"]
-    F = ca.integrator("F", "cvodes", {"x": x, "p": u, "ode": plant()(x, u, p)}, 0.0, h,
-                      {"abstol": 1e-12, "reltol": 1e-12})
+    F = ca.integrator(
+        "F", "cvodes", {"x": x, "p": u, "ode": plant()(x, u, p)}, 0.0, h, {"abstol": 1e-12, "reltol": 1e-12}
+    )
     xk = np.asarray(s.initial.x, float)
     for uk in join5["u"]:
         xk = np.asarray(F(x0=xk, p=uk)["xf"]).ravel()
@@ -39,7 +44,7 @@ def test_optimal_input_lands_the_arm_on_the_reference(join5):
 
 def test_piecewise_constant_optimum_is_converged_and_bang_bang(join5):
     coarse = minimum_peak_voltage(fa.designed_settings(), 5.0, 100)
-    assert coarse["peak_voltage"] == pytest.approx(join5["peak_voltage"], rel=5e-3)   # measured 0.07 %
+    assert coarse["peak_voltage"] == pytest.approx(join5["peak_voltage"], rel=5e-3)  # measured 0.07 %
     at_limit = np.abs(np.abs(join5["u"]) - join5["peak_voltage"]) < 1e-3 * join5["peak_voltage"]
     assert at_limit.mean() > 0.9
 
@@ -57,11 +62,15 @@ def test_linear_plant_is_table_1():
     s = fa.designed_settings()
     a = s.arm
     A, B, E = linear_plant(s)
-    A_hand = np.array([[0, 1, 0, 0, 0],
-                       [-a.K / a.J1, -a.F1 / a.J1, a.K / (a.J1 * a.N), 0, 0],
-                       [0, 0, 0, 1, 0],
-                       [a.K / (a.J2 * a.N), 0, -a.K / (a.J2 * a.N**2), -a.F2 / a.J2, a.Kt / a.J2],
-                       [0, 0, 0, -a.Kb / a.L, -a.R / a.L]])
+    A_hand = np.array(
+        [
+            [0, 1, 0, 0, 0],
+            [-a.K / a.J1, -a.F1 / a.J1, a.K / (a.J1 * a.N), 0, 0],
+            [0, 0, 0, 1, 0],
+            [a.K / (a.J2 * a.N), 0, -a.K / (a.J2 * a.N**2), -a.F2 / a.J2, a.Kt / a.J2],
+            [0, 0, 0, -a.Kb / a.L, -a.R / a.L],
+        ]
+    )
     np.testing.assert_allclose(A, A_hand, rtol=1e-14, atol=0)
     np.testing.assert_allclose(B, [0, 0, 0, 0, a.input_gain_sign / a.L], rtol=1e-14, atol=0)
     np.testing.assert_allclose(E, [0, -a.m * a.g * a.d / a.J1, 0, 0, 0], rtol=1e-14, atol=0)
@@ -84,13 +93,14 @@ def test_dual_bound_with_gravity_is_below_a_landing_input(join5):
     sine (first test), and within 2 % of it."""
     lb = peak_input_lower_bound(fa.designed_settings(), 5.0)
     assert 0.98 * join5["peak_voltage"] < lb["peak_u_lower_bound"] < join5["peak_voltage"]
-    assert lb["integral_correction"] < 1e-5    # the rigorous quadrature remainder (measured 1.2e-7)
+    assert lb["integral_correction"] < 1e-5  # the rigorous quadrature remainder (measured 1.2e-7)
 
 
 def test_voltage_bound_from_the_dead_zone():
     """|u| >= U forces |v| >= min(U/m_r + b_r, U/m_l + |b_l|) (worked by hand)."""
-    s = fa.designed_settings().replace({"dead_zone.m_r": 2.0, "dead_zone.b_r": 0.5,
-                                        "dead_zone.m_l": 1.0, "dead_zone.b_l": -0.7})
+    s = fa.designed_settings().replace(
+        {"dead_zone.m_r": 2.0, "dead_zone.b_r": 0.5, "dead_zone.m_l": 1.0, "dead_zone.b_l": -0.7}
+    )
     assert peak_voltage_lower_bound(s, 100.0) == pytest.approx(50.5)
     assert peak_voltage_lower_bound(s.replace({"dead_zone.m_r": 0.5}), 100.0) == pytest.approx(100.7)
     assert peak_voltage_lower_bound(s, 0.0) == 0.0
@@ -114,10 +124,11 @@ def test_planned_join_is_near_the_optimum_and_the_preset_holds_the_plan():
     finds nothing better (the coarse plan's own peak, checked on a 10x finer grid, is not lower)."""
     from flexarm_sym.analysis.planning import plan_join
     from flexarm_sym.simulation.summary import reference_voltage
+
     s = fa.designed_settings()
     stored = float(np.max(np.abs(reference_voltage(s, np.linspace(0.0, 5.0, 4001)))))
     best = minimum_peak_voltage(s, 5.0, 200)["peak_voltage"]
     coarse = plan_join(s, 5.0, points=100)
     assert best < stored < 1.5 * best
     assert stored <= coarse["grid_peak_voltage"] * (1 + 1e-3)
-    assert coarse["grid_peak_voltage"] < 1.02 * stored        # measured 1573 V against 1563 V
+    assert coarse["grid_peak_voltage"] < 1.02 * stored  # measured 1573 V against 1563 V

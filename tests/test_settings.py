@@ -13,7 +13,19 @@ from flexarm_sym.settings import SECTIONS, parse_override, settings_to_dict
 def test_paper_preset_holds_the_printed_values(paper):
     a = paper.arm
     assert (a.J1, a.J2, a.F1, a.F2, a.K, a.N, a.m, a.g, a.Kt, a.Kb, a.R, a.L) == (
-        50, 50, 0.01, 0.01, 20, 1, 0.1, 9.8, 10, 0.976, 2, 100)
+        50,
+        50,
+        0.01,
+        0.01,
+        20,
+        1,
+        0.1,
+        9.8,
+        10,
+        0.976,
+        2,
+        100,
+    )
     assert paper.observer.k == (10, 10, 2, 2, 0.01)
     assert paper.controller.c == (60, 15, 60, 10, 10)
     assert paper.controller.sigma == (20, 20, 20)
@@ -25,6 +37,7 @@ def test_paper_preset_holds_the_printed_values(paper):
 
 def test_every_field_documents_unit_and_source():
     from dataclasses import fields
+
     for cls in SECTIONS.values():
         for f in fields(cls):
             assert f.metadata["unit"] and f.metadata["source"] and f.metadata["doc"], f.name
@@ -63,31 +76,34 @@ def test_parse_override_reads_toml_values():
     assert parse_override("controller.limit_compensation=true") == ("controller.limit_compensation", True)
 
 
-@pytest.mark.parametrize("overrides,message", [
-    ({"arm.J1": -1}, r"arm\.J1 = -1\.0: must be a finite number > 0"),
-    ({"arm.L": 0}, r"arm\.L"),
-    ({"controller.varsigma": 1.5}, r"controller\.varsigma = 1\.5: must be in \(0, 1\]"),
-    ({"controller.omega_n": 0}, r"controller\.omega_n"),
-    ({"dead_zone.b_l": 0.1}, r"dead_zone\.b_l = 0\.1: must be < 0"),
-    ({"dead_zone.b_r": -0.1}, r"dead_zone\.b_r"),
-    ({"dead_zone.m_l": 0}, r"dead_zone\.m_l"),
-    ({"filter.tau": 0}, r"filter\.tau"),
-    ({"controller.sigma": [1, 0, 1]}, r"controller\.sigma\[1\]"),
-    ({"controller.c": [1, 1, 1, 1, -1]}, r"controller\.c\[4\]"),
-    ({"controller.c": [1, 1]}, r"controller\.c has 2 entries: must have exactly 5"),
-    ({"controller.nussbaum_gain": 0}, r"controller\.nussbaum_gain"),
-    ({"initial.x": [0, float("nan"), 0, 0, 0]}, r"initial\.x\[1\]"),
-    ({"observer.input": "w"}, r"observer\.input = 'w': must be one of 'u', 'v'"),
-    ({"observer.k": [1, 2, 3, 4, 5], "observer.poles": [-1] * 5}, r"both given"),
-    ({"observer.poles": ["-1+1j", -1, -1, -1, -1]}, r"no conjugate partner"),
-    ({"observer.poles": ["1+x", -1, -1, -1, -1]}, r"complex pole is written like"),
-    ({"arm.input_gain_sign": 2}, r"arm\.input_gain_sign = 2\.0: must be \+1 or -1"),
-    ({"arm.J1": "heavy"}, r"arm\.J1 = 'heavy': must be a number"),
-    ({"controler.c": [1] * 5}, r"unknown section 'controler'.*did you mean 'controller'"),
-    ({"controller.omegan": 3}, r"unknown setting 'controller\.omegan'.*did you mean 'omega_n'"),
-    ({"preset": "papr"}, r"preset = 'papr': unknown.*did you mean 'paper'"),
-    ({"simulation.integrator": "euler"}, r"simulation\.integrator"),
-])
+@pytest.mark.parametrize(
+    "overrides,message",
+    [
+        ({"arm.J1": -1}, r"arm\.J1 = -1\.0: must be a finite number > 0"),
+        ({"arm.L": 0}, r"arm\.L"),
+        ({"controller.varsigma": 1.5}, r"controller\.varsigma = 1\.5: must be in \(0, 1\]"),
+        ({"controller.omega_n": 0}, r"controller\.omega_n"),
+        ({"dead_zone.b_l": 0.1}, r"dead_zone\.b_l = 0\.1: must be < 0"),
+        ({"dead_zone.b_r": -0.1}, r"dead_zone\.b_r"),
+        ({"dead_zone.m_l": 0}, r"dead_zone\.m_l"),
+        ({"filter.tau": 0}, r"filter\.tau"),
+        ({"controller.sigma": [1, 0, 1]}, r"controller\.sigma\[1\]"),
+        ({"controller.c": [1, 1, 1, 1, -1]}, r"controller\.c\[4\]"),
+        ({"controller.c": [1, 1]}, r"controller\.c has 2 entries: must have exactly 5"),
+        ({"controller.nussbaum_gain": 0}, r"controller\.nussbaum_gain"),
+        ({"initial.x": [0, float("nan"), 0, 0, 0]}, r"initial\.x\[1\]"),
+        ({"observer.input": "w"}, r"observer\.input = 'w': must be one of 'u', 'v'"),
+        ({"observer.k": [1, 2, 3, 4, 5], "observer.poles": [-1] * 5}, r"both given"),
+        ({"observer.poles": ["-1+1j", -1, -1, -1, -1]}, r"no conjugate partner"),
+        ({"observer.poles": ["1+x", -1, -1, -1, -1]}, r"complex pole is written like"),
+        ({"arm.input_gain_sign": 2}, r"arm\.input_gain_sign = 2\.0: must be \+1 or -1"),
+        ({"arm.J1": "heavy"}, r"arm\.J1 = 'heavy': must be a number"),
+        ({"controler.c": [1] * 5}, r"unknown section 'controler'.*did you mean 'controller'"),
+        ({"controller.omegan": 3}, r"unknown setting 'controller\.omegan'.*did you mean 'omega_n'"),
+        ({"preset": "papr"}, r"preset = 'papr': unknown.*did you mean 'paper'"),
+        ({"simulation.integrator": "euler"}, r"simulation\.integrator"),
+    ],
+)
 def test_validation_names_the_setting(overrides, message, paper):
     with pytest.raises(fa.SettingsError, match=message):
         paper.replace(overrides)
@@ -105,15 +121,17 @@ def test_bad_toml_file_is_a_settings_error(tmp_path):
         fa.load_settings(tmp_path / "missing.toml")
 
 
-@pytest.mark.parametrize("argv,fragment", [
-    (["simulate", "--set", "controller.varsigma=2"], "controller.varsigma"),
-    (["simulate", "--set", "arm.J1"], "section.key=value"),
-    (["simulate", "--set", "observer.k=[1,2]"], "observer.k has 2 entries"),
-    (["simulate", "--config", "/nonexistent.toml"], "not found"),
-])
+@pytest.mark.parametrize(
+    "argv,fragment",
+    [
+        (["simulate", "--set", "controller.varsigma=2"], "controller.varsigma"),
+        (["simulate", "--set", "arm.J1"], "section.key=value"),
+        (["simulate", "--set", "observer.k=[1,2]"], "observer.k has 2 entries"),
+        (["simulate", "--config", "/nonexistent.toml"], "not found"),
+    ],
+)
 def test_cli_bad_setting_is_one_line_and_exit_2(argv, fragment):
-    proc = subprocess.run([sys.executable, "-m", "flexarm_sym.cli", *argv], capture_output=True, text=True,
-                          timeout=120)
+    proc = subprocess.run([sys.executable, "-m", "flexarm_sym.cli", *argv], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and fragment in lines[0] and "Traceback" not in proc.stderr

@@ -23,8 +23,9 @@ def test_paper_settings_diverge_honestly(paper, paper_model):
     assert 0 < r.t_diverged <= 1e-5 and "diverged at t =" in r.message and "voltage_limit" in r.message
     assert r.t[-1] <= r.t_diverged + 1e-12
     assert _all_finite(r)
-    unlimited = paper.replace({"simulation.voltage_limit": np.inf, "simulation.current_limit": np.inf,
-                               "simulation.state_limit": np.inf})
+    unlimited = paper.replace(
+        {"simulation.voltage_limit": np.inf, "simulation.current_limit": np.inf, "simulation.state_limit": np.inf}
+    )
     r = fa.simulate(unlimited, model=paper_model, t_final=0.05)
     assert r.status == "diverged" and r.t_diverged < 1e-3 and "non-finite" in r.message and _all_finite(r)
     # the paper's cascade peaks at t = 0 (CONTROL_LAW.md, issue section 7)
@@ -56,8 +57,7 @@ def test_two_integrators_agree(other):
     RK4 with 2.5e-4 s steps has an O(h^4) error of the same order. The voltage limit is
     lifted: its kinks in the first 0.3 s cost RK4 its order (5e-4 relative with it).
     """
-    s = fa.designed_settings().replace({"simulation.rtol": 1e-8, "simulation.atol": 1e-10,
-                                        "controller.v_max": np.inf})
+    s = fa.designed_settings().replace({"simulation.rtol": 1e-8, "simulation.atol": 1e-10, "controller.v_max": np.inf})
     m = fa.build_model(s)
     ref = fa.simulate(s, model=m, t_final=0.3)
     alt = fa.simulate(s.replace({"simulation.integrator": other}), model=m, t_final=0.3)
@@ -73,7 +73,7 @@ def test_initial_state_follows_lemma_2(paper, paper_model):
     kappa = X0[SLICES["kappa"]]
     np.testing.assert_array_equal(kappa[0::2], alpha)
     assert np.all(kappa[1::2] == 0)
-    assert np.all(X0[SLICES["theta2"].start:SLICES["kappa"].start] == 0) and X0[SLICES["zeta"]][0] == 0
+    assert np.all(X0[SLICES["theta2"].start : SLICES["kappa"].start] == 0) and X0[SLICES["zeta"]][0] == 0
     f = X0[SLICES["filtered"]]
     xh = X0[SLICES["xh"]]
     assert f[0] == xh[2] and f[1] == xh[4]
@@ -119,7 +119,7 @@ def test_an_initial_state_that_does_not_settle_is_refused():
     s = fa.designed_settings().replace({"controller.consistent_init": "rate_acceleration", "controller.omega_n": 2.0})
     with pytest.raises(fa.SettingsError, match=r"did not settle \(relative residual 4.8.*raise omega_n"):
         fa.build_model(s)
-    fa.build_model(s.replace({"controller.omega_n": 10.0}))      # 2.5e-4: within the 1e-3 tolerance
+    fa.build_model(s.replace({"controller.omega_n": 10.0}))  # 2.5e-4: within the 1e-3 tolerance
 
 
 def test_matched_observer_start_zeroes_z():
@@ -132,8 +132,14 @@ def test_matched_observer_start_zeroes_z():
 def test_nussbaum_turns_negative_for_a_reversed_actuator():
     """True-model loop on the premise arm with the input gain's sign reversed: zeta must
     grow past 1, where N(zeta) < 0, for the loop to turn its feedback the right way."""
-    s = fa.consistent_settings().replace({"arm.input_gain_sign": -1.0, "controller.nussbaum_gain": 1e-3,
-                                          "controller.c": [2.0] * 5, "controller.omega_n": 50.0})
+    s = fa.consistent_settings().replace(
+        {
+            "arm.input_gain_sign": -1.0,
+            "controller.nussbaum_gain": 1e-3,
+            "controller.c": [2.0] * 5,
+            "controller.omega_n": 50.0,
+        }
+    )
     m = fa.build_model(s, true_model=True)
     r = fa.simulate(s, model=m, t_final=2.0)
     zeta = r.X[:, SLICES["zeta"].start]
@@ -144,8 +150,9 @@ def test_nussbaum_turns_negative_for_a_reversed_actuator():
 def test_step_budget_stops_a_run_as_an_integrator_failure():
     """Work runs out while the state is within its limits: that is the numerics', not the loop's.
     (The budget is checked between integrator calls of up to 250 output intervals.)"""
-    s = fa.designed_settings().replace({"simulation.t_final": 5.0, "simulation.dt_out": 0.01,
-                                        "simulation.max_steps": 600})
+    s = fa.designed_settings().replace(
+        {"simulation.t_final": 5.0, "simulation.dt_out": 0.01, "simulation.max_steps": 600}
+    )
     r = fa.simulate(s)
     assert r.status == "integrator_failed" and "simulation.max_steps" in r.message and _all_finite(r)
     assert r.t_diverged is None and r.t_stop == pytest.approx(2.5) and r.t[-1] == pytest.approx(2.5)
@@ -163,9 +170,17 @@ def test_work_that_cannot_fit_the_budget_is_refused_before_it_starts():
 
 
 # The bounded loop of issue 9: Table 1's arm, all observer poles at -2, c = 1, omega_n = 30, y_r = sin t.
-BOUNDED = {"observer.k": [10.0, 40.0, 80.0, 80.0, 32.0], "controller.c": [1.0] * 5, "controller.sigma": [20.0] * 3,
-           "controller.omega_n": 30.0, "controller.varsigma": 0.9, "controller.nussbaum_gain": 1e-3,
-           "reference.offset": 0.0, "initial.x": [0.03, 0.01, 0.0, 0.0, 0.0], "simulation.t_final": 5.0}
+BOUNDED = {
+    "observer.k": [10.0, 40.0, 80.0, 80.0, 32.0],
+    "controller.c": [1.0] * 5,
+    "controller.sigma": [20.0] * 3,
+    "controller.omega_n": 30.0,
+    "controller.varsigma": 0.9,
+    "controller.nussbaum_gain": 1e-3,
+    "reference.offset": 0.0,
+    "initial.x": [0.03, 0.01, 0.0, 0.0, 0.0],
+    "simulation.t_final": 5.0,
+}
 
 
 def test_default_integrator_follows_a_bounded_loop_and_agrees_with_rk4():
@@ -257,8 +272,9 @@ def test_verify_reruns_tighter_and_reports_the_difference():
     v = r.verification
     assert v["status"] == "ok" and v["rerun"] == "rtol = 1e-07, atol = 1e-09" and v["compared_until"] == 2.0
     assert 0 < v["max_abs_dy"] < 1e-5
-    rk = fa.simulate(s.replace({"simulation.integrator": "rk", "simulation.fixed_step": 1e-3}), t_final=0.5,
-                     verify=True)
+    rk = fa.simulate(
+        s.replace({"simulation.integrator": "rk", "simulation.fixed_step": 1e-3}), t_final=0.5, verify=True
+    )
     assert rk.verification["rerun"] == "fixed_step = 0.0005 s" and 0 < rk.verification["max_abs_dy"] < 1e-6
 
 
@@ -286,7 +302,7 @@ def test_designed_preset_tracks_under_cvodes():
     r = fa.simulate(s)
     assert r.success
     late = r.t >= 5
-    e = r.signals["y"][late] - (np.sin(r.t[late]) - 1)     # against the paper's reference itself
+    e = r.signals["y"][late] - (np.sin(r.t[late]) - 1)  # against the paper's reference itself
     assert np.sqrt(np.mean(e**2)) <= 0.02 and np.abs(e).max() <= 0.05
     assert np.abs(r.X[late, 0] - r.signals["xh_physical"][late, 0]).max() <= 0.01
     # |v| <= v_max = 3 kV, clipped only in the first 0.3 s (the planned reference needs
@@ -297,8 +313,12 @@ def test_designed_preset_tracks_under_cvodes():
     assert np.abs(r.signals["v"][r.t >= 6]).max() < 400.0
 
 
-SIGN_ROBUST = {"controller.c": [2.2] * 5, "observer.poles": [-10.0] * 5, "controller.nussbaum_gain": 3.0,
-               "controller.v_max": np.inf}
+SIGN_ROBUST = {
+    "controller.c": [2.2] * 5,
+    "observer.poles": [-10.0] * 5,
+    "controller.nussbaum_gain": 3.0,
+    "controller.v_max": np.inf,
+}
 
 
 @pytest.mark.parametrize("sign", [1.0, -1.0])
@@ -320,9 +340,10 @@ def test_sign_robust_variant_tracks_with_either_actuator_direction(sign):
 def test_reversed_actuator_needs_the_nussbaum_directed_observer():
     """Eq. (21) feeds u to the observer with the nominal sign: reversed, that observer is
     wrong by 2 b u and the loop diverges although the controller's gain has turned."""
-    s = fa.designed_settings().replace(SIGN_ROBUST | {"arm.input_gain_sign": -1.0,
-                                                      "observer.input_direction": "nominal"})
-    r = fa.simulate(s, t_final=1.5)      # it leaves |v_cmd| <= 1e10 V near 1 s (RK4 at 2e-5 s: 0.8 s)
+    s = fa.designed_settings().replace(
+        SIGN_ROBUST | {"arm.input_gain_sign": -1.0, "observer.input_direction": "nominal"}
+    )
+    r = fa.simulate(s, t_final=1.5)  # it leaves |v_cmd| <= 1e10 V near 1 s (RK4 at 2e-5 s: 0.8 s)
     assert r.status == "diverged" and r.t_diverged < 1.5 and _all_finite(r)
 
 
@@ -344,21 +365,26 @@ def test_consistent_preset_tracks_under_the_default_integrator():
 
 def test_fixed_step_setting_is_the_rk4_step():
     """One output interval of 'rk' with fixed_step h equals ceil(dt_out / h) classical RK4 steps."""
-    s = fa.designed_settings().replace({"simulation.integrator": "rk", "simulation.dt_out": 1e-3,
-                                        "simulation.fixed_step": 5e-4})
+    s = fa.designed_settings().replace(
+        {"simulation.integrator": "rk", "simulation.dt_out": 1e-3, "simulation.fixed_step": 5e-4}
+    )
     r = fa.simulate(s, t_final=1e-3)
     m = fa.build_model(s)
     f = lambda t, x: np.asarray(m.closed_loop(t, x, m.p)).ravel()  # noqa: E731
     x, h = m.initial_state.copy(), 5e-4
     for k in range(2):
         t = k * h
-        k1 = f(t, x); k2 = f(t + h / 2, x + h / 2 * k1); k3 = f(t + h / 2, x + h / 2 * k2); k4 = f(t + h, x + h * k3)  # noqa: E702
+        k1 = f(t, x)
+        k2 = f(t + h / 2, x + h / 2 * k1)
+        k3 = f(t + h / 2, x + h / 2 * k2)
+        k4 = f(t + h, x + h * k3)  # noqa: E702
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     np.testing.assert_allclose(r.X[-1], x, rtol=1e-9, atol=1e-12)
 
 
 def test_shipped_sign_robust_file_is_the_tested_variant():
     from pathlib import Path
+
     s = fa.load_settings(Path(__file__).parents[1] / "scripts" / "sign_robust.toml")
     assert s == fa.designed_settings().replace(SIGN_ROBUST)
 
@@ -383,12 +409,13 @@ def test_sensor_noise_is_held_over_each_sample_and_seeded():
     measures differs from x1 by a piecewise-constant sequence of that spread; the same seed
     gives the same run, another seed another; cvodes (one call per sample) and RK4 (one p per
     interval inside a chunk) follow the same noisy loop (1e-6 rad of noise, which it tracks)."""
-    base = fa.designed_settings().replace({"sensor.noise_std": 1e-6, "sensor.noise_seed": 11,
-                                           "simulation.t_final": 2.0})
+    base = fa.designed_settings().replace(
+        {"sensor.noise_std": 1e-6, "sensor.noise_seed": 11, "simulation.t_final": 2.0}
+    )
     m = fa.build_model(base)
     a = fa.simulate(base, model=m)
     n = a.n_grid
-    noise = (a.signals["y_measured"] - a.signals["y"])[:n - 1]        # the sample held from each t_k
+    noise = (a.signals["y_measured"] - a.signals["y"])[: n - 1]  # the sample held from each t_k
     assert 0.8e-6 < noise.std() < 1.2e-6 and abs(noise.mean()) < 1e-7
     assert a.method["sensor_noise"] == {"std": 1e-6, "seed": 11, "held_over_s": 1e-3}
     again = fa.simulate(base, model=m)

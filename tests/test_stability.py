@@ -16,8 +16,17 @@ from flexarm_sym.cli import main
 from flexarm_sym.design import gains_from_poles
 from flexarm_sym.model.closed_loop import N_STATES, SLICES
 from flexarm_sym.model.observer import companion_matrix
-from flexarm_sym.analysis.stability import (certificate, exact_gains_from_poles, hurwitz_minors, lyapunov_exact,
-                                   lyapunov_numeric, rational, routh, sylvester, ultimate_bound)
+from flexarm_sym.analysis.stability import (
+    certificate,
+    exact_gains_from_poles,
+    hurwitz_minors,
+    lyapunov_exact,
+    lyapunov_numeric,
+    rational,
+    routh,
+    sylvester,
+    ultimate_bound,
+)
 
 small = st.fractions(min_value=-5, max_value=5, max_denominator=4)
 
@@ -77,8 +86,13 @@ def test_hurwitz_minors_show_the_broken_inequality(paper):
 
 
 def test_exact_gains_from_rational_poles():
-    assert exact_gains_from_poles([-1, -2, "-1+2j", "-1-2j", sp.Rational(-1, 2)]) == \
-        [sp.Rational(11, 2), sp.Rational(31, 2), sp.Rational(51, 2), sp.Rational(39, 2), 5]  # worked by hand
+    assert exact_gains_from_poles([-1, -2, "-1+2j", "-1-2j", sp.Rational(-1, 2)]) == [
+        sp.Rational(11, 2),
+        sp.Rational(31, 2),
+        sp.Rational(51, 2),
+        sp.Rational(39, 2),
+        5,
+    ]  # worked by hand
     assert list(map(float, exact_gains_from_poles([-1.5] * 5))) == pytest.approx(gains_from_poles([-1.5] * 5))
 
 
@@ -119,9 +133,15 @@ def test_no_bound_with_q_identity_and_a_feasible_variant_of_the_designed_preset(
     answer) q > 3 gives C > 0, and the bound sqrt(2 D / C) holds along the simulated run."""
     cert = certificate(fa.designed_settings())
     assert cert["C"] is None and "no bound" in cert["message"] and "lambda_min(Q) > 3" in cert["failing_premises"]
-    s = fa.designed_settings().replace({"observer.poles": [-1.5] * 5, "controller.sigma": [2500.0] * 3,
-                                        "simulation.integrator": "rk", "controller.v_max": math.inf,
-                                        "controller.limit_compensation": False})
+    s = fa.designed_settings().replace(
+        {
+            "observer.poles": [-1.5] * 5,
+            "controller.sigma": [2500.0] * 3,
+            "simulation.integrator": "rk",
+            "controller.v_max": math.inf,
+            "controller.limit_compensation": False,
+        }
+    )
     cert = certificate(s, optimise_q=True)
     assert cert["C"] > 0 and cert["q"] > 3 and all(p["holds"] for p in cert["premises"].values())
     r = fa.simulate(s)
@@ -157,8 +177,12 @@ def _check_exact(cert, poles, q):
     """Every exact number of the certificate is a fraction p/q (Fraction parses it; a radical
     such as 2**(19/41) does not), the gains are those of the Fraction expansion, and the
     parsed P solves A^T P + P A = -q I exactly; the minors are P's, to float rounding."""
-    strings = (cert["observer_gains_exact"] + cert["hurwitz_minors"] + cert["sylvester_minors"]
-               + [v for row in cert["P_exact"] for v in row])
+    strings = (
+        cert["observer_gains_exact"]
+        + cert["hurwitz_minors"]
+        + cert["sylvester_minors"]
+        + [v for row in cert["P_exact"] for v in row]
+    )
     assert all("**" not in v and "sqrt" not in v for v in strings)
     gains = [Fraction(v) for v in cert["observer_gains_exact"]]
     assert gains == _fraction_gains(poles)
@@ -167,8 +191,7 @@ def _check_exact(cert, poles, q):
     assert A.T * P + P * A + rational(q) * sp.eye(5) == sp.zeros(5, 5)
     minors = [Fraction(v) for v in cert["sylvester_minors"]]
     Pf = np.array(cert["P"])
-    np.testing.assert_allclose([float(m) for m in minors], [np.linalg.det(Pf[:m, :m]) for m in range(1, 6)],
-                               rtol=1e-7)
+    np.testing.assert_allclose([float(m) for m in minors], [np.linalg.det(Pf[:m, :m]) for m in range(1, 6)], rtol=1e-7)
 
 
 def test_decimal_poles_give_exact_rational_P_and_minors():
@@ -184,7 +207,7 @@ def test_decimal_poles_give_exact_rational_P_and_minors():
     assert cert["P_positive_definite"] and all(Fraction(m) > 0 for m in cert["sylvester_minors"])
 
 
-decimal = st.integers(1, 60).map(lambda n: -n / 10)          # -0.1 .. -6.0, as the floats they print as
+decimal = st.integers(1, 60).map(lambda n: -n / 10)  # -0.1 .. -6.0, as the floats they print as
 
 
 @st.composite
@@ -201,15 +224,17 @@ def hurwitz_decimal_poles(draw):
 
 
 @settings(max_examples=25, deadline=None)
-@given(hurwitz_decimal_poles(), st.integers(301, 900).map(lambda n: n / 100),
-       st.floats(1.0, 1e4).map(lambda v: float(f"{v:.3g}")))
+@given(
+    hurwitz_decimal_poles(),
+    st.integers(301, 900).map(lambda n: n / 100),
+    st.floats(1.0, 1e4).map(lambda v: float(f"{v:.3g}")),
+)
 @example(list(ISSUE_POLES), 3.07, 2500.0)
 def test_exact_certificate_over_random_decimal_poles(poles, q, sigma):
     """Exact P, minors and gains for random decimal poles (conjugate pairs included); the
     exact sigma premise (sigma - 1/2) I - P^2 > 0 agrees with sigma > 1/2 + ||P||^2 in
     floats wherever the margin is clear."""
-    s = fa.designed_settings().replace({"observer.poles": poles, "stability.q": q,
-                                        "controller.sigma": [sigma] * 3})
+    s = fa.designed_settings().replace({"observer.poles": poles, "stability.q": q, "controller.sigma": [sigma] * 3})
     cert = certificate(s)
     _check_exact(cert, poles, q)
     assert cert["premises"]["A Hurwitz"]["holds"] and cert["premises"]["P > 0"]["holds"]
@@ -244,9 +269,29 @@ def test_no_C_and_no_bound_on_failing_premises(capsys):
 def test_stability_and_audit_json(capsys):
     assert main(["stability", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
-    for key in ("observer_gains", "char_poly_roots", "hurwitz", "rhp_roots", "routh_first_column", "hurwitz_minors",
-                "stability_margin", "P", "P_exact", "P_positive_definite", "lyapunov_residual", "lambda_min_P",
-                "lambda_max_P", "norm_P", "Q", "C_terms", "C", "D", "bound", "premises", "message"):
+    for key in (
+        "observer_gains",
+        "char_poly_roots",
+        "hurwitz",
+        "rhp_roots",
+        "routh_first_column",
+        "hurwitz_minors",
+        "stability_margin",
+        "P",
+        "P_exact",
+        "P_positive_definite",
+        "lyapunov_residual",
+        "lambda_min_P",
+        "lambda_max_P",
+        "norm_P",
+        "Q",
+        "C_terms",
+        "C",
+        "D",
+        "bound",
+        "premises",
+        "message",
+    ):
         assert key in data
     assert data["hurwitz"] is False and all("holds" in v for v in data["premises"].values())
     cert = certificate(fa.paper_settings())
@@ -287,6 +332,7 @@ def _identity_residuals(damping=None):
     from flexarm_sym.model.parameters import SymbolicParameters
     from flexarm_sym.model.plant import chain_scaling
     from flexarm_sym.analysis.stability import LAW_DAMPING, driving_terms
+
     f = build_functions(False)
     t, X, p = ca.SX.sym("t"), ca.SX.sym("X", N_STATES), ca.SX.sym("p", len(fa.parameter_names()))
     dX = f["closed_loop"](t, X, p)
@@ -297,24 +343,28 @@ def _identity_residuals(damping=None):
     d, q, fw, m = driving_terms()(t, X, p)
     r, w = sig["r"], X[SLICES["w"]]
     e = chain_scaling()(p) * X[SLICES["x"]] - X[SLICES["xh"]]
-    shift_up = lambda v: ca.vertcat(v[1:], 0)          # noqa: E731  (v_{i+1})
-    shift_down = lambda v: ca.vertcat(0, v[:-1])       # noqa: E731  (v_{i-1})
+    shift_up = lambda v: ca.vertcat(v[1:], 0)  # noqa: E731  (v_{i+1})
+    shift_down = lambda v: ca.vertcat(0, v[:-1])  # noqa: E731  (v_{i-1})
     model_r = -(c + damping) * r + shift_up(r) - shift_down(r) + d + ca.vertcat(0, 0, 0, 0, q)
     model_w = -c * w + shift_up(w) + fw
-    model_e = ca.vertcat(e[1] - k[0] * e[0], e[2] - k[1] * e[0], e[3] - k[2] * e[0], e[4] - k[3] * e[0],
-                         -k[4] * e[0]) + m
+    model_e = (
+        ca.vertcat(e[1] - k[0] * e[0], e[2] - k[1] * e[0], e[3] - k[2] * e[0], e[4] - k[3] * e[0], -k[4] * e[0]) + m
+    )
     rates = [ca.jtimes(v, X, dX) + ca.jacobian(v, t) for v in (r, w, e)]
     out = [rate - model for rate, model in zip(rates, (model_r, model_w, model_e))]
     scale = [ca.fabs(rate) + ca.fabs(model) for rate, model in zip(rates, (model_r, model_w, model_e))]
     return ca.Function("identities", [t, X, p], [ca.vertcat(*out), ca.vertcat(*scale)])
 
 
-@pytest.mark.parametrize("name,overrides", [
-    ("designed", {}),
-    ("designed", {"controller.v_max": 1.0, "arm.input_gain_sign": -1.0}),   # clipped, limit compensation on
-    ("paper", {}),
-    ("designed", {"observer.input": "v", "observer.input_direction": "nominal"}),
-])
+@pytest.mark.parametrize(
+    "name,overrides",
+    [
+        ("designed", {}),
+        ("designed", {"controller.v_max": 1.0, "arm.input_gain_sign": -1.0}),  # clipped, limit compensation on
+        ("paper", {}),
+        ("designed", {"observer.input": "v", "observer.input_direction": "nominal"}),
+    ],
+)
 def test_compensated_errors_obey_the_linear_system(name, overrides, rng):
     """tighter_bound's derivation: r' = A_r r + d + e5 q, w' = A_w w + f, e' = A e + m hold
     identically in the observer loop (1000 random states, 1e-9 relative), with A_r from
@@ -323,7 +373,7 @@ def test_compensated_errors_obey_the_linear_system(name, overrides, rng):
     p = fa.parameter_vector(s)
     n = 1000
     X = rng.normal(size=(N_STATES, n))
-    X[SLICES["zeta"].start] = rng.uniform(-2, 2, n)          # zeta: keep exp(zeta^2) in a sane range
+    X[SLICES["zeta"].start] = rng.uniform(-2, 2, n)  # zeta: keep exp(zeta^2) in a sane range
     t = rng.uniform(0, 20, n)
     args = (t[None, :], X, np.repeat(p[:, None], n, 1))
     out, scale = (np.asarray(a) for a in _identity_residuals().map(n)(*args))
@@ -338,14 +388,16 @@ def test_l1_norms_of_known_kernels():
     exponential, 1e-4 for the oscillator (measured 4e-5: the Taylor remainder, h^2 |f''| / 24)."""
     from scipy.integrate import quad
     from flexarm_sym.analysis.kernels import l1_norm_upper
+
     got = l1_norm_upper(np.array([1.0]), np.array([[-2.0]]), np.array([[1.0]]), 20.0, 2000)[0]
     assert 0.5 <= got <= 0.5 * (1 + 1e-6)
     zeta, w = 0.1, 3.0
     A = np.array([[0.0, 1.0], [-w * w, -2 * zeta * w]])
     wd = w * np.sqrt(1 - zeta**2)
-    h = lambda tau: np.exp(-zeta * w * tau) * np.sin(wd * tau) / wd    # noqa: E731
-    exact = sum(quad(lambda tau: abs(h(tau)), j * np.pi / wd, (j + 1) * np.pi / wd, epsabs=1e-14)[0]
-                for j in range(200))
+    h = lambda tau: np.exp(-zeta * w * tau) * np.sin(wd * tau) / wd  # noqa: E731
+    exact = sum(
+        quad(lambda tau: abs(h(tau)), j * np.pi / wd, (j + 1) * np.pi / wd, epsabs=1e-14)[0] for j in range(200)
+    )
     got = l1_norm_upper(np.array([1.0, 0.0]), A, np.array([[0.0], [1.0]]), 40.0 / (zeta * w), 20000)[0]
     assert exact <= got <= exact * (1 + 1e-4)
 
@@ -357,8 +409,15 @@ def test_tighter_bound_along_a_cvodes_run():
     the observed max |z1| over [10, 20] s (0.240 rad) and Theorem 1's, and the bound with its
     decaying term is above |z1(t)| at every output time of the window."""
     from flexarm_sym.analysis.stability import tighter_bound
-    s = fa.designed_settings().replace({"observer.poles": [-1.5] * 5, "controller.sigma": [2500.0] * 3,
-                                        "controller.v_max": math.inf, "controller.limit_compensation": False})
+
+    s = fa.designed_settings().replace(
+        {
+            "observer.poles": [-1.5] * 5,
+            "controller.sigma": [2500.0] * 3,
+            "controller.v_max": math.inf,
+            "controller.limit_compensation": False,
+        }
+    )
     assert s.simulation.integrator == "cvodes"
     cert = certificate(s, optimise_q=True)
     assert cert["premises_hold"]

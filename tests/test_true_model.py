@@ -41,19 +41,22 @@ def identity_residual():
     return ca.Function("residual", [t, X, p], [Vdot + damping - nussbaum_term, scale])
 
 
-@pytest.mark.parametrize("name,overrides", [
-    ("paper", {}),
-    ("paper", {"arm.input_gain_sign": -1.0, "controller.nussbaum_gain": 0.3}),
-    ("designed", {}),
-    ("consistent", {"controller.c": [5, 5, 5, 5, 5]}),
-])
+@pytest.mark.parametrize(
+    "name,overrides",
+    [
+        ("paper", {}),
+        ("paper", {"arm.input_gain_sign": -1.0, "controller.nussbaum_gain": 0.3}),
+        ("designed", {}),
+        ("consistent", {"controller.c": [5, 5, 5, 5, 5]}),
+    ],
+)
 def test_lyapunov_identity_at_random_states(name, overrides, rng):
     s = fa.preset(name).replace(overrides)
     p = fa.parameter_vector(s)
     res = identity_residual()
     n = 1000
     X = rng.normal(size=(N_STATES, n))
-    X[SLICES["zeta"].start] = rng.uniform(-2, 2, n)          # zeta: keep exp(zeta^2) in a sane range
+    X[SLICES["zeta"].start] = rng.uniform(-2, 2, n)  # zeta: keep exp(zeta^2) in a sane range
     t = rng.uniform(0, 20, n)
     out, scale = (np.asarray(a).ravel() for a in res.map(n)(t[None, :], X, np.repeat(p[:, None], n, 1)))
     # Terms are O(1e2..1e6); 1e-9 relative leaves room for cancellation in double.
@@ -64,11 +67,18 @@ def test_lyapunov_identity_at_random_states(name, overrides, rng):
 def test_identity_detects_a_sign_error(stage, rng, monkeypatch):
     """The check can fail: flip the sign of the -r_i coupling term in alpha_i and it breaks."""
     import flexarm_sym.model.closed_loop as cl
+
     original = cl.virtual_laws()
 
     def mutated():
-        z, r, yrd, F, abd, p = (ca.SX.sym("z", 5), ca.SX.sym("r", 5), ca.SX.sym("yrd"), ca.SX.sym("F", 3),
-                                ca.SX.sym("abd", 4), ca.SX.sym("p", len(fa.parameter_names())))
+        z, r, yrd, F, abd, p = (
+            ca.SX.sym("z", 5),
+            ca.SX.sym("r", 5),
+            ca.SX.sym("yrd"),
+            ca.SX.sym("F", 3),
+            ca.SX.sym("abd", 4),
+            ca.SX.sym("p", len(fa.parameter_names())),
+        )
         alpha = original(z, r, yrd, F, abd, p)
         coupling = r[stage - 1] if stage > 0 else r[0] / 2
         bump = ca.vertcat(*[2 * coupling if i == stage else 0 for i in range(4)])

@@ -32,7 +32,7 @@ from ..model.plant import plant
 from ..model.reference import reference
 from ..settings import Settings
 
-PLANT_STATES = ["x1", "x2", "x3", "x4", "x5"]   # q1 [rad], q1' [rad/s], q2 [rad], q2' [rad/s], i [A]
+PLANT_STATES = ["x1", "x2", "x3", "x4", "x5"]  # q1 [rad], q1' [rad/s], q2 [rad], q2' [rad/s], i [A]
 
 
 def _plant_functions() -> tuple[ca.Function, ca.Function]:
@@ -41,8 +41,9 @@ def _plant_functions() -> tuple[ca.Function, ca.Function]:
     p = ca.SX.sym("p", len(parameter_vector(Settings())))
     dx = plant()(x, dead_zone()(v, p), p)
     f = ca.Function("plant_v", [x, v, p], [dx], ["x", "v", "p"], ["dx"])
-    jac = ca.Function("plant_v_jacobian", [x, v, p], [ca.jacobian(dx, x), ca.jacobian(dx, v)],
-                      ["x", "v", "p"], ["A", "B"])
+    jac = ca.Function(
+        "plant_v_jacobian", [x, v, p], [ca.jacobian(dx, x), ca.jacobian(dx, v)], ["x", "v", "p"], ["A", "B"]
+    )
     return f, jac
 
 
@@ -71,8 +72,9 @@ def linearize(settings: Settings, x_op, v_op: float) -> control.StateSpace:
     _, jac = _plant_functions()
     A, B = (np.asarray(m) for m in jac(x_op, float(v_op), parameter_vector(settings)))
     C = np.eye(1, 5)
-    return control.ss(A, B, C, np.zeros((1, 1)), states=PLANT_STATES, inputs=["v"], outputs=["y"],
-                      name="flexarm_plant_linearized")
+    return control.ss(
+        A, B, C, np.zeros((1, 1)), states=PLANT_STATES, inputs=["v"], outputs=["y"], name="flexarm_plant_linearized"
+    )
 
 
 def plant_nlsys(settings: Settings) -> control.NonlinearIOSystem:
@@ -95,8 +97,13 @@ def _reference_loop() -> ca.Function:
     p = ca.SX.sym("p", len(parameter_vector(Settings())))
     dX, sig = _loop(t, X, p, False, reference_values=(u[0], u[1]))
     out = ca.cse(ca.vertcat(dX, sig["y"], sig["v"]))
-    return ca.Function("closed_loop_reference_input", [t, X, u, p], [out[:N_STATES], out[N_STATES:]],
-                       ["t", "X", "u", "p"], ["dX", "yv"])
+    return ca.Function(
+        "closed_loop_reference_input",
+        [t, X, u, p],
+        [out[:N_STATES], out[N_STATES:]],
+        ["t", "X", "u", "p"],
+        ["dX", "yv"],
+    )
 
 
 def to_nlsys(model: Model) -> control.NonlinearIOSystem:
@@ -118,8 +125,14 @@ def to_nlsys(model: Model) -> control.NonlinearIOSystem:
     def outfcn(t, x, u, params):
         return f(t, x, u, p)[1]
 
-    return control.nlsys(updfcn, outfcn, states=list(model.state_names), inputs=["y_r", "y_r_dot"],
-                         outputs=["y", "v"], name="flexarm_closed_loop")
+    return control.nlsys(
+        updfcn,
+        outfcn,
+        states=list(model.state_names),
+        inputs=["y_r", "y_r_dot"],
+        outputs=["y", "v"],
+        name="flexarm_closed_loop",
+    )
 
 
 def reference_inputs(model: Model, t) -> np.ndarray:

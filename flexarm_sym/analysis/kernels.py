@@ -40,9 +40,12 @@ def abs_integral_upper(c: np.ndarray, Phi: np.ndarray, A: np.ndarray, b: np.ndar
     h = T / n
     Phib = Phi @ b
     a = Phib @ c
-    slope = (Phib @ A.T) @ c                  # c^T A e^{A tau_j} b
-    M = (np.linalg.norm(np.einsum("l,jlk->jk", c @ A @ A, Phi), axis=1)
-         * np.exp(np.linalg.norm(A, 2) * h / 2) * np.linalg.norm(b))
+    slope = (Phib @ A.T) @ c  # c^T A e^{A tau_j} b
+    M = (
+        np.linalg.norm(np.einsum("l,jlk->jk", c @ A @ A, Phi), axis=1)
+        * np.exp(np.linalg.norm(A, 2) * h / 2)
+        * np.linalg.norm(b)
+    )
     root_inside = np.abs(a) < np.abs(slope) * h / 2
     with np.errstate(divide="ignore", invalid="ignore"):
         line = np.where(root_inside, np.abs(slope) * (h * h / 4 + (a / slope) ** 2), h * np.abs(a))

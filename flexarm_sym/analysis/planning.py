@@ -122,9 +122,15 @@ def minimum_peak_voltage(settings, t_join: float, intervals: int = 200) -> dict:
     opti.set_initial(peak, 1e3)
     sol = _solve(opti, f"minimum_peak_voltage(t_join = {t_join})", max_iter=500)
     t = np.linspace(0.0, t_join, intervals + 1)
-    return {"t_join": t_join, "peak_voltage": float(sol.value(peak)), "t": t,
-            "u": np.atleast_1d(sol.value(U)), "x": np.asarray(sol.value(X)), "x_target": x_target,
-            "intervals": intervals}
+    return {
+        "t_join": t_join,
+        "peak_voltage": float(sol.value(peak)),
+        "t": t,
+        "u": np.atleast_1d(sol.value(U)),
+        "x": np.asarray(sol.value(X)),
+        "x_target": x_target,
+        "intervals": intervals,
+    }
 
 
 def linear_plant(settings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -216,12 +222,20 @@ def peak_input_lower_bound(settings, t_join: float, lp_intervals: int = 1000, ch
     KB, KE = Phi @ B, Phi @ E
     I = scipy.sparse.identity(n, format="csr")
     Z = scipy.sparse.csr_matrix((n, n))
-    rows = [scipy.sparse.hstack([KB, -I, Z]), scipy.sparse.hstack([-KB, -I, Z]),
-            scipy.sparse.hstack([KE, Z, -I]), scipy.sparse.hstack([-KE, Z, -I]),
-            scipy.sparse.csr_matrix(np.r_[np.zeros(5), h * np.ones(n), np.zeros(n)])]
-    res = linprog(np.r_[-d, np.zeros(n), h * np.ones(n)], A_ub=scipy.sparse.vstack(rows, format="csr"),
-                  b_ub=np.r_[np.zeros(4 * n), 1.0], bounds=[(None, None)] * 5 + [(0, None)] * (2 * n),
-                  method="highs")
+    rows = [
+        scipy.sparse.hstack([KB, -I, Z]),
+        scipy.sparse.hstack([-KB, -I, Z]),
+        scipy.sparse.hstack([KE, Z, -I]),
+        scipy.sparse.hstack([-KE, Z, -I]),
+        scipy.sparse.csr_matrix(np.r_[np.zeros(5), h * np.ones(n), np.zeros(n)]),
+    ]
+    res = linprog(
+        np.r_[-d, np.zeros(n), h * np.ones(n)],
+        A_ub=scipy.sparse.vstack(rows, format="csr"),
+        b_ub=np.r_[np.zeros(4 * n), 1.0],
+        bounds=[(None, None)] * 5 + [(0, None)] * (2 * n),
+        method="highs",
+    )
     if not res.success:
         raise DesignError(f"peak_input_lower_bound(t_join = {t_join}): the linear program failed ({res.message})")
     lam = res.x[:5]
@@ -229,8 +243,14 @@ def peak_input_lower_bound(settings, t_join: float, lp_intervals: int = 1000, ch
     int_b, mid_b = abs_integral_upper(lam, Phi, A, B, t_join)
     int_e, _ = abs_integral_upper(lam, Phi, A, E, t_join)
     U = max(0.0, (float(lam @ d) - int_e) / int_b)
-    return {"t_join": t_join, "peak_u_lower_bound": U, "peak_v_lower_bound": peak_voltage_lower_bound(s, U),
-            "lambda": lam.tolist(), "lp_value": float(-res.fun), "integral_correction": (int_b - mid_b) / int_b}
+    return {
+        "t_join": t_join,
+        "peak_u_lower_bound": U,
+        "peak_v_lower_bound": peak_voltage_lower_bound(s, U),
+        "lambda": lam.tolist(),
+        "lp_value": float(-res.fun),
+        "integral_correction": (int_b - mid_b) / int_b,
+    }
 
 
 def peak_voltage_lower_bound(settings, peak_u: float) -> float:
@@ -263,7 +283,7 @@ def plan_join(settings, join_time: float, points: int = 400) -> dict:
     opti = ca.Opti()
     c = opti.variable(JOIN_FREE)
     peak = opti.variable()
-    p = ca.vertcat(ca.DM(p0[:first]), c, ca.DM(p0[first + JOIN_FREE:]))
+    p = ca.vertcat(ca.DM(p0[:first]), c, ca.DM(p0[first + JOIN_FREE :]))
     grid = np.linspace(0.0, join_time, points)
     u = reference_input().map(points)(ca.DM(grid).T, ca.repmat(p, 1, points))[1]
     opti.minimize(peak)
@@ -274,5 +294,9 @@ def plan_join(settings, join_time: float, points: int = 400) -> dict:
     coeffs = [float(v) for v in np.atleast_1d(sol.value(c))]
     planned = s.replace({"reference.join_coefficients": coeffs})
     fine = np.linspace(0.0, join_time, 10 * points)
-    return {"join_time": join_time, "join_coefficients": coeffs, "peak_voltage": float(sol.value(peak)),
-            "grid_peak_voltage": float(np.max(np.abs(reference_voltage(planned, fine))))}
+    return {
+        "join_time": join_time,
+        "join_coefficients": coeffs,
+        "peak_voltage": float(sol.value(peak)),
+        "grid_peak_voltage": float(np.max(np.abs(reference_voltage(planned, fine)))),
+    }

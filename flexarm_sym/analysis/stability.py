@@ -95,7 +95,7 @@ class RouthResult:
 
     first_column: list[sp.Expr]
     rhp_roots: int
-    axis_roots: bool          # a zero row appeared: roots symmetric about the origin (on the axis or mirrored)
+    axis_roots: bool  # a zero row appeared: roots symmetric about the origin (on the axis or mirrored)
     hurwitz: bool
 
 
@@ -107,7 +107,7 @@ def routh(coeffs) -> RouthResult:
     sign changes of the first column is the number of roots with Re > 0.
     """
     eps = sp.Symbol("eps", positive=True)
-    a = [rational(c) for c in coeffs]   # exact as given: nsimplify would turn big rationals into radicals
+    a = [rational(c) for c in coeffs]  # exact as given: nsimplify would turn big rationals into radicals
     n = len(a) - 1
     rows = [a[0::2], a[1::2]]
     width = len(rows[0])
@@ -125,8 +125,10 @@ def routh(coeffs) -> RouthResult:
             lead = eps
             prev = [eps] + prev[1:]
             rows[-1] = prev
-        new = [sp.simplify((lead * prev2[j + 1] - prev2[0] * prev[j + 1]) / lead) if j + 1 < width else sp.Integer(0)
-               for j in range(width)]
+        new = [
+            sp.simplify((lead * prev2[j + 1] - prev2[0] * prev[j + 1]) / lead) if j + 1 < width else sp.Integer(0)
+            for j in range(width)
+        ]
         rows.append(new)
     first = [r[0] for r in rows[: n + 1]]
     signs = []
@@ -216,18 +218,18 @@ class Certificate(Record):
 
     observer_gains: list[float]
     observer_gains_exact: list[str]
-    char_poly_roots: list[list[float]]      # [re, im] of each root of p(s)
+    char_poly_roots: list[list[float]]  # [re, im] of each root of p(s)
     hurwitz: bool
     rhp_roots: int
     imaginary_axis_roots: bool
     routh_first_column: list[str]
-    hurwitz_minors: list[str]               # at the exact gains
-    hurwitz_conditions: list[str]           # in the symbols k1..k5
-    stability_margin: float                 # max Re of the roots
+    hurwitz_minors: list[str]  # at the exact gains
+    hurwitz_conditions: list[str]  # in the symbols k1..k5
+    stability_margin: float  # max Re of the roots
     Q: list[list[float]]
     q: float
     P: list[list[float]]
-    P_exact: list[list[str]] | None         # None: A^T P + P A = -Q has no unique solution
+    P_exact: list[list[str]] | None  # None: A^T P + P A = -Q has no unique solution
     sylvester_minors: list[str]
     P_positive_definite: bool
     lyapunov_residual: float
@@ -236,25 +238,31 @@ class Certificate(Record):
     norm_P: float
     condition_number_P: float
     C_terms: dict[str, float | None]
-    C: float | None                         # None unless every premise holds
+    C: float | None  # None unless every premise holds
     C_binding: str | None
     premises: dict[str, Premise]
     premises_hold: bool
     failing_premises: list[str]
-    D: float | None = None                  # from a run: :func:`ultimate_bound`
+    D: float | None = None  # from a run: :func:`ultimate_bound`
     bound: float | None = None
     message: str = ""
 
 
-SIGMA_INDICES = (2, 4, 5)   # the fuzzy terms theta_k^T phi_k, k = 2, 4, 5 (eq. 21)
+SIGMA_INDICES = (2, 4, 5)  # the fuzzy terms theta_k^T phi_k, k = 2, 4, 5 (eq. 21)
 
 #: Every premise Theorem 1's C, D and bound rest on, in the order they are checked.
-PREMISE_NAMES = ("A Hurwitz", "P > 0", "lambda_min(Q) > 3", "c_i > 0",
-                 *(f"sigma{k} > 1/2 + ||P||^2" for k in SIGMA_INDICES))
+PREMISE_NAMES = (
+    "A Hurwitz",
+    "P > 0",
+    "lambda_min(Q) > 3",
+    "c_i > 0",
+    *(f"sigma{k} > 1/2 + ||P||^2" for k in SIGMA_INDICES),
+)
 
 
-def theorem_premises(rt: RouthResult, P_exact: sp.Matrix | None, Q_exact: sp.Matrix, c, sigma,
-                     P: np.ndarray, Q: np.ndarray) -> dict[str, Premise]:
+def theorem_premises(
+    rt: RouthResult, P_exact: sp.Matrix | None, Q_exact: sp.Matrix, c, sigma, P: np.ndarray, Q: np.ndarray
+) -> dict[str, Premise]:
     """Each premise of Theorem 1 (eq. 23, 59-62), decided exactly over the rationals.
 
     - A Hurwitz: the Routh table of p(s) (eq. 22);
@@ -288,11 +296,15 @@ def theorem_premises(rt: RouthResult, P_exact: sp.Matrix | None, Q_exact: sp.Mat
         out["P > 0"] = {"holds": False, "detail": "A and -A^T share an eigenvalue: A^T P + P A = -Q has no unique P"}
     else:
         signs = "".join("+" if m > 0 else ("0" if m == 0 else "-") for m in sylvester(P_exact))
-        out["P > 0"] = {"holds": positive_definite(P_exact),
-                        "detail": f"Sylvester's criterion over the rationals: minors' signs {signs}"}
+        out["P > 0"] = {
+            "holds": positive_definite(P_exact),
+            "detail": f"Sylvester's criterion over the rationals: minors' signs {signs}",
+        }
     lam_q = float(np.min(np.linalg.eigvalsh(Q)))
-    out["lambda_min(Q) > 3"] = {"holds": positive_definite(Q_exact - 3 * sp.eye(Q_exact.shape[0])),
-                                "detail": f"lambda_min(Q) = {lam_q:.6g}"}
+    out["lambda_min(Q) > 3"] = {
+        "holds": positive_definite(Q_exact - 3 * sp.eye(Q_exact.shape[0])),
+        "detail": f"lambda_min(Q) = {lam_q:.6g}",
+    }
     out["c_i > 0"] = {"holds": all(rational(ci) > 0 for ci in c), "detail": f"c = {tuple(c)}"}
     norm_p = float(np.linalg.norm(P, 2))
     for k, sg in zip(SIGMA_INDICES, sigma):
@@ -366,8 +378,8 @@ class _Hurwitz:
 
     routh: RouthResult
     roots: np.ndarray
-    margin: float                 # max Re of the roots
-    minors: list[sp.Expr]         # the Hurwitz minors at the exact gains
+    margin: float  # max Re of the roots
+    minors: list[sp.Expr]  # the Hurwitz minors at the exact gains
 
 
 @dataclass
@@ -385,8 +397,7 @@ def _gains(s: Settings) -> tuple[tuple[float, ...], list[sp.Rational]]:
     """The observer gains k1..k5 as floats and exactly: poles give exact gains by expansion over
     the rationals; printed gains are read as exact decimals."""
     k = observer_gains(s)
-    k_exact = (exact_gains_from_poles(s.observer.poles) if s.observer.poles is not None
-               else [rational(v) for v in k])
+    k_exact = exact_gains_from_poles(s.observer.poles) if s.observer.poles is not None else [rational(v) for v in k]
     return k, k_exact
 
 
@@ -397,8 +408,9 @@ def _hurwitz(k, k_exact) -> _Hurwitz:
     return _Hurwitz(routh=rt, roots=roots, margin=float(np.max(roots.real)), minors=hurwitz_minors(k_exact))
 
 
-def _choose_q(s: Settings, A: np.ndarray, Q0: np.ndarray, hurwitz: bool, q: float | None,
-              optimise_q: bool) -> tuple[float, list[str]]:
+def _choose_q(
+    s: Settings, A: np.ndarray, Q0: np.ndarray, hurwitz: bool, q: float | None, optimise_q: bool
+) -> tuple[float, list[str]]:
     """q of Q = q Q0: ``q``, else ``stability.q``, or with ``optimise_q`` the q maximising C
     (:func:`optimal_q`) when A is Hurwitz; and the messages saying what was not done."""
     c, sigma = s.controller.c, s.controller.sigma
@@ -412,8 +424,10 @@ def _choose_q(s: Settings, A: np.ndarray, Q0: np.ndarray, hurwitz: bool, q: floa
         P1, _ = lyapunov_numeric(A, Q0 / lam0)
         q_best, C_best = optimal_q(P1, c, sigma)
         if q_best is None:
-            msgs.append(f"no Q = q I gives C > 0 (best C = {C_best:.3g}): sigma_k > 1/2 + ||P||^2 and "
-                        "lambda_min(Q) > 3 cannot hold together for these gains")
+            msgs.append(
+                f"no Q = q I gives C > 0 (best C = {C_best:.3g}): sigma_k > 1/2 + ||P||^2 and "
+                "lambda_min(Q) > 3 cannot hold together for these gains"
+            )
         else:
             q_used = q_best / lam0
     return q_used, msgs
@@ -433,8 +447,11 @@ def _lyapunov(s: Settings, k, A: np.ndarray, A_exact: sp.Matrix, Q0: np.ndarray,
     P, residual = lyapunov_numeric(A, Q)
     if not (np.isfinite(A).all() and np.isfinite(P).all()):
         from ..errors import SettingsError
-        raise SettingsError(f"observer gains k = {tuple(k)}: A^T P + P A = -Q has no P representable in double "
-                            "for these gains (it overflows); give smaller gains or observer.poles")
+
+        raise SettingsError(
+            f"observer gains k = {tuple(k)}: A^T P + P A = -Q has no P representable in double "
+            "for these gains (it overflows); give smaller gains or observer.poles"
+        )
     return _Lyapunov(Q=Q, Q_exact=Q_exact, P=P, residual=residual, P_exact=lyapunov_exact(A_exact, Q_exact))
 
 
@@ -444,14 +461,19 @@ def _verdict(rt: RouthResult, ly: _Lyapunov, premises: dict[str, Premise], th: d
     msgs = []
     failing = [name for name, pr in premises.items() if not pr["holds"]]
     if not rt.hurwitz:
-        msgs.append(f"A(k) is not Hurwitz: {rt.rhp_roots} roots in the right half-plane"
-                    + (" (and roots on the imaginary axis)" if rt.axis_roots else "")
-                    + "; P solves the Lyapunov equation but is indefinite"
-                    * (ly.P_exact is not None and not premises["P > 0"]["holds"]))
+        msgs.append(
+            f"A(k) is not Hurwitz: {rt.rhp_roots} roots in the right half-plane"
+            + (" (and roots on the imaginary axis)" if rt.axis_roots else "")
+            + "; P solves the Lyapunov equation but is indefinite"
+            * (ly.P_exact is not None and not premises["P > 0"]["holds"])
+        )
     if failing:
-        msgs.append("Theorem 1 gives no C and no bound: failing premise"
-                    + "s" * (len(failing) > 1) + ": "
-                    + "; ".join(f"{name} ({premises[name]['detail']})" for name in failing))
+        msgs.append(
+            "Theorem 1 gives no C and no bound: failing premise"
+            + "s" * (len(failing) > 1)
+            + ": "
+            + "; ".join(f"{name} ({premises[name]['detail']})" for name in failing)
+        )
     else:
         msgs.append(f"all premises of Theorem 1 hold: C = {th['C']:.6g} (binding term: {th['binding']})")
     return msgs
@@ -545,6 +567,7 @@ def dead_zone_residual_bound(s: Settings) -> float:
 def minimax_fit(Phi: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, float]:
     """theta* = argmin_theta max_j |f_j - Phi_j theta| (Chebyshev fit, eq. (15)) by linprog."""
     from scipy.optimize import linprog
+
     n, m = Phi.shape
     cost = np.r_[np.zeros(m), 1.0]
     A = np.block([[Phi, -np.ones((n, 1))], [-Phi, -np.ones((n, 1))]])
@@ -565,6 +588,7 @@ def approximation_errors(result, max_samples: int = 3000) -> dict[str, Any]:
     from ..model.fuzzy import fuzzy_basis
     from ..model.parameters import parameter_vector
     from ..model.plant import pure_feedback
+
     s = result.settings
     p = parameter_vector(s)
     idx = np.linspace(0, len(result.t) - 1, min(max_samples, len(result.t))).astype(int)
@@ -575,8 +599,11 @@ def approximation_errors(result, max_samples: int = 3000) -> dict[str, Any]:
     f2, f4, f5, g = (np.asarray(v).ravel() for v in pf(x.T, np.repeat(p[:, None], len(idx), 1)))
     f5 = f5 + (g - s.observer.input_gain) * sig["u_obs"]
     y = x[:, 0]
-    inputs = {2: np.c_[y, xh[:, 1], filt[:, 0]], 4: np.c_[y, xh[:, 1], xh[:, 2], xh[:, 3], filt[:, 1]],
-              5: np.c_[y, xh[:, 1], xh[:, 2], xh[:, 3], xh[:, 4], filt[:, 2]]}
+    inputs = {
+        2: np.c_[y, xh[:, 1], filt[:, 0]],
+        4: np.c_[y, xh[:, 1], xh[:, 2], xh[:, 3], filt[:, 1]],
+        5: np.c_[y, xh[:, 1], xh[:, 2], xh[:, 3], xh[:, 4], filt[:, 2]],
+    }
     out = {}
     for kk, target in ((2, f2), (4, f4), (5, f5)):
         z = inputs[kk]
@@ -612,11 +639,22 @@ def ultimate_bound(cert: Certificate, result) -> dict[str, Any]:
     z1 = np.abs(result.signals["y"] - result.signals["y_r"])
     late = result.t >= result.t[-1] / 2 if len(result.t) else np.zeros(0, bool)
     observed = float(z1[late].max()) if late.any() and np.isfinite(z1[late]).all() else None
-    out = {"fits": None, "h_bar": h_bar, "D": None, "bound": None, "reason": None,
-           "observed_max_abs_z1_second_half": observed, "conservatism": None}
+    out = {
+        "fits": None,
+        "h_bar": h_bar,
+        "D": None,
+        "bound": None,
+        "reason": None,
+        "observed_max_abs_z1_second_half": observed,
+        "conservatism": None,
+    }
     if not cert.premises_hold:
-        out["reason"] = ("Theorem 1 gives no bound: failing premise" + "s" * (len(cert.failing_premises) > 1)
-                         + ": " + ", ".join(cert.failing_premises))
+        out["reason"] = (
+            "Theorem 1 gives no bound: failing premise"
+            + "s" * (len(cert.failing_premises) > 1)
+            + ": "
+            + ", ".join(cert.failing_premises)
+        )
         return out
     if not result.success:
         # theta* and eps are fitted over the visited states: a run that stopped early visits too few
@@ -625,11 +663,21 @@ def ultimate_bound(cert: Certificate, result) -> dict[str, Any]:
     fits = approximation_errors(result)
     norm_p = cert.norm_P
     eps2 = sum(f["eps"] ** 2 for f in fits.values())
-    D = (sum(sg * float(np.dot(f["theta_star"], f["theta_star"])) for sg, f in zip(s.controller.sigma, fits.values()))
-         + 0.5 * eps2 + 0.5 * h_bar**2 + norm_p**2 * eps2)
+    D = (
+        sum(sg * float(np.dot(f["theta_star"], f["theta_star"])) for sg, f in zip(s.controller.sigma, fits.values()))
+        + 0.5 * eps2
+        + 0.5 * h_bar**2
+        + norm_p**2 * eps2
+    )
     bound = float(np.sqrt(2 * D / cert.C))
-    out.update({"fits": {str(k): v for k, v in fits.items()}, "D": float(D), "bound": bound,
-                "conservatism": (bound / observed) if observed else None})
+    out.update(
+        {
+            "fits": {str(k): v for k, v in fits.items()},
+            "D": float(D),
+            "bound": bound,
+            "conservatism": (bound / observed) if observed else None,
+        }
+    )
     return out
 
 
@@ -640,14 +688,14 @@ def search_feasible(s: Settings, pole_grid=(0.5, 1.0, 1.5, 2.0, 3.0, 5.0, 10.0))
     sigma that would is reported: sigma_k > 1/2 + (q ||P(Q = I)||)^2 with q just above 3.
     """
     from ..design import gains_from_poles
+
     rows = []
     for pole in pole_grid:
         k = gains_from_poles([-pole] * 5)
         P1, _ = lyapunov_numeric(np.array(companion_matrix(k), float), np.eye(5))
         q, C = optimal_q(P1, s.controller.c, s.controller.sigma)
         norm1 = float(np.linalg.norm(P1, 2))
-        rows.append({"pole": -pole, "norm_P_at_Q_I": norm1, "q": q, "C": C,
-                     "sigma_needed": 0.5 + (3.03 * norm1) ** 2})
+        rows.append({"pole": -pole, "norm_P_at_Q_I": norm1, "q": q, "C": C, "sigma_needed": 0.5 + (3.03 * norm1) ** 2})
     feasible = [r for r in rows if r["q"] is not None]
     best = max(feasible, key=lambda r: r["C"]) if feasible else min(rows, key=lambda r: r["sigma_needed"])
     return {"rows": rows, "feasible": bool(feasible), "best": best}
@@ -694,6 +742,7 @@ def driving_terms():
     from ..model.closed_loop import N_STATES, SIGNAL_NAMES, SLICES, build_functions
     from ..model.parameters import SymbolicParameters
     from ..model.plant import _sym, chain_scaling, n_parameters, pure_feedback
+
     f = build_functions(False)
     t, X, p = _sym("t"), _sym("X", N_STATES), _sym("p", n_parameters())
     sig = dict(zip(SIGNAL_NAMES, f["signals"](t, X, p)))
@@ -729,8 +778,9 @@ def _free_response(A: np.ndarray, x0: np.ndarray, tau: np.ndarray) -> np.ndarray
     return out
 
 
-def tighter_bound(result, window_start: float = 0.5, horizon_factor: float = 40.0,
-                  intervals: int = 8000) -> dict[str, Any]:
+def tighter_bound(
+    result, window_start: float = 0.5, horizon_factor: float = 40.0, intervals: int = 8000
+) -> dict[str, Any]:
     """An a-posteriori peak-to-peak bound on |z1| along a run, from the loop's exact structure.
 
     Derivation. With the laws of eq. (32)-(49) and the compensation signals of eq.
@@ -795,6 +845,7 @@ def tighter_bound(result, window_start: float = 0.5, horizon_factor: float = 40.
     """
     from ..model.closed_loop import SLICES
     from .kernels import l1_norm_upper
+
     if not 0.0 <= window_start < 1.0:
         raise ValueError(f"window_start = {window_start}: must be in [0, 1)")
     if not result.success:
@@ -838,11 +889,15 @@ def tighter_bound(result, window_start: float = 0.5, horizon_factor: float = 40.
     # the quadratic Lyapunov bound with optimised Young weights: V' <= -C V + D,
     # C = min 2 (lam_i - beta_i / 2), D = sum delta_i^2 / (2 beta_i); beta_i = 2 lam_i - C is best
     from scipy.optimize import minimize_scalar
+
     lam = np.asarray(s.controller.c, float) + np.asarray(LAW_DAMPING)
     delta = dbar.copy()
     delta[4] += qbar[0]
-    res = minimize_scalar(lambda C: float(np.sum(delta**2 / (2 * (2 * lam - C)))) / C,
-                          bounds=(1e-12, 2 * lam.min() * (1 - 1e-9)), method="bounded")
+    res = minimize_scalar(
+        lambda C: float(np.sum(delta**2 / (2 * (2 * lam - C)))) / C,
+        bounds=(1e-12, 2 * lam.min() * (1 - 1e-9)),
+        method="bounded",
+    )
     bound_quadratic = float(np.sqrt(2 * res.fun)) + w_part
     # along the run: the decaying response from r(t0), w(t0) plus the bound
     tau = t[win] - t[win][0]
@@ -851,10 +906,18 @@ def tighter_bound(result, window_start: float = 0.5, horizon_factor: float = 40.
     z1 = np.abs(result.signals["y"] - result.signals["y_r"])[win]
     observed = float(z1.max())
     margin = free + bound - z1
-    out.update({"bound": bound, "bound_quadratic": bound_quadratic, "observed_max_abs_z1": observed,
-                "conservatism": bound / observed if observed > 0 else None,
-                "pointwise_holds": bool(np.all(margin >= 0)), "pointwise_min_margin": float(margin.min()),
-                "window": [float(t0), float(t[-1])],
-                "bars": {"d": dbar.tolist(), "q": float(qbar[0]), "f": fbar.tolist(), "m": mbar.tolist()},
-                "gains": {"r": g_r.tolist(), "w": g_w.tolist()}, "reason": None})
+    out.update(
+        {
+            "bound": bound,
+            "bound_quadratic": bound_quadratic,
+            "observed_max_abs_z1": observed,
+            "conservatism": bound / observed if observed > 0 else None,
+            "pointwise_holds": bool(np.all(margin >= 0)),
+            "pointwise_min_margin": float(margin.min()),
+            "window": [float(t0), float(t[-1])],
+            "bars": {"d": dbar.tolist(), "q": float(qbar[0]), "f": fbar.tolist(), "m": mbar.tolist()},
+            "gains": {"r": g_r.tolist(), "w": g_w.tolist()},
+            "reason": None,
+        }
+    )
     return out

@@ -40,8 +40,9 @@ def _run_all(commands: list[list[str]]) -> None:
             raise CodegenError(f"{' '.join(cmd)} failed: {err.strip().splitlines()[:3]}")
 
 
-def compile_objects(src: Path, build: Path, sources: list[str], cflags=None, compiler: str = "gcc",
-                    extra=()) -> list[Path]:
+def compile_objects(
+    src: Path, build: Path, sources: list[str], cflags=None, compiler: str = "gcc", extra=()
+) -> list[Path]:
     """Compile each of ``sources`` (in ``src``) to ``build/<stem>.o`` with -fPIC.
 
     Parameters
@@ -73,8 +74,9 @@ def compile_objects(src: Path, build: Path, sources: list[str], cflags=None, com
         if not (src / name).exists():
             raise CodegenError(f"{src / name} not found")
         obj = build / (Path(name).stem + ".o")
-        commands.append([compiler, *(cflags or CFLAGS), *extra, "-fPIC", "-I", str(src), "-c", str(src / name),
-                         "-o", str(obj)])
+        commands.append(
+            [compiler, *(cflags or CFLAGS), *extra, "-fPIC", "-I", str(src), "-c", str(src / name), "-o", str(obj)]
+        )
         objects.append(obj)
     _run_all(commands)
     return objects
@@ -167,9 +169,20 @@ def write_params(path: Path, p) -> Path:
     return path
 
 
-def run_sil(exe: Path, params: Path, t_final: float, Ts: float, *, plant_dt: float | None = None,
-            counts: float = 0, noise: float = 0.0, seed: int = 1, real: str = "double",
-            trace: Path | None = None, timeout: float = 600) -> dict:
+def run_sil(
+    exe: Path,
+    params: Path,
+    t_final: float,
+    Ts: float,
+    *,
+    plant_dt: float | None = None,
+    counts: float = 0,
+    noise: float = 0.0,
+    seed: int = 1,
+    real: str = "double",
+    trace: Path | None = None,
+    timeout: float = 600,
+) -> dict:
     """Run ``flexarm_sil`` once and return its JSON summary (plus ``exit_status``).
 
     Parameters
@@ -203,8 +216,18 @@ def run_sil(exe: Path, params: Path, t_final: float, Ts: float, *, plant_dt: flo
     CodegenError
         If the program rejects its arguments or prints no summary.
     """
-    cmd = [str(exe), str(params), repr(float(t_final)), repr(float(Ts)), "--counts", repr(float(counts)),
-           "--noise", repr(float(noise)), "--seed", str(int(seed))]
+    cmd = [
+        str(exe),
+        str(params),
+        repr(float(t_final)),
+        repr(float(Ts)),
+        "--counts",
+        repr(float(counts)),
+        "--noise",
+        repr(float(noise)),
+        "--seed",
+        str(int(seed)),
+    ]
     if plant_dt is not None:
         cmd += ["--plant-dt", repr(float(plant_dt))]
     if real == "float":

@@ -25,7 +25,7 @@ from ..settings import preset
 
 OPT_LEVELS = ("-Os", "-O2")
 ENTRY_POINTS = ("flexarm_ctrl_step", "flexarm_ctrl_init")
-TIMING_SAMPLES = 20000            # controller steps timed (5 s of the designed run at 2.5e-4 s)
+TIMING_SAMPLES = 20000  # controller steps timed (5 s of the designed run at 2.5e-4 s)
 TIMING_PRESET = "designed"
 COST_SOURCE = "cost_flexarm.c"
 _NODE = re.compile(r'node: \{ title: "([^"]+)" label: "[^"\n]*\\n[^"\\]*\\n(\d+) bytes \((\w+)\)"')
@@ -126,8 +126,13 @@ def footprint(root: str, frames, calls, sizes) -> dict:
         return memo[name]
 
     stack = worst(root, ())
-    return {"text_bytes": sum(sizes.get(n, 0) for n in reached), "stack_bytes": stack,
-            "functions": sorted(reached), "external": sorted(external), "bounded": kinds <= {"static"}}
+    return {
+        "text_bytes": sum(sizes.get(n, 0) for n in reached),
+        "stack_bytes": stack,
+        "functions": sorted(reached),
+        "external": sorted(external),
+        "bounded": kinds <= {"static"},
+    }
 
 
 def measure(src: Path, build: Path, opt: str, samples: int = TIMING_SAMPLES) -> dict:
@@ -157,8 +162,7 @@ def measure(src: Path, build: Path, opt: str, samples: int = TIMING_SAMPLES) -> 
     require_compiler("gcc")
     out = build / opt.lstrip("-")
     out.mkdir(parents=True, exist_ok=True)
-    flags = [opt if f == "-O2" else f for f in CFLAGS] + ["-ffunction-sections", "-fstack-usage",
-                                                         "-fcallgraph-info=su"]
+    flags = [opt if f == "-O2" else f for f in CFLAGS] + ["-ffunction-sections", "-fstack-usage", "-fcallgraph-info=su"]
     sources = [BUILDS["double"].source, c_build.API_SOURCES["double"], COST_SOURCE]
     # -fcallgraph-info writes <object stem>.ci beside the object
     objects = c_build.compile_objects(src, out, sources, cflags=flags)
@@ -200,5 +204,9 @@ def cost(src: Path, build: Path, opts=OPT_LEVELS) -> dict:
     dict
         ``machine`` and, per level, the footprints and timings.
     """
-    return {"preset": TIMING_PRESET, **_machine(), "entry_points": list(ENTRY_POINTS),
-            "levels": {opt: measure(src, build, opt) for opt in opts}}
+    return {
+        "preset": TIMING_PRESET,
+        **_machine(),
+        "entry_points": list(ENTRY_POINTS),
+        "levels": {opt: measure(src, build, opt) for opt in opts},
+    }

@@ -45,6 +45,7 @@ def source_dir(src: str | Path | None = None) -> Path:
     import casadi as ca
 
     from .codegen import generate
+
     fresh = compiled.cache_dir() / f"generated-casadi-{ca.__version__}"
     if not (fresh / "flexarm.c").exists():
         generate(fresh)
@@ -59,8 +60,17 @@ def build(src: str | Path | None = None, cflags: list[str] | None = None) -> Pat
     folder = source_dir(src)
     flags = list(cflags or BENCH_CFLAGS)
     code = (folder / "flexarm.c").read_bytes()
-    key = hashlib.sha256(b"\n".join([code, (folder / "flexarm.h").read_bytes(), HARNESS.read_bytes(),
-                                     " ".join(flags).encode(), compiled._compiler_identity(compiler).encode()]))
+    key = hashlib.sha256(
+        b"\n".join(
+            [
+                code,
+                (folder / "flexarm.h").read_bytes(),
+                HARNESS.read_bytes(),
+                " ".join(flags).encode(),
+                compiled._compiler_identity(compiler).encode(),
+            ]
+        )
+    )
     lib = compiled.cache_dir() / f"libflexarm-{key.hexdigest()[:24]}.so"
     if lib.exists():
         return lib
@@ -71,8 +81,19 @@ def build(src: str | Path | None = None, cflags: list[str] | None = None) -> Pat
         with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
             shutil.copy(folder / "flexarm.h", tmp)
             out = Path(tmp) / lib.name
-            cmd = [*compiler.split(), *flags, "-fPIC", "-shared", str(folder / "flexarm.c"), str(HARNESS),
-                   "-I", tmp, "-o", str(out), "-lm"]
+            cmd = [
+                *compiler.split(),
+                *flags,
+                "-fPIC",
+                "-shared",
+                str(folder / "flexarm.c"),
+                str(HARNESS),
+                "-I",
+                tmp,
+                "-o",
+                str(out),
+                "-lm",
+            ]
             proc = subprocess.run(cmd, capture_output=True, text=True)
             if proc.returncode != 0:
                 raise CodegenError(f"{' '.join(cmd)} failed: {proc.stderr.strip().splitlines()[:3]}")
@@ -138,8 +159,9 @@ class CFunction:
         return outs
 
 
-def rollout(lib: Path, X0: np.ndarray, p: np.ndarray, dt: float, n_steps: int, stride: int = 1,
-            fn: CFunction | None = None) -> tuple[np.ndarray, np.ndarray]:
+def rollout(
+    lib: Path, X0: np.ndarray, p: np.ndarray, dt: float, n_steps: int, stride: int = 1, fn: CFunction | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """``flexarm_rollout`` from X0 at t = 0 over n_steps RK4 steps of dt.
 
     Returns (y at t = 0, stride dt, 2 stride dt, ...; the final state). The library runs
@@ -152,7 +174,7 @@ def rollout(lib: Path, X0: np.ndarray, p: np.ndarray, dt: float, n_steps: int, s
     done = 0
     block = np.empty(0)
     while done < n_steps:
-        block = f(t0, X, p, dts)[0].reshape(ROLLOUT_STEPS, -1)   # column-major 42 x 1000 = (1000, 42)
+        block = f(t0, X, p, dts)[0].reshape(ROLLOUT_STEPS, -1)  # column-major 42 x 1000 = (1000, 42)
         take = min(ROLLOUT_STEPS, n_steps - done)
         # steps done + 1 .. done + take; keep those that are multiples of stride
         first = (-(done + 1)) % stride
@@ -165,8 +187,14 @@ def rollout(lib: Path, X0: np.ndarray, p: np.ndarray, dt: float, n_steps: int, s
     return np.asarray(ys), X
 
 
-def time_calls(lib: Path, name: str, inputs: list, vary: int | None = None, samples: np.ndarray | None = None,
-               n_calls: int = 100_000) -> float:
+def time_calls(
+    lib: Path,
+    name: str,
+    inputs: list,
+    vary: int | None = None,
+    samples: np.ndarray | None = None,
+    n_calls: int = 100_000,
+) -> float:
     """Nanoseconds per call of ``name`` on ``inputs``, measured in C over n_calls calls.
 
     ``vary``: the index of an input that cycles through the rows of ``samples`` (n, size),
@@ -176,9 +204,31 @@ def time_calls(lib: Path, name: str, inputs: list, vary: int | None = None, samp
     f.bind(*inputs)
     harness = f.so.flexarm_time_calls
     harness.restype = ctypes.c_double
-    harness.argtypes = [ctypes.c_void_p, ctypes.POINTER(_double_p), ctypes.POINTER(_double_p), ctypes.POINTER(_int),
-                        ctypes.POINTER(ctypes.c_double), ctypes.c_int, _double_p, _int, _int, _int]
+    harness.argtypes = [
+        ctypes.c_void_p,
+        ctypes.POINTER(_double_p),
+        ctypes.POINTER(_double_p),
+        ctypes.POINTER(_int),
+        ctypes.POINTER(ctypes.c_double),
+        ctypes.c_int,
+        _double_p,
+        _int,
+        _int,
+        _int,
+    ]
     rows = np.ascontiguousarray(samples if samples is not None else np.zeros((1, 1)), dtype=float)
     fn_ptr = ctypes.cast(f.fn, ctypes.c_void_p)
-    return float(harness(fn_ptr, f.arg, f.res, f.iw, f.w, -1 if vary is None else int(vary),
-                         rows.ctypes.data_as(_double_p), rows.shape[1], rows.shape[0], int(n_calls)))
+    return float(
+        harness(
+            fn_ptr,
+            f.arg,
+            f.res,
+            f.iw,
+            f.w,
+            -1 if vary is None else int(vary),
+            rows.ctypes.data_as(_double_p),
+            rows.shape[1],
+            rows.shape[0],
+            int(n_calls),
+        )
+    )

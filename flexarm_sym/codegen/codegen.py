@@ -38,11 +38,10 @@ from ..model.parameters import FLAGS, parameter_names
 from ..model.rk4 import rk4
 from ..simulation.summary import SETTLE_S
 
-ROLLOUT_STEPS = 1000          # steps per flexarm_rollout call (a loop in C, never unrolled)
+ROLLOUT_STEPS = 1000  # steps per flexarm_rollout call (a loop in C, never unrolled)
 N_PLANT = SLICES["x"].stop
 N_CONTROLLER = N_STATES - N_PLANT
-CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-Werror", "-Wno-unused-parameter",
-          "-ffp-contract=off"]
+CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-Werror", "-Wno-unused-parameter", "-ffp-contract=off"]
 CASADI_INT = "long long int"
 CONSTANTS_HEADER = "flexarm_constants.h"
 
@@ -54,8 +53,8 @@ FLOAT_EXP_LIMIT = 88.0
 
 # The tracking targets the deployed preset must meet (RMS and max |y - y_r| over
 # [SETTLE_S, t_final]); the SIL run and validate-c check them.
-TARGET_RMS_ERROR = 0.02       # rad
-TARGET_MAX_ERROR = 0.05       # rad
+TARGET_RMS_ERROR = 0.02  # rad
+TARGET_MAX_ERROR = 0.05  # rad
 
 # Documented input ranges of flexarm_controller_step and flexarm_rk4_step inside which
 # every output of the double build is finite (the fuzz test checks it: a range twice as wide
@@ -63,21 +62,21 @@ TARGET_MAX_ERROR = 0.05       # rad
 # 20-s run stays inside them: its largest |xc_i| is 3.5 (kappa1_4), |zeta| <= 2.6e-6, |x5| <=
 # 12 A, |y| <= 2 rad (tests check it).
 INPUT_RANGES = {
-    "state": 10.0,            # |xc_i| (zeta excepted) and |x2..x4| [state units]
-    "zeta": 2.0,              # |zeta| (N(2) = -54.6)
-    "current": 50.0,          # |x5| [A]
-    "y": 6.3,                 # |y|, |y_r| and |x1| [rad] (about 2 pi)
-    "y_r_dot": 10.0,          # |y_r'| [rad/s]
-    "t_max": 20.0,            # t in [0, t_max] [s]
-    "dt_min": 1e-5,           # dt in [dt_min, dt_max] [s]
+    "state": 10.0,  # |xc_i| (zeta excepted) and |x2..x4| [state units]
+    "zeta": 2.0,  # |zeta| (N(2) = -54.6)
+    "current": 50.0,  # |x5| [A]
+    "y": 6.3,  # |y|, |y_r| and |x1| [rad] (about 2 pi)
+    "y_r_dot": 10.0,  # |y_r'| [rad/s]
+    "t_max": 20.0,  # t in [0, t_max] [s]
+    "dt_min": 1e-5,  # dt in [dt_min, dt_max] [s]
     "dt_max": 1e-3,
-    "p_scale_min": 0.5,       # p: the designed preset's, every entry but the P_FLAGS switches
-    "p_scale_max": 2.0,       # scaled by a factor in [p_scale_min, p_scale_max]
+    "p_scale_min": 0.5,  # p: the designed preset's, every entry but the P_FLAGS switches
+    "p_scale_max": 2.0,  # scaled by a factor in [p_scale_min, p_scale_max]
 }
 RANGE_PRESET = "designed"
 # The entries of p that are switches (0/1/2 choices, the actuator's sign): the documented
 # range keeps them at the preset's values while it scales the others.
-P_FLAGS = FLAGS      # the switches of p (parameters.FLAGS)
+P_FLAGS = FLAGS  # the switches of p (parameters.FLAGS)
 
 
 @dataclass(frozen=True)
@@ -105,14 +104,17 @@ class Build:
         return [self.source, self.header]
 
 
-BUILDS = {"double": Build("double", "flexarm", "manifest.json"),
-          "float": Build("float", "flexarm_f", "manifest_f.json")}
+BUILDS = {
+    "double": Build("double", "flexarm", "manifest.json"),
+    "float": Build("float", "flexarm_f", "manifest_f.json"),
+}
 OPTIONS = BUILDS["double"].options
 GENERATED = BUILDS["double"].files
 
 
 def _presets() -> list[str]:
     from ..settings import PRESETS
+
     return list(PRESETS)
 
 
@@ -137,8 +139,13 @@ def _double_functions() -> tuple[ca.Function, ...]:
     step = ca.Function("flexarm_rk4_step", [t, X, p, dt], [step_expr], ["t", "X", "p", "dt"], ["X_next"])
 
     tX = ca.SX.sym("tX", N_STATES + 1)
-    acc = ca.Function("flexarm_rollout_step", [tX, p, dt],
-                      [ca.vertcat(tX[0] + dt, step(tX[0], tX[1:], p, dt))], ["tX", "p", "dt"], ["tX_next"])
+    acc = ca.Function(
+        "flexarm_rollout_step",
+        [tX, p, dt],
+        [ca.vertcat(tX[0] + dt, step(tX[0], tX[1:], p, dt))],
+        ["tX", "p", "dt"],
+        ["tX_next"],
+    )
     many = acc.mapaccum("flexarm_rollout_acc", ROLLOUT_STEPS)
     mt, mX, mp, mdt = ca.MX.sym("t0"), ca.MX.sym("X0", N_STATES), ca.MX.sym("p", n_p), ca.MX.sym("dt")
     traj = many(ca.vertcat(mt, mX), ca.repmat(mp, 1, ROLLOUT_STEPS), ca.repmat(mdt, 1, ROLLOUT_STEPS))
@@ -156,17 +163,24 @@ def _double_functions() -> tuple[ca.Function, ...]:
     Xc0 = ca.vertcat(y, ca.SX.zeros(4), xc)
     _, sig0 = _loop(t, Xc0, p, False, reference_values=(yr, yrd))
     xc_next = rk4(ctrl_rhs, t, xc, dt)
-    controller = ca.Function("flexarm_controller_step", [t, y, yr, yrd, xc, p, dt], [sig0["v"], xc_next],
-                             ["t", "y", "y_r", "y_r_dot", "xc", "p", "dt"], ["v", "xc_next"])
+    controller = ca.Function(
+        "flexarm_controller_step",
+        [t, y, yr, yrd, xc, p, dt],
+        [sig0["v"], xc_next],
+        ["t", "y", "y_r", "y_r_dot", "xc", "p", "dt"],
+        ["v", "xc_next"],
+    )
     # The plant alone, RK4 with the voltage held over the step (for closing the controller around it).
     from ..model.dead_zone import dead_zone
     from ..model.plant import plant
     from ..model.reference import reference
+
     xp, vin = ca.SX.sym("x", 5), ca.SX.sym("v")
     u_held = dead_zone()(vin, p)
     plant_next = rk4(lambda tt, xx: plant()(xx, u_held, p), t, xp, dt)
-    plant_step = ca.Function("flexarm_plant_step", [t, xp, vin, p, dt], [plant_next], ["t", "x", "v", "p", "dt"],
-                             ["x_next"])
+    plant_step = ca.Function(
+        "flexarm_plant_step", [t, xp, vin, p, dt], [plant_next], ["t", "x", "v", "p", "dt"], ["x_next"]
+    )
     init = ca.Function("flexarm_initial_state", [p], [f["initial_state"](p)], ["p"], ["X0"])
     signals = ca.Function("flexarm_signals", [t, X, p], f["signals"](t, X, p), ["t", "X", "p"], SIGNAL_NAMES)
     # The reference generator (with the planned join polynomial), so that C can feed the
@@ -206,7 +220,7 @@ def guard_exp_of_squares(fn: ca.Function, limit: float, name: str) -> tuple[ca.F
     inputs = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
     outputs = [ca.SX(fn.sparsity_out(i)) for i in range(fn.n_out())]
     work: dict[int, ca.SX] = {}
-    squares: set[int] = set()        # work slots that currently hold a sq(.)
+    squares: set[int] = set()  # work slots that currently hold a sq(.)
     guarded = 0
     for k in range(fn.n_instructions()):
         op, i_in, i_out = fn.instruction_id(k), fn.instruction_input(k), fn.instruction_output(k)
@@ -243,7 +257,7 @@ def _float_functions() -> tuple[tuple[ca.Function, int], ...]:
     out = []
     for fn in _double_functions():
         if fn.is_a("SXFunction"):
-            new = BUILDS["float"].prefix + "_" + fn.name()[len(prefix):]
+            new = BUILDS["float"].prefix + "_" + fn.name()[len(prefix) :]
             out.append(guard_exp_of_squares(fn, FLOAT_EXP_LIMIT, new))
     return tuple(out)
 
@@ -325,56 +339,89 @@ def constants_header() -> str:
         builds), the documented input ranges, the tracking targets and the float guard.
     """
     from ..model.closed_loop import LAYOUT
-    lines = ["/* Generated by `flexarm codegen` (do not edit): the sizes and indices of the generated code,",
-             " * the work sizes of the plain controller API, its documented input ranges and the tracking",
-             " * targets. Shared by flexarm.c (double) and flexarm_f.c (float). */",
-             "#ifndef FLEXARM_CONSTANTS_H", "#define FLEXARM_CONSTANTS_H", "",
-             f"#define FLEXARM_N_P {len(parameter_names())}",
-             f"#define FLEXARM_N_STATES {N_STATES}",
-             f"#define FLEXARM_N_PLANT {N_PLANT}",
-             f"#define FLEXARM_N_CONTROLLER {N_CONTROLLER}",
-             f"#define FLEXARM_ROLLOUT_STEPS {ROLLOUT_STEPS}",
-             f"#define FLEXARM_N_SIGNALS {len(SIGNAL_NAMES)}", "",
-             "/* Start and length of each part of X (closed_loop.LAYOUT); subtract FLEXARM_N_PLANT for xc. */"]
+
+    lines = [
+        "/* Generated by `flexarm codegen` (do not edit): the sizes and indices of the generated code,",
+        " * the work sizes of the plain controller API, its documented input ranges and the tracking",
+        " * targets. Shared by flexarm.c (double) and flexarm_f.c (float). */",
+        "#ifndef FLEXARM_CONSTANTS_H",
+        "#define FLEXARM_CONSTANTS_H",
+        "",
+        f"#define FLEXARM_N_P {len(parameter_names())}",
+        f"#define FLEXARM_N_STATES {N_STATES}",
+        f"#define FLEXARM_N_PLANT {N_PLANT}",
+        f"#define FLEXARM_N_CONTROLLER {N_CONTROLLER}",
+        f"#define FLEXARM_ROLLOUT_STEPS {ROLLOUT_STEPS}",
+        f"#define FLEXARM_N_SIGNALS {len(SIGNAL_NAMES)}",
+        "",
+        "/* Start and length of each part of X (closed_loop.LAYOUT); subtract FLEXARM_N_PLANT for xc. */",
+    ]
     for part, n in LAYOUT:
-        lines += [f"#define FLEXARM_X_{_c_name(part)} {SLICES[part].start}", f"#define FLEXARM_X_{_c_name(part)}_LEN {n}"]
-    lines += [f"#define FLEXARM_XC_ZETA {SLICES['zeta'].start - N_PLANT}", "",
-              "/* Output index of each signal of flexarm_signals (res[i]). */"]
+        lines += [
+            f"#define FLEXARM_X_{_c_name(part)} {SLICES[part].start}",
+            f"#define FLEXARM_X_{_c_name(part)}_LEN {n}",
+        ]
+    lines += [
+        f"#define FLEXARM_XC_ZETA {SLICES['zeta'].start - N_PLANT}",
+        "",
+        "/* Output index of each signal of flexarm_signals (res[i]). */",
+    ]
     lines += [f"#define FLEXARM_SIGNAL_{_c_name(s)} {i}" for i, s in enumerate(SIGNAL_NAMES)]
     lines += ["", "/* Index of each entry of p (manifest.json's p_names). */"]
     lines += [f"#define FLEXARM_P_{_c_name(s)} {i}" for i, s in enumerate(parameter_names())]
     presets = _presets()
-    lines += ["", "/* The presets whose p is written as params_<name>.txt. */",
-              f"#define FLEXARM_N_PRESETS {len(presets)}",
-              "#define FLEXARM_PRESET_NAMES " + ", ".join(f'"{n}"' for n in presets)]
-    api = [fn for fn in _double_functions() + tuple(exported_functions("float"))
-           if fn.name().endswith(("_controller_step", "_initial_state"))]
+    lines += [
+        "",
+        "/* The presets whose p is written as params_<name>.txt. */",
+        f"#define FLEXARM_N_PRESETS {len(presets)}",
+        "#define FLEXARM_PRESET_NAMES " + ", ".join(f'"{n}"' for n in presets),
+    ]
+    api = [
+        fn
+        for fn in _double_functions() + tuple(exported_functions("float"))
+        if fn.name().endswith(("_controller_step", "_initial_state"))
+    ]
     sizes = _work_sizes(api)
-    lines += ["", "/* Work sizes of the plain controller API: the largest of flexarm_controller_step and",
-              " * flexarm_initial_state in either build, at least 1 (a C array cannot be empty). */"]
+    lines += [
+        "",
+        "/* Work sizes of the plain controller API: the largest of flexarm_controller_step and",
+        " * flexarm_initial_state in either build, at least 1 (a C array cannot be empty). */",
+    ]
     lines += [f"#define FLEXARM_CTRL_SZ_{key.upper()} {value}" for key, value in sizes.items()]
-    lines += ["", "/* Documented input ranges (README, flexarm_controller.h): inside them every output of",
-              " * flexarm_controller_step and flexarm_rk4_step is finite (the fuzz test checks it). */"]
+    lines += [
+        "",
+        "/* Documented input ranges (README, flexarm_controller.h): inside them every output of",
+        " * flexarm_controller_step and flexarm_rk4_step is finite (the fuzz test checks it). */",
+    ]
     lines += [f"#define FLEXARM_RANGE_{_c_name(k)} {float(v)!r}" for k, v in INPUT_RANGES.items()]
     flags = [parameter_names().index(name) for name in P_FLAGS]
-    lines += [f'#define FLEXARM_RANGE_PRESET "{RANGE_PRESET}"',
-              "/* The switches of p (0/1/2 choices, the actuator's sign), which the range does not scale. */",
-              f"#define FLEXARM_N_P_FLAGS {len(flags)}",
-              "#define FLEXARM_P_FLAGS {" + ", ".join(map(str, flags)) + "}", "",
-              "/* Tracking targets: RMS and max |y - y_r| over [FLEXARM_TARGET_T_START, t_final] [rad, s]. */",
-              f"#define FLEXARM_TARGET_RMS_ERROR {TARGET_RMS_ERROR!r}",
-              f"#define FLEXARM_TARGET_MAX_ERROR {TARGET_MAX_ERROR!r}",
-              f"#define FLEXARM_TARGET_T_START {SETTLE_S!r}", "",
-              "/* The float build clamps the exponent of exp(zeta^2) here (FLT_MAX = e^88.72). */",
-              f"#define FLEXARM_F_EXP_LIMIT {FLOAT_EXP_LIMIT!r}", "", "#endif", ""]
+    lines += [
+        f'#define FLEXARM_RANGE_PRESET "{RANGE_PRESET}"',
+        "/* The switches of p (0/1/2 choices, the actuator's sign), which the range does not scale. */",
+        f"#define FLEXARM_N_P_FLAGS {len(flags)}",
+        "#define FLEXARM_P_FLAGS {" + ", ".join(map(str, flags)) + "}",
+        "",
+        "/* Tracking targets: RMS and max |y - y_r| over [FLEXARM_TARGET_T_START, t_final] [rad, s]. */",
+        f"#define FLEXARM_TARGET_RMS_ERROR {TARGET_RMS_ERROR!r}",
+        f"#define FLEXARM_TARGET_MAX_ERROR {TARGET_MAX_ERROR!r}",
+        f"#define FLEXARM_TARGET_T_START {SETTLE_S!r}",
+        "",
+        "/* The float build clamps the exponent of exp(zeta^2) here (FLT_MAX = e^88.72). */",
+        f"#define FLEXARM_F_EXP_LIMIT {FLOAT_EXP_LIMIT!r}",
+        "",
+        "#endif",
+        "",
+    ]
     return "\n".join(lines)
 
 
 def _function_entry(fn: ca.Function) -> dict:
-    return {"name": fn.name(),
-            "inputs": [[fn.name_in(i), fn.nnz_in(i)] for i in range(fn.n_in())],
-            "outputs": [[fn.name_out(i), fn.nnz_out(i)] for i in range(fn.n_out())],
-            "p_dependencies": p_dependencies(fn)}
+    return {
+        "name": fn.name(),
+        "inputs": [[fn.name_in(i), fn.nnz_in(i)] for i in range(fn.n_in())],
+        "outputs": [[fn.name_out(i), fn.nnz_out(i)] for i in range(fn.n_out())],
+        "p_dependencies": p_dependencies(fn),
+    }
 
 
 def _generate_build(build: Build, out: Path) -> list[Path]:
@@ -387,7 +434,7 @@ def _generate_build(build: Build, out: Path) -> list[Path]:
         for name in build.files:
             shutil.copyfile(Path(tmp) / name, out / name)
     manifest = {
-        "flexarm_sym_version": __version__,   # the package's version string: the same for every build of a commit
+        "flexarm_sym_version": __version__,  # the package's version string: the same for every build of a commit
         "casadi_version": ca.__version__,
         "real": build.real,
         "options": build.options,
@@ -399,15 +446,17 @@ def _generate_build(build: Build, out: Path) -> list[Path]:
         "controller_state_names": controller_state_names(),
         # machine-dependent, so outside this byte-reproducible manifest:
         "cost": "cost.json (.text, worst-case stack and ns per step at -Os and -O2; written by `flexarm c-cost "
-                "--out generated/cost.json` on the machine it names)",
+        "--out generated/cost.json` on the machine it names)",
     }
     if build.real == "double":
         manifest["rollout_steps"] = ROLLOUT_STEPS
     else:
         manifest["exp_guard"] = {
             "what": "exp(x^2) -> exp(min(x^2, limit)): the Nussbaum gain exp(zeta^2) cos(pi zeta/2)",
-            "limit": FLOAT_EXP_LIMIT, "zeta_exact_up_to": FLOAT_EXP_LIMIT ** 0.5,
-            "guarded_nodes": {fn.name(): n for fn, n in _float_functions()}}
+            "limit": FLOAT_EXP_LIMIT,
+            "zeta_exact_up_to": FLOAT_EXP_LIMIT**0.5,
+            "guarded_nodes": {fn.name(): n for fn, n in _float_functions()},
+        }
     shared = [CONSTANTS_HEADER, *params_files()]
     manifest["sha256"] = {name: _sha(out / name) for name in build.files + shared}
     (out / build.manifest).write_text(json.dumps(manifest, indent=2) + "\n")
@@ -440,6 +489,7 @@ def generate(out: Path, reals=tuple(BUILDS)) -> list[Path]:
         raise CodegenError(f"--real {unknown[0]!r}: must be one of {', '.join(BUILDS)}")
     from ..model.parameters import parameter_vector
     from ..settings import preset
+
     out.mkdir(parents=True, exist_ok=True)
     (out / CONSTANTS_HEADER).write_text(constants_header())
     written = [out / CONSTANTS_HEADER]
@@ -488,8 +538,7 @@ def require_compiler(compiler: str = "gcc") -> None:
         raise CodegenError(f"no C compiler '{compiler}' on PATH: install gcc (e.g. apt-get install gcc)")
 
 
-def compile_shared(src_dir: Path, build: Path, cflags=None, compiler: str = "gcc",
-                   source: str = "flexarm.c") -> Path:
+def compile_shared(src_dir: Path, build: Path, cflags=None, compiler: str = "gcc", source: str = "flexarm.c") -> Path:
     """Compile ``src_dir/source`` into a shared library with the pinned flags.
 
     Parameters

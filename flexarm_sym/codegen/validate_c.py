@@ -35,8 +35,7 @@ import numpy as np
 
 from . import c_build
 from ..model.closed_loop import SIGNAL_NAMES, SLICES
-from .codegen import (BUILDS, CFLAGS, N_PLANT, ROLLOUT_STEPS, TARGET_MAX_ERROR, TARGET_RMS_ERROR,
-                      exported_functions)
+from .codegen import BUILDS, CFLAGS, N_PLANT, ROLLOUT_STEPS, TARGET_MAX_ERROR, TARGET_RMS_ERROR, exported_functions
 from .._version import __version__
 from ..errors import CodegenError
 from ..model.parameters import parameter_vector
@@ -44,12 +43,12 @@ from ..outputs import Record
 from ..settings import PRESETS, preset, settings_hash
 
 N_POINTS = 1000
-DEPLOYED_PRESET = "designed"      # the preset the C controller is validated for deployment with
-RECOMMENDED_DT = 2.5e-4           # s: README's recommended step for the designed preset
+DEPLOYED_PRESET = "designed"  # the preset the C controller is validated for deployment with
+RECOMMENDED_DT = 2.5e-4  # s: README's recommended step for the designed preset
 
 TIER3_RTOL = 1e-10
 TIER3_DTS = (1e-3, 5e-4, 2.5e-4, 1.25e-4, 6.25e-5)
-TIER3_GRID = 1e-3                 # s: the errors are compared on this grid (every dt divides it)
+TIER3_GRID = 1e-3  # s: the errors are compared on this grid (every dt divides it)
 # 1 % of the RMS tracking target: a rollout this close to the integrator cannot move a
 # tracking verdict by more than 1 %.
 TIER3_TOLERANCE = 0.01 * TARGET_RMS_ERROR
@@ -61,14 +60,14 @@ TIER4_T_END = 5.0
 TIER4_ORDER = (0.7, 1.3)
 
 FLOAT_T_FINAL = 20.0
-FLOAT_V_WINDOW_S = 10.0           # s: v is compared on the steady sine, away from the join at 5 s
-FLOAT_RMS_TOLERANCE = 0.10        # |RMS_float - RMS_double| <= 10 % of RMS_double
+FLOAT_V_WINDOW_S = 10.0  # s: v is compared on the steady sine, away from the join at 5 s
+FLOAT_RMS_TOLERANCE = 0.10  # |RMS_float - RMS_double| <= 10 % of RMS_double
 
 SIL_T_FINAL = 20.0
 SIL_TS_GRID = (2.5e-4, 5e-4, 1e-3, 2e-3, 4e-3, 8e-3)
-SIL_BISECTIONS = 5                # halvings of the bracket around the largest Ts (3 % of it)
-SIL_ENCODERS = (2 ** 24, 2 ** 20, 2 ** 16)    # counts per revolution
-SIL_NOISE = (1e-7, 1e-6, 1e-5)    # rad, standard deviation, exact encoder, at RECOMMENDED_DT
+SIL_BISECTIONS = 5  # halvings of the bracket around the largest Ts (3 % of it)
+SIL_ENCODERS = (2**24, 2**20, 2**16)  # counts per revolution
+SIL_NOISE = (1e-7, 1e-6, 1e-5)  # rad, standard deviation, exact encoder, at RECOMMENDED_DT
 SIL_SEED = 1
 
 
@@ -79,8 +78,8 @@ class ValidationReport(Record):
     ``to_dict()`` is the JSON of ``flexarm validate-c --json``.
     """
 
-    checks: list[dict[str, Any]]    # each check's dict, in order: check, passed (True/False/None), criterion, reason, ...
-    passed: bool                    # no check failed and at least one applied
+    checks: list[dict[str, Any]]  # each check's dict, in order: check, passed (True/False/None), criterion, reason, ...
+    passed: bool  # no check failed and at least one applied
     n_passed: int
     n_failed: int
     n_not_applicable: int
@@ -112,10 +111,22 @@ def tier1_sizes(lib: Path) -> dict:
     so = ctypes.CDLL(str(lib))
     real, integer = so.flexarm_casadi_real_size(), so.flexarm_casadi_int_size()
     passed = real == 8 and integer == 8
-    reason = "" if passed else (f"casadi_real is {real} bytes and casadi_int {integer}: casadi.external expects 8 "
-                                "and 8 (a float build cannot be loaded as double)")
-    return _check("tier1_sizes", passed, "sizeof(casadi_real) == sizeof(casadi_int) == 8", reason,
-                  casadi_real_size=real, casadi_int_size=integer)
+    reason = (
+        ""
+        if passed
+        else (
+            f"casadi_real is {real} bytes and casadi_int {integer}: casadi.external expects 8 "
+            "and 8 (a float build cannot be loaded as double)"
+        )
+    )
+    return _check(
+        "tier1_sizes",
+        passed,
+        "sizeof(casadi_real) == sizeof(casadi_int) == 8",
+        reason,
+        casadi_real_size=real,
+        casadi_int_size=integer,
+    )
 
 
 def _random_inputs(fn: ca.Function, rng, n: int):
@@ -179,12 +190,22 @@ def tier2_functions(lib: Path, seed: int = 20231019, n_points: int = N_POINTS) -
                     d = np.abs(u[fin] - w[fin])
                     worst_abs = max(worst_abs, float(d.max()))
                     worst_rel = max(worst_rel, float((d / np.maximum(np.abs(u[fin]), 1e-300)).max()))
-        report[fn.name()] = {"passed": identical or worst_rel <= 1e-14, "bit_identical": identical,
-                             "max_abs_error": worst_abs, "max_rel_error": worst_rel, "n_points": n}
+        report[fn.name()] = {
+            "passed": identical or worst_rel <= 1e-14,
+            "bit_identical": identical,
+            "max_abs_error": worst_abs,
+            "max_rel_error": worst_rel,
+            "n_points": n,
+        }
     failed = [k for k, r in report.items() if not r["passed"]]
-    return _check("tier2_functions", not failed, "every exported function equals the CasADi VM bit for bit "
-                  "(or within 1e-14 relative) at seeded random points",
-                  f"differs from the VM: {', '.join(failed)}" if failed else "", functions=report, cflags=CFLAGS)
+    return _check(
+        "tier2_functions",
+        not failed,
+        "every exported function equals the CasADi VM bit for bit (or within 1e-14 relative) at seeded random points",
+        f"differs from the VM: {', '.join(failed)}" if failed else "",
+        functions=report,
+        cflags=CFLAGS,
+    )
 
 
 def _compiled_rollout(lib: Path, X0, p, dt: float, n_steps: int) -> np.ndarray:
@@ -229,29 +250,36 @@ def tier3_rollout(lib: Path, name: str, t_end: float | None = None, dts=TIER3_DT
     """
     from ..model.model import build_model
     from ..simulation.simulation import simulate
+
     check = f"tier3_rollout[{name}]"
     base = preset(name)
     t_end = base.simulation.t_final if t_end is None else t_end
     grid = min(TIER3_GRID, t_end)
-    s = base.replace({"simulation.rtol": TIER3_RTOL, "simulation.atol": TIER3_RTOL * 1e-2,
-                      "simulation.dt_out": grid})
+    s = base.replace({"simulation.rtol": TIER3_RTOL, "simulation.atol": TIER3_RTOL * 1e-2, "simulation.dt_out": grid})
     m = build_model(s)
     p, X0 = m.p, m.initial_state
     zeta_dot0 = float(np.asarray(m.signals(0.0, X0, p)[SIGNAL_NAMES.index("zeta_dot")]).item())
     step = ca.external("flexarm_rk4_step", str(lib))
     first_finite = {dt: bool(np.isfinite(np.asarray(step(0.0, X0, p, dt))).all()) for dt in dts}
-    criterion = (f"max |y_C - y_cvodes| at dt = {min(dts):g} s <= {TIER3_TOLERANCE:g} rad (1 % of the RMS "
-                 f"tracking target), when cvodes (rtol {TIER3_RTOL:g}) reaches t = {t_end:g} s")
+    criterion = (
+        f"max |y_C - y_cvodes| at dt = {min(dts):g} s <= {TIER3_TOLERANCE:g} rad (1 % of the RMS "
+        f"tracking target), when cvodes (rtol {TIER3_RTOL:g}) reaches t = {t_end:g} s"
+    )
     ref = simulate(s, t_final=t_end)
     data = {"preset": name, "t_end": t_end, "zeta_dot_0": zeta_dot0, "reference": ref.message}
     if ref.status != "ok":
         finite = [f"{dt:g}" for dt, ok in first_finite.items() if ok]
-        return _check(check, None, criterion,
-                      f"no trajectory to follow: the loop itself {ref.message}; zeta'(0) = {zeta_dot0:.3g}, so an "
-                      f"RK4 stage of dt/2 moves zeta by {min(dts) / 2 * abs(zeta_dot0):.3g} at the smallest dt; "
-                      f"the compiled first step is finite at dt = {', '.join(finite) or 'none'} of "
-                      f"{', '.join(f'{dt:g}' for dt in dts)}",
-                      table=[{"dt": dt, "first_step_finite": first_finite[dt]} for dt in dts], **data)
+        return _check(
+            check,
+            None,
+            criterion,
+            f"no trajectory to follow: the loop itself {ref.message}; zeta'(0) = {zeta_dot0:.3g}, so an "
+            f"RK4 stage of dt/2 moves zeta by {min(dts) / 2 * abs(zeta_dot0):.3g} at the smallest dt; "
+            f"the compiled first step is finite at dt = {', '.join(finite) or 'none'} of "
+            f"{', '.join(f'{dt:g}' for dt in dts)}",
+            table=[{"dt": dt, "first_step_finite": first_finite[dt]} for dt in dts],
+            **data,
+        )
     table = []
     for dt in dts:
         n = int(round(ref.t[ref.n_grid - 1] / dt))
@@ -263,12 +291,27 @@ def tier3_rollout(lib: Path, name: str, t_end: float | None = None, dts=TIER3_DT
         table.append({"dt": dt, "max_abs_error": err, "first_step_finite": first_finite[dt]})
     best = table[-1]["max_abs_error"]
     passed = best <= TIER3_TOLERANCE
-    return _check(check, passed, criterion, "" if passed else f"max |y_C - y_cvodes| = {best:.3g} rad at dt = "
-                  f"{min(dts):g} s", table=table, max_abs_error=best, n_points=len(y_ref), **data)
+    return _check(
+        check,
+        passed,
+        criterion,
+        "" if passed else f"max |y_C - y_cvodes| = {best:.3g} rad at dt = {min(dts):g} s",
+        table=table,
+        max_abs_error=best,
+        n_points=len(y_ref),
+        **data,
+    )
 
 
-def tier4_controller(lib: Path, sil: Path, work: Path, name: str = DEPLOYED_PRESET, t_end: float = TIER4_T_END,
-                     dts=TIER4_DTS, overrides: dict | None = None) -> dict:
+def tier4_controller(
+    lib: Path,
+    sil: Path,
+    work: Path,
+    name: str = DEPLOYED_PRESET,
+    t_end: float = TIER4_T_END,
+    dts=TIER4_DTS,
+    overrides: dict | None = None,
+) -> dict:
     """The plain controller API closed around the compiled plant step (the SIL program with
     the plant stepped at dt, exact y), against the closed-loop RK4 rollout at the same dt.
 
@@ -315,11 +358,20 @@ def tier4_controller(lib: Path, sil: Path, work: Path, name: str = DEPLOYED_PRES
     lo, hi = TIER4_ORDER
     order = _order(dts, errs) if all(np.isfinite(errs)) and min(errs) > 0 else math.nan
     passed = lo <= order <= hi
-    return _check("tier4_controller", passed,
-                  f"fitted order of max |y_sampled - y_rollout| over [0, {t_end:g}] s against dt in [{lo}, {hi}] over "
-                  f"{len(dts)} steps", "" if passed else f"order {order:.3g}",
-                  preset=name, overrides=overrides or {}, t_end=t_end, table=table, order=order,
-                  max_abs_error=errs[-1], n_points=int(round(t_end / dts[-1])))
+    return _check(
+        "tier4_controller",
+        passed,
+        f"fitted order of max |y_sampled - y_rollout| over [0, {t_end:g}] s against dt in [{lo}, {hi}] over "
+        f"{len(dts)} steps",
+        "" if passed else f"order {order:.3g}",
+        preset=name,
+        overrides=overrides or {},
+        t_end=t_end,
+        table=table,
+        order=order,
+        max_abs_error=errs[-1],
+        n_points=int(round(t_end / dts[-1])),
+    )
 
 
 def _largest_passing(run, grid, bisections: int) -> tuple[float | None, list[dict]]:
@@ -342,8 +394,16 @@ def _largest_passing(run, grid, bisections: int) -> tuple[float | None, list[dic
 
 
 def _sil_row(out: dict) -> dict:
-    keys = ("Ts", "counts", "noise", "status", "rms_error_after_5s", "max_abs_error_after_5s", "max_abs_v",
-            "targets_met")
+    keys = (
+        "Ts",
+        "counts",
+        "noise",
+        "status",
+        "rms_error_after_5s",
+        "max_abs_error_after_5s",
+        "max_abs_v",
+        "targets_met",
+    )
     return {k: out[k] for k in keys}
 
 
@@ -374,8 +434,7 @@ def sil_sample_period(sil: Path, work: Path, name: str = DEPLOYED_PRESET, t_fina
     params = c_build.write_params(work / f"sil_{name}.txt", parameter_vector(preset(name)))
 
     def run(counts=0, noise=0.0):
-        return lambda Ts: _sil_row(c_build.run_sil(sil, params, t_final, Ts, counts=counts, noise=noise,
-                                                   seed=SIL_SEED))
+        return lambda Ts: _sil_row(c_build.run_sil(sil, params, t_final, Ts, counts=counts, noise=noise, seed=SIL_SEED))
 
     largest, rows = _largest_passing(run(), SIL_TS_GRID, SIL_BISECTIONS)
     at_dt = next((r for r in rows if r["Ts"] == RECOMMENDED_DT), None) or run()(RECOMMENDED_DT)
@@ -385,16 +444,27 @@ def sil_sample_period(sil: Path, work: Path, name: str = DEPLOYED_PRESET, t_fina
         encoders.append({"counts": counts, "bits": int(round(math.log2(counts))), "largest_Ts": best, "rows": erows})
     noise = [run(noise=sigma)(RECOMMENDED_DT) for sigma in SIL_NOISE]
     passed = bool(at_dt["targets_met"])
-    return _check("sil_sample_period", passed,
-                  f"RMS |y - y_r| <= {TARGET_RMS_ERROR:g} rad and max <= {TARGET_MAX_ERROR:g} rad over [5, "
-                  f"{t_final:g}] s at Ts = {RECOMMENDED_DT:g} s with exact y",
-                  "" if passed else f"targets missed at Ts = {RECOMMENDED_DT:g} s: RMS {at_dt['rms_error_after_5s']:.3g}, "
-                  f"max {at_dt['max_abs_error_after_5s']:.3g} rad",
-                  preset=name, t_final=t_final, largest_Ts=largest, rows=rows, encoders=encoders, noise=noise)
+    return _check(
+        "sil_sample_period",
+        passed,
+        f"RMS |y - y_r| <= {TARGET_RMS_ERROR:g} rad and max <= {TARGET_MAX_ERROR:g} rad over [5, "
+        f"{t_final:g}] s at Ts = {RECOMMENDED_DT:g} s with exact y",
+        ""
+        if passed
+        else f"targets missed at Ts = {RECOMMENDED_DT:g} s: RMS {at_dt['rms_error_after_5s']:.3g}, "
+        f"max {at_dt['max_abs_error_after_5s']:.3g} rad",
+        preset=name,
+        t_final=t_final,
+        largest_Ts=largest,
+        rows=rows,
+        encoders=encoders,
+        noise=noise,
+    )
 
 
-def float_vs_double(sil: Path, work: Path, name: str = DEPLOYED_PRESET, t_final: float = FLOAT_T_FINAL,
-                    Ts: float = RECOMMENDED_DT) -> dict:
+def float_vs_double(
+    sil: Path, work: Path, name: str = DEPLOYED_PRESET, t_final: float = FLOAT_T_FINAL, Ts: float = RECOMMENDED_DT
+) -> dict:
     """The float controller against the double one, each around the same double plant.
 
     Parameters
@@ -423,19 +493,30 @@ def float_vs_double(sil: Path, work: Path, name: str = DEPLOYED_PRESET, t_final:
     d, f = ({k: v[:m] for k, v in traces[r].items()} for r in ("double", "float"))
     dy = float(np.max(np.abs(f["y"] - d["y"])))
     late = d["t"] >= FLOAT_V_WINDOW_S
-    voltage = {"v_window_start": FLOAT_V_WINDOW_S,
-               "rms_v_difference": float(np.sqrt(np.mean((f["v"][late] - d["v"][late]) ** 2))),
-               "max_abs_v_double": float(np.max(np.abs(d["v"][late]))),
-               "max_abs_v_float": float(np.max(np.abs(f["v"][late])))}
+    voltage = {
+        "v_window_start": FLOAT_V_WINDOW_S,
+        "rms_v_difference": float(np.sqrt(np.mean((f["v"][late] - d["v"][late]) ** 2))),
+        "max_abs_v_double": float(np.max(np.abs(d["v"][late]))),
+        "max_abs_v_float": float(np.max(np.abs(f["v"][late]))),
+    }
     rms_d, rms_f = runs["double"]["rms_error_after_5s"], runs["float"]["rms_error_after_5s"]
     rel = abs(rms_f - rms_d) / rms_d if rms_d > 0 else math.inf
     passed = runs["double"]["status"] == runs["float"]["status"] == "ok" and rel <= FLOAT_RMS_TOLERANCE
-    return _check("float_vs_double", passed,
-                  f"|RMS_float - RMS_double| <= {FLOAT_RMS_TOLERANCE:g} RMS_double (|y - y_r| over [5, {t_final:g}] s, "
-                  f"Ts = {Ts:g} s, exact y)",
-                  "" if passed else f"relative RMS difference {rel:.3g} (float {runs['float']['status']})",
-                  preset=name, Ts=Ts, t_final=t_final, max_abs_dy=dy, rms_relative_difference=rel, **voltage,
-                  double=_sil_row(runs["double"]), float=_sil_row(runs["float"]))
+    return _check(
+        "float_vs_double",
+        passed,
+        f"|RMS_float - RMS_double| <= {FLOAT_RMS_TOLERANCE:g} RMS_double (|y - y_r| over [5, {t_final:g}] s, "
+        f"Ts = {Ts:g} s, exact y)",
+        "" if passed else f"relative RMS difference {rel:.3g} (float {runs['float']['status']})",
+        preset=name,
+        Ts=Ts,
+        t_final=t_final,
+        max_abs_dy=dy,
+        rms_relative_difference=rel,
+        **voltage,
+        double=_sil_row(runs["double"]),
+        float=_sil_row(runs["float"]),
+    )
 
 
 def validate(src: Path, presets=None, build: Path | None = None) -> ValidationReport:
@@ -470,11 +551,21 @@ def validate(src: Path, presets=None, build: Path | None = None) -> ValidationRe
     presets = list(PRESETS) if presets is None else list(presets)
     if not (src / BUILDS["double"].source).exists():
         raise CodegenError(f"{src / BUILDS['double'].source} not found: run `flexarm codegen --out {src}`")
-    missing = [n for n in (c_build.SIL_SOURCE, *c_build.API_SOURCES.values(), "flexarm_controller.h",
-                           "flexarm_controller_impl.h") if not (src / n).exists()]
+    missing = [
+        n
+        for n in (
+            c_build.SIL_SOURCE,
+            *c_build.API_SOURCES.values(),
+            "flexarm_controller.h",
+            "flexarm_controller_impl.h",
+        )
+        if not (src / n).exists()
+    ]
     if missing:
-        raise CodegenError(f"{src} lacks the hand-written {', '.join(missing)}: validate-c needs them beside the "
-                           "generated files (copy them from generated/)")
+        raise CodegenError(
+            f"{src} lacks the hand-written {', '.join(missing)}: validate-c needs them beside the "
+            "generated files (copy them from generated/)"
+        )
     objects = c_build.libraries(src, build)
     lib = c_build.link([objects["double"]], build / "libflexarm.so", shared=True)
     later = [f"tier3_rollout[{n}]" for n in presets] + ["tier4_controller", "float_vs_double", "sil_sample_period"]
@@ -492,12 +583,23 @@ def validate(src: Path, presets=None, build: Path | None = None) -> ValidationRe
             if "float" in objects:
                 checks.append(float_vs_double(sil, build))
             else:
-                checks.append(_check("float_vs_double", None, "", f"no {BUILDS['float'].source} in {src}: "
-                                     "run `flexarm codegen --real float`"))
+                checks.append(
+                    _check(
+                        "float_vs_double",
+                        None,
+                        "",
+                        f"no {BUILDS['float'].source} in {src}: run `flexarm codegen --real float`",
+                    )
+                )
             checks.append(sil_sample_period(sil, build))
     status = [c["passed"] for c in checks]
     used = dict.fromkeys([*presets, DEPLOYED_PRESET])
-    return ValidationReport(checks=checks, passed=False not in status and True in status,
-                            n_passed=status.count(True), n_failed=status.count(False),
-                            n_not_applicable=status.count(None), flexarm_sym_version=__version__,
-                            settings_sha256={name: settings_hash(preset(name)) for name in used})
+    return ValidationReport(
+        checks=checks,
+        passed=False not in status and True in status,
+        n_passed=status.count(True),
+        n_failed=status.count(False),
+        n_not_applicable=status.count(None),
+        flexarm_sym_version=__version__,
+        settings_sha256={name: settings_hash(preset(name)) for name in used},
+    )

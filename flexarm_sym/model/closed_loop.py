@@ -25,8 +25,17 @@ from .parameters import SymbolicParameters
 from .plant import _sym, chain_scaling, n_parameters, plant, pure_feedback
 from .reference import reference
 
-LAYOUT: list[tuple[str, int]] = [("x", 5), ("xh", 5), ("theta2", N_RULES), ("theta4", N_RULES),
-                                 ("theta5", N_RULES), ("kappa", 8), ("w", 5), ("zeta", 1), ("filtered", 3)]
+LAYOUT: list[tuple[str, int]] = [
+    ("x", 5),
+    ("xh", 5),
+    ("theta2", N_RULES),
+    ("theta4", N_RULES),
+    ("theta5", N_RULES),
+    ("kappa", 8),
+    ("w", 5),
+    ("zeta", 1),
+    ("filtered", 3),
+]
 
 
 def _slices() -> dict[str, slice]:
@@ -51,8 +60,28 @@ def state_names() -> list[str]:
     return names + [f"w{i}" for i in range(1, 6)] + ["zeta", "xh3_f", "xh5_f", "u_f"]
 
 
-SIGNAL_NAMES = ["y", "y_measured", "y_r", "y_r_dot", "v_cmd", "v", "u", "u_obs", "alpha", "ab", "ab_dot", "z", "r",
-                "a", "N", "zeta_dot", "F", "xh_physical", "T", "limit_error"]
+SIGNAL_NAMES = [
+    "y",
+    "y_measured",
+    "y_r",
+    "y_r_dot",
+    "v_cmd",
+    "v",
+    "u",
+    "u_obs",
+    "alpha",
+    "ab",
+    "ab_dot",
+    "z",
+    "r",
+    "a",
+    "N",
+    "zeta_dot",
+    "F",
+    "xh_physical",
+    "T",
+    "limit_error",
+]
 
 
 def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "arm") -> tuple[ca.SX, dict[str, ca.SX]]:
@@ -87,7 +116,7 @@ def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "
         F = ca.vertcat(ca.dot(part["theta2"], phi2), ca.dot(part["theta4"], phi4), ca.dot(part["theta5"], phi5))
 
     filt = command_filter()
-    kap = [kappa[2 * i:2 * i + 2] for i in range(4)]
+    kap = [kappa[2 * i : 2 * i + 2] for i in range(4)]
     ab = ca.vertcat(*[k[0] for k in kap])
     ab_dot = P["controller.omega_n"] * ca.vertcat(*[k[1] for k in kap])
     z = ca.vertcat(y - y_r, est[1] - ab[0], est[2] - ab[1], est[3] - ab[2], est[4] - ab[3])
@@ -127,9 +156,28 @@ def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "
     u_chain = P["observer.input_gain"] * u_obs
     dfilt = ca.vertcat((xh[2] - xh3_f) / tau, (xh[4] - xh5_f) / tau, (u_chain - u_f) / tau)
     dX = ca.vertcat(dx, dxh, dth2, dth4, dth5, dkappa, dw, zeta_dot, dfilt)
-    signals = dict(y=x[0], y_measured=y, y_r=y_r, y_r_dot=y_r_dot, v_cmd=v_cmd, v=v, u=u, u_obs=u_obs, alpha=alpha, ab=ab,
-                   ab_dot=ab_dot, z=z, r=r, a=a, N=n_zeta, zeta_dot=zeta_dot, F=F, xh_physical=xh / T, T=T,
-                   limit_error=limit_error)
+    signals = dict(
+        y=x[0],
+        y_measured=y,
+        y_r=y_r,
+        y_r_dot=y_r_dot,
+        v_cmd=v_cmd,
+        v=v,
+        u=u,
+        u_obs=u_obs,
+        alpha=alpha,
+        ab=ab,
+        ab_dot=ab_dot,
+        z=z,
+        r=r,
+        a=a,
+        N=n_zeta,
+        zeta_dot=zeta_dot,
+        F=F,
+        xh_physical=xh / T,
+        T=T,
+        limit_error=limit_error,
+    )
     return dX, signals
 
 
@@ -149,27 +197,44 @@ def build_functions(true_model: bool = False) -> dict[str, ca.Function]:
     # ca.cse merges the subexpressions the laws share (1276 -> 974 instructions for dX,
     # bit-identical results)
     closed = ca.Function("closed_loop" + suffix, [t, X, p], [ca.cse(dX)], ["t", "X", "p"], ["dX"])
-    signals = ca.Function("signals" + suffix, [t, X, p], ca.cse([sig[k] for k in SIGNAL_NAMES]), ["t", "X", "p"],
-                          SIGNAL_NAMES)
+    signals = ca.Function(
+        "signals" + suffix, [t, X, p], ca.cse([sig[k] for k in SIGNAL_NAMES]), ["t", "X", "p"], SIGNAL_NAMES
+    )
     alpha = sig["alpha"]
     alpha_dot = ca.jtimes(alpha, X, dX) + ca.jacobian(alpha, t)
     alpha_ddot = ca.jtimes(alpha_dot, X, dX) + ca.jacobian(alpha_dot, t)
-    alpha_dot_f = ca.Function("alpha_dot" + suffix, [t, X, p], [alpha, alpha_dot, alpha_ddot], ["t", "X", "p"],
-                              ["alpha", "alpha_dot", "alpha_ddot"])
+    alpha_dot_f = ca.Function(
+        "alpha_dot" + suffix,
+        [t, X, p],
+        [alpha, alpha_dot, alpha_ddot],
+        ["t", "X", "p"],
+        ["alpha", "alpha_dot", "alpha_ddot"],
+    )
     # The controller starts its filters from the loop as it believes it: its nominal model
     # of the arm (alpha does not depend on the plant model; its derivatives do).
     dX_b, _ = _loop(t, X, p, true_model, plant_model="nominal")
     rate_b = ca.jtimes(alpha, X, dX_b) + ca.jacobian(alpha, t)
     accel_b = ca.jtimes(rate_b, X, dX_b) + ca.jacobian(rate_b, t)
-    belief = ca.Function("alpha_dot_nominal" + suffix, [t, X, p], [alpha, rate_b, accel_b], ["t", "X", "p"],
-                         ["alpha", "alpha_dot", "alpha_ddot"])
+    belief = ca.Function(
+        "alpha_dot_nominal" + suffix,
+        [t, X, p],
+        [alpha, rate_b, accel_b],
+        ["t", "X", "p"],
+        ["alpha", "alpha_dot", "alpha_ddot"],
+    )
     init, init_residual = _initial_state(p, signals, belief, suffix)
     monitor = ca.Function("monitor" + suffix, [t, X, p], [sig["v_cmd"]], ["t", "X", "p"], ["v_cmd"])
-    return {"closed_loop": closed, "signals": signals, "alpha_dot": alpha_dot_f, "initial_state": init,
-            "initial_residual": init_residual, "monitor": monitor}
+    return {
+        "closed_loop": closed,
+        "signals": signals,
+        "alpha_dot": alpha_dot_f,
+        "initial_state": init,
+        "initial_residual": init_residual,
+        "monitor": monitor,
+    }
 
 
-_INIT_PASSES = 6   # fixed-point passes; the coupling between stages is O(1/omega_n)
+_INIT_PASSES = 6  # fixed-point passes; the coupling between stages is O(1/omega_n)
 
 
 def _initial_state(p, signals: ca.Function, alpha_dot: ca.Function, suffix: str) -> ca.Function:
@@ -206,7 +271,7 @@ def _initial_state(p, signals: ca.Function, alpha_dot: ca.Function, suffix: str)
     for i in range(5):
         X[xs + i] = x0[i]
         X[xhs + i] = T[i] * xhat0[i]
-    X[xhs] = ca.if_else(matched, x0[0] + P["sensor.y_bias"], X[xhs])    # the measured y(0)
+    X[xhs] = ca.if_else(matched, x0[0] + P["sensor.y_bias"], X[xhs])  # the measured y(0)
 
     def sync_filters():
         X[fs], X[fs + 1] = X[xhs + 2], X[xhs + 4]
@@ -216,7 +281,7 @@ def _initial_state(p, signals: ca.Function, alpha_dot: ca.Function, suffix: str)
     believed = [x0[0]] + [xhat0[i] for i in range(1, 5)]
     for _ in range(_INIT_PASSES):
         for i in range(4):
-            alpha, rate, accel = alpha_dot(0, ca.vertcat(*believed, *X[SLICES["x"].stop:]), p)
+            alpha, rate, accel = alpha_dot(0, ca.vertcat(*believed, *X[SLICES["x"].stop :]), p)
             offset = ca.if_else(mode > 1.5, (accel[i] + 2 * damping * wn * rate[i]) / wn**2, 0)
             X[ks + 2 * i] = alpha[i] - offset
             X[ks + 2 * i + 1] = ca.if_else(mode > 0.5, rate[i] / wn, 0)
@@ -225,14 +290,19 @@ def _initial_state(p, signals: ca.Function, alpha_dot: ca.Function, suffix: str)
     X[fs + 2] = P["observer.input_gain"] * signals(0, ca.vertcat(*X), p)[SIGNAL_NAMES.index("u_obs")]
     # How far the result is from the fixed point it stands for: the filter states one more
     # pass would set, against those it has (relative to 1 + their size).
-    alpha, rate, accel = alpha_dot(0, ca.vertcat(*believed, *X[SLICES["x"].stop:]), p)
+    alpha, rate, accel = alpha_dot(0, ca.vertcat(*believed, *X[SLICES["x"].stop :]), p)
     gaps = []
     for i in range(4):
         offset = ca.if_else(mode > 1.5, (accel[i] + 2 * damping * wn * rate[i]) / wn**2, 0)
-        for have, want in ((X[ks + 2 * i], alpha[i] - offset), (X[ks + 2 * i + 1], ca.if_else(mode > 0.5, rate[i] / wn, 0))):
+        for have, want in (
+            (X[ks + 2 * i], alpha[i] - offset),
+            (X[ks + 2 * i + 1], ca.if_else(mode > 0.5, rate[i] / wn, 0)),
+        ):
             gaps.append(ca.fabs(have - want) / (1 + ca.fabs(want)))
     residual = gaps[0]
     for g in gaps[1:]:
         residual = ca.fmax(residual, g)
-    return (ca.Function("initial_state" + suffix, [p], [ca.vertcat(*X)], ["p"], ["X0"]),
-            ca.Function("initial_residual" + suffix, [p], [residual], ["p"], ["residual"]))
+    return (
+        ca.Function("initial_state" + suffix, [p], [ca.vertcat(*X)], ["p"], ["X0"]),
+        ca.Function("initial_residual" + suffix, [p], [residual], ["p"], ["residual"]),
+    )

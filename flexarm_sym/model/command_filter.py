@@ -19,5 +19,10 @@ def command_filter() -> ca.Function:
     P = SymbolicParameters(p)
     wn, varsigma = P["controller.omega_n"], P["controller.varsigma"]
     dk = ca.vertcat(wn * kappa[1], -2 * varsigma * wn * kappa[1] - wn * (kappa[0] - alpha))
-    return ca.Function("command_filter", [kappa, alpha, p], [dk, kappa[0], wn * kappa[1]],
-                       ["kappa", "alpha", "p"], ["dkappa", "ab", "ab_dot"])
+    return ca.Function(
+        "command_filter",
+        [kappa, alpha, p],
+        [dk, kappa[0], wn * kappa[1]],
+        ["kappa", "alpha", "p"],
+        ["dkappa", "ab", "ab_dot"],
+    )

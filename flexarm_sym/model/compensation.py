@@ -29,5 +29,6 @@ def compensation() -> ca.Function:
     c = P.vector("controller.c")
     limit = ca.if_else(P["controller.limit_compensation"] > 0.5, P["observer.input_gain"] * cut, 0)
     dw = [-c[i] * w[i] + w[i + 1] + (ab[i] - alpha[i]) for i in range(4)] + [-c[4] * w[4] + limit]
-    return ca.Function("compensation", [w, ab, alpha, cut, p], [ca.vertcat(*dw)],
-                       ["w", "ab", "alpha", "limit_error", "p"], ["dw"])
+    return ca.Function(
+        "compensation", [w, ab, alpha, cut, p], [ca.vertcat(*dw)], ["w", "ab", "alpha", "limit_error", "p"], ["dw"]
+    )

@@ -19,8 +19,14 @@ def virtual_laws() -> ca.Function:
     alpha1 = -c1 z1 + y_r' - r1/2;  alpha2 = -c2 z2 - theta2'phi2 + ab1' - r1 - r2;
     alpha3 = -c3 z3 + ab2' - r2 - r3/2;  alpha4 = -c4 z4 - theta4'phi4 + ab3' - r3 - r4.
     """
-    z, r, yrd, F, abd, p = (_sym("z", 5), _sym("r", 5), _sym("y_r_dot"), _sym("F", 3), _sym("ab_dot", 4),
-                            _sym("p", n_parameters()))
+    z, r, yrd, F, abd, p = (
+        _sym("z", 5),
+        _sym("r", 5),
+        _sym("y_r_dot"),
+        _sym("F", 3),
+        _sym("ab_dot", 4),
+        _sym("p", n_parameters()),
+    )
     c = SymbolicParameters(p).vector("controller.c")
     alpha = ca.vertcat(
         -c[0] * z[0] + yrd - r[0] / 2,
@@ -28,8 +34,9 @@ def virtual_laws() -> ca.Function:
         -c[2] * z[2] + abd[1] - r[1] - r[2] / 2,
         -c[3] * z[3] - F[1] + abd[2] - r[2] - r[3],
     )
-    return ca.Function("virtual_laws", [z, r, yrd, F, abd, p], [alpha],
-                       ["z", "r", "y_r_dot", "F", "ab_dot", "p"], ["alpha"])
+    return ca.Function(
+        "virtual_laws", [z, r, yrd, F, abd, p], [alpha], ["z", "r", "y_r_dot", "F", "ab_dot", "p"], ["alpha"]
+    )
 
 
 def adaptation_laws() -> ca.Function:
@@ -42,9 +49,13 @@ def adaptation_laws() -> ca.Function:
     thetas = [_sym(f"theta{k}", 5) for k in (2, 4, 5)]
     sigma = SymbolicParameters(p).vector("controller.sigma")
     out = [r[k - 1] * phi - s * th for k, phi, th, s in zip((2, 4, 5), phis, thetas, sigma)]
-    return ca.Function("adaptation_laws", [r, *phis, *thetas, p], out,
-                       ["r", "phi2", "phi4", "phi5", "theta2", "theta4", "theta5", "p"],
-                       ["dtheta2", "dtheta4", "dtheta5"])
+    return ca.Function(
+        "adaptation_laws",
+        [r, *phis, *thetas, p],
+        out,
+        ["r", "phi2", "phi4", "phi5", "theta2", "theta4", "theta5", "p"],
+        ["dtheta2", "dtheta4", "dtheta5"],
+    )
 
 
 def control() -> ca.Function:
@@ -58,8 +69,15 @@ def control() -> ca.Function:
     at gamma s0, so that the cascade's start-up peaking (|r5 a| ~ 1e6 and more) cannot
     carry zeta through several lobes before the evidence on the control direction is in.
     """
-    z5, r4, r5, F5, abd4, zeta_n, p = (_sym("z5"), _sym("r4"), _sym("r5"), _sym("F5"), _sym("ab4_dot"),
-                                       _sym("N"), _sym("p", n_parameters()))
+    z5, r4, r5, F5, abd4, zeta_n, p = (
+        _sym("z5"),
+        _sym("r4"),
+        _sym("r5"),
+        _sym("F5"),
+        _sym("ab4_dot"),
+        _sym("N"),
+        _sym("p", n_parameters()),
+    )
     P = SymbolicParameters(p)
     c5 = P.vector("controller.c")[4]
     a = c5 * z5 + F5 - abd4 + r4 + 1.5 * r5
@@ -67,6 +85,10 @@ def control() -> ca.Function:
     # which the limit compensation w5 (r5 = z5 - w5) cannot hide while v is clipped
     evidence = ca.if_else(P["controller.nussbaum_evidence_z"] > 0.5, z5, r5) * a
     rate = P["controller.nussbaum_gain"] * evidence / (1 + ca.fabs(evidence) / P["controller.nussbaum_rate_scale"])
-    return ca.Function("control", [z5, r4, r5, F5, abd4, zeta_n, p],
-                       [a, -zeta_n * a / P["controller.nominal_b"], rate],
-                       ["z5", "r4", "r5", "F5", "ab4_dot", "N", "p"], ["a", "v_cmd", "zeta_dot"])
+    return ca.Function(
+        "control",
+        [z5, r4, r5, F5, abd4, zeta_n, p],
+        [a, -zeta_n * a / P["controller.nominal_b"], rate],
+        ["z5", "r4", "r5", "F5", "ab4_dot", "N", "p"],
+        ["a", "v_cmd", "zeta_dot"],
+    )

@@ -26,8 +26,9 @@ import numpy as np
 
 def _dense(fn: ca.Function) -> ca.Function:
     """``fn`` with every input and output dense (a buffer holds the nonzeros only)."""
-    if all(fn.nnz_in(i) == fn.numel_in(i) for i in range(fn.n_in())) and \
-            all(fn.nnz_out(i) == fn.numel_out(i) for i in range(fn.n_out())):
+    if all(fn.nnz_in(i) == fn.numel_in(i) for i in range(fn.n_in())) and all(
+        fn.nnz_out(i) == fn.numel_out(i) for i in range(fn.n_out())
+    ):
         return fn
     ins = [ca.MX.sym(fn.name_in(i), fn.size_in(i)) for i in range(fn.n_in())]
     outs = fn.call(ins)
@@ -70,8 +71,10 @@ class Buffered:
         for i, a in zip(self._inputs, args, strict=True):
             arr = np.ascontiguousarray(a, dtype=float).reshape(-1)
             if arr.size != self.fn.numel_in(i):
-                raise ValueError(f"{self.fn.name()}: input {self.fn.name_in(i)} has {arr.size} entries, "
-                                 f"expected {self.fn.numel_in(i)}")
+                raise ValueError(
+                    f"{self.fn.name()}: input {self.fn.name_in(i)} has {arr.size} entries, "
+                    f"expected {self.fn.numel_in(i)}"
+                )
             self.buffer.set_arg(i, memoryview(arr))
             keep.append(arr)
         res = []
@@ -79,7 +82,7 @@ class Buffered:
             out = np.empty(shape)
             self.buffer.set_res(j, memoryview(out.reshape(-1)))
             res.append(out)
-        self._keep = keep      # the buffer holds raw pointers: keep the inputs alive while it may read them
+        self._keep = keep  # the buffer holds raw pointers: keep the inputs alive while it may read them
         self.trigger()
         return res
 
@@ -93,7 +96,7 @@ class Buffered:
                 res, error = None, exc
             try:
                 stats = self.buffer.stats()
-            except RuntimeError:          # stopped before CasADi set up its statistics
+            except RuntimeError:  # stopped before CasADi set up its statistics
                 stats = {}
             return res, stats, error
 
@@ -121,7 +124,7 @@ class SampleMap:
         for start in range(0, n, self.block):
             m = min(self.block, n - start)
             f = _block_map(self.fn, m, self.shared)
-            block_args = [a if i in self.shared else np.asarray(a)[start:start + m] for i, a in enumerate(args)]
+            block_args = [a if i in self.shared else np.asarray(a)[start : start + m] for i, a in enumerate(args)]
             for k, value in enumerate(f(*block_args)):
                 parts[k].append(value.reshape(m, -1))
         out = []

@@ -21,7 +21,7 @@ from .parameters import SymbolicParameters
 from .plant import _sym, n_parameters
 from .reference import reference
 
-FLAT_ORDER = 5   # relative degree of y = q1 with respect to u
+FLAT_ORDER = 5  # relative degree of y = q1 with respect to u
 
 
 def flat_inverse() -> ca.Function:

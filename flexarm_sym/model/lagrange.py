@@ -41,13 +41,33 @@ def euler_lagrange_plant():
     return x, u, params, dx
 
 
-_UNARY = {ca.OP_NEG: lambda a: -a, ca.OP_EXP: sp.exp, ca.OP_LOG: sp.log, ca.OP_SQRT: sp.sqrt,
-          ca.OP_SQ: lambda a: a**2, ca.OP_TWICE: lambda a: 2 * a, ca.OP_SIN: sp.sin, ca.OP_COS: sp.cos,
-          ca.OP_TAN: sp.tan, ca.OP_FABS: sp.Abs, ca.OP_INV: lambda a: 1 / a, ca.OP_ASSIGN: lambda a: a}
-_BINARY = {ca.OP_ADD: lambda a, b: a + b, ca.OP_SUB: lambda a, b: a - b, ca.OP_MUL: lambda a, b: a * b,
-           ca.OP_DIV: lambda a, b: a / b, ca.OP_POW: lambda a, b: a**b, ca.OP_CONSTPOW: lambda a, b: a**b,
-           ca.OP_FMIN: sp.Min, ca.OP_FMAX: sp.Max, ca.OP_LT: sp.StrictLessThan, ca.OP_LE: sp.LessThan,
-           ca.OP_IF_ELSE_ZERO: lambda c, x: sp.Piecewise((x, sp.Ne(c, 0)), (0, True))}
+_UNARY = {
+    ca.OP_NEG: lambda a: -a,
+    ca.OP_EXP: sp.exp,
+    ca.OP_LOG: sp.log,
+    ca.OP_SQRT: sp.sqrt,
+    ca.OP_SQ: lambda a: a**2,
+    ca.OP_TWICE: lambda a: 2 * a,
+    ca.OP_SIN: sp.sin,
+    ca.OP_COS: sp.cos,
+    ca.OP_TAN: sp.tan,
+    ca.OP_FABS: sp.Abs,
+    ca.OP_INV: lambda a: 1 / a,
+    ca.OP_ASSIGN: lambda a: a,
+}
+_BINARY = {
+    ca.OP_ADD: lambda a, b: a + b,
+    ca.OP_SUB: lambda a, b: a - b,
+    ca.OP_MUL: lambda a, b: a * b,
+    ca.OP_DIV: lambda a, b: a / b,
+    ca.OP_POW: lambda a, b: a**b,
+    ca.OP_CONSTPOW: lambda a, b: a**b,
+    ca.OP_FMIN: sp.Min,
+    ca.OP_FMAX: sp.Max,
+    ca.OP_LT: sp.StrictLessThan,
+    ca.OP_LE: sp.LessThan,
+    ca.OP_IF_ELSE_ZERO: lambda c, x: sp.Piecewise((x, sp.Ne(c, 0)), (0, True)),
+}
 
 
 def casadi_to_sympy(f: ca.Function, inputs: list[list]) -> list[list]:

@@ -26,11 +26,11 @@ class Model:
     """The closed-loop Functions (shared by every setting) and this setting's p and X(0)."""
 
     settings: Settings
-    closed_loop: ca.Function      # (t[1], X[42], p[n_p]) -> dX[42]
-    signals: ca.Function          # (t, X, p) -> named signals (SIGNAL_NAMES)
-    alpha_dot: ca.Function        # (t, X, p) -> (alpha[4], alpha_dot[4], alpha_ddot[4])
+    closed_loop: ca.Function  # (t[1], X[42], p[n_p]) -> dX[42]
+    signals: ca.Function  # (t, X, p) -> named signals (SIGNAL_NAMES)
+    alpha_dot: ca.Function  # (t, X, p) -> (alpha[4], alpha_dot[4], alpha_ddot[4])
     initial_state_function: ca.Function  # (p) -> X0[42]
-    monitor: ca.Function          # (t, X, p) -> v_cmd, for the divergence limits
+    monitor: ca.Function  # (t, X, p) -> v_cmd, for the divergence limits
     p: np.ndarray
     p_names: list[str]
     state_names: list[str]
@@ -43,8 +43,9 @@ class Model:
     def n_states(self) -> int:
         return N_STATES
 
-    def evaluate_signals(self, t: np.ndarray, X: np.ndarray, signals: ca.Function | None = None,
-                         p_rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    def evaluate_signals(
+        self, t: np.ndarray, X: np.ndarray, signals: ca.Function | None = None, p_rows: np.ndarray | None = None
+    ) -> dict[str, np.ndarray]:
         """Signals along a trajectory: arrays of shape (n,) or (n, k).
 
         ``signals`` evaluates them instead of :attr:`signals` (the same Function compiled,
@@ -77,8 +78,20 @@ def build_model(settings: Settings, true_model: bool = False) -> Model:
         raise SettingsError(
             f"controller.consistent_init = {c.consistent_init!r}: the command filters' start did not settle "
             f"(relative residual {residual:.3g} after the fixed-point passes, tolerance {INITIAL_RESIDUAL_TOL:g}): "
-            f"the stages do not decouple at controller.omega_n = {c.omega_n:g}; raise omega_n or use 'none'")
-    return Model(settings=settings, closed_loop=f["closed_loop"], signals=f["signals"],
-                 alpha_dot=f["alpha_dot"], initial_state_function=f["initial_state"], monitor=f["monitor"], p=p,
-                 p_names=parameter_names(), state_names=state_names(), initial_state=x0,
-                 slices=dict(SLICES), signal_names=list(SIGNAL_NAMES), true_model=true_model)
+            f"the stages do not decouple at controller.omega_n = {c.omega_n:g}; raise omega_n or use 'none'"
+        )
+    return Model(
+        settings=settings,
+        closed_loop=f["closed_loop"],
+        signals=f["signals"],
+        alpha_dot=f["alpha_dot"],
+        initial_state_function=f["initial_state"],
+        monitor=f["monitor"],
+        p=p,
+        p_names=parameter_names(),
+        state_names=state_names(),
+        initial_state=x0,
+        slices=dict(SLICES),
+        signal_names=list(SIGNAL_NAMES),
+        true_model=true_model,
+    )

@@ -31,5 +31,4 @@ def observer() -> ca.Function:
 
 def companion_matrix(k):
     """A of eq. (22) for gains k (numbers or symbols); its char. polynomial is s^5 + k1 s^4 + ... + k5."""
-    return [[-k[0], 1, 0, 0, 0], [-k[1], 0, 1, 0, 0], [-k[2], 0, 0, 1, 0], [-k[3], 0, 0, 0, 1],
-            [-k[4], 0, 0, 0, 0]]
+    return [[-k[0], 1, 0, 0, 0], [-k[1], 0, 1, 0, 0], [-k[2], 0, 0, 1, 0], [-k[3], 0, 0, 0, 1], [-k[4], 0, 0, 0, 0]]

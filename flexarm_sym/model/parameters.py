@@ -22,12 +22,25 @@ _SCALARS = [
 ]
 # The entries of p that are switches (a sign, 0/1 flags, a choice's index), not quantities:
 # scaling them means nothing, and the C fuzz test and the dependency check leave them alone.
-FLAGS = ("arm.input_gain_sign", "observer.input_is_v", "observer.nussbaum_direction", "observer.unit_chain",
-         "observer.start_matched", "controller.limit_compensation", "controller.nussbaum_evidence_z",
-         "controller.consistent_init")
-_VECTORS = {"observer.k": 5, "controller.c": 5, "controller.sigma": 3, "fuzzy.centres": 5,
-            "reference.join_coefficients": 6,
-            "initial.x": 5, "initial.xhat": 5}
+FLAGS = (
+    "arm.input_gain_sign",
+    "observer.input_is_v",
+    "observer.nussbaum_direction",
+    "observer.unit_chain",
+    "observer.start_matched",
+    "controller.limit_compensation",
+    "controller.nussbaum_evidence_z",
+    "controller.consistent_init",
+)
+_VECTORS = {
+    "observer.k": 5,
+    "controller.c": 5,
+    "controller.sigma": 3,
+    "fuzzy.centres": 5,
+    "reference.join_coefficients": 6,
+    "initial.x": 5,
+    "initial.xhat": 5,
+}
 
 
 def observer_gains(s: Settings) -> tuple[float, ...]:

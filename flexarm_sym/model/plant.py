@@ -82,5 +82,10 @@ def pure_feedback(model: str = "arm") -> ca.Function:
     P = SymbolicParameters(p)
     sign = P["arm.input_gain_sign"] if model == "arm" else 1
     g = sign * T[4] / P[f"{model}.L"]
-    return ca.Function("pure_feedback" if model == "arm" else "nominal_pure_feedback", [x, p],
-                       [ds[1] - s[2], ds[3] - s[4], ds[4], g], ["x", "p"], ["f2", "f4", "f5", "g"])
+    return ca.Function(
+        "pure_feedback" if model == "arm" else "nominal_pure_feedback",
+        [x, p],
+        [ds[1] - s[2], ds[3] - s[4], ds[4], g],
+        ["x", "p"],
+        ["f2", "f4", "f5", "g"],
+    )

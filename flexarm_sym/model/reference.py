@@ -10,11 +10,11 @@ from .parameters import SymbolicParameters
 from .plant import _sym, n_parameters
 
 
-TRANSITION_ORDER = 5   # the chain is fifth order: v sees y_r up to its fifth derivative
+TRANSITION_ORDER = 5  # the chain is fifth order: v sees y_r up to its fifth derivative
 
 
-JOIN_DEGREE = 17          # Bernstein degree of the join polynomial
-JOIN_FREE = JOIN_DEGREE - 11   # 6 coefficients fixed at each end (C^5 at t = 0 and t = T)
+JOIN_DEGREE = 17  # Bernstein degree of the join polynomial
+JOIN_FREE = JOIN_DEGREE - 11  # 6 coefficients fixed at each end (C^5 at t = 0 and t = T)
 
 
 def _arm_and_base_derivatives(P):
@@ -51,7 +51,7 @@ def join_offset(t, p):
         c.append(target - sum((-1) ** (k - i) * math.comb(k, i) * c[i] for i in range(k)))
     c += list(P.vector("reference.join_coefficients"))
     c += [0] * (TRANSITION_ORDER + 1)
-    s = ca.fmin(t / T, 1)   # t >= 0; no fmax, whose derivative at a tie (t = 0) is halved
+    s = ca.fmin(t / T, 1)  # t >= 0; no fmax, whose derivative at a tie (t = 0) is halved
     poly = sum(c[j] * math.comb(n, j) * s**j * (1 - s) ** (n - j) for j in range(n + 1))
     return ca.if_else(ca.logic_and(T_raw > 0, t < T), poly, 0)
 

@@ -39,10 +39,10 @@ from .._version import __version__
 from ..outputs import Record
 from ..settings import Settings, designed_settings, settings_hash
 
-ACCURACY = 1e-6          # rad: max |y - y_ref| on the output grid every contender must reach
+ACCURACY = 1e-6  # rad: max |y - y_ref| on the output grid every contender must reach
 REFERENCE = {"simulation.rtol": 1e-12, "simulation.atol": 1e-14}
-STEP_DIVISORS = (1, 2, 3, 4, 5, 6, 8)     # RK4 steps dt_out / k
-RTOLS = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)   # adaptive ladders; atol = rtol / 100 (the defaults' ratio)
+STEP_DIVISORS = (1, 2, 3, 4, 5, 6, 8)  # RK4 steps dt_out / k
+RTOLS = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)  # adaptive ladders; atol = rtol / 100 (the defaults' ratio)
 
 
 @dataclass
@@ -50,28 +50,28 @@ class Entry:
     """One contender's result: its fastest ladder's setting that met the accuracy."""
 
     name: str
-    seconds: float | None            # median of the timed runs; None if no setting met the accuracy
-    max_abs_dy: float                # rad, against the reference, on the output grid
-    evaluations: int | None          # right-hand-side evaluations of one run
+    seconds: float | None  # median of the timed runs; None if no setting met the accuracy
+    max_abs_dy: float  # rad, against the reference, on the output grid
+    evaluations: int | None  # right-hand-side evaluations of one run
     config: str
-    setting: Any = None              # the ladder's value (an rtol, a step divisor, ...)
+    setting: Any = None  # the ladder's value (an rtol, a step divisor, ...)
     times: list[float] = field(default_factory=list)
-    tried: list[dict] = field(default_factory=list)   # every setting tried: config, max_abs_dy
-    timed: list[dict] = field(default_factory=list)   # each ladder's first setting within the accuracy: config, seconds
+    tried: list[dict] = field(default_factory=list)  # every setting tried: config, max_abs_dy
+    timed: list[dict] = field(default_factory=list)  # each ladder's first setting within the accuracy: config, seconds
 
 
 @dataclass(frozen=True)
 class BenchResult(Record):
     """What ``flexarm bench`` measured (:func:`run`); ``to_dict()`` is the JSON of ``flexarm bench --json``."""
 
-    scenario: dict[str, Any]                 # preset, t_final, dt_out, accuracy, reference, repeat, quick
-    contenders: list[dict[str, Any]]         # each :class:`Entry` as a dict (its ladder's setting left out)
-    speedup_vs_scipy: float | None           # the best SciPy contender's time / the C rollout's
+    scenario: dict[str, Any]  # preset, t_final, dt_out, accuracy, reference, repeat, quick
+    contenders: list[dict[str, Any]]  # each :class:`Entry` as a dict (its ladder's setting left out)
+    speedup_vs_scipy: float | None  # the best SciPy contender's time / the C rollout's
     speedup_vs_scipy_method: str | None
     speedup_vs_python_control: float | None
     speedup_vs_numba: float | None
     speedup_compiled_vs_vm: float | None
-    ratio_to_limit: float | None             # the C rollout's time / its evaluations times one evaluation
+    ratio_to_limit: float | None  # the C rollout's time / its evaluations times one evaluation
     controller_step_ns: float
     rhs_ns: float
     throughput_runs_per_s: float
@@ -79,14 +79,14 @@ class BenchResult(Record):
     machine: dict[str, Any]
     wall_s: float
     flexarm_sym_version: str
-    settings_sha256: str                     # of the scenario's settings (the designed preset)
+    settings_sha256: str  # of the scenario's settings (the designed preset)
 
 
 @dataclass
 class Contender:
     name: str
     ladders: list[list[Any]]
-    run: Callable[[Any], tuple[np.ndarray, int]]     # setting -> (y on the grid, evaluations)
+    run: Callable[[Any], tuple[np.ndarray, int]]  # setting -> (y on the grid, evaluations)
     describe: Callable[[Any], str]
 
 
@@ -161,6 +161,7 @@ def _contenders(s: Settings, model, t_final: float, grid: np.ndarray, src) -> tu
             kw = {"jac": jac} if method == "LSODA" else {}
             sol = solve_ivp(rhs, (0.0, t_final), X0, method=method, t_eval=grid, rtol=rtol, atol=rtol / 100, **kw)
             return sol.y[0], int(sol.nfev)
+
         return run
 
     # python-control: the loop as an nlsys; its default solver (RK45) and LSODA (python-control
@@ -178,10 +179,12 @@ def _contenders(s: Settings, model, t_final: float, grid: np.ndarray, src) -> tu
 
     def control_run(setting):
         import control
+
         method, rtol = setting
         counted["n"] = 0
-        resp = control.input_output_response(sys_, grid, U, X0=X0, solve_ivp_method=method,
-                                             solve_ivp_kwargs={"rtol": rtol, "atol": rtol / 100})
+        resp = control.input_output_response(
+            sys_, grid, U, X0=X0, solve_ivp_method=method, solve_ivp_kwargs={"rtol": rtol, "atol": rtol / 100}
+        )
         return np.asarray(resp.outputs[0]), counted["n"]
 
     q = bench_numba.parameters(s)
@@ -198,7 +201,8 @@ def _contenders(s: Settings, model, t_final: float, grid: np.ndarray, src) -> tu
             else:
                 over = {"simulation.integrator": "rk", "simulation.fixed_step": dt_out / value}
             r = simulate(s.replace(over | {"simulation.rhs": rhs_kind, "simulation.t_final": t_final}), model=model)
-            return r.X[:r.n_grid, 0], int(r.stats["nfevals"])
+            return r.X[: r.n_grid, 0], int(r.stats["nfevals"])
+
         return run
 
     lib = clib.build(src)
@@ -232,22 +236,35 @@ def _call_costs(lib, model, X_traj: np.ndarray, n_calls: int) -> tuple[float, fl
     controller), median of 3, on states along the reference trajectory."""
     from ..codegen import clib
     from ..model.closed_loop import SLICES
+
     n_x = SLICES["x"].stop
-    rhs = [clib.time_calls(lib, "flexarm_closed_loop", [np.array([3.0]), X_traj[0], model.p], 1, X_traj, n_calls)
-           for _ in range(3)]
-    inputs = [np.array([3.0]), X_traj[0, :1], np.array([-0.9]), np.array([0.5]), X_traj[0, n_x:], model.p,
-              np.array([5e-4])]
+    rhs = [
+        clib.time_calls(lib, "flexarm_closed_loop", [np.array([3.0]), X_traj[0], model.p], 1, X_traj, n_calls)
+        for _ in range(3)
+    ]
+    inputs = [
+        np.array([3.0]),
+        X_traj[0, :1],
+        np.array([-0.9]),
+        np.array([0.5]),
+        X_traj[0, n_x:],
+        model.p,
+        np.array([5e-4]),
+    ]
     ctrl = [clib.time_calls(lib, "flexarm_controller_step", inputs, 4, X_traj[:, n_x:], n_calls) for _ in range(3)]
     return statistics.median(rhs), statistics.median(ctrl)
 
 
 def _throughput(s: Settings, t_final: float, dt: float, dt_out: float, n_samples: int, repeat: int) -> dict:
     from ..simulation.batch import batch_inputs, batch_rollout
+
     rng = np.random.default_rng(20231019)
     pinned = s.with_nominal_pinned()
     keys = ("J1", "J2", "F1", "F2", "K", "Kt", "Kb", "R", "L")
-    samples = [pinned.replace({f"arm.{k}": getattr(s.arm, k) * (1 + 0.05 * rng.uniform(-1, 1)) for k in keys})
-               for _ in range(n_samples)]
+    samples = [
+        pinned.replace({f"arm.{k}": getattr(s.arm, k) * (1 + 0.05 * rng.uniform(-1, 1)) for k in keys})
+        for _ in range(n_samples)
+    ]
     P, X0 = batch_inputs(samples)
     first = batch_rollout(P, X0, t_final, dt, dt_out)
     times = []
@@ -257,9 +274,16 @@ def _throughput(s: Settings, t_final: float, dt: float, dt_out: float, n_samples
         times.append(time.perf_counter() - start)
     wall = statistics.median(times)
     # runs per second of the 20-s scenario: a shorter (quick) horizon is scaled to 20 s
-    return {"runs_per_s": n_samples / wall * (t_final / 20.0), "samples": n_samples, "threads": first.threads,
-            "seconds": wall, "times": times, "dt": dt, "compiled": first.compiled,
-            "finite": int(first.finite.sum())}
+    return {
+        "runs_per_s": n_samples / wall * (t_final / 20.0),
+        "samples": n_samples,
+        "threads": first.threads,
+        "seconds": wall,
+        "times": times,
+        "dt": dt,
+        "compiled": first.compiled,
+        "finite": int(first.finite.sum()),
+    }
 
 
 def machine() -> dict:
@@ -267,6 +291,7 @@ def machine() -> dict:
     import casadi
     import numpy
     import scipy
+
     cpu = platform.processor() or platform.machine()
     try:
         with open("/proc/cpuinfo") as fh:
@@ -276,22 +301,32 @@ def machine() -> dict:
                     break
     except OSError:
         pass
-    versions = {"python": platform.python_version(), "numpy": numpy.__version__, "scipy": scipy.__version__,
-                "casadi": casadi.__version__}
+    versions = {
+        "python": platform.python_version(),
+        "numpy": numpy.__version__,
+        "scipy": scipy.__version__,
+        "casadi": casadi.__version__,
+    }
     for name in ("numba", "control"):
         try:
             versions[name] = __import__(name).__version__
         except ImportError:
             versions[name] = None
     load = os.getloadavg() if hasattr(os, "getloadavg") else None
-    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(), "load_average": load,
-            "versions": versions}
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "platform": platform.platform(),
+        "load_average": load,
+        "versions": versions,
+    }
 
 
 def run(quick: bool = False, repeat: int = 3, src=None, log=None) -> BenchResult:
     """The whole benchmark; returns the JSON-ready report (see the module docstring)."""
     from ..model.model import build_model
     from ..simulation.simulation import simulate
+
     if repeat < 3 and not quick:
         raise ValueError("repeat must be >= 3 (the median of at least three runs)")
     wall = time.perf_counter()
@@ -301,7 +336,7 @@ def run(quick: bool = False, repeat: int = 3, src=None, log=None) -> BenchResult
     ref = simulate(s.replace(REFERENCE | {"simulation.t_final": t_final}), model=model)
     if ref.status != "ok":
         raise RuntimeError(f"the reference run failed: {ref.message}")
-    grid, y_ref = ref.t[:ref.n_grid], ref.X[:ref.n_grid, 0]
+    grid, y_ref = ref.t[: ref.n_grid], ref.X[: ref.n_grid, 0]
     contenders, extra = _contenders(s, model, t_final, grid, src)
     entries = []
     for c in contenders:
@@ -310,11 +345,19 @@ def run(quick: bool = False, repeat: int = 3, src=None, log=None) -> BenchResult
         entries.append(tune_and_time(c, y_ref, repeat, log))
     by = {e.name: e for e in entries}
     c_roll = by["C rollout (flexarm_rollout)"]
-    rhs_ns, ctrl_ns = _call_costs(extra["lib"], model, ref.X[:ref.n_grid:max(1, ref.n_grid // 1000)],
-                                  20_000 if quick else 200_000)
+    rhs_ns, ctrl_ns = _call_costs(
+        extra["lib"], model, ref.X[: ref.n_grid : max(1, ref.n_grid // 1000)], 20_000 if quick else 200_000
+    )
     limit_s = c_roll.evaluations * rhs_ns * 1e-9 if c_roll.evaluations else None
-    entries.append(Entry("limit (rollout evaluations x compiled evaluation)", limit_s, c_roll.max_abs_dy,
-                         c_roll.evaluations, f"{c_roll.evaluations} x {rhs_ns:.0f} ns"))
+    entries.append(
+        Entry(
+            "limit (rollout evaluations x compiled evaluation)",
+            limit_s,
+            c_roll.max_abs_dy,
+            c_roll.evaluations,
+            f"{c_roll.evaluations} x {rhs_ns:.0f} ns",
+        )
+    )
     dt_out = float(grid[1] - grid[0])
     # the batch runs at the rollout's step (the largest RK4 step within the accuracy)
     dt_c = dt_out / (c_roll.setting if c_roll.seconds is not None else STEP_DIVISORS[-1])
@@ -324,13 +367,22 @@ def run(quick: bool = False, repeat: int = 3, src=None, log=None) -> BenchResult
         x, y = by[a].seconds, by[b].seconds
         return x / y if x is not None and y else None
 
-    scipy_best = min((by[n] for n in ("scipy LSODA (CasADi Jacobian)", "scipy RK45") if by[n].seconds is not None),
-                     key=lambda e: e.seconds, default=None)
+    scipy_best = min(
+        (by[n] for n in ("scipy LSODA (CasADi Jacobian)", "scipy RK45") if by[n].seconds is not None),
+        key=lambda e: e.seconds,
+        default=None,
+    )
     c_s = c_roll.seconds
     return BenchResult(
-        scenario={"preset": "designed", "t_final": t_final, "dt_out": float(grid[1] - grid[0]),
-                     "accuracy": ACCURACY, "reference": "cvodes rtol 1e-12 atol 1e-14", "repeat": repeat,
-                     "quick": quick},
+        scenario={
+            "preset": "designed",
+            "t_final": t_final,
+            "dt_out": float(grid[1] - grid[0]),
+            "accuracy": ACCURACY,
+            "reference": "cvodes rtol 1e-12 atol 1e-14",
+            "repeat": repeat,
+            "quick": quick,
+        },
         contenders=[{k: v for k, v in asdict(e).items() if k != "setting"} for e in entries],
         speedup_vs_scipy=scipy_best.seconds / c_s if scipy_best and c_s else None,
         speedup_vs_scipy_method=scipy_best.name if scipy_best else None,
@@ -362,15 +414,18 @@ def format_table(report: BenchResult) -> str:
         return "-" if v is None else fmt.format(v)
 
     m = report.machine
-    rows += ["", f"C rollout vs {report.speedup_vs_scipy_method}: {g('speedup_vs_scipy')}x; "
-             f"vs python-control: {g('speedup_vs_python_control')}x; vs numba: {g('speedup_vs_numba')}x; "
-             f"simulate compiled vs VM: {g('speedup_compiled_vs_vm')}x; rollout / limit: {g('ratio_to_limit')}; "
-             f"flexarm_closed_loop {g('rhs_ns', '{:.0f}')} ns, flexarm_controller_step "
-             f"{g('controller_step_ns', '{:.0f}')} ns; batch: {g('throughput_runs_per_s', '{:.1f}')} designed 20-s "
-             f"runs/s on {report.throughput['threads']} threads",
-             f"machine: {m['cpu']}, {m['cores']} cores, load average {m['load_average']} -> "
-             f"{m['load_average_after']}; {report.scenario['t_final']:g} s of the designed preset, median of "
-             f"{report.scenario['repeat']}"]
+    rows += [
+        "",
+        f"C rollout vs {report.speedup_vs_scipy_method}: {g('speedup_vs_scipy')}x; "
+        f"vs python-control: {g('speedup_vs_python_control')}x; vs numba: {g('speedup_vs_numba')}x; "
+        f"simulate compiled vs VM: {g('speedup_compiled_vs_vm')}x; rollout / limit: {g('ratio_to_limit')}; "
+        f"flexarm_closed_loop {g('rhs_ns', '{:.0f}')} ns, flexarm_controller_step "
+        f"{g('controller_step_ns', '{:.0f}')} ns; batch: {g('throughput_runs_per_s', '{:.1f}')} designed 20-s "
+        f"runs/s on {report.throughput['threads']} threads",
+        f"machine: {m['cpu']}, {m['cores']} cores, load average {m['load_average']} -> "
+        f"{m['load_average_after']}; {report.scenario['t_final']:g} s of the designed preset, median of "
+        f"{report.scenario['repeat']}",
+    ]
     return "\n".join(rows)
 
 

@@ -30,19 +30,50 @@ _SUM_GUARD = 1e200
 
 # The flat parameter array: (name, length), in order.
 LAYOUT = [
-    ("J1", 1), ("J2", 1), ("F1", 1), ("F2", 1), ("K", 1), ("N", 1), ("m", 1), ("g", 1), ("d", 1), ("Kt", 1),
-    ("Kb", 1), ("R", 1), ("L", 1), ("sign", 1),                     # the true arm
-    ("dz", 4),                                                      # true dead zone m_r, m_l, b_r, b_l
-    ("dz_nominal", 4),                                              # the controller's dead zone
-    ("T", 5),                                                       # chain scaling from the nominal model
-    ("k", 5), ("b_obs", 1), ("input_is_v", 1), ("nussbaum_direction", 1),
-    ("c", 5), ("sigma", 3), ("omega_n", 1), ("varsigma", 1), ("gamma", 1), ("nominal_b", 1), ("v_max", 1),
-    ("limit_compensation", 1), ("nussbaum_cap", 1), ("rate_scale", 1), ("evidence_z", 1),
-    ("centres", 5), ("width", 1), ("tau", 1),
-    ("amplitude", 1), ("frequency", 1), ("phase", 1), ("offset", 1), ("lam", 1), ("join_time", 1),
-    ("join", JOIN_DEGREE + 1),                                      # c_j C(17, j): the join's Bernstein terms
-    ("join_rate", JOIN_DEGREE),                                     # 17 (c_(j+1) - c_j) C(16, j): its derivative's
-    ("transition", 6),                                              # a_0..a_5 of the exponential transition
+    ("J1", 1),
+    ("J2", 1),
+    ("F1", 1),
+    ("F2", 1),
+    ("K", 1),
+    ("N", 1),
+    ("m", 1),
+    ("g", 1),
+    ("d", 1),
+    ("Kt", 1),
+    ("Kb", 1),
+    ("R", 1),
+    ("L", 1),
+    ("sign", 1),  # the true arm
+    ("dz", 4),  # true dead zone m_r, m_l, b_r, b_l
+    ("dz_nominal", 4),  # the controller's dead zone
+    ("T", 5),  # chain scaling from the nominal model
+    ("k", 5),
+    ("b_obs", 1),
+    ("input_is_v", 1),
+    ("nussbaum_direction", 1),
+    ("c", 5),
+    ("sigma", 3),
+    ("omega_n", 1),
+    ("varsigma", 1),
+    ("gamma", 1),
+    ("nominal_b", 1),
+    ("v_max", 1),
+    ("limit_compensation", 1),
+    ("nussbaum_cap", 1),
+    ("rate_scale", 1),
+    ("evidence_z", 1),
+    ("centres", 5),
+    ("width", 1),
+    ("tau", 1),
+    ("amplitude", 1),
+    ("frequency", 1),
+    ("phase", 1),
+    ("offset", 1),
+    ("lam", 1),
+    ("join_time", 1),
+    ("join", JOIN_DEGREE + 1),  # c_j C(17, j): the join's Bernstein terms
+    ("join_rate", JOIN_DEGREE),  # 17 (c_(j+1) - c_j) C(16, j): its derivative's
+    ("transition", 6),  # a_0..a_5 of the exponential transition
 ]
 
 
@@ -100,24 +131,54 @@ def parameters(s) -> np.ndarray:
     a, dz, c = s.arm, s.dead_zone, s.controller
     join, join_rate, transition = _reference_coefficients(s)
     values = {
-        "J1": a.J1, "J2": a.J2, "F1": a.F1, "F2": a.F2, "K": a.K, "N": a.N, "m": a.m, "g": a.g, "d": a.d,
-        "Kt": a.Kt, "Kb": a.Kb, "R": a.R, "L": a.L, "sign": a.input_gain_sign,
-        "dz": [dz.m_r, dz.m_l, dz.b_r, dz.b_l], "dz_nominal": [nom("m_r"), nom("m_l"), nom("b_r"), nom("b_l")],
-        "T": [1.0, 1.0, t3, t3, t5], "k": list(observer_gains(s)), "b_obs": s.observer.input_gain,
+        "J1": a.J1,
+        "J2": a.J2,
+        "F1": a.F1,
+        "F2": a.F2,
+        "K": a.K,
+        "N": a.N,
+        "m": a.m,
+        "g": a.g,
+        "d": a.d,
+        "Kt": a.Kt,
+        "Kb": a.Kb,
+        "R": a.R,
+        "L": a.L,
+        "sign": a.input_gain_sign,
+        "dz": [dz.m_r, dz.m_l, dz.b_r, dz.b_l],
+        "dz_nominal": [nom("m_r"), nom("m_l"), nom("b_r"), nom("b_l")],
+        "T": [1.0, 1.0, t3, t3, t5],
+        "k": list(observer_gains(s)),
+        "b_obs": s.observer.input_gain,
         "input_is_v": float(s.observer.input == "v"),
         "nussbaum_direction": float(s.observer.input_direction == "nussbaum"),
-        "c": list(c.c), "sigma": list(c.sigma), "omega_n": c.omega_n, "varsigma": c.varsigma, "gamma": c.nussbaum_gain,
-        "nominal_b": c.nominal_b, "v_max": c.v_max, "limit_compensation": float(c.limit_compensation),
-        "nussbaum_cap": c.nussbaum_cap, "rate_scale": c.nussbaum_rate_scale,
+        "c": list(c.c),
+        "sigma": list(c.sigma),
+        "omega_n": c.omega_n,
+        "varsigma": c.varsigma,
+        "gamma": c.nussbaum_gain,
+        "nominal_b": c.nominal_b,
+        "v_max": c.v_max,
+        "limit_compensation": float(c.limit_compensation),
+        "nussbaum_cap": c.nussbaum_cap,
+        "rate_scale": c.nussbaum_rate_scale,
         "evidence_z": float(c.nussbaum_evidence == "z5"),
-        "centres": list(s.fuzzy.centres), "width": s.fuzzy.width, "tau": s.filter.tau,
-        "amplitude": s.reference.amplitude, "frequency": s.reference.frequency, "phase": s.reference.phase,
-        "offset": s.reference.offset, "lam": s.reference.transition_rate, "join_time": s.reference.join_time,
-        "join": join, "join_rate": join_rate, "transition": transition,
+        "centres": list(s.fuzzy.centres),
+        "width": s.fuzzy.width,
+        "tau": s.filter.tau,
+        "amplitude": s.reference.amplitude,
+        "frequency": s.reference.frequency,
+        "phase": s.reference.phase,
+        "offset": s.reference.offset,
+        "lam": s.reference.transition_rate,
+        "join_time": s.reference.join_time,
+        "join": join,
+        "join_rate": join_rate,
+        "transition": transition,
     }
     q = np.empty(N_PARAMS)
     for name, n in LAYOUT:
-        q[OFFSET[name]:OFFSET[name] + n] = values[name]
+        q[OFFSET[name] : OFFSET[name] + n] = values[name]
     return q
 
 
@@ -174,8 +235,13 @@ def _softmax_basis(total, q, n_inputs):
     t3 = (q[c + 3] * total - n_inputs * q[c + 3] ** 2 / 2) / w2
     t4 = (q[c + 4] * total - n_inputs * q[c + 4] ** 2 / 2) / w2
     top = max(max(max(max(t0, t1), t2), t3), t4)
-    e0, e1, e2, e3, e4 = (math.exp(t0 - top), math.exp(t1 - top), math.exp(t2 - top), math.exp(t3 - top),
-                          math.exp(t4 - top))
+    e0, e1, e2, e3, e4 = (
+        math.exp(t0 - top),
+        math.exp(t1 - top),
+        math.exp(t2 - top),
+        math.exp(t3 - top),
+        math.exp(t4 - top),
+    )
     ssum = e0 + e1 + e2 + e3 + e4
     return e0 / ssum, e1 / ssum, e2 / ssum, e3 / ssum, e4 / ssum
 

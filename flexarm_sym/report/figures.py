@@ -17,8 +17,7 @@ import numpy as np  # noqa: E402
 
 from ..simulation.simulation import SimulationResult  # noqa: E402
 
-STATE_LABELS = [("x1 = q1", "rad"), ("x2 = q1'", "rad/s"), ("x3 = q2", "rad"), ("x4 = q2'", "rad/s"),
-                ("x5 = i", "A")]
+STATE_LABELS = [("x1 = q1", "rad"), ("x2 = q1'", "rad/s"), ("x3 = q2", "rad"), ("x4 = q2'", "rad/s"), ("x5 = i", "A")]
 SWEEP = {"e1": (60.0, 15.0, 60.0, 10.0, 10.0), "e2": (5.0,) * 5, "e3": (15.0,) * 5, "e4": (40.0,) * 5}
 
 
@@ -98,15 +97,18 @@ FIGURES = [f"fig{i:02d}.png" for i in range(4, 13)]
 PLOTTED_SIGNALS = ("y", "y_r", "xh_physical", "v", "u")
 
 
-def save_figures(r: SimulationResult, sweep: dict[str, SimulationResult], out: Path,
-                 only: list[str] | None = None) -> list[Path]:
+def save_figures(
+    r: SimulationResult, sweep: dict[str, SimulationResult], out: Path, only: list[str] | None = None
+) -> list[Path]:
     """Write fig04.png ... fig12.png (or the ``only`` ones) into ``out``; return their paths."""
     out.mkdir(parents=True, exist_ok=True)
     jobs = [("fig04.png", lambda ax: plot_tracking(r, ax))]
     jobs += [(f"fig{5 + i:02d}.png", lambda ax, i=i: plot_state(r, i, ax)) for i in range(5)]
-    jobs += [("fig10.png", lambda ax: plot_voltage(r, ax)),
-             ("fig11.png", lambda ax: plot_sweep(sweep, "e", ax)),
-             ("fig12.png", lambda ax: plot_sweep({k: v for k, v in sweep.items() if k != "e1"}, "v", ax))]
+    jobs += [
+        ("fig10.png", lambda ax: plot_voltage(r, ax)),
+        ("fig11.png", lambda ax: plot_sweep(sweep, "e", ax)),
+        ("fig12.png", lambda ax: plot_sweep({k: v for k, v in sweep.items() if k != "e1"}, "v", ax)),
+    ]
     paths = []
     for name, draw in jobs:
         if only is not None and name not in only:

@@ -34,15 +34,15 @@ from ..model.rk4 import rk4
 class BatchResult:
     """``y[i]``: the link angle of sample i on ``t``; ``X_final[i]``: its state at t[-1]."""
 
-    t: np.ndarray            # (n_out + 1,)
-    y: np.ndarray            # (n_samples, n_out + 1)
-    X_final: np.ndarray      # (n_samples, 42)
-    finite: np.ndarray       # (n_samples,) bool: the whole rollout stayed finite
+    t: np.ndarray  # (n_out + 1,)
+    y: np.ndarray  # (n_samples, n_out + 1)
+    X_final: np.ndarray  # (n_samples, 42)
+    finite: np.ndarray  # (n_samples,) bool: the whole rollout stayed finite
     threads: int
     compiled: bool
 
 
-CHUNK = 100   # output samples per call of the compiled Function (its size does not grow with the horizon)
+CHUNK = 100  # output samples per call of the compiled Function (its size does not grow with the horizon)
 
 
 @lru_cache(maxsize=8)
@@ -70,8 +70,15 @@ def rollout_function(steps_per_output: int, n_outputs: int = CHUNK, rhs: str = "
     return run, False
 
 
-def batch_rollout(P: np.ndarray, X0: np.ndarray, t_final: float, dt: float, dt_out: float,
-                  threads: int | None = None, rhs: str = "compiled") -> BatchResult:
+def batch_rollout(
+    P: np.ndarray,
+    X0: np.ndarray,
+    t_final: float,
+    dt: float,
+    dt_out: float,
+    threads: int | None = None,
+    rhs: str = "compiled",
+) -> BatchResult:
     """RK4 rollouts of n samples at once.
 
     Parameters
@@ -96,10 +103,16 @@ def batch_rollout(P: np.ndarray, X0: np.ndarray, t_final: float, dt: float, dt_o
     if X0.shape != (n, N_STATES):
         raise ValueError(f"X0 has shape {X0.shape}: must be ({n}, {N_STATES}), one state per sample of P")
     k, n_out = round(dt_out / dt), round(t_final / dt_out)
-    if not (k >= 1 and math.isclose(k * dt, dt_out, rel_tol=1e-9) and n_out >= 1
-            and math.isclose(n_out * dt_out, t_final, rel_tol=1e-9)):
-        raise ValueError(f"dt_out = {dt_out:g} s must be a multiple of dt = {dt:g} s, and t_final = {t_final:g} s "
-                         "a multiple of dt_out")
+    if not (
+        k >= 1
+        and math.isclose(k * dt, dt_out, rel_tol=1e-9)
+        and n_out >= 1
+        and math.isclose(n_out * dt_out, t_final, rel_tol=1e-9)
+    ):
+        raise ValueError(
+            f"dt_out = {dt_out:g} s must be a multiple of dt = {dt:g} s, and t_final = {t_final:g} s "
+            "a multiple of dt_out"
+        )
     threads = max(1, min(threads or os.cpu_count() or 1, n))
     tX = np.c_[np.zeros(n), X0]
     ys, done, is_compiled = [X0[:, :1]], 0, True
@@ -112,9 +125,14 @@ def batch_rollout(P: np.ndarray, X0: np.ndarray, t_final: float, dt: float, dt_o
         done += m
     y = np.concatenate(ys, axis=1)
     X_final = tX[:, 1:]
-    return BatchResult(t=dt_out * np.arange(n_out + 1), y=y, X_final=X_final,
-                       finite=np.isfinite(y).all(axis=1) & np.isfinite(X_final).all(axis=1),
-                       threads=threads, compiled=is_compiled)
+    return BatchResult(
+        t=dt_out * np.arange(n_out + 1),
+        y=y,
+        X_final=X_final,
+        finite=np.isfinite(y).all(axis=1) & np.isfinite(X_final).all(axis=1),
+        threads=threads,
+        compiled=is_compiled,
+    )
 
 
 @lru_cache(maxsize=16)

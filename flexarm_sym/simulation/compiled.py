@@ -90,7 +90,7 @@ def _locked(path: Path):
     """An exclusive lock on ``path`` (two processes that miss the cache compile once, not twice)."""
     try:
         import fcntl
-    except ImportError:          # not POSIX: compile without the lock; the rename below stays atomic
+    except ImportError:  # not POSIX: compile without the lock; the rename below stays atomic
         yield
         return
     with open(path, "a") as fh:
@@ -111,11 +111,12 @@ def _build(code: str, lib: Path, compiler: str) -> None:
         if proc.returncode != 0:
             first = (proc.stderr.strip().splitlines() or ["no message"])[0]
             raise RuntimeError(f"{' '.join(cmd[:1])} failed ({first})")
-        os.replace(out, lib)     # atomic: a reader sees no library or a whole one
+        os.replace(out, lib)  # atomic: a reader sees no library or a whole one
 
 
-def compile_functions(name: str, functions: list[ca.Function],
-                      load: list[str] | None = None) -> list[ca.Function] | None:
+def compile_functions(
+    name: str, functions: list[ca.Function], load: list[str] | None = None
+) -> list[ca.Function] | None:
     """Compiled versions of ``functions`` (all in one library), or None without a compiler.
 
     Parameters

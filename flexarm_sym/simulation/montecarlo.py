@@ -35,10 +35,25 @@ from ..model.closed_loop import SLICES
 from ..errors import SettingsError
 from ..outputs import prepare_folder, write_json, write_text
 from ..settings import Settings, settings_hash, settings_to_toml
-from .summary import SETTLE_S      # the error statistics exclude the start-up transient, as summary.json's do
+from .summary import SETTLE_S  # the error statistics exclude the start-up transient, as summary.json's do
 
-PERTURBED = ("arm.J1", "arm.J2", "arm.F1", "arm.F2", "arm.K", "arm.m", "arm.d", "arm.Kt", "arm.Kb", "arm.R",
-             "arm.L", "dead_zone.m_r", "dead_zone.m_l", "dead_zone.b_r", "dead_zone.b_l")
+PERTURBED = (
+    "arm.J1",
+    "arm.J2",
+    "arm.F1",
+    "arm.F2",
+    "arm.K",
+    "arm.m",
+    "arm.d",
+    "arm.Kt",
+    "arm.Kb",
+    "arm.R",
+    "arm.L",
+    "dead_zone.m_r",
+    "dead_zone.m_l",
+    "dead_zone.b_r",
+    "dead_zone.b_l",
+)
 SIGN = "arm.input_gain_sign"
 X0 = tuple(f"initial.x[{i}]" for i in range(5))
 METRICS = ("t_end", "rms_error", "max_abs_error", "max_abs_v", "max_abs_x5", "zeta_final")
@@ -85,7 +100,7 @@ def draw(base: Settings, index: int) -> Sample:
     changes: dict[str, Any] = {name: _get(base, name) * f for name, f in zip(PERTURBED, factors)}
     changes[SIGN] = -base.arm.input_gain_sign if flip else base.arm.input_gain_sign
     changes["initial.x"] = [float(v) for v in np.asarray(base.initial.x) + offsets]
-    changes["sensor.noise_seed"] = noise_seed      # used when sensor.noise_std > 0
+    changes["sensor.noise_seed"] = noise_seed  # used when sensor.noise_std > 0
     s = base.replace(changes)
     drawn = {name: float(changes[name]) for name in PERTURBED} | {SIGN: float(changes[SIGN])}
     drawn |= {name: float(v) for name, v in zip(X0, changes["initial.x"])}
@@ -97,14 +112,20 @@ def _metrics(r, mc) -> dict[str, Any]:
     t = r.t[:n]
     e = r.signals["y"][:n] - r.signals["y_r"][:n]
     late = t >= SETTLE_S
-    out: dict[str, Any] = {"t_end": float(r.t[-1]) if len(r.t) else 0.0,
-                           "rms_error": float(np.sqrt(np.mean(e[late] ** 2))) if late.any() else None,
-                           "max_abs_error": float(np.max(np.abs(e[late]))) if late.any() else None,
-                           "max_abs_v": float(np.max(np.abs(r.signals["v"][:n]))) if n else None,
-                           "max_abs_x5": float(np.max(np.abs(r.X[:n, SLICES["x"].start + 4]))) if n else None,
-                           "zeta_final": float(r.X[n - 1, SLICES["zeta"].start]) if n else None}
-    out["tracks"] = bool(r.success and out["rms_error"] is not None and out["rms_error"] <= mc.rms_target
-                         and out["max_abs_error"] <= mc.max_target)
+    out: dict[str, Any] = {
+        "t_end": float(r.t[-1]) if len(r.t) else 0.0,
+        "rms_error": float(np.sqrt(np.mean(e[late] ** 2))) if late.any() else None,
+        "max_abs_error": float(np.max(np.abs(e[late]))) if late.any() else None,
+        "max_abs_v": float(np.max(np.abs(r.signals["v"][:n]))) if n else None,
+        "max_abs_x5": float(np.max(np.abs(r.X[:n, SLICES["x"].start + 4]))) if n else None,
+        "zeta_final": float(r.X[n - 1, SLICES["zeta"].start]) if n else None,
+    }
+    out["tracks"] = bool(
+        r.success
+        and out["rms_error"] is not None
+        and out["rms_error"] <= mc.rms_target
+        and out["max_abs_error"] <= mc.max_target
+    )
     return out
 
 
@@ -116,6 +137,7 @@ def run_sample(base: Settings, index: int) -> tuple[dict[str, Any], float]:
     """
     from .. import interrupt
     from .simulation import simulate
+
     wall = time.perf_counter()
     sample = draw(base, index)
     row: dict[str, Any] = {"index": index} | sample.drawn
@@ -123,7 +145,7 @@ def run_sample(base: Settings, index: int) -> tuple[dict[str, Any], float]:
         with interrupt.deadline(base.montecarlo.timeout_per_sample):
             r = simulate(sample.settings)
         row |= {"status": r.status, "message": r.message} | _metrics(r, base.montecarlo)
-    except (Exception, TimeoutError) as exc:      # a sample's failure is data, never a lost sample
+    except (Exception, TimeoutError) as exc:  # a sample's failure is data, never a lost sample
         text = str(exc).strip().splitlines()
         row |= {"status": "error", "tracks": False, "message": f"{type(exc).__name__}: {text[-1] if text else ''}"}
         row |= {k: None for k in METRICS}
@@ -131,6 +153,7 @@ def run_sample(base: Settings, index: int) -> tuple[dict[str, Any], float]:
 
 
 # --------------------------------------------------------------------------- files
+
 
 def _cell(v: Any) -> str:
     if v is None:
@@ -173,6 +196,7 @@ def read_samples(path: str | Path) -> list[dict[str, Any]]:
 
 # --------------------------------------------------------------------------- statistics
 
+
 def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
     """95 % Wilson score interval of a proportion k/n (z of the normal 97.5 % quantile)."""
     if n == 0:
@@ -193,8 +217,11 @@ def summarise_study(rows: list[dict[str, Any]], base: Settings) -> dict[str, Any
     percentiles = {}
     for m in METRICS:
         vals = np.array([r[m] for r in rows if r[m] is not None and np.isfinite(r[m])], float)
-        percentiles[m] = ({f"p{q}": float(np.percentile(vals, q)) for q in (5, 25, 50, 75, 95)} | {"n": int(vals.size)}
-                          if vals.size else {"n": 0})
+        percentiles[m] = (
+            {f"p{q}": float(np.percentile(vals, q)) for q in (5, 25, 50, 75, 95)} | {"n": int(vals.size)}
+            if vals.size
+            else {"n": 0}
+        )
     fail = np.array([0.0 if r["tracks"] else 1.0 for r in rows])
     correlations = {}
     for name in (*PERTURBED, SIGN, *X0):
@@ -204,11 +231,16 @@ def summarise_study(rows: list[dict[str, Any]], base: Settings) -> dict[str, Any
     ranked = sorted(correlations, key=lambda k: -abs(correlations[k]))
     mc = base.montecarlo
     return {
-        "n": n, "tracks": len(ok), "success_rate": len(ok) / n if n else None,
-        "success_rate_wilson_95": [lo, hi], "status_counts": statuses,
-        "targets": {"rms_error_max_rad": mc.rms_target, "max_abs_error_max_rad": mc.max_target,
-                    "after_s": SETTLE_S},
-        "spread": mc.spread, "seed": mc.seed, "noise_std": base.sensor.noise_std, "sign_flip_share": mc.sign_flip_share,
+        "n": n,
+        "tracks": len(ok),
+        "success_rate": len(ok) / n if n else None,
+        "success_rate_wilson_95": [lo, hi],
+        "status_counts": statuses,
+        "targets": {"rms_error_max_rad": mc.rms_target, "max_abs_error_max_rad": mc.max_target, "after_s": SETTLE_S},
+        "spread": mc.spread,
+        "seed": mc.seed,
+        "noise_std": base.sensor.noise_std,
+        "sign_flip_share": mc.sign_flip_share,
         "x0_spread": list(mc.x0_spread),
         "percentiles": percentiles,
         "correlation_with_failure": {k: correlations[k] for k in ranked},
@@ -219,16 +251,22 @@ def summarise_study(rows: list[dict[str, Any]], base: Settings) -> dict[str, Any
 def save_figures(rows: list[dict[str, Any]], summary: dict[str, Any], out: Path) -> list[Path]:
     """Histograms of RMS e and max |v|, and the two parameters most correlated with failure."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     paths = []
     good = [r for r in rows if r["tracks"]]
     bad = [r for r in rows if not r["tracks"]]
-    for key, label, name in (("rms_error", "RMS e over [5 s, t_final] [rad]", "hist_rms_error.png"),
-                             ("max_abs_v", "max |v| [V]", "hist_max_abs_v.png")):
+    for key, label, name in (
+        ("rms_error", "RMS e over [5 s, t_final] [rad]", "hist_rms_error.png"),
+        ("max_abs_v", "max |v| [V]", "hist_max_abs_v.png"),
+    ):
         fig, ax = plt.subplots(figsize=(6, 3.4))
-        vals = {lab: np.array([r[key] for r in grp if r[key] is not None and r[key] > 0], float)
-                for lab, grp in (("tracks", good), ("does not", bad))}
+        vals = {
+            lab: np.array([r[key] for r in grp if r[key] is not None and r[key] > 0], float)
+            for lab, grp in (("tracks", good), ("does not", bad))
+        }
         allv = np.concatenate(list(vals.values()))
         if allv.size:
             bins = np.geomspace(allv.min(), allv.max() * 1.0001, 30) if allv.max() > allv.min() else 10
@@ -241,8 +279,11 @@ def save_figures(rows: list[dict[str, Any]], summary: dict[str, Any], out: Path)
             ax.axvline(summary["targets"]["rms_error_max_rad"], color="k", ls="--", lw=1, label="target")
         ax.set_xlabel(label)
         ax.set_ylabel("samples")
-        ax.set_title(f"{summary['n']} samples, spread +-{summary['spread']:g}: "
-                     f"{100 * (summary['success_rate'] or 0):.1f} % track", fontsize=10)
+        ax.set_title(
+            f"{summary['n']} samples, spread +-{summary['spread']:g}: "
+            f"{100 * (summary['success_rate'] or 0):.1f} % track",
+            fontsize=10,
+        )
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8)
         ax.grid(True, alpha=0.3)
@@ -272,6 +313,7 @@ def save_figures(rows: list[dict[str, Any]], summary: dict[str, Any], out: Path)
 
 # --------------------------------------------------------------------------- execution
 
+
 class StudyStopped(RuntimeError):
     """A worker died before the study was complete; the completed rows are written."""
 
@@ -298,6 +340,7 @@ def _executor(workers: int, scheduler: str | None):
     if scheduler is None:
         import concurrent.futures as cf
         import multiprocessing
+
         pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
         return pool.submit, cf.as_completed, lambda: pool.shutdown(wait=False, cancel_futures=True)
     try:
@@ -317,11 +360,18 @@ def _executor(workers: int, scheduler: str | None):
         client.close()
         if cluster is not None:
             cluster.close()
+
     return (lambda fn, *a: client.submit(fn, *a, pure=False)), as_completed, shutdown
 
 
-def run_study(settings: Settings, out: str | Path, workers: int = 1, scheduler: str | None = None,
-              resume: bool = False, progress: Callable[[int, int], None] | None = None) -> Study:
+def run_study(
+    settings: Settings,
+    out: str | Path,
+    workers: int = 1,
+    scheduler: str | None = None,
+    resume: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> Study:
     """Run (or complete, with ``resume``) the study of ``settings.montecarlo`` into ``out``.
 
     Writes ``samples.csv``, ``timings.csv``, ``study.json`` (the settings it ran, to check a
@@ -338,8 +388,10 @@ def run_study(settings: Settings, out: str | Path, workers: int = 1, scheduler: 
         if not (out / "study.json").exists():
             raise SettingsError(f"--resume: {out} holds no study.json (nothing to resume)")
         if json.loads((out / "study.json").read_text()) != config:
-            raise SettingsError(f"--resume: the settings differ from those of the study in {out}; "
-                                "resume with the same --config/--set, or use a new --out")
+            raise SettingsError(
+                f"--resume: the settings differ from those of the study in {out}; "
+                "resume with the same --config/--set, or use a new --out"
+            )
         if (out / "samples.csv").exists():
             rows = {r["index"]: r for r in read_samples(out / "samples.csv")}
         if (out / "timings.csv").exists():
@@ -353,8 +405,9 @@ def run_study(settings: Settings, out: str | Path, workers: int = 1, scheduler: 
     def flush(force: bool = False):
         if force or time.perf_counter() - last_write[0] > _WRITE_EVERY_S:
             write_text(out / "samples.csv", rows_to_csv(rows.values()))
-            write_text(out / "timings.csv", "index,wall_s\n" + "".join(
-                f"{i},{timings[i]!r}\n" for i in sorted(timings)))
+            write_text(
+                out / "timings.csv", "index,wall_s\n" + "".join(f"{i},{timings[i]!r}\n" for i in sorted(timings))
+            )
             last_write[0] = time.perf_counter()
 
     done_now = 0
@@ -369,6 +422,7 @@ def run_study(settings: Settings, out: str | Path, workers: int = 1, scheduler: 
                     progress(len(rows), base.montecarlo.n)
         elif todo:
             from concurrent.futures.process import BrokenProcessPool
+
             submit, as_completed, shutdown = _executor(workers, scheduler)
             try:
                 futures = [submit(run_sample, base, i) for i in todo]
@@ -376,8 +430,10 @@ def run_study(settings: Settings, out: str | Path, workers: int = 1, scheduler: 
                     try:
                         row, w = fut.result()
                     except BrokenProcessPool:
-                        raise StudyStopped(f"a worker process died after {len(rows)} of {base.montecarlo.n} samples; "
-                                           "the completed rows are in samples.csv: rerun with --resume") from None
+                        raise StudyStopped(
+                            f"a worker process died after {len(rows)} of {base.montecarlo.n} samples; "
+                            "the completed rows are in samples.csv: rerun with --resume"
+                        ) from None
                     rows[row["index"]], timings[row["index"]] = row, w
                     done_now += 1
                     flush()
@@ -389,14 +445,21 @@ def run_study(settings: Settings, out: str | Path, workers: int = 1, scheduler: 
     finally:
         flush(force=True)
     summary = {"flexarm_sym_version": __version__, "settings_sha256": settings_hash(base)} | summarise_study(
-        list(rows.values()), base)
+        list(rows.values()), base
+    )
     elapsed = time.perf_counter() - wall
     summary["complete"] = complete
     summary["samples_per_s_this_run"] = done_now / elapsed if elapsed > 0 else None
     summary["workers"] = workers
     summary["scheduler"] = scheduler or "processes"
-    files = [out / "samples.csv", out / "timings.csv", out / "study.json",
-             write_json(out / "summary.json", summary)]
+    files = [out / "samples.csv", out / "timings.csv", out / "study.json", write_json(out / "summary.json", summary)]
     files += save_figures(list(rows.values()), summary, out)
-    return Study(rows=[rows[i] for i in sorted(rows)], summary=summary, out=out, complete=complete,
-                 wall_s=elapsed, samples_per_s=summary["samples_per_s_this_run"] or 0.0, files=files)
+    return Study(
+        rows=[rows[i] for i in sorted(rows)],
+        summary=summary,
+        out=out,
+        complete=complete,
+        wall_s=elapsed,
+        samples_per_s=summary["samples_per_s_this_run"] or 0.0,
+        files=files,
+    )

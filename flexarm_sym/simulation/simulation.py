@@ -63,10 +63,10 @@ from ..outputs import Record
 from ..settings import Settings, check_simulation_size, settings_to_dict
 
 STATUSES = ("ok", "diverged", "integrator_failed")
-_CHUNK = 250             # output intervals per integrator call: amortises call overhead
-_REFINE_LEVELS = 3       # a failing interval is cut into 10, then 10 again, ...
+_CHUNK = 250  # output intervals per integrator call: amortises call overhead
+_REFINE_LEVELS = 3  # a failing interval is cut into 10, then 10 again, ...
 _REFINE_FACTOR = 10
-_ADAPTIVE_STEPS_PER_CALL = 20000   # cvodes/idas give up on one output interval after this many steps
+_ADAPTIVE_STEPS_PER_CALL = 20000  # cvodes/idas give up on one output interval after this many steps
 # ... but on an interval of a chunk after this many: a loop that has left its limits in a
 # chunk is otherwise followed, in blow-up, to the chunk's end (measured: 185 000 steps, 4.6 s,
 # for the designed preset with the paper's gains, 3 400 steps per 1-ms interval), while the
@@ -90,11 +90,11 @@ class SimulationResult(Record):
     t: np.ndarray
     X: np.ndarray
     signals: dict[str, np.ndarray]
-    status: str                      # one of STATUSES
+    status: str  # one of STATUSES
     message: str
     stats: dict[str, Any]
     settings: Settings
-    t_stop: float | None = None      # diverged: first time out of limits; integrator_failed: last good time
+    t_stop: float | None = None  # diverged: first time out of limits; integrator_failed: last good time
     solver_message: str | None = None
     method: dict[str, Any] = field(default_factory=dict)
     verification: dict[str, Any] | None = None
@@ -123,9 +123,15 @@ class SimulationResult(Record):
             The field names as keys, plus ``success`` and ``t_diverged``.
         """
         out = super().to_dict()
-        out |= {"t": self.t.tolist(), "X": self.X.tolist(), "signals": {k: v.tolist() for k, v in self.signals.items()},
-                "settings": settings_to_dict(self.settings), "p": self.p.tolist(),
-                "success": self.success, "t_diverged": self.t_diverged}
+        out |= {
+            "t": self.t.tolist(),
+            "X": self.X.tolist(),
+            "signals": {k: v.tolist() for k, v in self.signals.items()},
+            "settings": settings_to_dict(self.settings),
+            "p": self.p.tolist(),
+            "success": self.success,
+            "t_diverged": self.t_diverged,
+        }
         return out
 
 
@@ -176,12 +182,12 @@ class LoopFunctions:
     within them (a spike between output points), for every method alike.
     """
 
-    dae: dict                 # SX: t, x, p = [p, t0, limits], ode, quad
-    oracle: Any               # what cvodes/idas integrate: the SX dae, or its compiled Function
-    substep: ca.Function      # (tXq, [p, limits], h) -> tXq after one RK4 step of h; t in tXq[0]
-    monitor: ca.Function      # (t, X, p) -> v_cmd
-    signals: ca.Function      # (t, X, p) -> the model's signals
-    rhs: str                  # what is used: "compiled" or "vm"
+    dae: dict  # SX: t, x, p = [p, t0, limits], ode, quad
+    oracle: Any  # what cvodes/idas integrate: the SX dae, or its compiled Function
+    substep: ca.Function  # (tXq, [p, limits], h) -> tXq after one RK4 step of h; t in tXq[0]
+    monitor: ca.Function  # (t, X, p) -> v_cmd
+    signals: ca.Function  # (t, X, p) -> the model's signals
+    rhs: str  # what is used: "compiled" or "vm"
     n_p: int
 
 
@@ -199,14 +205,23 @@ def loop_functions(model: Model, rhs: str = "vm") -> LoopFunctions:
     if key in _LOOPS:
         return _LOOPS[key][0]
     n_x, n_p, n_q = model.n_states, len(model.p), len(LIMITS)
-    t, X, p, t0, lim = (ca.SX.sym("t"), ca.SX.sym("X", n_x), ca.SX.sym("p", n_p), ca.SX.sym("t0"),
-                        ca.SX.sym("limits", n_q))
+    t, X, p, t0, lim = (
+        ca.SX.sym("t"),
+        ca.SX.sym("X", n_x),
+        ca.SX.sym("p", n_p),
+        ca.SX.sym("t0"),
+        ca.SX.sym("limits", n_q),
+    )
     # one graph for dX and v_cmd, common subexpressions shared (ca.cse: 975 instructions
     # against 1276 + 95 for the two Functions called apart)
     both = ca.cse(ca.vertcat(model.closed_loop(t0 + t, X, p), model.monitor(t0 + t, X, p)))
     ode, v_cmd = both[:n_x], both[n_x]
-    over = [ca.fabs(v_cmd) - lim[0], ca.fabs(X[SLICES["x"].start + 4]) - lim[1],
-            ca.fabs(X[SLICES["zeta"].start]) - lim[2], ca.mmax(ca.fabs(X)) - lim[3]]
+    over = [
+        ca.fabs(v_cmd) - lim[0],
+        ca.fabs(X[SLICES["x"].start + 4]) - lim[1],
+        ca.fabs(X[SLICES["zeta"].start]) - lim[2],
+        ca.mmax(ca.fabs(X)) - lim[3],
+    ]
     quad = ca.vertcat(*[ca.fmax(0, e) for e in over])
     pq = ca.vertcat(p, t0, lim)
     dae = {"t": t, "x": X, "p": pq, "ode": ode, "quad": quad}
@@ -219,22 +234,33 @@ def loop_functions(model: Model, rhs: str = "vm") -> LoopFunctions:
         return ca.vertcat(dx, dq)
 
     suffix = model.closed_loop.name().replace("closed_loop", "")
-    substep = ca.Function("substep" + suffix, [tXq, pl, h], [ca.vertcat(tXq[0] + h, rk4(f, tXq[0], tXq[1:], h))],
-                          ["tXq", "pl", "h"], ["tXq_next"])
-    loop = LoopFunctions(dae=dae, oracle=dae, substep=substep, monitor=model.monitor, signals=model.signals,
-                         rhs="vm", n_p=n_p)
+    substep = ca.Function(
+        "substep" + suffix,
+        [tXq, pl, h],
+        [ca.vertcat(tXq[0] + h, rk4(f, tXq[0], tXq[1:], h))],
+        ["tXq", "pl", "h"],
+        ["tXq_next"],
+    )
+    loop = LoopFunctions(
+        dae=dae, oracle=dae, substep=substep, monitor=model.monitor, signals=model.signals, rhs="vm", n_p=n_p
+    )
     if rhs == "compiled":
         z, u = ca.SX.sym("z", 0), ca.SX.sym("u", 0)
-        dae_f = ca.Function("dae" + suffix, [t, X, z, pq, u], [ode, ca.SX(0, 1), quad, ca.SX(0, 1)],
-                            ca.dyn_in(), ca.dyn_out())
+        dae_f = ca.Function(
+            "dae" + suffix, [t, X, z, pq, u], [ode, ca.SX(0, 1), quad, ca.SX(0, 1)], ca.dyn_in(), ca.dyn_out()
+        )
         # the Jacobian is cvodes's Newton matrix (and idas's); casadi.external finds it as jac_<name>
         parts = [dae_f, dae_f.jacobian(), substep, model.monitor, model.signals]
-        lib = compile_functions("flexarm_loop" + suffix, parts,
-                                load=[dae_f.name(), substep.name(), model.monitor.name(), model.signals.name()])
+        lib = compile_functions(
+            "flexarm_loop" + suffix,
+            parts,
+            load=[dae_f.name(), substep.name(), model.monitor.name(), model.signals.name()],
+        )
         if lib is not None:
-            loop = LoopFunctions(dae=dae, oracle=lib[0], substep=lib[1], monitor=lib[2], signals=lib[3],
-                                 rhs="compiled", n_p=n_p)
-    _LOOPS[key] = (loop, (model.closed_loop, model.monitor, model.signals))   # keep the keys' objects alive
+            loop = LoopFunctions(
+                dae=dae, oracle=lib[0], substep=lib[1], monitor=lib[2], signals=lib[3], rhs="compiled", n_p=n_p
+            )
+    _LOOPS[key] = (loop, (model.closed_loop, model.monitor, model.signals))  # keep the keys' objects alive
     return loop
 
 
@@ -326,11 +352,16 @@ class _Stepper:
         budget = _CHUNK_STEPS_PER_INTERVAL if probe else _ADAPTIVE_STEPS_PER_CALL
         key = (id(self.loop), sim.integrator, h, n, sim.atol, sim.rtol, sim.linear_solver, budget)
         if key not in _INTEGRATORS:
-            opts = {"abstol": sim.atol, "reltol": sim.rtol, "max_num_steps": budget,
-                    "linear_solver": sim.linear_solver, "disable_internal_warnings": True,
-                    "show_eval_warnings": False}
+            opts = {
+                "abstol": sim.atol,
+                "reltol": sim.rtol,
+                "max_num_steps": budget,
+                "linear_solver": sim.linear_solver,
+                "disable_internal_warnings": True,
+                "show_eval_warnings": False,
+            }
             F = ca.integrator("F", sim.integrator, self.loop.oracle, 0.0, [h * (i + 1) for i in range(n)], opts)
-            _INTEGRATORS.keep(key, Buffered(F, inputs=[0, 2], outputs=[0, 2]))   # x0, p -> xf, qf (never the adjoints)
+            _INTEGRATORS.keep(key, Buffered(F, inputs=[0, 2], outputs=[0, 2]))  # x0, p -> xf, qf (never the adjoints)
         F = _INTEGRATORS[key]
         _INTEGRATORS.move_to_end(key)
         out, stats, error = F.call_with_stats(x, np.r_[self.measurement.at(t0), t0, self.limits])
@@ -360,7 +391,7 @@ class _Stepper:
         self.stats["nfevals"] += (4 if method == "rk" else 1) * nsub * n
         n_x = self.model.n_states
         # a non-finite state is the limits' business, not an error
-        return out[:, 1:1 + n_x], _increments(out[:, 1 + n_x:].T)
+        return out[:, 1 : 1 + n_x], _increments(out[:, 1 + n_x :].T)
 
     def _chunk(self, method: str, h_sub: float, nsub: int, n: int, per_interval_p: bool = False) -> Buffered:
         """``chunk(tXq, [p, limits], h_sub) -> tXq`` after each of n intervals of nsub uniform steps.
@@ -378,21 +409,31 @@ class _Stepper:
         interval = ca.Function("interval", [tXq, pl, hh], [inner(tXq, ca.repmat(pl, 1, nsub), ca.repmat(hh, 1, nsub))])
         many = interval.mapaccum(n)
         pls = ca.MX.sym("pls", step.size1_in(1), n) if per_interval_p else pl
-        chunk = ca.Function("chunk", [tXq, pls, hh], [many(tXq, pls if per_interval_p else ca.repmat(pl, 1, n),
-                                                             ca.repmat(hh, 1, n))],
-                            ["tXq", "pl", "h"], ["traj"])
+        chunk = ca.Function(
+            "chunk",
+            [tXq, pls, hh],
+            [many(tXq, pls if per_interval_p else ca.repmat(pl, 1, n), ca.repmat(hh, 1, n))],
+            ["tXq", "pl", "h"],
+            ["traj"],
+        )
         return _CHUNKS.keep(key, Buffered(chunk))
 
     def _collocation_step(self, h_sub: float) -> ca.Function:
         """One collocation step of h_sub in the substep's signature (h_sub is built in)."""
         n_x, n_q, n_p = self.model.n_states, len(LIMITS), self.loop.n_p
-        step = ca.integrator("step", "collocation", self.loop.dae, 0.0, h_sub,
-                             {"number_of_finite_elements": 1, "rootfinder": "fast_newton",
-                              "show_eval_warnings": False})
+        step = ca.integrator(
+            "step",
+            "collocation",
+            self.loop.dae,
+            0.0,
+            h_sub,
+            {"number_of_finite_elements": 1, "rootfinder": "fast_newton", "show_eval_warnings": False},
+        )
         tXq, pl, hh = ca.MX.sym("tXq", 1 + n_x + n_q), ca.MX.sym("pl", n_p + n_q), ca.MX.sym("h")
-        out = step(x0=tXq[1:1 + n_x], p=ca.vertcat(pl[:n_p], tXq[0], pl[n_p:]))
-        return ca.Function("collocation_step", [tXq, pl, hh],
-                           [ca.vertcat(tXq[0] + h_sub, out["xf"], tXq[1 + n_x:] + out["qf"])])
+        out = step(x0=tXq[1 : 1 + n_x], p=ca.vertcat(pl[:n_p], tXq[0], pl[n_p:]))
+        return ca.Function(
+            "collocation_step", [tXq, pl, hh], [ca.vertcat(tXq[0] + h_sub, out["xf"], tXq[1 + n_x :] + out["qf"])]
+        )
 
 
 class _Limits:
@@ -418,26 +459,52 @@ class _Limits:
         v_abs = np.where(np.isfinite(v_cmd), np.abs(v_cmd), np.inf)
         checks = [
             (~finite, lambda i: f"state {names[int(np.argmax(~np.isfinite(X[i])))]} became non-finite"),
-            (np.abs(Xf[:, self.zi]) > sim.zeta_limit,
-             lambda i: f"the Nussbaum argument |zeta| = {abs(X[i, self.zi]):.3g} passed simulation.zeta_limit = "
-                       f"{sim.zeta_limit:g} (exp(zeta^2) = {math.exp(min(X[i, self.zi] ** 2, 700)):.3g})"),
-            (v_abs > sim.voltage_limit,
-             lambda i: f"the commanded voltage |v_cmd| = {v_abs[i]:.3g} V passed simulation.voltage_limit = "
-                       f"{sim.voltage_limit:g} V"),
-            (np.abs(Xf[:, self.x5]) > sim.current_limit,
-             lambda i: f"the current |x5| = {abs(X[i, self.x5]):.3g} A passed simulation.current_limit = "
-                       f"{sim.current_limit:g} A"),
-            (np.abs(Xf).max(axis=1) > sim.state_limit,
-             lambda i: f"|{names[int(np.argmax(np.abs(Xf[i])))]}| = {np.abs(Xf[i]).max():.3g} passed "
-                       f"simulation.state_limit = {sim.state_limit:g}"),
+            (
+                np.abs(Xf[:, self.zi]) > sim.zeta_limit,
+                lambda i: (
+                    f"the Nussbaum argument |zeta| = {abs(X[i, self.zi]):.3g} passed simulation.zeta_limit = "
+                    f"{sim.zeta_limit:g} (exp(zeta^2) = {math.exp(min(X[i, self.zi] ** 2, 700)):.3g})"
+                ),
+            ),
+            (
+                v_abs > sim.voltage_limit,
+                lambda i: (
+                    f"the commanded voltage |v_cmd| = {v_abs[i]:.3g} V passed simulation.voltage_limit = "
+                    f"{sim.voltage_limit:g} V"
+                ),
+            ),
+            (
+                np.abs(Xf[:, self.x5]) > sim.current_limit,
+                lambda i: (
+                    f"the current |x5| = {abs(X[i, self.x5]):.3g} A passed simulation.current_limit = "
+                    f"{sim.current_limit:g} A"
+                ),
+            ),
+            (
+                np.abs(Xf).max(axis=1) > sim.state_limit,
+                lambda i: (
+                    f"|{names[int(np.argmax(np.abs(Xf[i])))]}| = {np.abs(Xf[i]).max():.3g} passed "
+                    f"simulation.state_limit = {sim.state_limit:g}"
+                ),
+            ),
         ]
         if excess is not None:
-            between = {"voltage_limit": ("the commanded voltage |v_cmd|", " V"), "current_limit": ("the current |x5|", " A"),
-                       "zeta_limit": ("the Nussbaum argument |zeta|", ""), "state_limit": ("a state", "")}
+            between = {
+                "voltage_limit": ("the commanded voltage |v_cmd|", " V"),
+                "current_limit": ("the current |x5|", " A"),
+                "zeta_limit": ("the Nussbaum argument |zeta|", ""),
+                "state_limit": ("a state", ""),
+            }
             for j, key in enumerate(LIMITS):
                 what, unit = between[key]
-                checks.append((excess[:, j] > 0, lambda i, key=key, what=what, unit=unit: (
-                    f"{what} passed simulation.{key} = {getattr(sim, key):g}{unit} between samples")))
+                checks.append(
+                    (
+                        excess[:, j] > 0,
+                        lambda i, key=key, what=what, unit=unit: (
+                            f"{what} passed simulation.{key} = {getattr(sim, key):g}{unit} between samples"
+                        ),
+                    )
+                )
         first = [(int(np.argmax(mask)), k) for k, (mask, _) in enumerate(checks) if mask.any()]
         if not first:
             return None
@@ -450,7 +517,7 @@ class _March:
 
     def __init__(self, stepper: _Stepper, limits: _Limits):
         self.stepper, self.limits = stepper, limits
-        self.fallback_left = 0                 # intervals still to be done by the fallback
+        self.fallback_left = 0  # intervals still to be done by the fallback
         self.fallback_starts: list[float] = []
         self.fallback_intervals = 0
 
@@ -476,7 +543,7 @@ class _March:
             except RuntimeError as exc:
                 if interrupted(exc):
                     raise KeyboardInterrupt from None
-                if n > 1:                      # somewhere in this chunk: go through it one interval at a time
+                if n > 1:  # somewhere in this chunk: go through it one interval at a time
                     single_until = j + n
                     continue
                 rows, bad, error = None, None, _condense(exc)
@@ -533,15 +600,22 @@ class _March:
 
     def _budget_stop(self, t: float) -> _Stop:
         sim = self.stepper.sim
-        return _Stop("integrator_failed", t,
-                     f"the integrators took more than simulation.max_steps = {sim.max_steps:g} steps with the state "
-                     "within its limits (raise max_steps, or check the loop with integrator = 'rk')")
+        return _Stop(
+            "integrator_failed",
+            t,
+            f"the integrators took more than simulation.max_steps = {sim.max_steps:g} steps with the state "
+            "within its limits (raise max_steps, or check the loop with integrator = 'rk')",
+        )
 
 
 def _check_inputs(model: Model, sim, t_final: float, x0) -> np.ndarray:
     """Step 1 of :func:`simulate`: t_final a finite time > 0 within the step budget, and X(0):
     the model's (Lemma 2) or ``x0`` checked for shape and finiteness."""
-    if isinstance(t_final, bool) or not isinstance(t_final, (int, float)) or not (math.isfinite(t_final) and t_final > 0):
+    if (
+        isinstance(t_final, bool)
+        or not isinstance(t_final, (int, float))
+        or not (math.isfinite(t_final) and t_final > 0)
+    ):
         raise SimulationInputError(f"t_final = {t_final!r}: must be a finite time > 0 [s]")
     check_simulation_size(sim, float(t_final))
     if x0 is None:
@@ -549,13 +623,18 @@ def _check_inputs(model: Model, sim, t_final: float, x0) -> np.ndarray:
     try:
         X0 = np.asarray(x0, dtype=float)
     except (TypeError, ValueError):
-        raise SimulationInputError(f"x0: must be an array of {model.n_states} numbers, got {type(x0).__name__}") from None
+        raise SimulationInputError(
+            f"x0: must be an array of {model.n_states} numbers, got {type(x0).__name__}"
+        ) from None
     if X0.shape != (model.n_states,):
-        raise SimulationInputError(f"x0 has shape {X0.shape}: must be ({model.n_states},), the closed-loop state "
-                                   "in the order of Model.state_names")
+        raise SimulationInputError(
+            f"x0 has shape {X0.shape}: must be ({model.n_states},), the closed-loop state "
+            "in the order of Model.state_names"
+        )
     if not np.isfinite(X0).all():
-        raise SimulationInputError(f"x0[{int(np.argmax(~np.isfinite(X0)))}] is not finite: every entry of x0 "
-                                   "must be finite")
+        raise SimulationInputError(
+            f"x0[{int(np.argmax(~np.isfinite(X0)))}] is not finite: every entry of x0 must be finite"
+        )
     return X0
 
 
@@ -580,7 +659,7 @@ class _Trajectory:
 
     t: np.ndarray
     X: np.ndarray
-    n_grid: int                  # samples on the output grid; refined samples past it approach the stop
+    n_grid: int  # samples on the output grid; refined samples past it approach the stop
     stop: _Stop | None
     stats: dict[str, Any]
     method: dict[str, Any]
@@ -611,8 +690,7 @@ def _integrate(model: Model, sim, t_final: float, X0: np.ndarray, measurement: M
     n_grid = len(ts)
     ts.extend(t for t, _ in tail)
     Xs.extend(x for _, x in tail)
-    return _Trajectory(np.asarray(ts), np.asarray(Xs), n_grid, stop, stepper.stats,
-                       _method(sim, stepper, march))
+    return _Trajectory(np.asarray(ts), np.asarray(Xs), n_grid, stop, stepper.stats, _method(sim, stepper, march))
 
 
 def _method(sim, stepper: _Stepper, march: _March) -> dict[str, Any]:
@@ -620,24 +698,40 @@ def _method(sim, stepper: _Stepper, march: _March) -> dict[str, Any]:
     and, for an adaptive method, how often and from when the fallback carried it."""
     method: dict[str, Any] = {"integrator": sim.integrator, "rhs": stepper.loop.rhs}
     if stepper.adaptive:
-        method |= {"linear_solver": sim.linear_solver, "rtol": sim.rtol, "atol": sim.atol, "fallback": sim.fallback,
-                   "fallback_intervals": march.fallback_intervals, "fallback_starts": march.fallback_starts}
+        method |= {
+            "linear_solver": sim.linear_solver,
+            "rtol": sim.rtol,
+            "atol": sim.atol,
+            "fallback": sim.fallback,
+            "fallback_intervals": march.fallback_intervals,
+            "fallback_starts": march.fallback_starts,
+        }
     else:
         method["fixed_step"] = sim.fixed_step
     return method
 
 
-def _evaluate_signals(model: Model, settings: Settings, run: _Trajectory,
-                      measurement: Measurement) -> tuple[_Trajectory, dict[str, np.ndarray]]:
+def _evaluate_signals(
+    model: Model, settings: Settings, run: _Trajectory, measurement: Measurement
+) -> tuple[_Trajectory, dict[str, np.ndarray]]:
     """Step 4 of :func:`simulate`: the model's signals along the run, with p as the sensor made it
     at each sample; the run is cut before the first sample whose signals are not finite."""
     sim = settings.simulation
-    signals = model.evaluate_signals(run.t, run.X, signals=loop_functions(model, sim.rhs).signals,
-                                     p_rows=None if measurement.noise is None else measurement.rows(run.t))
+    signals = model.evaluate_signals(
+        run.t,
+        run.X,
+        signals=loop_functions(model, sim.rhs).signals,
+        p_rows=None if measurement.noise is None else measurement.rows(run.t),
+    )
     method = run.method
     if measurement.noise is not None:
-        method = method | {"sensor_noise": {"std": settings.sensor.noise_std, "seed": settings.sensor.noise_seed,
-                                            "held_over_s": sim.dt_out}}
+        method = method | {
+            "sensor_noise": {
+                "std": settings.sensor.noise_std,
+                "seed": settings.sensor.noise_seed,
+                "held_over_s": sim.dt_out,
+            }
+        }
     t, X, signals, n_grid, stop = _drop_nonfinite_signals(run.t, run.X, signals, run.n_grid, run.stop)
     return _Trajectory(t, X, n_grid, stop, run.stats, method), signals
 
@@ -681,15 +775,25 @@ def _verify(settings: Settings, model: Model, t_final: float, X0: np.ndarray, ru
     """Step 6 of :func:`simulate` (``verify=True``): rerun with :func:`verification_settings` and
     compare y on the output grid the two runs share (``SimulationResult.verification``)."""
     tight, what = verification_settings(settings)
-    other = simulate(tight, model=model, t_final=t_final, x0=X0)   # p does not hold simulation settings
+    other = simulate(tight, model=model, t_final=t_final, x0=X0)  # p does not hold simulation settings
     n = min(run.n_grid, other.n_grid)
     dy = float(np.max(np.abs(run.X[:n, 0] - other.X[:n, 0]))) if n else None
-    return {"rerun": what, "status": other.status, "message": other.message,
-            "compared_until": float(run.t[n - 1]) if n else None, "max_abs_dy": dy}
+    return {
+        "rerun": what,
+        "status": other.status,
+        "message": other.message,
+        "compared_until": float(run.t[n - 1]) if n else None,
+        "max_abs_dy": dy,
+    }
 
 
-def simulate(settings: Settings, model: Model | None = None, t_final: float | None = None,
-             x0: np.ndarray | None = None, verify: bool = False) -> SimulationResult:
+def simulate(
+    settings: Settings,
+    model: Model | None = None,
+    t_final: float | None = None,
+    x0: np.ndarray | None = None,
+    verify: bool = False,
+) -> SimulationResult:
     """Integrate the closed loop of ``settings`` on the grid 0, dt_out, ..., t_final.
 
     The steps: (1) check ``t_final`` and ``x0``; (2) the measurement, p with the sensor's
@@ -730,16 +834,29 @@ def simulate(settings: Settings, model: Model | None = None, t_final: float | No
     model = model or build_model(settings)
     sim = settings.simulation
     t_final = sim.t_final if t_final is None else t_final
-    X0 = _check_inputs(model, sim, t_final, x0)                               # 1. the inputs
+    X0 = _check_inputs(model, sim, t_final, x0)  # 1. the inputs
     t_final = float(t_final)
-    measurement = Measurement(model, settings, t_final)                       # 2. p as the sensor makes it
-    run = _integrate(model, sim, t_final, X0, measurement)                    # 3. the march over the grid
-    run, signals = _evaluate_signals(model, settings, run, measurement)       # 4. the signals along it
-    status, message = _outcome(run.stop, t_final)                             # 5. how it ended
-    verification = _verify(settings, model, t_final, X0, run) if verify else None   # 6. a tighter rerun
+    measurement = Measurement(model, settings, t_final)  # 2. p as the sensor makes it
+    run = _integrate(model, sim, t_final, X0, measurement)  # 3. the march over the grid
+    run, signals = _evaluate_signals(model, settings, run, measurement)  # 4. the signals along it
+    status, message = _outcome(run.stop, t_final)  # 5. how it ended
+    verification = _verify(settings, model, t_final, X0, run) if verify else None  # 6. a tighter rerun
     stop = run.stop
-    return SimulationResult(t=run.t, X=run.X, signals=signals, status=status, message=message, stats=run.stats,
-                            settings=settings, t_stop=None if stop is None else stop.t,
-                            solver_message=None if stop is None else stop.solver_message, method=run.method,
-                            verification=verification, n_grid=run.n_grid, wall_s=time.perf_counter() - wall,
-                            state_names=model.state_names, p=model.p.copy(), p_names=list(model.p_names))
+    return SimulationResult(
+        t=run.t,
+        X=run.X,
+        signals=signals,
+        status=status,
+        message=message,
+        stats=run.stats,
+        settings=settings,
+        t_stop=None if stop is None else stop.t,
+        solver_message=None if stop is None else stop.solver_message,
+        method=run.method,
+        verification=verification,
+        n_grid=run.n_grid,
+        wall_s=time.perf_counter() - wall,
+        state_names=model.state_names,
+        p=model.p.copy(),
+        p_names=list(model.p_names),
+    )

@@ -81,6 +81,7 @@ def summarise(r: SimulationResult) -> dict:
     est = X[:, SLICES["x"]] - sig["xh_physical"] if n else np.zeros((0, 5))
     from .._version import __version__
     from ..settings import settings_hash
+
     return {
         "flexarm_sym_version": __version__,
         "settings_sha256": settings_hash(r.settings),
