@@ -6,8 +6,8 @@ import platform
 import sys
 from pathlib import Path
 
-from flexarm_sym.report.bench import format_table, main_log, run
 from flexarm_sym.outputs import to_json
+from flexarm_sym.report.bench import format_table, main_log, run
 
 
 def main() -> int:

@@ -127,6 +127,7 @@ def cmd_reproduce(args) -> int:
     wall = time.perf_counter() - wall
     if args.json:
         import json
+
         from .settings import PRESETS
 
         runs = {}
@@ -220,7 +221,8 @@ def cmd_stability(args) -> int:
             print(
                 f"peak-to-peak bound (a posteriori, from the magnitudes of d, q, f over [{t0:g}, {t1:g}] s): "
                 f"|z1| <= {tb['bound']:.4g} rad against an observed max {tb['observed_max_abs_z1']:.4g} rad "
-                f"({tb['conservatism']:.3g}x; pointwise along the run: {'holds' if tb['pointwise_holds'] else 'FAILS'}); "
+                f"({tb['conservatism']:.3g}x; pointwise along the run: "
+                f"{'holds' if tb['pointwise_holds'] else 'FAILS'}); "
                 f"from the observer's model error: {_g(tb['bound_from_model_error'], ' rad')}; "
                 f"quadratic V with optimised Young weights: {tb['bound_quadratic']:.4g} rad ({tb['simulation']})"
             )
@@ -352,7 +354,8 @@ def _check_line(c: dict) -> str:
         return (
             f"max |y_f - y_d| {c['max_abs_dy']:.3g} rad; RMS e double {d['rms_error_after_5s']:.4g}, float "
             f"{f['rms_error_after_5s']:.4g} ({100 * c['rms_relative_difference']:.2g} %); max e double "
-            f"{d['max_abs_error_after_5s']:.4g}, float {f['max_abs_error_after_5s']:.4g}; from {c['v_window_start']:g} s "
+            f"{d['max_abs_error_after_5s']:.4g}, float {f['max_abs_error_after_5s']:.4g}; "
+            f"from {c['v_window_start']:g} s "
             f"max |v| double {c['max_abs_v_double']:.4g} V, float {c['max_abs_v_float']:.4g} V, RMS |v_f - v_d| "
             f"{c['rms_v_difference']:.4g} V"
         )

@@ -363,7 +363,7 @@ class Settings:
     stability: Stability = field(default_factory=Stability)
     montecarlo: MonteCarlo = field(default_factory=MonteCarlo)
 
-    def replace(self, overrides: dict[str, Any]) -> "Settings":
+    def replace(self, overrides: dict[str, Any]) -> Settings:
         """Return a copy with ``{"section.key": value}`` overrides applied and validated."""
         return apply_overrides(self, overrides)
 
@@ -372,7 +372,7 @@ class Settings:
         value = getattr(self.nominal, key)
         return float(getattr(getattr(self, NOMINAL_SOURCE[key]), key)) if value is None else float(value)
 
-    def with_nominal_pinned(self) -> "Settings":
+    def with_nominal_pinned(self) -> Settings:
         """A copy whose nominal model is written out, so that changing ``arm.*`` or
         ``dead_zone.*`` afterwards changes the plant only, not the controller."""
         return dataclasses.replace(self, nominal=Nominal(**{k: self.nominal_value(k) for k in NOMINAL_SOURCE}))
@@ -527,7 +527,7 @@ def _check(cond: bool, name: str, value: Any, allowed: str) -> None:
         raise SettingsError(f"{name} = {value!r}: must be {allowed}")
 
 
-def check_simulation_size(sim: "Simulation", t_final: float) -> None:
+def check_simulation_size(sim: Simulation, t_final: float) -> None:
     """Refuse a run whose output grid or fixed-step work alone exceeds ``simulation.max_steps``.
 
     Every output interval costs at least one step, and a fixed-step method

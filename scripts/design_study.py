@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 
 import flexarm_sym as fa
-from flexarm_sym.model.closed_loop import SLICES
-from flexarm_sym.design import unit_chain_input_gain
 from flexarm_sym.analysis.planning import minimum_peak_voltage, peak_input_lower_bound
+from flexarm_sym.design import unit_chain_input_gain
+from flexarm_sym.model.closed_loop import SLICES
 from flexarm_sym.simulation.summary import reference_voltage
 
 B = unit_chain_input_gain(fa.paper_settings().arm)

@@ -1,8 +1,8 @@
 """Generated C: reproducible, compiles clean, equal to the CasADi VM and to cvodes; the float
 build, the plain controller API and its SIL run; validate-c as a gate."""
 
-import dataclasses
 import ctypes
+import dataclasses
 import json
 import math
 import re
@@ -16,8 +16,6 @@ import pytest
 
 import flexarm_sym as fa
 from flexarm_sym.codegen import c_build
-from flexarm_sym.outputs import to_json
-from flexarm_sym.model.closed_loop import N_STATES, SIGNAL_NAMES, SLICES, state_names
 from flexarm_sym.codegen.codegen import (
     CFLAGS,
     FLOAT_EXP_LIMIT,
@@ -39,6 +37,8 @@ from flexarm_sym.codegen.validate_c import (
     tier4_controller,
     validate,
 )
+from flexarm_sym.model.closed_loop import N_STATES, SIGNAL_NAMES, SLICES, state_names
+from flexarm_sym.outputs import to_json
 
 ROOT = Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "generated"

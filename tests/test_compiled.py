@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 import flexarm_sym as fa
+from flexarm_sym.report.figures import SWEEP
 from flexarm_sym.simulation import compiled
 from flexarm_sym.simulation import simulation as sim_module
-from flexarm_sym.report.figures import SWEEP
 
 pytestmark = pytest.mark.skipif(compiled.find_compiler() is None, reason="no C compiler")
 

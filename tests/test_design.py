@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 import flexarm_sym as fa
-from flexarm_sym.model.closed_loop import SLICES
 from flexarm_sym.design import chain_scaling, gains_from_poles
+from flexarm_sym.model.closed_loop import SLICES
 from flexarm_sym.model.plant import chain_scaling as chain_scaling_function
 from flexarm_sym.model.reference import reference
 

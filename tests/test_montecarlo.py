@@ -3,12 +3,11 @@
 import csv
 import json
 
-import numpy as np
 import pytest
 
 import flexarm_sym as fa
-from flexarm_sym.simulation import montecarlo as mc
 from flexarm_sym.cli import main
+from flexarm_sym.simulation import montecarlo as mc
 
 SHORT = {"montecarlo.n": 12, "montecarlo.spread": 0.2, "montecarlo.seed": 7, "simulation.t_final": 6.0}
 

@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 
 import flexarm_sym as fa
-from flexarm_sym.cli import main
 from flexarm_sym.analysis.planning import (
     linear_plant,
     minimum_peak_voltage,
     peak_input_lower_bound,
     peak_voltage_lower_bound,
 )
+from flexarm_sym.cli import main
 from flexarm_sym.model.plant import plant
 
 

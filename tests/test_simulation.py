@@ -1,13 +1,14 @@
 """Simulation: divergence as data, agreement of two integrators, initial state, Nussbaum sign."""
 
-import json
 import dataclasses
+import json
+
 import numpy as np
 import pytest
 
 import flexarm_sym as fa
-from flexarm_sym.outputs import to_json
 from flexarm_sym.model.closed_loop import N_STATES, SLICES
+from flexarm_sym.outputs import to_json
 
 
 def _all_finite(r):

@@ -12,10 +12,6 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import flexarm_sym as fa
-from flexarm_sym.cli import main
-from flexarm_sym.design import gains_from_poles
-from flexarm_sym.model.closed_loop import N_STATES, SLICES
-from flexarm_sym.model.observer import companion_matrix
 from flexarm_sym.analysis.stability import (
     certificate,
     exact_gains_from_poles,
@@ -27,6 +23,10 @@ from flexarm_sym.analysis.stability import (
     sylvester,
     ultimate_bound,
 )
+from flexarm_sym.cli import main
+from flexarm_sym.design import gains_from_poles
+from flexarm_sym.model.closed_loop import N_STATES, SLICES
+from flexarm_sym.model.observer import companion_matrix
 
 small = st.fractions(min_value=-5, max_value=5, max_denominator=4)
 
@@ -328,10 +328,11 @@ def test_a_general_q_matrix(tmp_path):
 def _identity_residuals(damping=None):
     """r' - (A_r r + d + e5 q), w' - (A_w w + f), e' - (A e + m) and their scales, symbolically."""
     import casadi as ca
+
+    from flexarm_sym.analysis.stability import LAW_DAMPING, driving_terms
     from flexarm_sym.model.closed_loop import N_STATES, SIGNAL_NAMES, SLICES, build_functions
     from flexarm_sym.model.parameters import SymbolicParameters
     from flexarm_sym.model.plant import chain_scaling
-    from flexarm_sym.analysis.stability import LAW_DAMPING, driving_terms
 
     f = build_functions(False)
     t, X, p = ca.SX.sym("t"), ca.SX.sym("X", N_STATES), ca.SX.sym("p", len(fa.parameter_names()))
@@ -387,6 +388,7 @@ def test_l1_norms_of_known_kernels():
     scipy's quad over its half-periods (independent). Upper bounds: within 1e-6 for the
     exponential, 1e-4 for the oscillator (measured 4e-5: the Taylor remainder, h^2 |f''| / 24)."""
     from scipy.integrate import quad
+
     from flexarm_sym.analysis.kernels import l1_norm_upper
 
     got = l1_norm_upper(np.array([1.0]), np.array([[-2.0]]), np.array([[1.0]]), 20.0, 2000)[0]

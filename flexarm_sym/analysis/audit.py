@@ -64,7 +64,8 @@ def audit(s: Settings | None = None, simulate_paper: bool = True) -> list[AuditR
     row(
         "v = N'(zeta)(...) (eq. 49)",
         "v = N-dot(zeta) (...)",
-        "v = -N(zeta) a: Lemma 1 needs (1 - m N(zeta)) zeta' in r5 r5' (checked identically in tests/test_true_model.py)",
+        "v = -N(zeta) a: Lemma 1 needs (1 - m N(zeta)) zeta' in r5 r5' "
+        "(checked identically in tests/test_true_model.py)",
         "fixed",
     )
     row(
@@ -90,7 +91,8 @@ def audit(s: Settings | None = None, simulate_paper: bool = True) -> list[AuditR
         "values the paper never gives",
         "-",
         f"d = {a.d} m, dead zone m_r = m_l = {s.dead_zone.m_r}, b_r = {s.dead_zone.b_r}, b_l = {s.dead_zone.b_l}; "
-        f"Q = {s.stability.q} I; filters tau = {s.filter.tau} s; horizon {s.simulation.t_final} s; xh(0) = {s.initial.xhat}",
+        f"Q = {s.stability.q} I; filters tau = {s.filter.tau} s; horizon {s.simulation.t_final} s; "
+        f"xh(0) = {s.initial.xhat}",
         "missing",
     )
     if simulate_paper:

@@ -36,12 +36,12 @@ from scipy.optimize import linprog
 
 from ..errors import DesignError
 from ..model.flatness import reference_input
-from .kernels import abs_integral_upper, midpoint_exponentials
 from ..model.parameters import parameter_names, parameter_vector
 from ..model.plant import plant
 from ..model.reference import JOIN_FREE
 from ..model.rk4 import rk4
 from ..simulation.summary import reference_voltage
+from .kernels import abs_integral_upper, midpoint_exponentials
 
 
 def _rk4_plant() -> ca.Function:
@@ -220,13 +220,13 @@ def peak_input_lower_bound(settings, t_join: float, lp_intervals: int = 1000, ch
     h = t_join / n
     Phi = midpoint_exponentials(A, t_join, n)
     KB, KE = Phi @ B, Phi @ E
-    I = scipy.sparse.identity(n, format="csr")
+    eye = scipy.sparse.identity(n, format="csr")
     Z = scipy.sparse.csr_matrix((n, n))
     rows = [
-        scipy.sparse.hstack([KB, -I, Z]),
-        scipy.sparse.hstack([-KB, -I, Z]),
-        scipy.sparse.hstack([KE, Z, -I]),
-        scipy.sparse.hstack([-KE, Z, -I]),
+        scipy.sparse.hstack([KB, -eye, Z]),
+        scipy.sparse.hstack([-KB, -eye, Z]),
+        scipy.sparse.hstack([KE, Z, -eye]),
+        scipy.sparse.hstack([-KE, Z, -eye]),
         scipy.sparse.csr_matrix(np.r_[np.zeros(5), h * np.ones(n), np.zeros(n)]),
     ]
     res = linprog(

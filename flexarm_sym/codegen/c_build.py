@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .codegen import BUILDS, CFLAGS, require_compiler
 from ..errors import CodegenError
+from .codegen import BUILDS, CFLAGS, require_compiler
 
 API_SOURCES = {"double": "flexarm_controller.c", "float": "flexarm_f_controller.c"}
 SIL_SOURCE = "flexarm_sil.c"

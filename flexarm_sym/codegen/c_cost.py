@@ -17,11 +17,11 @@ import re
 import subprocess
 from pathlib import Path
 
-from . import c_build
-from .codegen import BUILDS, CFLAGS, require_compiler
 from ..errors import CodegenError
 from ..model.parameters import parameter_vector
 from ..settings import preset
+from . import c_build
+from .codegen import BUILDS, CFLAGS, require_compiler
 
 OPT_LEVELS = ("-Os", "-O2")
 ENTRY_POINTS = ("flexarm_ctrl_step", "flexarm_ctrl_init")

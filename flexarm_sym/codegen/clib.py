@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import CodegenError
 from ..simulation import compiled
 from .codegen import CFLAGS, ROLLOUT_STEPS
-from ..errors import CodegenError
 
 HARNESS = Path(__file__).with_name("time_calls.c")
 BENCH_CFLAGS = [f if f != "-O2" else "-O3" for f in CFLAGS]

@@ -26,14 +26,14 @@ import shutil
 import subprocess
 import tempfile
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import casadi as ca
 
-from ..model.closed_loop import N_STATES, SIGNAL_NAMES, SLICES, _loop, build_functions, state_names
 from .._version import __version__
 from ..errors import CodegenError
+from ..model.closed_loop import N_STATES, SIGNAL_NAMES, SLICES, _loop, build_functions, state_names
 from ..model.parameters import FLAGS, parameter_names
 from ..model.rk4 import rk4
 from ..simulation.summary import SETTLE_S
@@ -129,7 +129,7 @@ def params_files() -> list[str]:
     return [f"params_{name}.txt" for name in _presets()]
 
 
-@lru_cache(maxsize=None)
+@cache
 def _double_functions() -> tuple[ca.Function, ...]:
     f = build_functions(False)
     n_p = len(parameter_names())
@@ -251,7 +251,7 @@ def guard_exp_of_squares(fn: ca.Function, limit: float, name: str) -> tuple[ca.F
     return ca.Function(name, inputs, outputs, names_in, names_out), guarded
 
 
-@lru_cache(maxsize=None)
+@cache
 def _float_functions() -> tuple[tuple[ca.Function, int], ...]:
     prefix = BUILDS["double"].prefix + "_"
     out = []

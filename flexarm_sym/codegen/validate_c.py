@@ -33,14 +33,14 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from . import c_build
-from ..model.closed_loop import SIGNAL_NAMES, SLICES
-from .codegen import BUILDS, CFLAGS, N_PLANT, ROLLOUT_STEPS, TARGET_MAX_ERROR, TARGET_RMS_ERROR, exported_functions
 from .._version import __version__
 from ..errors import CodegenError
+from ..model.closed_loop import SIGNAL_NAMES, SLICES
 from ..model.parameters import parameter_vector
 from ..outputs import Record
 from ..settings import PRESETS, preset, settings_hash
+from . import c_build
+from .codegen import BUILDS, CFLAGS, N_PLANT, ROLLOUT_STEPS, TARGET_MAX_ERROR, TARGET_RMS_ERROR, exported_functions
 
 N_POINTS = 1000
 DEPLOYED_PRESET = "designed"  # the preset the C controller is validated for deployment with

@@ -10,7 +10,7 @@ s = T x (T = 1 unless ``observer.scaling = 'unit_chain'``).
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import casadi as ca
 
@@ -54,7 +54,7 @@ def state_names() -> list[str]:
     """The 42 state names in order."""
     names = [f"x{i}" for i in range(1, 6)] + [f"xh{i}" for i in range(1, 6)]
     for k in (2, 4, 5):
-        names += [f"theta{k}_{l}" for l in range(1, N_RULES + 1)]
+        names += [f"theta{k}_{j}" for j in range(1, N_RULES + 1)]
     for i in range(1, 5):
         names += [f"kappa1_{i}", f"kappa2_{i}"]
     return names + [f"w{i}" for i in range(1, 6)] + ["zeta", "xh3_f", "xh5_f", "u_f"]
@@ -181,7 +181,7 @@ def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "
     return dX, signals
 
 
-@lru_cache(maxsize=None)
+@cache
 def build_functions(true_model: bool = False) -> dict[str, ca.Function]:
     """The model's Functions; they depend on no setting (p carries all of them).
 

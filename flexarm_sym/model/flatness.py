@@ -13,7 +13,7 @@ the yardstick for the "start a motor driver could deliver" of the designed prese
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import casadi as ca
 
@@ -55,7 +55,7 @@ def reference_derivatives() -> ca.Function:
     return ca.Function("reference_derivatives", [t, p], [ca.vertcat(*ders)], ["t", "p"], ["Y"])
 
 
-@lru_cache(maxsize=None)
+@cache
 def reference_input() -> ca.Function:
     """``reference_input(t, p) -> (x_star[5], u_star)``: the arm's state on y_r and the input it needs."""
     t, p = _sym("t"), _sym("p", n_parameters())

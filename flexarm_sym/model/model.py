@@ -7,12 +7,11 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..errors import SettingsError
+from ..settings import Settings, validate
 from .closed_loop import N_STATES, SIGNAL_NAMES, SLICES, build_functions, state_names
 from .fastcall import SampleMap
 from .parameters import parameter_names, parameter_vector
-from ..errors import SettingsError
-from ..settings import Settings, validate
-
 
 # Lemma 2's start is a fixed point reached by a few passes; a start further from it than
 # this (relative) is not the start the setting asks for. Measured: 0 for 'none' and 'rate'

@@ -9,7 +9,6 @@ import casadi as ca
 from .parameters import SymbolicParameters
 from .plant import _sym, n_parameters
 
-
 TRANSITION_ORDER = 5  # the chain is fifth order: v sees y_r up to its fifth derivative
 
 

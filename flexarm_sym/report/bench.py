@@ -30,8 +30,9 @@ import platform
 import statistics
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -137,10 +138,10 @@ def _contenders(s: Settings, model, t_final: float, grid: np.ndarray, src) -> tu
     import casadi as ca
     from scipy.integrate import solve_ivp
 
-    from . import bench_numba
-    from ..codegen import clib
     from ..analysis import interop
+    from ..codegen import clib
     from ..simulation.simulation import simulate
+    from . import bench_numba
 
     p, X0 = model.p, model.initial_state
     dt_out = float(grid[1] - grid[0])

@@ -1,9 +1,10 @@
 """The closed loop written out by hand for numba: the benchmark's performance-minded contender.
 
 Nothing here calls CasADi or the project's law modules (only the state layout,
-``closed_loop.SLICES``, is shared): every equation of the 42-state loop is typed again from ``CONTROL_LAW.md`` and the settings (the plant reads ``arm.*``
-and ``dead_zone.*``; the controller's chain scaling and its dead zone read the nominal
-model, :meth:`Settings.nominal_value`). It is therefore also one more independent check of
+``closed_loop.SLICES``, is shared): every equation of the 42-state loop is typed again
+from ``CONTROL_LAW.md`` and the settings (the plant reads ``arm.*`` and ``dead_zone.*``;
+the controller's chain scaling and its dead zone read the nominal model,
+:meth:`Settings.nominal_value`). It is therefore also one more independent check of
 the law: the test suite compares :func:`closed_loop` with ``Model.closed_loop`` at random
 states (to 1e-12 relative). State order as ``Model.state_names``.
 
@@ -269,10 +270,10 @@ def closed_loop(t, X, q, dX):
     phi4 = _softmax_basis(y + xh1 + xh2 + xh3 + xh5f, q, 5)
     phi5 = _softmax_basis(y + xh1 + xh2 + xh3 + xh4 + uf, q, 6)
     F2 = F4 = F5 = 0.0
-    for l in range(N_RULES):
-        F2 += X[_X.theta2 + l] * phi2[l]
-        F4 += X[_X.theta4 + l] * phi4[l]
-        F5 += X[_X.theta5 + l] * phi5[l]
+    for j in range(N_RULES):
+        F2 += X[_X.theta2 + j] * phi2[j]
+        F4 += X[_X.theta4 + j] * phi4[j]
+        F5 += X[_X.theta5 + j] * phi5[j]
     wn = q[_O.omega_n]
     c0, c1, c2, c3, c4 = q[_O.c], q[_O.c + 1], q[_O.c + 2], q[_O.c + 3], q[_O.c + 4]
     ab0, ab1, ab2, ab3 = X[_X.kappa], X[_X.kappa + 2], X[_X.kappa + 4], X[_X.kappa + 6]
@@ -319,10 +320,10 @@ def closed_loop(t, X, q, dX):
     dX[_X.xh + 4] = F5 + b_obs * u_obs + q[_O.k + 4] * e1
     # adaptation with sigma-modification, eq. (36), (42), (52)
     s2, s4, s5 = q[_O.sigma], q[_O.sigma + 1], q[_O.sigma + 2]
-    for l in range(N_RULES):
-        dX[_X.theta2 + l] = r1 * phi2[l] - s2 * X[_X.theta2 + l]
-        dX[_X.theta4 + l] = r3 * phi4[l] - s4 * X[_X.theta4 + l]
-        dX[_X.theta5 + l] = r4 * phi5[l] - s5 * X[_X.theta5 + l]
+    for j in range(N_RULES):
+        dX[_X.theta2 + j] = r1 * phi2[j] - s2 * X[_X.theta2 + j]
+        dX[_X.theta4 + j] = r3 * phi4[j] - s4 * X[_X.theta4 + j]
+        dX[_X.theta5 + j] = r4 * phi5[j] - s5 * X[_X.theta5 + j]
     # command filters, eq. (26)-(27)
     damping = q[_O.varsigma]
     dX[_X.kappa] = wn * X[_X.kappa + 1]

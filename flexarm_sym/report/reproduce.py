@@ -15,12 +15,12 @@ import os
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
 
-from .figures import FIGURES, PLOTTED_SIGNALS, SWEEP, save_figures
 from .._version import __version__
 from ..outputs import prepare_folder, write_json, write_text
-from ..settings import PRESETS, Settings, preset, save_settings, settings_hash
+from ..settings import PRESETS, Settings, preset, save_settings
 from ..simulation.simulation import SimulationResult, simulate
 from ..simulation.summary import summarise
+from .figures import FIGURES, PLOTTED_SIGNALS, SWEEP, save_figures
 
 FIGURE_NOTES = {
     "fig04.png": "Figure 4: link angle y and reference y_r.",

@@ -24,10 +24,10 @@ import casadi as ca
 import numpy as np
 
 from ..model.closed_loop import N_STATES, build_functions
-from .compiled import compile_functions
 from ..model.fastcall import Buffered
 from ..model.parameters import parameter_names, parameter_vector
 from ..model.rk4 import rk4
+from .compiled import compile_functions
 
 
 @dataclass

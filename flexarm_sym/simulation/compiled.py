@@ -26,7 +26,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import casadi as ca
@@ -56,7 +56,7 @@ def find_compiler() -> str | None:
     return None
 
 
-@lru_cache(maxsize=None)
+@cache
 def _compiler_identity(compiler: str) -> str:
     """The compiler's path and version line: part of the hash, so an upgrade recompiles."""
     path = shutil.which(compiler.split()[0]) or compiler

@@ -24,15 +24,16 @@ import io
 import json
 import math
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 import numpy as np
 
 from .._version import __version__
-from ..model.closed_loop import SLICES
 from ..errors import SettingsError
+from ..model.closed_loop import SLICES
 from ..outputs import prepare_folder, write_json, write_text
 from ..settings import Settings, settings_hash, settings_to_toml
 from .summary import SETTLE_S  # the error statistics exclude the start-up transient, as summary.json's do

@@ -53,14 +53,14 @@ import casadi as ca
 import numpy as np
 
 from .. import interrupt
-from ..model.closed_loop import SLICES
-from .compiled import compile_functions
 from ..errors import SimulationInputError
+from ..model.closed_loop import SLICES
 from ..model.fastcall import Buffered, SampleMap
 from ..model.model import Model, build_model
 from ..model.rk4 import rk4
 from ..outputs import Record
 from ..settings import Settings, check_simulation_size, settings_to_dict
+from .compiled import compile_functions
 
 STATUSES = ("ok", "diverged", "integrator_failed")
 _CHUNK = 250  # output intervals per integrator call: amortises call overhead
@@ -745,7 +745,8 @@ def _outcome(stop: _Stop | None, t_final: float) -> tuple[str, str]:
 
 
 def _drop_nonfinite_signals(t, X, signals, n_grid, stop):
-    """Part of step 4 of :func:`simulate`: cut the run before the first sample whose signals are not finite (it then diverged there)."""
+    """Part of step 4 of :func:`simulate`: cut the run before the first sample whose signals are
+    not finite (it then diverged there)."""
     finite = np.ones(len(t), bool)
     for v in signals.values():
         finite &= np.isfinite(v.reshape(len(t), -1)).all(axis=1)

@@ -3,16 +3,16 @@
 from __future__ import annotations
 
 import hashlib
-from functools import lru_cache
+from functools import cache
 
 import casadi as ca
 import numpy as np
 
 from ..model.closed_loop import SLICES
-from .compiled import compile_functions
 from ..model.fastcall import SampleMap
 from ..model.flatness import reference_input
 from ..model.parameters import parameter_vector
+from .compiled import compile_functions
 from .simulation import SimulationResult
 
 SETTLE_S = 5.0  # the error statistics "after 5 s" exclude the start-up transient
@@ -26,7 +26,7 @@ def _max(a: np.ndarray) -> float | None:
     return float(np.max(np.abs(a))) if a.size else None
 
 
-@lru_cache(maxsize=None)
+@cache
 def _u_star(rhs: str) -> tuple[ca.Function, np.ndarray]:
     """u*(t, p) alone with its common subexpressions merged (2 200 instructions instead of
     the 14 700 of reference_input's five nested derivatives), compiled for rhs = 'compiled';
