@@ -158,13 +158,13 @@ def cmd_stability(args) -> int:
         from .simulation.simulation import simulate
 
         r = simulate(s)
-    if args.bound:
+    if args.bound and r is not None:
         from .analysis.stability import ultimate_bound
 
         extra = ultimate_bound(cert, r)
         data["D"], data["bound"] = extra["D"], extra["bound"]
         data["bound_detail"] = extra | {"simulation": r.message}
-    if args.tighter:
+    if args.tighter and r is not None:
         from .analysis.stability import tighter_bound
 
         data["tighter_bound"] = tighter_bound(r) | {"simulation": r.message}

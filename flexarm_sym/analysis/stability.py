@@ -15,7 +15,7 @@ gives None in their place.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, TypedDict
+from typing import TYPE_CHECKING, Any, TypedDict
 
 import casadi as ca
 import numpy as np
@@ -26,6 +26,9 @@ from ..model.observer import companion_matrix
 from ..model.parameters import observer_gains
 from ..outputs import Record
 from ..settings import Settings
+
+if TYPE_CHECKING:
+    from ..simulation.simulation import SimulationResult
 
 S = sp.Symbol("s")
 K_SYMBOLS = sp.symbols("k1:6", real=True)
@@ -289,7 +292,7 @@ def theorem_premises(
     dict
         name -> {"holds": bool, "detail": str}, the names of :data:`PREMISE_NAMES`.
     """
-    out = {}
+    out: dict[str, Premise] = {}
     axis = " and roots on the imaginary axis" if rt.axis_roots else ""
     out["A Hurwitz"] = {"holds": bool(rt.hurwitz), "detail": f"{rt.rhp_roots} roots in the right half-plane{axis}"}
     if P_exact is None:
@@ -344,8 +347,9 @@ def theorem_constants(P: np.ndarray, Q: np.ndarray, c, sigma, premises: dict[str
         terms[f"sigma{k}"] = 2 * s - 1 - 2 * norm_p**2 if lyapunov else None
     C, binding = None, None
     if all(p["holds"] for p in premises.values()):
-        binding = min(terms, key=terms.get)
-        C = float(terms[binding])
+        numbers = {name: v for name, v in terms.items() if v is not None}  # every term, when the premises hold
+        binding = min(numbers, key=numbers.__getitem__)
+        C = float(numbers[binding])
     return {"C_terms": terms, "C": C, "binding": binding, "lambda_min_Q": lam_q}
 
 
@@ -578,7 +582,7 @@ def minimax_fit(Phi: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, float]:
     return res.x[:m], float(res.x[m])
 
 
-def approximation_errors(result, max_samples: int = 3000) -> dict[str, Any]:
+def approximation_errors(result: SimulationResult, max_samples: int = 3000) -> dict[int, dict[str, Any]]:
     """theta_k* and eps_k for k = 2, 4, 5 over the states a simulated trajectory visits.
 
     The targets are what each fuzzy term stands for in the observer: f2 = s2' - s3,
@@ -604,7 +608,7 @@ def approximation_errors(result, max_samples: int = 3000) -> dict[str, Any]:
         4: np.c_[y, xh[:, 1], xh[:, 2], xh[:, 3], filt[:, 1]],
         5: np.c_[y, xh[:, 1], xh[:, 2], xh[:, 3], xh[:, 4], filt[:, 2]],
     }
-    out = {}
+    out: dict[int, dict[str, Any]] = {}
     for kk, target in ((2, f2), (4, f4), (5, f5)):
         z = inputs[kk]
         phi = np.asarray(fuzzy_basis(z.shape[1]).map(len(idx))(z.T, np.repeat(p[:, None], len(idx), 1))).T
@@ -613,7 +617,7 @@ def approximation_errors(result, max_samples: int = 3000) -> dict[str, Any]:
     return out
 
 
-def ultimate_bound(cert: Certificate, result) -> dict[str, Any]:
+def ultimate_bound(cert: Certificate, result: SimulationResult) -> dict[str, Any]:
     """D of Theorem 1 from the minimax fit, the bound sqrt(2 D / C) on |z1|, and |z1| observed.
 
     D = sum_k sigma_k ||theta_k*||^2 + 1/2 sum_k eps_k^2 + 1/2 h_bar^2 + ||P||^2 sum_k eps_k^2,
@@ -639,7 +643,7 @@ def ultimate_bound(cert: Certificate, result) -> dict[str, Any]:
     z1 = np.abs(result.signals["y"] - result.signals["y_r"])
     late = result.t >= result.t[-1] / 2 if len(result.t) else np.zeros(0, bool)
     observed = float(z1[late].max()) if late.any() and np.isfinite(z1[late]).all() else None
-    out = {
+    out: dict[str, Any] = {
         "fits": None,
         "h_bar": h_bar,
         "D": None,
@@ -874,7 +878,7 @@ def tighter_bound(
     # the cascade e -> d -> r1 driven by the model error m (components 2, 4, 5)
     k = np.asarray(observer_gains(s), float)
     A = np.array(companion_matrix(k), float)
-    out = {"reason_model_error": None, "bound_from_model_error": None}
+    out: dict[str, Any] = {"reason_model_error": None, "bound_from_model_error": None}
     if np.max(np.linalg.eigvals(A).real) < 0:
         De = np.zeros((5, 5))
         De[0, 1] = 1.0

@@ -26,7 +26,8 @@ SIL_EXIT = {0: "ok", 3: "failed", 4: "targets missed"}
 def _run_all(commands: list[list[str]]) -> None:
     """Run compiler commands, as many at once as there are cores; raise on the first failure."""
     jobs = max(1, os.cpu_count() or 1)
-    pending, running = list(commands), []
+    pending: list[list[str]] = list(commands)
+    running: list[tuple[list[str], subprocess.Popen]] = []
     while pending or running:
         while pending and len(running) < jobs:
             cmd = pending.pop(0)
@@ -245,4 +246,4 @@ def run_sil(
 def read_trace(path: Path) -> dict[str, np.ndarray]:
     """The SIL's per-sample CSV (``--trace``) as arrays keyed by column (t, y, y_meas, y_r, v, zeta)."""
     data = np.genfromtxt(path, delimiter=",", names=True)
-    return {name: np.atleast_1d(data[name]) for name in data.dtype.names}
+    return {name: np.atleast_1d(data[name]) for name in data.dtype.names or ()}

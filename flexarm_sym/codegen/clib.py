@@ -46,7 +46,8 @@ def source_dir(src: str | Path | None = None) -> Path:
 
     from .codegen import generate
 
-    fresh = compiled.cache_dir() / f"generated-casadi-{ca.__version__}"
+    version = ca.__version__  # type: ignore[attr-defined]  # not in casadi's stubs
+    fresh = compiled.cache_dir() / f"generated-casadi-{version}"
     if not (fresh / "flexarm.c").exists():
         generate(fresh)
     return fresh
@@ -104,7 +105,8 @@ def build(src: str | Path | None = None, cflags: list[str] | None = None) -> Pat
 def _sizes(so, name: str) -> tuple[int, int, int, int]:
     sz = [_int() for _ in range(4)]
     getattr(so, f"{name}_work")(*[ctypes.byref(v) for v in sz])
-    return tuple(int(v.value) for v in sz)
+    a, b, c, d = (int(v.value) for v in sz)
+    return a, b, c, d
 
 
 class CFunction:
@@ -172,7 +174,7 @@ def rollout(
     dts = np.array([dt])
     ys = [X[0]]
     done = 0
-    block = np.empty(0)
+    block: np.ndarray = np.empty(0)
     while done < n_steps:
         block = f(t0, X, p, dts)[0].reshape(ROLLOUT_STEPS, -1)  # column-major 42 x 1000 = (1000, 42)
         take = min(ROLLOUT_STEPS, n_steps - done)

@@ -182,7 +182,9 @@ def _double_functions() -> tuple[ca.Function, ...]:
         "flexarm_plant_step", [t, xp, vin, p, dt], [plant_next], ["t", "x", "v", "p", "dt"], ["x_next"]
     )
     init = ca.Function("flexarm_initial_state", [p], [f["initial_state"](p)], ["p"], ["X0"])
-    signals = ca.Function("flexarm_signals", [t, X, p], f["signals"](t, X, p), ["t", "X", "p"], SIGNAL_NAMES)
+    # a Function called on SX gives one SX per output, a tuple, which casadi's stubs type as one SX
+    outputs = f["signals"](t, X, p)
+    signals = ca.Function("flexarm_signals", [t, X, p], outputs, ["t", "X", "p"], SIGNAL_NAMES)  # type: ignore[call-overload]
     # The reference generator (with the planned join polynomial), so that C can feed the
     # controller without a second implementation of y_r. Appended last: the functions
     # before it keep their generated code.
@@ -435,7 +437,7 @@ def _generate_build(build: Build, out: Path) -> list[Path]:
             shutil.copyfile(Path(tmp) / name, out / name)
     manifest = {
         "flexarm_sym_version": __version__,  # the package's version string: the same for every build of a commit
-        "casadi_version": ca.__version__,
+        "casadi_version": ca.__version__,  # type: ignore[attr-defined]  # not in casadi's stubs
         "real": build.real,
         "options": build.options,
         "cflags": CFLAGS,

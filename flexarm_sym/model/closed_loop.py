@@ -237,7 +237,9 @@ def build_functions(true_model: bool = False) -> dict[str, ca.Function]:
 _INIT_PASSES = 6  # fixed-point passes; the coupling between stages is O(1/omega_n)
 
 
-def _initial_state(p, signals: ca.Function, alpha_dot: ca.Function, suffix: str) -> ca.Function:
+def _initial_state(
+    p: ca.SX, signals: ca.Function, alpha_dot: ca.Function, suffix: str
+) -> tuple[ca.Function, ca.Function]:
     """X(0) from p, stage by stage i = 1..4 (Lemma 2: kappa1_i(0) = alpha_i(0), kappa2_i(0) = 0).
 
     The plant part is ``initial.x``; the controller part is what the controller can compute:

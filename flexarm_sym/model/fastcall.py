@@ -75,12 +75,13 @@ class Buffered:
                     f"{self.fn.name()}: input {self.fn.name_in(i)} has {arr.size} entries, "
                     f"expected {self.fn.numel_in(i)}"
                 )
-            self.buffer.set_arg(i, memoryview(arr))
+            # casadi's stubs ask for a size, which the binding takes from the buffer; numpy's ndarray is a Buffer
+            self.buffer.set_arg(i, memoryview(arr))  # type: ignore[call-arg, arg-type]
             keep.append(arr)
         res = []
         for j, shape in zip(self._outputs, self._shapes):
             out = np.empty(shape)
-            self.buffer.set_res(j, memoryview(out.reshape(-1)))
+            self.buffer.set_res(j, memoryview(out.reshape(-1)))  # type: ignore[call-arg, arg-type]  # as set_arg
             res.append(out)
         self._keep = keep  # the buffer holds raw pointers: keep the inputs alive while it may read them
         self.trigger()

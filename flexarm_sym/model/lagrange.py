@@ -10,6 +10,8 @@ walking its instruction list, so the two derivations can be compared symbolicall
 
 from __future__ import annotations
 
+from typing import Any
+
 import casadi as ca
 import sympy as sp
 
@@ -76,7 +78,7 @@ def casadi_to_sympy(f: ca.Function, inputs: list[list]) -> list[list]:
     Returns the outputs as lists of sympy expressions (dense, column-major).
     """
     work: dict[int, object] = {}
-    outs = [[0] * f.nnz_out(k) for k in range(f.n_out())]
+    outs: list[list[Any]] = [[0] * f.nnz_out(k) for k in range(f.n_out())]
     for k in range(f.n_instructions()):
         op = f.instruction_id(k)
         o = f.instruction_output(k)

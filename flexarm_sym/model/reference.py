@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import casadi as ca
 
@@ -43,7 +44,7 @@ def join_offset(t, p):
     T_raw = P["reference.join_time"]
     T = ca.if_else(T_raw > 0, T_raw, 1)
     n = JOIN_DEGREE
-    c = []
+    c: list[Any] = []  # numbers and casadi expressions
     for k in range(TRANSITION_ORDER + 1):
         # d^k/ds^k at s = 0 of sum c_j B_j,n(s) = n!/(n-k)! sum_i (-1)^(k-i) C(k,i) c_i
         target = T**k * (arm_k[k] - base_k[k]) * math.factorial(n - k) / math.factorial(n)
@@ -75,7 +76,7 @@ def reference() -> ca.Function:
     A, w, phase = P["reference.amplitude"], P["reference.frequency"], P["reference.phase"]
     lam = P["reference.transition_rate"]
     arm_k, base_k = _arm_and_base_derivatives(P)
-    a = []
+    a: list[Any] = []
     for k in range(TRANSITION_ORDER + 1):
         # delta^(k)(0) = sum_j C(k, j) j! a_j (-lambda)^(k-j)
         known = sum(math.comb(k, j) * math.factorial(j) * a[j] * (-lam) ** (k - j) for j in range(k))

@@ -102,7 +102,7 @@ def tune_and_time(c: Contender, y_ref: np.ndarray, repeat: int, log=None) -> Ent
     best: Entry | None = None
     tried: list[dict] = []
     timed: list[dict] = []
-    last = None
+    last: tuple[Any, float, int] | None = None
     for ladder in c.ladders:
         for setting in ladder:
             y, evals = c.run(setting)
@@ -118,12 +118,15 @@ def tune_and_time(c: Contender, y_ref: np.ndarray, repeat: int, log=None) -> Ent
                 start = time.perf_counter()
                 c.run(setting)
                 times.append(time.perf_counter() - start)
-            entry = Entry(c.name, statistics.median(times), err, evals, c.describe(setting), setting, times)
-            timed.append({"config": entry.config, "seconds": entry.seconds, "max_abs_dy": err, "evaluations": evals})
-            if best is None or entry.seconds < best.seconds:
+            seconds = statistics.median(times)
+            entry = Entry(c.name, seconds, err, evals, c.describe(setting), setting, times)
+            timed.append({"config": entry.config, "seconds": seconds, "max_abs_dy": err, "evaluations": evals})
+            if best is None or best.seconds is None or seconds < best.seconds:
                 best = entry
             break
     if best is None:
+        if last is None:
+            raise ValueError(f"{c.name}: no ladder has a setting")
         setting, err, evals = last
         best = Entry(c.name, None, err, evals, c.describe(setting) + " (accuracy not reached)", setting)
     best.tried, best.timed = tried, timed
@@ -218,7 +221,7 @@ def _contenders(s: Settings, model, t_final: float, grid: np.ndarray, src) -> tu
         return f"cvodes rtol={value:g}" if kind == "cvodes" else f"rk fixed_step={dt_out / value:g} s"
 
     steps = list(STEP_DIVISORS)
-    sim_ladders = [[("cvodes", r) for r in RTOLS[:5]], [("rk", k) for k in steps]]
+    sim_ladders: list[list[Any]] = [[("cvodes", r) for r in RTOLS[:5]], [("rk", k) for k in steps]]
     control_ladders = [[("RK45", r) for r in RTOLS], [("LSODA", r) for r in RTOLS]]
     contenders = [
         Contender("scipy LSODA (CasADi Jacobian)", [list(RTOLS)], scipy_run("LSODA"), lambda r: f"rtol={r:g}"),
@@ -306,7 +309,7 @@ def machine() -> dict:
         "python": platform.python_version(),
         "numpy": numpy.__version__,
         "scipy": scipy.__version__,
-        "casadi": casadi.__version__,
+        "casadi": casadi.__version__,  # type: ignore[attr-defined]  # not in casadi's stubs
     }
     for name in ("numba", "control"):
         try:
@@ -368,11 +371,8 @@ def run(quick: bool = False, repeat: int = 3, src=None, log=None) -> BenchResult
         x, y = by[a].seconds, by[b].seconds
         return x / y if x is not None and y else None
 
-    scipy_best = min(
-        (by[n] for n in ("scipy LSODA (CasADi Jacobian)", "scipy RK45") if by[n].seconds is not None),
-        key=lambda e: e.seconds,
-        default=None,
-    )
+    timed_scipy = [by[n] for n in ("scipy LSODA (CasADi Jacobian)", "scipy RK45") if by[n].seconds is not None]
+    scipy_best = min(timed_scipy, key=lambda e: e.seconds or 0.0, default=None)  # seconds is not None here
     c_s = c_roll.seconds
     return BenchResult(
         scenario={
@@ -385,7 +385,7 @@ def run(quick: bool = False, repeat: int = 3, src=None, log=None) -> BenchResult
             "quick": quick,
         },
         contenders=[{k: v for k, v in asdict(e).items() if k != "setting"} for e in entries],
-        speedup_vs_scipy=scipy_best.seconds / c_s if scipy_best and c_s else None,
+        speedup_vs_scipy=scipy_best.seconds / c_s if scipy_best and scipy_best.seconds and c_s else None,
         speedup_vs_scipy_method=scipy_best.name if scipy_best else None,
         speedup_vs_python_control=ratio("python-control nlsys", "C rollout (flexarm_rollout)"),
         speedup_vs_numba=ratio("numba RK4", "C rollout (flexarm_rollout)"),

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from collections import namedtuple
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -89,9 +90,9 @@ def _offsets():
 OFFSET, N_PARAMS = _offsets()
 NAMES = [name if n == 1 else f"{name}[{j}]" for name, n in LAYOUT for j in range(n)]
 # the offsets as a namedtuple: numba reads a global one as compile-time constants
-_O = namedtuple("Offsets", list(OFFSET))(**OFFSET)
+_O: Any = namedtuple("Offsets", list(OFFSET))(**OFFSET)  # Any: its fields are made at run time
 # where each block of the state starts (Model.state_names' order), likewise
-_X = namedtuple("States", list(SLICES))(**{name: s.start for name, s in SLICES.items()})
+_X: Any = namedtuple("States", list(SLICES))(**{name: s.start for name, s in SLICES.items()})
 
 
 def _reference_coefficients(s) -> tuple[list[float], list[float], list[float]]:

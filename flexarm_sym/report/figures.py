@@ -7,7 +7,10 @@ Plot functions take ``(result, ax=None)`` and return the axes; a run that stoppe
 from __future__ import annotations
 
 import textwrap
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -102,8 +105,8 @@ def save_figures(
 ) -> list[Path]:
     """Write fig04.png ... fig12.png (or the ``only`` ones) into ``out``; return their paths."""
     out.mkdir(parents=True, exist_ok=True)
-    jobs = [("fig04.png", lambda ax: plot_tracking(r, ax))]
-    jobs += [(f"fig{5 + i:02d}.png", lambda ax, i=i: plot_state(r, i, ax)) for i in range(5)]
+    jobs: list[tuple[str, Callable[[Any], Any]]] = [("fig04.png", lambda ax: plot_tracking(r, ax))]
+    jobs += [(f"fig{5 + i:02d}.png", partial(plot_state, r, i)) for i in range(5)]
     jobs += [
         ("fig10.png", lambda ax: plot_voltage(r, ax)),
         ("fig11.png", lambda ax: plot_sweep(sweep, "e", ax)),

@@ -115,7 +115,7 @@ def _execute(chosen: dict[str, Settings], out: Path, jobs: int, progress: _Progr
     def finished(name: str) -> bool:
         return len(done[name]) == sum(1 for (n, _) in tasks if n == name)
 
-    def collect(name: str):
+    def collect(name: str) -> tuple[SimulationResult, dict[str, SimulationResult]]:
         runs = preset_runs(chosen[name])
         base = done[name]["run"][0]
         sweep = {label: base if r is None else done[name][label][0] for label, r in runs.items() if label != "run"}

@@ -28,13 +28,14 @@ import sys
 import tempfile
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 
 # -O2: what validate-c pins for the shipped C. -ffp-contract=off: no fused multiply-add,
 # so the compiled arithmetic is the VM's operation for operation (results equal to ~1e-16).
 CFLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared")
-OPTIONS = {"casadi_real": "double", "casadi_int": "long long int", "with_header": False}
+OPTIONS: dict[str, Any] = {"casadi_real": "double", "casadi_int": "long long int", "with_header": False}
 
 _noted: list[str] = []
 _loaded: dict[str, list[ca.Function]] = {}
@@ -140,7 +141,8 @@ def compile_functions(
         note_fallback("no C compiler found ($CC, gcc or cc) for simulation.rhs = 'compiled'")
         return None
     code = source(name, functions)
-    key = hashlib.sha256("\n".join([code, _compiler_identity(compiler), " ".join(CFLAGS), ca.__version__]).encode())
+    version = ca.__version__  # type: ignore[attr-defined]  # not in casadi's stubs
+    key = hashlib.sha256("\n".join([code, _compiler_identity(compiler), " ".join(CFLAGS), version]).encode())
     lib = cache_dir() / f"{name}-{key.hexdigest()[:24]}.so"
     if str(lib) in _loaded:
         return _loaded[str(lib)]

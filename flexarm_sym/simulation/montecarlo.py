@@ -273,7 +273,8 @@ def save_figures(rows: list[dict[str, Any]], summary: dict[str, Any], out: Path)
             bins = np.geomspace(allv.min(), allv.max() * 1.0001, 30) if allv.max() > allv.min() else 10
             for lab, v in vals.items():
                 if v.size:
-                    ax.hist(v, bins=bins, alpha=0.7, label=f"{lab} ({v.size})")
+                    # matplotlib's stubs refuse an array of bin edges, which hist takes
+                    ax.hist(v, bins=bins, alpha=0.7, label=f"{lab} ({v.size})")  # type: ignore[arg-type]
             if allv.max() > allv.min():
                 ax.set_xscale("log")
         if key == "rms_error":
@@ -397,8 +398,8 @@ def run_study(
             rows = {r["index"]: r for r in read_samples(out / "samples.csv")}
         if (out / "timings.csv").exists():
             for line in (out / "timings.csv").read_text().splitlines()[1:]:
-                i, w = line.split(",")
-                timings[int(i)] = float(w)
+                index, w = line.split(",")
+                timings[int(index)] = float(w)
     write_json(out / "study.json", config)
     todo = [i for i in range(base.montecarlo.n) if i not in rows]
     last_write = [0.0]

@@ -46,6 +46,7 @@ from __future__ import annotations
 import math
 import time
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -457,7 +458,7 @@ class _Limits:
             else:
                 v_cmd = self.monitor_rows(t, Xf, self.measurement.rows(t))[0]
         v_abs = np.where(np.isfinite(v_cmd), np.abs(v_cmd), np.inf)
-        checks = [
+        checks: list[tuple[np.ndarray, Callable[[int], str]]] = [
             (~finite, lambda i: f"state {names[int(np.argmax(~np.isfinite(X[i])))]} became non-finite"),
             (
                 np.abs(Xf[:, self.zi]) > sim.zeta_limit,
@@ -497,14 +498,11 @@ class _Limits:
             }
             for j, key in enumerate(LIMITS):
                 what, unit = between[key]
-                checks.append(
-                    (
-                        excess[:, j] > 0,
-                        lambda i, key=key, what=what, unit=unit: (
-                            f"{what} passed simulation.{key} = {getattr(sim, key):g}{unit} between samples"
-                        ),
-                    )
-                )
+
+                def between_samples(i: int, key: str = key, what: str = what, unit: str = unit) -> str:
+                    return f"{what} passed simulation.{key} = {getattr(sim, key):g}{unit} between samples"
+
+                checks.append((excess[:, j] > 0, between_samples))
         first = [(int(np.argmax(mask)), k) for k, (mask, _) in enumerate(checks) if mask.any()]
         if not first:
             return None
