@@ -9,18 +9,38 @@ gain b = Kt K / (J1 J2 N L).
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from .errors import DesignError
 
+if TYPE_CHECKING:
+    from .settings import Arm
 
-def gains_from_poles(poles) -> tuple[float, ...]:
+
+def gains_from_poles(poles: Iterable[complex | float | str]) -> tuple[float, ...]:
     """Observer gains k1..k5 with p(s) = prod (s - pole) = s^5 + k1 s^4 + ... + k5, eq. (22).
 
-    Complex poles must come in conjugate pairs (the gains are real).
+    Parameters
+    ----------
+    poles : sequence of complex
+        Five poles (numbers, or strings such as ``"-4+1j"``); complex poles must come in
+        conjugate pairs (the gains are real).
+
+    Returns
+    -------
+    tuple of float
+        k1..k5.
+
+    Raises
+    ------
+    DesignError
+        If a complex pole has no conjugate partner.
     """
-    poles = [complex(p) for p in poles]
-    remaining = list(poles)
+    values = [complex(p) for p in poles]
+    remaining = list(values)
     while remaining:
         p = remaining.pop(0)
         if abs(p.imag) > 0:
@@ -30,21 +50,54 @@ def gains_from_poles(poles) -> tuple[float, ...]:
                     f"observer.poles: {p} has no conjugate partner; complex poles come in pairs (add {p.conjugate()})"
                 )
             remaining.pop(match[0])
-    coeffs = np.poly(poles)
+    coeffs = np.poly(values)
     return tuple(float(c) for c in np.real(coeffs[1:]))
 
 
-def chain_scaling(arm) -> tuple[float, ...]:
-    """Diagonal of T with s = T x, the unit-chain coordinates (numeric, for reports)."""
+def chain_scaling(arm: Arm) -> tuple[float, ...]:
+    """Diagonal of T with s = T x, the unit-chain coordinates (numeric, for reports).
+
+    Parameters
+    ----------
+    arm : Arm
+        The arm's parameters (``settings.arm``, or the nominal model's).
+
+    Returns
+    -------
+    tuple of float
+        (1, 1, K/(J1 N), K/(J1 N), K Kt/(J1 N J2)).
+    """
     t3 = arm.K / (arm.J1 * arm.N)
     return (1.0, 1.0, t3, t3, t3 * arm.Kt / arm.J2)
 
 
-def unit_chain_input_gain(arm) -> float:
-    """b = Kt K / (J1 J2 N L): the input gain of the unit-chain form (1 under the paper's premise)."""
+def unit_chain_input_gain(arm: Arm) -> float:
+    """b = Kt K / (J1 J2 N L): the input gain of the unit-chain form (1 under the paper's premise).
+
+    Parameters
+    ----------
+    arm : Arm
+        The arm's parameters.
+
+    Returns
+    -------
+    float
+        b [chain units/V].
+    """
     return arm.Kt * arm.K / (arm.J1 * arm.J2 * arm.N * arm.L)
 
 
-def premise_inductance(arm) -> float:
-    """The L for which the paper's premise Kt K = J1 J2 N L holds."""
+def premise_inductance(arm: Arm) -> float:
+    """The L for which the paper's premise Kt K = J1 J2 N L holds.
+
+    Parameters
+    ----------
+    arm : Arm
+        The arm's parameters (its L is not used).
+
+    Returns
+    -------
+    float
+        L = Kt K / (J1 J2 N) [H].
+    """
     return arm.Kt * arm.K / (arm.J1 * arm.J2 * arm.N)

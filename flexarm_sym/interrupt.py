@@ -19,6 +19,8 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Iterator
+from typing import TextIO
 
 _requested = threading.Event()
 _watchdog: list[threading.Timer] = []
@@ -26,12 +28,28 @@ _local = threading.local()  # per-thread deadline (a Monte Carlo sample's timeou
 
 
 def requested() -> bool:
+    """Whether a Ctrl-C was asked for since :func:`install`.
+
+    Returns
+    -------
+    bool
+        True once SIGINT arrived.
+    """
     return _requested.is_set()
 
 
 def check() -> None:
-    """Raise KeyboardInterrupt if a Ctrl-C was asked for since :func:`install`, and
-    TimeoutError if this thread's :func:`deadline` has passed."""
+    """Raise if the run must stop: a Ctrl-C, or this thread's :func:`deadline` passed.
+
+    Called after every integrator call.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        If a Ctrl-C was asked for since :func:`install`.
+    TimeoutError
+        If this thread's :func:`deadline` has passed.
+    """
     if _requested.is_set():
         raise KeyboardInterrupt
     end = getattr(_local, "deadline", None)
@@ -40,9 +58,19 @@ def check() -> None:
 
 
 @contextlib.contextmanager
-def deadline(seconds: float):
-    """Within the block, :func:`check` raises TimeoutError once ``seconds`` of wall time have
-    passed (checked after every integrator call; inf = no deadline)."""
+def deadline(seconds: float) -> Iterator[None]:
+    """Within the block, :func:`check` raises TimeoutError once ``seconds`` of wall time have passed.
+
+    Parameters
+    ----------
+    seconds : float
+        The wall-time budget [s] (checked after every integrator call; inf = no deadline).
+
+    Yields
+    ------
+    None
+        While the deadline is armed (it is disarmed on leaving the block).
+    """
     old = getattr(_local, "deadline", None), getattr(_local, "seconds", None)
     _local.deadline = time.monotonic() + seconds if math.isfinite(seconds) else None
     _local.seconds = seconds
@@ -89,14 +117,31 @@ class _QuietStream:
         return getattr(self._stream, name)
 
 
-def terminal_stderr():
-    """sys.stderr without the filter of :func:`install` (a progress bar redraws its line with
-    carriage returns, which the filter, judging whole lines, would hold back)."""
+def terminal_stderr() -> TextIO:
+    """sys.stderr without the filter of :func:`install`.
+
+    A progress bar redraws its line with carriage returns, which the filter, judging whole
+    lines, would hold back.
+
+    Returns
+    -------
+    TextIO
+        The stream underneath the filter (or sys.stderr itself if none is installed).
+    """
     return sys.stderr._stream if isinstance(sys.stderr, _QuietStream) else sys.stderr
 
 
 def install(grace: float = 1.5) -> None:
-    """Install the SIGINT handler described in the module docstring (main thread only)."""
+    """Install the SIGINT handler described in the module docstring (main thread only).
+
+    The first Ctrl-C raises KeyboardInterrupt; a second one, or ``grace`` seconds without
+    the interrupt reaching the top level (:func:`handled`), ends the process.
+
+    Parameters
+    ----------
+    grace : float
+        Seconds the first Ctrl-C's KeyboardInterrupt has to reach the top level.
+    """
     if not isinstance(sys.stderr, _QuietStream):
         sys.stderr = _QuietStream(sys.stderr)
 

@@ -13,6 +13,7 @@ import io
 import json
 import os
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -47,7 +48,25 @@ class Record:
 
 
 def prepare_folder(out: str | Path, option: str = "--out") -> Path:
-    """Create ``out`` (and its parents) or raise a one-line SettingsError saying why not."""
+    """Create ``out`` (and its parents) or raise a one-line SettingsError saying why not.
+
+    Parameters
+    ----------
+    out : str or Path
+        The folder.
+    option : str
+        The command-line option that named it, for the message.
+
+    Returns
+    -------
+    Path
+        The folder, existing and writable.
+
+    Raises
+    ------
+    SettingsError
+        If the name is empty, names a file, or the folder cannot be created or written.
+    """
     if str(out).strip() == "":
         raise SettingsError(f"{option} '': give a folder name (e.g. {option} out/run)")
     path = Path(out)
@@ -63,9 +82,22 @@ def prepare_folder(out: str | Path, option: str = "--out") -> Path:
 
 
 @contextlib.contextmanager
-def folder_lock(folder: str | Path):
-    """Hold an exclusive lock on ``folder`` while a command writes its set of files, so that
-    two runs writing one folder at once leave one run's complete set, never a mix."""
+def folder_lock(folder: str | Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``folder`` while a command writes its set of files.
+
+    Two runs writing one folder at once leave one run's complete set, never a mix
+    (``fcntl.flock`` on ``folder/.flexarm.lock``).
+
+    Parameters
+    ----------
+    folder : str or Path
+        An existing folder.
+
+    Yields
+    ------
+    None
+        While the lock is held.
+    """
     fd = os.open(Path(folder) / ".flexarm.lock", os.O_CREAT | os.O_RDWR, 0o644)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)
@@ -85,7 +117,20 @@ _MODE = _file_mode()  # what open() would give a new file (mkstemp's are 0600)
 
 
 def write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically."""
+    """Write ``data`` to ``path`` atomically (a temporary file beside it, then ``os.replace``).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    data : bytes
+        Its new content.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.fchmod(fd, _MODE)
@@ -103,6 +148,20 @@ def write_bytes(path: str | Path, data: bytes) -> Path:
 
 
 def write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    text : str
+        Its new content.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     return write_bytes(path, text.encode())
 
 
@@ -119,14 +178,54 @@ def _json_default(o: Any) -> Any:
 
 
 def to_json(data: Any) -> str:
+    """``data`` as indented JSON: numpy scalars and arrays as numbers and lists, records by :meth:`Record.to_dict`.
+
+    Parameters
+    ----------
+    data : object
+        Dicts, lists, numbers, strings, numpy values and :class:`Record` s, nested.
+
+    Returns
+    -------
+    str
+        The JSON text (anything else is written as its ``str``).
+    """
     return json.dumps(data, indent=2, default=_json_default)
 
 
 def write_json(path: str | Path, data: Any) -> Path:
+    """Write ``data`` as JSON (:func:`to_json`) to ``path`` atomically, with a final newline.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    data : object
+        What :func:`to_json` takes.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     return write_text(path, to_json(data) + "\n")
 
 
 def write_npz(path: str | Path, **arrays: Any) -> Path:
+    """Write numpy arrays to an ``.npz`` file atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    **arrays : array_like
+        The arrays by name.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     buf = io.BytesIO()
     np.savez(buf, **arrays)
     return write_bytes(path, buf.getvalue())

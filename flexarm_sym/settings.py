@@ -364,17 +364,53 @@ class Settings:
     montecarlo: MonteCarlo = field(default_factory=MonteCarlo)
 
     def replace(self, overrides: dict[str, Any]) -> Settings:
-        """Return a copy with ``{"section.key": value}`` overrides applied and validated."""
+        """Return a copy with ``{"section.key": value}`` overrides applied and validated.
+
+        Parameters
+        ----------
+        overrides : dict
+            ``{"section.key": value}`` (and optionally ``{"preset": name}``), as for
+            :func:`apply_overrides`.
+
+        Returns
+        -------
+        Settings
+            The new settings (this object is frozen and stays as it is).
+
+        Raises
+        ------
+        SettingsError
+            For an unknown or invalid setting.
+        """
         return apply_overrides(self, overrides)
 
     def nominal_value(self, key: str) -> float:
-        """The controller's value of ``key`` (a field of :class:`Nominal`): set, or the true one."""
+        """The controller's value of ``key`` (a field of :class:`Nominal`): set, or the true one.
+
+        Parameters
+        ----------
+        key : str
+            A field of :class:`Nominal` (``"J1"``, ``"L"``, ``"b_r"``, ...).
+
+        Returns
+        -------
+        float
+            ``nominal.<key>`` if set, else the true ``arm.<key>`` or ``dead_zone.<key>``.
+        """
         value = getattr(self.nominal, key)
         return float(getattr(getattr(self, NOMINAL_SOURCE[key]), key)) if value is None else float(value)
 
     def with_nominal_pinned(self) -> Settings:
-        """A copy whose nominal model is written out, so that changing ``arm.*`` or
-        ``dead_zone.*`` afterwards changes the plant only, not the controller."""
+        """A copy whose nominal model is written out.
+
+        Changing ``arm.*`` or ``dead_zone.*`` afterwards changes the plant only, not the
+        controller (a robustness study's base).
+
+        Returns
+        -------
+        Settings
+            The copy, every field of ``nominal`` set.
+        """
         return dataclasses.replace(self, nominal=Nominal(**{k: self.nominal_value(k) for k in NOMINAL_SOURCE}))
 
 
@@ -486,6 +522,25 @@ def apply_overrides(base: Settings, overrides: dict[str, Any]) -> Settings:
 
     A ``preset`` entry replaces the base first. Giving ``observer.poles`` clears the
     base's ``observer.k`` and vice versa; giving both at once is an error.
+
+    Parameters
+    ----------
+    base : Settings
+        The settings to start from.
+    overrides : dict
+        ``{"section.key": value}``; values are coerced to the field's type (lists to tuples,
+        pole strings to complex numbers).
+
+    Returns
+    -------
+    Settings
+        The new, validated settings.
+
+    Raises
+    ------
+    SettingsError
+        For an unknown section or key (with a "did you mean"), a value of the wrong type or
+        out of range, or both ``observer.k`` and ``observer.poles``.
     """
     overrides = dict(overrides)
     if "preset" in overrides:
@@ -532,6 +587,18 @@ def check_simulation_size(sim: Simulation, t_final: float) -> None:
 
     Every output interval costs at least one step, and a fixed-step method
     t_final / fixed_step steps: both are known before any work is done.
+
+    Parameters
+    ----------
+    sim : Simulation
+        The simulation settings.
+    t_final : float
+        The horizon [s].
+
+    Raises
+    ------
+    SettingsError
+        If the grid or the fixed-step work needs more than ``simulation.max_steps`` steps.
     """
     points = t_final / sim.dt_out
     if points > sim.max_steps * (1 + 1e-9):
@@ -566,7 +633,24 @@ def _check_types(s: Settings) -> None:
 
 
 def validate(s: Settings) -> Settings:
-    """Raise :class:`SettingsError` for the first setting of the wrong type or out of its allowed range."""
+    """Check every setting's type and range.
+
+    Parameters
+    ----------
+    s : Settings
+        The settings.
+
+    Returns
+    -------
+    Settings
+        ``s`` itself, when valid.
+
+    Raises
+    ------
+    SettingsError
+        For the first setting of the wrong type or out of its allowed range; the message
+        names the setting, the value and what is allowed.
+    """
     _check_types(s)
     _check(isinstance(s.preset, str) and s.preset in PRESETS, "preset", s.preset, f"one of {', '.join(PRESETS)}")
     a = s.arm
@@ -754,7 +838,13 @@ def validate(s: Settings) -> Settings:
 
 
 def paper_settings() -> Settings:
-    """The paper's printed values (Table 1, Section 5) and the [default]s of CONTROL_LAW.md."""
+    """The paper's printed values (Table 1, Section 5) and the [default]s of CONTROL_LAW.md.
+
+    Returns
+    -------
+    Settings
+        The ``paper`` preset.
+    """
     return validate(Settings())
 
 
@@ -765,6 +855,11 @@ def consistent_settings() -> Settings:
     all at -5 (Hurwitz) and gamma = 1e-12 slow the Nussbaum argument: the paper's law
     where its theorem's assumptions are true. Simulated with the default cvodes (its
     stall at 0.85 s was CasADi's qr linear solver, see ``simulation.linear_solver``).
+
+    Returns
+    -------
+    Settings
+        The ``consistent`` preset.
     """
     from .design import premise_inductance
 
@@ -783,6 +878,11 @@ def designed_settings() -> Settings:
     """Table 1's real arm (L = 100 H) with the paper's structure made to track.
 
     See ``scripts/design_study.py`` and the README for how each value was chosen.
+
+    Returns
+    -------
+    Settings
+        The ``designed`` preset.
     """
     from .design import unit_chain_input_gain
 
@@ -820,7 +920,23 @@ PRESETS = {"paper": paper_settings, "consistent": consistent_settings, "designed
 
 
 def preset(name: str) -> Settings:
-    """Return the named preset: 'paper', 'consistent' or 'designed'."""
+    """Return the named preset.
+
+    Parameters
+    ----------
+    name : str
+        ``"paper"``, ``"consistent"`` or ``"designed"`` (the keys of ``PRESETS``).
+
+    Returns
+    -------
+    Settings
+        The preset's settings.
+
+    Raises
+    ------
+    SettingsError
+        For an unknown name (with a "did you mean").
+    """
     if name not in PRESETS:
         raise SettingsError(f"preset = {name!r}: unknown; {_did_you_mean(name, list(PRESETS))}")
     return PRESETS[name]()
@@ -850,7 +966,24 @@ MAX_SETTINGS_BYTES = 1 << 20  # a settings file is a few kB; this bounds reading
 
 
 def read_settings_text(path: str | Path) -> str:
-    """The text of a settings file, or a one-line SettingsError saying why it cannot be one."""
+    """The text of a settings file, or a one-line SettingsError saying why it cannot be one.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    str
+        Its UTF-8 text.
+
+    Raises
+    ------
+    SettingsError
+        If the file is missing, a folder, unreadable, larger than ``MAX_SETTINGS_BYTES``,
+        binary or not UTF-8.
+    """
     path = Path(path)
     where = f"settings file {str(path)!r}"
     try:
@@ -873,7 +1006,24 @@ def read_settings_text(path: str | Path) -> str:
 
 
 def load_settings(path: str | Path) -> Settings:
-    """Read a TOML settings file: ``preset = name`` plus tables that override it."""
+    """Read a TOML settings file: ``preset = name`` plus tables that override it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file (``preset`` defaults to ``"paper"``).
+
+    Returns
+    -------
+    Settings
+        The validated settings; :func:`save_settings` of them gives an equal object back.
+
+    Raises
+    ------
+    SettingsError
+        If the file cannot be read, is not valid TOML, or holds an unknown or invalid
+        setting (the message starts with the file's name).
+    """
     path = Path(path)
     text = read_settings_text(path)
     try:
@@ -902,7 +1052,18 @@ def _toml_value(v: Any) -> Any:
 
 
 def settings_to_dict(s: Settings) -> dict[str, Any]:
-    """Settings as a TOML-ready dict (None fields omitted, complex poles as strings)."""
+    """Settings as a TOML-ready dict (None fields omitted, complex poles as strings).
+
+    Parameters
+    ----------
+    s : Settings
+        The settings.
+
+    Returns
+    -------
+    dict
+        ``{"preset": name, section: {key: value}}``.
+    """
     out: dict[str, Any] = {"preset": s.preset}
     for section in SECTIONS:
         obj = getattr(s, section)
@@ -913,28 +1074,76 @@ def settings_to_dict(s: Settings) -> dict[str, Any]:
 
 
 def settings_to_toml(s: Settings) -> str:
-    """The complete settings as TOML text; :func:`load_settings` of it gives back an equal object."""
+    """The complete settings as TOML text; :func:`load_settings` of it gives back an equal object.
+
+    Parameters
+    ----------
+    s : Settings
+        The settings.
+
+    Returns
+    -------
+    str
+        The TOML text.
+    """
     import tomli_w
 
     return tomli_w.dumps(settings_to_dict(s))
 
 
 def settings_hash(s: Settings) -> str:
-    """SHA-256 of the settings' TOML text: the same for equal settings, recorded in every output."""
+    """SHA-256 of the settings' TOML text: the same for equal settings, recorded in every output.
+
+    Parameters
+    ----------
+    s : Settings
+        The settings.
+
+    Returns
+    -------
+    str
+        The hex digest of :func:`settings_to_toml`.
+    """
     import hashlib
 
     return hashlib.sha256(settings_to_toml(s).encode()).hexdigest()
 
 
 def save_settings(s: Settings, path: str | Path) -> None:
-    """Write the complete settings to TOML (atomically); :func:`load_settings` gives back an equal object."""
+    """Write the complete settings to TOML (atomically); :func:`load_settings` gives back an equal object.
+
+    Parameters
+    ----------
+    s : Settings
+        The settings.
+    path : str or Path
+        The file.
+    """
     from .outputs import write_text
 
     write_text(path, settings_to_toml(s))
 
 
 def parse_override(text: str) -> tuple[str, Any]:
-    """Parse one ``section.key=value`` from the CLI; the value is read as TOML, else a string."""
+    """Parse one ``section.key=value`` from the CLI; the value is read as TOML, else a string.
+
+    Parameters
+    ----------
+    text : str
+        The argument of ``--set``.
+
+    Returns
+    -------
+    key : str
+        ``section.key`` (or ``preset``).
+    value : object
+        The value: TOML (numbers, lists, booleans, quoted strings), else the raw text.
+
+    Raises
+    ------
+    SettingsError
+        If ``text`` has no ``=`` or no key.
+    """
     key, sep, raw = text.partition("=")
     key = key.strip()
     if not sep or not key:
@@ -948,7 +1157,13 @@ def parse_override(text: str) -> tuple[str, Any]:
 
 
 def describe_schema() -> list[tuple[str, str, str, str, str]]:
-    """Rows (setting, paper default, unit, source, meaning) of every setting, from the fields' metadata."""
+    """Rows (setting, paper default, unit, source, meaning) of every setting, from the fields' metadata.
+
+    Returns
+    -------
+    list of tuple of str
+        One row per setting, in the order of the sections and their fields.
+    """
     s = Settings()
     rows = []
     for section, cls in SECTIONS.items():
@@ -970,6 +1185,11 @@ def settings_reference() -> str:
 
     ``tests/test_docs.py`` fails when the committed page differs: regenerate it with
     ``python scripts/settings_reference.py``.
+
+    Returns
+    -------
+    str
+        The page's Markdown.
     """
 
     def cell(text: str) -> str:

@@ -696,7 +696,7 @@ def search_feasible(s: Settings, pole_grid=(0.5, 1.0, 1.5, 2.0, 3.0, 5.0, 10.0))
     rows = []
     for pole in pole_grid:
         k = gains_from_poles([-pole] * 5)
-        P1, _ = lyapunov_numeric(np.array(companion_matrix(k), float), np.eye(5))
+        P1, _ = lyapunov_numeric(np.array(companion_matrix(k), dtype=float), np.eye(5))
         q, C = optimal_q(P1, s.controller.c, s.controller.sigma)
         norm1 = float(np.linalg.norm(P1, 2))
         rows.append({"pole": -pole, "norm_P_at_Q_I": norm1, "q": q, "C": C, "sigma_needed": 0.5 + (3.03 * norm1) ** 2})
@@ -877,7 +877,7 @@ def tighter_bound(
     bound = float(g_r @ dbar + g_r[4] * qbar[0] + w_part)
     # the cascade e -> d -> r1 driven by the model error m (components 2, 4, 5)
     k = np.asarray(observer_gains(s), float)
-    A = np.array(companion_matrix(k), float)
+    A = np.array(companion_matrix(k), dtype=float)
     out: dict[str, Any] = {"reason_model_error": None, "bound_from_model_error": None}
     if np.max(np.linalg.eigvals(A).real) < 0:
         De = np.zeros((5, 5))

@@ -51,7 +51,14 @@ N_STATES = SLICES["filtered"].stop
 
 
 def state_names() -> list[str]:
-    """The 42 state names in order."""
+    """The 42 state names in order (``Model.state_names``, the rows of ``SLICES``).
+
+    Returns
+    -------
+    list of str
+        x1..x5, xh1..xh5, theta2_1..5, theta4_1..5, theta5_1..5, kappa1_1, kappa2_1, ...,
+        kappa1_4, kappa2_4, w1..w5, zeta, xh3_f, xh5_f, u_f.
+    """
     names = [f"x{i}" for i in range(1, 6)] + [f"xh{i}" for i in range(1, 6)]
     for k in (2, 4, 5):
         names += [f"theta{k}_{j}" for j in range(1, N_RULES + 1)]
@@ -190,6 +197,19 @@ def build_functions(true_model: bool = False) -> dict[str, ca.Function]:
     differentiation); ``initial_state(p) -> X0`` and ``initial_residual(p)``, how far X0's
     filter states are from the fixed point of Lemma 2's passes; ``monitor(t, X, p) -> v_cmd``, the
     one signal (besides the state) that the simulation's divergence limits look at.
+
+    Parameters
+    ----------
+    true_model : bool
+        The test mode of CONTROL_LAW.md (:func:`flexarm_sym.model.model.build_model`): the
+        observer replaced by the plant state, each fuzzy term by the true f_k, no dead zone
+        and no voltage limit.
+
+    Returns
+    -------
+    dict of str to casadi.Function
+        ``closed_loop``, ``signals``, ``alpha_dot``, ``initial_state``, ``initial_residual``
+        and ``monitor`` (built once per process and mode).
     """
     suffix = "_true_model" if true_model else ""
     t, X, p = _sym("t"), _sym("X", N_STATES), _sym("p", n_parameters())

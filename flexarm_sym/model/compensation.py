@@ -9,7 +9,7 @@ from .plant import _sym, n_parameters
 
 
 def compensation() -> ca.Function:
-    """``compensation(w[5], ab[4], alpha[4], limit_error, p) -> dw[5]``.
+    """``compensation(w[5], ab[4], alpha[4], limit_error, p) -> dw[5]``, eq. (33), (37), (40), (43), (51).
 
     w_i' = -c_i w_i + w_{i+1} + (ab_i - alpha_i) for i = 1..4 and w5' = -c5 w5: w absorbs
     the filtering error ab_i - alpha_i so that r = z - w obeys the unfiltered design.
@@ -23,6 +23,11 @@ def compensation() -> ca.Function:
     z5 = xh5 - ab4 sees exactly that change, so r5 = z5 - w5 evolves as if there were no
     limit: the adaptation and the Nussbaum argument, which integrate r, do not wind up;
     the cut-off is carried by w and released at rates c_i once the limit lets go.
+
+    Returns
+    -------
+    casadi.Function
+        ``(w[5], ab[4], alpha[4], limit_error, p) -> dw[5]``.
     """
     w, ab, alpha, cut, p = _sym("w", 5), _sym("ab", 4), _sym("alpha", 4), _sym("limit_error"), _sym("p", n_parameters())
     P = SymbolicParameters(p)

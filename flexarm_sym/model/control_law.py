@@ -18,6 +18,11 @@ def virtual_laws() -> ca.Function:
 
     alpha1 = -c1 z1 + y_r' - r1/2;  alpha2 = -c2 z2 - theta2'phi2 + ab1' - r1 - r2;
     alpha3 = -c3 z3 + ab2' - r2 - r3/2;  alpha4 = -c4 z4 - theta4'phi4 + ab3' - r3 - r4.
+
+    Returns
+    -------
+    casadi.Function
+        ``(z[5], r[5], y_r_dot, F[3], ab_dot[4], p) -> alpha[4]``.
     """
     z, r, yrd, F, abd, p = (
         _sym("z", 5),
@@ -43,6 +48,11 @@ def adaptation_laws() -> ca.Function:
     """Eq. (36), (42), (52): ``adaptation_laws(r[5], phi2, phi4, phi5, theta2, theta4, theta5, p)``.
 
     theta_k' = r_k phi_k - sigma_k theta_k for k = 2, 4, 5 (sigma-modification).
+
+    Returns
+    -------
+    casadi.Function
+        ``(r[5], phi2, phi4, phi5, theta2, theta4, theta5, p) -> (dtheta2, dtheta4, dtheta5)``.
     """
     r, p = _sym("r", 5), _sym("p", n_parameters())
     phis = [_sym(f"phi{k}", 5) for k in (2, 4, 5)]
@@ -68,6 +78,11 @@ def control() -> ca.Function:
     (nominal_b = gamma = 1 and s0 = inf are the paper's law.) A finite s0 bounds the rate
     at gamma s0, so that the cascade's start-up peaking (|r5 a| ~ 1e6 and more) cannot
     carry zeta through several lobes before the evidence on the control direction is in.
+
+    Returns
+    -------
+    casadi.Function
+        ``(z5, r4, r5, F5, ab4_dot, zeta, N, p) -> (a, v_cmd, zeta_dot)``.
     """
     z5, r4, r5, F5, abd4, zeta_n, p = (
         _sym("z5"),

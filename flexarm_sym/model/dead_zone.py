@@ -9,11 +9,25 @@ from .plant import _sym, n_parameters
 
 
 def dead_zone(model: str = "dead_zone") -> ca.Function:
-    """``dead_zone(v, p) -> u``: m_r (v - b_r) right of b_r, m_l (v - b_l) left of b_l, else 0.
+    """``dead_zone(v, p) -> u``, eq. (4): m_r (v - b_r) right of b_r, m_l (v - b_l) left of b_l, else 0.
 
-    ``model = "dead_zone"`` is the true actuator (what the plant receives); ``"nominal"``
-    is the dead zone the controller assumes (the observer's u = DZ(v) of eq. (21)).
     The kinks are exact (``if_else``), not smoothed.
+
+    Parameters
+    ----------
+    model : {"dead_zone", "nominal"}
+        ``"dead_zone"`` is the true actuator (what the plant receives); ``"nominal"`` is the
+        dead zone the controller assumes (the observer's u = DZ(v) of eq. (21)).
+
+    Returns
+    -------
+    casadi.Function
+        ``(v, p) -> u``.
+
+    Raises
+    ------
+    ValueError
+        If ``model`` is neither ``"dead_zone"`` nor ``"nominal"``.
     """
     if model not in ("dead_zone", "nominal"):
         raise ValueError(f"dead_zone(model={model!r}): 'dead_zone' or 'nominal'")

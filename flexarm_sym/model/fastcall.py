@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import threading
 from functools import lru_cache
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -51,6 +52,15 @@ class Buffered:
     failing integrator) raises RuntimeError, as a normal call does; ``stats()`` are those
     of the last evaluation. One buffer serves one call at a time: calls from several
     threads take turns (a lock), so a Buffered may be shared.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        The Function (made dense: sparse inputs and outputs are densified).
+    inputs : list of int, optional
+        The inputs the call takes, in order (default all).
+    outputs : list of int, optional
+        The outputs the call computes and returns (default all).
     """
 
     def __init__(self, fn: ca.Function, inputs: list[int] | None = None, outputs: list[int] | None = None):
@@ -62,7 +72,26 @@ class Buffered:
         self._keep: list[np.ndarray] = []
         self._lock = threading.Lock()
 
-    def __call__(self, *args) -> list[np.ndarray]:
+    def __call__(self, *args: Any) -> list[np.ndarray]:
+        """Evaluate on the given arrays, one per chosen input.
+
+        Parameters
+        ----------
+        *args : array_like
+            One array per input chosen at construction, each with that input's number of entries.
+
+        Returns
+        -------
+        list of numpy.ndarray
+            One fresh array per chosen output.
+
+        Raises
+        ------
+        ValueError
+            If an input has the wrong number of entries.
+        RuntimeError
+            If the evaluation fails (a failing integrator).
+        """
         with self._lock:
             return self._call(args)
 
@@ -87,9 +116,26 @@ class Buffered:
         self.trigger()
         return res
 
-    def call_with_stats(self, *args) -> tuple[list[np.ndarray] | None, dict, Exception | None]:
-        """(results or None, the evaluation's statistics, the error or None), in one turn of
-        the lock: an integrator's step counts belong to the call that made them."""
+    def call_with_stats(self, *args: Any) -> tuple[list[np.ndarray] | None, dict[str, Any], Exception | None]:
+        """Evaluate and read the evaluation's statistics in one turn of the lock.
+
+        An integrator's step counts then belong to the call that made them, even when several
+        threads share the Buffered.
+
+        Parameters
+        ----------
+        *args : array_like
+            As for a call.
+
+        Returns
+        -------
+        results : list of numpy.ndarray or None
+            The outputs, or None when the evaluation failed.
+        stats : dict
+            The evaluation's statistics (CasADi's ``stats()``; empty if it stopped before they were set up).
+        error : Exception or None
+            The RuntimeError of a failed evaluation, else None.
+        """
         with self._lock:
             try:
                 res, error = self._call(args), None
@@ -113,12 +159,34 @@ class SampleMap:
     Evaluated in blocks of ``block`` samples by a map built once per block size (building
     a map of 20 000 samples costs more than evaluating it). Returns one array per output,
     shaped (n,) or (n, rows).
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        The Function evaluated at each sample.
+    shared : tuple of int
+        The inputs that are the same for every sample (default ``(2,)``: p).
+    block : int
+        Samples per map evaluation.
     """
 
     def __init__(self, fn: ca.Function, shared: tuple[int, ...] = (2,), block: int = 2000):
         self.fn, self.shared, self.block = fn, tuple(shared), block
 
-    def __call__(self, *args) -> list[np.ndarray]:
+    def __call__(self, *args: Any) -> list[np.ndarray]:
+        """Evaluate at every sample.
+
+        Parameters
+        ----------
+        *args : array_like
+            One argument per input of ``fn``: n rows for a per-sample input, the value itself for
+            a shared one.
+
+        Returns
+        -------
+        list of numpy.ndarray
+            One array per output, shaped (n,) or (n, rows).
+        """
         per_sample = [i for i in range(self.fn.n_in()) if i not in self.shared]
         n = len(args[per_sample[0]])
         parts: list[list[np.ndarray]] = [[] for _ in range(self.fn.n_out())]

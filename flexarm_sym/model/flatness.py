@@ -29,6 +29,11 @@ def flat_inverse() -> ca.Function:
 
     Each time derivative is the directional derivative along Y' = (y', ..., y^(5)),
     taken by CasADi (``jtimes``), so the map is exact for any setting in p.
+
+    Returns
+    -------
+    casadi.Function
+        ``(Y[6], p) -> (x[5], u)``.
     """
     Y, p = _sym("Y", FLAT_ORDER + 1), _sym("p", n_parameters())
     P = SymbolicParameters(p)
@@ -47,7 +52,13 @@ def flat_inverse() -> ca.Function:
 
 
 def reference_derivatives() -> ca.Function:
-    """``reference_derivatives(t, p) -> Y[6]``: y_r and its first five time derivatives (AD)."""
+    """``reference_derivatives(t, p) -> Y[6]``: y_r and its first five time derivatives (AD).
+
+    Returns
+    -------
+    casadi.Function
+        ``(t, p) -> Y[6]``.
+    """
     t, p = _sym("t"), _sym("p", n_parameters())
     ders = [reference()(t, p)[0]]
     for _ in range(FLAT_ORDER):
@@ -57,7 +68,16 @@ def reference_derivatives() -> ca.Function:
 
 @cache
 def reference_input() -> ca.Function:
-    """``reference_input(t, p) -> (x_star[5], u_star)``: the arm's state on y_r and the input it needs."""
+    """``reference_input(t, p) -> (x_star[5], u_star)``: the arm's state on y_r and the input it needs.
+
+    u* is the input that makes the arm follow y_r exactly (the flat inverse at the
+    reference's derivatives); ``summary.json`` reports max |u*| as the yardstick for |v|.
+
+    Returns
+    -------
+    casadi.Function
+        ``(t, p) -> (x_star[5], u_star)``.
+    """
     t, p = _sym("t"), _sym("p", n_parameters())
     x, u = flat_inverse()(reference_derivatives()(t, p), p)
     return ca.Function("reference_input", [t, p], [x, u], ["t", "p"], ["x_star", "u_star"])

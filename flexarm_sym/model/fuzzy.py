@@ -21,7 +21,20 @@ _SUM_GUARD = 1e200
 
 
 def fuzzy_basis(n_inputs: int) -> ca.Function:
-    """``fuzzy_basis_<n>(z[n], p) -> phi[5]``: the normalised rule strengths, summing to 1."""
+    """``fuzzy_basis_<n>(z[n], p) -> phi[5]``: the normalised rule strengths, eq. (9)-(16), summing to 1.
+
+    Computed in softmax form, so that it is finite for any input.
+
+    Parameters
+    ----------
+    n_inputs : int
+        The number of inputs z of the fuzzy system (3, 5 or 6 in the observer).
+
+    Returns
+    -------
+    casadi.Function
+        ``(z[n_inputs], p) -> phi[5]``.
+    """
     z, p = _sym("z", n_inputs), _sym("p", n_parameters())
     P = SymbolicParameters(p)
     centres, width = P.vector("fuzzy.centres"), P["fuzzy.width"]

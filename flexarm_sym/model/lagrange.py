@@ -18,8 +18,23 @@ import sympy as sp
 ARM_SYMBOLS = "J1 J2 F1 F2 K N m g d Kt Kb R L input_gain_sign"
 
 
-def euler_lagrange_plant():
-    """Return (x, u, params, dx): sympy symbols and the state derivative of eq. (2)."""
+def euler_lagrange_plant() -> tuple[list[Any], Any, dict[str, Any], list[Any]]:
+    """The plant of eq. (2) derived independently with sympy from the arm's Lagrangian.
+
+    Kinetic energy, spring and gravity potential, Rayleigh dissipation and the motor's
+    circuit; the tests compare it with :func:`flexarm_sym.model.plant.plant`.
+
+    Returns
+    -------
+    x : list of sympy.Symbol
+        The state x1..x5.
+    u : sympy.Symbol
+        The input voltage.
+    params : dict of str to sympy.Symbol
+        The arm's parameters by name (``ARM_SYMBOLS``).
+    dx : list of sympy.Expr
+        The state derivative.
+    """
     t = sp.symbols("t")
     J1, J2, F1, F2, K, N, m, g, d, Kt, Kb, R, L, sgn = sp.symbols(ARM_SYMBOLS)
     q1, q2, i = sp.Function("q1")(t), sp.Function("q2")(t), sp.Function("i")(t)
@@ -73,9 +88,24 @@ _BINARY = {
 
 
 def casadi_to_sympy(f: ca.Function, inputs: list[list]) -> list[list]:
-    """Evaluate an SX Function on sympy expressions: ``inputs[k]`` are the entries of input k.
+    """Evaluate an SX Function on sympy expressions.
 
-    Returns the outputs as lists of sympy expressions (dense, column-major).
+    Parameters
+    ----------
+    f : casadi.Function
+        An SX Function (its algorithm is replayed instruction by instruction).
+    inputs : list of list
+        ``inputs[k]`` are the entries of input k (sympy expressions or numbers).
+
+    Returns
+    -------
+    list of list
+        The outputs as lists of sympy expressions (dense, column-major).
+
+    Raises
+    ------
+    NotImplementedError
+        For an operation the translation does not know.
     """
     work: dict[int, object] = {}
     outs: list[list[Any]] = [[0] * f.nnz_out(k) for k in range(f.n_out())]

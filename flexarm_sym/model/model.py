@@ -22,7 +22,11 @@ INITIAL_RESIDUAL_TOL = 1e-3
 
 @dataclass(frozen=True)
 class Model:
-    """The closed-loop Functions (shared by every setting) and this setting's p and X(0)."""
+    """The closed-loop Functions (shared by every setting) and this setting's p and X(0).
+
+    Made by :func:`build_model`; frozen. The Functions take ``(t, X, p)`` in that order and
+    hold no number of a setting: ``p`` (names ``p_names``) carries them all.
+    """
 
     settings: Settings
     closed_loop: ca.Function  # (t[1], X[42], p[n_p]) -> dX[42]
@@ -40,6 +44,7 @@ class Model:
 
     @property
     def n_states(self) -> int:
+        """The number of closed-loop states (42)."""
         return N_STATES
 
     def evaluate_signals(
@@ -47,9 +52,23 @@ class Model:
     ) -> dict[str, np.ndarray]:
         """Signals along a trajectory: arrays of shape (n,) or (n, k).
 
-        ``signals`` evaluates them instead of :attr:`signals` (the same Function compiled,
-        for one); it must have the same inputs and outputs. ``p_rows`` (n, n_p) gives each
-        sample its own p (the measurement's noise), instead of :attr:`p` for all.
+        Parameters
+        ----------
+        t : numpy.ndarray
+            Times, shape (n,).
+        X : numpy.ndarray
+            States, shape (n, n_states).
+        signals : casadi.Function, optional
+            Evaluates the signals instead of :attr:`signals` (the same Function compiled, for
+            one); it must have the same inputs and outputs.
+        p_rows : numpy.ndarray, optional
+            Shape (n, n_p): each sample its own p (the measurement's noise), instead of
+            :attr:`p` for all.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            Each signal of :attr:`signal_names`, shaped (n,) or (n, k).
         """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         X = np.atleast_2d(np.asarray(X, dtype=float))
@@ -62,10 +81,27 @@ class Model:
 
 
 def build_model(settings: Settings, true_model: bool = False) -> Model:
-    """The model for ``settings``; ``true_model=True`` is the test mode of CONTROL_LAW.md.
+    """The model for ``settings``: the shared Functions, this setting's p and its X(0) (Lemma 2).
 
-    In the test mode the observer is replaced by the plant state, each fuzzy term by the
-    true f_k of the pure-feedback form (3), and there is no dead zone or voltage limit.
+    Parameters
+    ----------
+    settings : Settings
+        The settings (validated here).
+    true_model : bool
+        The test mode of CONTROL_LAW.md: the observer is replaced by the plant state, each
+        fuzzy term by the true f_k of the pure-feedback form (3), and there is no dead zone
+        or voltage limit.
+
+    Returns
+    -------
+    Model
+        The model.
+
+    Raises
+    ------
+    SettingsError
+        If the settings are invalid, or the command filters' consistent start does not
+        settle (``controller.consistent_init`` at too low an ``omega_n``).
     """
     validate(settings)
     f = build_functions(true_model)

@@ -9,10 +9,15 @@ from .plant import _sym, n_parameters
 
 
 def nussbaum() -> ca.Function:
-    """``nussbaum(zeta) -> N``. N(0) = 1; N changes sign at zeta = +-1, +-3, ...
+    """``nussbaum(zeta) -> N``, eq. (5): N = exp(zeta^2) cos(pi zeta / 2).
 
-    exp(zeta^2) overflows a double past |zeta| = 26.6: the simulation stops at
-    ``simulation.zeta_limit`` before that.
+    N(0) = 1; N changes sign at zeta = +-1, +-3, ... exp(zeta^2) overflows a double past
+    |zeta| = 26.6: the simulation stops at ``simulation.zeta_limit`` before that.
+
+    Returns
+    -------
+    casadi.Function
+        ``(zeta) -> N``.
     """
     zeta = _sym("zeta")
     return ca.Function("nussbaum", [zeta], [ca.exp(zeta**2) * ca.cos(ca.pi * zeta / 2)], ["zeta"], ["N"])
@@ -26,6 +31,11 @@ def nussbaum_gain() -> ca.Function:
     at |N| <= cap, so that finding the control direction does not also multiply the
     voltage by exp(zeta^2) (e^4 = 55 in the middle of the first negative lobe). Lemma 1's
     proof needs unbounded lobes: with a cap the sign search is a design choice, not a theorem.
+
+    Returns
+    -------
+    casadi.Function
+        ``(zeta, p) -> N``.
     """
     zeta, p = _sym("zeta"), _sym("p", n_parameters())
     cap = SymbolicParameters(p)["controller.nussbaum_cap"]
@@ -40,6 +50,11 @@ def control_direction() -> ca.Function:
     of N; d carries that sign (and shrinks to 0 where N does, at zeta = 1, 3, ..., so it
     is continuous). It is what an observer must use for its input term when the sign of
     the input gain is the unknown the Nussbaum gain exists for (eq. (21) assumes it known).
+
+    Returns
+    -------
+    casadi.Function
+        ``(N) -> d``.
     """
     n = _sym("N")
     return ca.Function("control_direction", [n], [n / ca.fmax(ca.fabs(n), 1)], ["N"], ["d"])

@@ -44,8 +44,22 @@ _VECTORS = {
 
 
 def observer_gains(s: Settings) -> tuple[float, ...]:
-    """The observer gains in force: observer.k, or placed from observer.poles."""
-    return s.observer.k if s.observer.k is not None else gains_from_poles(s.observer.poles)
+    """The observer gains in force: ``observer.k``, or placed from ``observer.poles`` (eq. 22).
+
+    Parameters
+    ----------
+    s : Settings
+        The settings.
+
+    Returns
+    -------
+    tuple of float
+        k1..k5.
+    """
+    if s.observer.k is not None:
+        return s.observer.k
+    assert s.observer.poles is not None, "validated settings give observer.k or observer.poles"
+    return gains_from_poles(s.observer.poles)
 
 
 def _entries(s: Settings):
@@ -87,17 +101,41 @@ def _entries(s: Settings):
 
 
 def parameter_names() -> list[str]:
-    """Names of p's entries, in order (the same for every setting)."""
+    """Names of p's entries, in order (the same for every setting).
+
+    Returns
+    -------
+    list of str
+        ``arm.J1``, ..., ``observer.k[0]``, ...; string choices enter as 0/1 flags such as
+        ``observer.unit_chain``.
+    """
     return [name for name, _ in _entries(Settings())]
 
 
 def parameter_vector(s: Settings) -> np.ndarray:
-    """p for the settings ``s``, in the order of :func:`parameter_names`."""
+    """p for the settings ``s``, in the order of :func:`parameter_names`.
+
+    Parameters
+    ----------
+    s : Settings
+        The settings.
+
+    Returns
+    -------
+    numpy.ndarray
+        p, float64, one entry per name.
+    """
     return np.array([v for _, v in _entries(s)], dtype=float)
 
 
 class SymbolicParameters:
-    """Named access to the entries of a symbolic p: ``P["arm.J1"]``, ``P.vector("controller.c")``."""
+    """Named access to the entries of a symbolic p: ``P["arm.J1"]``, ``P.vector("controller.c")``.
+
+    Parameters
+    ----------
+    p : casadi.SX or casadi.MX
+        The symbolic parameter vector, in the order of :func:`parameter_names`.
+    """
 
     def __init__(self, p: ca.SX):
         self.p = p
@@ -107,4 +145,16 @@ class SymbolicParameters:
         return self.p[self.index[name]]
 
     def vector(self, name: str) -> list[ca.SX]:
+        """The entries of a vector setting, such as ``controller.c``.
+
+        Parameters
+        ----------
+        name : str
+            The setting's name without its index.
+
+        Returns
+        -------
+        list of casadi.SX
+            ``p[name[0]]``, ``p[name[1]]``, ...
+        """
         return [self.p[self.index[f"{name}[{i}]"]] for i in range(_VECTORS[name])]

@@ -22,14 +22,34 @@ def _sym(name: str, n: int = 1) -> ca.SX:
 
 
 def n_parameters() -> int:
+    """The length of the parameter vector p (``len(parameter_names())``).
+
+    Returns
+    -------
+    int
+        How many entries p has.
+    """
     return len(parameter_names())
 
 
 def plant(model: str = "arm") -> ca.Function:
     """Right-hand side of eq. (2): ``plant(x[5], u, p) -> dx[5]``.
 
-    ``model = "arm"`` is the true plant (``arm.*``, with ``arm.input_gain_sign``);
-    ``"nominal"`` is the controller's model of it (``nominal.*``, input direction +1).
+    Parameters
+    ----------
+    model : {"arm", "nominal"}
+        ``"arm"`` is the true plant (``arm.*``, with ``arm.input_gain_sign``);
+        ``"nominal"`` is the controller's model of it (``nominal.*``, input direction +1).
+
+    Returns
+    -------
+    casadi.Function
+        ``(x[5], u, p) -> dx[5]``, x in physical units (q1, q1', q2, q2', i).
+
+    Raises
+    ------
+    ValueError
+        If ``model`` is neither ``"arm"`` nor ``"nominal"``.
     """
     if model not in ("arm", "nominal"):
         raise ValueError(f"plant(model={model!r}): 'arm' or 'nominal'")
@@ -57,6 +77,11 @@ def chain_scaling() -> ca.Function:
     with the ``nominal.*`` values, which turns (2) into a chain whose only non-unit gain is b
     at the input (when the nominal model is the arm); otherwise T = 1 (the paper's
     coordinates). The inverse map is x = s / T.
+
+    Returns
+    -------
+    casadi.Function
+        ``(p) -> T[5]``.
     """
     p = _sym("p", n_parameters())
     P = SymbolicParameters(p)
@@ -68,12 +93,21 @@ def chain_scaling() -> ca.Function:
 
 
 def pure_feedback(model: str = "arm") -> ca.Function:
-    """The pure-feedback form (3) of the plant (``model``: the true arm or the nominal model)
-    in the controller's chain coordinates s = T x.
+    """The pure-feedback form (3) of the plant in the controller's chain coordinates s = T x.
 
     ``pure_feedback(x[5], p) -> (f2, f4, f5, g)`` with s2' = f2 + s3, s4' = f4 + s5 and
     s5' = f5 + g u exactly, g = sign T5 / L. (The paper folds g into f5 as
     (1/L - 1) u; keeping g apart makes f independent of u.)
+
+    Parameters
+    ----------
+    model : {"arm", "nominal"}
+        The true arm (``arm.*``) or the controller's nominal model (``nominal.*``).
+
+    Returns
+    -------
+    casadi.Function
+        ``(x[5], p) -> (f2, f4, f5, g)``.
     """
     x, p = _sym("x", 5), _sym("p", n_parameters())
     T = chain_scaling()(p)

@@ -28,7 +28,7 @@ def _arm_and_base_derivatives(P):
     return arm_k, base_k
 
 
-def join_offset(t, p):
+def join_offset(t: Any, p: Any) -> Any:
     """delta(t) of the polynomial join: y_r = sine + delta, delta = 0 for t >= T.
 
     delta(t) = sum_j c_j B_j,17(t / T) (Bernstein basis) on [0, T]. c_0..c_5 make
@@ -38,6 +38,18 @@ def join_offset(t, p):
     x(0)). c_12..c_17 = 0 make delta and its first five derivatives vanish at T, so y_r is
     C^5 and is the paper's sine from T on; c_6..c_11 are free
     (``reference.join_coefficients``; planning.plan_join chooses them).
+
+    Parameters
+    ----------
+    t : casadi.SX or casadi.MX
+        Time [s], a symbol.
+    p : casadi.SX or casadi.MX
+        The parameter vector (:func:`flexarm_sym.model.parameters.parameter_names`).
+
+    Returns
+    -------
+    casadi.SX or casadi.MX
+        delta(t), an expression of t and p.
     """
     P = SymbolicParameters(p)
     arm_k, base_k = _arm_and_base_derivatives(P)
@@ -70,6 +82,11 @@ def reference() -> ca.Function:
     With ``reference.join_time`` T > 0 the offset is instead the polynomial of
     :func:`join_offset`, zero from T on (it too matches y(0), y'(0) of the arm and sets
     the higher derivatives at t = 0 to 0).
+
+    Returns
+    -------
+    casadi.Function
+        ``(t, p) -> (y_r, y_r_dot)``.
     """
     t, p = _sym("t"), _sym("p", n_parameters())
     P = SymbolicParameters(p)
