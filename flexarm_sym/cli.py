@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -17,6 +18,9 @@ from ._version import __version__
 from .errors import CodegenError, DesignError, SettingsError, SimulationInputError
 from .outputs import to_json
 from .settings import PRESETS, Settings, apply_overrides, load_settings, paper_settings, parse_override
+
+if TYPE_CHECKING:
+    from .simulation.simulation import SimulationResult
 
 EXIT_STATUS = {"ok": 0, "diverged": 1, "integrator_failed": 3}
 # Ranges of the planners' arguments: a join over more than a few periods of the 2*pi-s sine
@@ -38,11 +42,26 @@ def _settings_args(p: argparse.ArgumentParser) -> None:
     )
 
 
-def settings_from_args(args) -> Settings:
+def settings_from_args(args: argparse.Namespace) -> Settings:
     """The settings a command works on: --config (or --set preset=NAME), then each --set in order.
 
     A file names its own base preset, so --set preset=NAME together with --config is
     refused rather than silently dropping one of them.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        With ``config`` and ``overrides``.
+
+    Returns
+    -------
+    Settings
+        The validated settings.
+
+    Raises
+    ------
+    SettingsError
+        For --set preset=NAME with --config, or a bad file or setting.
     """
     pairs = [parse_override(text) for text in args.overrides]
     presets = [v for k, v in pairs if k == "preset"]
@@ -63,9 +82,26 @@ def _g(v, unit: str = "") -> str:
     return "-" if v is None else f"{v:.3g}{unit}"
 
 
-def write_run(out: Path, r, summary: dict) -> list[Path]:
-    """trajectory.npz, summary.json and settings.toml of one run, each written atomically and
-    the three under one folder lock (two runs into one --out leave one run's set)."""
+def write_run(out: Path, r: SimulationResult, summary: dict[str, Any]) -> list[Path]:
+    """trajectory.npz, summary.json and settings.toml of one run.
+
+    Each is written atomically and the three under one folder lock (two runs into one
+    --out leave one run's set).
+
+    Parameters
+    ----------
+    out : Path
+        The folder.
+    r : SimulationResult
+        The run.
+    summary : dict
+        :func:`flexarm_sym.simulation.summary.summarise` of it.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
     from .outputs import folder_lock, write_json, write_npz
     from .settings import save_settings
 
@@ -88,7 +124,19 @@ def write_run(out: Path, r, summary: dict) -> list[Path]:
         return [npz, write_json(out / "summary.json", summary), out / "settings.toml"]
 
 
-def cmd_simulate(args) -> int:
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """``flexarm simulate``: one run, its files and a one-line report (or the summary as JSON).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status: 0 reached t_final, 1 diverged, 3 the integrator failed.
+    """
     from .outputs import prepare_folder
     from .simulation.simulation import simulate
     from .simulation.summary import summarise
@@ -111,7 +159,24 @@ def cmd_simulate(args) -> int:
     return EXIT_STATUS[r.status]
 
 
-def cmd_reproduce(args) -> int:
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    """``flexarm reproduce``: Figures 4-12 and report.md for every preset (or those chosen).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status: 0.
+
+    Raises
+    ------
+    SettingsError
+        For --set preset=... (use --preset) or --jobs < 1.
+    """
     import time
 
     from .report.reproduce import reproduce
@@ -143,7 +208,19 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
-def cmd_stability(args) -> int:
+def cmd_stability(args: argparse.Namespace) -> int:
+    """``flexarm stability``: the certificate, optionally the search, the bound and the tighter bound.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status: 0.
+    """
     from .analysis.stability import certificate, search_feasible
 
     s = settings_from_args(args)
@@ -230,7 +307,19 @@ def cmd_stability(args) -> int:
     return 0
 
 
-def cmd_audit(args) -> int:
+def cmd_audit(args: argparse.Namespace) -> int:
+    """``flexarm audit``: each computable claim of the paper and a verdict, as a table or JSON.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status: 0.
+    """
     from .analysis.audit import audit, format_table
 
     rows = audit(settings_from_args(args))
@@ -238,7 +327,24 @@ def cmd_audit(args) -> int:
     return 0
 
 
-def cmd_start_voltage(args) -> int:
+def cmd_start_voltage(args: argparse.Namespace) -> int:
+    """``flexarm start-voltage``: the bounds on the least peak |u| that joins y_r by each time.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status: 0.
+
+    Raises
+    ------
+    SettingsError
+        For a join time or an interval count out of range.
+    """
     from .analysis.planning import minimum_peak_voltage, peak_input_lower_bound, sine_voltage
 
     s = settings_from_args(args)
@@ -283,7 +389,24 @@ def cmd_start_voltage(args) -> int:
     return 0
 
 
-def cmd_plan_reference(args) -> int:
+def cmd_plan_reference(args: argparse.Namespace) -> int:
+    """``flexarm plan-reference``: the join polynomial of least peak voltage, as TOML (or JSON).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status: 0.
+
+    Raises
+    ------
+    SettingsError
+        For a join time or a point count out of range.
+    """
     from .analysis.planning import minimum_peak_voltage, peak_input_lower_bound, plan_join
 
     s = settings_from_args(args)
@@ -310,7 +433,19 @@ def cmd_plan_reference(args) -> int:
     return 0
 
 
-def cmd_codegen(args) -> int:
+def cmd_codegen(args: argparse.Namespace) -> int:
+    """``flexarm codegen``: write the C builds, or with --check compare them with a fresh generation.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status: 0, or 1 when --check finds stale files.
+    """
     from .codegen.codegen import BUILDS, check, generate
     from .outputs import prepare_folder
 
@@ -375,7 +510,19 @@ def _check_line(c: dict) -> str:
     return ""
 
 
-def cmd_validate_c(args) -> int:
+def cmd_validate_c(args: argparse.Namespace) -> int:
+    """``flexarm validate-c``: compile the generated C and run every check.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status: 0 when every applicable check passes, 1 otherwise.
+    """
     from .codegen.validate_c import validate
 
     result = validate(Path(args.src))
@@ -405,7 +552,24 @@ def _progress_bar(total: int, enabled: bool, what: str):
     return tqdm(total=total, desc=what, unit="sample", file=sys.stderr, leave=False)
 
 
-def cmd_montecarlo(args) -> int:
+def cmd_montecarlo(args: argparse.Namespace) -> int:
+    """``flexarm montecarlo``: a robustness study (or, with --sample, one sample's row).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status: 0, or 3 when a worker died (rerun with --resume).
+
+    Raises
+    ------
+    SettingsError
+        For --workers out of range or a bad setting.
+    """
     from .simulation.montecarlo import StudyStopped, run_sample, run_study, study_base
 
     s = settings_from_args(args)
@@ -463,7 +627,18 @@ class _Parser(argparse.ArgumentParser):
 
 
 def one_line(exc: BaseException) -> str:
-    """An error's message on one line: solver and compiler texts keep their last informative line."""
+    """An error's message on one line: solver and compiler texts keep their last informative line.
+
+    Parameters
+    ----------
+    exc : BaseException
+        The error.
+
+    Returns
+    -------
+    str
+        Its message, whitespace collapsed (IPOPT's return status named).
+    """
     text = str(exc)
     if "return_status is" in text:  # IPOPT through CasADi's Opti: say how it ended
         head = text.split(" (", 1)[0]
@@ -472,7 +647,19 @@ def one_line(exc: BaseException) -> str:
     return " ".join(text.split())
 
 
-def cmd_c_cost(args) -> int:
+def cmd_c_cost(args: argparse.Namespace) -> int:
+    """``flexarm c-cost``: .text, worst-case stack and ns per step at -Os and -O2.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status: 0.
+    """
     import tempfile
 
     from .codegen.c_cost import cost
@@ -500,7 +687,24 @@ def cmd_c_cost(args) -> int:
     return 0
 
 
-def cmd_bench(args) -> int:
+def cmd_bench(args: argparse.Namespace) -> int:
+    """``flexarm bench``: every way of simulating the designed preset, timed at the same accuracy.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status: 0.
+
+    Raises
+    ------
+    SettingsError
+        Without numba and control, or for --repeat < 3.
+    """
     from .report.bench import format_table, main_log, run
 
     try:
@@ -521,6 +725,13 @@ def cmd_bench(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``flexarm`` argument parser with every subcommand.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        Usage errors are one line and exit status 2.
+    """
     parser = _Parser(prog="flexarm", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"flexarm_sym {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -662,6 +873,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``flexarm`` on ``argv``: a user's mistake is one line on stderr and status 2.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The command's exit status (module docstring).
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

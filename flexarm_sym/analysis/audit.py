@@ -24,7 +24,20 @@ class AuditRow(Record):
 
 
 def audit(s: Settings | None = None, simulate_paper: bool = True) -> list[AuditRow]:
-    """Rows with keys claim, paper, computed, verdict (holds / fails / fixed / missing)."""
+    """Each computable claim of the paper, what it says, what we compute, and a verdict.
+
+    Parameters
+    ----------
+    s : Settings, optional
+        The settings audited (default the paper's).
+    simulate_paper : bool
+        Also simulate 0.05 s of the loop and report whether it tracks.
+
+    Returns
+    -------
+    list of AuditRow
+        Rows with claim, paper, computed, verdict (holds / fails / fixed / missing).
+    """
     s = s or paper_settings()
     cert = certificate(s)
     a = s.arm
@@ -109,7 +122,18 @@ def audit(s: Settings | None = None, simulate_paper: bool = True) -> list[AuditR
 
 
 def format_table(rows: list[AuditRow]) -> str:
-    """A short plain-text table: verdict, claim, what was computed."""
+    """A short plain-text table: verdict, claim, what was computed.
+
+    Parameters
+    ----------
+    rows : list of AuditRow
+        :func:`audit`'s rows.
+
+    Returns
+    -------
+    str
+        The table, three lines a row.
+    """
     lines = []
     for r in rows:
         lines.append(f"[{r.verdict:>7}] {r.claim}\n          paper: {r.paper}\n          computed: {r.computed}")

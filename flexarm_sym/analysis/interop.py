@@ -22,6 +22,7 @@ from __future__ import annotations
 import casadi as ca
 import control
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..model.closed_loop import N_STATES, _loop
 from ..model.dead_zone import dead_zone
@@ -47,7 +48,7 @@ def _plant_functions() -> tuple[ca.Function, ca.Function]:
     return f, jac
 
 
-def linearize(settings: Settings, x_op, v_op: float) -> control.StateSpace:
+def linearize(settings: Settings, x_op: ArrayLike, v_op: float) -> control.StateSpace:
     """The plant linearised at (x_op, v_op): x' = A dx + B dv, y = C dx + D dv.
 
     Parameters
@@ -78,7 +79,18 @@ def linearize(settings: Settings, x_op, v_op: float) -> control.StateSpace:
 
 
 def plant_nlsys(settings: Settings) -> control.NonlinearIOSystem:
-    """The plant as a ``control.nlsys``: states x1..x5, input ``v`` [V] (before the dead zone), output ``y``."""
+    """The plant as a ``control.nlsys``: states x1..x5, input ``v`` [V] (before the dead zone), output ``y``.
+
+    Parameters
+    ----------
+    settings : Settings
+        The arm and its dead zone.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        The plant behind its dead zone.
+    """
     f, _ = _plant_functions()
     p = parameter_vector(settings)
 
@@ -115,6 +127,16 @@ def to_nlsys(model: Model) -> control.NonlinearIOSystem:
     settings' own reference is :func:`reference_inputs`). Outputs: ``y`` = q1 [rad] and
     ``v`` [V], the voltage after the actuator limit. With the model's own reference as
     input the trajectory is that of :func:`flexarm_sym.simulate`.
+
+    Parameters
+    ----------
+    model : Model
+        A model of :func:`flexarm_sym.build_model`.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        The closed loop.
     """
     f = Buffered(_reference_loop())
     p = model.p.copy()
@@ -135,8 +157,20 @@ def to_nlsys(model: Model) -> control.NonlinearIOSystem:
     )
 
 
-def reference_inputs(model: Model, t) -> np.ndarray:
-    """The model's own reference on the grid t: shape (2, n), rows y_r [rad] and y_r_dot [rad/s]
-    (the ``U`` of ``control.input_output_response``)."""
+def reference_inputs(model: Model, t: np.ndarray) -> np.ndarray:
+    """The model's own reference on the grid t (the ``U`` of ``control.input_output_response``).
+
+    Parameters
+    ----------
+    model : Model
+        The model (its p holds the reference).
+    t : numpy.ndarray
+        Times [s], shape (n,).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (2, n): rows y_r [rad] and y_r_dot [rad/s].
+    """
     t = np.atleast_1d(np.asarray(t, dtype=float))
     return np.vstack(SampleMap(reference(), shared=(1,))(t, model.p))

@@ -15,7 +15,22 @@ import scipy.linalg
 
 
 def midpoint_exponentials(A: np.ndarray, T: float, n: int) -> np.ndarray:
-    """e^{A tau_j} at the n interval midpoints tau_j = (j + 1/2) T / n of [0, T]: shape (n, m, m)."""
+    """e^{A tau_j} at the n interval midpoints tau_j = (j + 1/2) T / n of [0, T].
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        Shape (m, m).
+    T : float
+        The interval's end.
+    n : int
+        Number of intervals.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (n, m, m).
+    """
     h = T / n
     step = scipy.linalg.expm(A * h)
     out = np.empty((n, *A.shape))
@@ -35,6 +50,26 @@ def abs_integral_upper(c: np.ndarray, Phi: np.ndarray, A: np.ndarray, b: np.ndar
     ||e^{A delta}|| <= e^{||A|| h/2}. So the integral is at most
     sum_j [int_{-h/2}^{h/2} |a_j + b_j delta| d delta + M_j h^3 / 24], the first integral in
     closed form (h |a| if the line has no root in the interval, else |b| (h^2/4 + (a/b)^2)).
+
+    Parameters
+    ----------
+    c : numpy.ndarray
+        Output vector, shape (m,).
+    Phi : numpy.ndarray
+        :func:`midpoint_exponentials` of (A, T, n), shape (n, m, m).
+    A : numpy.ndarray
+        Shape (m, m).
+    b : numpy.ndarray
+        Input vector, shape (m,).
+    T : float
+        The interval's end.
+
+    Returns
+    -------
+    upper : float
+        The rigorous upper bound.
+    midpoint : float
+        The plain midpoint rule h sum_j |a_j| (an estimate, not a bound).
     """
     n = Phi.shape[0]
     h = T / n
@@ -63,6 +98,24 @@ def l1_norm_upper(c: np.ndarray, A: np.ndarray, B: np.ndarray, horizon: float, i
     |e^{A_b tau} x|_P decays at least like e^{-rho tau}, rho = 1 / (2 lambda_max(P)), and
     |c^T x| <= sqrt(c^T P^-1 c) |x|_P, so the tail is at most
     sqrt(c^T P^-1 c) |e^{A_b horizon} b_j|_P / rho.
+
+    Parameters
+    ----------
+    c : numpy.ndarray
+        Output vector, shape (m,).
+    A : numpy.ndarray
+        A Hurwitz matrix, shape (m, m).
+    B : numpy.ndarray
+        Input columns, shape (m, k).
+    horizon : float
+        Where the integrals' tail begins.
+    intervals : int
+        Intervals on [0, horizon] (at least).
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (k,): the bound for each column of B.
 
     Raises
     ------

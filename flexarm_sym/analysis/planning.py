@@ -28,6 +28,8 @@ U_lb > 0 (:func:`peak_voltage_lower_bound`).
 
 from __future__ import annotations
 
+from typing import Any
+
 import casadi as ca
 import numpy as np
 import scipy.linalg
@@ -40,6 +42,7 @@ from ..model.parameters import parameter_names, parameter_vector
 from ..model.plant import plant
 from ..model.reference import JOIN_FREE
 from ..model.rk4 import rk4
+from ..settings import Settings
 from ..simulation.summary import reference_voltage
 from .kernels import abs_integral_upper, midpoint_exponentials
 
@@ -52,13 +55,37 @@ def _rk4_plant() -> ca.Function:
     return ca.Function("rk4_plant", [x, u, p, h], [rk4(lambda _, xx: f(xx, u, p), 0, x, h)])
 
 
-def paper_reference(settings):
-    """``settings`` with both reference transitions off: y_r is the paper's sine itself."""
+def paper_reference(settings: Settings) -> Settings:
+    """``settings`` with both reference transitions off: y_r is the paper's sine itself.
+
+    Parameters
+    ----------
+    settings : Settings
+        The settings.
+
+    Returns
+    -------
+    Settings
+        A copy with ``reference.transition_rate = 0`` and ``reference.join_time = 0``.
+    """
     return settings.replace({"reference.transition_rate": 0.0, "reference.join_time": 0.0})
 
 
-def sine_voltage(settings, samples: int = 2001) -> float:
-    """max |u*| over one period of the paper's sine [V]: what following it needs after a join."""
+def sine_voltage(settings: Settings, samples: int = 2001) -> float:
+    """max |u*| over one period of the paper's sine [V]: what following it needs after a join.
+
+    Parameters
+    ----------
+    settings : Settings
+        The arm and the reference's sine.
+    samples : int
+        Grid points over the period.
+
+    Returns
+    -------
+    float
+        max |u*| [V].
+    """
     period = 2 * np.pi / settings.reference.frequency
     return float(np.max(np.abs(reference_voltage(paper_reference(settings), np.linspace(0.0, period, samples)))))
 
@@ -72,7 +99,7 @@ def _solve(opti: ca.Opti, what: str, max_iter: int):
         raise DesignError(f"{what}: IPOPT found no solution ({exc})") from None
 
 
-def minimum_peak_voltage(settings, t_join: float, intervals: int = 200) -> dict:
+def minimum_peak_voltage(settings: Settings, t_join: float, intervals: int = 200) -> dict[str, Any]:
     """U_pc(T): the least peak |u| over piecewise-constant inputs that join by T = ``t_join``.
 
     Not a lower bound: piecewise-constant inputs are a restriction, so U_pc >= U* (the
@@ -133,11 +160,25 @@ def minimum_peak_voltage(settings, t_join: float, intervals: int = 200) -> dict:
     }
 
 
-def linear_plant(settings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def linear_plant(settings: Settings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A, B, E with eq. (2) written x' = A x + B u + E cos(x1), which is exact for this arm.
 
     Only the gravity torque m g d cos(x1) is nonlinear: E = (0, -m g d / J1, 0, 0, 0).
     A and B are the Jacobians of f(x, u) - E cos(x1) (CasADi AD).
+
+    Parameters
+    ----------
+    settings : Settings
+        The arm (``arm.*``, with its input sign).
+
+    Returns
+    -------
+    A : numpy.ndarray
+        Shape (5, 5).
+    B : numpy.ndarray
+        Shape (5,).
+    E : numpy.ndarray
+        Shape (5,).
 
     Raises
     ------
@@ -163,7 +204,9 @@ def linear_plant(settings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return A, B, E
 
 
-def peak_input_lower_bound(settings, t_join: float, lp_intervals: int = 1000, check_intervals: int = 20000) -> dict:
+def peak_input_lower_bound(
+    settings: Settings, t_join: float, lp_intervals: int = 1000, check_intervals: int = 20000
+) -> dict[str, Any]:
     """U_lb(T) <= U*(T): a certified lower bound on the least peak |u| that joins by T.
 
     Derivation (the dual of the module docstring's problem). By :func:`linear_plant`,
@@ -253,11 +296,23 @@ def peak_input_lower_bound(settings, t_join: float, lp_intervals: int = 1000, ch
     }
 
 
-def peak_voltage_lower_bound(settings, peak_u: float) -> float:
+def peak_voltage_lower_bound(settings: Settings, peak_u: float) -> float:
     """A lower bound on max |v| from one on max |u|, u = DZ(v) (eq. 4).
 
     u != 0 only outside the dead band, where v = u/m_r + b_r (u > 0) or v = u/m_l + b_l
     (u < 0); so max |u| >= U > 0 forces max |v| >= min(U/m_r + b_r, U/m_l + |b_l|).
+
+    Parameters
+    ----------
+    settings : Settings
+        The dead zone (``dead_zone.*``).
+    peak_u : float
+        A lower bound U on max |u| [V].
+
+    Returns
+    -------
+    float
+        The bound on max |v| [V] (0 for U <= 0).
     """
     if peak_u <= 0:
         return 0.0
@@ -265,7 +320,7 @@ def peak_voltage_lower_bound(settings, peak_u: float) -> float:
     return min(peak_u / dz.m_r + dz.b_r, peak_u / dz.m_l + abs(dz.b_l))
 
 
-def plan_join(settings, join_time: float, points: int = 400) -> dict:
+def plan_join(settings: Settings, join_time: float, points: int = 400) -> dict[str, Any]:
     """The join polynomial's free coefficients that minimise max |u*(t)| over [0, T].
 
     u* is the flat input of the reference (flatness.py), so the result is the smoothest
@@ -274,8 +329,27 @@ def plan_join(settings, join_time: float, points: int = 400) -> dict:
     y''(0) .. y^(5)(0) to 0, so x*(0) differs from ``initial.x`` (in x3, x4, x5) and u* is
     not itself an input from x0: :func:`peak_input_lower_bound` is the yardstick for it,
     not a strict bound on it.
-    Returns ``{"join_coefficients", "peak_voltage", "grid_peak_voltage"}`` (the peak on a
-    grid 10x finer than the one optimised on).
+
+    Parameters
+    ----------
+    settings : Settings
+        The arm, ``initial.x`` and the reference's sine.
+    join_time : float
+        T [s]: the reference is the sine from T on.
+    points : int
+        Grid points on [0, T] where max |u*| is minimised (IPOPT).
+
+    Returns
+    -------
+    dict
+        ``join_time``, ``join_coefficients`` (the six free coefficients, for
+        ``reference.join_coefficients``), ``peak_voltage`` (the optimum on the grid) and
+        ``grid_peak_voltage`` (the peak on a grid 10x finer than the one optimised on).
+
+    Raises
+    ------
+    DesignError
+        If IPOPT finds no solution.
     """
     s = settings.replace({"reference.transition_rate": 0.0, "reference.join_time": join_time})
     first = parameter_names().index("reference.join_coefficients[0]")

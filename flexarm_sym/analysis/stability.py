@@ -14,6 +14,7 @@ gives None in their place.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, TypedDict
 
@@ -34,8 +35,22 @@ S = sp.Symbol("s")
 K_SYMBOLS = sp.symbols("k1:6", real=True)
 
 
-def rational(x) -> sp.Expr:
-    """A number as an exact sympy number: 0.01 -> 1/100, "-2+1j" -> -2 + I, 3 -> 3."""
+def rational(x: Any) -> sp.Expr:
+    """A number as an exact sympy number: 0.01 -> 1/100, "-2+1j" -> -2 + I, 3 -> 3.
+
+    Each float part is read as the exact decimal it prints as (``repr``), never as the binary
+    fraction it stores.
+
+    Parameters
+    ----------
+    x : number, str or sympy.Basic
+        A real or complex number, a string ``complex`` reads, or a sympy number (returned as is).
+
+    Returns
+    -------
+    sympy.Expr
+        A Rational, or Rational + I Rational.
+    """
     if isinstance(x, sp.Basic):
         return x
     z = complex(x)
@@ -44,14 +59,35 @@ def rational(x) -> sp.Expr:
     return re + sp.I * im if im != 0 else re
 
 
-def characteristic_polynomial(k) -> sp.Poly:
-    """p(s) = s^5 + k1 s^4 + k2 s^3 + k3 s^2 + k4 s + k5 of the companion matrix A(k), eq. (22)."""
+def characteristic_polynomial(k: Sequence[Any]) -> sp.Poly:
+    """p(s) = s^5 + k1 s^4 + k2 s^3 + k3 s^2 + k4 s + k5 of the companion matrix A(k), eq. (22).
+
+    Parameters
+    ----------
+    k : sequence of 5
+        The gains (numbers, read exactly by :func:`rational`, or sympy expressions).
+
+    Returns
+    -------
+    sympy.Poly
+        det(s I - A(k)) in the symbol ``S``.
+    """
     A = sp.Matrix(companion_matrix([rational(v) if not isinstance(v, sp.Basic) else v for v in k]))
     return sp.Poly((S * sp.eye(5) - A).det(), S)
 
 
-def exact_str(x) -> str:
+def exact_str(x: Any) -> str:
     """An exact rational as the fraction p/q (or the integer p) it is.
+
+    Parameters
+    ----------
+    x : sympy.Rational
+        The number.
+
+    Returns
+    -------
+    str
+        ``"p/q"`` or ``"p"``.
 
     Raises
     ------
@@ -64,7 +100,7 @@ def exact_str(x) -> str:
     return str(x)
 
 
-def exact_gains_from_poles(poles) -> list[sp.Rational]:
+def exact_gains_from_poles(poles: Sequence[Any]) -> list[sp.Rational]:
     """k1..k5 of prod(s - pole) = s^5 + k1 s^4 + ... + k5 over the rationals (eq. 22).
 
     Parameters
@@ -102,12 +138,23 @@ class RouthResult:
     hurwitz: bool
 
 
-def routh(coeffs) -> RouthResult:
+def routh(coeffs: Sequence[Any]) -> RouthResult:
     """Routh table over the rationals for a0 s^n + a1 s^(n-1) + ... (a0 > 0).
 
     A zero leading entry is replaced by eps -> 0+ (the sign is taken in that limit); a
     zero row is replaced by the derivative of the auxiliary polynomial. The number of
     sign changes of the first column is the number of roots with Re > 0.
+
+    Parameters
+    ----------
+    coeffs : sequence
+        a0, a1, ..., an (numbers, read exactly, or sympy expressions).
+
+    Returns
+    -------
+    RouthResult
+        The first column, the number of right-half-plane roots, whether a zero row
+        appeared and the Hurwitz verdict.
     """
     eps = sp.Symbol("eps", positive=True)
     a = [rational(c) for c in coeffs]  # exact as given: nsimplify would turn big rationals into radicals
@@ -145,11 +192,21 @@ def routh(coeffs) -> RouthResult:
     return RouthResult(first_column=first, rhp_roots=changes, axis_roots=axis, hurwitz=hurwitz)
 
 
-def hurwitz_minors(coeffs=None) -> list[sp.Expr]:
+def hurwitz_minors(coeffs: Sequence[Any] | None = None) -> list[sp.Expr]:
     """Leading principal minors of the Hurwitz matrix of s^5 + k1 s^4 + ... + k5.
 
     With ``coeffs=None`` they are returned in the symbols k1..k5: A(k) is Hurwitz iff
     every one of them is > 0 (the five Hurwitz conditions).
+
+    Parameters
+    ----------
+    coeffs : sequence of 5, optional
+        k1..k5 (read exactly); None for the symbols.
+
+    Returns
+    -------
+    list of sympy.Expr
+        The five minors, exact.
     """
     k = list(K_SYMBOLS) if coeffs is None else [rational(c) for c in coeffs]
     a = [sp.Integer(1)] + k
@@ -163,14 +220,42 @@ def hurwitz_minors(coeffs=None) -> list[sp.Expr]:
 
 
 def lyapunov_numeric(A: np.ndarray, Q: np.ndarray) -> tuple[np.ndarray, float]:
-    """P with A^T P + P A = -Q (scipy), symmetrised, and the residual's max-abs norm."""
+    """P with A^T P + P A = -Q (scipy), symmetrised, and the residual's max-abs norm.
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        Shape (n, n).
+    Q : numpy.ndarray
+        Shape (n, n), symmetric.
+
+    Returns
+    -------
+    P : numpy.ndarray
+        The symmetrised solution.
+    residual : float
+        max |A^T P + P A + Q|.
+    """
     P = scipy.linalg.solve_continuous_lyapunov(A.T, -Q)
     P = 0.5 * (P + P.T)
     return P, float(np.max(np.abs(A.T @ P + P @ A + Q)))
 
 
 def lyapunov_exact(A: sp.Matrix, Q: sp.Matrix) -> sp.Matrix | None:
-    """P = P^T with A^T P + P A = -Q over the rationals: 15 unknowns, one linear system."""
+    """P = P^T with A^T P + P A = -Q over the rationals: 15 unknowns, one linear system.
+
+    Parameters
+    ----------
+    A : sympy.Matrix
+        Shape (n, n), rational.
+    Q : sympy.Matrix
+        Shape (n, n), rational and symmetric.
+
+    Returns
+    -------
+    sympy.Matrix or None
+        The exact P, or None when the system is singular (A and -A^T share an eigenvalue).
+    """
     n = A.shape[0]
     syms = {}
     P = sp.zeros(n, n)
@@ -194,12 +279,33 @@ def sylvester(P: sp.Matrix) -> list[sp.Expr]:
 
     Computed by fraction-free (Bareiss) elimination, so a rational P gives rational
     minors, exactly.
+
+    Parameters
+    ----------
+    P : sympy.Matrix
+        A symmetric matrix.
+
+    Returns
+    -------
+    list of sympy.Expr
+        Its leading principal minors, of orders 1..n.
     """
     return [P[:m, :m].det(method="bareiss") for m in range(1, P.shape[0] + 1)]
 
 
 def positive_definite(M: sp.Matrix) -> bool:
-    """M = M^T > 0, decided exactly by Sylvester's criterion (M rational)."""
+    """M = M^T > 0, decided exactly by Sylvester's criterion (M rational).
+
+    Parameters
+    ----------
+    M : sympy.Matrix
+        A rational symmetric matrix.
+
+    Returns
+    -------
+    bool
+        Whether every leading principal minor is > 0.
+    """
     return all(m > 0 for m in sylvester(M))
 
 
@@ -264,7 +370,13 @@ PREMISE_NAMES = (
 
 
 def theorem_premises(
-    rt: RouthResult, P_exact: sp.Matrix | None, Q_exact: sp.Matrix, c, sigma, P: np.ndarray, Q: np.ndarray
+    rt: RouthResult,
+    P_exact: sp.Matrix | None,
+    Q_exact: sp.Matrix,
+    c: Sequence[float],
+    sigma: Sequence[float],
+    P: np.ndarray,
+    Q: np.ndarray,
 ) -> dict[str, Premise]:
     """Each premise of Theorem 1 (eq. 23, 59-62), decided exactly over the rationals.
 
@@ -320,7 +432,9 @@ def theorem_premises(
     return out
 
 
-def theorem_constants(P: np.ndarray, Q: np.ndarray, c, sigma, premises: dict[str, Premise]) -> dict[str, Any]:
+def theorem_constants(
+    P: np.ndarray, Q: np.ndarray, c: Sequence[float], sigma: Sequence[float], premises: dict[str, Premise]
+) -> dict[str, Any]:
     """The terms of C = min{(lambda_min(Q) - 3)/lambda_max(P), 2 c_i, 2 sigma_k - 1 - 2||P||^2} (eq. 62).
 
     [fix] the paper divides by lambda_min(P); V0 = e^T P e <= lambda_max(P) |e|^2 needs lambda_max.
@@ -329,6 +443,19 @@ def theorem_constants(P: np.ndarray, Q: np.ndarray, c, sigma, premises: dict[str
     need V0 = e^T P e to be a Lyapunov function (A Hurwitz and P > 0; for an indefinite P
     lambda_max(P) bounds nothing), and C itself needs every premise in ``premises``
     (then every term is > 0). Otherwise the term, C and the binding term are None.
+
+    Parameters
+    ----------
+    P : numpy.ndarray
+        The Lyapunov matrix (float).
+    Q : numpy.ndarray
+        Q of A^T P + P A = -Q (float).
+    c : sequence of float
+        c1..c5.
+    sigma : sequence of float
+        sigma2, sigma4, sigma5.
+    premises : dict of str to Premise
+        :func:`theorem_premises`.
 
     Returns
     -------
@@ -353,8 +480,24 @@ def theorem_constants(P: np.ndarray, Q: np.ndarray, c, sigma, premises: dict[str
     return {"C_terms": terms, "C": C, "binding": binding, "lambda_min_Q": lam_q}
 
 
-def optimal_q(P1: np.ndarray, c, sigma) -> tuple[float | None, float]:
+def optimal_q(P1: np.ndarray, c: Sequence[float], sigma: Sequence[float]) -> tuple[float | None, float]:
     """q maximising C for Q = q I (P scales with q). Returns (q, C) or (None, best C <= 0).
+
+    Parameters
+    ----------
+    P1 : numpy.ndarray
+        The P of Q = I.
+    c : sequence of float
+        c1..c5.
+    sigma : sequence of float
+        sigma2, sigma4, sigma5.
+
+    Returns
+    -------
+    q : float or None
+        The best q, or None if no q gives C > 0.
+    C : float
+        C at that q (the best C, <= 0, when q is None).
 
     Raises
     ------
@@ -511,6 +654,11 @@ def certificate(s: Settings, q: float | None = None, optimise_q: bool = False) -
         all do and ``failing_premises`` names those that do not. ``C`` and ``C_binding``
         are None unless every premise holds (then C > 0); ``D`` and ``bound`` are None
         (:func:`ultimate_bound` computes them from a run).
+
+    Raises
+    ------
+    SettingsError
+        If A^T P + P A = -Q has no P representable in double for these gains (it overflows).
     """
     k, k_exact = _gains(s)
     hz = _hurwitz(k, k_exact)
@@ -563,13 +711,44 @@ def certificate(s: Settings, q: float | None = None, optimise_q: bool = False) -
 
 
 def dead_zone_residual_bound(s: Settings) -> float:
-    """h_bar with u = m v + h, |h| <= h_bar, eq. (17): the dead band's reach max(m_r b_r, m_l |b_l|)."""
+    """h_bar with u = m v + h, |h| <= h_bar, eq. (17): the dead band's reach max(m_r b_r, m_l |b_l|).
+
+    Parameters
+    ----------
+    s : Settings
+        The dead zone (``dead_zone.*``).
+
+    Returns
+    -------
+    float
+        h_bar [V].
+    """
     dz = s.dead_zone
     return max(dz.m_r * dz.b_r, dz.m_l * abs(dz.b_l))
 
 
 def minimax_fit(Phi: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, float]:
-    """theta* = argmin_theta max_j |f_j - Phi_j theta| (Chebyshev fit, eq. (15)) by linprog."""
+    """theta* = argmin_theta max_j |f_j - Phi_j theta| (Chebyshev fit, eq. (15)) by linprog.
+
+    Parameters
+    ----------
+    Phi : numpy.ndarray
+        The basis at each sample, shape (n, m).
+    f : numpy.ndarray
+        The target at each sample, shape (n,).
+
+    Returns
+    -------
+    theta : numpy.ndarray
+        The minimax coefficients, shape (m,).
+    eps : float
+        The least max |f_j - Phi_j theta|.
+
+    Raises
+    ------
+    RuntimeError
+        If the linear program fails.
+    """
     from scipy.optimize import linprog
 
     n, m = Phi.shape
@@ -587,6 +766,18 @@ def approximation_errors(result: SimulationResult, max_samples: int = 3000) -> d
 
     The targets are what each fuzzy term stands for in the observer: f2 = s2' - s3,
     f4 = s4' - s5 and f5 = s5' - b_obs u_obs (chain coordinates, exact plant).
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A run (its settings give p and the observer's input gain).
+    max_samples : int
+        At most this many samples of the run, evenly spaced, enter the fits.
+
+    Returns
+    -------
+    dict of int to dict
+        For k = 2, 4, 5: ``theta_star`` (list) and ``eps`` (float).
     """
     from ..model.closed_loop import SLICES
     from ..model.fuzzy import fuzzy_basis
@@ -685,15 +876,29 @@ def ultimate_bound(cert: Certificate, result: SimulationResult) -> dict[str, Any
     return out
 
 
-def search_feasible(s: Settings, pole_grid=(0.5, 1.0, 1.5, 2.0, 3.0, 5.0, 10.0)) -> dict[str, Any]:
+def search_feasible(s: Settings, pole_grid: Sequence[float] = (0.5, 1.0, 1.5, 2.0, 3.0, 5.0, 10.0)) -> dict[str, Any]:
     """Search Q = q I and observer poles all at -p for C > 0 at the settings' sigma.
 
     P scales with q, so for each p the best q is found on a grid; if none gives C > 0 the
     sigma that would is reported: sigma_k > 1/2 + (q ||P(Q = I)||)^2 with q just above 3.
+
+    Parameters
+    ----------
+    s : Settings
+        The controller's c and sigma.
+    pole_grid : sequence of float
+        The p of the poles all at -p.
+
+    Returns
+    -------
+    dict
+        ``rows`` (per pole: ``pole``, ``norm_P_at_Q_I``, ``q``, ``C``, ``sigma_needed``),
+        ``feasible`` (some q gives C > 0) and ``best`` (the row of largest C, or of least
+        sigma needed when none is feasible).
     """
     from ..design import gains_from_poles
 
-    rows = []
+    rows: list[dict[str, Any]] = []
     for pole in pole_grid:
         k = gains_from_poles([-pole] * 5)
         P1, _ = lyapunov_numeric(np.array(companion_matrix(k), dtype=float), np.eye(5))
@@ -719,6 +924,18 @@ def error_system(s: Settings) -> tuple[np.ndarray, np.ndarray]:
     A_r = -diag(c_i + LAW_DAMPING_i) + (couplings +1 above, -1 below the diagonal): the
     backstepping cross terms r_i r_{i+1} cancel in r^T A_r r, which is why the paper's V
     works; A_w = -diag(c_i) + (+1 above the diagonal), eq. (33)-(51).
+
+    Parameters
+    ----------
+    s : Settings
+        The controller's c.
+
+    Returns
+    -------
+    A_r : numpy.ndarray
+        Shape (5, 5).
+    A_w : numpy.ndarray
+        Shape (5, 5).
     """
     c = np.asarray(s.controller.c, float)
     A_r = np.diag(-(c + np.asarray(LAW_DAMPING))) + np.diag(np.ones(4), 1) - np.diag(np.ones(4), -1)
@@ -726,7 +943,7 @@ def error_system(s: Settings) -> tuple[np.ndarray, np.ndarray]:
     return A_r, A_w
 
 
-def driving_terms():
+def driving_terms() -> ca.Function:
     """``driving_terms(t, X, p) -> (d[5], q, f[5], m[5])``: what drives r, w and e (CasADi).
 
     In chain coordinates, with e = T x - xh the observer error (e1 = y - xh1):
@@ -742,6 +959,11 @@ def driving_terms():
       the change the voltage limit makes in the observer's input u_obs);
     - m = (0, f2 - theta2'phi2, 0, f4 - theta4'phi4, f5 + g u - theta5'phi5 - b_obs u_obs):
       the observer's model error, e' = A e + m (eq. 24: Theorem 1's eps + theta~'phi).
+
+    Returns
+    -------
+    casadi.Function
+        ``(t, X, p) -> (d[5], q, f[5], m[5])``.
     """
     from ..model.closed_loop import N_STATES, SIGNAL_NAMES, SLICES, build_functions
     from ..model.parameters import SymbolicParameters
@@ -783,7 +1005,7 @@ def _free_response(A: np.ndarray, x0: np.ndarray, tau: np.ndarray) -> np.ndarray
 
 
 def tighter_bound(
-    result, window_start: float = 0.5, horizon_factor: float = 40.0, intervals: int = 8000
+    result: SimulationResult, window_start: float = 0.5, horizon_factor: float = 40.0, intervals: int = 8000
 ) -> dict[str, Any]:
     """An a-posteriori peak-to-peak bound on |z1| along a run, from the loop's exact structure.
 

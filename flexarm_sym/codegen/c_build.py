@@ -11,9 +11,11 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import CodegenError
 from .codegen import BUILDS, CFLAGS, require_compiler
@@ -42,7 +44,12 @@ def _run_all(commands: list[list[str]]) -> None:
 
 
 def compile_objects(
-    src: Path, build: Path, sources: list[str], cflags=None, compiler: str = "gcc", extra=()
+    src: Path,
+    build: Path,
+    sources: list[str],
+    cflags: list[str] | None = None,
+    compiler: str = "gcc",
+    extra: Sequence[str] = (),
 ) -> list[Path]:
     """Compile each of ``sources`` (in ``src``) to ``build/<stem>.o`` with -fPIC.
 
@@ -83,7 +90,9 @@ def compile_objects(
     return objects
 
 
-def link(objects: list[Path], out: Path, shared: bool = False, compiler: str = "gcc", extra=()) -> Path:
+def link(
+    objects: list[Path], out: Path, shared: bool = False, compiler: str = "gcc", extra: Sequence[str] = ()
+) -> Path:
     """Link objects (with libm) into an executable or a shared library.
 
     Parameters
@@ -114,7 +123,7 @@ def link(objects: list[Path], out: Path, shared: bool = False, compiler: str = "
     return out
 
 
-def libraries(src: Path, build: Path, reals=("double", "float")) -> dict[str, Path]:
+def libraries(src: Path, build: Path, reals: Sequence[str] = ("double", "float")) -> dict[str, Path]:
     """Compile the generated builds ``reals`` that are present in ``src``, side by side.
 
     Parameters
@@ -164,8 +173,21 @@ def sil_executable(src: Path, build: Path, generated: dict[str, Path]) -> Path:
     return link([*objs, *generated.values()], build / "flexarm_sil")
 
 
-def write_params(path: Path, p) -> Path:
-    """Write p one number a line (``repr``, exact), as the C programs read it; return ``path``."""
+def write_params(path: Path, p: ArrayLike) -> Path:
+    """Write p one number a line (``repr``, exact), as the C programs read it.
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+    p : array_like
+        The parameter vector.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     path.write_text("".join(f"{float(v)!r}\n" for v in np.asarray(p, float)))
     return path
 
@@ -244,6 +266,17 @@ def run_sil(
 
 
 def read_trace(path: Path) -> dict[str, np.ndarray]:
-    """The SIL's per-sample CSV (``--trace``) as arrays keyed by column (t, y, y_meas, y_r, v, zeta)."""
+    """The SIL's per-sample CSV (``--trace``) as arrays keyed by column.
+
+    Parameters
+    ----------
+    path : Path
+        The trace file.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        t, y, y_meas, y_r, v, zeta.
+    """
     data = np.genfromtxt(path, delimiter=",", names=True)
     return {name: np.atleast_1d(data[name]) for name in data.dtype.names or ()}

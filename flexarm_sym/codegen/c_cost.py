@@ -15,7 +15,9 @@ import json
 import platform
 import re
 import subprocess
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from ..errors import CodegenError
 from ..model.parameters import parameter_vector
@@ -84,7 +86,9 @@ def symbol_sizes(objects: list[Path]) -> dict[str, int]:
     return sizes
 
 
-def footprint(root: str, frames, calls, sizes) -> dict:
+def footprint(
+    root: str, frames: dict[str, tuple[int, str]], calls: dict[str, set[str]], sizes: dict[str, int]
+) -> dict[str, Any]:
     """.text bytes of everything ``root`` reaches and its worst-case stack.
 
     Parameters
@@ -191,7 +195,7 @@ def _machine() -> dict:
     return {"machine": platform.machine(), "cpu": cpu, "gcc": gcc}
 
 
-def cost(src: Path, build: Path, opts=OPT_LEVELS) -> dict:
+def cost(src: Path, build: Path, opts: Sequence[str] = OPT_LEVELS) -> dict[str, Any]:
     """:func:`measure` at every level of ``opts``, with the machine and compiler.
 
     Parameters

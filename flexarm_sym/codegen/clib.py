@@ -19,6 +19,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import CodegenError
 from ..simulation import compiled
@@ -32,8 +33,24 @@ _int = ctypes.c_longlong
 
 
 def source_dir(src: str | Path | None = None) -> Path:
-    """The folder with flexarm.c: ``src``, else the repository's ``generated/``, else a fresh
-    generation (byte-identical to it for this CasADi version) in the cache."""
+    """The folder with flexarm.c.
+
+    Parameters
+    ----------
+    src : str or Path, optional
+        A folder to use; else the repository's ``generated/``, else a fresh generation
+        (byte-identical to it for this CasADi version) in the cache.
+
+    Returns
+    -------
+    Path
+        The folder.
+
+    Raises
+    ------
+    CodegenError
+        If ``src`` holds no flexarm.c.
+    """
     if src is not None:
         path = Path(src)
         if not (path / "flexarm.c").exists():
@@ -54,7 +71,25 @@ def source_dir(src: str | Path | None = None) -> Path:
 
 
 def build(src: str | Path | None = None, cflags: list[str] | None = None) -> Path:
-    """``libflexarm-<hash>.so`` built from ``src/flexarm.c`` and the timing harness (cached)."""
+    """``libflexarm-<hash>.so`` built from ``src/flexarm.c`` and the timing harness (cached).
+
+    Parameters
+    ----------
+    src : str or Path, optional
+        As for :func:`source_dir`.
+    cflags : list of str, optional
+        Flags instead of the benchmark's.
+
+    Returns
+    -------
+    Path
+        The shared library (in the cache; rebuilt only when the code, flags or compiler change).
+
+    Raises
+    ------
+    CodegenError
+        If there is no C compiler or the compilation fails.
+    """
     compiler = compiled.find_compiler()
     if compiler is None:
         raise CodegenError("no C compiler ($CC, gcc or cc) on PATH: install gcc (e.g. apt-get install gcc)")
@@ -115,6 +150,13 @@ class CFunction:
     ``f(*inputs)`` writes into fresh arrays of the output sizes (column-major, as CasADi)
     and returns them; work arrays are allocated once per instance (the generated code is
     reentrant: one instance per thread).
+
+    Parameters
+    ----------
+    lib : Path
+        A shared library of the generated code.
+    name : str
+        The function's C name (``flexarm_rollout``, ...).
     """
 
     def __init__(self, lib: Path, name: str):
@@ -139,8 +181,24 @@ class CFunction:
         rows, cols = sp[0], sp[1]
         return int(rows * cols)
 
-    def bind(self, *inputs) -> list[np.ndarray]:
-        """Point the argument slots at ``inputs`` and the result slots at fresh arrays (returned)."""
+    def bind(self, *inputs: ArrayLike) -> list[np.ndarray]:
+        """Point the argument slots at ``inputs`` and the result slots at fresh arrays.
+
+        Parameters
+        ----------
+        *inputs : array_like
+            One array per input, each with that input's number of entries.
+
+        Returns
+        -------
+        list of numpy.ndarray
+            The output arrays the next call writes.
+
+        Raises
+        ------
+        ValueError
+            If an input has the wrong number of entries.
+        """
         keep = []
         for i, a in enumerate(inputs):
             arr = np.ascontiguousarray(a, dtype=float).reshape(-1)
@@ -154,7 +212,26 @@ class CFunction:
         self._keep = keep + outs
         return outs
 
-    def __call__(self, *inputs) -> list[np.ndarray]:
+    def __call__(self, *inputs: ArrayLike) -> list[np.ndarray]:
+        """Call the function on ``inputs``.
+
+        Parameters
+        ----------
+        *inputs : array_like
+            As for :meth:`bind`.
+
+        Returns
+        -------
+        list of numpy.ndarray
+            The outputs.
+
+        Raises
+        ------
+        ValueError
+            If an input has the wrong number of entries.
+        RuntimeError
+            If the generated function returns an error.
+        """
         outs = self.bind(*inputs)
         if self.fn(self.arg, self.res, self.iw, self.w, 0) != 0:
             raise RuntimeError(f"{self.name} returned an error")
@@ -166,8 +243,31 @@ def rollout(
 ) -> tuple[np.ndarray, np.ndarray]:
     """``flexarm_rollout`` from X0 at t = 0 over n_steps RK4 steps of dt.
 
-    Returns (y at t = 0, stride dt, 2 stride dt, ...; the final state). The library runs
-    ROLLOUT_STEPS steps per call; only the rows needed are kept.
+    The library runs ROLLOUT_STEPS steps per call; only the rows needed are kept.
+
+    Parameters
+    ----------
+    lib : Path
+        The library (:func:`build`).
+    X0 : numpy.ndarray
+        The initial state (42).
+    p : numpy.ndarray
+        The parameter vector.
+    dt : float
+        The RK4 step [s].
+    n_steps : int
+        Steps in all.
+    stride : int
+        Keep y every ``stride`` steps.
+    fn : CFunction, optional
+        A bound ``flexarm_rollout`` to reuse.
+
+    Returns
+    -------
+    y : numpy.ndarray
+        y at t = 0, stride dt, 2 stride dt, ...
+    X : numpy.ndarray
+        The final state.
     """
     f = fn or CFunction(lib, "flexarm_rollout")
     t0, X = np.zeros(1), np.asarray(X0, dtype=float).copy()
@@ -199,8 +299,26 @@ def time_calls(
 ) -> float:
     """Nanoseconds per call of ``name`` on ``inputs``, measured in C over n_calls calls.
 
-    ``vary``: the index of an input that cycles through the rows of ``samples`` (n, size),
-    e.g. the states of a trajectory, so that every branch is taken as in a run.
+    Parameters
+    ----------
+    lib : Path
+        The library (:func:`build`, with the harness ``time_calls.c``).
+    name : str
+        The generated function.
+    inputs : list of array_like
+        Its inputs.
+    vary : int, optional
+        The index of an input that cycles through the rows of ``samples`` (n, size), e.g.
+        the states of a trajectory, so that every branch is taken as in a run.
+    samples : numpy.ndarray, optional
+        The rows for ``vary``.
+    n_calls : int
+        Calls timed.
+
+    Returns
+    -------
+    float
+        ns per call.
     """
     f = CFunction(lib, name)
     f.bind(*inputs)

@@ -25,9 +25,11 @@ import re
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 
@@ -89,18 +91,22 @@ class Build:
 
     @property
     def source(self) -> str:
+        """The generated C file: ``<prefix>.c``."""
         return f"{self.prefix}.c"
 
     @property
     def header(self) -> str:
+        """Its header: ``<prefix>.h``."""
         return f"{self.prefix}.h"
 
     @property
-    def options(self) -> dict:
+    def options(self) -> dict[str, Any]:
+        """The options of CasADi's code generator for this build."""
         return {"with_header": True, "casadi_real": self.real, "casadi_int": CASADI_INT}
 
     @property
     def files(self) -> list[str]:
+        """The files CasADi generates for it: source and header."""
         return [self.source, self.header]
 
 
@@ -288,6 +294,13 @@ def exported_functions(real: str = "double") -> list[ca.Function]:
 
 
 def controller_state_names() -> list[str]:
+    """The controller's states: the closed loop's without the plant's (37).
+
+    Returns
+    -------
+    list of str
+        ``state_names()[N_PLANT:]``.
+    """
     return state_names()[N_PLANT:]
 
 
@@ -465,7 +478,7 @@ def _generate_build(build: Build, out: Path) -> list[Path]:
     return [out / name for name in build.files] + [out / build.manifest]
 
 
-def generate(out: Path, reals=tuple(BUILDS)) -> list[Path]:
+def generate(out: Path, reals: Iterable[str] = tuple(BUILDS)) -> list[Path]:
     """Write the builds ``reals`` and the shared files into ``out``.
 
     Parameters
@@ -503,7 +516,7 @@ def generate(out: Path, reals=tuple(BUILDS)) -> list[Path]:
     return written
 
 
-def check(out: Path, reals=tuple(BUILDS)) -> list[str]:
+def check(out: Path, reals: Iterable[str] = tuple(BUILDS)) -> list[str]:
     """Regenerate into a temporary folder; return the names of files in ``out`` that differ.
 
     Parameters
@@ -531,6 +544,11 @@ def check(out: Path, reals=tuple(BUILDS)) -> list[str]:
 def require_compiler(compiler: str = "gcc") -> None:
     """Check that ``compiler`` is on PATH.
 
+    Parameters
+    ----------
+    compiler : str
+        The compiler's command.
+
     Raises
     ------
     CodegenError
@@ -540,7 +558,9 @@ def require_compiler(compiler: str = "gcc") -> None:
         raise CodegenError(f"no C compiler '{compiler}' on PATH: install gcc (e.g. apt-get install gcc)")
 
 
-def compile_shared(src_dir: Path, build: Path, cflags=None, compiler: str = "gcc", source: str = "flexarm.c") -> Path:
+def compile_shared(
+    src_dir: Path, build: Path, cflags: list[str] | None = None, compiler: str = "gcc", source: str = "flexarm.c"
+) -> Path:
     """Compile ``src_dir/source`` into a shared library with the pinned flags.
 
     Parameters

@@ -26,6 +26,7 @@ from __future__ import annotations
 import ctypes
 import math
 import tempfile
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -224,7 +225,7 @@ def _order(dts, errs) -> float:
     return float(np.polyfit(np.log(dts), np.log(errs), 1)[0])
 
 
-def tier3_rollout(lib: Path, name: str, t_end: float | None = None, dts=TIER3_DTS) -> dict:
+def tier3_rollout(lib: Path, name: str, t_end: float | None = None, dts: Sequence[float] = TIER3_DTS) -> dict[str, Any]:
     """Compiled RK4 rollouts at several dt against cvodes at rtol 1e-10 over [0, t_end].
 
     Applicable when the cvodes reference reaches t_end (the loop has a trajectory within
@@ -309,9 +310,9 @@ def tier4_controller(
     work: Path,
     name: str = DEPLOYED_PRESET,
     t_end: float = TIER4_T_END,
-    dts=TIER4_DTS,
-    overrides: dict | None = None,
-) -> dict:
+    dts: Sequence[float] = TIER4_DTS,
+    overrides: dict[str, Any] | None = None,
+) -> dict[str, Any]:
     """The plain controller API closed around the compiled plant step (the SIL program with
     the plant stepped at dt, exact y), against the closed-loop RK4 rollout at the same dt.
 
@@ -519,7 +520,7 @@ def float_vs_double(
     )
 
 
-def validate(src: Path, presets=None, build: Path | None = None) -> ValidationReport:
+def validate(src: Path, presets: Iterable[str] | None = None, build: Path | None = None) -> ValidationReport:
     """Compile the generated C in ``src`` with the pinned flags and run every check.
 
     Parameters

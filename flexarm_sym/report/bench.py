@@ -32,6 +32,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -85,6 +86,12 @@ class BenchResult(Record):
 
 @dataclass
 class Contender:
+    """One way of simulating the scenario: its ladders of settings, how to run one, how to name it.
+
+    ``run(setting) -> (y on the output grid, right-hand-side evaluations)``;
+    ``describe(setting) -> str``.
+    """
+
     name: str
     ladders: list[list[Any]]
     run: Callable[[Any], tuple[np.ndarray, int]]  # setting -> (y on the grid, evaluations)
@@ -97,8 +104,31 @@ def _error(y: np.ndarray, y_ref: np.ndarray) -> float:
     return float(np.max(np.abs(y - y_ref)))
 
 
-def tune_and_time(c: Contender, y_ref: np.ndarray, repeat: int, log=None) -> Entry:
-    """Walk each ladder to the first setting within ACCURACY, time it, keep the fastest."""
+def tune_and_time(c: Contender, y_ref: np.ndarray, repeat: int, log: Callable[[str], None] | None = None) -> Entry:
+    """Walk each ladder to the first setting within ACCURACY, time it, keep the fastest.
+
+    Parameters
+    ----------
+    c : Contender
+        The contender.
+    y_ref : numpy.ndarray
+        The reference's y on the output grid.
+    repeat : int
+        Timed runs of each setting within the accuracy (the median is reported).
+    log : callable, optional
+        ``log(text)`` for progress.
+
+    Returns
+    -------
+    Entry
+        The fastest ladder's setting within the accuracy, or the last one tried (seconds
+        None) if no setting met it; with every setting tried and timed.
+
+    Raises
+    ------
+    ValueError
+        If the contender has no setting at all.
+    """
     best: Entry | None = None
     tried: list[dict] = []
     timed: list[dict] = []
@@ -291,7 +321,14 @@ def _throughput(s: Settings, t_final: float, dt: float, dt_out: float, n_samples
 
 
 def machine() -> dict:
-    """What the numbers were measured on."""
+    """What the numbers were measured on.
+
+    Returns
+    -------
+    dict
+        ``cpu``, ``cores``, ``platform``, ``load_average`` and the ``versions`` of Python,
+        numpy, scipy, casadi, numba and control.
+    """
     import casadi
     import numpy
     import scipy
@@ -326,8 +363,38 @@ def machine() -> dict:
     }
 
 
-def run(quick: bool = False, repeat: int = 3, src=None, log=None) -> BenchResult:
-    """The whole benchmark; returns the JSON-ready report (see the module docstring)."""
+def run(
+    quick: bool = False,
+    repeat: int = 3,
+    src: str | Path | None = None,
+    log: Callable[[str], None] | None = None,
+) -> BenchResult:
+    """The whole benchmark (see the module docstring).
+
+    Parameters
+    ----------
+    quick : bool
+        1 s of the scenario instead of 20 s (a smoke test).
+    repeat : int
+        Timed runs per contender, median reported (>= 3 unless quick).
+    src : str or Path, optional
+        The folder with the generated flexarm.c (default the repository's generated/).
+    log : callable, optional
+        ``log(text)`` for progress.
+
+    Returns
+    -------
+    BenchResult
+        Every contender's entry, the speed-ups, per-call costs, the batch's throughput and
+        the machine; ``to_dict()`` is the JSON of ``flexarm bench --json``.
+
+    Raises
+    ------
+    ValueError
+        If ``repeat`` < 3 for a full run.
+    RuntimeError
+        If the reference run fails.
+    """
     from ..model.model import build_model
     from ..simulation.simulation import simulate
 
@@ -403,7 +470,18 @@ def run(quick: bool = False, repeat: int = 3, src=None, log=None) -> BenchResult
 
 
 def format_table(report: BenchResult) -> str:
-    """The report as the README's Markdown table plus the ratios."""
+    """The report as the README's Markdown table plus the ratios.
+
+    Parameters
+    ----------
+    report : BenchResult
+        :func:`run`'s result.
+
+    Returns
+    -------
+    str
+        The table and two lines of ratios and machine.
+    """
     rows = ["| contender | setting | seconds | max abs dy [rad] | evaluations |", "|---|---|---|---|---|"]
     for e in report.contenders:
         sec = "-" if e["seconds"] is None else f"{e['seconds']:.4g}"
@@ -431,4 +509,11 @@ def format_table(report: BenchResult) -> str:
 
 
 def main_log(text: str) -> None:
+    """Progress to stderr, flushed (the ``log`` of :func:`run` on a terminal).
+
+    Parameters
+    ----------
+    text : str
+        One line.
+    """
     print(text, file=sys.stderr, flush=True)

@@ -18,13 +18,16 @@ from __future__ import annotations
 
 import math
 from collections import namedtuple
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numba import njit
 
 from ..model.closed_loop import SLICES
 from ..model.parameters import observer_gains
+
+if TYPE_CHECKING:
+    from ..settings import Settings
 
 N_RULES = 5
 JOIN_DEGREE = 17
@@ -124,8 +127,20 @@ def _reference_coefficients(s) -> tuple[list[float], list[float], list[float]]:
     return c, rate, a
 
 
-def parameters(s) -> np.ndarray:
-    """The flat parameter array of ``s`` (a Settings), in the order of :data:`NAMES`."""
+def parameters(s: Settings) -> np.ndarray:
+    """The flat parameter array of ``s``, in the order of :data:`NAMES`.
+
+    Parameters
+    ----------
+    s : Settings
+        The settings (the plant reads ``arm.*`` and ``dead_zone.*``, the controller the
+        nominal model).
+
+    Returns
+    -------
+    numpy.ndarray
+        The array :func:`closed_loop` reads.
+    """
     nom = s.nominal_value
     unit = s.observer.scaling == "unit_chain"
     t3 = nom("K") / (nom("J1") * nom("N")) if unit else 1.0
@@ -258,11 +273,22 @@ def _dead_zone(v, m_r, m_l, b_r, b_l):
 
 
 @njit(cache=True)
-def closed_loop(t, X, q, dX):
+def closed_loop(t: float, X: np.ndarray, q: np.ndarray, dX: np.ndarray) -> None:
     """dX = f(t, X) of the closed loop into ``dX`` (N_STATES entries), for the parameters q.
 
     Written with scalars, no temporary arrays: an allocation costs about as much as a
     tenth of the arithmetic here.
+
+    Parameters
+    ----------
+    t : float
+        Time [s].
+    X : numpy.ndarray
+        The state (Model.state_names' order).
+    q : numpy.ndarray
+        :func:`parameters`.
+    dX : numpy.ndarray
+        Written with the state's derivative.
     """
     y, xh0, xh1, xh2, xh3, xh4 = X[_X.x], X[_X.xh], X[_X.xh + 1], X[_X.xh + 2], X[_X.xh + 3], X[_X.xh + 4]
     zeta, xh3f, xh5f, uf = X[_X.zeta], X[_X.filtered], X[_X.filtered + 1], X[_X.filtered + 2]
@@ -351,9 +377,29 @@ def closed_loop(t, X, q, dX):
 
 
 @njit(cache=True)
-def rk4_rollout(X0, q, dt, n_steps, stride):
-    """Classical RK4 with step dt from X0 at t = 0; returns (y at every stride-th step,
-    including t = 0, and the final state)."""
+def rk4_rollout(X0: np.ndarray, q: np.ndarray, dt: float, n_steps: int, stride: int) -> tuple[np.ndarray, np.ndarray]:
+    """Classical RK4 with step dt from X0 at t = 0.
+
+    Parameters
+    ----------
+    X0 : numpy.ndarray
+        The initial state.
+    q : numpy.ndarray
+        :func:`parameters`.
+    dt : float
+        The step [s].
+    n_steps : int
+        Steps in all.
+    stride : int
+        y is kept every ``stride`` steps.
+
+    Returns
+    -------
+    y : numpy.ndarray
+        y at every stride-th step, including t = 0.
+    X : numpy.ndarray
+        The final state.
+    """
     n = X0.shape[0]
     X = X0.copy()
     k1, k2, k3, k4, tmp = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)

@@ -10,7 +10,7 @@ import textwrap
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -19,6 +19,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..simulation.simulation import SimulationResult  # noqa: E402
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
 STATE_LABELS = [("x1 = q1", "rad"), ("x2 = q1'", "rad/s"), ("x3 = q2", "rad"), ("x4 = q2'", "rad/s"), ("x5 = i", "A")]
 SWEEP = {"e1": (60.0, 15.0, 60.0, 10.0, 10.0), "e2": (5.0,) * 5, "e3": (15.0,) * 5, "e4": (40.0,) * 5}
@@ -40,16 +43,44 @@ def _finish(ax, r: SimulationResult, title: str, ylabel: str):
     return ax
 
 
-def plot_tracking(r: SimulationResult, ax=None):
-    """Figure 4: y and y_r."""
+def plot_tracking(r: SimulationResult, ax: Axes | None = None) -> Axes:
+    """Figure 4: y and y_r.
+
+    Parameters
+    ----------
+    r : SimulationResult
+        A run.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw (default a new figure's axes).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        The axes, with the reason in the title for a run that stopped early.
+    """
     ax = _axes(ax)
     ax.plot(r.t, r.signals["y"], label="y")
     ax.plot(r.t, r.signals["y_r"], "--", label="y_r")
     return _finish(ax, r, "Figure 4. The trajectories of y and y_r", "angle [rad]")
 
 
-def plot_state(r: SimulationResult, i: int, ax=None):
-    """Figures 5-9: x_i and its estimate (physical units)."""
+def plot_state(r: SimulationResult, i: int, ax: Axes | None = None) -> Axes:
+    """Figures 5-9: x_i and its estimate (physical units).
+
+    Parameters
+    ----------
+    r : SimulationResult
+        A run.
+    i : int
+        The plant state, 0..4 (Figure 5 + i).
+    ax : matplotlib.axes.Axes, optional
+        Where to draw (default a new figure's axes).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        The axes, with the reason in the title for a run that stopped early.
+    """
     ax = _axes(ax)
     name, unit = STATE_LABELS[i]
     ax.plot(r.t, r.X[:, i], label=f"x{i + 1}")
@@ -57,8 +88,21 @@ def plot_state(r: SimulationResult, i: int, ax=None):
     return _finish(ax, r, f"Figure {5 + i}. The trajectories of x{i + 1} and xh{i + 1}", f"{name} [{unit}]")
 
 
-def plot_voltage(r: SimulationResult, ax=None):
-    """Figure 10: the control v (after the voltage limit) and the applied u."""
+def plot_voltage(r: SimulationResult, ax: Axes | None = None) -> Axes:
+    """Figure 10: the control v (after the voltage limit) and the applied u.
+
+    Parameters
+    ----------
+    r : SimulationResult
+        A run.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw (default a new figure's axes).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        The axes, with the reason in the title for a run that stopped early.
+    """
     ax = _axes(ax)
     ax.plot(r.t, r.signals["v"], label="v")
     ax.plot(r.t, r.signals["u"], ":", label="u = DZ(v)")
@@ -67,8 +111,23 @@ def plot_voltage(r: SimulationResult, ax=None):
     return _finish(ax, r, "Figure 10. The trajectories of v", "voltage [V]")
 
 
-def plot_sweep(results: dict[str, SimulationResult], quantity: str, ax=None):
-    """Figure 11 (quantity 'e') or 12 ('v'): one curve per gain set of SWEEP."""
+def plot_sweep(results: dict[str, SimulationResult], quantity: str, ax: Axes | None = None) -> Axes:
+    """Figure 11 (quantity 'e') or 12 ('v'): one curve per gain set of SWEEP.
+
+    Parameters
+    ----------
+    results : dict of str to SimulationResult
+        The runs by gain set (e1..e4).
+    quantity : {"e", "v"}
+        The tracking error or the control voltage.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw (default a new figure's axes).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        The axes, with the reason in the title for a run that stopped early.
+    """
     ax = _axes(ax)
     big = False
     notes = []
@@ -103,7 +162,24 @@ PLOTTED_SIGNALS = ("y", "y_r", "xh_physical", "v", "u")
 def save_figures(
     r: SimulationResult, sweep: dict[str, SimulationResult], out: Path, only: list[str] | None = None
 ) -> list[Path]:
-    """Write fig04.png ... fig12.png (or the ``only`` ones) into ``out``; return their paths."""
+    """Write fig04.png ... fig12.png (or the ``only`` ones) into ``out``.
+
+    Parameters
+    ----------
+    r : SimulationResult
+        The preset's own run.
+    sweep : dict of str to SimulationResult
+        The runs of the gain sweep (e1..e4).
+    out : Path
+        The folder (created if missing).
+    only : list of str, optional
+        File names to write (default all).
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
     out.mkdir(parents=True, exist_ok=True)
     jobs: list[tuple[str, Callable[[Any], Any]]] = [("fig04.png", lambda ax: plot_tracking(r, ax))]
     jobs += [(f"fig{5 + i:02d}.png", partial(plot_state, r, i)) for i in range(5)]

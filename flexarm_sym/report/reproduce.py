@@ -14,6 +14,7 @@ import multiprocessing
 import os
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
+from typing import Any
 
 from .._version import __version__
 from ..outputs import prepare_folder, write_json, write_text
@@ -32,8 +33,18 @@ FIGURE_NOTES = {
 
 
 def preset_runs(s: Settings) -> dict[str, Settings | None]:
-    """The runs of one preset: ``"run"`` (its own settings) and e1..e4 of the sweep over c;
-    None for a gain set equal to the preset's own (that run is reused)."""
+    """The runs of one preset: ``"run"`` (its own settings) and e1..e4 of the sweep over c.
+
+    Parameters
+    ----------
+    s : Settings
+        The preset's settings.
+
+    Returns
+    -------
+    dict of str to Settings or None
+        None for a gain set equal to the preset's own (that run is reused).
+    """
     runs: dict[str, Settings | None] = {"run": s}
     for label, c in SWEEP.items():
         runs[label] = None if tuple(s.controller.c) == c else s.replace({"controller.c": list(c)})
@@ -166,7 +177,7 @@ def _fmt(v) -> str:
 def reproduce(
     out: Path,
     presets: list[str] | None = None,
-    overrides: dict | None = None,
+    overrides: dict[str, Any] | None = None,
     jobs: int | None = None,
     progress: bool = False,
 ) -> Path:
@@ -186,6 +197,11 @@ def reproduce(
         in this process.
     progress : bool
         One progress bar per preset on stderr (tqdm).
+
+    Returns
+    -------
+    Path
+        ``out/report.md``, which records the package's version and each run's settings hash.
     """
     out = prepare_folder(out)
     chosen = {name: preset(name).replace(overrides or {}) for name in (presets or list(PRESETS))}

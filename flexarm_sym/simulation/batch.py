@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -27,6 +28,7 @@ from ..model.closed_loop import N_STATES, build_functions
 from ..model.fastcall import Buffered
 from ..model.parameters import parameter_names, parameter_vector
 from ..model.rk4 import rk4
+from ..settings import Settings
 from .compiled import compile_functions
 
 
@@ -47,9 +49,27 @@ CHUNK = 100  # output samples per call of the compiled Function (its size does n
 
 @lru_cache(maxsize=8)
 def rollout_function(steps_per_output: int, n_outputs: int = CHUNK, rhs: str = "compiled") -> tuple[ca.Function, bool]:
-    """``run(tX0[43], p, dt) -> (y[1 x n_outputs], tX_final[43])``: from time and state tX0,
-    n_outputs samples of steps_per_output RK4 steps of dt each; y after each sample. And
-    whether it is compiled."""
+    """``run(tX0[43], p, dt) -> (y[1 x n_outputs], tX_final[43])``: RK4 rollouts in one Function.
+
+    From time and state tX0, n_outputs samples of steps_per_output RK4 steps of dt each;
+    y after each sample.
+
+    Parameters
+    ----------
+    steps_per_output : int
+        RK4 steps per output sample.
+    n_outputs : int
+        Output samples per call.
+    rhs : {"compiled", "vm"}
+        Compiled C (cached) or CasADi's VM.
+
+    Returns
+    -------
+    run : casadi.Function
+        The rollout.
+    compiled : bool
+        Whether it is compiled (False without a compiler).
+    """
     f = build_functions(False)["closed_loop"]
     n_p = len(parameter_names())
     tX, p, dt = ca.SX.sym("tX", 1 + N_STATES), ca.SX.sym("p", n_p), ca.SX.sym("dt")
@@ -79,24 +99,34 @@ def batch_rollout(
     threads: int | None = None,
     rhs: str = "compiled",
 ) -> BatchResult:
-    """RK4 rollouts of n samples at once.
+    """RK4 rollouts of n samples at once, on CasADi threads.
 
     Parameters
     ----------
-    P : array (n, n_p)
-        One parameter vector per sample (:func:`flexarm_sym.parameter_vector`).
-    X0 : array (n, 42)
-        Initial states (``Model.initial_state``, or ``initial_states(settings_list)``).
-    t_final, dt, dt_out : float
-        Horizon, RK4 step and output step [s]; dt_out must be a multiple of dt and
-        t_final of dt_out.
+    P : numpy.ndarray
+        Shape (n, n_p): one parameter vector per sample (:func:`flexarm_sym.parameter_vector`).
+    X0 : numpy.ndarray
+        Shape (n, 42): initial states (``Model.initial_state``, or :func:`batch_inputs`).
+    t_final : float
+        Horizon [s], a multiple of dt_out.
+    dt : float
+        RK4 step [s].
+    dt_out : float
+        Output step [s], a multiple of dt.
     threads : int, optional
         Threads evaluating the batch (default: the machine's cores).
-    rhs : "compiled" or "vm"
+    rhs : {"compiled", "vm"}
+        Compiled C (cached) or CasADi's VM.
 
     Returns
     -------
     BatchResult
+        y of every sample on the output grid and the final states.
+
+    Raises
+    ------
+    ValueError
+        If X0 does not match P, or the steps do not divide the horizon.
     """
     P, X0 = np.atleast_2d(np.asarray(P, float)), np.atleast_2d(np.asarray(X0, float))
     n = len(P)
@@ -140,8 +170,21 @@ def _batch_map(run: ca.Function, n: int, threads: int) -> Buffered:
     return Buffered(run.map(n, "thread", threads) if threads > 1 else run.map(n))
 
 
-def batch_inputs(settings_list) -> tuple[np.ndarray, np.ndarray]:
-    """(P, X0) of a list of Settings: their parameter vectors and initial states (Lemma 2)."""
+def batch_inputs(settings_list: Sequence[Settings]) -> tuple[np.ndarray, np.ndarray]:
+    """(P, X0) of a list of Settings: their parameter vectors and initial states (Lemma 2).
+
+    Parameters
+    ----------
+    settings_list : sequence of Settings
+        One setting per sample.
+
+    Returns
+    -------
+    P : numpy.ndarray
+        Shape (n, n_p).
+    X0 : numpy.ndarray
+        Shape (n, 42).
+    """
     P = np.array([parameter_vector(s) for s in settings_list])
     init = build_functions(False)["initial_state"]
     X0 = np.asarray(init.map(len(P))(P.T)).T

@@ -42,7 +42,13 @@ _loaded: dict[str, list[ca.Function]] = {}
 
 
 def cache_dir() -> Path:
-    """Where compiled libraries are kept (created on first use)."""
+    """Where compiled libraries are kept (created on first use).
+
+    Returns
+    -------
+    Path
+        ``$FLEXARM_CACHE_DIR``, else ``$XDG_CACHE_HOME/flexarm_sym``, else ``~/.cache/flexarm_sym``.
+    """
     if os.environ.get("FLEXARM_CACHE_DIR"):
         return Path(os.environ["FLEXARM_CACHE_DIR"])
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
@@ -50,7 +56,13 @@ def cache_dir() -> Path:
 
 
 def find_compiler() -> str | None:
-    """The C compiler to use: ``$CC``, ``gcc`` or ``cc``, whichever is found first on PATH."""
+    """The C compiler to use: ``$CC``, ``gcc`` or ``cc``, whichever is found first on PATH.
+
+    Returns
+    -------
+    str or None
+        The command, or None if there is none.
+    """
     for name in (os.environ.get("CC"), "gcc", "cc"):
         if name and shutil.which(name.split()[0]):
             return name
@@ -69,7 +81,13 @@ def _compiler_identity(compiler: str) -> str:
 
 
 def note_fallback(reason: str) -> None:
-    """Say once per process, in one line on stderr, that compiled evaluation falls back to the VM."""
+    """Say once per process, in one line on stderr, that compiled evaluation falls back to the VM.
+
+    Parameters
+    ----------
+    reason : str
+        Why (no compiler, a failed compilation).
+    """
     if _noted:
         return
     _noted.append(reason)
@@ -77,7 +95,20 @@ def note_fallback(reason: str) -> None:
 
 
 def source(name: str, functions: list[ca.Function]) -> str:
-    """CasADi's C code for ``functions``, as one translation unit."""
+    """CasADi's C code for ``functions``, as one translation unit.
+
+    Parameters
+    ----------
+    name : str
+        The file stem CasADi's code generator is given.
+    functions : list of casadi.Function
+        The Functions to generate.
+
+    Returns
+    -------
+    str
+        The C source.
+    """
     cg = ca.CodeGenerator(f"{name}.c", OPTIONS)
     for fn in functions:
         cg.add(fn)

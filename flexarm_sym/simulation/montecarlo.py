@@ -78,8 +78,21 @@ def _get(s: Settings, dotted: str) -> float:
 
 
 def study_base(settings: Settings) -> Settings:
-    """The settings every sample starts from: the controller's nominal model pinned to the
-    configured plant, so that perturbing ``arm.*`` and ``dead_zone.*`` leaves it alone."""
+    """The settings every sample starts from.
+
+    The controller's nominal model is pinned to the configured plant, so that perturbing
+    ``arm.*`` and ``dead_zone.*`` leaves it alone.
+
+    Parameters
+    ----------
+    settings : Settings
+        The configured settings (with ``montecarlo.*``).
+
+    Returns
+    -------
+    Settings
+        :meth:`Settings.with_nominal_pinned` of them.
+    """
     return settings.with_nominal_pinned()
 
 
@@ -89,6 +102,23 @@ def draw(base: Settings, index: int) -> Sample:
     The draws come from ``default_rng([seed, index])`` in a fixed order (the parameter
     factors, the sign flip, the x(0) offsets, then the seed of the sample's sensor noise),
     so switching a disturbance on does not change the plants drawn.
+
+    Parameters
+    ----------
+    base : Settings
+        The study's base settings.
+    index : int
+        The sample, in [0, montecarlo.n).
+
+    Returns
+    -------
+    Sample
+        Its settings and what was drawn.
+
+    Raises
+    ------
+    SettingsError
+        If ``index`` is not a sample index.
     """
     mc = base.montecarlo
     if not (isinstance(index, int) and 0 <= index < mc.n):
@@ -131,10 +161,24 @@ def _metrics(r, mc) -> dict[str, Any]:
 
 
 def run_sample(base: Settings, index: int) -> tuple[dict[str, Any], float]:
-    """Draw and simulate sample ``index``; returns (its row, its wall time [s]).
+    """Draw and simulate sample ``index``.
 
     Never raises for a sample that fails: an exception or a timeout
     (``montecarlo.timeout_per_sample``) is a row with status ``error`` and its message.
+
+    Parameters
+    ----------
+    base : Settings
+        The study's base settings.
+    index : int
+        The sample.
+
+    Returns
+    -------
+    row : dict
+        Its row of samples.csv (:data:`COLUMNS`).
+    wall_s : float
+        Its wall time [s].
     """
     from .. import interrupt
     from .simulation import simulate
@@ -167,7 +211,18 @@ def _cell(v: Any) -> str:
 
 
 def rows_to_csv(rows: Iterable[dict[str, Any]]) -> str:
-    """The rows as CSV text, sorted by index, floats as ``repr`` (identical whatever ran them)."""
+    """The rows as CSV text, sorted by index, floats as ``repr`` (identical whatever ran them).
+
+    Parameters
+    ----------
+    rows : iterable of dict
+        Rows with the keys of :data:`COLUMNS`.
+
+    Returns
+    -------
+    str
+        The CSV text, header first.
+    """
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(COLUMNS)
@@ -187,7 +242,23 @@ def _parse(column: str, text: str) -> Any:
 
 
 def read_samples(path: str | Path) -> list[dict[str, Any]]:
-    """Rows of a samples.csv written by :func:`rows_to_csv`."""
+    """Rows of a samples.csv written by :func:`rows_to_csv`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    list of dict
+        The rows, values parsed back (index int, tracks bool, numbers float or None).
+
+    Raises
+    ------
+    SettingsError
+        If the file's columns are not :data:`COLUMNS`.
+    """
     with open(path, newline="") as fh:
         reader = csv.DictReader(fh)
         if tuple(reader.fieldnames or ()) != COLUMNS:
@@ -199,7 +270,22 @@ def read_samples(path: str | Path) -> list[dict[str, Any]]:
 
 
 def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
-    """95 % Wilson score interval of a proportion k/n (z of the normal 97.5 % quantile)."""
+    """95 % Wilson score interval of a proportion k/n (z of the normal 97.5 % quantile).
+
+    Parameters
+    ----------
+    k : int
+        Successes.
+    n : int
+        Trials.
+    z : float
+        The normal quantile.
+
+    Returns
+    -------
+    tuple of float
+        (low, high); (0, 1) for n = 0.
+    """
     if n == 0:
         return (0.0, 1.0)
     p = k / n
@@ -209,8 +295,23 @@ def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float
 
 
 def summarise_study(rows: list[dict[str, Any]], base: Settings) -> dict[str, Any]:
-    """Success rate (tracking targets met) with its Wilson interval, status counts,
-    percentiles of each metric, and the drawn parameters ranked by their correlation with failure."""
+    """The study's summary.
+
+    Success rate (tracking targets met) with its Wilson interval, status counts,
+    percentiles of each metric, and the drawn parameters ranked by their correlation with failure.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The samples' rows.
+    base : Settings
+        The study's base settings (targets, spread, seed, disturbances).
+
+    Returns
+    -------
+    dict
+        The keys of summary.json but for what :func:`run_study` adds.
+    """
     n = len(rows)
     ok = [r for r in rows if r["tracks"]]
     statuses = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
@@ -250,7 +351,22 @@ def summarise_study(rows: list[dict[str, Any]], base: Settings) -> dict[str, Any
 
 
 def save_figures(rows: list[dict[str, Any]], summary: dict[str, Any], out: Path) -> list[Path]:
-    """Histograms of RMS e and max |v|, and the two parameters most correlated with failure."""
+    """Histograms of RMS e and max |v|, and the two parameters most correlated with failure.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The samples' rows.
+    summary : dict
+        :func:`summarise_study` of them.
+    out : Path
+        The study's folder.
+
+    Returns
+    -------
+    list of Path
+        The PNG files written.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -377,8 +493,37 @@ def run_study(
     """Run (or complete, with ``resume``) the study of ``settings.montecarlo`` into ``out``.
 
     Writes ``samples.csv``, ``timings.csv``, ``study.json`` (the settings it ran, to check a
-    resume against), ``summary.json`` and the figures. A KeyboardInterrupt or a dead worker
-    stops the study with the completed rows written; call again with ``resume=True``.
+    resume against), ``summary.json`` (with the package's version and the study's settings
+    hash) and the figures. A KeyboardInterrupt or a dead worker stops the study with the
+    completed rows written; call again with ``resume=True``.
+
+    Parameters
+    ----------
+    settings : Settings
+        The configured settings; ``montecarlo.*`` sets the study.
+    out : str or Path
+        The study's folder.
+    workers : int
+        Parallel workers (1: in this process).
+    scheduler : str, optional
+        ``"local"`` (a Dask LocalCluster of ``workers``) or ``"tcp://host:port"``; default
+        local processes.
+    resume : bool
+        Complete the study in ``out`` without redoing its rows.
+    progress : callable, optional
+        ``progress(done, n)`` after each sample.
+
+    Returns
+    -------
+    Study
+        The rows, the summary and what was written.
+
+    Raises
+    ------
+    SettingsError
+        If ``resume`` finds no study or one of other settings, or the scheduler is unavailable.
+    StudyStopped
+        If a worker process died (the completed rows are written).
     """
     wall = time.perf_counter()
     out = prepare_folder(out)

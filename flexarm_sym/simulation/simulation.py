@@ -149,8 +149,21 @@ class _Budget(Exception):
 
 
 def interrupted(exc: BaseException) -> bool:
-    """Whether a CasADi error is a Ctrl-C: CasADi turns SIGINT inside a call into an error
-    ("... KeyboardInterrupt"), which must stop the run, not count as a solver failure."""
+    """Whether a CasADi error is a Ctrl-C.
+
+    CasADi turns SIGINT inside a call into an error ("... KeyboardInterrupt"), which must
+    stop the run, not count as a solver failure.
+
+    Parameters
+    ----------
+    exc : BaseException
+        The exception a CasADi call raised.
+
+    Returns
+    -------
+    bool
+        True for a KeyboardInterrupt or an error whose message says it was one.
+    """
     return isinstance(exc, KeyboardInterrupt) or "KeyboardInterrupt" in str(exc)
 
 
@@ -200,8 +213,21 @@ def _limits(sim) -> np.ndarray:
 
 
 def loop_functions(model: Model, rhs: str = "vm") -> LoopFunctions:
-    """The simulation's Functions for ``model``: in CasADi's VM (``rhs="vm"``) or compiled
-    (``"compiled"``, cached on disk by :mod:`flexarm_sym.simulation.compiled`; the VM's if no compiler)."""
+    """The simulation's Functions for ``model``, built once per model and kind of evaluation.
+
+    Parameters
+    ----------
+    model : Model
+        The model.
+    rhs : {"vm", "compiled"}
+        CasADi's virtual machine, or compiled C (cached on disk by
+        :mod:`flexarm_sym.simulation.compiled`; the VM's if there is no compiler).
+
+    Returns
+    -------
+    LoopFunctions
+        The DAE with its quadratures, the RK4 substep, the monitor and the signals.
+    """
     key = (id(model.closed_loop), id(model.monitor), id(model.signals), rhs)
     if key in _LOOPS:
         return _LOOPS[key][0]
@@ -285,9 +311,21 @@ _CHUNKS = _Kept(64)
 
 
 class Measurement:
-    """p as the controller's measurement makes it over time: the sensor's white noise
-    (``sensor.noise_std``), one value held over each output interval (the sample period
-    dt_out), added to the entry ``sensor.y_bias`` of p. Without noise, p itself."""
+    """p as the controller's measurement makes it over time.
+
+    The sensor's white noise (``sensor.noise_std``), one value held over each output
+    interval (the sample period dt_out), added to the entry ``sensor.y_bias`` of p.
+    Without noise, p itself.
+
+    Parameters
+    ----------
+    model : Model
+        The model (its p and p_names).
+    settings : Settings
+        The settings (``sensor`` and ``simulation.dt_out``).
+    t_final : float
+        The horizon [s]: one noise value per output interval up to it.
+    """
 
     def __init__(self, model: Model, settings: Settings, t_final: float):
         sensor, sim = settings.sensor, settings.simulation
@@ -299,7 +337,18 @@ class Measurement:
             self.noise = rng.normal(0.0, sensor.noise_std, size=output_intervals(t_final, sim.dt_out))
 
     def at(self, t: float) -> np.ndarray:
-        """p on the sample period that holds at t (the one that starts there, at a grid point)."""
+        """p on the sample period that holds at t (the one that starts there, at a grid point).
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            p with that period's noise added to ``sensor.y_bias``.
+        """
         if self.noise is None:
             return self.p
         k = min(int(math.floor(t / self.dt + 1e-9)), len(self.noise) - 1)
@@ -308,7 +357,18 @@ class Measurement:
         return p
 
     def rows(self, t: np.ndarray) -> np.ndarray:
-        """p at each time of t, shape (n, n_p) (every row p itself without noise)."""
+        """p at each time of t (every row p itself without noise).
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            Times [s], shape (n,).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (n, n_p).
+        """
         if self.noise is None:
             return np.broadcast_to(self.p, (len(t), len(self.p)))
         k = np.minimum(np.floor(np.asarray(t) / self.dt + 1e-9).astype(int), len(self.noise) - 1)
@@ -647,7 +707,20 @@ def _grid_segments(t_final: float, dt_out: float) -> list[tuple[float, float, in
 
 
 def output_intervals(t_final: float, dt_out: float) -> int:
-    """How many output intervals the grid of :func:`simulate` has over [0, t_final]."""
+    """How many output intervals the grid of :func:`simulate` has over [0, t_final].
+
+    Parameters
+    ----------
+    t_final : float
+        The horizon [s].
+    dt_out : float
+        The output interval [s].
+
+    Returns
+    -------
+    int
+        floor(t_final / dt_out), plus one for a shorter last interval off the grid.
+    """
     return sum(count for _, _, count in _grid_segments(t_final, dt_out))
 
 
@@ -758,7 +831,20 @@ def _drop_nonfinite_signals(t, X, signals, n_grid, stop):
 
 
 def verification_settings(settings: Settings) -> tuple[Settings, str]:
-    """The settings of a tighter rerun: tolerances / 10 (adaptive) or half the step (fixed), and what changed."""
+    """The settings of a tighter rerun: tolerances / 10 (adaptive) or half the step (fixed).
+
+    Parameters
+    ----------
+    settings : Settings
+        The run's settings.
+
+    Returns
+    -------
+    settings : Settings
+        The tighter settings (``simulation.max_steps`` doubled).
+    what : str
+        What changed, for ``verification["rerun"]``.
+    """
     sim = settings.simulation
     if sim.integrator in ("cvodes", "idas"):
         tighter = {"rtol": sim.rtol / 10, "atol": sim.atol / 10, "fixed_step": sim.fixed_step / 2}

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 from functools import cache
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -12,6 +13,7 @@ from ..model.closed_loop import SLICES
 from ..model.fastcall import SampleMap
 from ..model.flatness import reference_input
 from ..model.parameters import parameter_vector
+from ..settings import Settings
 from .compiled import compile_functions
 from .simulation import SimulationResult
 
@@ -44,11 +46,23 @@ def _u_star(rhs: str) -> tuple[ca.Function, np.ndarray]:
 _U_CACHE: dict[tuple, np.ndarray] = {}
 
 
-def reference_voltage(settings, t: np.ndarray) -> np.ndarray:
+def reference_voltage(settings: Settings, t: np.ndarray) -> np.ndarray:
     """u*(t) of :func:`flexarm_sym.model.flatness.reference_input` on the grid t [V].
 
     Kept for the last few (p entries u* depends on, t) pairs: the runs of a gain sweep
     share their reference and their arm, so they share u*.
+
+    Parameters
+    ----------
+    settings : Settings
+        The settings (the arm and the reference; ``simulation.rhs`` chooses VM or compiled).
+    t : numpy.ndarray
+        Times [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        u*(t), the input that makes the arm follow y_r exactly.
     """
     t = np.asarray(t, dtype=float)
     if not len(t):
@@ -63,13 +77,24 @@ def reference_voltage(settings, t: np.ndarray) -> np.ndarray:
     return _U_CACHE[key].copy()
 
 
-def summarise(r: SimulationResult) -> dict:
+def summarise(r: SimulationResult) -> dict[str, Any]:
     """Status, error statistics, actuator and Nussbaum extremes, observer errors, method, stats.
 
     Every statistic is taken over the output grid (``r.t[:r.n_grid]``, uniform but for a
     short last interval), never over the refined samples a stopped run adds after it.
     ``max_abs_u_reference`` is max |u*| of the reference itself (the arm's exact-tracking
     input, flatness.py): the yardstick for max_abs_v.
+
+    Parameters
+    ----------
+    r : SimulationResult
+        A run.
+
+    Returns
+    -------
+    dict
+        The keys of ``summary.json`` (README, *Simulation*), led by ``flexarm_sym_version``
+        and ``settings_sha256``.
     """
     n = r.n_grid
     t, X = r.t[:n], r.X[:n]
