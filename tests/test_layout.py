@@ -140,3 +140,9 @@ def test_package_data_ships_every_c_file_and_py_typed():
     needed.add(("flexarm_sym", "py.typed"))
     assert needed <= listed
     assert (PACKAGE / "py.typed").exists()
+
+
+def test_the_api_reference_lists_every_public_name():
+    """docs/api/top_level.md names each entry of flexarm_sym.__all__ (as `fa.<name>`)."""
+    page = (ROOT / "docs" / "api" / "top_level.md").read_text()
+    assert [name for name in fa.__all__ if f"`fa.{name}`" not in page] == []

@@ -1,0 +1,75 @@
+site_name: flexarm_sym
+site_description: >-
+  CasADi symbolic design, simulation and C code generation for the adaptive fuzzy
+  command-filtered control of a flexible-joint arm (Zhao, Chang & Wu, Appl. Sci. 2023)
+docs_dir: docs
+exclude_docs: |
+  griffe_roles.py
+strict: true
+
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - navigation.top
+    - content.code.copy
+
+markdown_extensions:
+  - admonition
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.superfences
+  - pymdownx.snippets:
+      # the repository's root first: docs/simulation.md includes scripts/status_check.md
+      base_path: [".", "docs"]
+      check_paths: true
+
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: ["."]
+          options:
+            # the docstrings' Sphinx roles (:func:`name`) as cross-references
+            extensions:
+              - docs/griffe_roles.py:SphinxRoles
+            docstring_style: numpy
+            docstring_section_style: table
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: true
+            show_submodules: false
+            heading_level: 2
+            members_order: source
+            merge_init_into_class: true
+            separate_signature: true
+            show_signature_annotations: true
+            signature_crossrefs: false
+            filters: ["!^_"]
+
+nav:
+  - Home: index.md
+  - The control law: control_law.md
+  - Presets: presets.md
+  - Simulation: simulation.md
+  - Stability: stability.md
+  - C code: c_code.md
+  - Monte Carlo: montecarlo.md
+  - Speed: speed.md
+  - Command line: cli.md
+  - Settings reference: settings.md
+  - How to:
+      - Simulate and sweep: howto/simulate_and_sweep.md
+      - Check the stability constants: howto/stability_constants.md
+      - Regenerate and validate the C code: howto/regenerate_c.md
+  - API reference:
+      - Overview: api/index.md
+      - Top level (settings and foundations): api/top_level.md
+      - model: api/model.md
+      - simulation: api/simulation.md
+      - analysis: api/analysis.md
+      - codegen: api/codegen.md
+      - report: api/report.md
