@@ -9,6 +9,10 @@ otherwise (a private helper, an attribute without a docstring), so that ``mkdocs
 --strict`` never meets a dangling link. A name resolves as written (absolute), relative to
 the package for a leading dot, or within the object, its parent and its module (following
 imports to where the object is defined).
+
+The docstrings are plain text with formulas: a star after a letter or a digit is math
+(theta*, U*(T)), so every star outside code and outside an emphasis written as ``*words*``
+is escaped, lest Markdown read two of them as emphasis and drop both.
 """
 
 from __future__ import annotations
@@ -19,6 +23,33 @@ from typing import Any
 import griffe
 
 _ROLE = re.compile(r":(?:func|class|meth|mod|data|attr|exc|obj|const):`~?([^`]+)`")
+# kept as they are: code spans, emphasis written as *words*, and the stars of *args and
+# **kwargs at the start of a line (a numpy Parameters entry)
+_KEEP = re.compile(
+    r"(`+)[^`]*?\1|(?<![\w*\\])\*(?=\w)[^*\n]*?(?<=[\w.)])\*(?![\w*])|^[ \t]*\*{1,2}(?=\w)", re.MULTILINE
+)
+
+
+def _escape_line(line: str) -> str:
+    out, last = [], 0
+    for m in _KEEP.finditer(line):
+        out.append(line[last : m.start()].replace("*", "\\*"))
+        out.append(m.group(0))
+        last = m.end()
+    out.append(line[last:].replace("*", "\\*"))
+    return "".join(out)
+
+
+def _escape_stars(text: str) -> str:
+    """Escape the math stars of ``text``, leaving indented code blocks (Markdown's) as they are."""
+    out: list[str] = []
+    code = blank = False
+    for line in text.split("\n"):
+        indented = len(line) - len(line.lstrip(" ")) >= 4 and line.strip() != ""
+        code = indented and (blank or code)
+        blank = line.strip() == ""
+        out.append(line if code else _escape_line(line))
+    return "\n".join(out)
 
 
 def _walk(obj: griffe.Object):
@@ -35,7 +66,8 @@ class SphinxRoles(griffe.Extension):
     def on_package(self, *, pkg: griffe.Module, **kwargs: Any) -> None:
         for obj in _walk(pkg):
             if obj.docstring is not None:
-                obj.docstring.value = _ROLE.sub(lambda m, obj=obj: self._link(obj, m.group(1)), obj.docstring.value)
+                text = _ROLE.sub(lambda m, obj=obj: self._link(obj, m.group(1)), obj.docstring.value)
+                obj.docstring.value = _escape_stars(text)
 
     def _link(self, obj: griffe.Object, name: str) -> str:
         shown = name.lstrip(".")
