@@ -6,8 +6,8 @@ import platform
 import sys
 from pathlib import Path
 
-from flexarm_sym.bench import format_table, main_log, run
 from flexarm_sym.outputs import to_json
+from flexarm_sym.report.bench import format_table, main_log, run
 
 
 def main() -> int:
@@ -23,7 +23,7 @@ def main() -> int:
         out.mkdir(exist_ok=True)
         stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M")
         path = out / f"{stamp}-{platform.node()}-bench{'-quick' if args.quick else ''}.json"
-        path.write_text(to_json(report) + "\n")
+        path.write_text(to_json(report.to_dict()) + "\n")
         print(f"wrote {path}")
     return 0
 

@@ -21,8 +21,10 @@ SEEDS = range(10)
 def main() -> None:
     base = fa.designed_settings().replace({"simulation.integrator": "rk", "simulation.fixed_step": 5e-4})
     model = fa.build_model(base)
-    rows = ["| sensor noise std [rad] | runs that track (of 10) | median RMS e [rad] | median max abs e [rad] |",
-            "|---|---|---|---|"]
+    rows = [
+        "| sensor noise std [rad] | runs that track (of 10) | median RMS e [rad] | median max abs e [rad] |",
+        "|---|---|---|---|",
+    ]
     for std in LEVELS:
         tracks, rms, mx = 0, [], []
         for seed in SEEDS:
@@ -36,7 +38,8 @@ def main() -> None:
         print(rows[-1], flush=True)
     Path(__file__).with_suffix(".md").write_text(
         "# Sensor noise the designed preset tolerates\n\nWritten by `python scripts/noise_threshold.py` "
-        "(nominal arm, 10 seeds per level, RK4 at 5e-4 s, 20 s).\n\n" + "\n".join(rows) + "\n")
+        "(nominal arm, 10 seeds per level, RK4 at 5e-4 s, 20 s).\n\n" + "\n".join(rows) + "\n"
+    )
 
 
 if __name__ == "__main__":

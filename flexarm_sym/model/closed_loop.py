@@ -1,0 +1,330 @@
+"""The closed loop: plant, dead zone, observer, filters, laws and adaptation as one Function.
+
+State order (CONTROL_LAW.md section 12, 42 states)::
+
+    x(5) | xh(5) | theta2(5) | theta4(5) | theta5(5) | kappa(8) | w(5) | zeta | xh3_f, xh5_f, u_f
+
+x is the plant in physical units; xh is the observer's estimate in chain coordinates
+s = T x (T = 1 unless ``observer.scaling = 'unit_chain'``).
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import casadi as ca
+
+from .command_filter import command_filter
+from .compensation import compensation
+from .control_law import adaptation_laws, control, virtual_laws
+from .dead_zone import dead_zone
+from .fuzzy import N_RULES, fuzzy_basis
+from .nussbaum import control_direction, nussbaum_gain
+from .observer import observer
+from .parameters import SymbolicParameters
+from .plant import _sym, chain_scaling, n_parameters, plant, pure_feedback
+from .reference import reference
+
+LAYOUT: list[tuple[str, int]] = [
+    ("x", 5),
+    ("xh", 5),
+    ("theta2", N_RULES),
+    ("theta4", N_RULES),
+    ("theta5", N_RULES),
+    ("kappa", 8),
+    ("w", 5),
+    ("zeta", 1),
+    ("filtered", 3),
+]
+
+
+def _slices() -> dict[str, slice]:
+    out, start = {}, 0
+    for name, n in LAYOUT:
+        out[name] = slice(start, start + n)
+        start += n
+    return out
+
+
+SLICES = _slices()
+N_STATES = SLICES["filtered"].stop
+
+
+def state_names() -> list[str]:
+    """The 42 state names in order (``Model.state_names``, the rows of ``SLICES``).
+
+    Returns
+    -------
+    list of str
+        x1..x5, xh1..xh5, theta2_1..5, theta4_1..5, theta5_1..5, kappa1_1, kappa2_1, ...,
+        kappa1_4, kappa2_4, w1..w5, zeta, xh3_f, xh5_f, u_f.
+    """
+    names = [f"x{i}" for i in range(1, 6)] + [f"xh{i}" for i in range(1, 6)]
+    for k in (2, 4, 5):
+        names += [f"theta{k}_{j}" for j in range(1, N_RULES + 1)]
+    for i in range(1, 5):
+        names += [f"kappa1_{i}", f"kappa2_{i}"]
+    return names + [f"w{i}" for i in range(1, 6)] + ["zeta", "xh3_f", "xh5_f", "u_f"]
+
+
+SIGNAL_NAMES = [
+    "y",
+    "y_measured",
+    "y_r",
+    "y_r_dot",
+    "v_cmd",
+    "v",
+    "u",
+    "u_obs",
+    "alpha",
+    "ab",
+    "ab_dot",
+    "z",
+    "r",
+    "a",
+    "N",
+    "zeta_dot",
+    "F",
+    "xh_physical",
+    "T",
+    "limit_error",
+]
+
+
+def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "arm") -> tuple[ca.SX, dict[str, ca.SX]]:
+    """dX and every named signal, as expressions of (t, X, p).
+
+    ``reference_values = (y_r, y_r_dot)`` replaces the built-in reference generator (the
+    deployable controller receives the reference as inputs). ``plant_model = "nominal"``
+    closes the loop around the controller's own model of the arm instead of the true one
+    (the loop as the controller believes it; only the plant's part of dX changes).
+    """
+    P = SymbolicParameters(p)
+    part = {name: X[sl] for name, sl in SLICES.items()}
+    x, xh, kappa, w, zeta = part["x"], part["xh"], part["kappa"], part["w"], part["zeta"]
+    xh3_f, xh5_f, u_f = part["filtered"][0], part["filtered"][1], part["filtered"][2]
+    T = chain_scaling()(p)
+    # what the controller measures: x1 through the sensor (its offset; the simulation adds its
+    # noise there too); the deployable controller is handed the measurement itself
+    y = x[0] if reference_values is not None else x[0] + P["sensor.y_bias"]
+    y_r, y_r_dot = reference()(t, p) if reference_values is None else reference_values
+
+    if true_model:
+        # Observer replaced by the plant state and each fuzzy term by the true f_k of (3).
+        est = T * x
+        f2, f4, f5, _ = pure_feedback(plant_model)(x, p)
+        F = ca.vertcat(f2, f4, f5)
+        phi2 = phi4 = phi5 = ca.DM.zeros(N_RULES)
+    else:
+        est = xh
+        phi2 = fuzzy_basis(3)(ca.vertcat(y, xh[1], xh3_f), p)
+        phi4 = fuzzy_basis(5)(ca.vertcat(y, xh[1], xh[2], xh[3], xh5_f), p)
+        phi5 = fuzzy_basis(6)(ca.vertcat(y, xh[1], xh[2], xh[3], xh[4], u_f), p)
+        F = ca.vertcat(ca.dot(part["theta2"], phi2), ca.dot(part["theta4"], phi4), ca.dot(part["theta5"], phi5))
+
+    filt = command_filter()
+    kap = [kappa[2 * i : 2 * i + 2] for i in range(4)]
+    ab = ca.vertcat(*[k[0] for k in kap])
+    ab_dot = P["controller.omega_n"] * ca.vertcat(*[k[1] for k in kap])
+    z = ca.vertcat(y - y_r, est[1] - ab[0], est[2] - ab[1], est[3] - ab[2], est[4] - ab[3])
+    r = z - w
+    alpha = virtual_laws()(z, r, y_r_dot, F, ab_dot, p)
+    n_zeta = nussbaum_gain()(zeta, p)
+    a, v_cmd, zeta_dot = control()(z[4], r[3], r[4], F[2], ab_dot[3], n_zeta, p)
+    if true_model:
+        v = u = v_cmd
+    else:
+        v_max = P["controller.v_max"]
+        v = ca.fmin(ca.fmax(v_cmd, -v_max), v_max)
+        u = dead_zone("dead_zone" if plant_model == "arm" else "nominal")(v, p)
+    # The observer's input term assumes the input gain's sign; with input_direction =
+    # 'nussbaum' it takes the sign the control currently acts with instead.
+    direction = ca.if_else(P["observer.nussbaum_direction"] > 0.5, control_direction()(n_zeta), 1)
+
+    def observed(volts):
+        """The observer's u of eq. (21) for an applied voltage: what the controller believes
+        the dead zone makes of it (its nominal model; it cannot see the true actuator's output),
+        in the direction it believes the input acts."""
+        if true_model:
+            return volts
+        return direction * ca.if_else(P["observer.input_is_v"] > 0.5, volts, dead_zone("nominal")(volts, p))
+
+    u_obs = observed(v)
+
+    dx = plant(plant_model)(x, u, p)
+    dxh = observer()(xh, y, F, u_obs, p)
+    dth2, dth4, dth5 = adaptation_laws()(r, phi2, phi4, phi5, part["theta2"], part["theta4"], part["theta5"], p)
+    dkappa = ca.vertcat(*[filt(kap[i], alpha[i], p)[0] for i in range(4)])
+    # the limit's cut as the observer sees it (its term b d u_obs), which w5 must absorb
+    limit_error = u_obs - observed(v_cmd)
+    dw = compensation()(w, ab, alpha, limit_error, p)
+    tau = P["filter.tau"]
+    # u_f is filtered in chain units (b_obs u_obs), the units of the rest of phi5's inputs
+    u_chain = P["observer.input_gain"] * u_obs
+    dfilt = ca.vertcat((xh[2] - xh3_f) / tau, (xh[4] - xh5_f) / tau, (u_chain - u_f) / tau)
+    dX = ca.vertcat(dx, dxh, dth2, dth4, dth5, dkappa, dw, zeta_dot, dfilt)
+    signals = dict(
+        y=x[0],
+        y_measured=y,
+        y_r=y_r,
+        y_r_dot=y_r_dot,
+        v_cmd=v_cmd,
+        v=v,
+        u=u,
+        u_obs=u_obs,
+        alpha=alpha,
+        ab=ab,
+        ab_dot=ab_dot,
+        z=z,
+        r=r,
+        a=a,
+        N=n_zeta,
+        zeta_dot=zeta_dot,
+        F=F,
+        xh_physical=xh / T,
+        T=T,
+        limit_error=limit_error,
+    )
+    return dX, signals
+
+
+@cache
+def build_functions(true_model: bool = False) -> dict[str, ca.Function]:
+    """The model's Functions; they depend on no setting (p carries all of them).
+
+    ``closed_loop(t, X, p) -> dX``; ``signals(t, X, p) -> y, y_r, ...``;
+    ``alpha_dot(t, X, p) -> d alpha/dt`` along the closed loop (automatic
+    differentiation); ``initial_state(p) -> X0`` and ``initial_residual(p)``, how far X0's
+    filter states are from the fixed point of Lemma 2's passes; ``monitor(t, X, p) -> v_cmd``, the
+    one signal (besides the state) that the simulation's divergence limits look at.
+
+    Parameters
+    ----------
+    true_model : bool
+        The test mode of CONTROL_LAW.md (:func:`flexarm_sym.model.model.build_model`): the
+        observer replaced by the plant state, each fuzzy term by the true f_k, no dead zone
+        and no voltage limit.
+
+    Returns
+    -------
+    dict of str to casadi.Function
+        ``closed_loop``, ``signals``, ``alpha_dot``, ``initial_state``, ``initial_residual``
+        and ``monitor`` (built once per process and mode).
+    """
+    suffix = "_true_model" if true_model else ""
+    t, X, p = _sym("t"), _sym("X", N_STATES), _sym("p", n_parameters())
+    dX, sig = _loop(t, X, p, true_model)
+    # ca.cse merges the subexpressions the laws share (1276 -> 974 instructions for dX,
+    # bit-identical results)
+    closed = ca.Function("closed_loop" + suffix, [t, X, p], [ca.cse(dX)], ["t", "X", "p"], ["dX"])
+    signals = ca.Function(
+        "signals" + suffix, [t, X, p], ca.cse([sig[k] for k in SIGNAL_NAMES]), ["t", "X", "p"], SIGNAL_NAMES
+    )
+    alpha = sig["alpha"]
+    alpha_dot = ca.jtimes(alpha, X, dX) + ca.jacobian(alpha, t)
+    alpha_ddot = ca.jtimes(alpha_dot, X, dX) + ca.jacobian(alpha_dot, t)
+    alpha_dot_f = ca.Function(
+        "alpha_dot" + suffix,
+        [t, X, p],
+        [alpha, alpha_dot, alpha_ddot],
+        ["t", "X", "p"],
+        ["alpha", "alpha_dot", "alpha_ddot"],
+    )
+    # The controller starts its filters from the loop as it believes it: its nominal model
+    # of the arm (alpha does not depend on the plant model; its derivatives do).
+    dX_b, _ = _loop(t, X, p, true_model, plant_model="nominal")
+    rate_b = ca.jtimes(alpha, X, dX_b) + ca.jacobian(alpha, t)
+    accel_b = ca.jtimes(rate_b, X, dX_b) + ca.jacobian(rate_b, t)
+    belief = ca.Function(
+        "alpha_dot_nominal" + suffix,
+        [t, X, p],
+        [alpha, rate_b, accel_b],
+        ["t", "X", "p"],
+        ["alpha", "alpha_dot", "alpha_ddot"],
+    )
+    init, init_residual = _initial_state(p, signals, belief, suffix)
+    monitor = ca.Function("monitor" + suffix, [t, X, p], [sig["v_cmd"]], ["t", "X", "p"], ["v_cmd"])
+    return {
+        "closed_loop": closed,
+        "signals": signals,
+        "alpha_dot": alpha_dot_f,
+        "initial_state": init,
+        "initial_residual": init_residual,
+        "monitor": monitor,
+    }
+
+
+_INIT_PASSES = 6  # fixed-point passes; the coupling between stages is O(1/omega_n)
+
+
+def _initial_state(
+    p: ca.SX, signals: ca.Function, alpha_dot: ca.Function, suffix: str
+) -> tuple[ca.Function, ca.Function]:
+    """X(0) from p, stage by stage i = 1..4 (Lemma 2: kappa1_i(0) = alpha_i(0), kappa2_i(0) = 0).
+
+    The plant part is ``initial.x``; the controller part is what the controller can compute:
+    from the measured y(0) = x1(0), its belief ``initial.xhat`` of the rest and its nominal
+    model (``alpha_dot`` is the derivative along the loop closed around ``nominal.*``).
+
+    ``controller.consistent_init``:
+
+    * ``"none"`` (the paper): kappa1_i = alpha_i, kappa2_i = 0;
+    * ``"rate"``: also kappa2_i = alpha_i'/omega_n, so ab_i' starts at alpha_i'. The
+      filter's own ab_i'' = -2 varsigma omega_n alpha_i' then feeds alpha_{i+1}', and the
+      cascade peaks by a factor 2 varsigma omega_n per stage;
+    * ``"rate_acceleration"``: kappa1_i = alpha_i - (alpha_i'' + 2 varsigma omega_n
+      alpha_i')/omega_n^2 and kappa2_i = alpha_i'/omega_n, so that ab_i' = alpha_i' and
+      ab_i'' = alpha_i'': the filter starts on its steady trajectory and nothing peaks.
+
+    alpha_i' and alpha_i'' are derivatives along that believed loop by automatic
+    differentiation. With ``observer.start = 'matched'`` xh1(0) = y(0) and
+    xh_{i+1}(0) = ab_i(0), so z2..z5 start at 0. Later stages feed back into earlier
+    derivatives only through O(1/omega_n) terms, so a few fixed-point passes settle it.
+    Filtered states start equal to their inputs.
+    """
+    P = SymbolicParameters(p)
+    T = chain_scaling()(p)
+    X = [ca.SX(0)] * N_STATES
+    xs, xhs, ks, fs = SLICES["x"].start, SLICES["xh"].start, SLICES["kappa"].start, SLICES["filtered"].start
+    x0, xhat0 = P.vector("initial.x"), P.vector("initial.xhat")
+    matched = P["observer.start_matched"] > 0.5
+    mode = P["controller.consistent_init"]
+    wn, damping = P["controller.omega_n"], P["controller.varsigma"]
+    for i in range(5):
+        X[xs + i] = x0[i]
+        X[xhs + i] = T[i] * xhat0[i]
+    X[xhs] = ca.if_else(matched, x0[0] + P["sensor.y_bias"], X[xhs])  # the measured y(0)
+
+    def sync_filters():
+        X[fs], X[fs + 1] = X[xhs + 2], X[xhs + 4]
+
+    sync_filters()
+    # the plant as the controller believes it starts: y(0) is measured, the rest is initial.xhat
+    believed = [x0[0]] + [xhat0[i] for i in range(1, 5)]
+    for _ in range(_INIT_PASSES):
+        for i in range(4):
+            alpha, rate, accel = alpha_dot(0, ca.vertcat(*believed, *X[SLICES["x"].stop :]), p)
+            offset = ca.if_else(mode > 1.5, (accel[i] + 2 * damping * wn * rate[i]) / wn**2, 0)
+            X[ks + 2 * i] = alpha[i] - offset
+            X[ks + 2 * i + 1] = ca.if_else(mode > 0.5, rate[i] / wn, 0)
+            X[xhs + i + 1] = ca.if_else(matched, X[ks + 2 * i], X[xhs + i + 1])
+            sync_filters()
+    X[fs + 2] = P["observer.input_gain"] * signals(0, ca.vertcat(*X), p)[SIGNAL_NAMES.index("u_obs")]
+    # How far the result is from the fixed point it stands for: the filter states one more
+    # pass would set, against those it has (relative to 1 + their size).
+    alpha, rate, accel = alpha_dot(0, ca.vertcat(*believed, *X[SLICES["x"].stop :]), p)
+    gaps = []
+    for i in range(4):
+        offset = ca.if_else(mode > 1.5, (accel[i] + 2 * damping * wn * rate[i]) / wn**2, 0)
+        for have, want in (
+            (X[ks + 2 * i], alpha[i] - offset),
+            (X[ks + 2 * i + 1], ca.if_else(mode > 0.5, rate[i] / wn, 0)),
+        ):
+            gaps.append(ca.fabs(have - want) / (1 + ca.fabs(want)))
+    residual = gaps[0]
+    for g in gaps[1:]:
+        residual = ca.fmax(residual, g)
+    return (
+        ca.Function("initial_state" + suffix, [p], [ca.vertcat(*X)], ["p"], ["X0"]),
+        ca.Function("initial_residual" + suffix, [p], [residual], ["p"], ["residual"]),
+    )

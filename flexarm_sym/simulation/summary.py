@@ -1,0 +1,139 @@
+"""Scalar summaries of a simulation result (``summary.json`` of ``flexarm simulate``)."""
+
+from __future__ import annotations
+
+import hashlib
+from functools import cache
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..model.closed_loop import SLICES
+from ..model.fastcall import SampleMap
+from ..model.flatness import reference_input
+from ..model.parameters import parameter_vector
+from ..settings import Settings
+from .compiled import compile_functions
+from .simulation import SimulationResult
+
+SETTLE_S = 5.0  # the error statistics "after 5 s" exclude the start-up transient
+
+
+def _rms(a: np.ndarray) -> float | None:
+    return float(np.sqrt(np.mean(a**2))) if a.size else None
+
+
+def _max(a: np.ndarray) -> float | None:
+    return float(np.max(np.abs(a))) if a.size else None
+
+
+@cache
+def _u_star(rhs: str) -> tuple[ca.Function, np.ndarray]:
+    """u*(t, p) alone with its common subexpressions merged (2 200 instructions instead of
+    the 14 700 of reference_input's five nested derivatives), compiled for rhs = 'compiled';
+    and the indices of the p entries it depends on."""
+    t, p = ca.SX.sym("t"), ca.SX.sym("p", reference_input().size1_in(1))
+    u = ca.cse(reference_input()(t, p)[1])
+    f = ca.Function("flexarm_u_star", [t, p], [u], ["t", "p"], ["u_star"])
+    depends = np.flatnonzero([ca.depends_on(u, p[i]) for i in range(p.numel())])
+    if rhs == "compiled":
+        lib = compile_functions("flexarm_u_star", [f])
+        f = lib[0] if lib is not None else f
+    return f, depends
+
+
+_U_CACHE: dict[tuple, np.ndarray] = {}
+
+
+def reference_voltage(settings: Settings, t: np.ndarray) -> np.ndarray:
+    """u*(t) of :func:`flexarm_sym.model.flatness.reference_input` on the grid t [V].
+
+    Kept for the last few (p entries u* depends on, t) pairs: the runs of a gain sweep
+    share their reference and their arm, so they share u*.
+
+    Parameters
+    ----------
+    settings : Settings
+        The settings (the arm and the reference; ``simulation.rhs`` chooses VM or compiled).
+    t : numpy.ndarray
+        Times [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        u*(t), the input that makes the arm follow y_r exactly.
+    """
+    t = np.asarray(t, dtype=float)
+    if not len(t):
+        return np.zeros(0)
+    f, depends = _u_star(settings.simulation.rhs)
+    p = parameter_vector(settings)
+    key = (p[depends].tobytes(), hashlib.sha256(t.tobytes()).hexdigest(), settings.simulation.rhs)
+    if key not in _U_CACHE:
+        if len(_U_CACHE) >= 8:
+            _U_CACHE.pop(next(iter(_U_CACHE)))
+        _U_CACHE[key] = SampleMap(f, shared=(1,))(t, p)[0]
+    return _U_CACHE[key].copy()
+
+
+def summarise(r: SimulationResult) -> dict[str, Any]:
+    """Status, error statistics, actuator and Nussbaum extremes, observer errors, method, stats.
+
+    Every statistic is taken over the output grid (``r.t[:r.n_grid]``, uniform but for a
+    short last interval), never over the refined samples a stopped run adds after it.
+    ``max_abs_u_reference`` is max |u*| of the reference itself (the arm's exact-tracking
+    input, flatness.py): the yardstick for max_abs_v.
+
+    Parameters
+    ----------
+    r : SimulationResult
+        A run.
+
+    Returns
+    -------
+    dict
+        The keys of ``summary.json`` (README, *Simulation*), led by ``flexarm_sym_version``
+        and ``settings_sha256``.
+    """
+    n = r.n_grid
+    t, X = r.t[:n], r.X[:n]
+    sig = {k: v[:n] for k, v in r.signals.items()}
+    u_star = reference_voltage(r.settings, t)
+    e = sig["y"] - sig["y_r"] if n else np.zeros(0)
+    late = t >= SETTLE_S
+    zeta = X[:, SLICES["zeta"].start] if n else np.zeros(0)
+    est = X[:, SLICES["x"]] - sig["xh_physical"] if n else np.zeros((0, 5))
+    from .._version import __version__
+    from ..settings import settings_hash
+
+    return {
+        "flexarm_sym_version": __version__,
+        "settings_sha256": settings_hash(r.settings),
+        "preset": r.settings.preset,
+        "status": r.status,
+        "message": r.message,
+        "solver_message": r.solver_message,
+        "t_end": float(r.t[-1]) if len(r.t) else 0.0,
+        "t_stop": r.t_stop,
+        "t_diverged": r.t_diverged,
+        "n_samples": n,
+        "rms_error": _rms(e),
+        "rms_error_after_5s": _rms(e[late]),
+        "max_abs_error_after_5s": _max(e[late]),
+        "max_abs_v": _max(sig["v"]) if n else None,
+        "max_abs_v_after_0.1s": _max(sig["v"][t > 0.1]) if n else None,
+        "max_abs_v_cmd": _max(sig["v_cmd"]) if n else None,
+        "max_abs_x5": _max(X[:, SLICES["x"].start + 4]) if n else None,
+        "max_abs_u_reference": _max(u_star),
+        "max_abs_u_reference_after_0.1s": _max(u_star[t > 0.1]),
+        "zeta_final": float(zeta[-1]) if zeta.size else None,
+        "max_abs_zeta": _max(zeta),
+        "max_abs_estimation_error": [_max(est[:, i]) for i in range(5)],
+        "max_abs_estimation_error_after_5s": [_max(est[late, i]) for i in range(5)],
+        "integrator": r.settings.simulation.integrator,
+        "method": r.method,
+        "verification": r.verification,
+        "stats": r.stats,
+        "wall_s": r.wall_s,
+    }
