@@ -27,6 +27,12 @@ STATE_LABELS = [("x1 = q1", "rad"), ("x2 = q1'", "rad/s"), ("x3 = q2", "rad"), (
 SWEEP = {"e1": (60.0, 15.0, 60.0, 10.0, 10.0), "e2": (5.0,) * 5, "e3": (15.0,) * 5, "e4": (40.0,) * 5}
 
 
+def _markers(r: SimulationResult) -> dict[str, Any]:
+    """Markers for a run with a few samples only (one that left its limits at once), so that
+    its points show; a line alone would draw nothing."""
+    return {"marker": "o"} if len(r.t) < 10 else {}
+
+
 def _axes(ax):
     if ax is None:
         _, ax = plt.subplots(figsize=(7, 3.6))
@@ -59,8 +65,8 @@ def plot_tracking(r: SimulationResult, ax: Axes | None = None) -> Axes:
         The axes, with the reason in the title for a run that stopped early.
     """
     ax = _axes(ax)
-    ax.plot(r.t, r.signals["y"], label="y")
-    ax.plot(r.t, r.signals["y_r"], "--", label="y_r")
+    ax.plot(r.t, r.signals["y"], label="y", **_markers(r))
+    ax.plot(r.t, r.signals["y_r"], "--", label="y_r", **_markers(r))
     return _finish(ax, r, "Figure 4. The trajectories of y and y_r", "angle [rad]")
 
 
@@ -83,8 +89,8 @@ def plot_state(r: SimulationResult, i: int, ax: Axes | None = None) -> Axes:
     """
     ax = _axes(ax)
     name, unit = STATE_LABELS[i]
-    ax.plot(r.t, r.X[:, i], label=f"x{i + 1}")
-    ax.plot(r.t, r.signals["xh_physical"][:, i], "--", label=f"xh{i + 1}")
+    ax.plot(r.t, r.X[:, i], label=f"x{i + 1}", **_markers(r))
+    ax.plot(r.t, r.signals["xh_physical"][:, i], "--", label=f"xh{i + 1}", **_markers(r))
     return _finish(ax, r, f"Figure {5 + i}. The trajectories of x{i + 1} and xh{i + 1}", f"{name} [{unit}]")
 
 
@@ -104,8 +110,8 @@ def plot_voltage(r: SimulationResult, ax: Axes | None = None) -> Axes:
         The axes, with the reason in the title for a run that stopped early.
     """
     ax = _axes(ax)
-    ax.plot(r.t, r.signals["v"], label="v")
-    ax.plot(r.t, r.signals["u"], ":", label="u = DZ(v)")
+    ax.plot(r.t, r.signals["v"], label="v", **_markers(r))
+    ax.plot(r.t, r.signals["u"], ":", label="u = DZ(v)", **_markers(r))
     if abs(np.max(np.abs(r.signals["v"])) if len(r.t) else 0) > 1e3:
         ax.set_yscale("symlog", linthresh=1.0)
     return _finish(ax, r, "Figure 10. The trajectories of v", "voltage [V]")
@@ -137,7 +143,7 @@ def plot_sweep(results: dict[str, SimulationResult], quantity: str, ax: Axes | N
         y = r.signals["y"] - r.signals["y_r"] if quantity == "e" else r.signals["v"]
         tag = f"{label}: c = {tuple(int(c) for c in r.settings.controller.c)}"
         stop = "" if r.success else f" ({r.status.replace('_', ' ')} at {r.t_stop:.3g} s)"
-        ax.plot(r.t, y, label=tag + stop)
+        ax.plot(r.t, y, label=tag + stop, **_markers(r))
         big |= bool(np.max(np.abs(y)) > 1e3)
         if not r.success:
             notes.append(label)
