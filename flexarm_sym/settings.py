@@ -162,7 +162,13 @@ class Controller:
         "which the limit compensation cannot hide while v is clipped)",
     )
     v_max: float = _f(math.inf, "V", "[design]", "actuator voltage limit |v| <= v_max (paper: inf)")
-    limit_compensation: bool = _f(False, "-", "[design]", "add b_obs (v - v_cmd) to w5' (anti-windup; paper: off)")
+    limit_compensation: bool = _f(
+        False,
+        "-",
+        "[design]",
+        "add b d (u_obs(v) - u_obs(v_cmd)) to w5': the change the limit makes in the observer's input term "
+        "(anti-windup; paper: off)",
+    )
     consistent_init: str = _f(
         "none", "-", "[design]", "command-filter start: 'none' (paper), 'rate' or 'rate_acceleration'"
     )
