@@ -21,17 +21,7 @@ import numpy as np
 import flexarm_sym as fa
 from flexarm_sym.report.figures import SWEEP
 
-BOUNDED = {
-    "observer.k": [10.0, 40.0, 80.0, 80.0, 32.0],
-    "controller.c": [1.0] * 5,
-    "controller.sigma": [20.0] * 3,
-    "controller.omega_n": 30.0,
-    "controller.varsigma": 0.9,
-    "controller.nussbaum_gain": 1e-3,
-    "reference.offset": 0.0,
-    "initial.x": [0.03, 0.01, 0.0, 0.0, 0.0],
-    "simulation.t_final": 5.0,
-}
+BOUNDED = Path(__file__).with_name("bounded_loop.toml")  # issue 9's bounded loop
 
 
 # The paper preset's loop has zeta'(0) = 5e12: no explicit step above ~1e-12 s follows its
@@ -52,7 +42,7 @@ def runs(h: float) -> list[tuple[str, fa.Settings, float]]:
                     (f"{name}: {label}, c = {tuple(int(v) for v in c)}", base.replace({"controller.c": list(c)}), step)
                 )
     out.append(("designed, actuator reversed", fa.designed_settings().replace({"arm.input_gain_sign": -1.0}), h))
-    out.append(("issue 9's bounded loop (Table 1 arm, poles -2, 5 s)", fa.paper_settings().replace(BOUNDED), h))
+    out.append(("issue 9's bounded loop (Table 1 arm, poles -2, 5 s)", fa.load_settings(BOUNDED), h))
     return out
 
 

@@ -1,6 +1,7 @@
 """The flexarm command line: simulate and reproduce write what the README promises."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,6 +9,8 @@ import pytest
 import flexarm_sym as fa
 from flexarm_sym.cli import main
 from flexarm_sym.model.closed_loop import N_STATES
+
+ROOT = Path(__file__).resolve().parents[1]
 
 SUMMARY_KEYS = {
     "status",
@@ -83,16 +86,8 @@ def test_reproduce_writes_figures_and_report(tmp_path):
 def test_exit_status_tells_divergence_from_integrator_failure(tmp_path, capsys):
     """0 ok, 1 diverged (the loop left its limits), 3 integrator failed (state within limits)."""
     bounded = [
-        "--set",
-        "observer.k=[10,40,80,80,32]",
-        "--set",
-        "controller.c=[1,1,1,1,1]",
-        "--set",
-        "controller.omega_n=30.0",
-        "--set",
-        "controller.nussbaum_gain=1e-3",
-        "--set",
-        "reference.offset=0.0",
+        "--config",
+        str(ROOT / "scripts" / "bounded_loop.toml"),
         "--set",
         "simulation.t_final=0.2",
         "--set",

@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -170,25 +171,16 @@ def test_work_that_cannot_fit_the_budget_is_refused_before_it_starts():
         fa.simulate(fa.designed_settings(), t_final=float("nan"))
 
 
-# The bounded loop of issue 9: Table 1's arm, all observer poles at -2, c = 1, omega_n = 30, y_r = sin t.
-BOUNDED = {
-    "observer.k": [10.0, 40.0, 80.0, 80.0, 32.0],
-    "controller.c": [1.0] * 5,
-    "controller.sigma": [20.0] * 3,
-    "controller.omega_n": 30.0,
-    "controller.varsigma": 0.9,
-    "controller.nussbaum_gain": 1e-3,
-    "reference.offset": 0.0,
-    "initial.x": [0.03, 0.01, 0.0, 0.0, 0.0],
-    "simulation.t_final": 5.0,
-}
+# The bounded loop of issue 9 (Table 1's arm, all observer poles at -2, c = 1, omega_n = 30,
+# y_r = sin t, 5 s), shipped as a settings file.
+BOUNDED_FILE = Path(__file__).parents[1] / "scripts" / "bounded_loop.toml"
 
 
 def test_default_integrator_follows_a_bounded_loop_and_agrees_with_rk4():
     """The default (cvodes, csparse) reaches t_final on issue 9's bounded loop, which stopped
     CasADi's default qr solver at t = 0.038 s; fixed-step RK4 at 2.5e-4 s is a second method.
     Measured agreement 3e-7 rad on y; 1e-5 rad is 1 % of the 1e-3 s-RK4 error the issue reports."""
-    s = fa.paper_settings().replace(BOUNDED)
+    s = fa.load_settings(BOUNDED_FILE)
     m = fa.build_model(s)
     r = fa.simulate(s, model=m)
     assert r.status == "ok" and r.t[-1] == 5.0 and r.method["fallback_intervals"] == 0
@@ -200,7 +192,7 @@ def test_default_integrator_follows_a_bounded_loop_and_agrees_with_rk4():
 def test_qr_linear_solver_fails_and_the_fallback_carries_the_run():
     """CasADi's qr returns NaN on this loop's Newton matrix (casadi issue #2717): without the
     fallback that is an integrator failure with the state in range, with it the run finishes."""
-    s = fa.paper_settings().replace(BOUNDED | {"simulation.linear_solver": "qr", "simulation.t_final": 0.2})
+    s = fa.load_settings(BOUNDED_FILE).replace({"simulation.linear_solver": "qr", "simulation.t_final": 0.2})
     m = fa.build_model(s)
     failed = fa.simulate(s.replace({"simulation.fallback": "none"}), model=m)
     assert failed.status == "integrator_failed" and failed.t_diverged is None

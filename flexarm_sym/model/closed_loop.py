@@ -188,6 +188,12 @@ def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "
     return dX, signals
 
 
+def _along(e: ca.SX, t: ca.SX, X: ca.SX, dX: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """e' and e'' along the flow X' = dX (automatic differentiation; e may depend on t)."""
+    rate = ca.jtimes(e, X, dX) + ca.jacobian(e, t)
+    return rate, ca.jtimes(rate, X, dX) + ca.jacobian(rate, t)
+
+
 @cache
 def build_functions(true_model: bool = False) -> dict[str, ca.Function]:
     """The model's Functions; they depend on no setting (p carries all of them).
@@ -221,8 +227,7 @@ def build_functions(true_model: bool = False) -> dict[str, ca.Function]:
         "signals" + suffix, [t, X, p], ca.cse([sig[k] for k in SIGNAL_NAMES]), ["t", "X", "p"], SIGNAL_NAMES
     )
     alpha = sig["alpha"]
-    alpha_dot = ca.jtimes(alpha, X, dX) + ca.jacobian(alpha, t)
-    alpha_ddot = ca.jtimes(alpha_dot, X, dX) + ca.jacobian(alpha_dot, t)
+    alpha_dot, alpha_ddot = _along(alpha, t, X, dX)
     alpha_dot_f = ca.Function(
         "alpha_dot" + suffix,
         [t, X, p],
@@ -233,8 +238,7 @@ def build_functions(true_model: bool = False) -> dict[str, ca.Function]:
     # The controller starts its filters from the loop as it believes it: its nominal model
     # of the arm (alpha does not depend on the plant model; its derivatives do).
     dX_b, _ = _loop(t, X, p, true_model, plant_model="nominal")
-    rate_b = ca.jtimes(alpha, X, dX_b) + ca.jacobian(alpha, t)
-    accel_b = ca.jtimes(rate_b, X, dX_b) + ca.jacobian(rate_b, t)
+    rate_b, accel_b = _along(alpha, t, X, dX_b)
     belief = ca.Function(
         "alpha_dot_nominal" + suffix,
         [t, X, p],
@@ -299,27 +303,26 @@ def _initial_state(
         X[fs], X[fs + 1] = X[xhs + 2], X[xhs + 4]
 
     sync_filters()
+
+    def filter_start(i: int) -> tuple[ca.SX, ca.SX]:
+        """(kappa1_i(0), kappa2_i(0)) that the mode asks for, from alpha and its derivatives at X."""
+        alpha, rate, accel = alpha_dot(0, ca.vertcat(*believed, *X[SLICES["x"].stop :]), p)
+        offset = ca.if_else(mode > 1.5, (accel[i] + 2 * damping * wn * rate[i]) / wn**2, 0)
+        return alpha[i] - offset, ca.if_else(mode > 0.5, rate[i] / wn, 0)
+
     # the plant as the controller believes it starts: y(0) is measured, the rest is initial.xhat
     believed = [x0[0]] + [xhat0[i] for i in range(1, 5)]
     for _ in range(_INIT_PASSES):
         for i in range(4):
-            alpha, rate, accel = alpha_dot(0, ca.vertcat(*believed, *X[SLICES["x"].stop :]), p)
-            offset = ca.if_else(mode > 1.5, (accel[i] + 2 * damping * wn * rate[i]) / wn**2, 0)
-            X[ks + 2 * i] = alpha[i] - offset
-            X[ks + 2 * i + 1] = ca.if_else(mode > 0.5, rate[i] / wn, 0)
+            X[ks + 2 * i], X[ks + 2 * i + 1] = filter_start(i)
             X[xhs + i + 1] = ca.if_else(matched, X[ks + 2 * i], X[xhs + i + 1])
             sync_filters()
     X[fs + 2] = P["observer.input_gain"] * signals(0, ca.vertcat(*X), p)[SIGNAL_NAMES.index("u_obs")]
     # How far the result is from the fixed point it stands for: the filter states one more
     # pass would set, against those it has (relative to 1 + their size).
-    alpha, rate, accel = alpha_dot(0, ca.vertcat(*believed, *X[SLICES["x"].stop :]), p)
     gaps = []
     for i in range(4):
-        offset = ca.if_else(mode > 1.5, (accel[i] + 2 * damping * wn * rate[i]) / wn**2, 0)
-        for have, want in (
-            (X[ks + 2 * i], alpha[i] - offset),
-            (X[ks + 2 * i + 1], ca.if_else(mode > 0.5, rate[i] / wn, 0)),
-        ):
+        for have, want in zip((X[ks + 2 * i], X[ks + 2 * i + 1]), filter_start(i)):
             gaps.append(ca.fabs(have - want) / (1 + ca.fabs(want)))
     residual = gaps[0]
     for g in gaps[1:]:
