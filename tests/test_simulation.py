@@ -340,6 +340,27 @@ def test_reversed_actuator_needs_the_nussbaum_directed_observer():
     assert r.status == "diverged" and r.t_diverged < 1.5 and _all_finite(r)
 
 
+def _tracks_from_current(i0):
+    x0 = [0.03, 0.01, 0.0, 0.0, i0]
+    r = fa.simulate(fa.designed_settings().replace({"initial.x": x0, "initial.xhat": x0}))
+    late = r.t >= 5
+    e = r.signals["y"][late] - (np.sin(r.t[late]) - 1)
+    return r.status == "ok" and np.sqrt(np.mean(e**2)) <= 0.02 and np.abs(e).max() <= 0.05
+
+
+def test_designed_loop_recovers_only_from_a_small_armature_current():
+    """The timing argument of scripts/robust_basin.md: under 3 kV the designed loop, told its
+    state, tracks from i(0) = 2.5 A and -5 A but not from 3.75 A or -7.5 A (the script's
+    bisection puts the edges at 2.77-2.81 A and -5.86--5.90 A), while the reversed actuator
+    has pushed i to 5.4 A by the time y(+1) and y(-1) differ by 1e-3 rad (t = 0.62 s)."""
+    assert _tracks_from_current(2.5) and _tracks_from_current(-5.0)
+    assert not _tracks_from_current(3.75) and not _tracks_from_current(-7.5)
+    runs = [fa.simulate(fa.designed_settings().replace({"arm.input_gain_sign": s})) for s in (1.0, -1.0)]
+    gap = np.abs(runs[0].signals["y"] - runs[1].signals["y"])
+    k = int(np.argmax(gap > 1e-3))
+    assert 0.3 < runs[0].t[k] < 1.0 and runs[1].X[k, 4] > 3.75
+
+
 def test_consistent_preset_tracks_under_the_default_integrator():
     """Where the paper's premise Kt K = J1 J2 N L holds, its own gains track sin t - 1
     (issue 3, item 7, measured independently: RMS 8e-4, max 1.7e-3 rad), now under the
