@@ -12,8 +12,13 @@ Two measurements on the designed preset (v_max = 3 kV, limit compensation, cvode
    the most generous case), for i0 bisected to the largest armature current from which it
    still meets the targets (RMS e <= 0.02 rad and max |e| <= 0.05 rad over [5, 20] s).
 
-If the current at the time the signs become distinguishable exceeds that basin, a sign
-search that waits for evidence in y switches too late for the loop it switches to.
+3. **Whether a gentler start exists.** Without the limit, the start-up peak max |v| of the
+   designed structure over a grid of gains (c, observer poles, omega_n), with the RMS error
+   each gives: a loop that started within 3 kV unclipped would give a sign search time.
+
+If the current at the time the signs become distinguishable exceeds that basin, and no
+gains that track start gently, a sign search that waits for evidence in y switches too late
+for the loop it switches to.
 Writes ``scripts/robust_basin.md``.
 
     python scripts/robust_basin.py [--out scripts/robust_basin.md]
@@ -30,6 +35,7 @@ import flexarm_sym as fa
 from flexarm_sym.model.closed_loop import SLICES
 
 RMS_TARGET, MAX_TARGET = 0.02, 0.05
+GENTLE_GRID = {"c": (0.5, 1.0, 2.0), "poles": (-5.0, -10.0, -20.0), "omega_n": (30.0, 60.0)}
 THRESHOLDS = (1e-4, 1e-3, 1e-2)
 STEP_BUDGET = 3e5
 
@@ -63,6 +69,25 @@ def basin(inside: float, outside: float, tol: float = 0.05) -> tuple[float, floa
         log.append(f"| {mid:.3g} | {'tracks' if ok else 'fails'} | {how} |")
         inside, outside = (mid, outside) if ok else (inside, mid)
     return inside, outside, log
+
+
+def unclipped_start(c: float, pole: float, omega_n: float) -> tuple[str, float, float]:
+    """Status, RMS e over [5, 20] s and max |v| of the designed structure without its limit."""
+    s = fa.designed_settings().replace(
+        {
+            "controller.c": [c] * 5,
+            "observer.poles": [pole] * 5,
+            "controller.omega_n": omega_n,
+            "controller.v_max": float("inf"),
+            "simulation.max_steps": STEP_BUDGET,
+        }
+    )
+    r = fa.simulate(s)
+    n = r.n_grid
+    late = r.t[:n] >= 5
+    e = (r.signals["y"] - (np.sin(r.t) - 1))[:n]
+    rms = float(np.sqrt(np.mean(e[late] ** 2))) if late.any() else float("nan")
+    return r.status, rms, float(np.abs(r.signals["v"][:n]).max())
 
 
 def main() -> None:
@@ -131,6 +156,33 @@ def main() -> None:
             "evidence for N (r5 a) is no such test, and the observer's innovation abs(y - xh1) stays below "
             f"{innovation[: k_first + 1].max():.2g} rad in both runs up to then (its high gains pull xh1 onto y)."
         )
+    gentle = [
+        (c, pole, wn, *unclipped_start(c, pole, wn))
+        for c in GENTLE_GRID["c"]
+        for pole in GENTLE_GRID["poles"]
+        for wn in GENTLE_GRID["omega_n"]
+    ]
+    lines += [
+        "",
+        "## Whether a gentler start exists",
+        "",
+        "The designed structure without its voltage limit (actuator as designed), over a grid of gains:",
+        "",
+        "| c (all five) | observer poles (all five) [1/s] | omega_n [rad/s] | status | RMS e over [5, 20] s [rad] "
+        "| start-up peak max abs(v) [V] |",
+        "|---|---|---|---|---|---|",
+        *[f"| {c:g} | {pole:g} | {wn:g} | {st} | {rms:.3g} | {vmax:.3g} |" for c, pole, wn, st, rms, vmax in gentle],
+        "",
+    ]
+    meeting = [g for g in gentle if g[3] == "ok" and g[4] <= RMS_TARGET]
+    if meeting:
+        lines.append(
+            f"The gains that meet RMS e <= {RMS_TARGET} rad need at least {min(g[5] for g in meeting):.3g} V "
+            f"unclipped at the start; the gentlest start on the grid ({min(g[5] for g in gentle):.3g} V) "
+            f"tracks to {min(gentle, key=lambda g: g[5])[4]:.3g} rad RMS."
+        )
+    else:
+        lines.append(f"No gains on the grid meet RMS e <= {RMS_TARGET} rad.")
     lines.append("")
     Path(args.out).write_text("\n".join(lines))
     print("\n".join(lines))
