@@ -20,3 +20,9 @@ def test_every_setting_has_unit_source_and_meaning():
         for f in fields(cls):
             for key in ("unit", "source", "doc"):
                 assert f.metadata.get(key), f"{section}.{f.name} has no {key}"
+
+
+def test_site_front_page_is_the_readme():
+    """docs/index.md is README.md with its links made relative to docs/ (one front page, two places)."""
+    readme = (ROOT / "README.md").read_text().replace("docs/", "")
+    assert (ROOT / "docs" / "index.md").read_text() == readme, "docs/index.md differs from README.md"
