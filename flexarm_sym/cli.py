@@ -124,6 +124,26 @@ def write_run(out: Path, r: SimulationResult, summary: dict[str, Any]) -> list[P
         return [npz, write_json(out / "summary.json", summary), out / "settings.toml"]
 
 
+def _warn_if_not_hurwitz(s: Settings) -> None:
+    """One line on stderr when the observer gains are not Hurwitz (exact Routh table, eq. (22)).
+
+    A warning, not an error: the paper preset's printed gains are not Hurwitz, and simulating
+    them is how their divergence is shown; the exit status then says what the run did.
+    """
+    if s.observer.k is None:
+        return  # placed poles are validated into the left half-plane
+    from .analysis.stability import rational, routh
+
+    rt = routh([1] + [rational(v) for v in s.observer.k])
+    if not rt.hurwitz:
+        where = f"{rt.rhp_roots} roots with Re > 0" if rt.rhp_roots else "roots on the imaginary axis"
+        print(
+            f"flexarm: warning: observer.k = {list(s.observer.k)} is not Hurwitz ({where}): the observer error "
+            "grows; give observer.poles to place a Hurwitz set (`flexarm stability` shows the table)",
+            file=sys.stderr,
+        )
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     """``flexarm simulate``: one run, its files and a one-line report (or the summary as JSON).
 
@@ -144,6 +164,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     s = settings_from_args(args)
     out = prepare_folder(args.out)
     r = simulate(s, verify=args.verify)
+    _warn_if_not_hurwitz(s)  # after the run, so that a user error before it stays one line
     summary = summarise(r)
     written = write_run(out, r, summary)
     if args.json:

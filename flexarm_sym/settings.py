@@ -491,7 +491,8 @@ def _coerce(section: str, key: str, value: Any) -> Any:
         if value is None and key in ("k", "poles"):
             return None
         if not isinstance(value, (list, tuple)):
-            raise SettingsError(f"{name} = {value!r}: must be a list of {_LENGTHS[section, key]} values")
+            hint = ' (a complex pole as a quoted string: ["-1+1j", "-1-1j", -2, -3, -4])' if key == "poles" else ""
+            raise SettingsError(f"{name} = {value!r}: must be a list of {_LENGTHS[section, key]} values{hint}")
         n = _LENGTHS[section, key]
         if len(value) != n:
             raise SettingsError(f"{name} has {len(value)} entries: must have exactly {n}")
@@ -697,6 +698,13 @@ def validate(s: Settings) -> Settings:
 
         for i, v in enumerate(o.poles):
             _check(math.isfinite(v.real) and math.isfinite(v.imag), f"observer.poles[{i}]", v, "finite")
+            # poles are placed to design a Hurwitz observer; a non-Hurwitz one is studied through observer.k
+            _check(
+                v.real < 0,
+                f"observer.poles[{i}]",
+                v,
+                "in the open left half-plane (real part < 0); to study a non-Hurwitz observer give observer.k",
+            )
         try:
             gains = gains_from_poles(o.poles)
         except DesignError as exc:
@@ -1037,6 +1045,11 @@ def load_settings(path: str | Path) -> Settings:
     except tomllib.TOMLDecodeError as exc:
         raise SettingsError(f"{path}: not valid TOML ({exc})") from None
     flat = _flatten(data, str(path))
+    if not flat:
+        raise SettingsError(
+            f'{path}: sets nothing: give a base preset (preset = "designed", one of {", ".join(PRESETS)}) '
+            "and the settings to change"
+        )
     name = flat.pop("preset", "paper")
     if not isinstance(name, str):
         raise SettingsError(f"{path}: preset = {name!r}: must be a string")

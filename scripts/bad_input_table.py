@@ -23,7 +23,7 @@ def load_cases():
     spec = importlib.util.spec_from_file_location("test_cli", ROOT / "tests" / "test_cli.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    return module.BAD_INPUT
+    return module.BAD_INPUT, module.write_hostile_files
 
 
 def run(args: list[str], files: dict[str, str]) -> tuple[int, str]:
@@ -43,22 +43,10 @@ def run(args: list[str], files: dict[str, str]) -> tuple[int, str]:
 
 def main_() -> None:
     with tempfile.TemporaryDirectory() as tmp:
-        t = Path(tmp)
-        (t / "dir").mkdir()
-        (t / "file").write_text("not = [toml")
-        (t / "binary.toml").write_bytes(b"\x00\x01\x02\xff")
-        (t / "latin1.toml").write_bytes(b'preset = "designed"\n[arm]\nJ1 = "\xe9"\n')
-        (t / "big.toml").write_bytes(b"# " + b"x" * (2 << 20))
-        files = {
-            "tmp": tmp,
-            "dir": f"{tmp}/dir",
-            "file": f"{tmp}/file",
-            "binary": f"{tmp}/binary.toml",
-            "latin1": f"{tmp}/latin1.toml",
-            "big": f"{tmp}/big.toml",
-        }
+        cases, write_hostile_files = load_cases()
+        files = write_hostile_files(tmp)
         rows = ["| command | exit | the one line on stderr |", "|---|---|---|"]
-        for args, _ in load_cases():
+        for args, _ in cases:
             rc, text = run(list(args), files)
             shown = " ".join(a if len(a) < 60 else a[:40] + "..." for a in args).replace("|", "\\|")
             rows.append(f"| `flexarm {shown}` | {rc} | {text.replace('|', chr(92) + '|')} |")
@@ -67,8 +55,9 @@ def main_() -> None:
         "# Bad input, answered\n\nWritten by `python scripts/bad_input_table.py` from the cases of "
         "`tests/test_cli.py` (each: exit status 2, one line on stderr naming the setting and what is "
         "allowed, no traceback, nothing half-written in `--out`; the suite checks every one). TMP "
-        "stands for a scratch folder; `{file}`, `{dir}`, `{binary}`, `{latin1}`, `{big}` are a text "
-        "file that is not TOML, a folder, a binary file, a Latin-1 file and a 2-MB file.\n\n" + "\n".join(rows) + "\n"
+        "stands for a scratch folder; `{file}`, `{dir}`, `{binary}`, `{latin1}`, `{big}`, `{empty}` are a "
+        "text file that is not TOML, a folder, a binary file, a Latin-1 file, a 2-MB file and a file "
+        "that sets nothing.\n\n" + "\n".join(rows) + "\n"
     )
     print(f"wrote {out} ({len(rows) - 2} cases)")
 

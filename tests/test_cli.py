@@ -131,8 +131,8 @@ def test_config_with_a_preset_override_is_refused(tmp_path, capsys):
 # --------------------------------------------------------------------------- bad input
 # Each case: the arguments and a piece of the one stderr line it must give (exit status 2,
 # no traceback, nothing half-written in --out). {tmp} is a scratch folder; {file}, {dir},
-# {binary}, {latin1}, {big} are a plain file, a folder, a binary file, a Latin-1 file and
-# a 2-MB file in it.
+# {binary}, {latin1}, {big}, {empty} are a plain file, a folder, a binary file, a Latin-1 file,
+# a 2-MB file and a file that sets nothing in it.
 BAD_INPUT = [
     (["simulate", "--config", "{dir}"], "is a folder"),
     (["simulate", "--config", "{binary}"], "is binary"),
@@ -168,6 +168,10 @@ BAD_INPUT = [
     (["simulate", "--set", 'observer.poles=[-1,-1,-1,-1,"-2+1j"]'], "no conjugate partner"),
     (["simulate", "--set", 'observer.poles=["a","b","c","d","e"]'], "observer.poles[0] = 'a'"),
     (["simulate", "--set", "observer.poles=[-1,-1]"], "observer.poles has 2 entries"),
+    (["simulate", "--set", "observer.poles=[-1,-2,-3,-4,5]"], "observer.poles[4] = (5+0j): must be in the open left"),
+    (["simulate", "--set", "observer.poles=[0,-2,-3,-4,-5]"], "give observer.k"),
+    (["simulate", "--set", "observer.poles=[-1+1j,-1-1j,-3,-4,-5]"], "a complex pole as a quoted string"),
+    (["simulate", "--config", "{empty}"], "sets nothing: give a base preset"),
     (["simulate", "--set", "observer.k=[1,2,3,4,5]", "--set", "observer.poles=[-1,-1,-1,-1,-1]"], "both given"),
     (["simulate", "--set", "observer.k=[1,2,3,4,nan]"], "observer.k[4]"),
     (["simulate", "--set", "observer.input=w"], "observer.input = 'w'"),
@@ -253,21 +257,23 @@ BAD_INPUT = [
 ]
 
 
+def write_hostile_files(folder):
+    """The files the BAD_INPUT cases name, written into ``folder``: {placeholder: path}
+    (scripts/bad_input_table.py writes the same ones)."""
+    folder = __import__("pathlib").Path(folder)
+    (folder / "dir").mkdir()
+    (folder / "file").write_text("not = [toml")
+    (folder / "binary.toml").write_bytes(b"\x00\x01\x02\xff")
+    (folder / "latin1.toml").write_bytes(b'preset = "designed"\n[arm]\nJ1 = "\xe9"\n')
+    (folder / "big.toml").write_bytes(b"# " + b"x" * (2 << 20))
+    (folder / "empty.toml").write_text("# nothing but a comment\n")
+    names = {"dir": "dir", "file": "file", "binary": "binary.toml", "latin1": "latin1.toml", "big": "big.toml"}
+    return {"tmp": str(folder)} | {key: str(folder / name) for key, name in (names | {"empty": "empty.toml"}).items()}
+
+
 @pytest.fixture
 def hostile_files(tmp_path):
-    (tmp_path / "dir").mkdir()
-    (tmp_path / "file").write_text("not = [toml")
-    (tmp_path / "binary.toml").write_bytes(b"\x00\x01\x02\xff")
-    (tmp_path / "latin1.toml").write_bytes(b'preset = "designed"\n[arm]\nJ1 = "\xe9"\n')
-    (tmp_path / "big.toml").write_bytes(b"# " + b"x" * (2 << 20))
-    return {
-        "tmp": str(tmp_path),
-        "dir": str(tmp_path / "dir"),
-        "file": str(tmp_path / "file"),
-        "binary": str(tmp_path / "binary.toml"),
-        "latin1": str(tmp_path / "latin1.toml"),
-        "big": str(tmp_path / "big.toml"),
-    }
+    return write_hostile_files(tmp_path)
 
 
 @pytest.mark.parametrize("args, needle", BAD_INPUT, ids=[" ".join(a)[:60] for a, _ in BAD_INPUT])
@@ -336,3 +342,14 @@ def test_version(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["--version"])
     assert exc.value.code == 0 and capsys.readouterr().out == f"flexarm_sym {fa.__version__}\n"
+
+
+def test_simulate_warns_once_of_a_non_hurwitz_observer(tmp_path, capsys):
+    """The paper's printed gains (2 roots with Re > 0, `flexarm stability`) still simulate, so
+    that their divergence is shown (exit 1), with one warning line; Hurwitz gains give none."""
+    common = ["--set", "simulation.t_final=0.01"]
+    assert main(["simulate", "--set", "preset=paper", *common, "--out", str(tmp_path / "a")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "observer.k" in err[0] and "2 roots with Re > 0" in err[0]
+    assert main(["simulate", "--set", "preset=designed", *common, "--out", str(tmp_path / "b")]) == 0
+    assert capsys.readouterr().err == ""

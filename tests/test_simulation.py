@@ -257,6 +257,10 @@ def test_malformed_initial_state_is_an_error_not_a_failure():
         fa.simulate(s, model=m, x0=np.full(N_STATES, np.nan))
     with pytest.raises(fa.SimulationInputError, match=f"{N_STATES} numbers"):
         fa.simulate(s, model=m, x0="zeros")
+    with pytest.raises(fa.SimulationInputError, match="verify = 'yes': must be True or False"):
+        fa.simulate(s, model=m, verify="yes")
+    with pytest.raises(fa.SimulationInputError, match="settings = dict: must be Settings"):
+        fa.simulate({"preset": "designed"})
 
 
 def test_verify_reruns_tighter_and_reports_the_difference():

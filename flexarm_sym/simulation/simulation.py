@@ -911,11 +911,17 @@ def simulate(
     Raises
     ------
     SimulationInputError
-        ``t_final`` or ``x0`` malformed.
+        ``settings`` not Settings, ``verify`` not a bool, ``t_final`` or ``x0`` malformed.
     SettingsError
         The output grid or the fixed-step work exceeds ``simulation.max_steps``.
     """
     wall = time.perf_counter()
+    if not isinstance(settings, Settings):
+        raise SimulationInputError(
+            f"settings = {type(settings).__name__}: must be Settings (fa.preset(name), fa.load_settings(path))"
+        )
+    if not isinstance(verify, (bool, np.bool_)):
+        raise SimulationInputError(f"verify = {verify!r}: must be True or False")
     model = model or build_model(settings)
     sim = settings.simulation
     t_final = sim.t_final if t_final is None else t_final
