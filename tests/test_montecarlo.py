@@ -125,3 +125,27 @@ def test_cli_answers_bad_study_arguments_in_one_line(tmp_path, capsys):
         rc = main(["montecarlo", "--set", "preset=designed", *args, "--out", str(tmp_path / "x")])
         err = capsys.readouterr().err.strip().splitlines()
         assert rc == 2 and len(err) == 1 and needle in err[0], (args, err)
+
+
+def test_quick_variant_of_the_committed_study_gives_its_first_fifty_rows(tmp_path):
+    """The committed study (scripts/montecarlo/spread0.2, 1000 samples of the designed preset at
+    ±20 %, 20 s) rerun on its first 50 samples: a sample is drawn from (seed, index) alone, so
+    each must get the committed verdict (44 track, 6 do not). The verdicts are compared, not
+    the bytes: another machine's libm may move the last digits. Among these 50 no verdict is
+    near the 0.02-rad threshold (the tracking ones reach at most 0.0155 rad, the failing ones at
+    least 30 rad), so rounding cannot flip one; the tracking samples' RMS e is compared to 1e-6
+    relative (cvodes at rtol 1e-6)."""
+    from pathlib import Path
+
+    folder = Path(__file__).resolve().parents[1] / "scripts" / "montecarlo" / "spread0.2"
+    config = tmp_path / "study.toml"
+    config.write_text(json.loads((folder / "study.json").read_text())["settings_toml"])
+    settings = fa.load_settings(config).replace({"montecarlo.n": 50})
+    study = mc.run_study(settings, tmp_path / "quick", workers=2)
+    committed = mc.read_samples(folder / "samples.csv")[:50]
+    assert study.complete and [r["index"] for r in study.rows] == [r["index"] for r in committed]
+    for new, old in zip(study.rows, committed):
+        assert (new["status"], new["tracks"]) == (old["status"], old["tracks"]), new["index"]
+        if old["tracks"]:
+            assert new["rms_error"] == pytest.approx(old["rms_error"], rel=1e-6)
+    assert sum(r["tracks"] for r in study.rows) == 44
