@@ -63,6 +63,8 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
     SettingsError
         For --set preset=NAME with --config, or a bad file or setting.
     """
+    if args.config is not None and not args.config.strip():
+        raise SettingsError("--config '': give a TOML settings file (e.g. --config scripts/sign_robust.toml)")
     pairs = [parse_override(text) for text in args.overrides]
     presets = [v for k, v in pairs if k == "preset"]
     if presets and args.config:
@@ -466,11 +468,18 @@ def cmd_codegen(args: argparse.Namespace) -> int:
     -------
     int
         The exit status: 0, or 1 when --check finds stale files.
+
+    Raises
+    ------
+    SettingsError
+        For --check on a folder that does not exist, or an --out that cannot be written.
     """
     from .codegen.codegen import BUILDS, check, generate
     from .outputs import prepare_folder
 
     out = Path(args.out) if args.check else prepare_folder(args.out)
+    if args.check and not out.is_dir():
+        raise SettingsError(f"--out {str(out)!r}: no such folder to check (the committed C is in generated/)")
     reals = tuple(args.real) if args.real else tuple(BUILDS)
     if args.check:
         stale = check(out, reals)
@@ -604,6 +613,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     if args.workers is not None and not (1 <= args.workers <= 256):
         raise SettingsError(f"--workers {args.workers}: must be a whole number in [1, 256]")
     if args.sample is not None:
+        if args.resume:
+            raise SettingsError("--sample with --resume: --sample reruns one sample alone and writes nothing; drop one")
         row, wall = run_sample(study_base(s), args.sample)  # draw() refuses an index out of range
         print(to_json(row | {"wall_s": wall}))
         return 0
@@ -663,8 +674,9 @@ def one_line(exc: BaseException) -> str:
     text = str(exc)
     if "return_status is" in text:  # IPOPT through CasADi's Opti: say how it ended
         head = text.split(" (", 1)[0]
-        status = text.split("return_status is", 1)[1].strip(" ')\n").strip("'")
-        return f"{head}: IPOPT ended with {status}"
+        status = text.split("return_status is", 1)[1].split()[0].strip("'\")(;")
+        hint = text.rsplit("); ", 1)[1] if "); " in text else ""
+        return f"{head}: IPOPT ended with {status}" + (f"; {' '.join(hint.split())}" if hint else "")
     return " ".join(text.split())
 
 
@@ -684,13 +696,13 @@ def cmd_c_cost(args: argparse.Namespace) -> int:
     import tempfile
 
     from .codegen.c_cost import cost
+    from .outputs import prepare_file, write_text
 
+    target = prepare_file(args.out) if args.out is not None else None  # before minutes of measuring
     with tempfile.TemporaryDirectory() as tmp:
         result = cost(Path(args.src), Path(tmp))
-    if args.out:
-        from .outputs import write_text
-
-        write_text(args.out, to_json(result) + "\n")
+    if target is not None:
+        write_text(target, to_json(result) + "\n")
     if args.json:
         print(to_json(result))
     else:
@@ -733,8 +745,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         import numba  # noqa: F401
     except ImportError as exc:
         raise SettingsError(f'flexarm bench needs numba and control ({exc}): pip install -e ".[bench]"') from None
-    if args.repeat < 3:
-        raise SettingsError(f"--repeat {args.repeat}: must be >= 3 (each time is the median of the runs)")
+    if not 3 <= args.repeat <= 100:
+        raise SettingsError(f"--repeat {args.repeat}: must be in [3, 100] (each time is the median of the runs)")
     report = run(
         quick=args.quick,
         repeat=args.repeat,

@@ -81,6 +81,35 @@ def prepare_folder(out: str | Path, option: str = "--out") -> Path:
     return path
 
 
+def prepare_file(out: str | Path, option: str = "--out") -> Path:
+    """Check that the file ``out`` can be written (its folder created if need be), before any work.
+
+    Parameters
+    ----------
+    out : str or Path
+        The file.
+    option : str
+        The command-line option that named it, for the message.
+
+    Returns
+    -------
+    Path
+        The file's path; its folder exists and is writable.
+
+    Raises
+    ------
+    SettingsError
+        If the name is empty or names a folder, or its folder cannot be created or written.
+    """
+    if str(out).strip() == "":
+        raise SettingsError(f"{option} '': give a file name (e.g. {option} out/cost.json)")
+    path = Path(out)
+    if path.is_dir():
+        raise SettingsError(f"{option} {str(path)!r} is a folder: give a file name (e.g. {path / 'cost.json'})")
+    prepare_folder(path.parent if str(path.parent) else ".", option=f"{option} {str(path)!r}: its folder")
+    return path
+
+
 @contextlib.contextmanager
 def folder_lock(folder: str | Path) -> Iterator[None]:
     """Hold an exclusive lock on ``folder`` while a command writes its set of files.

@@ -753,11 +753,12 @@ def validate(s: Settings) -> Settings:
         v = getattr(s.reference, key)
         _check(math.isfinite(v), f"reference.{key}", v, "finite")
     ref = s.reference
+    # the join's fifth derivative scales as 1/T^5: below a millisecond u* overflows
     _check(
-        math.isfinite(ref.join_time) and ref.join_time >= 0,
+        math.isfinite(ref.join_time) and (ref.join_time == 0 or 1e-3 <= ref.join_time <= 100),
         "reference.join_time",
         ref.join_time,
-        "a finite time >= 0 [s] (0 = off)",
+        "0 (off) or a time in [1e-3, 100] [s]",
     )
     _check(
         not (ref.join_time > 0 and ref.transition_rate > 0),

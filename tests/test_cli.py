@@ -131,8 +131,8 @@ def test_config_with_a_preset_override_is_refused(tmp_path, capsys):
 # --------------------------------------------------------------------------- bad input
 # Each case: the arguments and a piece of the one stderr line it must give (exit status 2,
 # no traceback, nothing half-written in --out). {tmp} is a scratch folder; {file}, {dir},
-# {binary}, {latin1}, {big}, {empty} are a plain file, a folder, a binary file, a Latin-1 file,
-# a 2-MB file and a file that sets nothing in it.
+# {binary}, {latin1}, {big}, {empty}, {badstudy} are a plain file, a folder, a binary file, a Latin-1 file,
+# a 2-MB file, a file that sets nothing and a study folder whose study.json is not JSON in it.
 BAD_INPUT = [
     (["simulate", "--config", "{dir}"], "is a folder"),
     (["simulate", "--config", "{binary}"], "is binary"),
@@ -172,6 +172,21 @@ BAD_INPUT = [
     (["simulate", "--set", "observer.poles=[0,-2,-3,-4,-5]"], "give observer.k"),
     (["simulate", "--set", "observer.poles=[-1+1j,-1-1j,-3,-4,-5]"], "a complex pole as a quoted string"),
     (["simulate", "--config", "{empty}"], "sets nothing: give a base preset"),
+    (["simulate", "--config", ""], "--config '': give a TOML settings file"),
+    (["simulate", "--set", "reference.join_time=1e-300"], "0 (off) or a time in [1e-3, 100]"),
+    (
+        ["simulate", "--set", "preset=designed", "--set", "reference.amplitude=1e308"],
+        "initial closed-loop state is not",
+    ),
+    (["stability", "--q", "1e308"], "stability.q = 1e+308: A^T P + P A = -Q is not solved in double"),
+    (["c-cost", "--out", ""], "--out '': give a file name"),
+    (["c-cost", "--out", "{dir}"], "is a folder: give a file name"),
+    (["c-cost", "--out", "{file}/cost.json"], "its folder"),
+    (["codegen", "--check", "--out", "{tmp}/nowhere"], "no such folder to check"),
+    (["montecarlo", "--sample", "0", "--resume"], "--sample with --resume"),
+    (["montecarlo", "--scheduler", "garbage"], "--scheduler 'garbage': give 'local'"),
+    (["montecarlo", "--resume", "--out", "{badstudy}"], "is not a study's record"),
+    (["bench", "--quick", "--repeat", "1000000000"], "--repeat 1000000000: must be in [3, 100]"),
     (["simulate", "--set", "observer.k=[1,2,3,4,5]", "--set", "observer.poles=[-1,-1,-1,-1,-1]"], "both given"),
     (["simulate", "--set", "observer.k=[1,2,3,4,nan]"], "observer.k[4]"),
     (["simulate", "--set", "observer.input=w"], "observer.input = 'w'"),
@@ -267,8 +282,11 @@ def write_hostile_files(folder):
     (folder / "latin1.toml").write_bytes(b'preset = "designed"\n[arm]\nJ1 = "\xe9"\n')
     (folder / "big.toml").write_bytes(b"# " + b"x" * (2 << 20))
     (folder / "empty.toml").write_text("# nothing but a comment\n")
+    (folder / "badstudy").mkdir()
+    (folder / "badstudy" / "study.json").write_text("{not json")
     names = {"dir": "dir", "file": "file", "binary": "binary.toml", "latin1": "latin1.toml", "big": "big.toml"}
-    return {"tmp": str(folder)} | {key: str(folder / name) for key, name in (names | {"empty": "empty.toml"}).items()}
+    names |= {"empty": "empty.toml", "badstudy": "badstudy"}
+    return {"tmp": str(folder)} | {key: str(folder / name) for key, name in names.items()}
 
 
 @pytest.fixture
@@ -353,3 +371,12 @@ def test_simulate_warns_once_of_a_non_hurwitz_observer(tmp_path, capsys):
     assert len(err) == 1 and "observer.k" in err[0] and "2 roots with Re > 0" in err[0]
     assert main(["simulate", "--set", "preset=designed", *common, "--out", str(tmp_path / "b")]) == 0
     assert capsys.readouterr().err == ""
+
+
+def test_an_unreachable_scheduler_leaves_nothing_written(tmp_path, capsys):
+    """The backend is reached before study.json or samples.csv is written (one line, exit 2)."""
+    out = tmp_path / "study"
+    rc = main(["montecarlo", "--set", "montecarlo.n=2", "--scheduler", "tcp://127.0.0.1:1", "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "cannot connect" in err[0]
+    assert not out.exists() or not any(out.iterdir())

@@ -92,11 +92,18 @@ def sine_voltage(settings: Settings, samples: int = 2001) -> float:
 
 def _solve(opti: ca.Opti, what: str, max_iter: int):
     """Solve with IPOPT, silently; a failure is one DesignError line naming ``what``."""
-    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes", "max_iter": max_iter})
+    opti.solver(
+        "ipopt",
+        {"print_time": False, "show_eval_warnings": False},
+        {"print_level": 0, "sb": "yes", "max_iter": max_iter},
+    )
     try:
         return opti.solve()
     except RuntimeError as exc:
-        raise DesignError(f"{what}: IPOPT found no solution ({exc})") from None
+        raise DesignError(
+            f"{what}: IPOPT found no solution ({exc}); the problem is set by these arguments and by arm.*, "
+            "reference.* and initial.x: check them for an extreme value"
+        ) from None
 
 
 def minimum_peak_voltage(settings: Settings, t_join: float, intervals: int = 200) -> dict[str, Any]:

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import CodegenError
-from .codegen import BUILDS, CFLAGS, require_compiler
+from .codegen import BUILDS, CFLAGS, compile_error, require_compiler
 
 API_SOURCES = {"double": "flexarm_controller.c", "float": "flexarm_f_controller.c"}
 SIL_SOURCE = "flexarm_sil.c"
@@ -40,7 +40,7 @@ def _run_all(commands: list[list[str]]) -> None:
             for _, other in running:
                 other.kill()
                 other.wait()
-            raise CodegenError(f"{' '.join(cmd)} failed: {err.strip().splitlines()[:3]}")
+            raise compile_error(cmd, err)
 
 
 def compile_objects(
@@ -119,7 +119,7 @@ def link(
     cmd = [compiler, *(["-shared"] if shared else []), *extra, *map(str, objects), "-lm", "-o", str(out)]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
-        raise CodegenError(f"{' '.join(cmd)} failed: {proc.stderr.strip().splitlines()[:3]}")
+        raise compile_error(cmd, proc.stderr)
     return out
 
 

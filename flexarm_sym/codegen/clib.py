@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike
 
 from ..errors import CodegenError
 from ..simulation import compiled
-from .codegen import CFLAGS, ROLLOUT_STEPS
+from .codegen import CFLAGS, ROLLOUT_STEPS, compile_error
 
 HARNESS = Path(__file__).with_name("time_calls.c")
 BENCH_CFLAGS = [f if f != "-O2" else "-O3" for f in CFLAGS]
@@ -132,7 +132,7 @@ def build(src: str | Path | None = None, cflags: list[str] | None = None) -> Pat
             ]
             proc = subprocess.run(cmd, capture_output=True, text=True)
             if proc.returncode != 0:
-                raise CodegenError(f"{' '.join(cmd)} failed: {proc.stderr.strip().splitlines()[:3]}")
+                raise compile_error(cmd, proc.stderr)
             out.replace(lib)
     return lib
 

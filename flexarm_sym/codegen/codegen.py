@@ -541,6 +541,31 @@ def check(out: Path, reals: Iterable[str] = tuple(BUILDS)) -> list[str]:
     return stale
 
 
+def compile_error(cmd: list[str], stderr: str) -> CodegenError:
+    """One line for a failed compile or link: what failed, the compiler's first error, the fix.
+
+    Parameters
+    ----------
+    cmd : list of str
+        The command that failed.
+    stderr : str
+        Its standard error.
+
+    Returns
+    -------
+    CodegenError
+        To raise.
+    """
+    sources = [a for a in cmd if a.endswith(".c")] or [a for a in cmd if a.endswith(".o")]
+    lines = [ln.strip() for ln in stderr.strip().splitlines() if ln.strip()]
+    first = next((ln for ln in lines if "error" in ln), lines[0] if lines else "no message")
+    what = ", ".join(Path(a).name for a in sources[:3]) or " ".join(cmd[:2])
+    return CodegenError(
+        f"{cmd[0]} failed on {what}: {first}; if the C was edited or is incomplete, regenerate it "
+        "with `flexarm codegen --out DIR`"
+    )
+
+
 def require_compiler(compiler: str = "gcc") -> None:
     """Check that ``compiler`` is on PATH.
 
@@ -589,5 +614,5 @@ def compile_shared(
     cmd = [compiler, *(cflags or CFLAGS), "-fPIC", "-shared", str(src_dir / source), "-o", str(lib), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
-        raise CodegenError(f"{' '.join(cmd)} failed: {proc.stderr.strip().splitlines()[:3]}")
+        raise compile_error(cmd, proc.stderr)
     return lib

@@ -55,6 +55,9 @@ def cache_dir() -> Path:
     return Path(base) / "flexarm_sym"
 
 
+_noted_cc: list[str] = []
+
+
 def find_compiler() -> str | None:
     """The C compiler to use: ``$CC``, ``gcc`` or ``cc``, whichever is found first on PATH.
 
@@ -63,8 +66,15 @@ def find_compiler() -> str | None:
     str or None
         The command, or None if there is none.
     """
-    for name in (os.environ.get("CC"), "gcc", "cc"):
-        if name and shutil.which(name.split()[0]):
+    cc = os.environ.get("CC")
+    if cc and cc.split() and not shutil.which(cc.split()[0]) and cc not in _noted_cc:
+        _noted_cc.append(cc)  # said once per process: a CC the user set but that is not there
+        print(
+            f"flexarm: CC={cc!r} is not on PATH: using gcc or cc instead (unset CC, or point it at a compiler)",
+            file=sys.stderr,
+        )
+    for name in (cc, "gcc", "cc"):
+        if name and name.split() and shutil.which(name.split()[0]):
             return name
     return None
 

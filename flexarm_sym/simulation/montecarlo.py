@@ -557,6 +557,8 @@ def run_study(
         If a worker process died (the completed rows are written).
     """
     wall = time.perf_counter()
+    if scheduler is not None and scheduler != "local" and not str(scheduler).startswith("tcp://"):
+        raise SettingsError(f"--scheduler {scheduler!r}: give 'local' (a Dask LocalCluster) or tcp://host:port")
     out = prepare_folder(out)
     base = study_base(settings)
     config = _config(base)
@@ -565,7 +567,13 @@ def run_study(
     if resume:
         if not (out / "study.json").exists():
             raise SettingsError(f"--resume: {out} holds no study.json (nothing to resume)")
-        if json.loads((out / "study.json").read_text()) != config:
+        try:
+            previous = json.loads((out / "study.json").read_text())
+        except (ValueError, OSError) as exc:
+            raise SettingsError(
+                f"--resume: {out / 'study.json'} is not a study's record ({exc}); use a new --out"
+            ) from None
+        if previous != config:
             raise SettingsError(
                 f"--resume: the settings differ from those of the study in {out}; "
                 "resume with the same --config/--set, or use a new --out"
@@ -576,8 +584,10 @@ def run_study(
             for line in (out / "timings.csv").read_text().splitlines()[1:]:
                 index, w = line.split(",")
                 timings[int(index)] = float(w)
-    write_json(out / "study.json", config)
     todo = [i for i in range(base.montecarlo.n) if i not in rows]
+    # the backend first: a scheduler that cannot be reached leaves nothing written
+    backend = _executor(workers, scheduler) if todo and not (workers == 1 and scheduler is None) else None
+    write_json(out / "study.json", config)
     last_write = [0.0]
 
     def flush(force: bool = False):
@@ -598,10 +608,10 @@ def run_study(
                 flush()
                 if progress:
                     progress(len(rows), base.montecarlo.n)
-        elif todo:
+        elif backend is not None:
             from concurrent.futures.process import BrokenProcessPool
 
-            submit, as_completed, shutdown = _executor(workers, scheduler)
+            submit, as_completed, shutdown = backend
             try:
                 futures = [submit(run_sample, base, i) for i in todo]
                 for fut in as_completed(futures):

@@ -668,7 +668,7 @@ class _March:
 
 def _check_inputs(model: Model, sim, t_final: float, x0) -> np.ndarray:
     """Step 1 of :func:`simulate`: t_final a finite time > 0 within the step budget, and X(0):
-    the model's (Lemma 2) or ``x0`` checked for shape and finiteness."""
+    the model's (Lemma 2, finite) or ``x0`` checked for shape and finiteness."""
     if (
         isinstance(t_final, bool)
         or not isinstance(t_final, (int, float))
@@ -677,7 +677,15 @@ def _check_inputs(model: Model, sim, t_final: float, x0) -> np.ndarray:
         raise SimulationInputError(f"t_final = {t_final!r}: must be a finite time > 0 [s]")
     check_simulation_size(sim, float(t_final))
     if x0 is None:
-        return model.initial_state.copy()
+        X0 = model.initial_state.copy()
+        if not np.isfinite(X0).all():
+            # the settings overflow Lemma 2's start: a bad input, not a loop that diverged
+            name = model.state_names[int(np.argmax(~np.isfinite(X0)))]
+            raise SimulationInputError(
+                f"the initial closed-loop state is not finite ({name}): the settings overflow its computation "
+                "from initial.x, initial.xhat, the reference and the gains; bring the extreme values back to scale"
+            )
+        return X0
     try:
         X0 = np.asarray(x0, dtype=float)
     except (TypeError, ValueError):

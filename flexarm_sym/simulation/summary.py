@@ -20,12 +20,17 @@ from .simulation import SimulationResult
 SETTLE_S = 5.0  # the error statistics "after 5 s" exclude the start-up transient
 
 
+def _finite_or_none(v: float) -> float | None:
+    # None, not NaN, in summary.json: a statistic that is not a number is not there (JSON has no NaN)
+    return v if np.isfinite(v) else None
+
+
 def _rms(a: np.ndarray) -> float | None:
-    return float(np.sqrt(np.mean(a**2))) if a.size else None
+    return _finite_or_none(float(np.sqrt(np.mean(a**2)))) if a.size else None
 
 
 def _max(a: np.ndarray) -> float | None:
-    return float(np.max(np.abs(a))) if a.size else None
+    return _finite_or_none(float(np.max(np.abs(a)))) if a.size else None
 
 
 @cache
