@@ -49,7 +49,9 @@ def main_() -> None:
         for args, _ in cases:
             rc, text = run(list(args), files)
             shown = " ".join(a if len(a) < 60 else a[:40] + "..." for a in args).replace("|", "\\|")
-            rows.append(f"| `flexarm {shown}` | {rc} | {text.replace('|', chr(92) + '|')} |")
+            # a message's "[1e-3, 100] [s]" would read as a Markdown reference link: escape the brackets
+            cell = "".join(chr(92) + c if c in "|[]" else c for c in text)
+            rows.append(f"| `flexarm {shown}` | {rc} | {cell} |")
     out = ROOT / "docs" / "bad_input.md"
     out.write_text(
         "# Bad input, answered\n\nWritten by `python scripts/bad_input_table.py` from the cases of "
