@@ -211,6 +211,7 @@ def test_validate_c_exit_status_and_report(validated, monkeypatch, capsys):
 
 def test_tier1_and_tier2_on_the_committed_code(validated):
     c = validated["checks"]
+    assert c["manifest"]["passed"] and c["manifest"]["differ"] == []  # the committed C is what its manifests say
     assert c["tier1_sizes"]["casadi_real_size"] == 8 and c["tier1_sizes"]["casadi_int_size"] == 8
     functions = c["tier2_functions"]["functions"]
     assert set(functions) == {f.name() for f in exported_functions()}
@@ -324,6 +325,9 @@ def test_validate_c_exits_1_on_a_changed_constant(tmp_path, capsys):
     assert main(["validate-c", "--src", str(src), "--json"]) == 1
     result = json.loads(capsys.readouterr().out)
     checks = {c["check"]: c for c in result["checks"]}
+    assert (
+        checks["manifest"]["passed"] is False and "flexarm.c differ from the manifest" in checks["manifest"]["reason"]
+    )
     assert checks["tier1_sizes"]["passed"] and checks["tier2_functions"]["passed"] is False
     assert not checks["tier2_functions"]["functions"]["flexarm_controller_step"]["bit_identical"]
     assert checks["tier2_functions"]["functions"]["flexarm_closed_loop"]["bit_identical"]
@@ -338,7 +342,8 @@ def test_validate_c_exits_1_on_a_float_library_loaded_as_double(tmp_path, capsys
     assert main(["validate-c", "--src", str(src), "--json"]) == 1
     checks = {c["check"]: c for c in json.loads(capsys.readouterr().out)["checks"]}
     assert checks["tier1_sizes"]["passed"] is False and checks["tier1_sizes"]["casadi_real_size"] == 4
-    assert all(c["passed"] is None for name, c in checks.items() if name != "tier1_sizes")
+    assert checks["manifest"]["passed"] is False and checks["manifest"]["differ"] == ["flexarm.c"]
+    assert all(c["passed"] is None for name, c in checks.items() if name not in ("manifest", "tier1_sizes"))
 
 
 def test_validate_c_without_gcc_is_one_line_and_status_2(tmp_path, monkeypatch, capsys):

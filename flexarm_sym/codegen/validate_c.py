@@ -96,6 +96,52 @@ def _not_run(name: str, why: str, **data) -> dict:
     return _check(name, None, "", f"not run: {why}", **data)
 
 
+def manifest_files(src: Path) -> dict:
+    """The C in ``src`` is what its manifests describe: each file's SHA-256 in manifest.json
+    (and manifest_f.json when the float build is there) matches the file.
+
+    A C file edited after generation (a changed constant) fails here by name, before the
+    tiers below measure what the edit does.
+
+    Parameters
+    ----------
+    src : Path
+        The folder of generated code.
+
+    Returns
+    -------
+    dict
+        The check: ``passed``, ``differ`` (the files whose digest differs or that are missing).
+    """
+    import hashlib
+    import json
+
+    criterion = "every file a manifest lists has the SHA-256 it records"
+    differ: list[str] = []
+    for build in BUILDS.values():
+        path = src / build.manifest
+        if build.manifest != BUILDS["double"].manifest and not path.exists():
+            continue  # no float build here: float_vs_double says so
+        try:
+            listed = json.loads(path.read_text())["sha256"]
+            items = list(listed.items())
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+            return _check(
+                "manifest", False, criterion, f"{path} is missing or not a manifest ({exc}): run `flexarm codegen`"
+            )
+        for name, digest in items:
+            file = src / name
+            if not file.exists() or hashlib.sha256(file.read_bytes()).hexdigest() != digest:
+                differ.append(name)
+    reason = (
+        f"{', '.join(differ)} differ from the manifest: the C was changed after generation (regenerate with "
+        f"`flexarm codegen --out {src}`)"
+        if differ
+        else ""
+    )
+    return _check("manifest", not differ, criterion, reason, differ=differ)
+
+
 def tier1_sizes(lib: Path) -> dict:
     """casadi_real and casadi_int must be 8 bytes, or casadi.external reads garbage.
 
@@ -570,7 +616,7 @@ def validate(src: Path, presets: Iterable[str] | None = None, build: Path | None
     objects = c_build.libraries(src, build)
     lib = c_build.link([objects["double"]], build / "libflexarm.so", shared=True)
     later = [f"tier3_rollout[{n}]" for n in presets] + ["tier4_controller", "float_vs_double", "sil_sample_period"]
-    checks = [tier1_sizes(lib)]
+    checks = [manifest_files(src), tier1_sizes(lib)]
     if not checks[-1]["passed"]:
         checks += [_not_run(n, "tier1_sizes failed") for n in ["tier2_functions", *later]]
     else:
