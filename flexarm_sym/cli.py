@@ -17,7 +17,15 @@ import numpy as np
 from ._version import __version__
 from .errors import CodegenError, DesignError, SettingsError, SimulationInputError
 from .outputs import to_json
-from .settings import PRESETS, Settings, apply_overrides, load_settings, paper_settings, parse_override
+from .settings import (
+    JOIN_TIME_RANGE,
+    PRESETS,
+    Settings,
+    apply_overrides,
+    load_settings,
+    paper_settings,
+    parse_override,
+)
 
 if TYPE_CHECKING:
     from .simulation.simulation import SimulationResult
@@ -433,8 +441,9 @@ def cmd_plan_reference(args: argparse.Namespace) -> int:
     from .analysis.planning import minimum_peak_voltage, peak_input_lower_bound, plan_join
 
     s = settings_from_args(args)
-    if not (np.isfinite(args.join_time) and 0 < args.join_time <= MAX_JOIN_S):
-        raise SettingsError(f"--join-time {args.join_time}: must be a time in (0, {MAX_JOIN_S:g}] [s]")
+    lo, hi = JOIN_TIME_RANGE  # the range of reference.join_time, which it plans
+    if not (np.isfinite(args.join_time) and lo <= args.join_time <= hi):
+        raise SettingsError(f"--join-time {args.join_time}: must be a time in [{lo:g}, {hi:g}] [s]")
     if not 10 <= args.points <= MAX_POINTS:
         raise SettingsError(f"--points {args.points}: must be a whole number in [10, {MAX_POINTS}]")
     plan = plan_join(s, args.join_time, args.points)

@@ -68,7 +68,7 @@ def prepare_folder(out: str | Path, option: str = "--out") -> Path:
         If the name is empty, names a file, or the folder cannot be created or written.
     """
     if str(out).strip() == "":
-        raise SettingsError(f"{option} '': give a folder name (e.g. {option} out/run)")
+        raise SettingsError(f"{option} {str(out)!r}: give a folder name (e.g. {option} out/run)")
     path = Path(out)
     if path.exists() and not path.is_dir():
         raise SettingsError(f"{option} {str(path)!r} is a file: give a folder")
@@ -102,7 +102,7 @@ def prepare_file(out: str | Path, option: str = "--out") -> Path:
         If the name is empty or names a folder, or its folder cannot be created or written.
     """
     if str(out).strip() == "":
-        raise SettingsError(f"{option} '': give a file name (e.g. {option} out/cost.json)")
+        raise SettingsError(f"{option} {str(out)!r}: give a file name (e.g. {option} out/cost.json)")
     path = Path(out)
     if path.is_dir():
         raise SettingsError(f"{option} {str(path)!r} is a folder: give a file name (e.g. {path / 'cost.json'})")

@@ -584,6 +584,11 @@ def apply_overrides(base: Settings, overrides: dict[str, Any]) -> Settings:
 # --------------------------------------------------------------------------- validation
 
 
+# A sanity range for reference.join_time, not a physical limit: the join's fifth derivative
+# scales as 1/T^5 (u* is 1.3e23 V at T = 1e-3 s, 1.3e158 V at 1e-30 s; 1e-300 s gives NaN).
+JOIN_TIME_RANGE = (1e-3, 100.0)
+
+
 def _check(cond: bool, name: str, value: Any, allowed: str) -> None:
     if not cond:
         raise SettingsError(f"{name} = {value!r}: must be {allowed}")
@@ -753,12 +758,12 @@ def validate(s: Settings) -> Settings:
         v = getattr(s.reference, key)
         _check(math.isfinite(v), f"reference.{key}", v, "finite")
     ref = s.reference
-    # the join's fifth derivative scales as 1/T^5: below a millisecond u* overflows
+    lo, hi = JOIN_TIME_RANGE
     _check(
-        math.isfinite(ref.join_time) and (ref.join_time == 0 or 1e-3 <= ref.join_time <= 100),
+        math.isfinite(ref.join_time) and (ref.join_time == 0 or lo <= ref.join_time <= hi),
         "reference.join_time",
         ref.join_time,
-        "0 (off) or a time in [1e-3, 100] [s]",
+        f"0 (off) or a time in [{lo:g}, {hi:g}] [s]",
     )
     _check(
         not (ref.join_time > 0 and ref.transition_rate > 0),

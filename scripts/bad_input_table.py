@@ -57,9 +57,10 @@ def main_() -> None:
         "# Bad input, answered\n\nWritten by `python scripts/bad_input_table.py` from the cases of "
         "`tests/test_cli.py` (each: exit status 2, one line on stderr naming the setting and what is "
         "allowed, no traceback, nothing half-written in `--out`; the suite checks every one). TMP "
-        "stands for a scratch folder; `{file}`, `{dir}`, `{binary}`, `{latin1}`, `{big}`, `{empty}`, `{badstudy}` are "
-        "a text file that is not TOML, a folder, a binary file, a Latin-1 file, a 2-MB file, a file "
-        "that sets nothing and a study folder whose study.json is not JSON.\n\n" + "\n".join(rows) + "\n"
+        "stands for a scratch folder; `{file}`, `{dir}`, `{binary}`, `{latin1}`, `{big}`, `{empty}`, `{badstudy}`, "
+        "`{badrows}` are a text file that is not TOML, a folder, a binary file, a Latin-1 file, a 2-MB "
+        "file, a file that sets nothing, a study folder whose study.json is not JSON and one whose "
+        "timings.csv is broken.\n\n" + "\n".join(rows) + "\n"
     )
     print(f"wrote {out} ({len(rows) - 2} cases)")
 

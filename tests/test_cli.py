@@ -131,8 +131,9 @@ def test_config_with_a_preset_override_is_refused(tmp_path, capsys):
 # --------------------------------------------------------------------------- bad input
 # Each case: the arguments and a piece of the one stderr line it must give (exit status 2,
 # no traceback, nothing half-written in --out). {tmp} is a scratch folder; {file}, {dir},
-# {binary}, {latin1}, {big}, {empty}, {badstudy} are a plain file, a folder, a binary file, a Latin-1 file,
-# a 2-MB file, a file that sets nothing and a study folder whose study.json is not JSON in it.
+# {binary}, {latin1}, {big}, {empty}, {badstudy}, {badrows} are a plain file, a folder, a binary file, a Latin-1 file,
+# a 2-MB file, a file that sets nothing, a study folder whose study.json is not JSON and one whose
+# timings.csv is broken in it.
 BAD_INPUT = [
     (["simulate", "--config", "{dir}"], "is a folder"),
     (["simulate", "--config", "{binary}"], "is binary"),
@@ -173,12 +174,15 @@ BAD_INPUT = [
     (["simulate", "--set", "observer.poles=[-1+1j,-1-1j,-3,-4,-5]"], "a complex pole as a quoted string"),
     (["simulate", "--config", "{empty}"], "sets nothing: give a base preset"),
     (["simulate", "--config", ""], "--config '': give a TOML settings file"),
-    (["simulate", "--set", "reference.join_time=1e-300"], "0 (off) or a time in [1e-3, 100]"),
+    (["simulate", "--set", "reference.join_time=1e-300"], "0 (off) or a time in [0.001, 100]"),
     (
         ["simulate", "--set", "preset=designed", "--set", "reference.amplitude=1e308"],
         "initial closed-loop state is not",
     ),
-    (["stability", "--q", "1e308"], "stability.q = 1e+308: A^T P + P A = -Q is not solved in double"),
+    (["stability", "--q", "1e308"], "stability.q = 1e+308: P of A^T P + P A = -Q is beyond double"),
+    (["stability", "--set", "preset=designed", "--q", "1e200"], "give a smaller q"),
+    (["plan-reference", "--join-time", "1e-4"], "--join-time 0.0001: must be a time in [0.001, 100]"),
+    (["montecarlo", "--resume", "--out", "{badrows}"], "samples.csv or timings.csv that is not a study's"),
     (["c-cost", "--out", ""], "--out '': give a file name"),
     (["c-cost", "--out", "{dir}"], "is a folder: give a file name"),
     (["c-cost", "--out", "{file}/cost.json"], "its folder"),
@@ -275,7 +279,7 @@ BAD_INPUT = [
 def write_hostile_files(folder):
     """The files the BAD_INPUT cases name, written into ``folder``: {placeholder: path}
     (scripts/bad_input_table.py writes the same ones)."""
-    folder = __import__("pathlib").Path(folder)
+    folder = Path(folder)
     (folder / "dir").mkdir()
     (folder / "file").write_text("not = [toml")
     (folder / "binary.toml").write_bytes(b"\x00\x01\x02\xff")
@@ -284,8 +288,15 @@ def write_hostile_files(folder):
     (folder / "empty.toml").write_text("# nothing but a comment\n")
     (folder / "badstudy").mkdir()
     (folder / "badstudy" / "study.json").write_text("{not json")
+    # the record of the study `montecarlo` would run with no settings, with a broken timings.csv
+    from flexarm_sym.simulation import montecarlo as mc
+
+    (folder / "badrows").mkdir()
+    config = mc._config(mc.study_base(fa.paper_settings()))
+    (folder / "badrows" / "study.json").write_text(json.dumps(config))
+    (folder / "badrows" / "timings.csv").write_text("index,wall_s\n0;0.5\n")
     names = {"dir": "dir", "file": "file", "binary": "binary.toml", "latin1": "latin1.toml", "big": "big.toml"}
-    names |= {"empty": "empty.toml", "badstudy": "badstudy"}
+    names |= {"empty": "empty.toml", "badstudy": "badstudy", "badrows": "badrows"}
     return {"tmp": str(folder)} | {key: str(folder / name) for key, name in names.items()}
 
 
@@ -298,7 +309,7 @@ def hostile_files(tmp_path):
 def test_bad_input_is_one_line_and_exit_2(args, needle, hostile_files, capsys):
     for key, value in hostile_files.items():
         args = [a.replace("{" + key + "}", value) for a in args]
-    out = str(__import__("pathlib").Path(hostile_files["tmp"]) / "out")
+    out = str(Path(hostile_files["tmp"]) / "out")
     if args and args[0] in ("simulate", "reproduce", "montecarlo") and "--out" not in args:
         args += ["--out", out]
     try:
@@ -309,7 +320,7 @@ def test_bad_input_is_one_line_and_exit_2(args, needle, hostile_files, capsys):
     lines = [line for line in captured.err.splitlines() if line.strip()]
     assert rc == 2 and len(lines) == 1 and needle in lines[0], (args, rc, lines)
     assert "Traceback" not in captured.err
-    folder = __import__("pathlib").Path(out)
+    folder = Path(out)
     assert not folder.exists() or not any(p.name.endswith(".tmp") for p in folder.iterdir())
 
 

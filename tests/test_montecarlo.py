@@ -133,8 +133,9 @@ def test_quick_variant_of_the_committed_study_gives_its_first_fifty_rows(tmp_pat
     each must get the committed verdict (44 track, 6 do not). The verdicts are compared, not
     the bytes: another machine's libm may move the last digits. Among these 50 no verdict is
     near the 0.02-rad threshold (the tracking ones reach at most 0.0155 rad, the failing ones at
-    least 30 rad), so rounding cannot flip one; the tracking samples' RMS e is compared to 1e-6
-    relative (cvodes at rtol 1e-6)."""
+    least 30 rad), so rounding cannot flip one. The tracking samples' RMS e is compared to 1e-5 rad:
+    a last-bit change elsewhere can move cvodes's steps, and the error that leaves is the solver's
+    own, 2.9e-7 rad on the designed run (--verify, docs/simulation.md); 1e-5 is 30 times that."""
     from pathlib import Path
 
     folder = Path(__file__).resolve().parents[1] / "scripts" / "montecarlo" / "spread0.2"
@@ -147,5 +148,5 @@ def test_quick_variant_of_the_committed_study_gives_its_first_fifty_rows(tmp_pat
     for new, old in zip(study.rows, committed):
         assert (new["status"], new["tracks"]) == (old["status"], old["tracks"]), new["index"]
         if old["tracks"]:
-            assert new["rms_error"] == pytest.approx(old["rms_error"], rel=1e-6)
+            assert new["rms_error"] == pytest.approx(old["rms_error"], abs=1e-5)
     assert sum(r["tracks"] for r in study.rows) == 44

@@ -599,15 +599,17 @@ def _lyapunov(s: Settings, k, A: np.ndarray, A_exact: sp.Matrix, Q0: np.ndarray,
             f"observer gains k = {tuple(k)}: A^T P + P A = -Q has no P representable in double "
             "for these gains (it overflows); give smaller gains or observer.poles"
         )
-    # backward error of the solve: 1e-19 for the presets' gains at any q up to 1e200; 1 when q*P overflows
-    scale = 2 * np.linalg.norm(A, 2) * np.linalg.norm(P, 2) + np.linalg.norm(Q, 2)
-    if not residual <= 1e-8 * scale:
+    # backward error of the solve: 1e-19 for the presets' gains up to q = 1e200, 1 once q P overflows;
+    # and Theorem 1's premises square ||P|| (sigma > 1/2 + ||P||^2), which overflows from ||P|| ~ 1e154
+    norm_p = np.linalg.norm(P, 2)
+    scale = 2 * np.linalg.norm(A, 2) * norm_p + np.linalg.norm(Q, 2)
+    if not (residual <= 1e-8 * scale and norm_p < 1e154):  # 1e154**2 is near the largest double
         from ..errors import SettingsError
 
         # P scales with q: a q near the double range leaves a P whose products overflow
         raise SettingsError(
-            f"stability.q = {q_used:g}: A^T P + P A = -Q is not solved in double (residual {residual:.3g}); "
-            "give a smaller q (P scales with q)"
+            f"stability.q = {q_used:g}: P of A^T P + P A = -Q is beyond double (||P|| = {norm_p:.3g}, "
+            f"residual {residual:.3g}); give a smaller q (P scales with q)"
         )
     return _Lyapunov(Q=Q, Q_exact=Q_exact, P=P, residual=residual, P_exact=lyapunov_exact(A_exact, Q_exact))
 

@@ -557,12 +557,13 @@ def compile_error(cmd: list[str], stderr: str) -> CodegenError:
         To raise.
     """
     sources = [a for a in cmd if a.endswith(".c")] or [a for a in cmd if a.endswith(".o")]
-    lines = [ln.strip() for ln in stderr.strip().splitlines() if ln.strip()]
-    first = next((ln for ln in lines if "error" in ln), lines[0] if lines else "no message")
+    # the linker's own summary ("collect2: error: ld returned 1") says less than the line above it
+    lines = [ln.strip() for ln in stderr.strip().splitlines() if ln.strip() and "collect2" not in ln]
+    first = next((ln for ln in lines if "error" in ln or "undefined reference" in ln), lines[0] if lines else "")
     what = ", ".join(Path(a).name for a in sources[:3]) or " ".join(cmd[:2])
     return CodegenError(
-        f"{cmd[0]} failed on {what}: {first}; if the C was edited or is incomplete, regenerate it "
-        "with `flexarm codegen --out DIR`"
+        f"{cmd[0]} failed on {what}: {first or 'no message'}; if the C was edited or is incomplete, regenerate "
+        "it with `flexarm codegen --out DIR`; if the compiler rejects a flag, check $CC"
     )
 
 

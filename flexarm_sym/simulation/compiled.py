@@ -55,7 +55,7 @@ def cache_dir() -> Path:
     return Path(base) / "flexarm_sym"
 
 
-_noted_cc: list[str] = []
+_CC_NOTED = "FLEXARM_CC_NOTED"  # the $CC already said to be missing, for the worker processes
 
 
 def find_compiler() -> str | None:
@@ -67,8 +67,9 @@ def find_compiler() -> str | None:
         The command, or None if there is none.
     """
     cc = os.environ.get("CC")
-    if cc and cc.split() and not shutil.which(cc.split()[0]) and cc not in _noted_cc:
-        _noted_cc.append(cc)  # said once per process: a CC the user set but that is not there
+    if cc and cc.split() and not shutil.which(cc.split()[0]) and os.environ.get(_CC_NOTED) != cc:
+        # said once: the environment carries it to worker processes, which would each say it again
+        os.environ[_CC_NOTED] = cc
         print(
             f"flexarm: CC={cc!r} is not on PATH: using gcc or cc instead (unset CC, or point it at a compiler)",
             file=sys.stderr,

@@ -557,7 +557,7 @@ def run_study(
         If a worker process died (the completed rows are written).
     """
     wall = time.perf_counter()
-    if scheduler is not None and scheduler != "local" and not str(scheduler).startswith("tcp://"):
+    if scheduler is not None and scheduler != "local" and ":" not in str(scheduler):
         raise SettingsError(f"--scheduler {scheduler!r}: give 'local' (a Dask LocalCluster) or tcp://host:port")
     out = prepare_folder(out)
     base = study_base(settings)
@@ -578,15 +578,21 @@ def run_study(
                 f"--resume: the settings differ from those of the study in {out}; "
                 "resume with the same --config/--set, or use a new --out"
             )
-        if (out / "samples.csv").exists():
-            rows = {r["index"]: r for r in read_samples(out / "samples.csv")}
-        if (out / "timings.csv").exists():
-            for line in (out / "timings.csv").read_text().splitlines()[1:]:
-                index, w = line.split(",")
-                timings[int(index)] = float(w)
+        try:
+            if (out / "samples.csv").exists():
+                rows = {r["index"]: r for r in read_samples(out / "samples.csv")}
+            if (out / "timings.csv").exists():
+                for line in (out / "timings.csv").read_text().splitlines()[1:]:
+                    index, w = line.split(",")
+                    timings[int(index)] = float(w)
+        except (ValueError, KeyError, TypeError, OSError) as exc:
+            raise SettingsError(
+                f"--resume: {out} holds a samples.csv or timings.csv that is not a study's ({exc}); use a new --out"
+            ) from None
     todo = [i for i in range(base.montecarlo.n) if i not in rows]
+    in_process = workers == 1 and scheduler is None
     # the backend first: a scheduler that cannot be reached leaves nothing written
-    backend = _executor(workers, scheduler) if todo and not (workers == 1 and scheduler is None) else None
+    backend = _executor(workers, scheduler) if todo and not in_process else None
     write_json(out / "study.json", config)
     last_write = [0.0]
 
@@ -601,7 +607,7 @@ def run_study(
     done_now = 0
     complete = False
     try:
-        if todo and workers == 1 and scheduler is None:
+        if todo and in_process:
             for i in todo:
                 rows[i], timings[i] = run_sample(base, i)
                 done_now += 1
