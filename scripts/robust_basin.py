@@ -40,16 +40,21 @@ THRESHOLDS = (1e-4, 1e-3, 1e-2)
 STEP_BUDGET = 3e5
 
 
+def late_error(r) -> tuple[float, float]:
+    """RMS and max of e = y - (sin t - 1) over [5 s, the end] on the output grid (nan if none)."""
+    n = r.n_grid
+    late = r.t[:n] >= 5
+    e = (r.signals["y"] - (np.sin(r.t) - 1))[:n][late]
+    return (float(np.sqrt(np.mean(e**2))), float(np.abs(e).max())) if e.size else (float("nan"), float("nan"))
+
+
 def tracks(i0: float) -> tuple[bool, str]:
     x0 = [0.03, 0.01, 0.0, 0.0, i0]
     s = fa.designed_settings().replace({"initial.x": x0, "initial.xhat": x0, "simulation.max_steps": STEP_BUDGET})
     r = fa.simulate(s)
-    n = r.n_grid
-    late = r.t[:n] >= 5
-    e = (r.signals["y"] - (np.sin(r.t) - 1))[:n]
-    if r.status != "ok" or not late.any():
+    rms, mx = late_error(r)
+    if r.status != "ok" or np.isnan(rms):
         return False, r.status
-    rms, mx = float(np.sqrt(np.mean(e[late] ** 2))), float(np.abs(e[late]).max())
     return rms <= RMS_TARGET and mx <= MAX_TARGET, f"RMS {rms:.3g}, max {mx:.3g} rad"
 
 
@@ -83,11 +88,7 @@ def unclipped_start(c: float, pole: float, omega_n: float) -> tuple[str, float, 
         }
     )
     r = fa.simulate(s)
-    n = r.n_grid
-    late = r.t[:n] >= 5
-    e = (r.signals["y"] - (np.sin(r.t) - 1))[:n]
-    rms = float(np.sqrt(np.mean(e[late] ** 2))) if late.any() else float("nan")
-    return r.status, rms, float(np.abs(r.signals["v"][:n]).max())
+    return r.status, late_error(r)[0], float(np.abs(r.signals["v"][: r.n_grid]).max())
 
 
 def main() -> None:

@@ -227,25 +227,18 @@ def build_functions(true_model: bool = False) -> dict[str, ca.Function]:
         "signals" + suffix, [t, X, p], ca.cse([sig[k] for k in SIGNAL_NAMES]), ["t", "X", "p"], SIGNAL_NAMES
     )
     alpha = sig["alpha"]
-    alpha_dot, alpha_ddot = _along(alpha, t, X, dX)
-    alpha_dot_f = ca.Function(
-        "alpha_dot" + suffix,
-        [t, X, p],
-        [alpha, alpha_dot, alpha_ddot],
-        ["t", "X", "p"],
-        ["alpha", "alpha_dot", "alpha_ddot"],
-    )
+
+    def alpha_along(name: str, flow: ca.SX) -> ca.Function:
+        """alpha and its first two derivatives along the loop's flow ``flow``."""
+        rate, accel = _along(alpha, t, X, flow)
+        return ca.Function(
+            name + suffix, [t, X, p], [alpha, rate, accel], ["t", "X", "p"], ["alpha", "alpha_dot", "alpha_ddot"]
+        )
+
+    alpha_dot_f = alpha_along("alpha_dot", dX)
     # The controller starts its filters from the loop as it believes it: its nominal model
     # of the arm (alpha does not depend on the plant model; its derivatives do).
-    dX_b, _ = _loop(t, X, p, true_model, plant_model="nominal")
-    rate_b, accel_b = _along(alpha, t, X, dX_b)
-    belief = ca.Function(
-        "alpha_dot_nominal" + suffix,
-        [t, X, p],
-        [alpha, rate_b, accel_b],
-        ["t", "X", "p"],
-        ["alpha", "alpha_dot", "alpha_ddot"],
-    )
+    belief = alpha_along("alpha_dot_nominal", _loop(t, X, p, true_model, plant_model="nominal")[0])
     init, init_residual = _initial_state(p, signals, belief, suffix)
     monitor = ca.Function("monitor" + suffix, [t, X, p], [sig["v_cmd"]], ["t", "X", "p"], ["v_cmd"])
     return {
