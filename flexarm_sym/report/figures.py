@@ -49,6 +49,17 @@ def _finish(ax, r: SimulationResult, title: str, ylabel: str):
     return ax
 
 
+def _symlog_if_wide(ax, values: list[np.ndarray]) -> None:
+    """A symmetric-log y axis when the values reach past 1e3 and spread over more than 1e3.
+
+    A run of one sample far out (the paper preset stops at t = 0 with v = -7.6e6 V) keeps a
+    linear axis: on a log axis its narrow range holds no tick and the values go unlabelled.
+    """
+    v = np.concatenate([np.ravel(a) for a in values]) if values else np.zeros(0)
+    if v.size and np.max(np.abs(v)) > 1e3 and np.ptp(v) > 1e3:
+        ax.set_yscale("symlog", linthresh=1.0)
+
+
 def plot_tracking(r: SimulationResult, ax: Axes | None = None) -> Axes:
     """Figure 4: y and y_r.
 
@@ -112,8 +123,7 @@ def plot_voltage(r: SimulationResult, ax: Axes | None = None) -> Axes:
     ax = _axes(ax)
     ax.plot(r.t, r.signals["v"], label="v", **_markers(r))
     ax.plot(r.t, r.signals["u"], ":", label="u = DZ(v)", **_markers(r))
-    if abs(np.max(np.abs(r.signals["v"])) if len(r.t) else 0) > 1e3:
-        ax.set_yscale("symlog", linthresh=1.0)
+    _symlog_if_wide(ax, [r.signals["v"]])
     return _finish(ax, r, "Figure 10. The trajectories of v", "voltage [V]")
 
 
@@ -135,7 +145,7 @@ def plot_sweep(results: dict[str, SimulationResult], quantity: str, ax: Axes | N
         The axes, with the reason in the title for a run that stopped early.
     """
     ax = _axes(ax)
-    big = False
+    curves = []
     notes = []
     for label, r in results.items():
         if not len(r.t):
@@ -144,11 +154,10 @@ def plot_sweep(results: dict[str, SimulationResult], quantity: str, ax: Axes | N
         tag = f"{label}: c = {tuple(int(c) for c in r.settings.controller.c)}"
         stop = "" if r.success else f" ({r.status.replace('_', ' ')} at {r.t_stop:.3g} s)"
         ax.plot(r.t, y, label=tag + stop, **_markers(r))
-        big |= bool(np.max(np.abs(y)) > 1e3)
+        curves.append(y)
         if not r.success:
             notes.append(label)
-    if big:
-        ax.set_yscale("symlog", linthresh=1.0)
+    _symlog_if_wide(ax, curves)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("e = y - y_r [rad]" if quantity == "e" else "v [V]")
     title = "Figure 11. The trajectories of e" if quantity == "e" else "Figure 12. The trajectories of v"
