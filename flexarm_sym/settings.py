@@ -162,6 +162,25 @@ class Controller:
         "which the limit compensation cannot hide while v is clipped)",
     )
     v_max: float = _f(math.inf, "V", "[design]", "actuator voltage limit |v| <= v_max (paper: inf)")
+    direction: str = _f(
+        "nussbaum",
+        "-",
+        "[design]",
+        "how the control finds the input's sign: 'nussbaum' (paper, eq. (50)) or 'identified' "
+        "(the start-up sign identifier's d replaces N(zeta); zeta is then held)",
+    )
+    identification_scale: float = _f(
+        1e-4,
+        "rad",
+        "[design]",
+        "sign identifier: the error of a predictor of y that counts as evidence against it",
+    )
+    identification_evidence: float = _f(
+        1e-3,
+        "s",
+        "[design]",
+        "sign identifier: evidence time; decided once one predictor has been off for 2 of these more than the other",
+    )
     limit_compensation: bool = _f(
         False,
         "-",
@@ -247,7 +266,7 @@ class Simulation:
         "-",
         "[default]",
         "linear solver of cvodes/idas's Newton iteration: 'csparse' (sparse LU) or 'qr' (CasADi's default, which "
-        "returns NaN on this loop's Newton matrix once adapted weights decay to ~1e-48: casadi issue #2717)",
+        "returned NaN on the 42-state loop's Newton matrix once adapted weights decayed to ~1e-48: casadi issue #2717)",
     )
     fallback: str = _f(
         "rk",
@@ -440,6 +459,7 @@ _CHOICES = {
     ("observer", "start"): ("given", "matched"),
     ("controller", "consistent_init"): ("none", "rate", "rate_acceleration"),
     ("controller", "nussbaum_evidence"): ("r5", "z5"),
+    ("controller", "direction"): ("nussbaum", "identified"),
     ("simulation", "integrator"): ("cvodes", "idas", "rk", "collocation"),
     ("simulation", "linear_solver"): ("csparse", "qr"),
     ("simulation", "fallback"): ("rk", "none"),
@@ -750,6 +770,9 @@ def validate(s: Settings) -> Settings:
         "> 0, or inf for the paper's zeta' = gamma r5 a",
     )
     _check(c.v_max > 0, "controller.v_max", c.v_max, "> 0 (inf for no limit)")
+    for key in ("identification_scale", "identification_evidence"):
+        v = getattr(c, key)
+        _check(math.isfinite(v) and v > 0, f"controller.{key}", v, "a finite number > 0")
     for i, v in enumerate(s.fuzzy.centres):
         _check(math.isfinite(v), f"fuzzy.centres[{i}]", v, "finite")
     _check(math.isfinite(s.fuzzy.width) and s.fuzzy.width > 0, "fuzzy.width", s.fuzzy.width, "a finite number > 0")
@@ -936,7 +959,36 @@ DESIGNED_OVERRIDES: dict[str, Any] = {
     "reference.join_coefficients": list(DESIGNED_JOIN_COEFFICIENTS),
 }
 
-PRESETS = {"paper": paper_settings, "consistent": consistent_settings, "designed": designed_settings}
+
+def robust_settings() -> Settings:
+    """The designed preset for an actuator whose sign is not known: the start-up sign identifier.
+
+    ``controller.direction = 'identified'``: two nominal-model predictors of y (input as
+    designed and reversed) decide the sign in the first 0.3 s, under the designed 3 kV
+    limit (:mod:`flexarm_sym.model.sign_identifier`).
+    See ``scripts/sign_identifier.py`` for how the values were chosen.
+
+    Returns
+    -------
+    Settings
+        The ``robust`` preset.
+    """
+    base = designed_settings()
+    return apply_overrides(dataclasses.replace(base, preset="robust"), ROBUST_OVERRIDES)
+
+
+ROBUST_OVERRIDES: dict[str, Any] = {
+    "controller.direction": "identified",
+    "controller.identification_scale": 3e-4,
+    "controller.identification_evidence": 1e-3,
+}
+
+PRESETS = {
+    "paper": paper_settings,
+    "consistent": consistent_settings,
+    "designed": designed_settings,
+    "robust": robust_settings,
+}
 
 
 def preset(name: str) -> Settings:
@@ -945,7 +997,7 @@ def preset(name: str) -> Settings:
     Parameters
     ----------
     name : str
-        ``"paper"``, ``"consistent"`` or ``"designed"`` (the keys of ``PRESETS``).
+        ``"paper"``, ``"consistent"``, ``"designed"`` or ``"robust"`` (the keys of ``PRESETS``).
 
     Returns
     -------

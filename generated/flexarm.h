@@ -70,7 +70,7 @@ int flexarm_rollout_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define flexarm_rollout_SZ_ARG 16
 #define flexarm_rollout_SZ_RES 5
 #define flexarm_rollout_SZ_IW 0
-#define flexarm_rollout_SZ_W 194761
+#define flexarm_rollout_SZ_W 223518
 int flexarm_controller_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int flexarm_controller_step_checkout(void);
 void flexarm_controller_step_release(int mem);
@@ -140,7 +140,7 @@ const casadi_int* flexarm_signals_sparsity_out(casadi_int i);
 int flexarm_signals_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int flexarm_signals_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define flexarm_signals_SZ_ARG 3
-#define flexarm_signals_SZ_RES 20
+#define flexarm_signals_SZ_RES 22
 #define flexarm_signals_SZ_IW 0
 #define flexarm_signals_SZ_W 0
 int flexarm_reference(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);

@@ -122,7 +122,7 @@ const casadi_int* flexarm_f_signals_sparsity_out(casadi_int i);
 int flexarm_f_signals_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int flexarm_f_signals_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define flexarm_f_signals_SZ_ARG 3
-#define flexarm_f_signals_SZ_RES 20
+#define flexarm_f_signals_SZ_RES 22
 #define flexarm_f_signals_SZ_IW 0
 #define flexarm_f_signals_SZ_W 0
 int flexarm_f_reference(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);

@@ -115,6 +115,8 @@ STEPS = [
         {"arm.input_gain_sign": -1.0, "observer.input_direction": "nominal"},
     ),
     ("sign-robust, reversed, v_max = 30 kV", SIGN_ROBUST, {"arm.input_gain_sign": -1.0, "controller.v_max": 3e4}),
+    ("robust preset (sign identifier, v_max = 3 kV)", "robust", {}),
+    ("robust preset, actuator reversed", "robust", {"arm.input_gain_sign": -1.0}),
 ]
 
 

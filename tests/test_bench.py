@@ -15,6 +15,8 @@ VARIANTS = {
     "paper": ("paper", {}),
     "consistent": ("consistent", {}),
     "designed": ("designed", {}),
+    "robust": ("robust", {}),
+    "robust_reversed": ("robust", {"arm.input_gain_sign": -1.0, "nominal.L": 80.0}),
     # the Nussbaum design options, off in every preset
     "nussbaum_options": (
         "designed",

@@ -84,20 +84,19 @@ def test_reproduce_writes_figures_and_report(tmp_path):
 
 
 def test_exit_status_tells_divergence_from_integrator_failure(tmp_path, capsys):
-    """0 ok, 1 diverged (the loop left its limits), 3 integrator failed (state within limits)."""
-    bounded = [
-        "--config",
-        str(ROOT / "scripts" / "bounded_loop.toml"),
-        "--set",
-        "simulation.t_final=0.2",
-        "--set",
-        "simulation.linear_solver='qr'",
-    ]
-    assert main(["simulate", *bounded, "--out", str(tmp_path / "a")]) == 0
-    rc = main(["simulate", *bounded, "--set", "simulation.fallback='none'", "--out", str(tmp_path / "b")])
+    """0 ok, 1 diverged (the loop left its limits), 3 integrator failed (state within limits:
+    here the step budget runs out at 2.5 s)."""
+    short = ["--set", "preset=designed", "--set", "simulation.t_final=5", "--set", "simulation.dt_out=0.01"]
+    assert main(["simulate", *short, "--out", str(tmp_path / "a")]) == 0
+    rc = main(["simulate", *short, "--set", "simulation.max_steps=500", "--out", str(tmp_path / "b")])
     assert rc == 3 and "integrator failed at t =" in capsys.readouterr().out
     summary = json.loads((tmp_path / "b" / "summary.json").read_text())
-    assert summary["status"] == "integrator_failed" and summary["solver_message"] and 0.03 < summary["t_stop"] < 0.05
+    assert summary["status"] == "integrator_failed" and "simulation.max_steps" in summary["message"]
+    assert summary["t_stop"] == 2.5
+    assert (
+        main(["simulate", "--set", "preset=paper", "--set", "simulation.t_final=0.01", "--out", str(tmp_path / "c")])
+        == 1
+    )
 
 
 def test_verify_reports_the_difference_to_a_tighter_run(tmp_path, capsys):
@@ -205,6 +204,14 @@ BAD_INPUT = [
     (["simulate", "--set", "controller.v_max=-inf"], "controller.v_max"),
     (["simulate", "--set", "controller.limit_compensation=1"], "must be true or false"),
     (["simulate", "--set", "controller.consistent_init=fast"], "controller.consistent_init"),
+    (["simulate", "--set", "controller.direction=guess"], "controller.direction"),
+    (
+        ["simulate", "--set", "preset=robust", "--set", "controller.identification_scale=0"],
+        "controller.identification_scale",
+    ),
+    (["simulate", "--set", "controller.identification_scale=nan"], "controller.identification_scale"),
+    (["simulate", "--set", "controller.identification_evidence=-1e-3"], "controller.identification_evidence"),
+    (["simulate", "--set", "controller.identification_evidence=inf"], "controller.identification_evidence"),
     (["simulate", "--set", "fuzzy.width=0"], "fuzzy.width"),
     (["simulate", "--set", "fuzzy.centres=[1,2]"], "fuzzy.centres has 2 entries"),
     (["simulate", "--set", "filter.tau=-1"], "filter.tau"),

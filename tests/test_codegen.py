@@ -432,7 +432,10 @@ def test_manifest_lists_the_p_dependencies_and_the_controller_reads_no_true_plan
     deps = _deps("manifest.json")
     ctrl = deps["flexarm_controller_step"]
     assert not [n for n in ctrl if n.startswith(("arm.", "dead_zone."))]
-    assert [n for n in ctrl if n.startswith("nominal.")] == ["nominal.m_r", "nominal.m_l", "nominal.b_r", "nominal.b_l"]
+    # the nominal dead zone (the observer's u_obs) and the nominal arm (the sign identifier's predictors)
+    assert [n for n in ctrl if n.startswith("nominal.")] == [
+        n for n in fa.parameter_names() if n.startswith("nominal.")
+    ]
     init = deps["flexarm_initial_state"]
     assert not [n for n in init if n.startswith(("arm.", "dead_zone."))] and "nominal.K" in init
     assert {n.split(".")[0] for n in deps["flexarm_plant_step"]} == {"arm", "dead_zone"}

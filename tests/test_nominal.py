@@ -53,7 +53,7 @@ def test_controller_depends_structurally_on_no_true_plant_entry():
     """The Jacobian of the controller's part of the loop with respect to p has no column for
     arm.* or dead_zone.* (structural sparsity, not a numerical accident)."""
     f = build_functions(False)
-    t, X, p = ca.SX.sym("t"), ca.SX.sym("X", SLICES["filtered"].stop), ca.SX.sym("p", len(fa.parameter_names()))
+    t, X, p = ca.SX.sym("t"), ca.SX.sym("X", SLICES["evidence"].stop), ca.SX.sym("p", len(fa.parameter_names()))
     dX = f["closed_loop"](t, X, p)
     sig = f["signals"].call({"t": t, "X": X, "p": p})
     ctrl = ca.vertcat(dX[SLICES["x"].stop :], sig["v"], sig["v_cmd"])

@@ -153,7 +153,7 @@ def test_step_budget_stops_a_run_as_an_integrator_failure():
     """Work runs out while the state is within its limits: that is the numerics', not the loop's.
     (The budget is checked between integrator calls of up to 250 output intervals.)"""
     s = fa.designed_settings().replace(
-        {"simulation.t_final": 5.0, "simulation.dt_out": 0.01, "simulation.max_steps": 600}
+        {"simulation.t_final": 5.0, "simulation.dt_out": 0.01, "simulation.max_steps": 500}
     )
     r = fa.simulate(s)
     assert r.status == "integrator_failed" and "simulation.max_steps" in r.message and _all_finite(r)
@@ -189,18 +189,38 @@ def test_default_integrator_follows_a_bounded_loop_and_agrees_with_rk4():
     assert np.abs(r.X[:, 0] - rk.X[:, 0]).max() < 1e-5
 
 
-def test_qr_linear_solver_fails_and_the_fallback_carries_the_run():
-    """CasADi's qr returns NaN on this loop's Newton matrix (casadi issue #2717): without the
-    fallback that is an integrator failure with the state in range, with it the run finishes."""
-    s = fa.load_settings(BOUNDED_FILE).replace({"simulation.linear_solver": "qr", "simulation.t_final": 0.2})
+def _failing_adaptive(monkeypatch, t_fail: float):
+    """Make cvodes raise on the output interval that starts at t_fail (fault injection: with the
+    54-state loop CasADi's qr no longer returns NaN on any run of the project, so no setting
+    makes cvodes fail inside its limits on demand)."""
+    from flexarm_sym.simulation import simulation as sim_module
+
+    original = sim_module._Stepper._adaptive
+
+    def adaptive(self, t0, x, h, n, probe):
+        if t0 <= t_fail < t0 + n * h - 1e-12:
+            raise RuntimeError("injected: cvodes failed on this interval")
+        return original(self, t0, x, h, n, probe)
+
+    monkeypatch.setattr(sim_module._Stepper, "_adaptive", adaptive)
+
+
+def test_an_adaptive_failure_is_an_integrator_failure_and_the_fallback_carries_the_run(monkeypatch):
+    """cvodes raising on one interval with the state in range: without the fallback that is an
+    integrator failure at that interval, with it RK4 carries the interval and the run finishes
+    within 1e-5 rad of the uninjected run (measured 2e-8: RK4 at 2.5e-4 s over 250 intervals)."""
+    s = fa.load_settings(BOUNDED_FILE).replace({"simulation.t_final": 0.2})
     m = fa.build_model(s)
+    clean = fa.simulate(s, model=m)
+    _failing_adaptive(monkeypatch, 0.04)
     failed = fa.simulate(s.replace({"simulation.fallback": "none"}), model=m)
     assert failed.status == "integrator_failed" and failed.t_diverged is None
-    assert 0.03 < failed.t_stop < 0.05 and "with the state within its limits" in failed.message
-    assert failed.solver_message and _all_finite(failed)
+    assert abs(failed.t_stop - 0.04) < 1e-9 and "with the state within its limits" in failed.message
+    assert failed.solver_message == "cvodes failed on this interval" and _all_finite(failed)
     carried = fa.simulate(s, model=m)
     assert carried.status == "ok" and carried.method["fallback_intervals"] >= 1
-    assert 0.03 < carried.method["fallback_starts"][0] < 0.05
+    assert abs(carried.method["fallback_starts"][0] - 0.04) < 1e-9
+    assert np.abs(carried.X[:, 0] - clean.X[:, 0]).max() < 1e-5
 
 
 def test_fixed_step_rk4_converges_at_fourth_order():

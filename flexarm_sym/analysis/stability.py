@@ -366,6 +366,7 @@ PREMISE_NAMES = (
     "lambda_min(Q) > 3",
     "c_i > 0",
     *(f"sigma{k} > 1/2 + ||P||^2" for k in SIGMA_INDICES),
+    "direction by N(zeta)",
 )
 
 
@@ -377,6 +378,7 @@ def theorem_premises(
     sigma: Sequence[float],
     P: np.ndarray,
     Q: np.ndarray,
+    direction: str = "nussbaum",
 ) -> dict[str, Premise]:
     """Each premise of Theorem 1 (eq. 23, 59-62), decided exactly over the rationals.
 
@@ -386,7 +388,10 @@ def theorem_premises(
     - c_i > 0 for i = 1..5 (the 2 c_i of C);
     - sigma_k > 1/2 + ||P||^2 for k = 2, 4, 5: (sigma_k - 1/2) I - P^2 > 0 by Sylvester,
       which for a symmetric P is the same inequality (the eigenvalues of P^2 are
-      lambda_i(P)^2, the largest ||P||^2) without the irrational ||P||.
+      lambda_i(P)^2, the largest ||P||^2) without the irrational ||P||;
+    - direction by N(zeta): the control direction is the Nussbaum gain's
+      (``controller.direction = 'nussbaum'``), as Lemma 1's step of the proof needs; the
+      start-up sign identifier ('identified', the robust preset) is outside it.
 
     Parameters
     ----------
@@ -398,6 +403,8 @@ def theorem_premises(
         The controller's c1..c5 and sigma2, sigma4, sigma5 (read as exact decimals).
     P, Q
         Their float twins, for the margins printed in each ``detail``.
+    direction
+        ``controller.direction``.
 
     Returns
     -------
@@ -429,6 +436,11 @@ def theorem_premises(
             continue
         margin = (rational(sg) - sp.Rational(1, 2)) * sp.eye(P_exact.shape[0]) - P_exact * P_exact
         out[name] = {"holds": positive_definite(margin), "detail": f"{sg:g} vs {0.5 + norm_p**2:.6g}"}
+    out["direction by N(zeta)"] = {
+        "holds": direction == "nussbaum",
+        "detail": f"controller.direction = {direction!r}"
+        + ("" if direction == "nussbaum" else ": the sign identifier's switch is not Lemma 1's Nussbaum gain"),
+    }
     return out
 
 
@@ -681,7 +693,7 @@ def certificate(s: Settings, q: float | None = None, optimise_q: bool = False) -
     q_used, msgs = _choose_q(s, A, Q0, rt.hurwitz, q, optimise_q)
     ly = _lyapunov(s, k, A, A_exact, Q0, q_used)
     c, sigma = s.controller.c, s.controller.sigma
-    premises = theorem_premises(rt, ly.P_exact, ly.Q_exact, c, sigma, ly.P, ly.Q)
+    premises = theorem_premises(rt, ly.P_exact, ly.Q_exact, c, sigma, ly.P, ly.Q, s.controller.direction)
     th = theorem_constants(ly.P, ly.Q, c, sigma, premises)
     msgs += _verdict(rt, ly, premises, th)
     failing = [name for name, pr in premises.items() if not pr["holds"]]

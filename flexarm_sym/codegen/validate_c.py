@@ -187,13 +187,13 @@ def _random_inputs(fn: ca.Function, rng, n: int):
                 p = base[i % len(base)].copy()
                 p *= 1 + 0.05 * rng.standard_normal(p.shape)
                 args.append(p)
-            elif name in ("X", "X0"):
-                x = rng.standard_normal(size)
-                x[SLICES["zeta"].start] = rng.uniform(-2, 2)
-                args.append(x)
-            elif name == "xc":
-                x = rng.standard_normal(size)
-                x[SLICES["zeta"].start - N_PLANT] = rng.uniform(-2, 2)
+            elif name in ("X", "X0", "xc"):
+                x = rng.standard_normal(size[0])
+                shift = N_PLANT if name == "xc" else 0
+                x[SLICES["zeta"].start - shift] = rng.uniform(-2, 2)
+                # the sign identifier's evidence within a few evidence times of undecided, where
+                # its scale and evidence time act (random O(1) evidence is always decided and held)
+                x[SLICES["evidence"].start - shift : SLICES["evidence"].stop - shift] = rng.uniform(0, 2e-3, 2)
                 args.append(x)
             elif name == "dt":
                 args.append(np.array(rng.uniform(1e-5, 1e-3)))

@@ -1,8 +1,12 @@
 """The closed loop: plant, dead zone, observer, filters, laws and adaptation as one Function.
 
-State order (CONTROL_LAW.md section 12, 42 states)::
+State order (CONTROL_LAW.md section 12, 54 states)::
 
     x(5) | xh(5) | theta2(5) | theta4(5) | theta5(5) | kappa(8) | w(5) | zeta | xh3_f, xh5_f, u_f
+    | x_plus(5) | x_minus(5) | evidence(2)
+
+The last twelve are the start-up sign identifier's ([design]; held at their start unless
+``controller.direction = 'identified'``).
 
 x is the plant in physical units; xh is the observer's estimate in chain coordinates
 s = T x (T = 1 unless ``observer.scaling = 'unit_chain'``).
@@ -24,6 +28,7 @@ from .observer import observer
 from .parameters import SymbolicParameters
 from .plant import _sym, chain_scaling, n_parameters, plant, pure_feedback
 from .reference import reference
+from .sign_identifier import sign_identifier
 
 LAYOUT: list[tuple[str, int]] = [
     ("x", 5),
@@ -35,6 +40,9 @@ LAYOUT: list[tuple[str, int]] = [
     ("w", 5),
     ("zeta", 1),
     ("filtered", 3),
+    ("x_plus", 5),
+    ("x_minus", 5),
+    ("evidence", 2),
 ]
 
 
@@ -47,24 +55,34 @@ def _slices() -> dict[str, slice]:
 
 
 SLICES = _slices()
-N_STATES = SLICES["filtered"].stop
+N_STATES = SLICES["evidence"].stop
 
 
 def state_names() -> list[str]:
-    """The 42 state names in order (``Model.state_names``, the rows of ``SLICES``).
+    """The 54 state names in order (``Model.state_names``, the rows of ``SLICES``).
 
     Returns
     -------
     list of str
         x1..x5, xh1..xh5, theta2_1..5, theta4_1..5, theta5_1..5, kappa1_1, kappa2_1, ...,
-        kappa1_4, kappa2_4, w1..w5, zeta, xh3_f, xh5_f, u_f.
+        kappa1_4, kappa2_4, w1..w5, zeta, xh3_f, xh5_f, u_f, x_plus1..5, x_minus1..5,
+        evidence_plus, evidence_minus.
     """
     names = [f"x{i}" for i in range(1, 6)] + [f"xh{i}" for i in range(1, 6)]
     for k in (2, 4, 5):
         names += [f"theta{k}_{j}" for j in range(1, N_RULES + 1)]
     for i in range(1, 5):
         names += [f"kappa1_{i}", f"kappa2_{i}"]
-    return names + [f"w{i}" for i in range(1, 6)] + ["zeta", "xh3_f", "xh5_f", "u_f"]
+    return (
+        names
+        + [f"w{i}" for i in range(1, 6)]
+        + (
+            ["zeta", "xh3_f", "xh5_f", "u_f"]
+            + [f"x_plus{i}" for i in range(1, 6)]
+            + [f"x_minus{i}" for i in range(1, 6)]
+            + ["evidence_plus", "evidence_minus"]
+        )
+    )
 
 
 SIGNAL_NAMES = [
@@ -88,6 +106,8 @@ SIGNAL_NAMES = [
     "xh_physical",
     "T",
     "limit_error",
+    "direction",
+    "confidence",
 ]
 
 
@@ -129,8 +149,17 @@ def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "
     z = ca.vertcat(y - y_r, est[1] - ab[0], est[2] - ab[1], est[3] - ab[2], est[4] - ab[3])
     r = z - w
     alpha = virtual_laws()(z, r, y_r_dot, F, ab_dot, p)
-    n_zeta = nussbaum_gain()(zeta, p)
+    identified = P["controller.direction_identified"] > 0.5
+    # the identifier's predictors are driven by what the nominal model makes of the applied
+    # v (the limit and the dead zone are the controller's own; v is not known yet, so the
+    # identifier reads its states and y only: v enters its derivatives, below)
+    identifier = sign_identifier()
+    xp, xm, evidence = part["x_plus"], part["x_minus"], part["evidence"]
+    _, _, _, d_identified, confidence = identifier(xp, xm, evidence, y, 0, p)
+    n_zeta = ca.if_else(identified, d_identified, nussbaum_gain()(zeta, p))
     a, v_cmd, zeta_dot = control()(z[4], r[3], r[4], F[2], ab_dot[3], n_zeta, p)
+    # with the identifier the direction is decided, not searched: zeta is held
+    zeta_dot = ca.if_else(identified, 0, zeta_dot)
     if true_model:
         v = u = v_cmd
     else:
@@ -162,7 +191,11 @@ def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "
     # u_f is filtered in chain units (b_obs u_obs), the units of the rest of phi5's inputs
     u_chain = P["observer.input_gain"] * u_obs
     dfilt = ca.vertcat((xh[2] - xh3_f) / tau, (xh[4] - xh5_f) / tau, (u_chain - u_f) / tau)
-    dX = ca.vertcat(dx, dxh, dth2, dth4, dth5, dkappa, dw, zeta_dot, dfilt)
+    u_predicted = v if true_model else dead_zone("nominal")(v, p)
+    dxp, dxm, devidence, _, _ = identifier(xp, xm, evidence, y, u_predicted, p)
+    d_ident = ca.vertcat(dxp, dxm, devidence)
+    d_ident = ca.if_else(identified, d_ident, ca.DM.zeros(d_ident.shape[0]))
+    dX = ca.vertcat(dx, dxh, dth2, dth4, dth5, dkappa, dw, zeta_dot, dfilt, d_ident)
     signals = dict(
         y=x[0],
         y_measured=y,
@@ -184,6 +217,8 @@ def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "
         xh_physical=xh / T,
         T=T,
         limit_error=limit_error,
+        direction=ca.if_else(identified, d_identified, control_direction()(n_zeta)),
+        confidence=confidence,
     )
     return dX, signals
 
@@ -310,6 +345,11 @@ def _initial_state(
             X[ks + 2 * i], X[ks + 2 * i + 1] = filter_start(i)
             X[xhs + i + 1] = ca.if_else(matched, X[ks + 2 * i], X[xhs + i + 1])
             sync_filters()
+    # the identifier's predictors start from the controller's belief (the measured y(0))
+    for name in ("x_plus", "x_minus"):
+        start = SLICES[name].start
+        for i, value in enumerate([x0[0] + P["sensor.y_bias"]] + [xhat0[i] for i in range(1, 5)]):
+            X[start + i] = value
     X[fs + 2] = P["observer.input_gain"] * signals(0, ca.vertcat(*X), p)[SIGNAL_NAMES.index("u_obs")]
     # How far the result is from the fixed point it stands for: the filter states one more
     # pass would set, against those it has (relative to 1 + their size).

@@ -31,6 +31,7 @@ FLAGS = (
     "controller.limit_compensation",
     "controller.nussbaum_evidence_z",
     "controller.consistent_init",
+    "controller.direction_identified",
 )
 _VECTORS = {
     "observer.k": 5,
@@ -86,6 +87,9 @@ def _entries(s: Settings):
     yield "controller.limit_compensation", float(c.limit_compensation)
     yield "controller.nussbaum_evidence_z", float(c.nussbaum_evidence == "z5")
     yield "controller.consistent_init", float(("none", "rate", "rate_acceleration").index(c.consistent_init))
+    yield "controller.direction_identified", float(c.direction == "identified")
+    for key in ("identification_scale", "identification_evidence"):
+        yield f"controller.{key}", float(getattr(c, key))
     for i, v in enumerate(s.fuzzy.centres):
         yield f"fuzzy.centres[{i}]", v
     yield "fuzzy.width", s.fuzzy.width

@@ -1,7 +1,7 @@
 """The closed loop written out by hand for numba: the benchmark's performance-minded contender.
 
 Nothing here calls CasADi or the project's law modules (only the state layout,
-``closed_loop.SLICES``, is shared): every equation of the 42-state loop is typed again
+``closed_loop.SLICES``, is shared): every equation of the 54-state loop is typed again
 from ``CONTROL_LAW.md`` and the settings (the plant reads ``arm.*`` and ``dead_zone.*``;
 the controller's chain scaling and its dead zone read the nominal model,
 :meth:`Settings.nominal_value`). It is therefore also one more independent check of
@@ -79,7 +79,12 @@ LAYOUT = [
     ("join", JOIN_DEGREE + 1),  # c_j C(17, j): the join's Bernstein terms
     ("join_rate", JOIN_DEGREE),  # 17 (c_(j+1) - c_j) C(16, j): its derivative's
     ("transition", 6),  # a_0..a_5 of the exponential transition
+    ("nominal", 13),  # the controller's model J1, J2, F1, F2, K, N, m, g, d, Kt, Kb, R, L (the identifier)
+    ("identified", 1),
+    ("id_scale", 1),
+    ("id_evidence", 1),
 ]
+_NOMINAL_KEYS = ("J1", "J2", "F1", "F2", "K", "N", "m", "g", "d", "Kt", "Kb", "R", "L")
 
 
 def _offsets():
@@ -193,6 +198,12 @@ def parameters(s: Settings) -> np.ndarray:
         "join_rate": join_rate,
         "transition": transition,
     }
+    values |= {
+        "nominal": [nom(k) for k in _NOMINAL_KEYS],
+        "identified": float(c.direction == "identified"),
+        "id_scale": c.identification_scale,
+        "id_evidence": c.identification_evidence,
+    }
     q = np.empty(N_PARAMS)
     for name, n in LAYOUT:
         q[OFFSET[name] : OFFSET[name] + n] = values[name]
@@ -273,6 +284,20 @@ def _dead_zone(v, m_r, m_l, b_r, b_l):
 
 
 @njit(cache=True)
+def _nominal_arm(X, i, u, q, dX):
+    """The controller's model of the arm (nominal.*, input +u) at X[i:i+5] into dX[i:i+5]."""
+    o = _O.nominal
+    J1, J2, F1, F2, K, N = q[o], q[o + 1], q[o + 2], q[o + 3], q[o + 4], q[o + 5]
+    mgd, Kt, Kb, R, L = q[o + 6] * q[o + 7] * q[o + 8], q[o + 9], q[o + 10], q[o + 11], q[o + 12]
+    spring = K * (X[i] - X[i + 2] / N)
+    dX[i] = X[i + 1]
+    dX[i + 1] = (-mgd * math.cos(X[i]) - F1 * X[i + 1] - spring) / J1
+    dX[i + 2] = X[i + 3]
+    dX[i + 3] = (spring / N - F2 * X[i + 3] + Kt * X[i + 4]) / J2
+    dX[i + 4] = (-R * X[i + 4] - Kb * X[i + 3] + u) / L
+
+
+@njit(cache=True)
 def closed_loop(t: float, X: np.ndarray, q: np.ndarray, dX: np.ndarray) -> None:
     """dX = f(t, X) of the closed loop into ``dX`` (N_STATES entries), for the parameters q.
 
@@ -313,8 +338,14 @@ def closed_loop(t: float, X: np.ndarray, q: np.ndarray, dX: np.ndarray) -> None:
     al1 = -c1 * z1 - F2 + abd0 - r0 - r1
     al2 = -c2 * z2 + abd1 - r1 - r2 / 2
     al3 = -c3 * z3 - F4 + abd2 - r2 - r3
+    # the start-up sign identifier: evidence gap, direction, confidence (in evidence times)
+    identified = q[_O.identified] > 0.5
+    gap = (X[_X.evidence + 1] - X[_X.evidence]) / q[_O.id_evidence]
     # the Nussbaum control, eq. (49)-(50) with v = -N(zeta) a / nominal_b; N's lobes capped
-    nz = math.exp(min(zeta**2, math.log(q[_O.nussbaum_cap]))) * math.cos(math.pi * zeta / 2)
+    if identified:
+        nz = min(max(1.0 + 2.0 * gap, -1.0), 1.0)
+    else:
+        nz = math.exp(min(zeta**2, math.log(q[_O.nussbaum_cap]))) * math.cos(math.pi * zeta / 2)
     a = c4 * z4 + F5 - abd3 + r3 + 1.5 * r4
     v_cmd = -nz * a / q[_O.nominal_b]
     vmax = q[_O.v_max]
@@ -369,11 +400,27 @@ def closed_loop(t: float, X: np.ndarray, q: np.ndarray, dX: np.ndarray) -> None:
     # the limit's cut as the observer sees it, in the direction its input term uses
     dX[_X.w + 4] = -c4 * w4 + (b_obs * (u_obs - u_obs_cmd) if q[_O.limit_compensation] > 0.5 else 0.0)
     evidence = (z4 if q[_O.evidence_z] > 0.5 else r4) * a
-    dX[_X.zeta] = q[_O.gamma] * evidence / (1 + abs(evidence) / q[_O.rate_scale])
+    dX[_X.zeta] = 0.0 if identified else q[_O.gamma] * evidence / (1 + abs(evidence) / q[_O.rate_scale])
     tau = q[_O.tau]
     dX[_X.filtered] = (xh2 - xh3f) / tau
     dX[_X.filtered + 1] = (xh4 - xh5f) / tau
     dX[_X.filtered + 2] = (b_obs * u_obs - uf) / tau
+    # the identifier's two predictors (input as designed and reversed) and their evidence
+    if identified:
+        u_pred = _dead_zone(v, q[dzn], q[dzn + 1], q[dzn + 2], q[dzn + 3])
+        _nominal_arm(X, _X.x_plus, u_pred, q, dX)
+        _nominal_arm(X, _X.x_minus, -u_pred, q, dX)
+        held = min(max(3.0 - abs(gap), 0.0), 1.0)
+        sc = q[_O.id_scale]
+        ep = ((y - X[_X.x_plus]) / sc) ** 2
+        em = ((y - X[_X.x_minus]) / sc) ** 2
+        apart = ((X[_X.x_plus] - X[_X.x_minus]) / (2 * sc)) ** 2
+        weight = held * apart / (1 + apart)
+        dX[_X.evidence] = weight * ep / (1 + ep)
+        dX[_X.evidence + 1] = weight * em / (1 + em)
+    else:
+        for i in range(_X.x_plus, _X.evidence + 2):
+            dX[i] = 0.0
 
 
 @njit(cache=True)

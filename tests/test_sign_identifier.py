@@ -1,0 +1,170 @@
+"""The start-up sign identifier and the robust preset (issue 13, item 1)."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import flexarm_sym as fa
+from flexarm_sym.analysis.stability import certificate
+from flexarm_sym.model.closed_loop import SLICES
+from flexarm_sym.model.plant import plant
+from flexarm_sym.model.sign_identifier import sign_identifier
+
+RMS_TARGET, MAX_TARGET, V_MAX = 0.02, 0.05, 3000.0
+
+
+def _late_error(r):
+    n = r.n_grid
+    t = r.t[:n]
+    e = (r.signals["y"][:n] - (np.sin(t) - 1))[t >= 5]
+    return float(np.sqrt(np.mean(e**2))), float(np.abs(e).max())
+
+
+@pytest.fixture(scope="module")
+def robust_runs():
+    return {sign: fa.simulate(fa.preset("robust").replace({"arm.input_gain_sign": sign})) for sign in (1.0, -1.0)}
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_robust_preset_meets_the_targets_with_either_actuator_sign_under_3_kV(robust_runs, sign):
+    """Issue 13's target: one setting, |v| <= 3 kV, either sign of the input gain; RMS e <= 0.02
+    rad and max |e| <= 0.05 rad over [5, 20] s (cvodes, 20 s), zeta bounded, no integrator
+    failure. Measured: RMS 0.0142 / 0.0143 rad and max 0.0206 rad; the identifier is confident
+    at 0.42 s and holds d = the actuator's sign."""
+    r = robust_runs[sign]
+    assert r.status == "ok", r.message
+    rms, mx = _late_error(r)
+    assert rms <= RMS_TARGET and mx <= MAX_TARGET, (rms, mx)
+    n = r.n_grid
+    assert np.abs(r.signals["v"][:n]).max() <= V_MAX * (1 + 1e-12)
+    assert np.all(r.X[:n, SLICES["zeta"].start] == 0.0)  # zeta is held: bounded by construction
+    confident = np.flatnonzero(r.signals["confidence"][:n] >= 1)
+    assert confident.size and r.t[confident[0]] < 1.0
+    assert np.all(r.signals["direction"][:n][confident[0] :] == sign)
+
+
+def test_the_designed_preset_alone_loses_the_reversed_arm():
+    """Without the identifier the same loop and limit lose the reversed arm (the reason for the
+    preset): the RMS error over [5, 20] s is tens of radians (measured 1.2e3 rad)."""
+    r = fa.simulate(fa.designed_settings().replace({"arm.input_gain_sign": -1.0}))
+    assert _late_error(r)[0] > 1.0
+
+
+def test_reversed_run_agrees_with_fixed_step_rk4(robust_runs):
+    """A second integrator on the run that decides: RK4 at 2.5e-4 s gives the same decision and
+    the same late error (measured |dRMS| = 5e-8 rad; the bound 1e-6 rad is 20x that)."""
+    s = fa.preset("robust").replace({"arm.input_gain_sign": -1.0, "simulation.integrator": "rk"})
+    rk = fa.simulate(s)
+    assert rk.status == "ok"
+    assert rk.signals["direction"][-1] == -1.0
+    assert abs(_late_error(rk)[0] - _late_error(robust_runs[-1.0])[0]) < 1e-6
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_the_right_predictor_is_the_arm(robust_runs, sign):
+    """On the nominal arm the predictor with the actuator's sign is the plant itself (the plant
+    Function and the controller's nominal model are separate Functions of separate p
+    entries) integrated side by side: they agree to rounding over the whole run (measured
+    5e-15 relative to max |x|; bound 1e-12); the other predictor is off by far more than
+    the identification scale (4 rad)."""
+    r = robust_runs[sign]
+    n = r.n_grid
+    x = r.X[:n, SLICES["x"]]
+    right, wrong = (SLICES["x_plus"], SLICES["x_minus"]) if sign > 0 else (SLICES["x_minus"], SLICES["x_plus"])
+    assert np.abs(r.X[:n, right] - x).max() <= 1e-12 * np.abs(x).max()
+    assert np.abs(r.X[:n, wrong][:, 0] - x[:, 0]).max() > 100 * r.settings.controller.identification_scale
+
+
+def _identifier_at(gap, scale=1e-4, evidence=1e-3, y=0.0, x_plus0=0.0, x_minus0=0.0):
+    s = fa.preset("robust").replace(
+        {"controller.identification_scale": scale, "controller.identification_evidence": evidence}
+    )
+    m = fa.build_model(s)
+    xp, xm = np.zeros(5), np.zeros(5)
+    xp[0], xm[0] = x_plus0, x_minus0
+    ev = np.array([0.5, 0.5 + gap * evidence])
+    out = sign_identifier()(xp, xm, ev, y, 0.0, m.p)
+    return [np.asarray(o).ravel() for o in out]
+
+
+@pytest.mark.parametrize(
+    "gap, direction, confidence",
+    [
+        (0.0, 1.0, 0.0),
+        (5.0, 1.0, 1.0),
+        (-0.25, 0.5, 0.0),
+        (-0.5, 0.0, 0.0),
+        (-1.0, -1.0, 0.0),
+        (-1.5, -1.0, 0.5),
+        (-2.0, -1.0, 1.0),
+    ],
+)
+def test_direction_and_confidence_from_the_evidence_gap(gap, direction, confidence):
+    """d = clip(1 + 2 gap, -1, 1) and confidence = clip(|gap| - 1, 0, 1), gap in evidence times."""
+    _, _, _, d, c = _identifier_at(gap)
+    assert d[0] == pytest.approx(direction, abs=1e-12) and c[0] == pytest.approx(confidence, abs=1e-12)
+
+
+def test_evidence_is_saturated_weighted_by_disagreement_and_held_after_the_decision():
+    """E' = g w q/(1+q), q = ((y - x1)/scale)^2, w = D/(1+D), D = ((x+1 - x-1)/(2 scale))^2,
+    g = clip(3 - |gap|, 0, 1): by hand at one point, and 0 once |gap| >= 3. (rtol 1e-10: the gap
+    is a difference of evidences near 0.5 divided by 1e-3, which costs about three digits.)"""
+    scale = 1e-4
+    y, xp0, xm0 = 3e-4, 1e-4, -2e-4
+    q_plus, q_minus = ((y - xp0) / scale) ** 2, ((y - xm0) / scale) ** 2
+    disagreement = ((xp0 - xm0) / (2 * scale)) ** 2
+    w = disagreement / (1 + disagreement)
+    for gap, held in ((0.0, 1.0), (2.5, 0.5), (3.0, 0.0), (-4.0, 0.0)):
+        _, _, dev, _, _ = _identifier_at(gap, scale=scale, y=y, x_plus0=xp0, x_minus0=xm0)
+        want = held * w * np.array([q_plus / (1 + q_plus), q_minus / (1 + q_minus)])
+        np.testing.assert_allclose(dev, want, rtol=1e-10, atol=0)
+
+
+def test_predictors_are_the_nominal_arm_with_either_input_sign():
+    """The predictors' derivatives are the nominal plant's with +u and -u (the plant Function
+    with arm.input_gain_sign = +-1 and the true arm equal to the nominal one)."""
+    rng = np.random.default_rng(3)
+    for sign in (1.0, -1.0):
+        m = fa.build_model(fa.preset("robust").replace({"arm.input_gain_sign": sign}))
+        for _ in range(20):
+            x, u = rng.standard_normal(5), rng.uniform(-3000, 3000)
+            dxp, dxm, *_ = sign_identifier()(x, x, np.zeros(2), 0.0, u, m.p)
+            arm = np.asarray(plant("arm")(x, u, m.p)).ravel()
+            np.testing.assert_allclose(np.asarray(dxp if sign > 0 else dxm).ravel(), arm, rtol=1e-14, atol=1e-14)
+
+
+def test_identifier_states_are_held_unless_it_is_on():
+    """With controller.direction = 'nussbaum' (every preset but robust) the twelve states'
+    derivatives are exactly 0 at random states, so they cannot touch the paper's loop."""
+    rng = np.random.default_rng(4)
+    m = fa.build_model(fa.designed_settings())
+    ident = slice(SLICES["x_plus"].start, SLICES["evidence"].stop)
+    for _ in range(50):
+        X = m.initial_state + 0.1 * rng.standard_normal(m.n_states)
+        dX = np.asarray(m.closed_loop(rng.uniform(0, 20), X, m.p)).ravel()
+        assert np.all(dX[ident] == 0.0)
+
+
+def test_the_controller_step_reads_the_identifier_from_the_nominal_model_only():
+    """The identifier is part of the controller: its derivatives depend structurally on no
+    arm.* or dead_zone.* entry of p (the controller cannot know the true arm)."""
+    s = fa.preset("robust")
+    m = fa.build_model(s)
+    X, p = ca.SX.sym("X", m.n_states), ca.SX.sym("p", len(m.p))
+    dX = m.closed_loop(ca.SX.sym("t"), X, p)
+    ident = dX[SLICES["x_plus"].start : SLICES["evidence"].stop]
+    # x (the plant) enters only through y = x1, which the controller measures
+    used = ca.jacobian(ident, p).sparsity()
+    cols = {j for j in range(len(m.p)) if used.colind()[j + 1] > used.colind()[j]}
+    names = {m.p_names[j] for j in cols}
+    assert names and not {n for n in names if n.startswith(("arm.", "dead_zone."))}, names
+
+
+def test_the_certificate_tells_the_robust_preset_apart():
+    """Theorem 1's proof finds the direction with the Nussbaum gain (Lemma 1): the certificate
+    names that premise as failing for the robust preset and as holding for the designed one."""
+    robust = certificate(fa.preset("robust"))
+    designed = certificate(fa.designed_settings())
+    assert "direction by N(zeta)" in robust.failing_premises and robust.C is None
+    assert designed.premises["direction by N(zeta)"]["holds"]
+    assert "direction by N(zeta)" not in designed.failing_premises
