@@ -107,7 +107,7 @@ def to_nlsys(model: Model) -> control.NonlinearIOSystem:
     Returns
     -------
     control.NonlinearIOSystem
-        The closed loop with its 42 named states, inputs (y_r, y_r_dot) and outputs (y, v).
+        The closed loop with its 54 named states, inputs (y_r, y_r_dot) and outputs (y, v).
     """
     from .analysis.interop import to_nlsys as _to_nlsys
 

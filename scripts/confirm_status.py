@@ -1,7 +1,7 @@
 """Does each run end the way the default integrator says? A converged fixed-step check.
 
 For every run of ``flexarm reproduce`` (each preset and its Figure 11-12 gain sets) and a
-few more (the designed preset with the actuator reversed, issue 9's bounded loop), this
+few more (the designed and robust presets with the actuator reversed, issue 9's bounded loop), this
 runs the default simulation (cvodes) and fixed-step RK4 at two steps, h and h/2, and
 prints each one's status and stop time, and the largest difference in y between the
 default and the finer RK4 run over the span both cover. A run that the default reports
@@ -42,6 +42,7 @@ def runs(h: float) -> list[tuple[str, fa.Settings, float]]:
                     (f"{name}: {label}, c = {tuple(int(v) for v in c)}", base.replace({"controller.c": list(c)}), step)
                 )
     out.append(("designed, actuator reversed", fa.designed_settings().replace({"arm.input_gain_sign": -1.0}), h))
+    out.append(("robust, actuator reversed", fa.preset("robust").replace({"arm.input_gain_sign": -1.0}), h))
     out.append(("issue 9's bounded loop (Table 1 arm, poles -2, 5 s)", fa.load_settings(BOUNDED), h))
     return out
 

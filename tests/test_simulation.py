@@ -17,7 +17,7 @@ def _all_finite(r):
 
 
 def test_paper_settings_diverge_honestly(paper, paper_model):
-    """The paper's loop commands 7.6e6 V at t = 0 and 6.8e11 V a microsecond later: it
+    """The paper's loop commands 7.6e6 V at t = 0 and 1.1e12 V a microsecond later: it
     leaves simulation.voltage_limit at once (and, with the limits lifted, the state
     itself becomes non-finite within 0.6 ms)."""
     r = fa.simulate(paper, model=paper_model, t_final=0.05)

@@ -250,7 +250,7 @@ def rollout(
     lib : Path
         The library (:func:`build`).
     X0 : numpy.ndarray
-        The initial state (42).
+        The initial state (54).
     p : numpy.ndarray
         The parameter vector.
     dt : float

@@ -29,10 +29,10 @@ class Model:
     """
 
     settings: Settings
-    closed_loop: ca.Function  # (t[1], X[42], p[n_p]) -> dX[42]
+    closed_loop: ca.Function  # (t[1], X[54], p[n_p]) -> dX[54]
     signals: ca.Function  # (t, X, p) -> named signals (SIGNAL_NAMES)
     alpha_dot: ca.Function  # (t, X, p) -> (alpha[4], alpha_dot[4], alpha_ddot[4])
-    initial_state_function: ca.Function  # (p) -> X0[42]
+    initial_state_function: ca.Function  # (p) -> X0[54]
     monitor: ca.Function  # (t, X, p) -> v_cmd, for the divergence limits
     p: np.ndarray
     p_names: list[str]
@@ -44,7 +44,7 @@ class Model:
 
     @property
     def n_states(self) -> int:
-        """The number of closed-loop states (42)."""
+        """The number of closed-loop states (54)."""
         return N_STATES
 
     def evaluate_signals(
