@@ -439,6 +439,13 @@ class Settings:
         return dataclasses.replace(self, nominal=Nominal(**{k: self.nominal_value(k) for k in NOMINAL_SOURCE}))
 
 
+# The sign identifier's ranges: (scale / e)^2 must stay representable for errors up to
+# simulation.state_limit, and an evidence time outside these is no start-up decision.
+IDENTIFICATION_RANGES = {
+    "identification_scale": (1e-9, 1.0, "rad"),
+    "identification_evidence": (1e-6, 10.0, "s"),
+}
+
 # --------------------------------------------------------------------------- coercion
 
 _LENGTHS = {
@@ -770,9 +777,9 @@ def validate(s: Settings) -> Settings:
         "> 0, or inf for the paper's zeta' = gamma r5 a",
     )
     _check(c.v_max > 0, "controller.v_max", c.v_max, "> 0 (inf for no limit)")
-    for key in ("identification_scale", "identification_evidence"):
+    for key, (lo, hi, unit) in IDENTIFICATION_RANGES.items():
         v = getattr(c, key)
-        _check(math.isfinite(v) and v > 0, f"controller.{key}", v, "a finite number > 0")
+        _check(lo <= v <= hi, f"controller.{key}", v, f"in [{lo:g}, {hi:g}] [{unit}]")
     for i, v in enumerate(s.fuzzy.centres):
         _check(math.isfinite(v), f"fuzzy.centres[{i}]", v, "finite")
     _check(math.isfinite(s.fuzzy.width) and s.fuzzy.width > 0, "fuzzy.width", s.fuzzy.width, "a finite number > 0")
@@ -964,7 +971,7 @@ def robust_settings() -> Settings:
     """The designed preset for an actuator whose sign is not known: the start-up sign identifier.
 
     ``controller.direction = 'identified'``: two nominal-model predictors of y (input as
-    designed and reversed) decide the sign in the first 0.3 s, under the designed 3 kV
+    designed and reversed) decide the sign in the first half second, under the designed 3 kV
     limit (:mod:`flexarm_sym.model.sign_identifier`).
     See ``scripts/sign_identifier.py`` for how the values were chosen.
 

@@ -39,6 +39,7 @@ EVIDENCE_TIMES = (3e-4, 1e-3, 3e-3)
 MISMATCH = ("K", "L", "J2", "Kt", "J1")
 MISMATCH_SIZES = (0.05, -0.05, 0.1, -0.1)
 NOISE = (1e-7, 1e-6, 1e-5)
+BIAS = (1e-5, 1e-4, 3e-4)
 
 
 def run(overrides: dict, sign: float):
@@ -145,7 +146,7 @@ def needs_section(lines: list[str]) -> None:
         "## What it needs",
         "",
         "The controller's nominal model off the arm (nominal.* pinned at Table 1's values, one arm parameter "
-        "changed), and sensor noise:",
+        "changed), sensor noise and bias, and a wrong initial belief:",
         "",
         "| change | robust, as designed | robust, reversed | designed preset, as designed |",
         "|---|---|---|---|",
@@ -157,6 +158,8 @@ def needs_section(lines: list[str]) -> None:
     missed = {"robust": 0, "designed": 0}
     n_parameter_cases = len(cases)
     cases += [(f"sensor noise {sd:g} rad", {"sensor.noise_std": sd}) for sd in NOISE]
+    cases += [(f"sensor bias {b:g} rad", {"sensor.y_bias": b}) for b in BIAS]
+    cases.append(("belief initial.xhat q1' = 0 (arm: 0.01 rad/s)", {"initial.xhat": [0.03, 0.0, 0.0, 0.0, 0.0]}))
     for index, (label, over) in enumerate(cases):
         cells = []
         for sign in SIGNS:
@@ -174,9 +177,11 @@ def needs_section(lines: list[str]) -> None:
         f"Of the {n_parameter_cases} parameter changes the robust preset misses the targets in "
         f"{missed['robust']} of {2 * n_parameter_cases} runs (both signs), the designed preset in "
         f"{missed['designed']} of {n_parameter_cases} (its actuator as designed); the noise the designed "
-        "loop tolerates, the robust preset tolerates too. The identifier assumes a nominal model: with "
-        "an arm 10 % off in one parameter the wrong-signed start can leave too far out for the loop, "
-        "and the direction can dip on the way to the right sign.",
+        "loop tolerates, the robust preset tolerates too. The identifier assumes a nominal model, a "
+        "true y(0) and a true belief: with an arm 10 % off in one parameter the wrong-signed start can "
+        "leave too far out for the loop, and the direction can dip on the way to the right sign; a "
+        "sensor bias or a wrong initial.xhat gives the predictors a spring torque or a motion the arm "
+        "does not have, which can make the wrong one win.",
         "",
     ]
 

@@ -212,6 +212,7 @@ BAD_INPUT = [
     (["simulate", "--set", "controller.identification_scale=nan"], "controller.identification_scale"),
     (["simulate", "--set", "controller.identification_evidence=-1e-3"], "controller.identification_evidence"),
     (["simulate", "--set", "controller.identification_evidence=inf"], "controller.identification_evidence"),
+    (["simulate", "--set", "controller.identification_scale=1e-170"], "controller.identification_scale"),
     (["simulate", "--set", "fuzzy.width=0"], "fuzzy.width"),
     (["simulate", "--set", "fuzzy.centres=[1,2]"], "fuzzy.centres has 2 entries"),
     (["simulate", "--set", "filter.tau=-1"], "filter.tau"),

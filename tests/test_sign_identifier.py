@@ -62,10 +62,11 @@ def test_reversed_run_agrees_with_fixed_step_rk4(robust_runs):
 
 @pytest.mark.parametrize("sign", [1.0, -1.0])
 def test_the_right_predictor_is_the_arm(robust_runs, sign):
-    """On the nominal arm the predictor with the actuator's sign is the plant itself (the plant
-    Function and the controller's nominal model are separate Functions of separate p
-    entries) integrated side by side: they agree to rounding over the whole run (measured
-    5e-15 relative to max |x|; bound 1e-12); the other predictor is off by far more than
+    """A consistency check, not a measurement: on the nominal arm the predictor with the
+    actuator's sign is the plant itself (the plant Function and the controller's nominal model
+    are separate Functions of separate p entries) integrated side by side, so they agree to
+    rounding over the whole run (measured 5e-15 relative to max |x|; bound 1e-12) unless the
+    nominal model or the start is mapped wrongly; the other predictor is off by far more than
     the identification scale (4 rad)."""
     r = robust_runs[sign]
     n = r.n_grid
@@ -105,19 +106,68 @@ def test_direction_and_confidence_from_the_evidence_gap(gap, direction, confiden
     assert d[0] == pytest.approx(direction, abs=1e-12) and c[0] == pytest.approx(confidence, abs=1e-12)
 
 
-def test_evidence_is_saturated_weighted_by_disagreement_and_held_after_the_decision():
+def test_evidence_is_saturated_weighted_by_disagreement_and_latched_after_the_decision():
     """E' = g w q/(1+q), q = ((y - x1)/scale)^2, w = D/(1+D), D = ((x+1 - x-1)/(2 scale))^2,
-    g = clip(3 - |gap|, 0, 1): by hand at one point, and 0 once |gap| >= 3. (rtol 1e-10: the gap
-    is a difference of evidences near 0.5 divided by 1e-3, which costs about three digits.)"""
+    g = 1 while |gap| < 3 and 0 from there (a latch): by hand at one point. (rtol 1e-10: the
+    gap is a difference of evidences near 0.5 divided by 1e-3, which costs about three digits.)"""
     scale = 1e-4
     y, xp0, xm0 = 3e-4, 1e-4, -2e-4
     q_plus, q_minus = ((y - xp0) / scale) ** 2, ((y - xm0) / scale) ** 2
     disagreement = ((xp0 - xm0) / (2 * scale)) ** 2
     w = disagreement / (1 + disagreement)
-    for gap, held in ((0.0, 1.0), (2.5, 0.5), (3.0, 0.0), (-4.0, 0.0)):
+    for gap, held in ((0.0, 1.0), (2.5, 1.0), (-2.99, 1.0), (3.01, 0.0), (-4.0, 0.0)):
         _, _, dev, _, _ = _identifier_at(gap, scale=scale, y=y, x_plus0=xp0, x_minus0=xm0)
         want = held * w * np.array([q_plus / (1 + q_plus), q_minus / (1 + q_minus)])
         np.testing.assert_allclose(dev, want, rtol=1e-10, atol=0)
+
+
+def test_the_decision_is_latched(robust_runs):
+    """Once |gap| reaches 3 the evidence's derivative is 0 for good: over the rest of the
+    20-s run the gap moves by less than 0.01 (measured 5e-4: cvodes' BDF history carries the
+    last nonzero derivative for a few steps) and the direction stays the actuator's sign."""
+    for sign, r in robust_runs.items():
+        n = r.n_grid
+        ev = r.X[:n, SLICES["evidence"]]
+        gap = (ev[:, 1] - ev[:, 0]) / r.settings.controller.identification_evidence
+        past = np.flatnonzero(np.abs(gap) >= 3)
+        assert past.size and r.t[past[0]] < 1.0
+        assert np.abs(gap[past[0] :] - gap[past[0]]).max() < 0.01
+        assert np.all(r.signals["direction"][past[0] : n] == sign)
+
+
+def test_predictors_start_from_the_measurement_and_the_belief():
+    """x+(0) = x-(0) = (measured y(0), initial.xhat[1:]): the controller cannot know x(0), and
+    it measures y(0) = x1(0) + sensor.y_bias."""
+    s = fa.preset("robust").replace({"sensor.y_bias": 2e-5, "initial.xhat": [0.1, 0.02, 0.003, 0.004, 0.5]})
+    X0 = fa.build_model(s).initial_state
+    want = [0.03 + 2e-5, 0.02, 0.003, 0.004, 0.5]
+    for name in ("x_plus", "x_minus"):
+        np.testing.assert_allclose(X0[SLICES[name]], want, rtol=1e-15, atol=0)
+    assert np.all(X0[SLICES["evidence"]] == 0)
+
+
+def test_evidence_compares_the_predictions_with_the_measured_y():
+    """In the loop the evidence reads y = x1 + sensor.y_bias (what the controller measures),
+    and it depends on the plant's state through x1 only."""
+    bias = 3e-4
+    s = fa.preset("robust").replace({"sensor.y_bias": bias})
+    m = fa.build_model(s)
+    X = m.initial_state.copy()
+    X[SLICES["x_plus"].start] += 2e-4  # the predictions apart, so that the evidence counts
+    dX = np.asarray(m.closed_loop(0.0, X, m.p)).ravel()
+    y = X[0] + bias
+    scale = s.controller.identification_scale
+
+    def sat(e):
+        return (e / scale) ** 2 / (1 + (e / scale) ** 2)
+
+    xp1, xm1 = X[SLICES["x_plus"].start], X[SLICES["x_minus"].start]
+    want = sat((xp1 - xm1) / 2) * np.array([sat(y - xp1), sat(y - xm1)])
+    np.testing.assert_allclose(dX[SLICES["evidence"]], want, rtol=1e-12, atol=0)
+    Xs = ca.SX.sym("X", m.n_states)
+    ident = m.closed_loop(0.0, Xs, m.p)[SLICES["x_plus"].start : SLICES["evidence"].stop]
+    plant_columns = set(ca.jacobian(ident, Xs[SLICES["x"]]).sparsity().get_col())
+    assert plant_columns == {0}
 
 
 def test_predictors_are_the_nominal_arm_with_either_input_sign():
@@ -135,7 +185,8 @@ def test_predictors_are_the_nominal_arm_with_either_input_sign():
 
 def test_identifier_states_are_held_unless_it_is_on():
     """With controller.direction = 'nussbaum' (every preset but robust) the twelve states'
-    derivatives are exactly 0 at random states, so they cannot touch the paper's loop."""
+    derivatives are exactly 0 at random states: they stay at their start. (They still enter
+    the adaptive integrators' error norm, which averages over all 54 states.)"""
     rng = np.random.default_rng(4)
     m = fa.build_model(fa.designed_settings())
     ident = slice(SLICES["x_plus"].start, SLICES["evidence"].stop)

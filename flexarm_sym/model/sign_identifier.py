@@ -3,34 +3,38 @@
 The paper finds the control direction with the Nussbaum gain, by trying: N(zeta) swings
 the voltage through lobes of either sign until r5 a stops growing. Under a voltage limit
 that search is too slow for this arm (``scripts/robust_basin.md``): a wrong-signed start at
-3 kV pushes the armature current out of the loop's basin within about 0.1 s, long before
-r5 a says anything.
+3 kV pushes the armature current out of the loop's basin within a few tenths of a second,
+long before r5 a says anything.
 
 The identifier decides instead, once, from the measurement: two predictors of the arm,
 the controller's nominal model driven by the applied voltage (through its nominal dead
 zone) with the input's sign taken as designed (+) and reversed (-), run open loop from
-the controller's initial belief. Each accumulates evidence against itself,
+the controller's initial belief (the measured y(0) and ``initial.xhat``). Each accumulates
+evidence against itself while the two disagree,
 
-    E_+- ' = g(E) q_+- / (1 + q_+-),   q_+- = ((y - y_+-) / identification_scale)^2,
+    E_+- ' = g w s(y - y_+-),   w = s((y_+ - y_-) / 2),   s(e) = q / (1 + q), q = (e / scale)^2,
 
-the time (in s) its prediction of y has been off by more than about one scale (q/(1+q)
-saturates, so a predictor that has drifted far counts no faster than one that is just
-wrong). With gap = (E_- - E_+) / identification_evidence:
+(scale = ``controller.identification_scale``): about the time (in s) its prediction of y
+has been off by more than a scale, counted where the two predictions differ by a scale or
+more (s saturates, so a predictor that has drifted far counts no faster than one that is
+just wrong). With gap = (E_- - E_+) / ``controller.identification_evidence``:
 
-* the direction is d = clip(1 + 2 gap, -1, 1): +1 (as designed) until the reversed
-  predictor is the better one by half an evidence time, -1 from one;
+* the direction is d = clip(1 + 2 gap, -1, 1): +1 (as designed) while gap >= 0, falling
+  to 0 at gap = -1/2 and -1 from gap = -1 (the reversed predictor better by one evidence
+  time);
 * the confidence is clip(|gap| - 1, 0, 1): 0 until one predictor has lost by one evidence
   time, 1 from two (reported; the decision is taken by then);
-* g(E) = clip(3 - |gap|, 0, 1) stops the evidence at |gap| = 3: the decision is made once
-  and then held, so that later model error, drift of the open-loop predictors or sensor
-  noise cannot undo it.
+* g = 1 while |gap| < 3 and 0 from there: a latch (the evidence states stop, and so does
+  everything computed from them), so that later model error, drift of the open-loop
+  predictors or sensor noise cannot undo the decision.
 
 On the nominal arm the right predictor reproduces y to the integrator's tolerance, so its
 evidence stays near 0 and the wrong one's decides. While d passes from +1 to -1 the
 control shrinks with it (v = -d a / nominal_b), which halts the wrong-signed push on the
-armature current before it turns. The predictors need ``nominal.*``
-close enough that the right one stays within a scale of y until the decision
-(``scripts/sign_identifier.md`` measures how close).
+armature current before it turns. The predictors need ``nominal.*``, the measured y(0)
+and ``initial.xhat`` close enough that the right one stays within a scale of y until the
+decision: a sensor bias or a wrong belief moves the predictors' spring torque and can make
+the wrong one win (``scripts/sign_identifier.md`` measures how close).
 """
 
 from __future__ import annotations
@@ -40,10 +44,10 @@ import casadi as ca
 from .parameters import SymbolicParameters
 from .plant import _sym, n_parameters, plant
 
-# Where the evidence gap puts the direction, the confidence and the end of accumulation
-# (in evidence times): d = +1 at gap >= 0 and -1 at gap <= -1/2; confidence 0 at
-# |gap| <= 1 and 1 at |gap| >= 2; evidence held from |gap| = 3. A decision needs one
-# predictor to be clearly worse (|gap| >= 2) and is taken before it is frozen (3).
+# Where the evidence gap puts the confidence and the latch (in evidence times): confidence
+# 0 at |gap| <= 1 and 1 at |gap| >= 2; evidence held from |gap| = 3. A decision needs one
+# predictor to be clearly worse (|gap| >= 2) and is taken before it is frozen (3). The latch
+# is a step, not a ramp: a rate that fell continuously to 0 at 3 would only approach it.
 _CONFIDENT_FROM, _HELD_FROM = 2.0, 3.0
 
 
@@ -73,7 +77,7 @@ def sign_identifier() -> ca.Function:
     gap = (ev[1] - ev[0]) / P["controller.identification_evidence"]
     confidence = ca.fmin(ca.fmax(ca.fabs(gap) - (_CONFIDENT_FROM - 1), 0), 1)
     direction = ca.fmin(ca.fmax(1 + 2 * gap, -1), 1)
-    accumulate = ca.fmin(ca.fmax(_HELD_FROM - ca.fabs(gap), 0), 1)
+    accumulate = ca.if_else(ca.fabs(gap) < _HELD_FROM, 1, 0)
     scale = P["controller.identification_scale"]
 
     def saturated(error):

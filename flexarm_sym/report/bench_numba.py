@@ -410,7 +410,7 @@ def closed_loop(t: float, X: np.ndarray, q: np.ndarray, dX: np.ndarray) -> None:
         u_pred = _dead_zone(v, q[dzn], q[dzn + 1], q[dzn + 2], q[dzn + 3])
         _nominal_arm(X, _X.x_plus, u_pred, q, dX)
         _nominal_arm(X, _X.x_minus, -u_pred, q, dX)
-        held = min(max(3.0 - abs(gap), 0.0), 1.0)
+        held = 1.0 if abs(gap) < 3.0 else 0.0
         sc = q[_O.id_scale]
         ep = ((y - X[_X.x_plus]) / sc) ** 2
         em = ((y - X[_X.x_minus]) / sc) ** 2
