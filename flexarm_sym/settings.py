@@ -179,7 +179,8 @@ class Controller:
         1e-3,
         "s",
         "[design]",
-        "sign identifier: evidence time; decided once one predictor has been off for 2 of these more than the other",
+        "sign identifier: evidence time; d turns once one predictor has lost by 1 of these, "
+        "confident at 2, latched at 3",
     )
     limit_compensation: bool = _f(
         False,

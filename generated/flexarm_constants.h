@@ -169,7 +169,7 @@
 #define FLEXARM_CTRL_SZ_ARG 7
 #define FLEXARM_CTRL_SZ_RES 2
 #define FLEXARM_CTRL_SZ_IW 1
-#define FLEXARM_CTRL_SZ_W 342
+#define FLEXARM_CTRL_SZ_W 343
 
 /* Documented input ranges (README, flexarm_controller.h): inside them every output of
  * flexarm_controller_step and flexarm_rk4_step is finite (the fuzz test checks it). */

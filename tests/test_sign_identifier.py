@@ -8,7 +8,7 @@ import flexarm_sym as fa
 from flexarm_sym.analysis.stability import certificate
 from flexarm_sym.model.closed_loop import SLICES
 from flexarm_sym.model.plant import plant
-from flexarm_sym.model.sign_identifier import sign_identifier
+from flexarm_sym.model.sign_identifier import identified_direction, sign_identifier
 
 RMS_TARGET, MAX_TARGET, V_MAX = 0.02, 0.05, 3000.0
 
@@ -84,8 +84,8 @@ def _identifier_at(gap, scale=1e-4, evidence=1e-3, y=0.0, x_plus0=0.0, x_minus0=
     xp, xm = np.zeros(5), np.zeros(5)
     xp[0], xm[0] = x_plus0, x_minus0
     ev = np.array([0.5, 0.5 + gap * evidence])
-    out = sign_identifier()(xp, xm, ev, y, 0.0, m.p)
-    return [np.asarray(o).ravel() for o in out]
+    out = [*sign_identifier()(xp, xm, ev, y, 0.0, m.p), *identified_direction()(ev, m.p)]
+    return [np.asarray(o).ravel() for o in out]  # dx_plus, dx_minus, devidence, d, confidence
 
 
 @pytest.mark.parametrize(
@@ -178,7 +178,7 @@ def test_predictors_are_the_nominal_arm_with_either_input_sign():
         m = fa.build_model(fa.preset("robust").replace({"arm.input_gain_sign": sign}))
         for _ in range(20):
             x, u = rng.standard_normal(5), rng.uniform(-3000, 3000)
-            dxp, dxm, *_ = sign_identifier()(x, x, np.zeros(2), 0.0, u, m.p)
+            dxp, dxm, _ = sign_identifier()(x, x, np.zeros(2), 0.0, u, m.p)
             arm = np.asarray(plant("arm")(x, u, m.p)).ravel()
             np.testing.assert_allclose(np.asarray(dxp if sign > 0 else dxm).ravel(), arm, rtol=1e-14, atol=1e-14)
 

@@ -28,7 +28,7 @@ from .observer import observer
 from .parameters import SymbolicParameters
 from .plant import _sym, chain_scaling, n_parameters, plant, pure_feedback
 from .reference import reference
-from .sign_identifier import sign_identifier
+from .sign_identifier import identified_direction, sign_identifier
 
 LAYOUT: list[tuple[str, int]] = [
     ("x", 5),
@@ -73,16 +73,9 @@ def state_names() -> list[str]:
         names += [f"theta{k}_{j}" for j in range(1, N_RULES + 1)]
     for i in range(1, 5):
         names += [f"kappa1_{i}", f"kappa2_{i}"]
-    return (
-        names
-        + [f"w{i}" for i in range(1, 6)]
-        + (
-            ["zeta", "xh3_f", "xh5_f", "u_f"]
-            + [f"x_plus{i}" for i in range(1, 6)]
-            + [f"x_minus{i}" for i in range(1, 6)]
-            + ["evidence_plus", "evidence_minus"]
-        )
-    )
+    names += [f"w{i}" for i in range(1, 6)] + ["zeta", "xh3_f", "xh5_f", "u_f"]
+    names += [f"x_plus{i}" for i in range(1, 6)] + [f"x_minus{i}" for i in range(1, 6)]
+    return names + ["evidence_plus", "evidence_minus"]
 
 
 SIGNAL_NAMES = [
@@ -150,12 +143,8 @@ def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "
     r = z - w
     alpha = virtual_laws()(z, r, y_r_dot, F, ab_dot, p)
     identified = P["controller.direction_identified"] > 0.5
-    # the identifier's predictors are driven by what the nominal model makes of the applied
-    # v (the limit and the dead zone are the controller's own; v is not known yet, so the
-    # identifier reads its states and y only: v enters its derivatives, below)
-    identifier = sign_identifier()
     xp, xm, evidence = part["x_plus"], part["x_minus"], part["evidence"]
-    _, _, _, d_identified, confidence = identifier(xp, xm, evidence, y, 0, p)
+    d_identified, confidence = identified_direction()(evidence, p)
     n_zeta = ca.if_else(identified, d_identified, nussbaum_gain()(zeta, p))
     a, v_cmd, zeta_dot = control()(z[4], r[3], r[4], F[2], ab_dot[3], n_zeta, p)
     # with the identifier the direction is decided, not searched: zeta is held
@@ -191,10 +180,12 @@ def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "
     # u_f is filtered in chain units (b_obs u_obs), the units of the rest of phi5's inputs
     u_chain = P["observer.input_gain"] * u_obs
     dfilt = ca.vertcat((xh[2] - xh3_f) / tau, (xh[4] - xh5_f) / tau, (u_chain - u_f) / tau)
+    # the predictors are driven by what the nominal model makes of the applied v
     u_predicted = v if true_model else dead_zone("nominal")(v, p)
-    dxp, dxm, devidence, _, _ = identifier(xp, xm, evidence, y, u_predicted, p)
-    d_ident = ca.vertcat(dxp, dxm, devidence)
-    d_ident = ca.if_else(identified, d_ident, ca.DM.zeros(d_ident.shape[0]))
+    dxp, dxm, devidence = sign_identifier()(xp, xm, evidence, y, u_predicted, p)
+    d_ident = ca.if_else(
+        identified, ca.vertcat(dxp, dxm, devidence), ca.DM.zeros(SLICES["evidence"].stop - SLICES["x_plus"].start)
+    )
     dX = ca.vertcat(dx, dxh, dth2, dth4, dth5, dkappa, dw, zeta_dot, dfilt, d_ident)
     signals = dict(
         y=x[0],
@@ -217,7 +208,7 @@ def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "
         xh_physical=xh / T,
         T=T,
         limit_error=limit_error,
-        direction=ca.if_else(identified, d_identified, control_direction()(n_zeta)),
+        direction=control_direction()(n_zeta),  # = d_identified when identified (|d| <= 1)
         confidence=confidence,
     )
     return dX, signals
@@ -325,7 +316,8 @@ def _initial_state(
     for i in range(5):
         X[xs + i] = x0[i]
         X[xhs + i] = T[i] * xhat0[i]
-    X[xhs] = ca.if_else(matched, x0[0] + P["sensor.y_bias"], X[xhs])  # the measured y(0)
+    y0 = x0[0] + P["sensor.y_bias"]  # the measured y(0)
+    X[xhs] = ca.if_else(matched, y0, X[xhs])
 
     def sync_filters():
         X[fs], X[fs + 1] = X[xhs + 2], X[xhs + 4]
@@ -348,7 +340,7 @@ def _initial_state(
     # the identifier's predictors start from the controller's belief (the measured y(0))
     for name in ("x_plus", "x_minus"):
         start = SLICES[name].start
-        for i, value in enumerate([x0[0] + P["sensor.y_bias"]] + [xhat0[i] for i in range(1, 5)]):
+        for i, value in enumerate([y0] + [xhat0[i] for i in range(1, 5)]):
             X[start + i] = value
     X[fs + 2] = P["observer.input_gain"] * signals(0, ca.vertcat(*X), p)[SIGNAL_NAMES.index("u_obs")]
     # How far the result is from the fixed point it stands for: the filter states one more

@@ -51,18 +51,41 @@ from .plant import _sym, n_parameters, plant
 _CONFIDENT_FROM, _HELD_FROM = 2.0, 3.0
 
 
-def sign_identifier() -> ca.Function:
-    """The identifier's derivatives and outputs (module docstring).
+def _gap(evidence: ca.SX, P: SymbolicParameters) -> ca.SX:
+    """(E_- - E_+) in evidence times."""
+    return (evidence[1] - evidence[0]) / P["controller.identification_evidence"]
 
-    ``sign_identifier(x_plus[5], x_minus[5], evidence[2], y, u, p) -> (dx_plus, dx_minus,
-    devidence, d, confidence)``. ``u`` is the input the predictors are driven with (the nominal dead zone of the
-    applied voltage); ``evidence = (E_+, E_-)`` in seconds.
+
+def identified_direction() -> ca.Function:
+    """``identified_direction(evidence[2], p) -> (d, confidence)``: the decision so far.
+
+    d = clip(1 + 2 gap, -1, 1) and confidence = clip(|gap| - 1, 0, 1) (module docstring);
+    they read the evidence only, so the control can use d before the applied voltage, which
+    drives the predictors, is known.
 
     Returns
     -------
     casadi.Function
-        The predictors' derivatives (the nominal arm with input +u and -u), the evidence's
-        derivative, the direction d in [-1, 1] and the confidence in [0, 1] (module docstring).
+        ``(evidence[2], p) -> (d, confidence)``, d in [-1, 1], confidence in [0, 1].
+    """
+    ev, p = _sym("evidence", 2), _sym("p", n_parameters())
+    gap = _gap(ev, SymbolicParameters(p))
+    confidence = ca.fmin(ca.fmax(ca.fabs(gap) - (_CONFIDENT_FROM - 1), 0), 1)
+    direction = ca.fmin(ca.fmax(1 + 2 * gap, -1), 1)
+    return ca.Function("identified_direction", [ev, p], [direction, confidence], ["evidence", "p"], ["d", "confidence"])
+
+
+def sign_identifier() -> ca.Function:
+    """``sign_identifier(x_plus[5], x_minus[5], evidence[2], y, u, p) -> (dx_plus, dx_minus, devidence)``.
+
+    ``u`` is the input the predictors are driven with (the nominal dead zone of the applied
+    voltage); ``evidence = (E_+, E_-)`` in seconds; y is the measured link angle.
+
+    Returns
+    -------
+    casadi.Function
+        The predictors' derivatives (the nominal arm with input +u and -u) and the
+        evidence's derivative (module docstring), latched from |gap| = 3.
     """
     xp, xm, ev, y, u, p = (
         _sym("x_plus", 5),
@@ -74,10 +97,7 @@ def sign_identifier() -> ca.Function:
     )
     P = SymbolicParameters(p)
     model = plant("nominal")
-    gap = (ev[1] - ev[0]) / P["controller.identification_evidence"]
-    confidence = ca.fmin(ca.fmax(ca.fabs(gap) - (_CONFIDENT_FROM - 1), 0), 1)
-    direction = ca.fmin(ca.fmax(1 + 2 * gap, -1), 1)
-    accumulate = ca.if_else(ca.fabs(gap) < _HELD_FROM, 1, 0)
+    accumulate = ca.if_else(ca.fabs(_gap(ev, P)) < _HELD_FROM, 1, 0)
     scale = P["controller.identification_scale"]
 
     def saturated(error):
@@ -90,7 +110,7 @@ def sign_identifier() -> ca.Function:
     return ca.Function(
         "sign_identifier",
         [xp, xm, ev, y, u, p],
-        [model(xp, u, p), model(xm, -u, p), dev, direction, confidence],
+        [model(xp, u, p), model(xm, -u, p), dev],
         ["x_plus", "x_minus", "evidence", "y", "u", "p"],
-        ["dx_plus", "dx_minus", "devidence", "d", "confidence"],
+        ["dx_plus", "dx_minus", "devidence"],
     )

@@ -284,9 +284,10 @@ def _dead_zone(v, m_r, m_l, b_r, b_l):
 
 
 @njit(cache=True)
-def _nominal_arm(X, i, u, q, dX):
-    """The controller's model of the arm (nominal.*, input +u) at X[i:i+5] into dX[i:i+5]."""
-    o = _O.nominal
+def _arm(X, i, u, q, o, dX):
+    """Eq. (1)-(2) for the arm whose J1, J2, F1, F2, K, N, m, g, d, Kt, Kb, R, L stand at
+    q[o:o+13] (the true arm at _O.J1, the controller's model at _O.nominal), with input u,
+    at X[i:i+5] into dX[i:i+5]."""
     J1, J2, F1, F2, K, N = q[o], q[o + 1], q[o + 2], q[o + 3], q[o + 4], q[o + 5]
     mgd, Kt, Kb, R, L = q[o + 6] * q[o + 7] * q[o + 8], q[o + 9], q[o + 10], q[o + 11], q[o + 12]
     spring = K * (X[i] - X[i + 2] / N)
@@ -359,15 +360,7 @@ def closed_loop(t: float, X: np.ndarray, q: np.ndarray, dX: np.ndarray) -> None:
         u_obs = direction * _dead_zone(v, q[dzn], q[dzn + 1], q[dzn + 2], q[dzn + 3])
         u_obs_cmd = direction * _dead_zone(v_cmd, q[dzn], q[dzn + 1], q[dzn + 2], q[dzn + 3])
     # the arm, eq. (1)-(2)
-    x0, x1, x2, x3, x4 = X[_X.x], X[_X.x + 1], X[_X.x + 2], X[_X.x + 3], X[_X.x + 4]
-    K, N = q[_O.K], q[_O.N]
-    spring = K * (x0 - x2 / N)
-    gravity = q[_O.m] * q[_O.g] * q[_O.d] * math.cos(x0)
-    dX[_X.x] = x1
-    dX[_X.x + 1] = (-gravity - q[_O.F1] * x1 - spring) / q[_O.J1]
-    dX[_X.x + 2] = x3
-    dX[_X.x + 3] = (spring / N - q[_O.F2] * x3 + q[_O.Kt] * x4) / q[_O.J2]
-    dX[_X.x + 4] = (-q[_O.R] * x4 - q[_O.Kb] * x3 + q[_O.sign] * u) / q[_O.L]
+    _arm(X, _X.x, q[_O.sign] * u, q, _O.J1, dX)
     # the observer, eq. (21)
     b_obs = q[_O.b_obs]
     e1 = y - xh0
@@ -408,8 +401,8 @@ def closed_loop(t: float, X: np.ndarray, q: np.ndarray, dX: np.ndarray) -> None:
     # the identifier's two predictors (input as designed and reversed) and their evidence
     if identified:
         u_pred = _dead_zone(v, q[dzn], q[dzn + 1], q[dzn + 2], q[dzn + 3])
-        _nominal_arm(X, _X.x_plus, u_pred, q, dX)
-        _nominal_arm(X, _X.x_minus, -u_pred, q, dX)
+        _arm(X, _X.x_plus, u_pred, q, _O.nominal, dX)
+        _arm(X, _X.x_minus, -u_pred, q, _O.nominal, dX)
         held = 1.0 if abs(gap) < 3.0 else 0.0
         sc = q[_O.id_scale]
         ep = ((y - X[_X.x_plus]) / sc) ** 2
