@@ -48,7 +48,8 @@ def run(overrides: dict, sign: float):
 
 
 def verdict(r) -> dict:
-    """Late RMS and max of e, whether the targets are met, the decision time and |x5| before it."""
+    """Late RMS and max of e, whether the targets are met, the peak |v|, the decision time, the
+    direction held and |x5| before the decision."""
     n = r.n_grid
     t, sig = r.t[:n], {k: v[:n] for k, v in r.signals.items()}
     late = t >= 5
@@ -66,7 +67,6 @@ def verdict(r) -> dict:
         "peak_v": float(np.abs(sig["v"]).max()),
         "t_decided": t_decided,
         "direction": float(sig["direction"][-1]),
-        "zeta": float(np.abs(r.X[:n, r.state_names.index("zeta")]).max()),
         "x5_before": float(np.abs(r.X[:n, 4][before]).max()),
     }
 
@@ -159,7 +159,9 @@ def needs_section(lines: list[str]) -> None:
     n_parameter_cases = len(cases)
     cases += [(f"sensor noise {sd:g} rad", {"sensor.noise_std": sd}) for sd in NOISE]
     cases += [(f"sensor bias {b:g} rad", {"sensor.y_bias": b}) for b in BIAS]
-    cases.append(("belief initial.xhat q1' = 0 (arm: 0.01 rad/s)", {"initial.xhat": [0.03, 0.0, 0.0, 0.0, 0.0]}))
+    belief = list(base.initial.xhat)
+    belief[1] = 0.0
+    cases.append((f"belief initial.xhat q1' = 0 (arm: {base.initial.x[1]:g} rad/s)", {"initial.xhat": belief}))
     for index, (label, over) in enumerate(cases):
         cells = []
         for sign in SIGNS:
