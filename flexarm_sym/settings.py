@@ -65,10 +65,19 @@ class Sensor:
         0.0,
         "rad",
         "[design]",
-        "standard deviation of white noise added to the measured y, one value held over each "
-        "output interval simulation.dt_out (the sample period; paper: 0)",
+        "standard deviation of white noise added to the measured y: one value per controller sample "
+        "(controller.sample_period), or, for the continuous controller, one held over each output interval "
+        "simulation.dt_out (paper: 0)",
     )
     noise_seed: int = _f(0, "1", "[design]", "seed of that noise: numpy's default_rng(noise_seed)")
+    resolution: float = _f(
+        0.0,
+        "rad/count",
+        "[design]",
+        "encoder resolution: the controller measures y = resolution * floor((x1 + y_bias + noise) / resolution "
+        "+ 1/2); 0 = none (paper). A 16-bit encoder is 2 pi / 65536 = 9.59e-5 rad; needs "
+        "controller.sample_period > 0",
+    )
 
 
 @dataclass(frozen=True)
@@ -191,6 +200,14 @@ class Controller:
     )
     consistent_init: str = _f(
         "none", "-", "[design]", "command-filter start: 'none' (paper), 'rate' or 'rate_acceleration'"
+    )
+    sample_period: float = _f(
+        0.0,
+        "s",
+        "[design]",
+        "0: the controller runs in continuous time (paper); > 0: it runs at t_k = k Ts on the sampled y, "
+        "advances its state by one RK4 step of Ts with v_k held, and holds v_k over [t_k, t_k + Ts) "
+        "(zero-order hold), as flexarm_ctrl_step does in C",
     )
 
 
@@ -657,6 +674,54 @@ def check_simulation_size(sim: Simulation, t_final: float) -> None:
             )
 
 
+SAMPLE_PERIOD_RANGE = (1e-6, 0.1)  # s: a sanity range (faster than 1 MHz or slower than 10 Hz is a typo here)
+
+
+def check_sampling(s: Settings) -> None:
+    """Refuse a sampled controller that the simulation cannot run as stated.
+
+    ``controller.sample_period`` is 0 (continuous) or in :data:`SAMPLE_PERIOD_RANGE`; the
+    output grid ``simulation.dt_out`` and the horizon ``simulation.t_final`` are whole
+    multiples of it (the controller's samples are the grid the run is reported on), and an
+    encoder (``sensor.resolution > 0``) is read by a sampled controller only (a quantised y
+    in a continuous controller is a discontinuous right-hand side no integrator honours).
+
+    Parameters
+    ----------
+    s : Settings
+        The settings.
+
+    Raises
+    ------
+    SettingsError
+        Naming the setting and the fix.
+    """
+    ts = s.controller.sample_period
+    lo, hi = SAMPLE_PERIOD_RANGE
+    _check(
+        math.isfinite(ts) and (ts == 0 or lo <= ts <= hi),
+        "controller.sample_period",
+        ts,
+        f"0 (continuous) or a period in [{lo:g}, {hi:g}] [s]",
+    )
+    if s.sensor.resolution > 0 and ts == 0:
+        raise SettingsError(
+            f"sensor.resolution = {s.sensor.resolution:g}: an encoder needs a sampled controller; "
+            "set controller.sample_period > 0 (e.g. 1e-3 s)"
+        )
+    if ts == 0:
+        return
+    sim = s.simulation
+    for key in ("dt_out", "t_final"):
+        value = getattr(sim, key)
+        ratio = value / ts
+        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+            raise SettingsError(
+                f"simulation.{key} = {value:g} s: must be a whole multiple of controller.sample_period = {ts:g} s "
+                "(the sampled run is reported on the controller's samples)"
+            )
+
+
 def _check_types(s: Settings) -> None:
     """Each section of the right class, each field of the right type and length: what TOML
     loading checks, also for settings built directly as dataclasses."""
@@ -854,6 +919,13 @@ def validate(s: Settings) -> Settings:
         "a finite standard deviation >= 0 [rad]",
     )
     _check(0 <= sn.noise_seed < 2**63, "sensor.noise_seed", sn.noise_seed, "a whole number in [0, 2^63)")
+    _check(
+        math.isfinite(sn.resolution) and 0 <= sn.resolution <= 1,
+        "sensor.resolution",
+        sn.resolution,
+        "in [0, 1] [rad/count] (0 = no quantisation; 2 pi / 65536 for a 16-bit encoder)",
+    )
+    check_sampling(s)
     mc = s.montecarlo
     _check(1 <= mc.n <= 10**7, "montecarlo.n", mc.n, "a whole number in [1, 1e7]")
     _check(0 <= mc.spread < 1, "montecarlo.spread", mc.spread, "in [0, 1) (a relative half-width)")

@@ -122,17 +122,17 @@ CASADI_SYMBOL_EXPORT int flexarm_casadi_real_size(void) { return (int) sizeof(ca
 
 static const casadi_int casadi_s0[3] = {1, 1, 1};
 static const casadi_int casadi_s1[3] = {54, 1, 1};
-static const casadi_int casadi_s2[3] = {96, 1, 1};
+static const casadi_int casadi_s2[3] = {97, 1, 1};
 static const casadi_int casadi_s3[3] = {54, 1000, 1};
 static const casadi_int casadi_s4[3] = {49, 1, 1};
 static const casadi_int casadi_s5[3] = {5, 1, 1};
 static const casadi_int casadi_s6[3] = {4, 1, 1};
 static const casadi_int casadi_s7[3] = {3, 1, 1};
 
-static const casadi_real casadi_zeros[9600] = 
+static const casadi_real casadi_zeros[9700] = 
   {0.};
 
-/* flexarm_closed_loop:(t,X[54],p[96])->(dX[54]) */
+/* flexarm_closed_loop:(t,X[54],p[97])->(dX[54]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -182,13 +182,13 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=arg[2]? arg[2][13] : 0;
   a04=arg[2]? arg[2][16] : 0;
   a05=5.0000000000000000e-01;
-  a06=arg[2]? arg[2][64] : 0;
+  a06=arg[2]? arg[2][65] : 0;
   a06=(a05<a06);
   a07=1.;
   a08=arg[1]? arg[1][53] : 0;
   a09=arg[1]? arg[1][52] : 0;
   a08=(a08-a09);
-  a09=arg[2]? arg[2][66] : 0;
+  a09=arg[2]? arg[2][67] : 0;
   a08=(a08/a09);
   a09=(2.*a08);
   a09=(a07+a09);
@@ -199,7 +199,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(!a06);
   a11=arg[1]? arg[1][38] : 0;
   a12=casadi_sq(a11);
-  a13=arg[2]? arg[2][58] : 0;
+  a13=arg[2]? arg[2][59] : 0;
   a13=log(a13);
   a12=casadi_fmin(a12,a13);
   a12=exp(a12);
@@ -211,13 +211,13 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=(a12*a11);
   a12=(a10?a12:0);
   a09=(a09+a12);
-  a12=arg[2]? arg[2][50] : 0;
+  a12=arg[2]? arg[2][51] : 0;
   a11=arg[1]? arg[1][9] : 0;
   a15=arg[1]? arg[1][31] : 0;
   a16=(a11-a15);
   a17=(a12*a16);
   a18=arg[1]? arg[1][20] : 0;
-  a19=arg[2]? arg[2][67] : 0;
+  a19=arg[2]? arg[2][68] : 0;
   a20=arg[2]? arg[2][18] : 0;
   a02=(a02+a20);
   a20=arg[1]? arg[1][6] : 0;
@@ -239,10 +239,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a32=(a30*a31);
   a32=(a32/a14);
   a29=(a29-a32);
-  a32=arg[2]? arg[2][72] : 0;
+  a32=arg[2]? arg[2][73] : 0;
   a32=casadi_sq(a32);
   a29=(a29/a32);
-  a33=arg[2]? arg[2][68] : 0;
+  a33=arg[2]? arg[2][69] : 0;
   a34=(a33*a25);
   a35=casadi_sq(a33);
   a36=(a30*a35);
@@ -250,7 +250,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a34=(a34-a36);
   a34=(a34/a32);
   a36=casadi_fmax(a29,a34);
-  a37=arg[2]? arg[2][69] : 0;
+  a37=arg[2]? arg[2][70] : 0;
   a38=(a37*a25);
   a39=casadi_sq(a37);
   a40=(a30*a39);
@@ -258,7 +258,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a38=(a38-a40);
   a38=(a38/a32);
   a36=casadi_fmax(a36,a38);
-  a40=arg[2]? arg[2][70] : 0;
+  a40=arg[2]? arg[2][71] : 0;
   a41=(a40*a25);
   a42=casadi_sq(a40);
   a43=(a30*a42);
@@ -266,7 +266,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a41=(a41-a43);
   a41=(a41/a32);
   a36=casadi_fmax(a36,a41);
-  a43=arg[2]? arg[2][71] : 0;
+  a43=arg[2]? arg[2][72] : 0;
   a25=(a43*a25);
   a44=casadi_sq(a43);
   a45=(a30*a44);
@@ -307,7 +307,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a45=(a49*a25);
   a36=(a36+a45);
   a17=(a17+a36);
-  a45=arg[2]? arg[2][54] : 0;
+  a45=arg[2]? arg[2][55] : 0;
   a50=arg[1]? arg[1][32] : 0;
   a51=(a45*a50);
   a17=(a17-a51);
@@ -322,10 +322,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a56=(a56*a58);
   a17=(a17+a56);
   a56=(a09*a17);
-  a59=arg[2]? arg[2][57] : 0;
+  a59=arg[2]? arg[2][58] : 0;
   a56=(a56/a59);
   a59=(-a56);
-  a60=arg[2]? arg[2][60] : 0;
+  a60=arg[2]? arg[2][61] : 0;
   a61=(-a60);
   a61=casadi_fmax(a59,a61);
   a61=casadi_fmin(a61,a60);
@@ -353,7 +353,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a62=arg[2]? arg[2][12] : 0;
   a03=(a03/a62);
   if (res[0]!=0) res[0][4]=a03;
-  a03=arg[2]? arg[2][36] : 0;
+  a03=arg[2]? arg[2][37] : 0;
   a62=arg[1]? arg[1][5] : 0;
   a62=(a02-a62);
   a03=(a03*a62);
@@ -427,11 +427,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a66=(a70*a21);
   a64=(a64+a66);
   a66=(a64+a22);
-  a71=arg[2]? arg[2][37] : 0;
+  a71=arg[2]? arg[2][38] : 0;
   a71=(a71*a62);
   a66=(a66+a71);
   if (res[0]!=0) res[0][6]=a66;
-  a66=arg[2]? arg[2][38] : 0;
+  a66=arg[2]? arg[2][39] : 0;
   a66=(a66*a62);
   a24=(a24+a66);
   if (res[0]!=0) res[0][7]=a24;
@@ -503,12 +503,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a32=(a39*a43);
   a35=(a35+a32);
   a32=(a35+a11);
-  a31=arg[2]? arg[2][39] : 0;
+  a31=arg[2]? arg[2][40] : 0;
   a31=(a31*a62);
   a32=(a32+a31);
   if (res[0]!=0) res[0][8]=a32;
-  a32=arg[2]? arg[2][42] : 0;
-  a31=arg[2]? arg[2][43] : 0;
+  a32=arg[2]? arg[2][43] : 0;
+  a31=arg[2]? arg[2][44] : 0;
   a31=(a05<a31);
   a27=casadi_fabs(a09);
   a27=casadi_fmax(a27,a07);
@@ -517,20 +517,20 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a31=(!a31);
   a31=(a31?a07:0);
   a09=(a09+a31);
-  a31=arg[2]? arg[2][41] : 0;
+  a31=arg[2]? arg[2][42] : 0;
   a31=(a05<a31);
   a27=(a31?a61:0);
   a71=(!a31);
-  a72=arg[2]? arg[2][34] : 0;
+  a72=arg[2]? arg[2][35] : 0;
   a73=(a72<a61);
-  a74=arg[2]? arg[2][32] : 0;
+  a74=arg[2]? arg[2][33] : 0;
   a75=(a61-a72);
   a75=(a74*a75);
   a75=(a73?a75:0);
   a73=(!a73);
-  a76=arg[2]? arg[2][35] : 0;
+  a76=arg[2]? arg[2][36] : 0;
   a77=(a61<a76);
-  a78=arg[2]? arg[2][33] : 0;
+  a78=arg[2]? arg[2][34] : 0;
   a61=(a61-a76);
   a61=(a78*a61);
   a77=(a77?a61:0);
@@ -541,7 +541,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a27=(a09*a27);
   a73=(a32*a27);
   a36=(a36+a73);
-  a77=arg[2]? arg[2][40] : 0;
+  a77=arg[2]? arg[2][41] : 0;
   a77=(a77*a62);
   a36=(a36+a77);
   if (res[0]!=0) res[0][9]=a36;
@@ -550,7 +550,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a77=arg[1]? arg[1][34] : 0;
   a62=(a20-a77);
   a01=(a62*a01);
-  a61=arg[2]? arg[2][51] : 0;
+  a61=arg[2]? arg[2][52] : 0;
   a03=(a61*a03);
   a01=(a01-a03);
   if (res[0]!=0) res[0][10]=a01;
@@ -571,7 +571,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a21=(a21-a61);
   if (res[0]!=0) res[0][14]=a21;
   a19=(a55*a19);
-  a21=arg[2]? arg[2][52] : 0;
+  a21=arg[2]? arg[2][53] : 0;
   a24=(a21*a24);
   a19=(a19-a24);
   if (res[0]!=0) res[0][15]=a19;
@@ -592,7 +592,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a43=(a43-a21);
   if (res[0]!=0) res[0][19]=a43;
   a29=(a58*a29);
-  a43=arg[2]? arg[2][53] : 0;
+  a43=arg[2]? arg[2][54] : 0;
   a18=(a43*a18);
   a29=(a29-a18);
   if (res[0]!=0) res[0][20]=a29;
@@ -616,32 +616,32 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a43=(a45*a25);
   if (res[0]!=0) res[0][25]=a43;
   a49=-2.;
-  a41=arg[2]? arg[2][55] : 0;
+  a41=arg[2]? arg[2][56] : 0;
   a41=(a49*a41);
   a41=(a41*a45);
   a25=(a41*a25);
-  a48=arg[2]? arg[2][74] : 0;
-  a38=arg[2]? arg[2][75] : 0;
+  a48=arg[2]? arg[2][75] : 0;
+  a38=arg[2]? arg[2][76] : 0;
   a47=(a48*a38);
   a34=arg[0]? arg[0][0] : 0;
   a46=(a38*a34);
-  a29=arg[2]? arg[2][76] : 0;
+  a29=arg[2]? arg[2][77] : 0;
   a46=(a46+a29);
   a18=cos(a46);
   a18=(a47*a18);
   a21=0.;
-  a39=arg[2]? arg[2][78] : 0;
+  a39=arg[2]? arg[2][79] : 0;
   a40=(a21<a39);
-  a42=arg[2]? arg[2][92] : 0;
+  a42=arg[2]? arg[2][93] : 0;
   a37=1.5707963267948966e+00;
   a37=(a29+a37);
   a37=sin(a37);
   a47=(a47*a37);
   a42=(a42-a47);
-  a47=arg[2]? arg[2][91] : 0;
+  a47=arg[2]? arg[2][92] : 0;
   a37=sin(a29);
   a37=(a48*a37);
-  a23=arg[2]? arg[2][77] : 0;
+  a23=arg[2]? arg[2][78] : 0;
   a37=(a37+a23);
   a47=(a47-a37);
   a37=(a47*a39);
@@ -756,7 +756,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a24=(a24*a39);
   a24=(a40?a24:0);
   a18=(a18+a24);
-  a24=arg[2]? arg[2][79] : 0;
+  a24=arg[2]? arg[2][80] : 0;
   a21=(a21<a24);
   a24=(a21?a24:0);
   a29=(!a21);
@@ -926,7 +926,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a30=casadi_sq(a28);
   a92=(a13*a30);
   a88=12376.;
-  a85=arg[2]? arg[2][80] : 0;
+  a85=arg[2]? arg[2][81] : 0;
   a85=(a88*a85);
   a42=(2.*a79);
   a42=(a42*a67);
@@ -946,7 +946,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a67=(a67-a24);
   a34=(a34+a67);
   a67=19448.;
-  a24=arg[2]? arg[2][81] : 0;
+  a24=arg[2]? arg[2][82] : 0;
   a24=(a67*a24);
   a70=(a79*a65);
   a42=(a29*a42);
@@ -960,7 +960,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a34=(a34+a70);
   a70=(a13*a01);
   a28=24310.;
-  a79=arg[2]? arg[2][82] : 0;
+  a79=arg[2]? arg[2][83] : 0;
   a79=(a28*a79);
   a42=(2.*a87);
   a42=(a42*a93);
@@ -974,7 +974,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a79*a03);
   a93=(a93-a03);
   a34=(a34+a93);
-  a93=arg[2]? arg[2][83] : 0;
+  a93=arg[2]? arg[2][84] : 0;
   a28=(a28*a93);
   a93=(a87*a65);
   a42=(a29*a42);
@@ -986,7 +986,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a69=(a28*a69);
   a93=(a93-a69);
   a34=(a34+a93);
-  a93=arg[2]? arg[2][84] : 0;
+  a93=arg[2]? arg[2][85] : 0;
   a67=(a67*a93);
   a93=(2.*a63);
   a93=(a93*a68);
@@ -997,7 +997,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a90=(a67*a90);
   a68=(a68-a90);
   a34=(a34+a68);
-  a68=arg[2]? arg[2][85] : 0;
+  a68=arg[2]? arg[2][86] : 0;
   a88=(a88*a68);
   a65=(a63*a65);
   a93=(a29*a93);
@@ -1011,7 +1011,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a34=(a34+a65);
   a34=(a21?a34:0);
   a18=(a18+a34);
-  a34=arg[2]? arg[2][46] : 0;
+  a34=arg[2]? arg[2][47] : 0;
   a46=sin(a46);
   a48=(a48*a46);
   a48=(a48+a23);
@@ -1060,7 +1060,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][27]=a18;
   a25=(a41*a25);
   a47=arg[1]? arg[1][27] : 0;
-  a88=arg[2]? arg[2][47] : 0;
+  a88=arg[2]? arg[2][48] : 0;
   a20=(a88*a20);
   a20=(a20+a64);
   a43=(a43-a20);
@@ -1074,7 +1074,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a48=(a45*a25);
   if (res[0]!=0) res[0][29]=a48;
   a25=(a41*a25);
-  a20=arg[2]? arg[2][48] : 0;
+  a20=arg[2]? arg[2][49] : 0;
   a47=(a22-a47);
   a64=(a20*a47);
   a18=(a18-a64);
@@ -1089,7 +1089,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][30]=a25;
   if (res[0]!=0) res[0][31]=a51;
   a41=(a41*a50);
-  a50=arg[2]? arg[2][49] : 0;
+  a50=arg[2]? arg[2][50] : 0;
   a53=(a50*a53);
   a53=(a53+a35);
   a48=(a48-a53);
@@ -1115,7 +1115,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a50=(a57-a50);
   a50=(a50+a15);
   if (res[0]!=0) res[0][36]=a50;
-  a50=arg[2]? arg[2][61] : 0;
+  a50=arg[2]? arg[2][62] : 0;
   a50=(a05<a50);
   a31=(a31?a59:0);
   a15=(a72<a59);
@@ -1140,8 +1140,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=(a12*a57);
   a50=(a50-a12);
   if (res[0]!=0) res[0][37]=a50;
-  a50=arg[2]? arg[2][56] : 0;
-  a12=arg[2]? arg[2][62] : 0;
+  a50=arg[2]? arg[2][57] : 0;
+  a12=arg[2]? arg[2][63] : 0;
   a05=(a05<a12);
   a16=(a05?a16:0);
   a05=(!a05);
@@ -1150,14 +1150,14 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a16=(a16*a17);
   a50=(a50*a16);
   a16=casadi_fabs(a16);
-  a17=arg[2]? arg[2][59] : 0;
+  a17=arg[2]? arg[2][60] : 0;
   a16=(a16/a17);
   a16=(a07+a16);
   a50=(a50/a16);
   a10=(a10?a50:0);
   if (res[0]!=0) res[0][38]=a10;
   a22=(a22-a00);
-  a00=arg[2]? arg[2][73] : 0;
+  a00=arg[2]? arg[2][74] : 0;
   a22=(a22/a00);
   if (res[0]!=0) res[0][39]=a22;
   a11=(a11-a66);
@@ -1169,25 +1169,25 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a73=arg[1]? arg[1][43] : 0;
   a00=(a06?a73:0);
   if (res[0]!=0) res[0][42]=a00;
-  a00=arg[2]? arg[2][25] : 0;
-  a26=arg[2]? arg[2][26] : 0;
-  a00=(a00*a26);
+  a00=arg[2]? arg[2][26] : 0;
   a26=arg[2]? arg[2][27] : 0;
+  a00=(a00*a26);
+  a26=arg[2]? arg[2][28] : 0;
   a00=(a00*a26);
   a26=arg[1]? arg[1][42] : 0;
   a11=cos(a26);
   a11=(a00*a11);
-  a66=arg[2]? arg[2][21] : 0;
+  a66=arg[2]? arg[2][22] : 0;
   a73=(a66*a73);
   a11=(a11+a73);
-  a73=arg[2]? arg[2][23] : 0;
+  a73=arg[2]? arg[2][24] : 0;
   a22=arg[1]? arg[1][44] : 0;
-  a10=arg[2]? arg[2][24] : 0;
+  a10=arg[2]? arg[2][25] : 0;
   a22=(a22/a10);
   a22=(a26-a22);
   a22=(a73*a22);
   a11=(a11+a22);
-  a50=arg[2]? arg[2][19] : 0;
+  a50=arg[2]? arg[2][20] : 0;
   a11=(a11/a50);
   a11=(-a11);
   a11=(a06?a11:0);
@@ -1196,24 +1196,24 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a16=(a06?a11:0);
   if (res[0]!=0) res[0][44]=a16;
   a22=(a22/a10);
-  a16=arg[2]? arg[2][22] : 0;
+  a16=arg[2]? arg[2][23] : 0;
   a17=(a16*a11);
   a22=(a22-a17);
-  a17=arg[2]? arg[2][28] : 0;
+  a17=arg[2]? arg[2][29] : 0;
   a05=arg[1]? arg[1][46] : 0;
   a58=(a17*a05);
   a22=(a22+a58);
-  a58=arg[2]? arg[2][20] : 0;
+  a58=arg[2]? arg[2][21] : 0;
   a22=(a22/a58);
   a22=(a06?a22:0);
   if (res[0]!=0) res[0][45]=a22;
-  a22=arg[2]? arg[2][30] : 0;
+  a22=arg[2]? arg[2][31] : 0;
   a05=(a22*a05);
-  a12=arg[2]? arg[2][29] : 0;
+  a12=arg[2]? arg[2][30] : 0;
   a11=(a12*a11);
   a05=(a05+a11);
   a05=(a75-a05);
-  a11=arg[2]? arg[2][31] : 0;
+  a11=arg[2]? arg[2][32] : 0;
   a05=(a05/a11);
   a05=(a06?a05:0);
   if (res[0]!=0) res[0][46]=a05;
@@ -1258,7 +1258,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08<a60);
   a60=(a26-a57);
   a60=(a60/a14);
-  a14=arg[2]? arg[2][65] : 0;
+  a14=arg[2]? arg[2][66] : 0;
   a60=(a60/a14);
   a60=casadi_sq(a60);
   a75=(a07+a60);
@@ -1359,7 +1359,7 @@ CASADI_SYMBOL_EXPORT int flexarm_closed_loop_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* flexarm_rk4_step:(t,X[54],p[96],dt)->(X_next[54]) */
+/* flexarm_rk4_step:(t,X[54],p[97],dt)->(X_next[54]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -1501,13 +1501,13 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a011=arg[2]? arg[2][13] : 0;
   a032=arg[2]? arg[2][16] : 0;
   a010=5.0000000000000000e-01;
-  a008=arg[2]? arg[2][64] : 0;
+  a008=arg[2]? arg[2][65] : 0;
   a025=(a010<a008);
   a009=1.;
   a018=arg[1]? arg[1][53] : 0;
   a033=arg[1]? arg[1][52] : 0;
   a034=(a018-a033);
-  a035=arg[2]? arg[2][66] : 0;
+  a035=arg[2]? arg[2][67] : 0;
   a034=(a034/a035);
   a036=(2.*a034);
   a036=(a009+a036);
@@ -1518,7 +1518,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a038=(!a025);
   a039=arg[1]? arg[1][38] : 0;
   a040=casadi_sq(a039);
-  a041=arg[2]? arg[2][58] : 0;
+  a041=arg[2]? arg[2][59] : 0;
   a042=log(a041);
   a040=casadi_fmin(a040,a042);
   a040=exp(a040);
@@ -1529,13 +1529,13 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a040=(a040*a043);
   a040=(a038?a040:0);
   a036=(a036+a040);
-  a040=arg[2]? arg[2][50] : 0;
+  a040=arg[2]? arg[2][51] : 0;
   a043=arg[1]? arg[1][9] : 0;
   a044=arg[1]? arg[1][31] : 0;
   a045=(a043-a044);
   a046=(a040*a045);
   a047=arg[1]? arg[1][20] : 0;
-  a048=arg[2]? arg[2][67] : 0;
+  a048=arg[2]? arg[2][68] : 0;
   a049=arg[2]? arg[2][18] : 0;
   a000=(a000+a049);
   a050=arg[1]? arg[1][6] : 0;
@@ -1556,10 +1556,10 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a061=(a002*a060);
   a061=(a061/a005);
   a059=(a059-a061);
-  a061=arg[2]? arg[2][72] : 0;
+  a061=arg[2]? arg[2][73] : 0;
   a062=casadi_sq(a061);
   a059=(a059/a062);
-  a063=arg[2]? arg[2][68] : 0;
+  a063=arg[2]? arg[2][69] : 0;
   a064=(a063*a055);
   a065=casadi_sq(a063);
   a066=(a002*a065);
@@ -1567,7 +1567,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a064=(a064-a066);
   a064=(a064/a062);
   a066=casadi_fmax(a059,a064);
-  a067=arg[2]? arg[2][69] : 0;
+  a067=arg[2]? arg[2][70] : 0;
   a068=(a067*a055);
   a069=casadi_sq(a067);
   a070=(a002*a069);
@@ -1575,7 +1575,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a068=(a068-a070);
   a068=(a068/a062);
   a066=casadi_fmax(a066,a068);
-  a070=arg[2]? arg[2][70] : 0;
+  a070=arg[2]? arg[2][71] : 0;
   a071=(a070*a055);
   a072=casadi_sq(a070);
   a073=(a002*a072);
@@ -1583,7 +1583,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a071=(a071-a073);
   a071=(a071/a062);
   a066=casadi_fmax(a066,a071);
-  a073=arg[2]? arg[2][71] : 0;
+  a073=arg[2]? arg[2][72] : 0;
   a055=(a073*a055);
   a074=casadi_sq(a073);
   a075=(a002*a074);
@@ -1624,7 +1624,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a075=(a079*a055);
   a066=(a066+a075);
   a046=(a046+a066);
-  a075=arg[2]? arg[2][54] : 0;
+  a075=arg[2]? arg[2][55] : 0;
   a080=arg[1]? arg[1][32] : 0;
   a081=(a075*a080);
   a046=(a046-a081);
@@ -1639,10 +1639,10 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a089=(a086*a088);
   a046=(a046+a089);
   a089=(a036*a046);
-  a090=arg[2]? arg[2][57] : 0;
+  a090=arg[2]? arg[2][58] : 0;
   a089=(a089/a090);
   a091=(-a089);
-  a092=arg[2]? arg[2][60] : 0;
+  a092=arg[2]? arg[2][61] : 0;
   a093=(-a092);
   a093=casadi_fmax(a091,a093);
   a093=casadi_fmin(a093,a092);
@@ -1702,7 +1702,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a103=arg[1]? arg[1][47] : 0;
   a104=(a016-a103);
   a104=(a104/a005);
-  a105=arg[2]? arg[2][65] : 0;
+  a105=arg[2]? arg[2][66] : 0;
   a104=(a104/a105);
   a104=casadi_sq(a104);
   a106=(a009+a104);
@@ -1735,8 +1735,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a108=casadi_fmin(a108,a009);
   a108=(a020?a108:0);
   a109=(!a020);
-  a110=arg[2]? arg[2][56] : 0;
-  a111=arg[2]? arg[2][62] : 0;
+  a110=arg[2]? arg[2][57] : 0;
+  a111=arg[2]? arg[2][63] : 0;
   a112=(a010<a111);
   a045=(a112?a045:0);
   a112=(!a112);
@@ -1745,7 +1745,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a045=(a045*a046);
   a046=(a110*a045);
   a045=casadi_fabs(a045);
-  a112=arg[2]? arg[2][59] : 0;
+  a112=arg[2]? arg[2][60] : 0;
   a045=(a045/a112);
   a045=(a009+a045);
   a046=(a046/a045);
@@ -1762,8 +1762,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a113=(a113*a045);
   a113=(a109?a113:0);
   a108=(a108+a113);
-  a113=arg[2]? arg[2][42] : 0;
-  a045=arg[2]? arg[2][43] : 0;
+  a113=arg[2]? arg[2][43] : 0;
+  a045=arg[2]? arg[2][44] : 0;
   a114=(a010<a045);
   a115=casadi_fabs(a036);
   a115=casadi_fmax(a115,a009);
@@ -1772,20 +1772,20 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a114=(!a114);
   a114=(a114?a009:0);
   a036=(a036+a114);
-  a114=arg[2]? arg[2][41] : 0;
+  a114=arg[2]? arg[2][42] : 0;
   a115=(a010<a114);
   a116=(a115?a093:0);
   a117=(!a115);
-  a118=arg[2]? arg[2][34] : 0;
+  a118=arg[2]? arg[2][35] : 0;
   a119=(a118<a093);
-  a120=arg[2]? arg[2][32] : 0;
+  a120=arg[2]? arg[2][33] : 0;
   a121=(a093-a118);
   a121=(a120*a121);
   a121=(a119?a121:0);
   a119=(!a119);
-  a122=arg[2]? arg[2][35] : 0;
+  a122=arg[2]? arg[2][36] : 0;
   a123=(a093<a122);
-  a124=arg[2]? arg[2][33] : 0;
+  a124=arg[2]? arg[2][34] : 0;
   a093=(a093-a122);
   a093=(a124*a093);
   a123=(a123?a093:0);
@@ -1796,7 +1796,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a116=(a036*a116);
   a119=(a113*a116);
   a066=(a066+a119);
-  a123=arg[2]? arg[2][40] : 0;
+  a123=arg[2]? arg[2][41] : 0;
   a093=arg[1]? arg[1][5] : 0;
   a125=(a000-a093);
   a126=(a123*a125);
@@ -1808,7 +1808,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a128=(a126-a127);
   a129=(a040*a128);
   a059=(a088*a059);
-  a130=arg[2]? arg[2][53] : 0;
+  a130=arg[2]? arg[2][54] : 0;
   a131=(a130*a047);
   a059=(a059-a131);
   a131=(a006*a059);
@@ -1881,13 +1881,13 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a139=(a143*a051);
   a136=(a136+a139);
   a139=(a136+a052);
-  a144=arg[2]? arg[2][37] : 0;
+  a144=arg[2]? arg[2][38] : 0;
   a145=(a144*a125);
   a139=(a139+a145);
   a145=(a006*a139);
   a145=(a050+a145);
   a146=(a021+a145);
-  a147=arg[2]? arg[2][38] : 0;
+  a147=arg[2]? arg[2][39] : 0;
   a148=(a147*a125);
   a148=(a054+a148);
   a149=(a006*a148);
@@ -1961,7 +1961,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a062=(a157*a053);
   a065=(a065+a062);
   a062=(a065+a043);
-  a158=arg[2]? arg[2][39] : 0;
+  a158=arg[2]? arg[2][40] : 0;
   a159=(a158*a125);
   a062=(a062+a159);
   a159=(a006*a062);
@@ -1969,7 +1969,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a150=(a150+a159);
   a160=(a150+a126);
   a119=(a119-a056);
-  a161=arg[2]? arg[2][73] : 0;
+  a161=arg[2]? arg[2][74] : 0;
   a119=(a119/a161);
   a162=(a006*a119);
   a162=(a056+a162);
@@ -2061,13 +2061,13 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a168=(a168+a174);
   a129=(a129+a168);
   a174=-2.;
-  a178=arg[2]? arg[2][55] : 0;
+  a178=arg[2]? arg[2][56] : 0;
   a179=(a174*a178);
   a179=(a179*a075);
   a180=(a179*a080);
   a181=arg[1]? arg[1][30] : 0;
   a182=(a075*a181);
-  a183=arg[2]? arg[2][49] : 0;
+  a183=arg[2]? arg[2][50] : 0;
   a083=(a183*a083);
   a083=(a083+a065);
   a083=(a182-a083);
@@ -2094,7 +2094,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a083=(a084+a083);
   a192=(a190-a083);
   a129=(a129+a192);
-  a193=arg[2]? arg[2][61] : 0;
+  a193=arg[2]? arg[2][62] : 0;
   a194=(a010<a193);
   a115=(a115?a091:0);
   a195=(a118<a091);
@@ -2260,7 +2260,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a128=(a108*a128);
   a201=(a113*a128);
   a168=(a168+a201);
-  a203=arg[2]? arg[2][36] : 0;
+  a203=arg[2]? arg[2][37] : 0;
   a125=(a203*a125);
   a125=(a050+a125);
   a196=(a006*a125);
@@ -2285,7 +2285,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a210=arg[1]? arg[1][34] : 0;
   a211=(a209-a210);
   a134=(a211*a134);
-  a212=arg[2]? arg[2][51] : 0;
+  a212=arg[2]? arg[2][52] : 0;
   a213=(a212*a132);
   a134=(a134-a213);
   a213=(a006*a134);
@@ -2386,7 +2386,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a228=(a052+a228);
   a229=(a227+a228);
   a153=(a085*a153);
-  a230=arg[2]? arg[2][52] : 0;
+  a230=arg[2]? arg[2][53] : 0;
   a231=(a230*a151);
   a153=(a153-a231);
   a231=(a006*a153);
@@ -2579,7 +2579,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a160=(a179*a181);
   a251=arg[1]? arg[1][28] : 0;
   a252=(a075*a251);
-  a253=arg[2]? arg[2][48] : 0;
+  a253=arg[2]? arg[2][49] : 0;
   a184=(a253*a184);
   a184=(a252-a184);
   a184=(a184-a211);
@@ -2689,24 +2689,24 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a008=(a010<a008);
   a089=casadi_fabs(a089);
   a089=(a089<a007);
-  a264=arg[2]? arg[2][25] : 0;
-  a091=arg[2]? arg[2][26] : 0;
+  a264=arg[2]? arg[2][26] : 0;
+  a091=arg[2]? arg[2][27] : 0;
   a022=(a264*a091);
-  a015=arg[2]? arg[2][27] : 0;
+  a015=arg[2]? arg[2][28] : 0;
   a022=(a022*a015);
   a012=cos(a016);
   a012=(a022*a012);
-  a029=arg[2]? arg[2][21] : 0;
+  a029=arg[2]? arg[2][22] : 0;
   a027=(a029*a014);
   a012=(a012+a027);
-  a027=arg[2]? arg[2][23] : 0;
+  a027=arg[2]? arg[2][24] : 0;
   a102=arg[1]? arg[1][44] : 0;
-  a265=arg[2]? arg[2][24] : 0;
+  a265=arg[2]? arg[2][25] : 0;
   a117=(a102/a265);
   a117=(a016-a117);
   a117=(a027*a117);
   a012=(a012+a117);
-  a115=arg[2]? arg[2][19] : 0;
+  a115=arg[2]? arg[2][20] : 0;
   a012=(a012/a115);
   a266=(a006*a012);
   a266=(-a266);
@@ -2841,31 +2841,31 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a283=(a006*a282);
   a283=(a208+a283);
   a145=(a145-a283);
-  a284=arg[2]? arg[2][47] : 0;
+  a284=arg[2]? arg[2][48] : 0;
   a285=(a284*a210);
   a285=(a185-a285);
   a209=(a284*a209);
   a209=(a209+a136);
   a209=(a282-a209);
-  a136=arg[2]? arg[2][74] : 0;
-  a286=arg[2]? arg[2][75] : 0;
+  a136=arg[2]? arg[2][75] : 0;
+  a286=arg[2]? arg[2][76] : 0;
   a287=arg[0]? arg[0][0] : 0;
   a288=(a286*a287);
-  a289=arg[2]? arg[2][76] : 0;
+  a289=arg[2]? arg[2][77] : 0;
   a288=(a288+a289);
   a290=sin(a288);
   a290=(a136*a290);
-  a291=arg[2]? arg[2][77] : 0;
+  a291=arg[2]? arg[2][78] : 0;
   a290=(a290+a291);
   a292=0.;
-  a293=arg[2]? arg[2][78] : 0;
+  a293=arg[2]? arg[2][79] : 0;
   a294=(a292<a293);
-  a295=arg[2]? arg[2][91] : 0;
+  a295=arg[2]? arg[2][92] : 0;
   a296=sin(a289);
   a296=(a136*a296);
   a296=(a296+a291);
   a296=(a295-a296);
-  a297=arg[2]? arg[2][92] : 0;
+  a297=arg[2]? arg[2][93] : 0;
   a298=(a136*a286);
   a299=1.5707963267948966e+00;
   a300=(a289+a299);
@@ -2969,7 +2969,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a324=(a302*a305);
   a324=(a294?a324:0);
   a290=(a290+a324);
-  a324=arg[2]? arg[2][79] : 0;
+  a324=arg[2]? arg[2][80] : 0;
   a325=(a292<a324);
   a326=(a325?a324:0);
   a327=(!a325);
@@ -3078,7 +3078,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a367=(a313*a363);
   a334=(a334-a367);
   a367=12376.;
-  a368=arg[2]? arg[2][80] : 0;
+  a368=arg[2]? arg[2][81] : 0;
   a369=(a367*a368);
   a370=casadi_sq(a355);
   a371=(a369*a370);
@@ -3088,33 +3088,33 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a375=(a371*a374);
   a334=(a334+a375);
   a375=19448.;
-  a376=arg[2]? arg[2][81] : 0;
+  a376=arg[2]? arg[2][82] : 0;
   a377=(a375*a376);
   a378=(a328*a370);
   a378=(a377*a378);
   a379=(a378*a373);
   a334=(a334+a379);
   a379=24310.;
-  a380=arg[2]? arg[2][82] : 0;
+  a380=arg[2]? arg[2][83] : 0;
   a381=(a379*a380);
   a382=casadi_sq(a361);
   a383=(a381*a382);
   a384=(a329*a332);
   a385=(a383*a384);
   a334=(a334+a385);
-  a385=arg[2]? arg[2][83] : 0;
+  a385=arg[2]? arg[2][84] : 0;
   a386=(a379*a385);
   a387=(a328*a382);
   a387=(a386*a387);
   a388=(a387*a332);
   a334=(a334+a388);
-  a388=arg[2]? arg[2][84] : 0;
+  a388=arg[2]? arg[2][85] : 0;
   a389=(a375*a388);
   a390=casadi_sq(a300);
   a391=(a389*a390);
   a392=(a391*a348);
   a334=(a334+a392);
-  a392=arg[2]? arg[2][85] : 0;
+  a392=arg[2]? arg[2][86] : 0;
   a393=(a367*a392);
   a394=(a328*a390);
   a394=(a393*a394);
@@ -3694,7 +3694,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a338=(a338+a347);
   a325=(a325?a338:0);
   a298=(a298+a325);
-  a325=arg[2]? arg[2][46] : 0;
+  a325=arg[2]? arg[2][47] : 0;
   a000=(a325*a000);
   a298=(a298-a000);
   a334=(a334/a005);
@@ -5620,14 +5620,14 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a201=(a029*a161);
   a276=(a276+a201);
   a117=(a117/a265);
-  a201=arg[2]? arg[2][22] : 0;
+  a201=arg[2]? arg[2][23] : 0;
   a152=(a201*a266);
   a117=(a117-a152);
-  a152=arg[2]? arg[2][28] : 0;
+  a152=arg[2]? arg[2][29] : 0;
   a232=arg[1]? arg[1][46] : 0;
   a200=(a152*a232);
   a117=(a117+a200);
-  a200=arg[2]? arg[2][20] : 0;
+  a200=arg[2]? arg[2][21] : 0;
   a117=(a117/a200);
   a233=(a006*a117);
   a233=(a025?a233:0);
@@ -5671,13 +5671,13 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a031=(a031/a265);
   a204=(a201*a233);
   a031=(a031-a204);
-  a204=arg[2]? arg[2][30] : 0;
+  a204=arg[2]? arg[2][31] : 0;
   a015=(a204*a232);
-  a091=arg[2]? arg[2][29] : 0;
+  a091=arg[2]? arg[2][30] : 0;
   a276=(a091*a266);
   a015=(a015+a276);
   a015=(a121-a015);
-  a276=arg[2]? arg[2][31] : 0;
+  a276=arg[2]? arg[2][32] : 0;
   a015=(a015/a276);
   a168=(a006*a015);
   a168=(a025?a168:0);
@@ -6088,7 +6088,7 @@ CASADI_SYMBOL_EXPORT int flexarm_rk4_step_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* flexarm_rollout_step:(tX[55],p[96],dt)->(tX_next[55]) */
+/* flexarm_rollout_step:(tX[55],p[97],dt)->(tX_next[55]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -6233,13 +6233,13 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a012=arg[1]? arg[1][13] : 0;
   a033=arg[1]? arg[1][16] : 0;
   a011=5.0000000000000000e-01;
-  a009=arg[1]? arg[1][64] : 0;
+  a009=arg[1]? arg[1][65] : 0;
   a026=(a011<a009);
   a010=1.;
   a019=arg[0]? arg[0][54] : 0;
   a034=arg[0]? arg[0][53] : 0;
   a035=(a019-a034);
-  a036=arg[1]? arg[1][66] : 0;
+  a036=arg[1]? arg[1][67] : 0;
   a035=(a035/a036);
   a037=(2.*a035);
   a037=(a010+a037);
@@ -6250,7 +6250,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a039=(!a026);
   a040=arg[0]? arg[0][39] : 0;
   a041=casadi_sq(a040);
-  a042=arg[1]? arg[1][58] : 0;
+  a042=arg[1]? arg[1][59] : 0;
   a043=log(a042);
   a041=casadi_fmin(a041,a043);
   a041=exp(a041);
@@ -6261,13 +6261,13 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a041=(a041*a044);
   a041=(a039?a041:0);
   a037=(a037+a041);
-  a041=arg[1]? arg[1][50] : 0;
+  a041=arg[1]? arg[1][51] : 0;
   a044=arg[0]? arg[0][10] : 0;
   a045=arg[0]? arg[0][32] : 0;
   a046=(a044-a045);
   a047=(a041*a046);
   a048=arg[0]? arg[0][21] : 0;
-  a049=arg[1]? arg[1][67] : 0;
+  a049=arg[1]? arg[1][68] : 0;
   a050=arg[1]? arg[1][18] : 0;
   a002=(a002+a050);
   a051=arg[0]? arg[0][7] : 0;
@@ -6288,10 +6288,10 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a062=(a003*a061);
   a062=(a062/a006);
   a060=(a060-a062);
-  a062=arg[1]? arg[1][72] : 0;
+  a062=arg[1]? arg[1][73] : 0;
   a063=casadi_sq(a062);
   a060=(a060/a063);
-  a064=arg[1]? arg[1][68] : 0;
+  a064=arg[1]? arg[1][69] : 0;
   a065=(a064*a056);
   a066=casadi_sq(a064);
   a067=(a003*a066);
@@ -6299,7 +6299,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a065=(a065-a067);
   a065=(a065/a063);
   a067=casadi_fmax(a060,a065);
-  a068=arg[1]? arg[1][69] : 0;
+  a068=arg[1]? arg[1][70] : 0;
   a069=(a068*a056);
   a070=casadi_sq(a068);
   a071=(a003*a070);
@@ -6307,7 +6307,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a069=(a069-a071);
   a069=(a069/a063);
   a067=casadi_fmax(a067,a069);
-  a071=arg[1]? arg[1][70] : 0;
+  a071=arg[1]? arg[1][71] : 0;
   a072=(a071*a056);
   a073=casadi_sq(a071);
   a074=(a003*a073);
@@ -6315,7 +6315,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a072=(a072-a074);
   a072=(a072/a063);
   a067=casadi_fmax(a067,a072);
-  a074=arg[1]? arg[1][71] : 0;
+  a074=arg[1]? arg[1][72] : 0;
   a056=(a074*a056);
   a075=casadi_sq(a074);
   a076=(a003*a075);
@@ -6356,7 +6356,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a076=(a080*a056);
   a067=(a067+a076);
   a047=(a047+a067);
-  a076=arg[1]? arg[1][54] : 0;
+  a076=arg[1]? arg[1][55] : 0;
   a081=arg[0]? arg[0][33] : 0;
   a082=(a076*a081);
   a047=(a047-a082);
@@ -6371,10 +6371,10 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a090=(a087*a089);
   a047=(a047+a090);
   a090=(a037*a047);
-  a091=arg[1]? arg[1][57] : 0;
+  a091=arg[1]? arg[1][58] : 0;
   a090=(a090/a091);
   a092=(-a090);
-  a093=arg[1]? arg[1][60] : 0;
+  a093=arg[1]? arg[1][61] : 0;
   a094=(-a093);
   a094=casadi_fmax(a092,a094);
   a094=casadi_fmin(a094,a093);
@@ -6434,7 +6434,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a104=arg[0]? arg[0][48] : 0;
   a105=(a017-a104);
   a105=(a105/a006);
-  a106=arg[1]? arg[1][65] : 0;
+  a106=arg[1]? arg[1][66] : 0;
   a105=(a105/a106);
   a105=casadi_sq(a105);
   a107=(a010+a105);
@@ -6467,8 +6467,8 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a109=casadi_fmin(a109,a010);
   a109=(a021?a109:0);
   a110=(!a021);
-  a111=arg[1]? arg[1][56] : 0;
-  a112=arg[1]? arg[1][62] : 0;
+  a111=arg[1]? arg[1][57] : 0;
+  a112=arg[1]? arg[1][63] : 0;
   a113=(a011<a112);
   a046=(a113?a046:0);
   a113=(!a113);
@@ -6477,7 +6477,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a046=(a046*a047);
   a047=(a111*a046);
   a046=casadi_fabs(a046);
-  a113=arg[1]? arg[1][59] : 0;
+  a113=arg[1]? arg[1][60] : 0;
   a046=(a046/a113);
   a046=(a010+a046);
   a047=(a047/a046);
@@ -6494,8 +6494,8 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a114=(a114*a046);
   a114=(a110?a114:0);
   a109=(a109+a114);
-  a114=arg[1]? arg[1][42] : 0;
-  a046=arg[1]? arg[1][43] : 0;
+  a114=arg[1]? arg[1][43] : 0;
+  a046=arg[1]? arg[1][44] : 0;
   a115=(a011<a046);
   a116=casadi_fabs(a037);
   a116=casadi_fmax(a116,a010);
@@ -6504,20 +6504,20 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a115=(!a115);
   a115=(a115?a010:0);
   a037=(a037+a115);
-  a115=arg[1]? arg[1][41] : 0;
+  a115=arg[1]? arg[1][42] : 0;
   a116=(a011<a115);
   a117=(a116?a094:0);
   a118=(!a116);
-  a119=arg[1]? arg[1][34] : 0;
+  a119=arg[1]? arg[1][35] : 0;
   a120=(a119<a094);
-  a121=arg[1]? arg[1][32] : 0;
+  a121=arg[1]? arg[1][33] : 0;
   a122=(a094-a119);
   a122=(a121*a122);
   a122=(a120?a122:0);
   a120=(!a120);
-  a123=arg[1]? arg[1][35] : 0;
+  a123=arg[1]? arg[1][36] : 0;
   a124=(a094<a123);
-  a125=arg[1]? arg[1][33] : 0;
+  a125=arg[1]? arg[1][34] : 0;
   a094=(a094-a123);
   a094=(a125*a094);
   a124=(a124?a094:0);
@@ -6528,7 +6528,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a117=(a037*a117);
   a120=(a114*a117);
   a067=(a067+a120);
-  a124=arg[1]? arg[1][40] : 0;
+  a124=arg[1]? arg[1][41] : 0;
   a094=arg[0]? arg[0][6] : 0;
   a126=(a002-a094);
   a127=(a124*a126);
@@ -6540,7 +6540,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a129=(a127-a128);
   a130=(a041*a129);
   a060=(a089*a060);
-  a131=arg[1]? arg[1][53] : 0;
+  a131=arg[1]? arg[1][54] : 0;
   a132=(a131*a048);
   a060=(a060-a132);
   a132=(a007*a060);
@@ -6613,13 +6613,13 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a140=(a144*a052);
   a137=(a137+a140);
   a140=(a137+a053);
-  a145=arg[1]? arg[1][37] : 0;
+  a145=arg[1]? arg[1][38] : 0;
   a146=(a145*a126);
   a140=(a140+a146);
   a146=(a007*a140);
   a146=(a051+a146);
   a147=(a022+a146);
-  a148=arg[1]? arg[1][38] : 0;
+  a148=arg[1]? arg[1][39] : 0;
   a149=(a148*a126);
   a149=(a055+a149);
   a150=(a007*a149);
@@ -6693,7 +6693,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a063=(a158*a054);
   a066=(a066+a063);
   a063=(a066+a044);
-  a159=arg[1]? arg[1][39] : 0;
+  a159=arg[1]? arg[1][40] : 0;
   a160=(a159*a126);
   a063=(a063+a160);
   a160=(a007*a063);
@@ -6701,7 +6701,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a151=(a151+a160);
   a161=(a151+a127);
   a120=(a120-a057);
-  a162=arg[1]? arg[1][73] : 0;
+  a162=arg[1]? arg[1][74] : 0;
   a120=(a120/a162);
   a163=(a007*a120);
   a163=(a057+a163);
@@ -6793,13 +6793,13 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a169=(a169+a175);
   a130=(a130+a169);
   a175=-2.;
-  a179=arg[1]? arg[1][55] : 0;
+  a179=arg[1]? arg[1][56] : 0;
   a180=(a175*a179);
   a180=(a180*a076);
   a181=(a180*a081);
   a182=arg[0]? arg[0][31] : 0;
   a183=(a076*a182);
-  a184=arg[1]? arg[1][49] : 0;
+  a184=arg[1]? arg[1][50] : 0;
   a084=(a184*a084);
   a084=(a084+a066);
   a084=(a183-a084);
@@ -6826,7 +6826,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a084=(a085+a084);
   a193=(a191-a084);
   a130=(a130+a193);
-  a194=arg[1]? arg[1][61] : 0;
+  a194=arg[1]? arg[1][62] : 0;
   a195=(a011<a194);
   a116=(a116?a092:0);
   a196=(a119<a092);
@@ -6992,7 +6992,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a129=(a109*a129);
   a202=(a114*a129);
   a169=(a169+a202);
-  a204=arg[1]? arg[1][36] : 0;
+  a204=arg[1]? arg[1][37] : 0;
   a126=(a204*a126);
   a126=(a051+a126);
   a197=(a007*a126);
@@ -7017,7 +7017,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a211=arg[0]? arg[0][35] : 0;
   a212=(a210-a211);
   a135=(a212*a135);
-  a213=arg[1]? arg[1][51] : 0;
+  a213=arg[1]? arg[1][52] : 0;
   a214=(a213*a133);
   a135=(a135-a214);
   a214=(a007*a135);
@@ -7118,7 +7118,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a229=(a053+a229);
   a230=(a228+a229);
   a154=(a086*a154);
-  a231=arg[1]? arg[1][52] : 0;
+  a231=arg[1]? arg[1][53] : 0;
   a232=(a231*a152);
   a154=(a154-a232);
   a232=(a007*a154);
@@ -7311,7 +7311,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a161=(a180*a182);
   a252=arg[0]? arg[0][29] : 0;
   a253=(a076*a252);
-  a254=arg[1]? arg[1][48] : 0;
+  a254=arg[1]? arg[1][49] : 0;
   a185=(a254*a185);
   a185=(a253-a185);
   a185=(a185-a212);
@@ -7421,24 +7421,24 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a009=(a011<a009);
   a090=casadi_fabs(a090);
   a090=(a090<a008);
-  a265=arg[1]? arg[1][25] : 0;
-  a092=arg[1]? arg[1][26] : 0;
+  a265=arg[1]? arg[1][26] : 0;
+  a092=arg[1]? arg[1][27] : 0;
   a023=(a265*a092);
-  a016=arg[1]? arg[1][27] : 0;
+  a016=arg[1]? arg[1][28] : 0;
   a023=(a023*a016);
   a013=cos(a017);
   a013=(a023*a013);
-  a030=arg[1]? arg[1][21] : 0;
+  a030=arg[1]? arg[1][22] : 0;
   a028=(a030*a015);
   a013=(a013+a028);
-  a028=arg[1]? arg[1][23] : 0;
+  a028=arg[1]? arg[1][24] : 0;
   a103=arg[0]? arg[0][45] : 0;
-  a266=arg[1]? arg[1][24] : 0;
+  a266=arg[1]? arg[1][25] : 0;
   a118=(a103/a266);
   a118=(a017-a118);
   a118=(a028*a118);
   a013=(a013+a118);
-  a116=arg[1]? arg[1][19] : 0;
+  a116=arg[1]? arg[1][20] : 0;
   a013=(a013/a116);
   a267=(a007*a013);
   a267=(-a267);
@@ -7573,30 +7573,30 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a284=(a007*a283);
   a284=(a209+a284);
   a146=(a146-a284);
-  a285=arg[1]? arg[1][47] : 0;
+  a285=arg[1]? arg[1][48] : 0;
   a286=(a285*a211);
   a286=(a186-a286);
   a210=(a285*a210);
   a210=(a210+a137);
   a210=(a283-a210);
-  a137=arg[1]? arg[1][74] : 0;
-  a287=arg[1]? arg[1][75] : 0;
+  a137=arg[1]? arg[1][75] : 0;
+  a287=arg[1]? arg[1][76] : 0;
   a288=(a287*a000);
-  a289=arg[1]? arg[1][76] : 0;
+  a289=arg[1]? arg[1][77] : 0;
   a288=(a288+a289);
   a290=sin(a288);
   a290=(a137*a290);
-  a291=arg[1]? arg[1][77] : 0;
+  a291=arg[1]? arg[1][78] : 0;
   a290=(a290+a291);
   a292=0.;
-  a293=arg[1]? arg[1][78] : 0;
+  a293=arg[1]? arg[1][79] : 0;
   a294=(a292<a293);
-  a295=arg[1]? arg[1][91] : 0;
+  a295=arg[1]? arg[1][92] : 0;
   a296=sin(a289);
   a296=(a137*a296);
   a296=(a296+a291);
   a296=(a295-a296);
-  a297=arg[1]? arg[1][92] : 0;
+  a297=arg[1]? arg[1][93] : 0;
   a298=(a137*a287);
   a299=1.5707963267948966e+00;
   a300=(a289+a299);
@@ -7700,7 +7700,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a324=(a302*a305);
   a324=(a294?a324:0);
   a290=(a290+a324);
-  a324=arg[1]? arg[1][79] : 0;
+  a324=arg[1]? arg[1][80] : 0;
   a325=(a292<a324);
   a326=(a325?a324:0);
   a327=(!a325);
@@ -7809,7 +7809,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a367=(a313*a363);
   a334=(a334-a367);
   a367=12376.;
-  a368=arg[1]? arg[1][80] : 0;
+  a368=arg[1]? arg[1][81] : 0;
   a369=(a367*a368);
   a370=casadi_sq(a355);
   a371=(a369*a370);
@@ -7819,33 +7819,33 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a375=(a371*a374);
   a334=(a334+a375);
   a375=19448.;
-  a376=arg[1]? arg[1][81] : 0;
+  a376=arg[1]? arg[1][82] : 0;
   a377=(a375*a376);
   a378=(a328*a370);
   a378=(a377*a378);
   a379=(a378*a373);
   a334=(a334+a379);
   a379=24310.;
-  a380=arg[1]? arg[1][82] : 0;
+  a380=arg[1]? arg[1][83] : 0;
   a381=(a379*a380);
   a382=casadi_sq(a361);
   a383=(a381*a382);
   a384=(a329*a332);
   a385=(a383*a384);
   a334=(a334+a385);
-  a385=arg[1]? arg[1][83] : 0;
+  a385=arg[1]? arg[1][84] : 0;
   a386=(a379*a385);
   a387=(a328*a382);
   a387=(a386*a387);
   a388=(a387*a332);
   a334=(a334+a388);
-  a388=arg[1]? arg[1][84] : 0;
+  a388=arg[1]? arg[1][85] : 0;
   a389=(a375*a388);
   a390=casadi_sq(a300);
   a391=(a389*a390);
   a392=(a391*a348);
   a334=(a334+a392);
-  a392=arg[1]? arg[1][85] : 0;
+  a392=arg[1]? arg[1][86] : 0;
   a393=(a367*a392);
   a394=(a328*a390);
   a394=(a393*a394);
@@ -8425,7 +8425,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a338=(a338+a347);
   a325=(a325?a338:0);
   a298=(a298+a325);
-  a325=arg[1]? arg[1][46] : 0;
+  a325=arg[1]? arg[1][47] : 0;
   a002=(a325*a002);
   a298=(a298-a002);
   a334=(a334/a006);
@@ -10351,14 +10351,14 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a202=(a030*a162);
   a277=(a277+a202);
   a118=(a118/a266);
-  a202=arg[1]? arg[1][22] : 0;
+  a202=arg[1]? arg[1][23] : 0;
   a153=(a202*a267);
   a118=(a118-a153);
-  a153=arg[1]? arg[1][28] : 0;
+  a153=arg[1]? arg[1][29] : 0;
   a233=arg[0]? arg[0][47] : 0;
   a201=(a153*a233);
   a118=(a118+a201);
-  a201=arg[1]? arg[1][20] : 0;
+  a201=arg[1]? arg[1][21] : 0;
   a118=(a118/a201);
   a234=(a007*a118);
   a234=(a026?a234:0);
@@ -10402,13 +10402,13 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a032=(a032/a266);
   a205=(a202*a234);
   a032=(a032-a205);
-  a205=arg[1]? arg[1][30] : 0;
+  a205=arg[1]? arg[1][31] : 0;
   a016=(a205*a233);
-  a092=arg[1]? arg[1][29] : 0;
+  a092=arg[1]? arg[1][30] : 0;
   a277=(a092*a267);
   a016=(a016+a277);
   a016=(a122-a016);
-  a277=arg[1]? arg[1][31] : 0;
+  a277=arg[1]? arg[1][32] : 0;
   a016=(a016/a277);
   a169=(a007*a016);
   a169=(a026?a169:0);
@@ -10742,7 +10742,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-/* flexarm_rollout_step_acc10:(tX[55],p[96x10],dt[1x10])->(tX_next[55x10]) */
+/* flexarm_rollout_step_acc10:(tX[55],p[97x10],dt[1x10])->(tX_next[55x10]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real **res1=res+1, *w0=w+429, w2, *w3=w+484;
   const casadi_real **arg1=arg+3, *wr0, *wr1;
@@ -10761,7 +10761,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #4: output[0][0] = @3 */
   casadi_copy(w3, 55, res[0]);
   /* #5: @1 = input[1][1] */
-  wr1 = arg[1] ? arg[1]+96 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+97 : casadi_zeros;
   /* #6: @2 = input[2][1] */
   w2 = arg[2] ? arg[2][1] : 0;
   /* #7: @0 = flexarm_rollout_step(@3, @1, @2) */
@@ -10773,7 +10773,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #8: output[0][1] = @0 */
   if (res[0]) casadi_copy(w0, 55, res[0]+55);
   /* #9: @1 = input[1][2] */
-  wr1 = arg[1] ? arg[1]+192 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+194 : casadi_zeros;
   /* #10: @2 = input[2][2] */
   w2 = arg[2] ? arg[2][2] : 0;
   /* #11: @3 = flexarm_rollout_step(@0, @1, @2) */
@@ -10785,7 +10785,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #12: output[0][2] = @3 */
   if (res[0]) casadi_copy(w3, 55, res[0]+110);
   /* #13: @1 = input[1][3] */
-  wr1 = arg[1] ? arg[1]+288 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+291 : casadi_zeros;
   /* #14: @2 = input[2][3] */
   w2 = arg[2] ? arg[2][3] : 0;
   /* #15: @0 = flexarm_rollout_step(@3, @1, @2) */
@@ -10797,7 +10797,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #16: output[0][3] = @0 */
   if (res[0]) casadi_copy(w0, 55, res[0]+165);
   /* #17: @1 = input[1][4] */
-  wr1 = arg[1] ? arg[1]+384 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+388 : casadi_zeros;
   /* #18: @2 = input[2][4] */
   w2 = arg[2] ? arg[2][4] : 0;
   /* #19: @3 = flexarm_rollout_step(@0, @1, @2) */
@@ -10809,7 +10809,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #20: output[0][4] = @3 */
   if (res[0]) casadi_copy(w3, 55, res[0]+220);
   /* #21: @1 = input[1][5] */
-  wr1 = arg[1] ? arg[1]+480 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+485 : casadi_zeros;
   /* #22: @2 = input[2][5] */
   w2 = arg[2] ? arg[2][5] : 0;
   /* #23: @0 = flexarm_rollout_step(@3, @1, @2) */
@@ -10821,7 +10821,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #24: output[0][5] = @0 */
   if (res[0]) casadi_copy(w0, 55, res[0]+275);
   /* #25: @1 = input[1][6] */
-  wr1 = arg[1] ? arg[1]+576 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+582 : casadi_zeros;
   /* #26: @2 = input[2][6] */
   w2 = arg[2] ? arg[2][6] : 0;
   /* #27: @3 = flexarm_rollout_step(@0, @1, @2) */
@@ -10833,7 +10833,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #28: output[0][6] = @3 */
   if (res[0]) casadi_copy(w3, 55, res[0]+330);
   /* #29: @1 = input[1][7] */
-  wr1 = arg[1] ? arg[1]+672 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+679 : casadi_zeros;
   /* #30: @2 = input[2][7] */
   w2 = arg[2] ? arg[2][7] : 0;
   /* #31: @0 = flexarm_rollout_step(@3, @1, @2) */
@@ -10845,7 +10845,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #32: output[0][7] = @0 */
   if (res[0]) casadi_copy(w0, 55, res[0]+385);
   /* #33: @1 = input[1][8] */
-  wr1 = arg[1] ? arg[1]+768 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+776 : casadi_zeros;
   /* #34: @2 = input[2][8] */
   w2 = arg[2] ? arg[2][8] : 0;
   /* #35: @3 = flexarm_rollout_step(@0, @1, @2) */
@@ -10857,7 +10857,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #36: output[0][8] = @3 */
   if (res[0]) casadi_copy(w3, 55, res[0]+440);
   /* #37: @1 = input[1][9] */
-  wr1 = arg[1] ? arg[1]+864 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+873 : casadi_zeros;
   /* #38: @2 = input[2][9] */
   w2 = arg[2] ? arg[2][9] : 0;
   /* #39: @0 = flexarm_rollout_step(@3, @1, @2) */
@@ -10871,9 +10871,9 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-/* flexarm_rollout_step_acc10_acc10:(tX[55],p[96x100],dt[1x100])->(tX_next[55x100]) */
+/* flexarm_rollout_step_acc10_acc10:(tX[55],p[97x100],dt[1x100])->(tX_next[55x100]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+636, *w3=w+691;
+  casadi_real **res1=res+1, *w0=w+637, *w3=w+692;
   const casadi_real **arg1=arg+3, *wr0, *wr1, *wr2;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -10892,7 +10892,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #5: {NULL, @0} = horzsplit(@3) */
   casadi_copy(w3+495, 55, w0);
   /* #6: @1 = input[1][1] */
-  wr1 = arg[1] ? arg[1]+960 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+970 : casadi_zeros;
   /* #7: @2 = input[2][1] */
   wr2 = arg[2] ? arg[2]+10 : casadi_zeros;
   /* #8: @3 = flexarm_rollout_step_acc10(@0, @1, @2) */
@@ -10906,7 +10906,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #10: {NULL, @0} = horzsplit(@3) */
   casadi_copy(w3+495, 55, w0);
   /* #11: @1 = input[1][2] */
-  wr1 = arg[1] ? arg[1]+1920 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+1940 : casadi_zeros;
   /* #12: @2 = input[2][2] */
   wr2 = arg[2] ? arg[2]+20 : casadi_zeros;
   /* #13: @3 = flexarm_rollout_step_acc10(@0, @1, @2) */
@@ -10920,7 +10920,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #15: {NULL, @0} = horzsplit(@3) */
   casadi_copy(w3+495, 55, w0);
   /* #16: @1 = input[1][3] */
-  wr1 = arg[1] ? arg[1]+2880 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+2910 : casadi_zeros;
   /* #17: @2 = input[2][3] */
   wr2 = arg[2] ? arg[2]+30 : casadi_zeros;
   /* #18: @3 = flexarm_rollout_step_acc10(@0, @1, @2) */
@@ -10934,7 +10934,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #20: {NULL, @0} = horzsplit(@3) */
   casadi_copy(w3+495, 55, w0);
   /* #21: @1 = input[1][4] */
-  wr1 = arg[1] ? arg[1]+3840 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+3880 : casadi_zeros;
   /* #22: @2 = input[2][4] */
   wr2 = arg[2] ? arg[2]+40 : casadi_zeros;
   /* #23: @3 = flexarm_rollout_step_acc10(@0, @1, @2) */
@@ -10948,7 +10948,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #25: {NULL, @0} = horzsplit(@3) */
   casadi_copy(w3+495, 55, w0);
   /* #26: @1 = input[1][5] */
-  wr1 = arg[1] ? arg[1]+4800 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+4850 : casadi_zeros;
   /* #27: @2 = input[2][5] */
   wr2 = arg[2] ? arg[2]+50 : casadi_zeros;
   /* #28: @3 = flexarm_rollout_step_acc10(@0, @1, @2) */
@@ -10962,7 +10962,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #30: {NULL, @0} = horzsplit(@3) */
   casadi_copy(w3+495, 55, w0);
   /* #31: @1 = input[1][6] */
-  wr1 = arg[1] ? arg[1]+5760 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+5820 : casadi_zeros;
   /* #32: @2 = input[2][6] */
   wr2 = arg[2] ? arg[2]+60 : casadi_zeros;
   /* #33: @3 = flexarm_rollout_step_acc10(@0, @1, @2) */
@@ -10976,7 +10976,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #35: {NULL, @0} = horzsplit(@3) */
   casadi_copy(w3+495, 55, w0);
   /* #36: @1 = input[1][7] */
-  wr1 = arg[1] ? arg[1]+6720 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+6790 : casadi_zeros;
   /* #37: @2 = input[2][7] */
   wr2 = arg[2] ? arg[2]+70 : casadi_zeros;
   /* #38: @3 = flexarm_rollout_step_acc10(@0, @1, @2) */
@@ -10990,7 +10990,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #40: {NULL, @0} = horzsplit(@3) */
   casadi_copy(w3+495, 55, w0);
   /* #41: @1 = input[1][8] */
-  wr1 = arg[1] ? arg[1]+7680 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+7760 : casadi_zeros;
   /* #42: @2 = input[2][8] */
   wr2 = arg[2] ? arg[2]+80 : casadi_zeros;
   /* #43: @3 = flexarm_rollout_step_acc10(@0, @1, @2) */
@@ -11004,7 +11004,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #45: {NULL, @0} = horzsplit(@3) */
   casadi_copy(w3+495, 55, w0);
   /* #46: @1 = input[1][9] */
-  wr1 = arg[1] ? arg[1]+8640 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+8730 : casadi_zeros;
   /* #47: @2 = input[2][9] */
   wr2 = arg[2] ? arg[2]+90 : casadi_zeros;
   /* #48: @3 = flexarm_rollout_step_acc10(@0, @1, @2) */
@@ -11018,9 +11018,9 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-/* flexarm_rollout_step_acc10_acc10_acc10:(tX[55],p[96x1000],dt[1x1000])->(tX_next[55x1000]) */
+/* flexarm_rollout_step_acc10_acc10_acc10:(tX[55],p[97x1000],dt[1x1000])->(tX_next[55x1000]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  casadi_real **res1=res+1, *w0=w+2211, *w3=w+2266;
+  casadi_real **res1=res+1, *w0=w+2222, *w3=w+2277;
   const casadi_real **arg1=arg+3, *wr0, *wr1, *wr2;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -11039,7 +11039,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #5: {NULL, @0} = horzsplit(@3) */
   casadi_copy(w3+5445, 55, w0);
   /* #6: @1 = input[1][1] */
-  wr1 = arg[1] ? arg[1]+9600 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+9700 : casadi_zeros;
   /* #7: @2 = input[2][1] */
   wr2 = arg[2] ? arg[2]+100 : casadi_zeros;
   /* #8: @3 = flexarm_rollout_step_acc10_acc10(@0, @1, @2) */
@@ -11053,7 +11053,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #10: {NULL, @0} = horzsplit(@3) */
   casadi_copy(w3+5445, 55, w0);
   /* #11: @1 = input[1][2] */
-  wr1 = arg[1] ? arg[1]+19200 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+19400 : casadi_zeros;
   /* #12: @2 = input[2][2] */
   wr2 = arg[2] ? arg[2]+200 : casadi_zeros;
   /* #13: @3 = flexarm_rollout_step_acc10_acc10(@0, @1, @2) */
@@ -11067,7 +11067,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #15: {NULL, @0} = horzsplit(@3) */
   casadi_copy(w3+5445, 55, w0);
   /* #16: @1 = input[1][3] */
-  wr1 = arg[1] ? arg[1]+28800 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+29100 : casadi_zeros;
   /* #17: @2 = input[2][3] */
   wr2 = arg[2] ? arg[2]+300 : casadi_zeros;
   /* #18: @3 = flexarm_rollout_step_acc10_acc10(@0, @1, @2) */
@@ -11081,7 +11081,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #20: {NULL, @0} = horzsplit(@3) */
   casadi_copy(w3+5445, 55, w0);
   /* #21: @1 = input[1][4] */
-  wr1 = arg[1] ? arg[1]+38400 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+38800 : casadi_zeros;
   /* #22: @2 = input[2][4] */
   wr2 = arg[2] ? arg[2]+400 : casadi_zeros;
   /* #23: @3 = flexarm_rollout_step_acc10_acc10(@0, @1, @2) */
@@ -11095,7 +11095,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #25: {NULL, @0} = horzsplit(@3) */
   casadi_copy(w3+5445, 55, w0);
   /* #26: @1 = input[1][5] */
-  wr1 = arg[1] ? arg[1]+48000 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+48500 : casadi_zeros;
   /* #27: @2 = input[2][5] */
   wr2 = arg[2] ? arg[2]+500 : casadi_zeros;
   /* #28: @3 = flexarm_rollout_step_acc10_acc10(@0, @1, @2) */
@@ -11109,7 +11109,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #30: {NULL, @0} = horzsplit(@3) */
   casadi_copy(w3+5445, 55, w0);
   /* #31: @1 = input[1][6] */
-  wr1 = arg[1] ? arg[1]+57600 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+58200 : casadi_zeros;
   /* #32: @2 = input[2][6] */
   wr2 = arg[2] ? arg[2]+600 : casadi_zeros;
   /* #33: @3 = flexarm_rollout_step_acc10_acc10(@0, @1, @2) */
@@ -11123,7 +11123,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #35: {NULL, @0} = horzsplit(@3) */
   casadi_copy(w3+5445, 55, w0);
   /* #36: @1 = input[1][7] */
-  wr1 = arg[1] ? arg[1]+67200 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+67900 : casadi_zeros;
   /* #37: @2 = input[2][7] */
   wr2 = arg[2] ? arg[2]+700 : casadi_zeros;
   /* #38: @3 = flexarm_rollout_step_acc10_acc10(@0, @1, @2) */
@@ -11137,7 +11137,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #40: {NULL, @0} = horzsplit(@3) */
   casadi_copy(w3+5445, 55, w0);
   /* #41: @1 = input[1][8] */
-  wr1 = arg[1] ? arg[1]+76800 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+77600 : casadi_zeros;
   /* #42: @2 = input[2][8] */
   wr2 = arg[2] ? arg[2]+800 : casadi_zeros;
   /* #43: @3 = flexarm_rollout_step_acc10_acc10(@0, @1, @2) */
@@ -11151,7 +11151,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #45: {NULL, @0} = horzsplit(@3) */
   casadi_copy(w3+5445, 55, w0);
   /* #46: @1 = input[1][9] */
-  wr1 = arg[1] ? arg[1]+86400 : casadi_zeros;
+  wr1 = arg[1] ? arg[1]+87300 : casadi_zeros;
   /* #47: @2 = input[2][9] */
   wr2 = arg[2] ? arg[2]+900 : casadi_zeros;
   /* #48: @3 = flexarm_rollout_step_acc10_acc10(@0, @1, @2) */
@@ -11165,10 +11165,10 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-/* flexarm_rollout:(t0,X0[54],p[96],dt)->(X[54x1000]) */
+/* flexarm_rollout:(t0,X0[54],p[97],dt)->(X[54x1000]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_int i;
-  casadi_real **res1=res+1, *rr, w0, *w2=w+17466, *w4=w+17521, *w5=w+113521, *w6=w+114521, *w7=w+169521;
+  casadi_real **res1=res+1, *rr, w0, *w2=w+17577, *w4=w+17632, *w5=w+114632, *w6=w+115632, *w7=w+170632;
   const casadi_real **arg1=arg+4, *cs, *ct, *wr1, *wr3;
   /* #0: @0 = input[0][0] */
   w0 = arg[0] ? arg[0][0] : 0;
@@ -11182,7 +11182,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   wr3 = arg[2] ? arg[2] : casadi_zeros;
   /* #4: @4 = repmat(@3, 1000) */
   for (i=0;i<1000;++i) {
-    casadi_copy(wr3, 96, w4+ i*96);
+    casadi_copy(wr3, 97, w4+ i*97);
   }
   /* #5: @0 = input[3][0] */
   w0 = arg[3] ? arg[3][0] : 0;
@@ -11268,7 +11268,7 @@ CASADI_SYMBOL_EXPORT int flexarm_rollout_work(casadi_int *sz_arg, casadi_int* sz
   if (sz_arg) *sz_arg = 16;
   if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 223521;
+  if (sz_w) *sz_w = 224632;
   return 0;
 }
 
@@ -11276,11 +11276,11 @@ CASADI_SYMBOL_EXPORT int flexarm_rollout_work_bytes(casadi_int *sz_arg, casadi_i
   if (sz_arg) *sz_arg = 16*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 223521*sizeof(casadi_real);
+  if (sz_w) *sz_w = 224632*sizeof(casadi_real);
   return 0;
 }
 
-/* flexarm_controller_step:(t,y,y_r,y_r_dot,xc[49],p[96],dt)->(v,xc_next[49]) */
+/* flexarm_controller_step:(t,y,y_r,y_r_dot,xc[49],p[97],dt)->(v,xc_next[49]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -11307,13 +11307,13 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a264, a265, a266, a267, a268, a269, a270, a271, a272, a273, a274, a275;
   casadi_real a276, a277, a278, a279, a280, a281, a282, a283, a284;
   a000=5.0000000000000000e-01;
-  a001=arg[5]? arg[5][64] : 0;
+  a001=arg[5]? arg[5][65] : 0;
   a002=(a000<a001);
   a003=1.;
   a004=arg[4]? arg[4][48] : 0;
   a005=arg[4]? arg[4][47] : 0;
   a006=(a004-a005);
-  a007=arg[5]? arg[5][66] : 0;
+  a007=arg[5]? arg[5][67] : 0;
   a006=(a006/a007);
   a006=(2.*a006);
   a006=(a003+a006);
@@ -11324,7 +11324,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(!a002);
   a009=arg[4]? arg[4][33] : 0;
   a010=casadi_sq(a009);
-  a011=arg[5]? arg[5][58] : 0;
+  a011=arg[5]? arg[5][59] : 0;
   a012=log(a011);
   a010=casadi_fmin(a010,a012);
   a010=exp(a010);
@@ -11336,13 +11336,13 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a010=(a010*a013);
   a002=(a002?a010:0);
   a006=(a006+a002);
-  a002=arg[5]? arg[5][50] : 0;
+  a002=arg[5]? arg[5][51] : 0;
   a010=arg[4]? arg[4][4] : 0;
   a013=arg[4]? arg[4][26] : 0;
   a015=(a010-a013);
   a016=(a002*a015);
   a017=arg[4]? arg[4][15] : 0;
-  a018=arg[5]? arg[5][67] : 0;
+  a018=arg[5]? arg[5][68] : 0;
   a019=arg[1]? arg[1][0] : 0;
   a020=arg[4]? arg[4][1] : 0;
   a021=(a019+a020);
@@ -11363,10 +11363,10 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a028*a029);
   a029=(a029/a014);
   a027=(a027-a029);
-  a029=arg[5]? arg[5][72] : 0;
+  a029=arg[5]? arg[5][73] : 0;
   a030=casadi_sq(a029);
   a027=(a027/a030);
-  a030=arg[5]? arg[5][68] : 0;
+  a030=arg[5]? arg[5][69] : 0;
   a031=(a030*a021);
   a032=casadi_sq(a030);
   a032=(a028*a032);
@@ -11375,7 +11375,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a032=casadi_sq(a029);
   a031=(a031/a032);
   a032=casadi_fmax(a027,a031);
-  a033=arg[5]? arg[5][69] : 0;
+  a033=arg[5]? arg[5][70] : 0;
   a034=(a033*a021);
   a035=casadi_sq(a033);
   a035=(a028*a035);
@@ -11384,7 +11384,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a035=casadi_sq(a029);
   a034=(a034/a035);
   a032=casadi_fmax(a032,a034);
-  a035=arg[5]? arg[5][70] : 0;
+  a035=arg[5]? arg[5][71] : 0;
   a036=(a035*a021);
   a037=casadi_sq(a035);
   a037=(a028*a037);
@@ -11393,7 +11393,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a037=casadi_sq(a029);
   a036=(a036/a037);
   a032=casadi_fmax(a032,a036);
-  a037=arg[5]? arg[5][71] : 0;
+  a037=arg[5]? arg[5][72] : 0;
   a021=(a037*a021);
   a038=casadi_sq(a037);
   a038=(a028*a038);
@@ -11435,7 +11435,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a021=(a036*a021);
   a027=(a027+a021);
   a016=(a016+a027);
-  a027=arg[5]? arg[5][54] : 0;
+  a027=arg[5]? arg[5][55] : 0;
   a021=arg[4]? arg[4][27] : 0;
   a038=(a027*a021);
   a016=(a016-a038);
@@ -11450,10 +11450,10 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a015=(a039*a015);
   a016=(a016+a015);
   a006=(a006*a016);
-  a016=arg[5]? arg[5][57] : 0;
+  a016=arg[5]? arg[5][58] : 0;
   a006=(a006/a016);
   a006=(-a006);
-  a015=arg[5]? arg[5][60] : 0;
+  a015=arg[5]? arg[5][61] : 0;
   a042=(-a015);
   a006=casadi_fmax(a006,a042);
   a006=casadi_fmin(a006,a015);
@@ -11461,7 +11461,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a006=arg[4]? arg[4][0] : 0;
   a042=arg[6]? arg[6][0] : 0;
   a043=(a042/a028);
-  a044=arg[5]? arg[5][36] : 0;
+  a044=arg[5]? arg[5][37] : 0;
   a045=(a019-a006);
   a046=(a044*a045);
   a046=(a020+a046);
@@ -11545,7 +11545,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a057=(a061*a049);
   a054=(a054+a057);
   a057=(a054+a022);
-  a062=arg[5]? arg[5][37] : 0;
+  a062=arg[5]? arg[5][38] : 0;
   a063=(a062*a045);
   a057=(a057+a063);
   a063=(a047*a057);
@@ -11563,14 +11563,14 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a069=arg[4]? arg[4][29] : 0;
   a070=(a068-a069);
   a051=(a070*a051);
-  a071=arg[5]? arg[5][51] : 0;
+  a071=arg[5]? arg[5][52] : 0;
   a072=(a071*a048);
   a051=(a051-a072);
   a072=(a047*a051);
   a072=(a048+a072);
   a073=(a019+a063);
   a074=(a022-a050);
-  a075=arg[5]? arg[5][73] : 0;
+  a075=arg[5]? arg[5][74] : 0;
   a074=(a074/a075);
   a076=(a047*a074);
   a076=(a050+a076);
@@ -11664,7 +11664,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a073=(a073/a082);
   a082=(a086*a073);
   a079=(a079+a082);
-  a082=arg[5]? arg[5][38] : 0;
+  a082=arg[5]? arg[5][39] : 0;
   a087=(a082*a045);
   a087=(a023+a087);
   a088=(a047*a087);
@@ -11687,7 +11687,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a094=(a067+a094);
   a095=(a063-a094);
   a096=arg[4]? arg[4][30] : 0;
-  a097=arg[5]? arg[5][47] : 0;
+  a097=arg[5]? arg[5][48] : 0;
   a098=(a097*a069);
   a098=(a096-a098);
   a099=arg[4]? arg[4][22] : 0;
@@ -11887,7 +11887,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a121=(a125*a113);
   a118=(a118+a121);
   a121=(a118+a010);
-  a126=arg[5]? arg[5][39] : 0;
+  a126=arg[5]? arg[5][40] : 0;
   a127=(a126*a045);
   a121=(a121+a127);
   a127=(a047*a121);
@@ -11915,12 +11915,12 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a130=(2.*a130);
   a057=(a057+a130);
   a130=-2.;
-  a089=arg[5]? arg[5][55] : 0;
+  a089=arg[5]? arg[5][56] : 0;
   a006=(a130*a089);
   a006=(a006*a027);
   a006=(a006*a092);
   a046=arg[3]? arg[3][0] : 0;
-  a044=arg[5]? arg[5][46] : 0;
+  a044=arg[5]? arg[5][47] : 0;
   a054=(a044*a054);
   a054=(a046-a054);
   a102=(a102/a014);
@@ -11934,7 +11934,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a133=(a066*a132);
   a133=(a067+a133);
   a134=(a090-a133);
-  a135=arg[5]? arg[5][48] : 0;
+  a135=arg[5]? arg[5][49] : 0;
   a136=(a135*a096);
   a136=(a040-a136);
   a137=arg[4]? arg[4][23] : 0;
@@ -12077,7 +12077,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a154=(a023-a038);
   a155=(a154-a040);
   a115=(a155*a115);
-  a156=arg[5]? arg[5][52] : 0;
+  a156=arg[5]? arg[5][53] : 0;
   a157=(a156*a112);
   a115=(a115-a157);
   a157=(a047*a115);
@@ -12253,8 +12253,8 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a166=(a166/a176);
   a176=(a036*a166);
   a173=(a173+a176);
-  a176=arg[5]? arg[5][42] : 0;
-  a177=arg[5]? arg[5][43] : 0;
+  a176=arg[5]? arg[5][43] : 0;
+  a177=arg[5]? arg[5][44] : 0;
   a178=(a000<a177);
   a179=(a000<a001);
   a180=(a004-a005);
@@ -12282,7 +12282,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a178=(!a178);
   a178=(a178?a003:0);
   a181=(a181+a178);
-  a178=arg[5]? arg[5][41] : 0;
+  a178=arg[5]? arg[5][42] : 0;
   a182=(a000<a178);
   a183=(a010-a013);
   a184=(a002*a183);
@@ -12301,16 +12301,16 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a187=casadi_fmin(a187,a015);
   a188=(a182?a187:0);
   a182=(!a182);
-  a189=arg[5]? arg[5][34] : 0;
+  a189=arg[5]? arg[5][35] : 0;
   a190=(a189<a187);
-  a191=arg[5]? arg[5][32] : 0;
+  a191=arg[5]? arg[5][33] : 0;
   a192=(a187-a189);
   a192=(a191*a192);
   a192=(a190?a192:0);
   a190=(!a190);
-  a193=arg[5]? arg[5][35] : 0;
+  a193=arg[5]? arg[5][36] : 0;
   a194=(a187<a193);
-  a195=arg[5]? arg[5][33] : 0;
+  a195=arg[5]? arg[5][34] : 0;
   a196=(a187-a193);
   a196=(a195*a196);
   a194=(a194?a196:0);
@@ -12321,7 +12321,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a188=(a181*a188);
   a182=(a176*a188);
   a173=(a173+a182);
-  a182=arg[5]? arg[5][40] : 0;
+  a182=arg[5]? arg[5][41] : 0;
   a045=(a182*a045);
   a173=(a173+a045);
   a045=(a047*a173);
@@ -12351,7 +12351,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a020=(a047*a128);
   a020=(a038+a020);
   a057=(a127-a020);
-  a197=arg[5]? arg[5][49] : 0;
+  a197=arg[5]? arg[5][50] : 0;
   a062=(a197*a040);
   a062=(a041-a062);
   a198=(a027*a194);
@@ -12468,7 +12468,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a204=(a170*a154);
   a201=(a201+a204);
   a171=(a185*a171);
-  a204=arg[5]? arg[5][53] : 0;
+  a204=arg[5]? arg[5][54] : 0;
   a205=(a204*a017);
   a171=(a171-a205);
   a205=(a047*a171);
@@ -12582,7 +12582,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a220=arg[4]? arg[4][42] : 0;
   a221=(a219-a220);
   a221=(a221/a014);
-  a222=arg[5]? arg[5][65] : 0;
+  a222=arg[5]? arg[5][66] : 0;
   a221=(a221/a222);
   a221=casadi_sq(a221);
   a223=(a003+a221);
@@ -12616,8 +12616,8 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a226=(a217?a226:0);
   a227=(!a217);
   a228=(!a179);
-  a229=arg[5]? arg[5][56] : 0;
-  a230=arg[5]? arg[5][62] : 0;
+  a229=arg[5]? arg[5][57] : 0;
+  a230=arg[5]? arg[5][63] : 0;
   a231=(a000<a230);
   a183=(a231?a183:0);
   a231=(!a231);
@@ -12626,7 +12626,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a183=(a183*a184);
   a184=(a229*a183);
   a183=casadi_fabs(a183);
-  a231=arg[5]? arg[5][59] : 0;
+  a231=arg[5]? arg[5][60] : 0;
   a183=(a183/a231);
   a183=(a003+a183);
   a184=(a184/a183);
@@ -12668,7 +12668,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a234=(a027*a198);
   a232=(a232-a234);
   a232=(a232+a139);
-  a234=arg[5]? arg[5][61] : 0;
+  a234=arg[5]? arg[5][62] : 0;
   a235=(a000<a234);
   a236=(a000<a178);
   a237=(a236?a186:0);
@@ -13252,24 +13252,24 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a257=(a257/a007);
   a257=casadi_fabs(a257);
   a257=(a257<a052);
-  a258=arg[5]? arg[5][25] : 0;
-  a029=arg[5]? arg[5][26] : 0;
+  a258=arg[5]? arg[5][26] : 0;
+  a029=arg[5]? arg[5][27] : 0;
   a028=(a258*a029);
-  a037=arg[5]? arg[5][27] : 0;
+  a037=arg[5]? arg[5][28] : 0;
   a028=(a028*a037);
   a035=cos(a219);
   a028=(a028*a035);
-  a035=arg[5]? arg[5][21] : 0;
+  a035=arg[5]? arg[5][22] : 0;
   a023=(a035*a225);
   a028=(a028+a023);
-  a023=arg[5]? arg[5][23] : 0;
+  a023=arg[5]? arg[5][24] : 0;
   a121=arg[4]? arg[4][39] : 0;
-  a250=arg[5]? arg[5][24] : 0;
+  a250=arg[5]? arg[5][25] : 0;
   a126=(a121/a250);
   a126=(a219-a126);
   a126=(a023*a126);
   a028=(a028+a126);
-  a265=arg[5]? arg[5][19] : 0;
+  a265=arg[5]? arg[5][20] : 0;
   a028=(a028/a265);
   a266=(a047*a028);
   a266=(-a266);
@@ -14037,14 +14037,14 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a206=(a035*a176);
   a075=(a075+a206);
   a126=(a126/a250);
-  a206=arg[5]? arg[5][22] : 0;
+  a206=arg[5]? arg[5][23] : 0;
   a015=(a206*a266);
   a126=(a126-a015);
-  a015=arg[5]? arg[5][28] : 0;
+  a015=arg[5]? arg[5][29] : 0;
   a209=arg[4]? arg[4][41] : 0;
   a190=(a015*a209);
   a126=(a126+a190);
-  a190=arg[5]? arg[5][20] : 0;
+  a190=arg[5]? arg[5][21] : 0;
   a126=(a126/a190);
   a114=(a047*a126);
   a114=(a179?a114:0);
@@ -14099,13 +14099,13 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a127=(a127?a187:0);
   a159=(a159?a127:0);
   a176=(a176+a159);
-  a159=arg[5]? arg[5][30] : 0;
+  a159=arg[5]? arg[5][31] : 0;
   a127=(a159*a209);
-  a187=arg[5]? arg[5][29] : 0;
+  a187=arg[5]? arg[5][30] : 0;
   a024=(a187*a266);
   a127=(a127+a024);
   a127=(a176-a127);
-  a024=arg[5]? arg[5][31] : 0;
+  a024=arg[5]? arg[5][32] : 0;
   a127=(a127/a024);
   a065=(a047*a127);
   a065=(a179?a065:0);
@@ -14565,7 +14565,7 @@ CASADI_SYMBOL_EXPORT int flexarm_controller_step_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* flexarm_plant_step:(t,x[5],v,p[96],dt)->(x_next[5]) */
+/* flexarm_plant_step:(t,x[5],v,p[97],dt)->(x_next[5]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -14857,7 +14857,7 @@ CASADI_SYMBOL_EXPORT int flexarm_plant_step_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* flexarm_initial_state:(p[96])->(X0[54]) */
+/* flexarm_initial_state:(p[97])->(X0[54]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -14888,37 +14888,37 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a312, a313, a314, a315, a316, a317, a318, a319, a320, a321, a322, a323;
   casadi_real a324, a325, a326, a327, a328, a329, a330, a331, a332, a333, a334, a335;
   casadi_real a336, a337, a338, a339, a340, a341, a342;
-  a000=arg[0]? arg[0][86] : 0;
+  a000=arg[0]? arg[0][87] : 0;
   if (res[0]!=0) res[0][0]=a000;
-  a001=arg[0]? arg[0][87] : 0;
-  if (res[0]!=0) res[0][1]=a001;
   a001=arg[0]? arg[0][88] : 0;
-  if (res[0]!=0) res[0][2]=a001;
+  if (res[0]!=0) res[0][1]=a001;
   a001=arg[0]? arg[0][89] : 0;
-  if (res[0]!=0) res[0][3]=a001;
+  if (res[0]!=0) res[0][2]=a001;
   a001=arg[0]? arg[0][90] : 0;
+  if (res[0]!=0) res[0][3]=a001;
+  a001=arg[0]? arg[0][91] : 0;
   if (res[0]!=0) res[0][4]=a001;
   a001=5.0000000000000000e-01;
-  a002=arg[0]? arg[0][45] : 0;
+  a002=arg[0]? arg[0][46] : 0;
   a002=(a001<a002);
   a003=arg[0]? arg[0][18] : 0;
   a004=(a000+a003);
   a005=(a002?a004:0);
   a006=(!a002);
-  a007=arg[0]? arg[0][91] : 0;
+  a007=arg[0]? arg[0][92] : 0;
   a006=(a006?a007:0);
   a005=(a005+a006);
   if (res[0]!=0) res[0][5]=a005;
-  a006=arg[0]? arg[0][74] : 0;
-  a008=arg[0]? arg[0][75] : 0;
+  a006=arg[0]? arg[0][75] : 0;
+  a008=arg[0]? arg[0][76] : 0;
   a009=(a006*a008);
-  a010=arg[0]? arg[0][76] : 0;
+  a010=arg[0]? arg[0][77] : 0;
   a011=cos(a010);
   a011=(a009*a011);
   a012=0.;
-  a013=arg[0]? arg[0][78] : 0;
+  a013=arg[0]? arg[0][79] : 0;
   a014=(a012<a013);
-  a015=arg[0]? arg[0][92] : 0;
+  a015=arg[0]? arg[0][93] : 0;
   a016=(a006*a008);
   a017=1.5707963267948966e+00;
   a018=(a010+a017);
@@ -14927,7 +14927,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a016=(a015-a016);
   a018=(a014?a016:0);
   a011=(a011+a018);
-  a018=arg[0]? arg[0][79] : 0;
+  a018=arg[0]? arg[0][80] : 0;
   a019=(a012<a018);
   a020=(a012<a018);
   a021=(a020?a018:0);
@@ -14950,7 +14950,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a025=(a025/a026);
   a027=sin(a010);
   a027=(a006*a027);
-  a028=arg[0]? arg[0][77] : 0;
+  a028=arg[0]? arg[0][78] : 0;
   a027=(a027+a028);
   a027=(a007-a027);
   a025=(a025+a027);
@@ -14966,7 +14966,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a036=(a030-a036);
   a036=(a020?a036:0);
   a011=(a011+a036);
-  a036=arg[0]? arg[0][46] : 0;
+  a036=arg[0]? arg[0][47] : 0;
   a037=(a000+a003);
   a038=sin(a010);
   a038=(a006*a038);
@@ -14985,26 +14985,26 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a037=(a037/a033);
   a011=(a011-a037);
   a037=1.5000000000000000e+00;
-  a038=arg[0]? arg[0][63] : 0;
+  a038=arg[0]? arg[0][64] : 0;
   a040=(a037<a038);
-  a041=arg[0]? arg[0][25] : 0;
-  a042=arg[0]? arg[0][26] : 0;
-  a041=(a041*a042);
+  a041=arg[0]? arg[0][26] : 0;
   a042=arg[0]? arg[0][27] : 0;
+  a041=(a041*a042);
+  a042=arg[0]? arg[0][28] : 0;
   a041=(a041*a042);
   a042=cos(a000);
   a042=(a041*a042);
-  a043=arg[0]? arg[0][21] : 0;
+  a043=arg[0]? arg[0][22] : 0;
   a044=(a043*a015);
   a042=(a042+a044);
-  a044=arg[0]? arg[0][23] : 0;
-  a045=arg[0]? arg[0][93] : 0;
-  a046=arg[0]? arg[0][24] : 0;
+  a044=arg[0]? arg[0][24] : 0;
+  a045=arg[0]? arg[0][94] : 0;
+  a046=arg[0]? arg[0][25] : 0;
   a047=(a045/a046);
   a047=(a000-a047);
   a047=(a044*a047);
   a042=(a042+a047);
-  a047=arg[0]? arg[0][19] : 0;
+  a047=arg[0]? arg[0][20] : 0;
   a042=(a042/a047);
   a048=(a036*a042);
   a049=(a001<a038);
@@ -15411,7 +15411,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a139=(a139+a169);
   a134=(a134-a139);
   a139=(a132?a134:0);
-  a169=arg[0]? arg[0][47] : 0;
+  a169=arg[0]? arg[0][48] : 0;
   a170=cos(a010);
   a170=(a009*a170);
   a171=(a014?a016:0);
@@ -15827,9 +15827,9 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a135=(a001*a135);
   a172=(a172-a135);
   a173=(a173+a172);
-  a172=arg[0]? arg[0][55] : 0;
+  a172=arg[0]? arg[0][56] : 0;
   a135=(2.*a172);
-  a017=arg[0]? arg[0][54] : 0;
+  a017=arg[0]? arg[0][55] : 0;
   a135=(a135*a017);
   a135=(a135*a134);
   a173=(a173+a135);
@@ -15905,9 +15905,9 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a175=(a017*a175);
   a167=(a167-a175);
   a167=(a017*a167);
-  a175=arg[0]? arg[0][67] : 0;
+  a175=arg[0]? arg[0][68] : 0;
   a025=(a154+a156);
-  a183=arg[0]? arg[0][44] : 0;
+  a183=arg[0]? arg[0][45] : 0;
   a183=(a001<a183);
   a083=(a047*a046);
   a083=(a044/a083);
@@ -15926,10 +15926,10 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a177=(a160*a177);
   a177=(a177/a033);
   a137=(a137-a177);
-  a147=arg[0]? arg[0][72] : 0;
+  a147=arg[0]? arg[0][73] : 0;
   a151=casadi_sq(a147);
   a137=(a137/a151);
-  a150=arg[0]? arg[0][68] : 0;
+  a150=arg[0]? arg[0][69] : 0;
   a153=(a150*a143);
   a152=casadi_sq(a150);
   a152=(a160*a152);
@@ -15938,7 +15938,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a155=casadi_sq(a147);
   a153=(a153/a155);
   a133=casadi_fmax(a137,a153);
-  a141=arg[0]? arg[0][69] : 0;
+  a141=arg[0]? arg[0][70] : 0;
   a181=(a141*a143);
   a184=casadi_sq(a141);
   a184=(a160*a184);
@@ -15947,7 +15947,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a140=casadi_sq(a147);
   a181=(a181/a140);
   a148=casadi_fmax(a133,a181);
-  a144=arg[0]? arg[0][70] : 0;
+  a144=arg[0]? arg[0][71] : 0;
   a179=(a144*a143);
   a182=casadi_sq(a144);
   a182=(a160*a182);
@@ -15956,7 +15956,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a185=casadi_sq(a147);
   a179=(a179/a185);
   a186=casadi_fmax(a148,a179);
-  a187=arg[0]? arg[0][71] : 0;
+  a187=arg[0]? arg[0][72] : 0;
   a143=(a187*a143);
   a188=casadi_sq(a187);
   a188=(a160*a188);
@@ -15999,15 +15999,15 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a207=(a197*a206);
   a208=(a206*a207);
   a199=(a199+a208);
-  a208=arg[0]? arg[0][94] : 0;
+  a208=arg[0]? arg[0][95] : 0;
   a083=(a083*a208);
-  a209=arg[0]? arg[0][38] : 0;
+  a209=arg[0]? arg[0][39] : 0;
   a154=(a154-a005);
   a210=(a209*a154);
   a210=(a083+a210);
   a210=(a199+a210);
-  a211=arg[0]? arg[0][37] : 0;
-  a212=arg[0]? arg[0][36] : 0;
+  a211=arg[0]? arg[0][38] : 0;
+  a212=arg[0]? arg[0][37] : 0;
   a213=(a212*a154);
   a213=(a156+a213);
   a213=(a015-a213);
@@ -16229,7 +16229,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a149=(a149-a196);
   a149=(a197*a149);
   a246=(a246+a149);
-  a149=arg[0]? arg[0][51] : 0;
+  a149=arg[0]? arg[0][52] : 0;
   a196=(a149*a198);
   a246=(a246-a196);
   a246=(a243*a246);
@@ -16420,7 +16420,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a176=(a176-a242);
   a213=(a213+a176);
   a167=(a167+a213);
-  a213=arg[0]? arg[0][48] : 0;
+  a213=arg[0]? arg[0][49] : 0;
   a176=(a213*a146);
   a176=(a176+a197);
   a197=(a146/a033);
@@ -17372,19 +17372,19 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a186=(a017*a186);
   a181=(a181-a186);
   a181=(a017*a181);
-  a186=arg[0]? arg[0][28] : 0;
+  a186=arg[0]? arg[0][29] : 0;
   a186=(a044*a186);
   a133=(a047*a046);
-  a025=arg[0]? arg[0][20] : 0;
+  a025=arg[0]? arg[0][21] : 0;
   a133=(a133*a025);
   a186=(a186/a133);
   a186=(a183?a186:0);
   a183=(!a183);
   a183=(a183?a022:0);
   a186=(a186+a183);
-  a183=arg[0]? arg[0][95] : 0;
+  a183=arg[0]? arg[0][96] : 0;
   a186=(a186*a183);
-  a133=arg[0]? arg[0][39] : 0;
+  a133=arg[0]? arg[0][40] : 0;
   a025=(a133*a143);
   a025=(a186+a025);
   a255=(a212*a143);
@@ -17416,7 +17416,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a216=(a216-a222);
   a251=(a251-a216);
   a181=(a181-a251);
-  a251=arg[0]? arg[0][49] : 0;
+  a251=arg[0]? arg[0][50] : 0;
   a216=(a251*a083);
   a216=(a216+a255);
   a216=(a216+a083);
@@ -18803,14 +18803,14 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a271=(a127*a270);
   a272=(a270*a271);
   a266=(a266+a272);
-  a272=arg[0]? arg[0][42] : 0;
-  a273=arg[0]? arg[0][43] : 0;
+  a272=arg[0]? arg[0][43] : 0;
+  a273=arg[0]? arg[0][44] : 0;
   a274=(a001<a273);
-  a275=arg[0]? arg[0][64] : 0;
+  a275=arg[0]? arg[0][65] : 0;
   a276=(a001<a275);
   a277=(a276?a022:0);
   a278=(!a276);
-  a279=arg[0]? arg[0][58] : 0;
+  a279=arg[0]? arg[0][59] : 0;
   a280=log(a279);
   a281=casadi_fmin(a012,a280);
   a281=exp(a281);
@@ -18823,33 +18823,33 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a282=(!a274);
   a282=(a282?a022:0);
   a281=(a281+a282);
-  a283=arg[0]? arg[0][41] : 0;
+  a283=arg[0]? arg[0][42] : 0;
   a284=(a001<a283);
-  a285=arg[0]? arg[0][50] : 0;
+  a285=arg[0]? arg[0][51] : 0;
   a286=(a285*a186);
   a286=(a286+a127);
   a287=(a037*a186);
   a286=(a286+a287);
   a277=(a277*a286);
-  a286=arg[0]? arg[0][57] : 0;
+  a286=arg[0]? arg[0][58] : 0;
   a277=(a277/a286);
   a287=(-a277);
-  a288=arg[0]? arg[0][60] : 0;
+  a288=arg[0]? arg[0][61] : 0;
   a289=(-a288);
   a290=casadi_fmax(a287,a289);
   a290=casadi_fmin(a290,a288);
   a291=(a284?a290:0);
   a292=(!a284);
-  a293=arg[0]? arg[0][34] : 0;
+  a293=arg[0]? arg[0][35] : 0;
   a294=(a293<a290);
-  a295=arg[0]? arg[0][32] : 0;
+  a295=arg[0]? arg[0][33] : 0;
   a296=(a290-a293);
   a296=(a295*a296);
   a296=(a294?a296:0);
   a294=(!a294);
-  a297=arg[0]? arg[0][35] : 0;
+  a297=arg[0]? arg[0][36] : 0;
   a298=(a290<a297);
-  a299=arg[0]? arg[0][33] : 0;
+  a299=arg[0]? arg[0][34] : 0;
   a290=(a290-a297);
   a290=(a299*a290);
   a298=(a298?a290:0);
@@ -18859,7 +18859,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a291=(a291+a296);
   a291=(a281*a291);
   a296=(a272*a291);
-  a294=arg[0]? arg[0][40] : 0;
+  a294=arg[0]? arg[0][41] : 0;
   a298=(a294*a254);
   a296=(a296+a298);
   a296=(a266+a296);
@@ -19091,7 +19091,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a132=(a132-a246);
   a132=(a127*a132);
   a330=(a330+a132);
-  a132=arg[0]? arg[0][52] : 0;
+  a132=arg[0]? arg[0][53] : 0;
   a246=(a132*a146);
   a330=(a330-a246);
   a330=(a327*a330);
@@ -19279,7 +19279,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a170=(a170-a196);
   a298=(a298-a170);
   a252=(a252-a298);
-  a298=arg[0]? arg[0][61] : 0;
+  a298=arg[0]? arg[0][62] : 0;
   a298=(a001<a298);
   a170=(a001<a283);
   a196=(a170?a287:0);
@@ -27687,7 +27687,7 @@ CASADI_SYMBOL_EXPORT int flexarm_initial_state_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* flexarm_signals:(t,X[54],p[96])->(y,y_measured,y_r,y_r_dot,v_cmd,v,u,u_obs,alpha[4],ab[4],ab_dot[4],z[5],r[5],a,N,zeta_dot,F[3],xh_physical[5],T[5],limit_error,direction,confidence) */
+/* flexarm_signals:(t,X[54],p[97])->(y,y_measured,y_r,y_r_dot,v_cmd,v,u,u_obs,alpha[4],ab[4],ab_dot[4],z[5],r[5],a,N,zeta_dot,F[3],xh_physical[5],T[5],limit_error,direction,confidence) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -27701,25 +27701,25 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a01=arg[2]? arg[2][18] : 0;
   a00=(a00+a01);
   if (res[1]!=0) res[1][0]=a00;
-  a01=arg[2]? arg[2][74] : 0;
-  a02=arg[2]? arg[2][75] : 0;
+  a01=arg[2]? arg[2][75] : 0;
+  a02=arg[2]? arg[2][76] : 0;
   a03=arg[0]? arg[0][0] : 0;
   a04=(a02*a03);
-  a05=arg[2]? arg[2][76] : 0;
+  a05=arg[2]? arg[2][77] : 0;
   a04=(a04+a05);
   a06=sin(a04);
   a06=(a01*a06);
-  a07=arg[2]? arg[2][77] : 0;
+  a07=arg[2]? arg[2][78] : 0;
   a06=(a06+a07);
   a08=0.;
-  a09=arg[2]? arg[2][78] : 0;
+  a09=arg[2]? arg[2][79] : 0;
   a10=(a08<a09);
-  a11=arg[2]? arg[2][91] : 0;
+  a11=arg[2]? arg[2][92] : 0;
   a12=sin(a05);
   a12=(a01*a12);
   a12=(a12+a07);
   a11=(a11-a12);
-  a12=arg[2]? arg[2][92] : 0;
+  a12=arg[2]? arg[2][93] : 0;
   a07=(a01*a02);
   a13=1.5707963267948966e+00;
   a13=(a05+a13);
@@ -27828,7 +27828,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a18=(a14*a29);
   a18=(a10?a18:0);
   a06=(a06+a18);
-  a18=arg[2]? arg[2][79] : 0;
+  a18=arg[2]? arg[2][80] : 0;
   a25=(a08<a18);
   a18=(a25?a18:0);
   a15=(!a25);
@@ -27939,7 +27939,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a42*a59);
   a40=(a40-a12);
   a12=12376.;
-  a57=arg[2]? arg[2][80] : 0;
+  a57=arg[2]? arg[2][81] : 0;
   a57=(a12*a57);
   a54=casadi_sq(a55);
   a45=(a57*a54);
@@ -27949,33 +27949,33 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a64=(a45*a63);
   a40=(a40+a64);
   a64=19448.;
-  a65=arg[2]? arg[2][81] : 0;
+  a65=arg[2]? arg[2][82] : 0;
   a65=(a64*a65);
   a66=(a34*a54);
   a66=(a65*a66);
   a67=(a66*a01);
   a40=(a40+a67);
   a67=24310.;
-  a68=arg[2]? arg[2][82] : 0;
+  a68=arg[2]? arg[2][83] : 0;
   a68=(a67*a68);
   a69=casadi_sq(a58);
   a70=(a68*a69);
   a71=(a35*a38);
   a72=(a70*a71);
   a40=(a40+a72);
-  a72=arg[2]? arg[2][83] : 0;
+  a72=arg[2]? arg[2][84] : 0;
   a67=(a67*a72);
   a72=(a34*a69);
   a72=(a67*a72);
   a73=(a72*a38);
   a40=(a40+a73);
-  a73=arg[2]? arg[2][84] : 0;
+  a73=arg[2]? arg[2][85] : 0;
   a64=(a64*a73);
   a73=casadi_sq(a62);
   a74=(a64*a73);
   a75=(a74*a50);
   a40=(a40+a75);
-  a75=arg[2]? arg[2][85] : 0;
+  a75=arg[2]? arg[2][86] : 0;
   a12=(a12*a75);
   a75=(a34*a73);
   a75=(a12*a75);
@@ -28134,12 +28134,12 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a07=(a07+a25);
   if (res[3]!=0) res[3][0]=a07;
   a25=5.0000000000000000e-01;
-  a41=arg[2]? arg[2][64] : 0;
+  a41=arg[2]? arg[2][65] : 0;
   a41=(a25<a41);
   a49=arg[1]? arg[1][53] : 0;
   a75=arg[1]? arg[1][52] : 0;
   a49=(a49-a75);
-  a75=arg[2]? arg[2][66] : 0;
+  a75=arg[2]? arg[2][67] : 0;
   a49=(a49/a75);
   a75=(2.*a49);
   a75=(a33+a75);
@@ -28150,7 +28150,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a41=(!a41);
   a48=arg[1]? arg[1][38] : 0;
   a12=casadi_sq(a48);
-  a73=arg[2]? arg[2][58] : 0;
+  a73=arg[2]? arg[2][59] : 0;
   a73=log(a73);
   a12=casadi_fmin(a12,a73);
   a12=exp(a12);
@@ -28160,13 +28160,13 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a12*a17);
   a12=(a41?a12:0);
   a75=(a75+a12);
-  a12=arg[2]? arg[2][50] : 0;
+  a12=arg[2]? arg[2][51] : 0;
   a17=arg[1]? arg[1][9] : 0;
   a48=arg[1]? arg[1][31] : 0;
   a73=(a17-a48);
   a12=(a12*a73);
   a34=arg[1]? arg[1][20] : 0;
-  a62=arg[2]? arg[2][67] : 0;
+  a62=arg[2]? arg[2][68] : 0;
   a10=arg[1]? arg[1][6] : 0;
   a50=(a00+a10);
   a74=arg[1]? arg[1][7] : 0;
@@ -28185,10 +28185,10 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a69=(a26*a67);
   a69=(a69/a20);
   a15=(a15-a69);
-  a69=arg[2]? arg[2][72] : 0;
+  a69=arg[2]? arg[2][73] : 0;
   a69=casadi_sq(a69);
   a15=(a15/a69);
-  a58=arg[2]? arg[2][68] : 0;
+  a58=arg[2]? arg[2][69] : 0;
   a71=(a58*a60);
   a70=casadi_sq(a58);
   a68=(a26*a70);
@@ -28196,7 +28196,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a71=(a71-a68);
   a71=(a71/a69);
   a68=casadi_fmax(a15,a71);
-  a35=arg[2]? arg[2][69] : 0;
+  a35=arg[2]? arg[2][70] : 0;
   a16=(a35*a60);
   a01=casadi_sq(a35);
   a66=(a26*a01);
@@ -28204,7 +28204,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a16=(a16-a66);
   a16=(a16/a69);
   a68=casadi_fmax(a68,a16);
-  a66=arg[2]? arg[2][70] : 0;
+  a66=arg[2]? arg[2][71] : 0;
   a46=(a66*a60);
   a65=casadi_sq(a66);
   a54=(a26*a65);
@@ -28212,7 +28212,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a46=(a46-a54);
   a46=(a46/a69);
   a68=casadi_fmax(a68,a46);
-  a54=arg[2]? arg[2][71] : 0;
+  a54=arg[2]? arg[2][72] : 0;
   a60=(a54*a60);
   a55=casadi_sq(a54);
   a26=(a26*a55);
@@ -28253,7 +28253,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a15=(a15*a60);
   a34=(a34+a15);
   a12=(a12+a34);
-  a15=arg[2]? arg[2][54] : 0;
+  a15=arg[2]? arg[2][55] : 0;
   a60=arg[1]? arg[1][32] : 0;
   a60=(a15*a60);
   a12=(a12-a60);
@@ -28268,11 +28268,11 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a71=(a71*a68);
   a12=(a12+a71);
   a71=(a75*a12);
-  a63=arg[2]? arg[2][57] : 0;
+  a63=arg[2]? arg[2][58] : 0;
   a71=(a71/a63);
   a63=(-a71);
   if (res[4]!=0) res[4][0]=a63;
-  a45=arg[2]? arg[2][60] : 0;
+  a45=arg[2]? arg[2][61] : 0;
   a57=(-a45);
   a57=casadi_fmax(a63,a57);
   a57=casadi_fmin(a57,a45);
@@ -28293,7 +28293,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a37=(a37?a52:0);
   a13=(a13+a37);
   if (res[6]!=0) res[6][0]=a13;
-  a13=arg[2]? arg[2][43] : 0;
+  a13=arg[2]? arg[2][44] : 0;
   a13=(a25<a13);
   a37=casadi_fabs(a75);
   a37=casadi_fmax(a37,a33);
@@ -28302,20 +28302,20 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a13=(!a13);
   a13=(a13?a33:0);
   a52=(a52+a13);
-  a13=arg[2]? arg[2][41] : 0;
+  a13=arg[2]? arg[2][42] : 0;
   a13=(a25<a13);
   a59=(a13?a57:0);
   a45=(!a13);
-  a42=arg[2]? arg[2][34] : 0;
+  a42=arg[2]? arg[2][35] : 0;
   a11=(a42<a57);
-  a61=arg[2]? arg[2][32] : 0;
+  a61=arg[2]? arg[2][33] : 0;
   a28=(a57-a42);
   a28=(a61*a28);
   a28=(a11?a28:0);
   a11=(!a11);
-  a56=arg[2]? arg[2][35] : 0;
+  a56=arg[2]? arg[2][36] : 0;
   a51=(a57<a56);
-  a22=arg[2]? arg[2][33] : 0;
+  a22=arg[2]? arg[2][34] : 0;
   a57=(a57-a56);
   a57=(a22*a57);
   a51=(a51?a57:0);
@@ -28325,7 +28325,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a59=(a59+a28);
   a59=(a52*a59);
   if (res[7]!=0) res[7][0]=a59;
-  a28=arg[2]? arg[2][46] : 0;
+  a28=arg[2]? arg[2][47] : 0;
   a00=(a00-a06);
   a28=(a28*a00);
   a07=(a07-a28);
@@ -28336,7 +28336,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[8]!=0) res[8][0]=a07;
   a07=arg[1]? arg[1][26] : 0;
   a07=(a15*a07);
-  a06=arg[2]? arg[2][47] : 0;
+  a06=arg[2]? arg[2][48] : 0;
   a11=arg[1]? arg[1][25] : 0;
   a51=(a10-a11);
   a06=(a06*a51);
@@ -28415,7 +28415,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[8]!=0) res[8][1]=a06;
   a06=arg[1]? arg[1][28] : 0;
   a06=(a15*a06);
-  a50=arg[2]? arg[2][48] : 0;
+  a50=arg[2]? arg[2][49] : 0;
   a23=arg[1]? arg[1][27] : 0;
   a36=(a74-a23);
   a50=(a50*a36);
@@ -28428,7 +28428,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[8]!=0) res[8][2]=a50;
   a50=arg[1]? arg[1][30] : 0;
   a15=(a15*a50);
-  a50=arg[2]? arg[2][49] : 0;
+  a50=arg[2]? arg[2][50] : 0;
   a50=(a50*a46);
   a53=arg[1]? arg[1][15] : 0;
   a47=arg[1]? arg[1][40] : 0;
@@ -28521,8 +28521,8 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[12]!=0) res[12][4]=a68;
   if (res[13]!=0) res[13][0]=a12;
   if (res[14]!=0) res[14][0]=a75;
-  a75=arg[2]? arg[2][56] : 0;
-  a16=arg[2]? arg[2][62] : 0;
+  a75=arg[2]? arg[2][57] : 0;
+  a16=arg[2]? arg[2][63] : 0;
   a16=(a25<a16);
   a73=(a16?a73:0);
   a16=(!a16);
@@ -28531,7 +28531,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a73=(a73*a12);
   a75=(a75*a73);
   a73=casadi_fabs(a73);
-  a12=arg[2]? arg[2][59] : 0;
+  a12=arg[2]? arg[2][60] : 0;
   a73=(a73/a12);
   a73=(a33+a73);
   a75=(a75/a73);
@@ -28543,11 +28543,11 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a34=arg[1]? arg[1][5] : 0;
   if (res[17]!=0) res[17][0]=a34;
   if (res[17]!=0) res[17][1]=a10;
-  a10=arg[2]? arg[2][44] : 0;
+  a10=arg[2]? arg[2][45] : 0;
   a25=(a25<a10);
-  a10=arg[2]? arg[2][23] : 0;
-  a34=arg[2]? arg[2][19] : 0;
-  a53=arg[2]? arg[2][24] : 0;
+  a10=arg[2]? arg[2][24] : 0;
+  a34=arg[2]? arg[2][20] : 0;
+  a53=arg[2]? arg[2][25] : 0;
   a34=(a34*a53);
   a53=(a10/a34);
   a53=(a25?a53:0);
@@ -28558,9 +28558,9 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[17]!=0) res[17][2]=a74;
   a64=(a64/a53);
   if (res[17]!=0) res[17][3]=a64;
-  a64=arg[2]? arg[2][28] : 0;
+  a64=arg[2]? arg[2][29] : 0;
   a10=(a10*a64);
-  a64=arg[2]? arg[2][20] : 0;
+  a64=arg[2]? arg[2][21] : 0;
   a34=(a34*a64);
   a10=(a10/a34);
   a25=(a25?a10:0);
@@ -28717,7 +28717,7 @@ CASADI_SYMBOL_EXPORT int flexarm_signals_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* flexarm_reference:(t,p[96])->(y_r,y_r_dot) */
+/* flexarm_reference:(t,p[97])->(y_r,y_r_dot) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -28730,25 +28730,25 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
   casadi_real a108, a109, a110, a111, a112, a113, a114, a115, a116, a117, a118, a119;
   casadi_real a120, a121, a122, a123, a124, a125, a126, a127, a128, a129, a130;
-  a000=arg[1]? arg[1][74] : 0;
-  a001=arg[1]? arg[1][75] : 0;
+  a000=arg[1]? arg[1][75] : 0;
+  a001=arg[1]? arg[1][76] : 0;
   a002=arg[0]? arg[0][0] : 0;
   a003=(a001*a002);
-  a004=arg[1]? arg[1][76] : 0;
+  a004=arg[1]? arg[1][77] : 0;
   a003=(a003+a004);
   a005=sin(a003);
   a005=(a000*a005);
-  a006=arg[1]? arg[1][77] : 0;
+  a006=arg[1]? arg[1][78] : 0;
   a005=(a005+a006);
   a007=0.;
-  a008=arg[1]? arg[1][78] : 0;
+  a008=arg[1]? arg[1][79] : 0;
   a009=(a007<a008);
-  a010=arg[1]? arg[1][91] : 0;
+  a010=arg[1]? arg[1][92] : 0;
   a011=sin(a004);
   a011=(a000*a011);
   a011=(a011+a006);
   a011=(a010-a011);
-  a012=arg[1]? arg[1][92] : 0;
+  a012=arg[1]? arg[1][93] : 0;
   a013=(a000*a001);
   a014=1.5707963267948966e+00;
   a015=(a004+a014);
@@ -28878,7 +28878,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a028=(a015*a011);
   a028=(a009?a028:0);
   a005=(a005+a028);
-  a028=arg[1]? arg[1][79] : 0;
+  a028=arg[1]? arg[1][80] : 0;
   a029=(a007<a028);
   a007=(a007<a028);
   a028=(a007?a028:0);
@@ -29053,7 +29053,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a004=(a012*a073);
   a036=(a036-a004);
   a004=12376.;
-  a024=arg[1]? arg[1][80] : 0;
+  a024=arg[1]? arg[1][81] : 0;
   a024=(a004*a024);
   a074=casadi_sq(a006);
   a075=(a006*a074);
@@ -29068,7 +29068,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a083=(a076*a082);
   a036=(a036+a083);
   a083=19448.;
-  a084=arg[1]? arg[1][81] : 0;
+  a084=arg[1]? arg[1][82] : 0;
   a084=(a083*a084);
   a085=casadi_sq(a006);
   a086=(a006*a085);
@@ -29083,7 +29083,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a094=(a088*a093);
   a036=(a036+a094);
   a094=24310.;
-  a095=arg[1]? arg[1][82] : 0;
+  a095=arg[1]? arg[1][83] : 0;
   a095=(a094*a095);
   a096=casadi_sq(a006);
   a097=casadi_sq(a096);
@@ -29096,7 +29096,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a103=(a099*a102);
   a104=(a098*a103);
   a036=(a036+a104);
-  a104=arg[1]? arg[1][83] : 0;
+  a104=arg[1]? arg[1][84] : 0;
   a094=(a094*a104);
   a104=casadi_sq(a006);
   a105=casadi_sq(a104);
@@ -29109,7 +29109,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a111=casadi_sq(a110);
   a112=(a107*a111);
   a036=(a036+a112);
-  a112=arg[1]? arg[1][84] : 0;
+  a112=arg[1]? arg[1][85] : 0;
   a083=(a083*a112);
   a112=casadi_sq(a006);
   a113=casadi_sq(a112);
@@ -29123,7 +29123,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a120=(a116*a119);
   a121=(a115*a120);
   a036=(a036+a121);
-  a121=arg[1]? arg[1][85] : 0;
+  a121=arg[1]? arg[1][86] : 0;
   a004=(a004*a121);
   a121=casadi_sq(a006);
   a122=casadi_sq(a121);

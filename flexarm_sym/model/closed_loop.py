@@ -104,13 +104,26 @@ SIGNAL_NAMES = [
 ]
 
 
-def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "arm") -> tuple[ca.SX, dict[str, ca.SX]]:
+def _loop(
+    t,
+    X,
+    p,
+    true_model: bool,
+    reference_values=None,
+    plant_model: str = "arm",
+    measured: bool = False,
+    held=None,
+) -> tuple[ca.SX, dict[str, ca.SX]]:
     """dX and every named signal, as expressions of (t, X, p).
 
     ``reference_values = (y_r, y_r_dot)`` replaces the built-in reference generator (the
     deployable controller receives the reference as inputs). ``plant_model = "nominal"``
     closes the loop around the controller's own model of the arm instead of the true one
     (the loop as the controller believes it; only the plant's part of dX changes).
+    ``measured`` (implied by ``reference_values``): X[0] is the measurement y itself, not
+    x1 seen through the sensor. ``held = (v, limit_error)``: the sampled controller's voltage
+    and limit cut of its last sample, which drive everything between samples (zero-order
+    hold) in place of the ones the continuous law would compute at t.
     """
     P = SymbolicParameters(p)
     part = {name: X[sl] for name, sl in SLICES.items()}
@@ -119,7 +132,7 @@ def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "
     T = chain_scaling()(p)
     # what the controller measures: x1 through the sensor (its offset; the simulation adds its
     # noise there too); the deployable controller is handed the measurement itself
-    y = x[0] if reference_values is not None else x[0] + P["sensor.y_bias"]
+    y = x[0] if (measured or reference_values is not None) else x[0] + P["sensor.y_bias"]
     y_r, y_r_dot = reference()(t, p) if reference_values is None else reference_values
 
     if true_model:
@@ -153,7 +166,7 @@ def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "
         v = u = v_cmd
     else:
         v_max = P["controller.v_max"]
-        v = ca.fmin(ca.fmax(v_cmd, -v_max), v_max)
+        v = ca.fmin(ca.fmax(v_cmd, -v_max), v_max) if held is None else held[0]
         u = dead_zone("dead_zone" if plant_model == "arm" else "nominal")(v, p)
     # The observer's input term assumes the input gain's sign; with input_direction =
     # 'nussbaum' it takes the sign the control currently acts with instead.
@@ -174,7 +187,7 @@ def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "
     dth2, dth4, dth5 = adaptation_laws()(r, phi2, phi4, phi5, part["theta2"], part["theta4"], part["theta5"], p)
     dkappa = ca.vertcat(*[filt(kap[i], alpha[i], p)[0] for i in range(4)])
     # the limit's cut as the observer sees it (its term b d u_obs), which w5 must absorb
-    limit_error = u_obs - observed(v_cmd)
+    limit_error = u_obs - observed(v_cmd) if held is None else held[1]
     dw = compensation()(w, ab, alpha, limit_error, p)
     tau = P["filter.tau"]
     # u_f is filtered in chain units (b_obs u_obs), the units of the rest of phi5's inputs
@@ -283,11 +296,34 @@ _INIT_PASSES = 6  # fixed-point passes; the coupling between stages is O(1/omega
 def _initial_state(
     p: ca.SX, signals: ca.Function, alpha_dot: ca.Function, suffix: str
 ) -> tuple[ca.Function, ca.Function]:
-    """X(0) from p, stage by stage i = 1..4 (Lemma 2: kappa1_i(0) = alpha_i(0), kappa2_i(0) = 0).
+    """X(0) from p: the plant's ``initial.x`` and the controller's start from y(0) = x1(0) + y_bias.
 
-    The plant part is ``initial.x``; the controller part is what the controller can compute:
-    from the measured y(0) = x1(0), its belief ``initial.xhat`` of the rest and its nominal
-    model (``alpha_dot`` is the derivative along the loop closed around ``nominal.*``).
+    The controller part is :func:`_controller_start`'s, with the measured y(0) the sensor
+    gives of ``initial.x`` (its offset; the continuous simulation adds no noise at t = 0).
+    """
+    P = SymbolicParameters(p)
+    x0 = P.vector("initial.x")
+    y0 = x0[0] + P["sensor.y_bias"]
+    # the plant as the controller believes it starts: its angle, then initial.xhat
+    believed = [x0[0]] + [P.vector("initial.xhat")[i] for i in range(1, 5)]
+    controller, residual = _controller_start(p, y0, believed, [x0[i] for i in range(5)], signals, alpha_dot)
+    return (
+        ca.Function(
+            "initial_state" + suffix, [p], [ca.vertcat(*[x0[i] for i in range(5)], *controller)], ["p"], ["X0"]
+        ),
+        ca.Function("initial_residual" + suffix, [p], [residual], ["p"], ["residual"]),
+    )
+
+
+def _controller_start(
+    p: ca.SX, y0: ca.SX, believed: list, plant_in_signals: list, signals: ca.Function, alpha_dot: ca.Function
+) -> tuple[list, ca.SX]:
+    """The controller's states at t = 0, stage by stage i = 1..4 (Lemma 2: kappa1_i(0) = alpha_i(0), kappa2_i(0) = 0).
+
+    The controller computes them from what it has: the measured y(0) = ``y0``, its belief
+    ``initial.xhat`` of the rest and its nominal model (``alpha_dot`` is the derivative along
+    the loop closed around ``nominal.*``, evaluated with the plant part ``believed``; the
+    signals with the plant part ``plant_in_signals``).
 
     ``controller.consistent_init``:
 
@@ -303,20 +339,29 @@ def _initial_state(
     differentiation. With ``observer.start = 'matched'`` xh1(0) = y(0) and
     xh_{i+1}(0) = ab_i(0), so z2..z5 start at 0. Later stages feed back into earlier
     derivatives only through O(1/omega_n) terms, so a few fixed-point passes settle it.
-    Filtered states start equal to their inputs.
+    Filtered states start equal to their inputs; the identifier's predictors start from y(0)
+    and the belief.
+
+    Returns
+    -------
+    controller : list of casadi.SX
+        The 49 controller states (X after the plant's 5).
+    residual : casadi.SX
+        How far the result is from the fixed point it stands for: the largest relative gap
+        between the filter states one more pass would set and those it has.
     """
     P = SymbolicParameters(p)
     T = chain_scaling()(p)
+    n_plant = SLICES["x"].stop
     X = [ca.SX(0)] * N_STATES
-    xs, xhs, ks, fs = SLICES["x"].start, SLICES["xh"].start, SLICES["kappa"].start, SLICES["filtered"].start
-    x0, xhat0 = P.vector("initial.x"), P.vector("initial.xhat")
+    xhs, ks, fs = SLICES["xh"].start, SLICES["kappa"].start, SLICES["filtered"].start
+    xhat0 = P.vector("initial.xhat")
     matched = P["observer.start_matched"] > 0.5
     mode = P["controller.consistent_init"]
     wn, damping = P["controller.omega_n"], P["controller.varsigma"]
     for i in range(5):
-        X[xs + i] = x0[i]
+        X[i] = plant_in_signals[i]
         X[xhs + i] = T[i] * xhat0[i]
-    y0 = x0[0] + P["sensor.y_bias"]  # the measured y(0)
     X[xhs] = ca.if_else(matched, y0, X[xhs])
 
     def sync_filters():
@@ -326,25 +371,20 @@ def _initial_state(
 
     def filter_start(i: int) -> tuple[ca.SX, ca.SX]:
         """(kappa1_i(0), kappa2_i(0)) that the mode asks for, from alpha and its derivatives at X."""
-        alpha, rate, accel = alpha_dot(0, ca.vertcat(*believed, *X[SLICES["x"].stop :]), p)
+        alpha, rate, accel = alpha_dot(0, ca.vertcat(*believed, *X[n_plant:]), p)
         offset = ca.if_else(mode > 1.5, (accel[i] + 2 * damping * wn * rate[i]) / wn**2, 0)
         return alpha[i] - offset, ca.if_else(mode > 0.5, rate[i] / wn, 0)
 
-    # the plant as the controller believes it starts: y(0) is measured, the rest is initial.xhat
-    believed = [x0[0]] + [xhat0[i] for i in range(1, 5)]
     for _ in range(_INIT_PASSES):
         for i in range(4):
             X[ks + 2 * i], X[ks + 2 * i + 1] = filter_start(i)
             X[xhs + i + 1] = ca.if_else(matched, X[ks + 2 * i], X[xhs + i + 1])
             sync_filters()
-    # the identifier's predictors start from the controller's belief (the measured y(0))
     for name in ("x_plus", "x_minus"):
         start = SLICES[name].start
         for i, value in enumerate([y0] + [xhat0[i] for i in range(1, 5)]):
             X[start + i] = value
     X[fs + 2] = P["observer.input_gain"] * signals(0, ca.vertcat(*X), p)[SIGNAL_NAMES.index("u_obs")]
-    # How far the result is from the fixed point it stands for: the filter states one more
-    # pass would set, against those it has (relative to 1 + their size).
     gaps = []
     for i in range(4):
         for have, want in zip((X[ks + 2 * i], X[ks + 2 * i + 1]), filter_start(i)):
@@ -352,7 +392,67 @@ def _initial_state(
     residual = gaps[0]
     for g in gaps[1:]:
         residual = ca.fmax(residual, g)
-    return (
-        ca.Function("initial_state" + suffix, [p], [ca.vertcat(*X)], ["p"], ["X0"]),
-        ca.Function("initial_residual" + suffix, [p], [residual], ["p"], ["residual"]),
+    return X[n_plant:], residual
+
+
+@cache
+def controller_functions() -> dict[str, ca.Function]:
+    """The deployable controller's Functions: what runs on the target, from what it measures.
+
+    ``controller_initial_state(y0, p) -> xc0``: the 49 controller states at t = 0 from the
+    measured y(0) alone (:func:`_controller_start` with the believed arm [y0, initial.xhat[1:]];
+    Lemma 2's filter start). ``controller_rhs(t, y, y_r, y_r_dot, xc, v, limit_error, p) -> dxc``:
+    the controller's ODE between samples with the measurement and the reference held and the
+    applied voltage ``v`` and limit cut held (zero-order hold). ``controller_output(t, y, y_r,
+    y_r_dot, xc, p) -> v, limit_error``: the voltage of eq. (49) at a sample, clipped to
+    ``controller.v_max``, and the observer's view of the cut.
+
+    None of them reads the true plant (``arm.*``, ``dead_zone.*``), the sensor (``sensor.*``)
+    or ``initial.x``: tests/test_sampled.py checks it by the Jacobian's structure.
+
+    Returns
+    -------
+    dict of str to casadi.Function
+        ``controller_initial_state``, ``controller_rhs`` and ``controller_output``.
+    """
+    n_plant = SLICES["x"].stop
+    n_c = N_STATES - n_plant
+    t, p = _sym("t"), _sym("p", n_parameters())
+    y, yr, yrd, v, cut = _sym("y"), _sym("y_r"), _sym("y_r_dot"), _sym("v"), _sym("limit_error")
+    xc = _sym("xc", n_c)
+    Xc = ca.vertcat(y, ca.SX.zeros(4), xc)
+    _, sig = _loop(t, Xc, p, False, reference_values=(yr, yrd))
+    output = ca.Function(
+        "controller_output",
+        [t, y, yr, yrd, xc, p],
+        [sig["v"], sig["limit_error"]],
+        ["t", "y", "y_r", "y_r_dot", "xc", "p"],
+        ["v", "limit_error"],
     )
+    dX, _ = _loop(t, Xc, p, False, reference_values=(yr, yrd), held=(v, cut))
+    rhs = ca.Function(
+        "controller_rhs",
+        [t, y, yr, yrd, xc, v, cut, p],
+        [ca.cse(dX[n_plant:])],
+        ["t", "y", "y_r", "y_r_dot", "xc", "v", "limit_error", "p"],
+        ["dxc"],
+    )
+    # the start: the loop as the controller sees it (X[0] is the measurement)
+    X = _sym("X", N_STATES)
+    _, msig = _loop(t, X, p, False, measured=True)
+    signals = ca.Function("signals_measured", [t, X, p], [msig[k] for k in SIGNAL_NAMES], ["t", "X", "p"], SIGNAL_NAMES)
+    flow = _loop(t, X, p, False, plant_model="nominal", measured=True)[0]
+    rate, accel = _along(msig["alpha"], t, X, flow)
+    belief = ca.Function(
+        "alpha_dot_measured",
+        [t, X, p],
+        [msig["alpha"], rate, accel],
+        ["t", "X", "p"],
+        ["alpha", "alpha_dot", "alpha_ddot"],
+    )
+    y0 = _sym("y0")
+    P = SymbolicParameters(p)
+    believed = [y0] + [P.vector("initial.xhat")[i] for i in range(1, 5)]
+    start, _ = _controller_start(p, y0, believed, believed, signals, belief)
+    init = ca.Function("controller_initial_state", [y0, p], [ca.vertcat(*start)], ["y0", "p"], ["xc0"])
+    return {"controller_initial_state": init, "controller_rhs": rhs, "controller_output": output}

@@ -68,6 +68,7 @@ def _entries(s: Settings):
         for key in keys:
             yield f"{section}.{key}", float(getattr(getattr(s, section), key))
     yield "sensor.y_bias", s.sensor.y_bias
+    yield "sensor.resolution", s.sensor.resolution
     for key in NOMINAL_SOURCE:
         yield f"nominal.{key}", s.nominal_value(key)
     o, c = s.observer, s.controller

@@ -61,6 +61,7 @@ from ..model.model import Model, build_model
 from ..model.rk4 import rk4
 from ..outputs import Record
 from ..settings import Settings, check_simulation_size, settings_to_dict
+from . import sampled
 from .compiled import compile_functions
 
 STATUSES = ("ok", "diverged", "integrator_failed")
@@ -500,7 +501,7 @@ class _Stepper:
 class _Limits:
     """The loop's limits: which sample (or interval) of a trajectory first leaves them, and why."""
 
-    def __init__(self, model: Model, sim, loop: LoopFunctions, measurement: Measurement):
+    def __init__(self, model: Model, sim, loop: LoopFunctions, measurement: Measurement | SampledMeasurement):
         self.model, self.sim, self.measurement = model, sim, measurement
         self.zi, self.x5 = SLICES["zeta"].start, SLICES["x"].start + 4
         self.monitor = SampleMap(loop.monitor)
@@ -772,6 +773,80 @@ def _integrate(model: Model, sim, t_final: float, X0: np.ndarray, measurement: M
     return _Trajectory(np.asarray(ts), np.asarray(Xs), n_grid, stop, stepper.stats, _method(sim, stepper, march))
 
 
+class SampledMeasurement:
+    """p as a sampled controller's measurement makes it: ``sensor.y_bias`` set, at each sample
+    t_k, so that x1 + y_bias is the y_k the controller read (offset, noise and counts), which
+    makes the model's signals there the controller's own (v = v_k); a time between samples
+    takes the sample before it."""
+
+    def __init__(self, model: Model, t: np.ndarray, X: np.ndarray, y: np.ndarray, ts: float):
+        self.p, self.ts = model.p, ts
+        self.index = model.p_names.index("sensor.y_bias")
+        y = np.where(np.isfinite(y), y, np.r_[y[:1], y[:-1]])  # no sample at t_K: the last one holds
+        self.noise = y - X[:, 0]  # what the sensor added to x1 at each sample (the summary's 'noise')
+
+    def rows(self, t: np.ndarray) -> np.ndarray:
+        """p at each time of t, shape (n, n_p).
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            Times [s] on or between the samples.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (n, n_p).
+        """
+        k = np.minimum(np.floor(np.asarray(t) / self.ts + 1e-9).astype(int), len(self.noise) - 1)
+        P = np.repeat(self.p[None, :], len(t), axis=0)
+        P[:, self.index] = self.noise[k]
+        return P
+
+
+def _integrate_sampled(
+    model: Model, settings: Settings, t_final: float, x0: np.ndarray | None
+) -> tuple[_Trajectory, SampledMeasurement]:
+    """Step 3 of :func:`simulate` for a sampled controller (:mod:`flexarm_sym.simulation.sampled`):
+    the samples, reported on the output grid (every dt_out / Ts-th sample), cut at the first
+    sample out of the limits."""
+    sim = settings.simulation
+    ts = settings.controller.sample_period
+    t, X, y, v, info = sampled.march(model, settings, t_final, x0, sim.rhs)
+    measurement = SampledMeasurement(model, t, X, y, ts)
+    stop = None
+    first = _Limits(model, sim, loop_functions(model, "vm"), measurement).first_violation(t, X)
+    n = len(t)
+    if first is not None:
+        stop = _Stop("diverged", float(t[first[0]]), first[1])
+        n = first[0] + 1
+    elif len(t) < int(round(t_final / ts)) + 1:  # pragma: no cover - the march stops only at a violation
+        stop = _Stop("diverged", float(t[-1]), "the sampled loop left its limits")
+    every = int(round(sim.dt_out / ts))
+    keep = np.arange(0, n, every)
+    if stop is not None and keep[-1] != n - 1:
+        keep = np.r_[keep, n - 1]
+    n_grid = int(np.sum(keep % every == 0))
+    method = {
+        "integrator": "sampled",
+        "rhs": info["rhs"],
+        "sample_period": ts,
+        "plant": "rk4",
+        "plant_substeps": info["substeps"],
+        "fixed_step": ts / info["substeps"],
+        "sensor": {
+            "resolution": settings.sensor.resolution,
+            "y_bias": settings.sensor.y_bias,
+            "noise_std": settings.sensor.noise_std,
+            "noise_seed": settings.sensor.noise_seed,
+        },
+        "controller_start": "measured" if x0 is None else "given",
+    }
+    stats = {"samples": int(n - 1), "plant_steps": int((n - 1) * info["substeps"])}
+    run = _Trajectory(t[keep], X[keep], n_grid, stop, stats, method)
+    return run, measurement
+
+
 def _method(sim, stepper: _Stepper, march: _March) -> dict[str, Any]:
     """What integrated the run (``SimulationResult.method``): the integrator, the RHS, its options
     and, for an adaptive method, how often and from when the fallback carried it."""
@@ -791,7 +866,7 @@ def _method(sim, stepper: _Stepper, march: _March) -> dict[str, Any]:
 
 
 def _evaluate_signals(
-    model: Model, settings: Settings, run: _Trajectory, measurement: Measurement
+    model: Model, settings: Settings, run: _Trajectory, measurement: Measurement | SampledMeasurement
 ) -> tuple[_Trajectory, dict[str, np.ndarray]]:
     """Step 4 of :func:`simulate`: the model's signals along the run, with p as the sensor made it
     at each sample; the run is cut before the first sample whose signals are not finite."""
@@ -803,7 +878,7 @@ def _evaluate_signals(
         p_rows=None if measurement.noise is None else measurement.rows(run.t),
     )
     method = run.method
-    if measurement.noise is not None:
+    if measurement.noise is not None and not isinstance(measurement, SampledMeasurement):
         method = method | {
             "sensor_noise": {
                 "std": settings.sensor.noise_std,
@@ -935,8 +1010,13 @@ def simulate(
     t_final = sim.t_final if t_final is None else t_final
     X0 = _check_inputs(model, sim, t_final, x0)  # 1. the inputs
     t_final = float(t_final)
-    measurement = Measurement(model, settings, t_final)  # 2. p as the sensor makes it
-    run = _integrate(model, sim, t_final, X0, measurement)  # 3. the march over the grid
+    measurement: Measurement | SampledMeasurement
+    if settings.controller.sample_period > 0:  # 2-3. the sampled controller: its own march
+        run, measurement = _integrate_sampled(model, settings, t_final, None if x0 is None else X0)
+        X0 = run.X[0]
+    else:
+        measurement = Measurement(model, settings, t_final)  # 2. p as the sensor makes it
+        run = _integrate(model, sim, t_final, X0, measurement)  # 3. the march over the grid
     run, signals = _evaluate_signals(model, settings, run, measurement)  # 4. the signals along it
     status, message = _outcome(run.stop, t_final)  # 5. how it ended
     verification = _verify(settings, model, t_final, X0, run) if verify else None  # 6. a tighter rerun
