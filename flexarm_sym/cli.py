@@ -660,6 +660,80 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_tune(args: argparse.Namespace) -> int:
+    """``flexarm tune``: a design search against a robust objective (:mod:`flexarm_sym.analysis.tune`).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status: 0.
+
+    Raises
+    ------
+    SettingsError
+        For a bad option or setting, or a folder that holds another study.
+    """
+    from .analysis.tune import run_tune
+
+    s = settings_from_args(args)
+    if args.workers is not None and not (1 <= args.workers <= 256):
+        raise SettingsError(f"--workers {args.workers}: must be a whole number in [1, 256]")
+    if args.scheduler is not None and args.scheduler != "local" and ":" not in args.scheduler:
+        raise SettingsError(f"--scheduler {args.scheduler!r}: 'local' or an address tcp://host:port")
+    bar = _progress_bar(args.trials if isinstance(args.trials, int) and args.trials > 0 else 1, not args.json, "tune")
+    done = [0]
+
+    def progress(k: int, n: int) -> None:
+        if bar is not None:
+            bar.update(k - done[0])
+            done[0] = k
+
+    try:
+        r = run_tune(
+            s,
+            args.out,
+            trials=args.trials,
+            seed=args.seed,
+            workers=args.workers or 1,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            quick=args.quick,
+            batch=args.batch,
+            keep=args.keep or (),
+            spread=args.spread,
+            n_arms=args.arms,
+            command=" ".join(["flexarm", *sys.argv[1:]]) if sys.argv[1:2] == ["tune"] else "flexarm tune",
+            progress=progress,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
+    if args.json:
+        print(
+            to_json(
+                {
+                    "best_objective": r.best_objective,
+                    "baseline_objective": r.baseline_objective,
+                    "n_trials": r.n_trials,
+                    "best_params": r.best_params,
+                    "out": str(r.out),
+                }
+            )
+        )
+    else:
+        print(
+            f"best objective {r.best_objective:.4g} (starting settings {r.baseline_objective:.4g}) after "
+            f"{r.n_trials} trials in {r.wall_s:.0f} s; wrote {r.out}/best.toml, trials.csv, summary.json, "
+            "convergence.png"
+        )
+    return 0
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, but a usage error is one line (the command, the error, where to look) and status 2."""
 
@@ -877,6 +951,27 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_montecarlo)
+    p = sub.add_parser("tune", help="search the design against a robust objective (optuna CMA-ES); write best.toml")
+    _settings_args(p)
+    p.add_argument(
+        "--trials", type=int, required=True, metavar="N", help="trials in all (a resumed study runs up to N)"
+    )
+    p.add_argument("--seed", type=int, required=True, metavar="S", help="the sampler's seed (same seed, same trials)")
+    p.add_argument("--workers", type=int, metavar="W", help="parallel workers (default 1)")
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on Dask: 'local' starts a LocalCluster of W workers, tcp://host:port uses a running one",
+    )
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--resume", action="store_true", help="continue the study in DIR (same settings and options)")
+    p.add_argument("--quick", action="store_true", help="a small scenario set over 10 s (nominal and two arms)")
+    p.add_argument("--batch", type=int, default=8, help="trials asked before their results are told (default 8)")
+    p.add_argument("--keep", action="append", metavar="NAME", help="hold this searched parameter (repeatable)")
+    p.add_argument("--spread", type=float, default=0.2, metavar="S", help="half-width of the drawn arms (default 0.2)")
+    p.add_argument("--arms", type=int, default=6, help="drawn arms among the scenarios (default 6)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=cmd_tune)
     p = sub.add_parser("codegen", help="generate the C builds (flexarm.c, flexarm_f.c), their headers and manifests")
     p.add_argument("--out", default="generated", metavar="DIR")
     p.add_argument(

@@ -201,6 +201,15 @@ class Controller:
     consistent_init: str = _f(
         "none", "-", "[design]", "command-filter start: 'none' (paper), 'rate' or 'rate_acceleration'"
     )
+    law: str = _f(
+        "backstepping",
+        "-",
+        "[design]",
+        "'backstepping' (paper: virtual laws (32)-(41), command filters, compensation, Nussbaum control (49)) or "
+        "'flatness': v = DZ^-1(u* + u_fb) of the nominal model, with u* the flat inverse of the planned reference "
+        "and u_fb = -(k1 e5 + ... + k5 e1) / nominal_b on the observer's error e = xh - T x*, its gains placing "
+        "the error's poles at -controller.c; the fuzzy observer (21) and the adaptation (36), (42), (52) on e",
+    )
     sample_period: float = _f(
         0.0,
         "s",
@@ -217,6 +226,14 @@ class Fuzzy:
 
     centres: tuple[float, ...] = _f((-2.0, -1.0, 0.0, 1.0, 2.0), "input units", "Section 5", "rule centres (5)")
     width: float = _f(1.0, "input units", "Section 5", "Gaussian width")
+    prior: str = _f(
+        "none",
+        "-",
+        "[design]",
+        "what the fuzzy systems approximate: 'none' (paper: F_k = theta_k' phi_k is all of f_k) or 'nominal' "
+        "(F_k = f_k of the nominal arm at the estimate + theta_k' phi_k: the controller's model of the arm "
+        "carries f_k and the fuzzy systems learn what it misses)",
+    )
 
 
 @dataclass(frozen=True)
@@ -481,6 +498,8 @@ _CHOICES = {
     ("observer", "input"): ("u", "v"),
     ("observer", "input_direction"): ("nominal", "nussbaum"),
     ("observer", "scaling"): ("none", "unit_chain"),
+    ("fuzzy", "prior"): ("none", "nominal"),
+    ("controller", "law"): ("backstepping", "flatness"),
     ("observer", "start"): ("given", "matched"),
     ("controller", "consistent_init"): ("none", "rate", "rate_acceleration"),
     ("controller", "nussbaum_evidence"): ("r5", "z5"),
@@ -1063,11 +1082,43 @@ ROBUST_OVERRIDES: dict[str, Any] = {
     "controller.identification_evidence": 1e-3,
 }
 
+
+def deployable_settings() -> Settings:
+    """The designed arm and reference for the bench it will meet: a sampled controller, a real encoder.
+
+    The controller runs at 1 kHz on a 16-bit encoder (2 pi / 65536 rad per count) with
+    1e-4 rad of white noise and a 1e-4 rad offset on y, under the designed 3 kV limit. Its
+    structure (``controller.law = 'flatness'``, ``fuzzy.prior = 'nominal'``) and gains were
+    found by ``flexarm tune`` (provenance in :data:`DEPLOYABLE_PROVENANCE`); the paper's
+    backstepping does not reach the targets with this sensor at any setting the tune tried
+    (``scripts/deployable_study.md``).
+
+    Returns
+    -------
+    Settings
+        The ``deployable`` preset.
+    """
+    base = designed_settings()
+    return apply_overrides(dataclasses.replace(base, preset="deployable"), DEPLOYABLE_OVERRIDES)
+
+
+DEPLOYABLE_OVERRIDES: dict[str, Any] = {
+    "controller.law": "flatness",
+    "fuzzy.prior": "nominal",
+    "observer.poles": [-3.0] * 5,
+    "controller.c": [2.0] * 5,
+    "controller.sample_period": 1e-3,
+    "sensor.resolution": 2 * math.pi / 65536,
+    "sensor.noise_std": 1e-4,
+    "sensor.y_bias": 1e-4,
+}
+
 PRESETS = {
     "paper": paper_settings,
     "consistent": consistent_settings,
     "designed": designed_settings,
     "robust": robust_settings,
+    "deployable": deployable_settings,
 }
 
 

@@ -22,6 +22,7 @@ from .command_filter import command_filter
 from .compensation import compensation
 from .control_law import adaptation_laws, control, virtual_laws
 from .dead_zone import dead_zone
+from .flatness import reference_input
 from .fuzzy import N_RULES, fuzzy_basis
 from .nussbaum import control_direction, nussbaum_gain
 from .observer import observer
@@ -113,6 +114,7 @@ def _loop(
     plant_model: str = "arm",
     measured: bool = False,
     held=None,
+    law: str | None = None,
 ) -> tuple[ca.SX, dict[str, ca.SX]]:
     """dX and every named signal, as expressions of (t, X, p).
 
@@ -124,6 +126,9 @@ def _loop(
     x1 seen through the sensor. ``held = (v, limit_error)``: the sampled controller's voltage
     and limit cut of its last sample, which drive everything between samples (zero-order
     hold) in place of the ones the continuous law would compute at t.
+    ``law``: None, both laws with ``controller.law``'s flag choosing (the generic Function of
+    the C code); ``"backstepping"`` or ``"flatness"``, the expressions of that law alone (the
+    other's flag is then ignored), so that a loop does not pay for the law it does not run.
     """
     P = SymbolicParameters(p)
     part = {name: X[sl] for name, sl in SLICES.items()}
@@ -147,21 +152,31 @@ def _loop(
         phi4 = fuzzy_basis(5)(ca.vertcat(y, xh[1], xh[2], xh[3], xh5_f), p)
         phi5 = fuzzy_basis(6)(ca.vertcat(y, xh[1], xh[2], xh[3], xh[4], u_f), p)
         F = ca.vertcat(ca.dot(part["theta2"], phi2), ca.dot(part["theta4"], phi4), ca.dot(part["theta5"], phi5))
+        # fuzzy.prior = 'nominal': the nominal arm's f_k at the estimate carries f_k, the
+        # fuzzy systems only what the nominal model misses
+        f2n, f4n, f5n, _ = pure_feedback("nominal")(xh / T, p)
+        F = F + ca.if_else(P["fuzzy.prior_nominal"] > 0.5, ca.vertcat(f2n, f4n, f5n), ca.DM.zeros(3))
 
     filt = command_filter()
     kap = [kappa[2 * i : 2 * i + 2] for i in range(4)]
     ab = ca.vertcat(*[k[0] for k in kap])
     ab_dot = P["controller.omega_n"] * ca.vertcat(*[k[1] for k in kap])
+    flat = {None: P["controller.law_flatness"] > 0.5, "backstepping": ca.SX(0), "flatness": ca.SX(1)}[law]
     z = ca.vertcat(y - y_r, est[1] - ab[0], est[2] - ab[1], est[3] - ab[2], est[4] - ab[3])
     r = z - w
     alpha = virtual_laws()(z, r, y_r_dot, F, ab_dot, p)
+    v_flat, e_flat = (0, ca.SX.zeros(5)) if law == "backstepping" else flatness_law()(t, y, est, p)
+    # the flatness law adapts the fuzzy weights on its own errors (nothing is filtered there)
+    r = ca.if_else(flat, e_flat, r)
     identified = P["controller.direction_identified"] > 0.5
     xp, xm, evidence = part["x_plus"], part["x_minus"], part["evidence"]
     d_identified, confidence = identified_direction()(evidence, p)
     n_zeta = ca.if_else(identified, d_identified, nussbaum_gain()(zeta, p))
     a, v_cmd, zeta_dot = control()(z[4], r[3], r[4], F[2], ab_dot[3], n_zeta, p)
-    # with the identifier the direction is decided, not searched: zeta is held
-    zeta_dot = ca.if_else(identified, 0, zeta_dot)
+    # with the identifier the direction is decided, not searched: zeta is held (and with the
+    # flatness law, which assumes the nominal direction)
+    zeta_dot = ca.if_else(ca.logic_or(identified, flat), 0, zeta_dot)
+    v_cmd = ca.if_else(flat, v_flat, v_cmd)
     if true_model:
         v = u = v_cmd
     else:
@@ -185,10 +200,10 @@ def _loop(
     dx = plant(plant_model)(x, u, p)
     dxh = observer()(xh, y, F, u_obs, p)
     dth2, dth4, dth5 = adaptation_laws()(r, phi2, phi4, phi5, part["theta2"], part["theta4"], part["theta5"], p)
-    dkappa = ca.vertcat(*[filt(kap[i], alpha[i], p)[0] for i in range(4)])
+    dkappa = ca.if_else(flat, ca.DM.zeros(8), ca.vertcat(*[filt(kap[i], alpha[i], p)[0] for i in range(4)]))
     # the limit's cut as the observer sees it (its term b d u_obs), which w5 must absorb
     limit_error = u_obs - observed(v_cmd) if held is None else held[1]
-    dw = compensation()(w, ab, alpha, limit_error, p)
+    dw = ca.if_else(flat, ca.DM.zeros(5), compensation()(w, ab, alpha, limit_error, p))
     tau = P["filter.tau"]
     # u_f is filtered in chain units (b_obs u_obs), the units of the rest of phi5's inputs
     u_chain = P["observer.input_gain"] * u_obs
@@ -227,6 +242,48 @@ def _loop(
     return dX, signals
 
 
+@cache
+def flatness_law() -> ca.Function:
+    """``controller.law = 'flatness'``: ``flatness_law(t, y, xh[5], p) -> (v_cmd, e[5])``.
+
+    A two-degree-of-freedom law on the controller's nominal model, in place of the
+    backstepping of eq. (32)-(50):
+
+    * feedforward: u*(t), the input after the dead zone with which the nominal arm follows
+      the planned reference exactly (its flat inverse, :mod:`flexarm_sym.model.flatness`),
+      and its state x*(t), in chain coordinates s* = T x*;
+    * feedback on the observer's error e = (y - y_r, xh2 - s*2, ..., xh5 - s*5):
+      u_fb = -(k5 e1 + k4 e2 + k3 e3 + k2 e4 + k1 e5) / nominal_b, with s^5 + k1 s^4 + ...
+      + k5 = (s + c1) ... (s + c5), so that the chain e^(5) = b u_fb has its poles at -c_i;
+    * v_cmd = DZ^-1(u* + u_fb) by the nominal dead zone's inverse (u / m_r + b_r for u > 0,
+      u / m_l + b_l for u < 0, 0 at 0).
+
+    The planned reference comes from the controller's own generator (``reference.*``: it
+    needs y_r's first five derivatives). The observer (21) and the fuzzy adaptation
+    (36), (42), (52) run as in the paper, on r = e.
+
+    Returns
+    -------
+    casadi.Function
+        ``(t, y, xh[5], p) -> (v_cmd, e[5])``.
+    """
+    t, y, xh, p = _sym("t"), _sym("y"), _sym("xh", 5), _sym("p", n_parameters())
+    P = SymbolicParameters(p)
+    x_star, u_star = reference_input("nominal")(t, p)
+    s_star = chain_scaling()(p) * x_star
+    e = ca.vertcat(y - s_star[0], xh[1:] - s_star[1:])
+    c = P.vector("controller.c")
+    zero = ca.SX(0)
+    coeffs = [ca.SX(1)]  # of prod (s + c_i), highest power first
+    for ci in [c[i] for i in range(5)]:
+        coeffs = [a + ci * b for a, b in zip([*coeffs, zero], [zero, *coeffs])]
+    k = coeffs[1:]  # k1..k5
+    u = u_star - sum(k[4 - j] * e[j] for j in range(5)) / P["controller.nominal_b"]
+    m_r, m_l, b_r, b_l = (P[f"nominal.{key}"] for key in ("m_r", "m_l", "b_r", "b_l"))
+    v = ca.if_else(u > 0, u / m_r + b_r, ca.if_else(u < 0, u / m_l + b_l, 0))
+    return ca.Function("flatness_law", [t, y, xh, p], [v, e], ["t", "y", "xh", "p"], ["v_cmd", "e"])
+
+
 def _along(e: ca.SX, t: ca.SX, X: ca.SX, dX: ca.SX) -> tuple[ca.SX, ca.SX]:
     """e' and e'' along the flow X' = dX (automatic differentiation; e may depend on t)."""
     rate = ca.jtimes(e, X, dX) + ca.jacobian(e, t)
@@ -234,7 +291,7 @@ def _along(e: ca.SX, t: ca.SX, X: ca.SX, dX: ca.SX) -> tuple[ca.SX, ca.SX]:
 
 
 @cache
-def build_functions(true_model: bool = False) -> dict[str, ca.Function]:
+def build_functions(true_model: bool = False, law: str | None = None) -> dict[str, ca.Function]:
     """The model's Functions; they depend on no setting (p carries all of them).
 
     ``closed_loop(t, X, p) -> dX``; ``signals(t, X, p) -> y, y_r, ...``;
@@ -249,16 +306,20 @@ def build_functions(true_model: bool = False) -> dict[str, ca.Function]:
         The test mode of CONTROL_LAW.md (:func:`flexarm_sym.model.model.build_model`): the
         observer replaced by the plant state, each fuzzy term by the true f_k, no dead zone
         and no voltage limit.
+    law : {None, "backstepping", "flatness"}
+        None: both control laws, ``controller.law`` choosing (the generic Functions); a name:
+        that law's expressions alone (:func:`_loop`), equal to the generic ones for a p of
+        that law.
 
     Returns
     -------
     dict of str to casadi.Function
         ``closed_loop``, ``signals``, ``alpha_dot``, ``initial_state``, ``initial_residual``
-        and ``monitor`` (built once per process and mode).
+        and ``monitor`` (built once per process, mode and law).
     """
-    suffix = "_true_model" if true_model else ""
+    suffix = ("_true_model" if true_model else "") + ("" if law is None else f"_{law}")
     t, X, p = _sym("t"), _sym("X", N_STATES), _sym("p", n_parameters())
-    dX, sig = _loop(t, X, p, true_model)
+    dX, sig = _loop(t, X, p, true_model, law=law)
     # ca.cse merges the subexpressions the laws share (1276 -> 974 instructions for dX,
     # bit-identical results)
     closed = ca.Function("closed_loop" + suffix, [t, X, p], [ca.cse(dX)], ["t", "X", "p"], ["dX"])
@@ -277,9 +338,9 @@ def build_functions(true_model: bool = False) -> dict[str, ca.Function]:
     alpha_dot_f = alpha_along("alpha_dot", dX)
     # The controller starts its filters from the loop as it believes it: its nominal model
     # of the arm (alpha does not depend on the plant model; its derivatives do).
-    belief = alpha_along("alpha_dot_nominal", _loop(t, X, p, true_model, plant_model="nominal")[0])
+    belief = alpha_along("alpha_dot_nominal", _loop(t, X, p, true_model, plant_model="nominal", law=law)[0])
     init, init_residual = _initial_state(p, signals, belief, suffix)
-    monitor = ca.Function("monitor" + suffix, [t, X, p], [sig["v_cmd"]], ["t", "X", "p"], ["v_cmd"])
+    monitor = ca.Function("monitor" + suffix, [t, X, p], [ca.cse(sig["v_cmd"])], ["t", "X", "p"], ["v_cmd"])
     return {
         "closed_loop": closed,
         "signals": signals,
@@ -396,7 +457,7 @@ def _controller_start(
 
 
 @cache
-def controller_functions() -> dict[str, ca.Function]:
+def controller_functions(law: str | None = None) -> dict[str, ca.Function]:
     """The deployable controller's Functions: what runs on the target, from what it measures.
 
     ``controller_initial_state(y0, p) -> xc0``: the 49 controller states at t = 0 from the
@@ -410,6 +471,11 @@ def controller_functions() -> dict[str, ca.Function]:
     None of them reads the true plant (``arm.*``, ``dead_zone.*``), the sensor (``sensor.*``)
     or ``initial.x``: tests/test_sampled.py checks it by the Jacobian's structure.
 
+    Parameters
+    ----------
+    law : {None, "backstepping", "flatness"}
+        Both laws (the generic Functions of the C code) or one (:func:`build_functions`).
+
     Returns
     -------
     dict of str to casadi.Function
@@ -421,7 +487,7 @@ def controller_functions() -> dict[str, ca.Function]:
     y, yr, yrd, v, cut = _sym("y"), _sym("y_r"), _sym("y_r_dot"), _sym("v"), _sym("limit_error")
     xc = _sym("xc", n_c)
     Xc = ca.vertcat(y, ca.SX.zeros(4), xc)
-    _, sig = _loop(t, Xc, p, False, reference_values=(yr, yrd))
+    _, sig = _loop(t, Xc, p, False, reference_values=(yr, yrd), law=law)
     output = ca.Function(
         "controller_output",
         [t, y, yr, yrd, xc, p],
@@ -429,7 +495,7 @@ def controller_functions() -> dict[str, ca.Function]:
         ["t", "y", "y_r", "y_r_dot", "xc", "p"],
         ["v", "limit_error"],
     )
-    dX, _ = _loop(t, Xc, p, False, reference_values=(yr, yrd), held=(v, cut))
+    dX, _ = _loop(t, Xc, p, False, reference_values=(yr, yrd), held=(v, cut), law=law)
     rhs = ca.Function(
         "controller_rhs",
         [t, y, yr, yrd, xc, v, cut, p],
@@ -439,9 +505,9 @@ def controller_functions() -> dict[str, ca.Function]:
     )
     # the start: the loop as the controller sees it (X[0] is the measurement)
     X = _sym("X", N_STATES)
-    _, msig = _loop(t, X, p, False, measured=True)
+    _, msig = _loop(t, X, p, False, measured=True, law=law)
     signals = ca.Function("signals_measured", [t, X, p], [msig[k] for k in SIGNAL_NAMES], ["t", "X", "p"], SIGNAL_NAMES)
-    flow = _loop(t, X, p, False, plant_model="nominal", measured=True)[0]
+    flow = _loop(t, X, p, False, plant_model="nominal", measured=True, law=law)[0]
     rate, accel = _along(msig["alpha"], t, X, flow)
     belief = ca.Function(
         "alpha_dot_measured",

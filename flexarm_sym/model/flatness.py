@@ -24,31 +24,50 @@ from .reference import reference
 FLAT_ORDER = 5  # relative degree of y = q1 with respect to u
 
 
-def flat_inverse() -> ca.Function:
+@cache
+def flat_inverse(model: str = "arm") -> ca.Function:
     """``flat_inverse(Y[6], p) -> (x[5], u)``: state and input from Y = (y, y', ..., y^(5)).
 
     Each time derivative is the directional derivative along Y' = (y', ..., y^(5)),
     taken by CasADi (``jtimes``), so the map is exact for any setting in p.
 
+    Parameters
+    ----------
+    model : {"arm", "nominal"}
+        The true arm (``arm.*``, with its input sign) or the controller's nominal model
+        (``nominal.*``, input sign +1): what the flatness law of
+        ``controller.law = 'flatness'`` plans with.
+
     Returns
     -------
     casadi.Function
         ``(Y[6], p) -> (x[5], u)``.
+
+    Raises
+    ------
+    ValueError
+        If ``model`` is neither ``"arm"`` nor ``"nominal"``.
     """
+    if model not in ("arm", "nominal"):
+        raise ValueError(f"flat_inverse(model={model!r}): 'arm' or 'nominal'")
     Y, p = _sym("Y", FLAT_ORDER + 1), _sym("p", n_parameters())
     P = SymbolicParameters(p)
-    J1, J2, F1, F2 = P["arm.J1"], P["arm.J2"], P["arm.F1"], P["arm.F2"]
-    K, N, Kt, Kb, R, L = P["arm.K"], P["arm.N"], P["arm.Kt"], P["arm.Kb"], P["arm.R"], P["arm.L"]
+    J1, J2, F1, F2 = (P[f"{model}.{k}"] for k in ("J1", "J2", "F1", "F2"))
+    K, N, Kt, Kb, R, L = (P[f"{model}.{k}"] for k in ("K", "N", "Kt", "Kb", "R", "L"))
 
     def dt(e):
         return ca.jtimes(e, Y[:FLAT_ORDER], Y[1:])
 
     x1, x2 = Y[0], Y[1]
-    x3 = N * (x1 + (J1 * Y[2] + F1 * Y[1] + P["arm.m"] * P["arm.g"] * P["arm.d"] * ca.cos(x1)) / K)
+    gravity = P[f"{model}.m"] * P[f"{model}.g"] * P[f"{model}.d"] * ca.cos(x1)
+    x3 = N * (x1 + (J1 * Y[2] + F1 * Y[1] + gravity) / K)
     x4 = dt(x3)
     x5 = (J2 * dt(x4) + F2 * x4 - K / N * (x1 - x3 / N)) / Kt
-    u = (L * dt(x5) + R * x5 + Kb * x4) / P["arm.input_gain_sign"]
-    return ca.Function("flat_inverse", [Y, p], [ca.vertcat(x1, x2, x3, x4, x5), u], ["Y", "p"], ["x", "u"])
+    u = L * dt(x5) + R * x5 + Kb * x4
+    if model == "arm":
+        u = u / P["arm.input_gain_sign"]
+    name = "flat_inverse" if model == "arm" else "nominal_flat_inverse"
+    return ca.Function(name, [Y, p], [ca.vertcat(x1, x2, x3, x4, x5), u], ["Y", "p"], ["x", "u"])
 
 
 def reference_derivatives() -> ca.Function:
@@ -67,11 +86,17 @@ def reference_derivatives() -> ca.Function:
 
 
 @cache
-def reference_input() -> ca.Function:
+def reference_input(model: str = "arm") -> ca.Function:
     """``reference_input(t, p) -> (x_star[5], u_star)``: the arm's state on y_r and the input it needs.
 
     u* is the input that makes the arm follow y_r exactly (the flat inverse at the
     reference's derivatives); ``summary.json`` reports max |u*| as the yardstick for |v|.
+
+    Parameters
+    ----------
+    model : {"arm", "nominal"}
+        Of the true arm (the yardstick) or of the controller's nominal model (the
+        feedforward of ``controller.law = 'flatness'``).
 
     Returns
     -------
@@ -79,5 +104,6 @@ def reference_input() -> ca.Function:
         ``(t, p) -> (x_star[5], u_star)``.
     """
     t, p = _sym("t"), _sym("p", n_parameters())
-    x, u = flat_inverse()(reference_derivatives()(t, p), p)
-    return ca.Function("reference_input", [t, p], [x, u], ["t", "p"], ["x_star", "u_star"])
+    x, u = flat_inverse(model)(reference_derivatives()(t, p), p)
+    name = "reference_input" if model == "arm" else "nominal_reference_input"
+    return ca.Function(name, [t, p], [x, u], ["t", "p"], ["x_star", "u_star"])

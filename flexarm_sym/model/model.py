@@ -104,7 +104,7 @@ def build_model(settings: Settings, true_model: bool = False) -> Model:
         settle (``controller.consistent_init`` at too low an ``omega_n``).
     """
     validate(settings)
-    f = build_functions(true_model)
+    f = build_functions(true_model, settings.controller.law)
     p = parameter_vector(settings)
     x0 = np.asarray(f["initial_state"](p)).ravel()
     residual = float(f["initial_residual"](p))

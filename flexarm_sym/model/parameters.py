@@ -32,6 +32,8 @@ FLAGS = (
     "controller.nussbaum_evidence_z",
     "controller.consistent_init",
     "controller.direction_identified",
+    "fuzzy.prior_nominal",
+    "controller.law_flatness",
 )
 _VECTORS = {
     "observer.k": 5,
@@ -89,11 +91,13 @@ def _entries(s: Settings):
     yield "controller.nussbaum_evidence_z", float(c.nussbaum_evidence == "z5")
     yield "controller.consistent_init", float(("none", "rate", "rate_acceleration").index(c.consistent_init))
     yield "controller.direction_identified", float(c.direction == "identified")
+    yield "controller.law_flatness", float(c.law == "flatness")
     for key in ("identification_scale", "identification_evidence"):
         yield f"controller.{key}", float(getattr(c, key))
     for i, v in enumerate(s.fuzzy.centres):
         yield f"fuzzy.centres[{i}]", v
     yield "fuzzy.width", s.fuzzy.width
+    yield "fuzzy.prior_nominal", float(s.fuzzy.prior == "nominal")
     yield "filter.tau", s.filter.tau
     for key in ("amplitude", "frequency", "phase", "offset", "transition_rate", "join_time"):
         yield f"reference.{key}", getattr(s.reference, key)

@@ -61,7 +61,7 @@ def sensor() -> ca.Function:
 
 
 @cache
-def controller_step() -> ca.Function:
+def controller_step(law: str | None = None) -> ca.Function:
     """One sample of the controller: ``(t, y, y_r, y_r_dot, xc, p, dt) -> (v, xc_next)``.
 
     v = v_k, the clipped voltage of eq. (49) at t_k from the measurement y_k and the state
@@ -70,12 +70,17 @@ def controller_step() -> ca.Function:
     all four stages: the voltage the plant receives is the one the observer's u of eq. (21),
     the filtered u_f and the identifier's predictors are driven by.
 
+    Parameters
+    ----------
+    law : {None, "backstepping", "flatness"}
+        Both laws (the generic Function of the C code) or one.
+
     Returns
     -------
     casadi.Function
         ``(t, y, y_r, y_r_dot, xc[49], p, dt) -> (v, xc_next[49])``.
     """
-    f = controller_functions()
+    f = controller_functions(law)
     t, y, yr, yrd, dt = _sym("t"), _sym("y"), _sym("y_r"), _sym("y_r_dot"), _sym("dt")
     xc, p = _sym("xc", N_CONTROLLER), _sym("p", n_parameters())
     v, cut = f["controller_output"](t, y, yr, yrd, xc, p)
@@ -107,7 +112,7 @@ def plant_step() -> ca.Function:
 
 
 @cache
-def sampled_period(substeps: int) -> ca.Function:
+def sampled_period(substeps: int, law: str | None = None) -> ca.Function:
     """One sample period of the loop: ``(X, t, noise, p, Ts) -> (X_next, y, v)``.
 
     X = [x_k; xc_k] at t = t_k: the sensor gives y_k of x1(t_k) and the sample's noise, the
@@ -120,6 +125,8 @@ def sampled_period(substeps: int) -> ca.Function:
     ----------
     substeps : int
         Plant substeps per period (>= 1).
+    law : {None, "backstepping", "flatness"}
+        Both laws or one (:func:`controller_step`).
 
     Returns
     -------
@@ -131,13 +138,13 @@ def sampled_period(substeps: int) -> ca.Function:
     x, xc = X[:N_PLANT], X[N_PLANT:]
     y = sensor()(x[0], noise, p)
     y_r, y_r_dot = reference()(t, p)
-    v, xc_next = controller_step()(t, y, y_r, y_r_dot, xc, p, ts)
+    v, xc_next = controller_step(law)(t, y, y_r, y_r_dot, xc, p, ts)
     h = ts / substeps
     step = plant_step()
     for j in range(substeps):
         x = step(t + j * h, x, v, p, h)
     return ca.Function(
-        f"sampled_period_{substeps}",
+        f"sampled_period_{substeps}" + ("" if law is None else f"_{law}"),
         [X, t, noise, p, ts],
         [ca.vertcat(x, xc_next), y, v],
         ["X", "t", "noise", "p", "Ts"],

@@ -72,16 +72,16 @@ def plant_substeps(settings: Settings) -> int:
     return max(1, math.ceil(ts / settings.simulation.fixed_step - 1e-9))
 
 
-_CHUNKS: dict[tuple[int, int, str], tuple[ca.Function, str]] = {}
+_CHUNKS: dict[tuple[int, int, str, str], tuple[ca.Function, str]] = {}
 
 
-def _chunk(substeps: int, n: int, rhs: str) -> tuple[ca.Function, str]:
+def _chunk(substeps: int, n: int, rhs: str, law: str) -> tuple[ca.Function, str]:
     """n periods in one call, compiled when ``rhs = 'compiled'`` and a compiler is found."""
-    key = (substeps, n, rhs)
+    key = (substeps, n, rhs, law)
     if key not in _CHUNKS:
-        period, used = sampled_period(substeps), "vm"
+        period, used = sampled_period(substeps, law), "vm"
         if rhs == "compiled":
-            lib = compile_functions(f"flexarm_sampled_{substeps}", [period], load=[period.name()])
+            lib = compile_functions(f"flexarm_sampled_{substeps}_{law}", [period], load=[period.name()])
             if lib is not None:
                 period, used = lib[0], "compiled"
         _CHUNKS[key] = (period.mapaccum(f"sampled_{substeps}_{n}", n, [0], [0]), used)
@@ -103,7 +103,8 @@ def initial_controller_state(model: Model, y0: float) -> np.ndarray:
     numpy.ndarray
         Shape (49,).
     """
-    return np.asarray(controller_functions()["controller_initial_state"](y0, model.p)).ravel()
+    law = model.settings.controller.law
+    return np.asarray(controller_functions(law)["controller_initial_state"](y0, model.p)).ravel()
 
 
 def march(
@@ -152,7 +153,7 @@ def march(
     X = X0
     for start in range(0, k_total, CHUNK):
         n = min(CHUNK, k_total - start)
-        fn, used = _chunk(substeps, n, rhs)
+        fn, used = _chunk(substeps, n, rhs, settings.controller.law)
         tk = np.arange(start, start + n) * ts
         with np.errstate(all="ignore"):
             Xn, y, v = fn(X, tk, noise[start : start + n], p, ts)

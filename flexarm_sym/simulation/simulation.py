@@ -815,7 +815,7 @@ def _integrate_sampled(
     t, X, y, v, info = sampled.march(model, settings, t_final, x0, sim.rhs)
     measurement = SampledMeasurement(model, t, X, y, ts)
     stop = None
-    first = _Limits(model, sim, loop_functions(model, "vm"), measurement).first_violation(t, X)
+    first = _Limits(model, sim, loop_functions(model, sim.rhs), measurement).first_violation(t, X)
     n = len(t)
     if first is not None:
         stop = _Stop("diverged", float(t[first[0]]), first[1])

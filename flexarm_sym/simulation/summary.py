@@ -82,6 +82,48 @@ def reference_voltage(settings: Settings, t: np.ndarray) -> np.ndarray:
     return _U_CACHE[key].copy()
 
 
+def steady_effort(v: np.ndarray, u_star: np.ndarray) -> dict[str, Any] | None:
+    """What holding the steady state costs the actuator, against what the arm itself needs.
+
+    Over the window given (``summary.json``: t >= 5 s): max |v| and the total variation
+    sum |v_{k+1} - v_k| of the applied voltage, the same of the flat inverse u* of the
+    reference (the exact-tracking input), their ratios, and how often each crosses zero.
+
+    Parameters
+    ----------
+    v : numpy.ndarray
+        The applied voltage on the window's grid [V].
+    u_star : numpy.ndarray
+        u* on the same grid [V].
+
+    Returns
+    -------
+    dict or None
+        ``max_abs_v``, ``max_abs_u_reference``, ``max_ratio``, ``total_variation_v``,
+        ``total_variation_u_reference``, ``total_variation_ratio``, ``v_zero_crossings``,
+        ``u_reference_zero_crossings``; None for an empty window.
+    """
+    if len(v) < 2:
+        return None
+    mv, mu = float(np.max(np.abs(v))), float(np.max(np.abs(u_star)))
+    tv, tu = float(np.sum(np.abs(np.diff(v)))), float(np.sum(np.abs(np.diff(u_star))))
+
+    def crossings(a: np.ndarray) -> int:
+        signs = np.sign(a[a != 0])
+        return int(np.count_nonzero(signs[1:] != signs[:-1]))
+
+    return {
+        "max_abs_v": _finite_or_none(mv),
+        "max_abs_u_reference": _finite_or_none(mu),
+        "max_ratio": _finite_or_none(mv / mu) if mu > 0 else None,
+        "total_variation_v": _finite_or_none(tv),
+        "total_variation_u_reference": _finite_or_none(tu),
+        "total_variation_ratio": _finite_or_none(tv / tu) if tu > 0 else None,
+        "v_zero_crossings": crossings(v),
+        "u_reference_zero_crossings": crossings(u_star),
+    }
+
+
 def summarise(r: SimulationResult) -> dict[str, Any]:
     """Status, error statistics, actuator and Nussbaum extremes, observer errors, method, stats.
 
@@ -131,6 +173,8 @@ def summarise(r: SimulationResult) -> dict[str, Any]:
         "max_abs_v_cmd": _max(sig["v_cmd"]) if n else None,
         "max_abs_x5": _max(X[:, SLICES["x"].start + 4]) if n else None,
         "max_abs_u_reference": _max(u_star),
+        "startup_peak_v": _max(sig["v"][~late]) if n else None,
+        "steady_effort": steady_effort(sig["v"][late], u_star[late]) if n else None,
         "max_abs_u_reference_after_0.1s": _max(u_star[t > 0.1]),
         "zeta_final": float(zeta[-1]) if zeta.size else None,
         "max_abs_zeta": _max(zeta),
