@@ -442,3 +442,93 @@ def test_stability_tighter_flag(capsys):
     assert tb["observed_max_abs_z1"] <= tb["bound"] < 2 * tb["observed_max_abs_z1"] and tb["pointwise_holds"]
     assert main(["stability", "--tighter"]) == 0
     assert "no peak-to-peak bound: no bound from a run that did not reach its end" in capsys.readouterr().out
+
+
+# The issue's loop that Theorem 1 proves: the designed preset with poles at -1.5, sigma = 2500,
+# no voltage limit and no limit compensation (C = 1.35e-3 with --q-opt, every premise holding).
+PROVED_LOOP = {
+    "observer.poles": [-1.5] * 5,
+    "controller.sigma": [2500.0] * 3,
+    "controller.v_max": math.inf,
+    "controller.limit_compensation": False,
+}
+
+
+def _with_field(s, section: str, name: str, value: float):
+    """``s`` with ``<section>.<name> = value``: through ``replace`` once settings.py has the field, else
+    on a subclass of the section's dataclass that adds it (the certificate reads it with getattr)."""
+    part = getattr(s, section)
+    if name in {f.name for f in dataclasses.fields(part)}:
+        return s.replace({f"{section}.{name}": value})
+    extended = dataclasses.make_dataclass(
+        type(part).__name__, [(name, float, dataclasses.field(default=0.0))], bases=(type(part),), frozen=True
+    )
+    return dataclasses.replace(s, **{section: extended(**dataclasses.asdict(part), **{name: value})})
+
+
+DEPARTURES = {
+    "no voltage limit": {"controller.v_max": 3000.0},
+    "no limit compensation": {"controller.limit_compensation": True},
+    "N(zeta) uncapped": {"controller.nussbaum_cap": 2.0},
+    "zeta' not rate-limited": {"controller.nussbaum_rate_scale": 10.0},
+    "evidence r5": {"controller.nussbaum_evidence": "z5"},
+    "direction by N(zeta)": {"controller.direction": "identified"},
+    "exact measurement": {"sensor.noise_std": 1e-6},
+    "continuous-time controller": ("controller", "sample_period", 1e-3),
+    "exact measurement (quantised)": ("sensor", "resolution", 2 * math.pi / 2**20),
+}
+
+
+def test_the_proved_loop_has_C_and_every_premise_named(capsys):
+    """The issue's command: C = 1.35e-3 (docs/stability.md), every premise holding, each of
+    PREMISE_NAMES reported, the structural ones last."""
+    from flexarm_sym.analysis.stability import PREMISE_NAMES, STRUCTURAL_PREMISES
+
+    over = ["preset=designed", "observer.poles=[-1.5,-1.5,-1.5,-1.5,-1.5]", "controller.sigma=[2500.0,2500.0,2500.0]"]
+    over += ["controller.v_max=inf", "controller.limit_compensation=false"]
+    assert main(["stability", "--json", *(a for o in over for a in ("--set", o)), "--q-opt"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["premises_hold"] and data["failing_premises"] == [] and list(data["premises"]) == list(PREMISE_NAMES)
+    assert data["C"] == pytest.approx(1.35e-3, rel=5e-3)  # the 3 digits docs/stability.md gives
+    assert set(STRUCTURAL_PREMISES) <= set(data["premises"]) and len(STRUCTURAL_PREMISES) == 8
+
+
+@pytest.mark.parametrize("name", list(DEPARTURES))
+def test_each_departure_from_the_proved_loop_fails_by_name(name):
+    """Adding any one structural departure to the proved loop: exactly that premise fails,
+    C (and its binding term) is None, the message names it, and --bound refuses."""
+    s = fa.designed_settings().replace(PROVED_LOOP)
+    change = DEPARTURES[name]
+    s = _with_field(s, *change) if isinstance(change, tuple) else s.replace(change)
+    cert = certificate(s, optimise_q=True)
+    premise = name.split(" (")[0]
+    assert cert.failing_premises == [premise] and not cert.premises[premise]["holds"]
+    assert cert.C is None and cert.C_binding is None and not cert.premises_hold
+    assert f"no C and no bound: failing premise: {premise}" in cert.message
+    # the gain premises are untouched: the same q and observer term as the proved loop
+    assert cert.C_terms["observer"] == pytest.approx(1.35e-3, rel=5e-3)
+
+
+def test_a_departure_at_its_default_value_is_no_departure():
+    """Each structural setting at its default ("as in the paper") passes: a sample period and a
+    resolution of 0, v_max and the Nussbaum cap and rate scale inf, evidence r5."""
+    s = fa.designed_settings().replace(PROVED_LOOP)
+    s = _with_field(_with_field(s, "controller", "sample_period", 0.0), "sensor", "resolution", 0.0)
+    s = s.replace({"controller.nussbaum_cap": math.inf, "controller.nussbaum_rate_scale": math.inf})
+    assert certificate(s, optimise_q=True).premises_hold
+    assert fa.Settings().controller.nussbaum_evidence == "r5" and math.isinf(fa.Settings().controller.v_max)
+
+
+@pytest.mark.parametrize(
+    "over",
+    [{"sensor.y_bias": 1e-3}, {"nominal.L": 0.11, "nominal.b_r": 0.6}],
+    ids=["sensor bias", "nominal model off the arm"],
+)
+def test_bias_and_nominal_mismatch_are_covered_not_premises(over):
+    """A constant sensor bias and a nominal model off the arm keep C (docs/stability.md, "Sensor
+    bias and nominal model": the bias is the proved loop for the shifted arm x1 + y_bias, the
+    mismatch lands in f2, f4, f5, which eq. (24)'s eps covers); C is the proved loop's, since
+    neither enters the gains."""
+    base = certificate(fa.designed_settings().replace(PROVED_LOOP), optimise_q=True)
+    cert = certificate(fa.designed_settings().replace(PROVED_LOOP | over), optimise_q=True)
+    assert cert.premises_hold and cert.C == base.C

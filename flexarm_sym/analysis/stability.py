@@ -14,6 +14,7 @@ gives None in their place.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, TypedDict
@@ -367,7 +368,113 @@ PREMISE_NAMES = (
     "c_i > 0",
     *(f"sigma{k} > 1/2 + ||P||^2" for k in SIGMA_INDICES),
     "direction by N(zeta)",
+    "no voltage limit",
+    "no limit compensation",
+    "N(zeta) uncapped",
+    "zeta' not rate-limited",
+    "evidence r5",
+    "continuous-time controller",
+    "exact measurement",
 )
+#: The premises that say the loop is the one Theorem 1 proves (not a property of k, Q, c, sigma):
+#: each structural departure the settings allow fails one of them by name (:func:`structural_premises`).
+STRUCTURAL_PREMISES = PREMISE_NAMES[PREMISE_NAMES.index("direction by N(zeta)") :]
+
+
+def structural_premises(s: Settings) -> dict[str, Premise]:
+    """Whether the loop of ``s`` is the one Theorem 1 proves, one premise per departure.
+
+    The proof (eq. (24)-(62)) is for the continuous-time loop of eq. (21)-(56) with the
+    unbounded Nussbaum gain N(zeta) = exp(zeta^2) cos(pi zeta / 2) of Lemma 1 driven by
+    zeta' = gamma r5 a (eq. (50)), v applied as commanded, and y measured continuously.
+    Each setting that changes that structure, at any value other than its default "as in
+    the paper", fails a premise here:
+
+    - direction by N(zeta): ``controller.direction = 'nussbaum'`` (the start-up sign
+      identifier's d is not Lemma 1's gain);
+    - no voltage limit: ``controller.v_max = inf`` (a saturated v is not the v of eq. (49),
+      and Lemma 1 needs N(zeta) to reach any magnitude through v);
+    - no limit compensation: ``controller.limit_compensation = False`` (the extra term in
+      w5' is not in eq. (28), so the r-steps of the proof do not close);
+    - N(zeta) uncapped: ``controller.nussbaum_cap = inf`` (a capped N has bounded lobes,
+      which Lemma 1's integral argument rules out);
+    - zeta' not rate-limited: ``controller.nussbaum_rate_scale = inf`` (a rate-limited
+      zeta' is not eq. (50), and Lemma 1 integrates eq. (50)'s zeta');
+    - evidence r5: ``controller.nussbaum_evidence = 'r5'`` (zeta' = gamma z5 a leaves the
+      r5 cross term of V5 in the proof uncancelled);
+    - continuous-time controller: ``controller.sample_period = 0`` (a sampled controller
+      holds v between samples; read with getattr so that settings without the field, all
+      continuous, pass);
+    - exact measurement: ``sensor.resolution = 0`` and ``sensor.noise_std = 0`` (a quantised
+      or noisy y enters the observer's injection k (y - xh1) in rows 1 and 3 of eq. (24),
+      which have no fuzzy term to absorb it).
+
+    What is *not* a premise, and why (docs/stability.md, "Sensor bias and nominal model"):
+    a constant ``sensor.y_bias`` is the proved loop for the shifted arm x1 + y_bias (only
+    f2 and f4 change, as functions; the bound is then on the measured z1); a nominal model
+    off the arm changes f2, f4 and f5 of the chain coordinates, which the fuzzy terms stand
+    for (eq. (24)'s eps, fitted along the run by :func:`approximation_errors`).
+
+    Parameters
+    ----------
+    s : Settings
+        The settings.
+
+    Returns
+    -------
+    dict
+        name -> {"holds": bool, "detail": str}, the names of :data:`STRUCTURAL_PREMISES`, in order.
+    """
+    c, sn = s.controller, s.sensor
+    sample_period = float(getattr(c, "sample_period", 0.0))
+    resolution = float(getattr(sn, "resolution", 0.0))
+
+    def premise(holds: bool, setting: str, why: str) -> Premise:
+        return {"holds": bool(holds), "detail": setting + ("" if holds else f": {why}")}
+
+    direction = c.direction
+    return {
+        "direction by N(zeta)": premise(
+            direction == "nussbaum",
+            f"controller.direction = {direction!r}",
+            "the sign identifier's switch is not Lemma 1's Nussbaum gain",
+        ),
+        "no voltage limit": premise(
+            math.isinf(c.v_max),
+            f"controller.v_max = {c.v_max:g} V",
+            "a saturated v is not eq. (49)'s, and Lemma 1 needs N(zeta) a / b to reach any size",
+        ),
+        "no limit compensation": premise(
+            not c.limit_compensation,
+            f"controller.limit_compensation = {c.limit_compensation}",
+            "its term in w5' is not in eq. (28)",
+        ),
+        "N(zeta) uncapped": premise(
+            math.isinf(c.nussbaum_cap),
+            f"controller.nussbaum_cap = {c.nussbaum_cap:g}",
+            "a capped N(zeta) has bounded lobes, which Lemma 1 rules out",
+        ),
+        "zeta' not rate-limited": premise(
+            math.isinf(c.nussbaum_rate_scale),
+            f"controller.nussbaum_rate_scale = {c.nussbaum_rate_scale:g}",
+            "zeta' = gamma e a / (1 + |e a| / s0) is not eq. (50)",
+        ),
+        "evidence r5": premise(
+            c.nussbaum_evidence == "r5",
+            f"controller.nussbaum_evidence = {c.nussbaum_evidence!r}",
+            "zeta' = gamma z5 a is not eq. (50)'s gamma r5 a",
+        ),
+        "continuous-time controller": premise(
+            sample_period == 0.0,
+            f"controller.sample_period = {sample_period:g} s",
+            "a sampled controller holds v between samples; Theorem 1 is for the continuous loop",
+        ),
+        "exact measurement": premise(
+            resolution == 0.0 and sn.noise_std == 0.0,
+            f"sensor.resolution = {resolution:g} rad/count, sensor.noise_std = {sn.noise_std:g} rad",
+            "a quantised or noisy y drives rows 1 and 3 of eq. (24), which no fuzzy term covers",
+        ),
+    }
 
 
 def theorem_premises(
@@ -378,9 +485,8 @@ def theorem_premises(
     sigma: Sequence[float],
     P: np.ndarray,
     Q: np.ndarray,
-    direction: str = "nussbaum",
 ) -> dict[str, Premise]:
-    """Each premise of Theorem 1 (eq. 23, 59-62), decided exactly over the rationals.
+    """Each premise of Theorem 1 on the gains (eq. 23, 59-62), decided exactly over the rationals.
 
     - A Hurwitz: the Routh table of p(s) (eq. 22);
     - P > 0: Sylvester's criterion on the exact P of A^T P + P A = -Q (eq. 23);
@@ -388,10 +494,9 @@ def theorem_premises(
     - c_i > 0 for i = 1..5 (the 2 c_i of C);
     - sigma_k > 1/2 + ||P||^2 for k = 2, 4, 5: (sigma_k - 1/2) I - P^2 > 0 by Sylvester,
       which for a symmetric P is the same inequality (the eigenvalues of P^2 are
-      lambda_i(P)^2, the largest ||P||^2) without the irrational ||P||;
-    - direction by N(zeta): the control direction is the Nussbaum gain's
-      (``controller.direction = 'nussbaum'``), as Lemma 1's step of the proof needs; the
-      start-up sign identifier ('identified', the robust preset) is outside it.
+      lambda_i(P)^2, the largest ||P||^2) without the irrational ||P||.
+
+    Whether the loop is the one the theorem proves is :func:`structural_premises`.
 
     Parameters
     ----------
@@ -403,13 +508,12 @@ def theorem_premises(
         The controller's c1..c5 and sigma2, sigma4, sigma5 (read as exact decimals).
     P, Q
         Their float twins, for the margins printed in each ``detail``.
-    direction
-        ``controller.direction``.
 
     Returns
     -------
     dict
-        name -> {"holds": bool, "detail": str}, the names of :data:`PREMISE_NAMES`.
+        name -> {"holds": bool, "detail": str}: the names of :data:`PREMISE_NAMES` before
+        :data:`STRUCTURAL_PREMISES`.
     """
     out: dict[str, Premise] = {}
     axis = " and roots on the imaginary axis" if rt.axis_roots else ""
@@ -436,11 +540,6 @@ def theorem_premises(
             continue
         margin = (rational(sg) - sp.Rational(1, 2)) * sp.eye(P_exact.shape[0]) - P_exact * P_exact
         out[name] = {"holds": positive_definite(margin), "detail": f"{sg:g} vs {0.5 + norm_p**2:.6g}"}
-    out["direction by N(zeta)"] = {
-        "holds": direction == "nussbaum",
-        "detail": f"controller.direction = {direction!r}"
-        + ("" if direction == "nussbaum" else ": the sign identifier's switch is not Lemma 1's Nussbaum gain"),
-    }
     return out
 
 
@@ -525,7 +624,7 @@ def optimal_q(P1: np.ndarray, c: Sequence[float], sigma: Sequence[float]) -> tup
     def C_of(q):
         return min((q - 3) / (q * lam1), 2 * min(c), 2 * min(sigma) - 1 - 2 * (q * lam1) ** 2)
 
-    qs = np.concatenate([np.linspace(3, 3 + 1e-9, 1), np.geomspace(3.0001, 1e6, 4000)])
+    qs = np.concatenate([[3.0], np.geomspace(3.0001, 1e6, 4000)])
     vals = np.array([C_of(q) for q in qs])
     i = int(np.argmax(vals))
     return (float(qs[i]), float(vals[i])) if vals[i] > 0 else (None, float(vals[i]))
@@ -656,7 +755,8 @@ def certificate(s: Settings, q: float | None = None, optimise_q: bool = False) -
     The steps: the observer gains, exact (:func:`_gains`); the Routh table, roots and
     Hurwitz minors of p(s) (:func:`_hurwitz`); the q of Q = q Q0 (:func:`_choose_q`);
     the Lyapunov pair P, numerically and exactly (:func:`_lyapunov`); Theorem 1's
-    premises (:func:`theorem_premises`) and constants (:func:`theorem_constants`); the
+    premises on the gains (:func:`theorem_premises`) and on the loop's structure
+    (:func:`structural_premises`), its constants (:func:`theorem_constants`); the
     verdict in words (:func:`_verdict`).
 
     Parameters
@@ -693,7 +793,7 @@ def certificate(s: Settings, q: float | None = None, optimise_q: bool = False) -
     q_used, msgs = _choose_q(s, A, Q0, rt.hurwitz, q, optimise_q)
     ly = _lyapunov(s, k, A, A_exact, Q0, q_used)
     c, sigma = s.controller.c, s.controller.sigma
-    premises = theorem_premises(rt, ly.P_exact, ly.Q_exact, c, sigma, ly.P, ly.Q, s.controller.direction)
+    premises = theorem_premises(rt, ly.P_exact, ly.Q_exact, c, sigma, ly.P, ly.Q) | structural_premises(s)
     th = theorem_constants(ly.P, ly.Q, c, sigma, premises)
     msgs += _verdict(rt, ly, premises, th)
     failing = [name for name, pr in premises.items() if not pr["holds"]]
@@ -789,7 +889,10 @@ def approximation_errors(result: SimulationResult, max_samples: int = 3000) -> d
     """theta_k* and eps_k for k = 2, 4, 5 over the states a simulated trajectory visits.
 
     The targets are what each fuzzy term stands for in the observer: f2 = s2' - s3,
-    f4 = s4' - s5 and f5 = s5' - b_obs u_obs (chain coordinates, exact plant).
+    f4 = s4' - s5 and f5 = s5' - b_obs u_obs (chain coordinates s = T x with the controller's
+    T, exact plant: s5' = f5 + g u with the true dead zone's u, so a nominal model off the
+    arm lands in these targets). The basis is evaluated on what the loop's basis reads,
+    the measured y (with ``sensor.y_bias``) and the observer's states.
 
     Parameters
     ----------
@@ -816,8 +919,9 @@ def approximation_errors(result: SimulationResult, max_samples: int = 3000) -> d
     x, xh, filt = X[:, SLICES["x"]], X[:, SLICES["xh"]], X[:, SLICES["filtered"]]
     pf = pure_feedback().map(len(idx))
     f2, f4, f5, g = (np.asarray(v).ravel() for v in pf(x.T, np.repeat(p[:, None], len(idx), 1)))
-    f5 = f5 + (g - s.observer.input_gain) * sig["u_obs"]
-    y = x[:, 0]
+    # s5' - b_obs u_obs with the input the plant received (u) and the one the observer was given (u_obs)
+    f5 = f5 + g * sig["u"] - s.observer.input_gain * sig["u_obs"]
+    y = sig["y_measured"]
     inputs = {
         2: np.c_[y, xh[:, 1], filt[:, 0]],
         4: np.c_[y, xh[:, 1], xh[:, 2], xh[:, 3], filt[:, 1]],
@@ -855,7 +959,8 @@ def ultimate_bound(cert: Certificate, result: SimulationResult) -> dict[str, Any
     """
     s = result.settings
     h_bar = dead_zone_residual_bound(s)
-    z1 = np.abs(result.signals["y"] - result.signals["y_r"])
+    # z1 as the controller defines it, on the measured y (a sensor bias shifts the arm's error by y_bias)
+    z1 = np.abs(result.signals["y_measured"] - result.signals["y_r"])
     late = result.t >= result.t[-1] / 2 if len(result.t) else np.zeros(0, bool)
     observed = float(z1[late].max()) if late.any() and np.isfinite(z1[late]).all() else None
     out: dict[str, Any] = {
