@@ -75,3 +75,23 @@ def test_closed_loop_nlsys_follows_simulate(designed):
     # measured 5.4 V against |v| up to 3 kV; 0.5 % of the clip (15 V) is allowed
     np.testing.assert_allclose(resp.outputs[1], r.signals["v"], rtol=0, atol=5e-3 * s.controller.v_max)
     np.testing.assert_allclose(interop.reference_inputs(m, T)[0], r.signals["y_r"], rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("bias", [0.0, 1e-3])
+def test_nlsys_update_is_the_model_closed_loop_with_a_sensor_bias(bias, rng):
+    """to_nlsys's update, given the model's own reference at t, against Model.closed_loop (which
+    measures x1 + sensor.y_bias) at 200 random states and times, to 1e-12 of max(1, |dX_i|): the same
+    law through two Functions (rounding only). The nlsys used to measure x1 alone: with a bias of 1e-3
+    it differed by 25 % (relative)."""
+    s = fa.designed_settings().replace({"sensor.y_bias": bias})
+    m = fa.build_model(s)
+    sys_ = fa.to_nlsys(m)
+    zeta = m.state_names.index("zeta")
+    for _ in range(200):
+        X = rng.standard_normal(m.n_states) * rng.choice([0.01, 1.0, 10.0])
+        X[zeta] = rng.uniform(-2, 2)  # exp(zeta^2) stays representable
+        t = rng.uniform(0, 20)
+        u = interop.reference_inputs(m, np.array([t]))[:, 0]
+        ref = np.asarray(m.closed_loop(t, X, m.p)).ravel()
+        dX = sys_.updfcn(t, X, u, {})
+        assert np.all(np.abs(dX - ref) <= 1e-12 * np.maximum(1.0, np.abs(ref))), (t, np.argmax(np.abs(dX - ref)))

@@ -4,7 +4,7 @@
   operating point, A, B, C, D by CasADi's automatic differentiation;
 * :func:`plant_nlsys` is the same plant as a ``control.nlsys`` (what
   ``control.linearize`` works on, by finite differences);
-* :func:`to_nlsys` is the whole closed loop (42 named states) as a ``control.nlsys``
+* :func:`to_nlsys` is the whole closed loop (54 named states) as a ``control.nlsys``
   from the reference to (y, v).
 
 The closed loop's inputs are the reference **and its derivative**, ``y_r`` [rad] and
@@ -107,7 +107,8 @@ def _reference_loop() -> ca.Function:
     """``loop(t, X, u = (y_r, y_r_dot), p) -> (dX, (y, v))``: the closed loop with the reference as input."""
     t, X, u = ca.SX.sym("t"), ca.SX.sym("X", N_STATES), ca.SX.sym("u", 2)
     p = ca.SX.sym("p", len(parameter_vector(Settings())))
-    dX, sig = _loop(t, X, p, False, reference_values=(u[0], u[1]))
+    # X holds the true arm: the controller measures x1 + sensor.y_bias, as in simulate
+    dX, sig = _loop(t, X, p, False, reference_values=(u[0], u[1]), sensor_bias=True)
     out = ca.cse(ca.vertcat(dX, sig["y"], sig["v"]))
     return ca.Function(
         "closed_loop_reference_input",
@@ -121,12 +122,14 @@ def _reference_loop() -> ca.Function:
 def to_nlsys(model: Model) -> control.NonlinearIOSystem:
     """The closed loop of ``model`` as a ``control.nlsys``.
 
-    States: ``model.state_names`` (42, in the model's order; start from
+    States: ``model.state_names`` (54, in the model's order; start from
     ``model.initial_state``). Inputs: ``y_r`` [rad] and ``y_r_dot`` [rad/s], the
     reference the controller tracks and its derivative (see the module docstring; the
     settings' own reference is :func:`reference_inputs`). Outputs: ``y`` = q1 [rad] and
     ``v`` [V], the voltage after the actuator limit. With the model's own reference as
-    input the trajectory is that of :func:`flexarm_sym.simulate`.
+    input the trajectory is that of :func:`flexarm_sym.simulate` (the controller measures
+    x1 + ``sensor.y_bias``, as there; sensor noise, which ``simulate`` draws per output
+    interval, is not in the nlsys).
 
     Parameters
     ----------

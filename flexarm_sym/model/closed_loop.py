@@ -104,11 +104,16 @@ SIGNAL_NAMES = [
 ]
 
 
-def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "arm") -> tuple[ca.SX, dict[str, ca.SX]]:
+def _loop(
+    t, X, p, true_model: bool, reference_values=None, plant_model: str = "arm", sensor_bias: bool | None = None
+) -> tuple[ca.SX, dict[str, ca.SX]]:
     """dX and every named signal, as expressions of (t, X, p).
 
     ``reference_values = (y_r, y_r_dot)`` replaces the built-in reference generator (the
-    deployable controller receives the reference as inputs). ``plant_model = "nominal"``
+    deployable controller receives the reference as inputs). ``sensor_bias`` says whether
+    the controller measures x1 + ``sensor.y_bias`` (True) or X's x1 itself (False); the
+    default (None) is True with the built-in reference and False with ``reference_values``
+    (the deployable controller's X holds the measurement). ``plant_model = "nominal"``
     closes the loop around the controller's own model of the arm instead of the true one
     (the loop as the controller believes it; only the plant's part of dX changes).
     """
@@ -119,7 +124,8 @@ def _loop(t, X, p, true_model: bool, reference_values=None, plant_model: str = "
     T = chain_scaling()(p)
     # what the controller measures: x1 through the sensor (its offset; the simulation adds its
     # noise there too); the deployable controller is handed the measurement itself
-    y = x[0] if reference_values is not None else x[0] + P["sensor.y_bias"]
+    biased = reference_values is None if sensor_bias is None else sensor_bias
+    y = x[0] + P["sensor.y_bias"] if biased else x[0]
     y_r, y_r_dot = reference()(t, p) if reference_values is None else reference_values
 
     if true_model:

@@ -38,7 +38,7 @@ class BatchResult:
 
     t: np.ndarray  # (n_out + 1,)
     y: np.ndarray  # (n_samples, n_out + 1)
-    X_final: np.ndarray  # (n_samples, 42)
+    X_final: np.ndarray  # (n_samples, 54)
     finite: np.ndarray  # (n_samples,) bool: the whole rollout stayed finite
     threads: int
     compiled: bool
@@ -106,7 +106,7 @@ def batch_rollout(
     P : numpy.ndarray
         Shape (n, n_p): one parameter vector per sample (:func:`flexarm_sym.parameter_vector`).
     X0 : numpy.ndarray
-        Shape (n, 42): initial states (``Model.initial_state``, or :func:`batch_inputs`).
+        Shape (n, 54): initial states (``Model.initial_state``, or :func:`batch_inputs`).
     t_final : float
         Horizon [s], a multiple of dt_out.
     dt : float
@@ -183,7 +183,7 @@ def batch_inputs(settings_list: Sequence[Settings]) -> tuple[np.ndarray, np.ndar
     P : numpy.ndarray
         Shape (n, n_p).
     X0 : numpy.ndarray
-        Shape (n, 42).
+        Shape (n, 54).
     """
     P = np.array([parameter_vector(s) for s in settings_list])
     init = build_functions(False)["initial_state"]
