@@ -96,13 +96,15 @@ def linearize(settings: Settings, x_op: ArrayLike, v_op: float) -> control.State
     return _linearize(settings, x_op, v_op)
 
 
-def to_nlsys(model: Model) -> control.NonlinearIOSystem:
+def to_nlsys(model: Model, rhs: str = "vm") -> control.NonlinearIOSystem:
     """The closed loop as a ``control.nlsys``; see :func:`flexarm_sym.analysis.interop.to_nlsys`.
 
     Parameters
     ----------
     model : Model
         A model of :func:`build_model`.
+    rhs : {"vm", "compiled"}
+        Its update in CasADi's VM or compiled to C.
 
     Returns
     -------
@@ -111,4 +113,4 @@ def to_nlsys(model: Model) -> control.NonlinearIOSystem:
     """
     from .analysis.interop import to_nlsys as _to_nlsys
 
-    return _to_nlsys(model)
+    return _to_nlsys(model, rhs)

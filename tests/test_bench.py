@@ -99,13 +99,70 @@ BENCH_KEYS = {
     "speedup_vs_python_control",
     "speedup_vs_numba",
     "speedup_compiled_vs_vm",
-    "ratio_to_limit",
+    "throughput_runs_per_s",
     "controller_step_ns",
     "rhs_ns",
-    "throughput_runs_per_s",
+    "machine",
+    "ratio_to_limit",
+    "limit_evaluations",
+    "limit_ns_per_evaluation",
+    "simulate_over_c",
     "flexarm_sym_version",
     "settings_sha256",
 }
+ROW_KEYS = {
+    "name",
+    "seconds",
+    "max_abs_dy",
+    "evaluations",
+    "jacobian_evaluations",
+    "ns_per_evaluation",
+    "outside_rhs_s",
+}
+
+
+def test_mirror_constants_and_chain_scaling_are_the_packages():
+    """The numba mirror types the law again on purpose (an independent check), so its constants are
+    pinned here instead of imported: N_RULES and _SUM_GUARD (model.fuzzy), JOIN_DEGREE
+    (model.reference), and its chain scaling T against plant.chain_scaling (to 1e-15 relative:
+    the same three products and quotients) for every variant, the unit-chain and the paper's."""
+    from flexarm_sym.model import fuzzy, reference
+    from flexarm_sym.model.plant import chain_scaling
+
+    assert numba_loop.N_RULES == fuzzy.N_RULES
+    assert numba_loop._SUM_GUARD == fuzzy._SUM_GUARD
+    assert numba_loop.JOIN_DEGREE == reference.JOIN_DEGREE
+    for base, overrides in VARIANTS.values():
+        s = fa.preset(base).replace(overrides)
+        q = numba_loop.parameters(s)
+        T = q[numba_loop.OFFSET["T"] : numba_loop.OFFSET["T"] + 5]
+        np.testing.assert_allclose(T, np.asarray(chain_scaling()(fa.parameter_vector(s))).ravel(), rtol=1e-15)
+
+
+def _entry(name, evaluations_by_config):
+    from flexarm_sym.report.bench import Entry
+
+    e = Entry(name, 1.0, 0.0, min(evaluations_by_config.values()), "x")
+    e.timed = [{"config": c, "seconds": 1.0, "evaluations": n} for c, n in evaluations_by_config.items()]
+    return e
+
+
+def test_the_limit_is_the_fewest_evaluations_times_the_cheapest_evaluation():
+    """independent_limit on made-up entries: the fewest evaluations of any setting within the
+    accuracy of any ladder (here a contender's second ladder, not its fastest), times the
+    cheapest evaluation of the costs given, whoever they belong to."""
+    from flexarm_sym.report.bench import independent_limit
+
+    entries = [
+        _entry("rk4", {"dt=5e-4": 160_000}),
+        _entry("cvodes", {"rk": 40_000, "cvodes rtol=1e-5": 7_000}),
+        _entry("lsoda", {"rtol=1e-5": 7_673}),
+    ]
+    lim = independent_limit(entries, {"C": 314.0, "numba": 212.5})
+    assert lim["limit_evaluations"] == 7_000 and lim["limit_evaluations_by"] == "cvodes: cvodes rtol=1e-5"
+    assert lim["limit_ns_per_evaluation"] == 212.5 and lim["limit_ns_by"] == "numba"
+    assert lim["limit_s"] == pytest.approx(7_000 * 212.5e-9, rel=1e-15)
+    assert independent_limit([], {"C": 1.0})["limit_s"] is None
 
 
 @pytest.mark.skipif(compiled.find_compiler() is None, reason="no C compiler")
@@ -115,22 +172,42 @@ def test_quick_bench_prints_every_key(capsys):
     assert main(["bench", "--quick", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert BENCH_KEYS <= set(report)
-    names = [c["name"] for c in report["contenders"]]
-    assert names == [
-        "scipy LSODA (CasADi Jacobian)",
-        "scipy RK45",
+    by = {c["name"]: c for c in report["contenders"]}
+    assert list(by) == [
+        "scipy LSODA (compiled RHS and Jacobian)",
+        "scipy RK45 (compiled RHS)",
         "python-control nlsys",
         "numba RK4",
         "simulate (VM)",
         "simulate (compiled)",
         "C rollout (flexarm_rollout)",
-        "limit (rollout evaluations x compiled evaluation)",
+        "limit (fewest evaluations x cheapest evaluation)",
     ]
-    for c in report["contenders"]:
-        assert set(c) >= {"name", "seconds", "max_abs_dy", "evaluations"}
+    # SciPy and python-control call the compiled RHS, LSODA with the Jacobian (counted), RK45 without
+    assert "rhs: compiled, jac: compiled" in by["scipy LSODA (compiled RHS and Jacobian)"]["config"]
+    assert "rhs: compiled" in by["scipy RK45 (compiled RHS)"]["config"]
+    assert by["scipy LSODA (compiled RHS and Jacobian)"]["jacobian_evaluations"] > 0
+    assert by["scipy RK45 (compiled RHS)"]["jacobian_evaluations"] == 0
+    timed = [c for c in report["contenders"] if not c["name"].startswith("limit")]
+    for c in timed:
+        assert ROW_KEYS <= set(c), c["name"]
         assert c["max_abs_dy"] <= 1e-6 and c["seconds"] > 0 and c["evaluations"] > 0, c
-        assert c["name"].startswith("limit") or len(c["times"]) == 3
-    for key in BENCH_KEYS - {"contenders", "flexarm_sym_version", "settings_sha256"}:
+        assert len(c["times"]) == 3 and c["ns_per_evaluation"] > 0 and c["outside_rhs_s"] is not None
+        # RK4 evaluates the RHS 4 times per step: 1000 output intervals of 1 s at dt_out / k
+        if c["name"] in ("numba RK4", "C rollout (flexarm_rollout)"):
+            assert c["evaluations"] % 4000 == 0 and c["jacobian_evaluations"] == 0
+    # the limit's arithmetic: fewest evaluations of any setting within the accuracy x the cheapest RHS
+    fewest = min(t["evaluations"] for c in timed for t in c["timed"])
+    assert report["limit_evaluations"] == fewest
+    assert report["limit_ns_per_evaluation"] == min(report["rhs_ns"], report["numba_rhs_ns"])
+    limit_s = report["limit_evaluations"] * report["limit_ns_per_evaluation"] * 1e-9
+    assert report["limit_s"] == pytest.approx(limit_s, rel=1e-12)
+    assert by["limit (fewest evaluations x cheapest evaluation)"]["seconds"] == report["limit_s"]
+    c_s = by["C rollout (flexarm_rollout)"]["seconds"]
+    assert report["ratio_to_limit"] == pytest.approx(c_s / limit_s, rel=1e-12)
+    cvodes = [t["seconds"] for t in by["simulate (compiled)"]["timed"] if t["config"].startswith("cvodes")]
+    assert report["simulate_over_c"] == pytest.approx(cvodes[0] / c_s, rel=1e-12)
+    for key in BENCH_KEYS - {"contenders", "machine", "flexarm_sym_version", "settings_sha256"}:
         assert report[key] > 0, key
     assert report["flexarm_sym_version"] == fa.__version__
     assert report["settings_sha256"] == fa.settings.settings_hash(fa.designed_settings())

@@ -95,3 +95,23 @@ def test_nlsys_update_is_the_model_closed_loop_with_a_sensor_bias(bias, rng):
         ref = np.asarray(m.closed_loop(t, X, m.p)).ravel()
         dX = sys_.updfcn(t, X, u, {})
         assert np.all(np.abs(dX - ref) <= 1e-12 * np.maximum(1.0, np.abs(ref))), (t, np.argmax(np.abs(dX - ref)))
+
+
+@pytest.mark.parametrize("rhs", ["vm", "compiled"])
+def test_nlsys_jacobian_is_the_update_differenced(designed, rhs):
+    """nlsys_jacobian at t = 0.5005 s (half-way between grid points, where python-control's
+    linear interpolation gives u = (U[:, 500] + U[:, 501]) / 2) against central differences of
+    the nlsys's update with that u, h = 1e-6: truncation O(h^2) and rounding ~1e-10 |f| / |J|;
+    measured 1e-12 of max |J|, 1e-7 allowed."""
+    _, m = designed
+    T = np.arange(2001) * 1e-3
+    U = interop.reference_inputs(m, T)
+    sys_, jac = fa.to_nlsys(m, rhs=rhs), interop.nlsys_jacobian(m, T, U, rhs=rhs)
+    x, t, h = m.initial_state + 0.01, 0.5005, 1e-6
+    u = (U[:, 500] + U[:, 501]) / 2
+    J = jac(t, x)
+    fd = np.column_stack(
+        [(sys_.updfcn(t, x + h * e, u, {}) - sys_.updfcn(t, x - h * e, u, {})) / (2 * h) for e in np.eye(54)]
+    )
+    assert J.shape == (54, 54)
+    np.testing.assert_allclose(J, fd, rtol=0, atol=1e-7 * np.abs(J).max())

@@ -5,7 +5,8 @@
 * :func:`plant_nlsys` is the same plant as a ``control.nlsys`` (what
   ``control.linearize`` works on, by finite differences);
 * :func:`to_nlsys` is the whole closed loop (54 named states) as a ``control.nlsys``
-  from the reference to (y, v).
+  from the reference to (y, v), its update in the CasADi VM or compiled, and
+  :func:`nlsys_jacobian` its Jacobian for ``input_output_response``'s solver.
 
 The closed loop's inputs are the reference **and its derivative**, ``y_r`` [rad] and
 ``y_r_dot`` [rad/s]: the backstepping law uses y_r' in its first virtual control
@@ -19,6 +20,9 @@ C code, the loop takes both rather than differentiating a sampled y_r.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from functools import lru_cache
+
 import casadi as ca
 import control
 import numpy as np
@@ -26,7 +30,7 @@ from numpy.typing import ArrayLike
 
 from ..model.closed_loop import N_STATES, _loop
 from ..model.dead_zone import dead_zone
-from ..model.fastcall import Buffered, SampleMap
+from ..model.fastcall import Bound, SampleMap
 from ..model.model import Model
 from ..model.parameters import parameter_vector
 from ..model.plant import plant
@@ -119,7 +123,29 @@ def _reference_loop() -> ca.Function:
     )
 
 
-def to_nlsys(model: Model) -> control.NonlinearIOSystem:
+@lru_cache(maxsize=2)
+def _reference_loop_functions(rhs: str) -> tuple[ca.Function, ca.Function, str]:
+    """The loop and its Jacobian d(dX)/dX, ``(t, X, u, p)``; compiled for ``rhs = 'compiled'``
+    (when a C compiler is found, else the VM), and which of the two they are."""
+    loop = _reference_loop()
+    t, X, u, p = (ca.SX.sym(loop.name_in(i), loop.sparsity_in(i)) for i in range(4))
+    jac = ca.Function(
+        "closed_loop_reference_input_jacobian",
+        [t, X, u, p],
+        [ca.jacobian(loop(t, X, u, p)[0], X)],
+        loop.name_in(),
+        ["J"],
+    )
+    if rhs == "compiled":
+        from ..simulation.compiled import compile_functions
+
+        lib = compile_functions("flexarm_nlsys", [loop, jac])
+        if lib is not None:
+            return lib[0], lib[1], "compiled"
+    return loop, jac, "vm"
+
+
+def to_nlsys(model: Model, rhs: str = "vm") -> control.NonlinearIOSystem:
     """The closed loop of ``model`` as a ``control.nlsys``.
 
     States: ``model.state_names`` (54, in the model's order; start from
@@ -129,26 +155,30 @@ def to_nlsys(model: Model) -> control.NonlinearIOSystem:
     ``v`` [V], the voltage after the actuator limit. With the model's own reference as
     input the trajectory is that of :func:`flexarm_sym.simulate` (the controller measures
     x1 + ``sensor.y_bias``, as there; sensor noise, which ``simulate`` draws per output
-    interval, is not in the nlsys).
+    interval, is not in the nlsys). An nlsys carries no Jacobian: give
+    :func:`nlsys_jacobian` to ``input_output_response`` through ``solve_ivp_kwargs``.
 
     Parameters
     ----------
     model : Model
         A model of :func:`flexarm_sym.build_model`.
+    rhs : {"vm", "compiled"}
+        Evaluate the loop in CasADi's VM, or as C compiled by the system's compiler
+        (:mod:`flexarm_sym.simulation.compiled`; the VM when there is none). The same
+        numbers either way, to rounding.
 
     Returns
     -------
     control.NonlinearIOSystem
         The closed loop.
     """
-    f = Buffered(_reference_loop())
-    p = model.p.copy()
+    f = Bound(_reference_loop_functions(rhs)[0], {3: model.p})
 
     def updfcn(t, x, u, params):
-        return f(t, x, u, p)[0]
+        return f(t, x, u)[0]
 
     def outfcn(t, x, u, params):
-        return f(t, x, u, p)[1]
+        return f(t, x, u)[1]
 
     return control.nlsys(
         updfcn,
@@ -158,6 +188,46 @@ def to_nlsys(model: Model) -> control.NonlinearIOSystem:
         outputs=["y", "v"],
         name="flexarm_closed_loop",
     )
+
+
+def nlsys_jacobian(
+    model: Model, T: np.ndarray, U: np.ndarray, rhs: str = "vm"
+) -> Callable[[float, np.ndarray], np.ndarray]:
+    """The Jacobian d(dX)/dX of :func:`to_nlsys`'s update along the inputs ``U`` given on ``T``.
+
+    ``control.input_output_response(sys, T, U, ...)`` integrates dX = f(t, X, u(t)) with u
+    interpolated linearly between the columns of U (python-control's ``ufun``); this is
+    jac(t, X) = df/dX (t, X, u(t)) with the same interpolation, for
+    ``solve_ivp_kwargs={"jac": nlsys_jacobian(model, T, U), "method": "LSODA", ...}`` (the
+    nlsys itself cannot carry one).
+
+    Parameters
+    ----------
+    model : Model
+        The model given to :func:`to_nlsys`.
+    T : numpy.ndarray
+        The time grid [s], shape (n,).
+    U : numpy.ndarray
+        The inputs on it, shape (2, n) (:func:`reference_inputs`).
+    rhs : {"vm", "compiled"}
+        As for :func:`to_nlsys`.
+
+    Returns
+    -------
+    callable
+        ``jac(t, x) -> numpy.ndarray`` of shape (54, 54).
+    """
+    J = Bound(_reference_loop_functions(rhs)[1], {3: model.p})
+    T, U = np.asarray(T, dtype=float), np.asarray(U, dtype=float)
+
+    def jac(t, x):
+        # python-control's ufun, to the letter: linear between the two grid points around t, extrapolated
+        idx = int(np.clip(np.searchsorted(T, t, side="left"), 1, len(T) - 1))
+        w = (t - T[idx - 1]) / (T[idx] - T[idx - 1])
+        u = U[:, idx - 1] * (1.0 - w) + U[:, idx] * w
+        return J(t, x, u)[0].T  # a buffer's (cols, rows) is the matrix transposed
+
+    return jac
 
 
 def reference_inputs(model: Model, t: np.ndarray) -> np.ndarray:

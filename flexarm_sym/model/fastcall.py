@@ -9,6 +9,8 @@ against 0.5-2 us of evaluation). Here instead:
 * :class:`Buffered` evaluates through :meth:`casadi.Function.buffer`, which reads and
   writes numpy memory in place (CasADi's column-major ``rows x cols`` matrix is a
   C-ordered numpy array of shape ``(cols, rows)``);
+* :class:`Bound` is a Function with some inputs (p) fixed, called on the rest (t, X)
+  with the least Python per call: an ODE solver's right-hand side;
 * :class:`SampleMap` evaluates ``f(t, X, p)`` at many samples, in blocks of a map whose
   p input is shared (``reduce_in``), not replicated.
 
@@ -146,6 +148,79 @@ class Buffered:
             except RuntimeError:  # stopped before CasADi set up its statistics
                 stats = {}
             return res, stats, error
+
+
+class Bound:
+    """A Function with some inputs bound to fixed arrays, called on the others with the least Python per call.
+
+    What a right-hand side handed to an ODE solver needs: p is set into the buffer once, the
+    outputs are written into arrays set up once, and a call only points the buffer at its
+    arguments (a scalar input, such as t, is copied into a held one-entry array) and
+    triggers the evaluation; it returns copies of the outputs (the solver may keep them).
+    Measured on the 54-state loop compiled: 2-4 us per call against 12-15 us through
+    :class:`Buffered` and 55-65 us for a plain call. Not for several threads at once (no lock).
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        The Function (made dense).
+    fixed : dict of int to array_like
+        Input index -> its value for every call (copied).
+    outputs : list of int, optional
+        The outputs returned (default all).
+    """
+
+    def __init__(self, fn: ca.Function, fixed: dict[int, Any], outputs: list[int] | None = None):
+        self.fn = _dense(fn)
+        self.buffer, self.trigger = self.fn.buffer()
+        self._held: list[np.ndarray] = []
+        for i, value in fixed.items():
+            arr = np.array(value, dtype=float).reshape(-1)
+            if arr.size != self.fn.numel_in(i):
+                raise ValueError(f"{self.fn.name()}: input {self.fn.name_in(i)} has {arr.size} entries")
+            self.buffer.set_arg(i, memoryview(arr))  # type: ignore[call-arg, arg-type]  # as in Buffered
+            self._held.append(arr)
+        self._free = [i for i in range(self.fn.n_in()) if i not in fixed]
+        self._sizes = [self.fn.numel_in(i) for i in self._free]
+        # a one-entry input is copied into its own held array (no array made per call)
+        self._scalars = {i: np.zeros(1) for i, n in zip(self._free, self._sizes) if n == 1}
+        for i, arr in self._scalars.items():
+            self.buffer.set_arg(i, memoryview(arr))  # type: ignore[call-arg, arg-type]
+        outs = list(range(self.fn.n_out())) if outputs is None else list(outputs)
+        self._res = [np.empty(_shape(*self.fn.size_out(j))) for j in outs]
+        for j, r in zip(outs, self._res):
+            self.buffer.set_res(j, memoryview(r.reshape(-1)))  # type: ignore[call-arg, arg-type]
+
+    def __call__(self, *args: Any) -> list[np.ndarray]:
+        """Evaluate on the free inputs, in order.
+
+        Parameters
+        ----------
+        *args : array_like
+            One value per input not bound, each with that input's number of entries.
+
+        Returns
+        -------
+        list of numpy.ndarray
+            A copy of each output, shaped as :class:`Buffered`'s.
+
+        Raises
+        ------
+        ValueError
+            If an input has the wrong number of entries.
+        """
+        keep = []
+        for i, n, a in zip(self._free, self._sizes, args, strict=True):
+            if n == 1:
+                self._scalars[i][0] = a
+                continue
+            arr = np.ascontiguousarray(a, dtype=float)
+            if arr.size != n:
+                raise ValueError(f"{self.fn.name()}: input {self.fn.name_in(i)} has {arr.size} entries, expected {n}")
+            self.buffer.set_arg(i, memoryview(arr.reshape(-1)))  # type: ignore[call-arg, arg-type]
+            keep.append(arr)  # alive until the evaluation below has read it
+        self.trigger()
+        return [r.copy() for r in self._res]
 
 
 @lru_cache(maxsize=256)

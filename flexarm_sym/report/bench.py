@@ -10,15 +10,26 @@ cheapest (loosest tolerance, largest step) to the dearest. Each ladder is walked
 a setting meets the accuracy; that setting is then timed, warm (its accuracy run is the
 warm-up), median of ``repeat`` (>= 3) runs. A contender's entry is its fastest ladder.
 
-Contenders: SciPy ``solve_ivp`` with the CasADi Function called from Python as its
-right-hand side (LSODA with the CasADi Jacobian, and RK45: what most users write);
-python-control (:func:`flexarm_sym.analysis.interop.to_nlsys` with ``input_output_response``, its
-default RK45 and LSODA);
+Contenders, each on equal terms: SciPy ``solve_ivp`` with the loop compiled (CasADi's C, as
+``simulate``'s) and called on buffers with p bound (:class:`flexarm_sym.model.fastcall.Bound`),
+LSODA with the compiled Jacobian and RK45; python-control
+(:func:`flexarm_sym.analysis.interop.to_nlsys` compiled, with ``input_output_response``, RK45
+and LSODA; an nlsys carries no Jacobian, so LSODA gets
+:func:`flexarm_sym.analysis.interop.nlsys_jacobian` through ``solve_ivp_kwargs``);
 numba (:mod:`flexarm_sym.report.bench_numba`, a hand-written njit loop and RK4); the project's
 ``simulate`` with the CasADi VM and compiled (ladders: cvodes tolerances, RK4 steps);
 the generated C's ``flexarm_rollout`` (RK4, ladder of steps: the largest that meets the
-accuracy). "limit" is that rollout's evaluations times the measured cost of one compiled
-``flexarm_closed_loop``. Throughput: :func:`flexarm_sym.simulation.batch.batch_rollout` of
+accuracy). Each row gives the RHS evaluations, the Jacobian evaluations, the cost of one
+evaluation and the time outside the RHS (measured around each call for the contenders
+called from Python, else estimated from the cost per evaluation timed on its own).
+
+"limit" is a bound no contender's own cost sets (:func:`independent_limit`): the fewest RHS
+evaluations any method of the bench needs for the accuracy (any ladder's setting within it;
+Jacobian evaluations not counted, so it is a lower bound for the implicit methods) times the
+cheapest RHS evaluation of any contender (the generated C's ``flexarm_closed_loop`` or numba's
+``closed_loop``, each timed inside its own loop); ``ratio_to_limit`` is the C rollout's time
+over it. ``simulate_over_c`` is ``simulate``'s default path (compiled, cvodes) at the accuracy
+over the C rollout. Throughput: :func:`flexarm_sym.simulation.batch.batch_rollout` of
 Monte Carlo samples of the designed preset (arm parameters +-5 %, controller's model
 pinned) on every core, in 20-s runs per second.
 """
@@ -39,8 +50,9 @@ import numpy as np
 
 from .._version import __version__
 from ..outputs import Record
-from ..settings import Settings, designed_settings, settings_hash
+from ..settings import Settings, preset, settings_hash
 
+PRESET = "designed"  # the scenario's preset
 ACCURACY = 1e-6  # rad: max |y - y_ref| on the output grid every contender must reach
 REFERENCE = {"simulation.rtol": 1e-12, "simulation.atol": 1e-14}
 STEP_DIVISORS = (1, 2, 3, 4, 5, 6, 8)  # RK4 steps dt_out / k
@@ -49,17 +61,30 @@ RTOLS = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)  # adaptive ladders; atol = 
 
 @dataclass
 class Entry:
-    """One contender's result: its fastest ladder's setting that met the accuracy."""
+    """One contender's result: its fastest ladder's setting that met the accuracy.
+
+    ``inside_rhs_s`` is the time inside the right-hand side (and Jacobian) of one run:
+    measured around each call for the contenders that call them from Python (an
+    instrumented run of the same setting), else ``evaluations x ns_per_evaluation`` with the
+    contender's cost per evaluation timed on its own (``inside_measured`` False; a cvodes
+    run's Jacobian evaluations are then in ``outside_rhs_s``). ``outside_rhs_s`` is the rest
+    of the run's time: the solver, the interpolation, the Python between the calls.
+    """
 
     name: str
     seconds: float | None  # median of the timed runs; None if no setting met the accuracy
-    max_abs_dy: float  # rad, against the reference, on the output grid
+    max_abs_dy: float | None  # rad, against the reference, on the output grid (None for the limit)
     evaluations: int | None  # right-hand-side evaluations of one run
     config: str
     setting: Any = None  # the ladder's value (an rtol, a step divisor, ...)
     times: list[float] = field(default_factory=list)
     tried: list[dict] = field(default_factory=list)  # every setting tried: config, max_abs_dy
     timed: list[dict] = field(default_factory=list)  # each ladder's first setting within the accuracy: config, seconds
+    jacobian_evaluations: int | None = None  # of one run (cvodes: its linear-solver setups, nlinsetups)
+    ns_per_evaluation: float | None = None  # one right-hand-side evaluation as this contender calls it
+    inside_rhs_s: float | None = None
+    outside_rhs_s: float | None = None
+    inside_measured: bool = False
 
 
 @dataclass(frozen=True)
@@ -73,9 +98,16 @@ class BenchResult(Record):
     speedup_vs_python_control: float | None
     speedup_vs_numba: float | None
     speedup_compiled_vs_vm: float | None
-    ratio_to_limit: float | None  # the C rollout's time / its evaluations times one evaluation
+    ratio_to_limit: float | None  # the C rollout's time / limit_s
+    limit_evaluations: int | None  # the fewest RHS evaluations any method of the bench needs for ACCURACY
+    limit_evaluations_by: str | None  # which contender and setting
+    limit_ns_per_evaluation: float  # the cheapest RHS of any contender (numba's or the C's)
+    limit_ns_by: str
+    limit_s: float | None  # limit_evaluations x limit_ns_per_evaluation
+    simulate_over_c: float | None  # simulate's default path (compiled, cvodes) / the C rollout, same accuracy
     controller_step_ns: float
-    rhs_ns: float
+    rhs_ns: float  # flexarm_closed_loop of the generated C, per call
+    numba_rhs_ns: float  # bench_numba.closed_loop, per call
     throughput_runs_per_s: float
     throughput: dict[str, Any]
     machine: dict[str, Any]
@@ -85,17 +117,50 @@ class BenchResult(Record):
 
 
 @dataclass
+class Run:
+    """One run of a contender: y on the output grid, its evaluations and, when measured, the time inside them."""
+
+    y: np.ndarray
+    evaluations: int
+    jacobian_evaluations: int = 0
+    inside_s: float | None = None  # time inside the RHS and Jacobian calls (instrumented runs only)
+    rhs_s: float | None = None  # of which inside the RHS
+
+
+@dataclass
 class Contender:
     """One way of simulating the scenario: its ladders of settings, how to run one, how to name it.
 
-    ``run(setting) -> (y on the output grid, right-hand-side evaluations)``;
-    ``describe(setting) -> str``.
+    ``run(setting, instrument) -> Run``; with ``instrument`` the contender times its
+    right-hand side's calls (if it can: those called from Python), else it runs as fast as it
+    can. ``describe(setting) -> str``. ``ns_per_evaluation``: its cost of one evaluation,
+    timed on its own, for the contenders that cannot be instrumented.
     """
 
     name: str
     ladders: list[list[Any]]
-    run: Callable[[Any], tuple[np.ndarray, int]]  # setting -> (y on the grid, evaluations)
+    run: Callable[[Any, bool], Run]
     describe: Callable[[Any], str]
+    ns_per_evaluation: float | None = None
+
+
+class _Counted:
+    """A function that counts its calls and, while ``timing``, the seconds spent inside them."""
+
+    def __init__(self, fn: Callable[..., Any]):
+        self.fn, self.n, self.seconds, self.timing = fn, 0, 0.0, False
+
+    def reset(self, timing: bool) -> None:
+        self.n, self.seconds, self.timing = 0, 0.0, timing
+
+    def __call__(self, *args: Any) -> Any:
+        self.n += 1
+        if not self.timing:
+            return self.fn(*args)
+        start = time.perf_counter()
+        out = self.fn(*args)
+        self.seconds += time.perf_counter() - start
+        return out
 
 
 def _error(y: np.ndarray, y_ref: np.ndarray) -> float:
@@ -106,6 +171,10 @@ def _error(y: np.ndarray, y_ref: np.ndarray) -> float:
 
 def tune_and_time(c: Contender, y_ref: np.ndarray, repeat: int, log: Callable[[str], None] | None = None) -> Entry:
     """Walk each ladder to the first setting within ACCURACY, time it, keep the fastest.
+
+    Each setting is first run instrumented (it is the accuracy run and the warm-up, and gives
+    the time inside the right-hand side); a setting within the accuracy is then timed
+    without instrumentation, ``repeat`` times.
 
     Parameters
     ----------
@@ -132,13 +201,15 @@ def tune_and_time(c: Contender, y_ref: np.ndarray, repeat: int, log: Callable[[s
     best: Entry | None = None
     tried: list[dict] = []
     timed: list[dict] = []
-    last: tuple[Any, float, int] | None = None
+    last: tuple[Any, float, Run] | None = None
     for ladder in c.ladders:
         for setting in ladder:
-            y, evals = c.run(setting)
-            err = _error(y, y_ref)
+            start = time.perf_counter()
+            r = c.run(setting, True)
+            instrumented_s = time.perf_counter() - start
+            err = _error(r.y, y_ref)
             tried.append({"config": c.describe(setting), "max_abs_dy": err})
-            last = (setting, err, evals)
+            last = (setting, err, r)
             if log:
                 log(f"  {c.name}: {c.describe(setting)}: max |dy| = {err:.3g} rad")
             if err > ACCURACY:
@@ -146,33 +217,102 @@ def tune_and_time(c: Contender, y_ref: np.ndarray, repeat: int, log: Callable[[s
             times = []
             for _ in range(repeat):
                 start = time.perf_counter()
-                c.run(setting)
+                c.run(setting, False)
                 times.append(time.perf_counter() - start)
             seconds = statistics.median(times)
-            entry = Entry(c.name, seconds, err, evals, c.describe(setting), setting, times)
-            timed.append({"config": entry.config, "seconds": seconds, "max_abs_dy": err, "evaluations": evals})
+            entry = Entry(c.name, seconds, err, r.evaluations, c.describe(setting), setting, times)
+            entry.jacobian_evaluations = r.jacobian_evaluations
+            if r.inside_s is not None:  # measured around each call, in the instrumented run
+                entry.inside_rhs_s, entry.inside_measured = r.inside_s, True
+                entry.outside_rhs_s = instrumented_s - r.inside_s
+                entry.ns_per_evaluation = (r.rhs_s if r.rhs_s is not None else r.inside_s) / max(1, r.evaluations) * 1e9
+            elif c.ns_per_evaluation is not None:
+                entry.ns_per_evaluation = c.ns_per_evaluation
+                entry.inside_rhs_s = r.evaluations * c.ns_per_evaluation * 1e-9
+                entry.outside_rhs_s = seconds - entry.inside_rhs_s
+            timed.append(
+                {
+                    "config": entry.config,
+                    "seconds": seconds,
+                    "max_abs_dy": err,
+                    "evaluations": r.evaluations,
+                    "jacobian_evaluations": r.jacobian_evaluations,
+                }
+            )
             if best is None or best.seconds is None or seconds < best.seconds:
                 best = entry
             break
     if best is None:
         if last is None:
             raise ValueError(f"{c.name}: no ladder has a setting")
-        setting, err, evals = last
-        best = Entry(c.name, None, err, evals, c.describe(setting) + " (accuracy not reached)", setting)
+        setting, err, r = last
+        best = Entry(c.name, None, err, r.evaluations, c.describe(setting) + " (accuracy not reached)", setting)
+        best.jacobian_evaluations = r.jacobian_evaluations
     best.tried, best.timed = tried, timed
     return best
 
 
+def independent_limit(entries: list[Entry], rhs_ns: dict[str, float]) -> dict[str, Any]:
+    """The limit no contender's own cost sets: the fewest evaluations times the cheapest evaluation.
+
+    Parameters
+    ----------
+    entries : list of Entry
+        The contenders' results; every setting within the accuracy of every ladder
+        (``Entry.timed``) counts, not only each contender's fastest.
+    rhs_ns : dict of str to float
+        The cost of one right-hand-side evaluation [ns] of the contenders whose RHS is not
+        called from Python (the generated C's ``flexarm_closed_loop``, numba's).
+
+    Returns
+    -------
+    dict
+        ``limit_evaluations`` (None when no setting met the accuracy) and
+        ``limit_evaluations_by`` (contender: config), ``limit_ns_per_evaluation`` and
+        ``limit_ns_by``, ``limit_s`` = their product in seconds (None without evaluations).
+    """
+    met = [(t["evaluations"], f"{e.name}: {t['config']}") for e in entries for t in e.timed if t["evaluations"]]
+    evaluations, by = min(met, default=(None, None))
+    cheapest = min(rhs_ns, key=rhs_ns.__getitem__)
+    ns = rhs_ns[cheapest]
+    return {
+        "limit_evaluations": evaluations,
+        "limit_evaluations_by": by,
+        "limit_ns_per_evaluation": ns,
+        "limit_ns_by": cheapest,
+        "limit_s": evaluations * ns * 1e-9 if evaluations else None,
+    }
+
+
 def _scenario(quick: bool) -> tuple[Settings, float]:
-    return designed_settings(), (1.0 if quick else 20.0)
+    return preset(PRESET), (1.0 if quick else 20.0)
 
 
-def _contenders(s: Settings, model, t_final: float, grid: np.ndarray, src) -> tuple[list[Contender], dict]:
+def _per_sample_ns(fn, grid: np.ndarray, X_traj: np.ndarray, p: np.ndarray, repeat: int = 3) -> float:
+    """ns per evaluation of ``fn(t, X, p)`` over the trajectory's states, mapped (no Python per sample)."""
+    from ..model.fastcall import SampleMap
+
+    f = SampleMap(fn)
+    ts = np.linspace(grid[0], grid[-1], len(X_traj))
+    f(ts, X_traj, p)  # builds the map
+    best = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        f(ts, X_traj, p)
+        best.append(time.perf_counter() - start)
+    return statistics.median(best) / len(X_traj) * 1e9
+
+
+def _contenders(
+    s: Settings, model, t_final: float, grid: np.ndarray, lib, X_traj: np.ndarray, rhs_ns: float, numba_ns: float
+) -> list[Contender]:
     import casadi as ca
     from scipy.integrate import solve_ivp
 
     from ..analysis import interop
     from ..codegen import clib
+    from ..model.fastcall import Bound
+    from ..simulation.compiled import compile_functions
     from ..simulation.simulation import simulate
     from . import bench_numba
 
@@ -180,71 +320,77 @@ def _contenders(s: Settings, model, t_final: float, grid: np.ndarray, src) -> tu
     dt_out = float(grid[1] - grid[0])
     n_out = len(grid) - 1
 
-    # SciPy: the CasADi Function called from Python, as most users write it
-    t_s, X_s = ca.SX.sym("t"), ca.SX.sym("X", model.n_states)
-    jac_f = ca.Function("closed_loop_jacobian", [t_s, X_s], [ca.jacobian(model.closed_loop(t_s, X_s, p), X_s)])
-
-    def rhs(t, x):
-        return np.asarray(model.closed_loop(t, x, p)).ravel()
-
-    def jac(t, x):
-        return np.asarray(jac_f(t, x))
+    # SciPy: the loop compiled (CasADi's C, as simulate's), called on buffers with p bound, and its Jacobian
+    t_s, X_s, p_s = ca.SX.sym("t"), ca.SX.sym("X", model.n_states), ca.SX.sym("p", len(p))
+    jac_fn = ca.Function(
+        "closed_loop_jacobian",
+        [t_s, X_s, p_s],
+        [ca.jacobian(model.closed_loop(t_s, X_s, p_s), X_s)],
+        ["t", "X", "p"],
+        ["J"],
+    )
+    lib_rhs = compile_functions("flexarm_bench_rhs", [model.closed_loop, jac_fn])
+    kind = "vm" if lib_rhs is None else "compiled"
+    f_fn, j_fn = (model.closed_loop, jac_fn) if lib_rhs is None else (lib_rhs[0], lib_rhs[1])
+    f_bound, j_bound = Bound(f_fn, {2: p}), Bound(j_fn, {2: p})
+    rhs = _Counted(lambda t, x: f_bound(t, x)[0])
+    jac = _Counted(lambda t, x: j_bound(t, x)[0].T)  # a buffer's (cols, rows) is the matrix transposed
+    ns_compiled = _per_sample_ns(f_fn, grid, X_traj, p)
+    ns_vm = _per_sample_ns(model.closed_loop, grid, X_traj, p)
 
     def scipy_run(method):
-        def run(rtol):
+        def run(rtol, instrument):
+            rhs.reset(instrument)
+            jac.reset(instrument)
             kw = {"jac": jac} if method == "LSODA" else {}
             sol = solve_ivp(rhs, (0.0, t_final), X0, method=method, t_eval=grid, rtol=rtol, atol=rtol / 100, **kw)
-            return sol.y[0], int(sol.nfev)
+            inside = rhs.seconds + jac.seconds if instrument else None
+            return Run(sol.y[0], rhs.n, jac.n, inside, rhs.seconds if instrument else None)
 
         return run
 
-    # python-control: the loop as an nlsys; its default solver (RK45) and LSODA (python-control
-    # passes no Jacobian: LSODA differences it), evaluations counted
-    sys_ = interop.to_nlsys(model)
-    counted = {"n": 0}
-    update = sys_.updfcn
-
-    def counting(t, x, u, params):
-        counted["n"] += 1
-        return update(t, x, u, params)
-
-    sys_.updfcn = counting
+    # python-control: the loop as an nlsys (compiled, on buffers); an nlsys carries no Jacobian, so
+    # LSODA gets it through solve_ivp_kwargs (interop.nlsys_jacobian, with python-control's interpolation)
+    sys_ = interop.to_nlsys(model, rhs="compiled")
     U = interop.reference_inputs(model, grid)
+    update = _Counted(sys_.updfcn)
+    sys_.updfcn = update
+    nl_jac = _Counted(interop.nlsys_jacobian(model, grid, U, rhs="compiled"))
 
-    def control_run(setting):
+    def control_run(setting, instrument):
         import control
 
         method, rtol = setting
-        counted["n"] = 0
-        resp = control.input_output_response(
-            sys_, grid, U, X0=X0, solve_ivp_method=method, solve_ivp_kwargs={"rtol": rtol, "atol": rtol / 100}
-        )
-        return np.asarray(resp.outputs[0]), counted["n"]
+        update.reset(instrument)
+        nl_jac.reset(instrument)
+        kw: dict[str, Any] = {"rtol": rtol, "atol": rtol / 100} | ({"jac": nl_jac} if method == "LSODA" else {})
+        resp = control.input_output_response(sys_, grid, U, X0=X0, solve_ivp_method=method, solve_ivp_kwargs=kw)
+        inside = update.seconds + nl_jac.seconds if instrument else None
+        return Run(np.asarray(resp.outputs[0]), update.n, nl_jac.n, inside, update.seconds if instrument else None)
 
     q = bench_numba.parameters(s)
 
-    def numba_run(k):
+    def numba_run(k, instrument):
         y, _ = bench_numba.rk4_rollout(X0, q, dt_out / k, k * n_out, k)
-        return y, 4 * k * n_out
+        return Run(y, 4 * k * n_out)
 
     def simulate_run(rhs_kind):
-        def run(setting):
+        def run(setting, instrument):
             kind, value = setting
             if kind == "cvodes":
                 over = {"simulation.rtol": value, "simulation.atol": value / 100}
             else:
                 over = {"simulation.integrator": "rk", "simulation.fixed_step": dt_out / value}
             r = simulate(s.replace(over | {"simulation.rhs": rhs_kind, "simulation.t_final": t_final}), model=model)
-            return r.X[: r.n_grid, 0], int(r.stats["nfevals"])
+            return Run(r.X[: r.n_grid, 0], int(r.stats["nfevals"]), int(r.stats.get("nlinsetups", 0) or 0))
 
         return run
 
-    lib = clib.build(src)
     rollout_fn = clib.CFunction(lib, "flexarm_rollout")
 
-    def c_run(k):
+    def c_run(k, instrument):
         y, _ = clib.rollout(lib, X0, p, dt_out / k, k * n_out, k, fn=rollout_fn)
-        return y, 4 * k * n_out
+        return Run(y, 4 * k * n_out)
 
     def simulate_describe(setting):
         kind, value = setting
@@ -253,16 +399,26 @@ def _contenders(s: Settings, model, t_final: float, grid: np.ndarray, src) -> tu
     steps = list(STEP_DIVISORS)
     sim_ladders: list[list[Any]] = [[("cvodes", r) for r in RTOLS[:5]], [("rk", k) for k in steps]]
     control_ladders = [[("RK45", r) for r in RTOLS], [("LSODA", r) for r in RTOLS]]
-    contenders = [
-        Contender("scipy LSODA (CasADi Jacobian)", [list(RTOLS)], scipy_run("LSODA"), lambda r: f"rtol={r:g}"),
-        Contender("scipy RK45", [list(RTOLS)], scipy_run("RK45"), lambda r: f"rtol={r:g}"),
-        Contender("python-control nlsys", control_ladders, control_run, lambda mr: f"{mr[0]} rtol={mr[1]:g}"),
-        Contender("numba RK4", [steps], numba_run, lambda k: f"dt={dt_out / k:g} s"),
-        Contender("simulate (VM)", sim_ladders, simulate_run("vm"), simulate_describe),
-        Contender("simulate (compiled)", sim_ladders, simulate_run("compiled"), simulate_describe),
-        Contender("C rollout (flexarm_rollout)", [steps], c_run, lambda k: f"dt={dt_out / k:g} s"),
+
+    def control_describe(mr):
+        return f"{mr[0]} rtol={mr[1]:g}, rhs: compiled" + (
+            ", jac: compiled (solve_ivp_kwargs)" if mr[0] == "LSODA" else ""
+        )
+
+    return [
+        Contender(
+            "scipy LSODA (compiled RHS and Jacobian)",
+            [list(RTOLS)],
+            scipy_run("LSODA"),
+            lambda r: f"rtol={r:g}, rhs: {kind}, jac: {kind}",
+        ),
+        Contender("scipy RK45 (compiled RHS)", [list(RTOLS)], scipy_run("RK45"), lambda r: f"rtol={r:g}, rhs: {kind}"),
+        Contender("python-control nlsys", control_ladders, control_run, control_describe),
+        Contender("numba RK4", [steps], numba_run, lambda k: f"dt={dt_out / k:g} s", numba_ns),
+        Contender("simulate (VM)", sim_ladders, simulate_run("vm"), simulate_describe, ns_vm),
+        Contender("simulate (compiled)", sim_ladders, simulate_run("compiled"), simulate_describe, ns_compiled),
+        Contender("C rollout (flexarm_rollout)", [steps], c_run, lambda k: f"dt={dt_out / k:g} s", rhs_ns),
     ]
-    return contenders, {"lib": lib}
 
 
 def _call_costs(lib, model, X_traj: np.ndarray, n_calls: int) -> tuple[float, float]:
@@ -287,6 +443,20 @@ def _call_costs(lib, model, X_traj: np.ndarray, n_calls: int) -> tuple[float, fl
     ]
     ctrl = [clib.time_calls(lib, "flexarm_controller_step", inputs, 4, X_traj[:, n_x:], n_calls) for _ in range(3)]
     return statistics.median(rhs), statistics.median(ctrl)
+
+
+def _numba_cost(s: Settings, X_traj: np.ndarray, n_calls: int) -> float:
+    """ns per call of bench_numba.closed_loop on the trajectory's states, timed inside one njit loop, median of 3."""
+    from . import bench_numba
+
+    q = bench_numba.parameters(s)
+    bench_numba.time_closed_loop(3.0, X_traj, q, 10)  # compiled or loaded
+    times = []
+    for _ in range(3):
+        start = time.perf_counter()
+        bench_numba.time_closed_loop(3.0, X_traj, q, n_calls)
+        times.append(time.perf_counter() - start)
+    return statistics.median(times) / n_calls * 1e9
 
 
 def _throughput(s: Settings, t_final: float, dt: float, dt_out: float, n_samples: int, repeat: int) -> dict:
@@ -395,6 +565,7 @@ def run(
     RuntimeError
         If the reference run fails.
     """
+    from ..codegen import clib
     from ..model.model import build_model
     from ..simulation.simulation import simulate
 
@@ -408,7 +579,12 @@ def run(
     if ref.status != "ok":
         raise RuntimeError(f"the reference run failed: {ref.message}")
     grid, y_ref = ref.t[: ref.n_grid], ref.X[: ref.n_grid, 0]
-    contenders, extra = _contenders(s, model, t_final, grid, src)
+    X_traj = ref.X[: ref.n_grid : max(1, ref.n_grid // 1000)]
+    lib = clib.build(src)
+    n_calls = 20_000 if quick else 200_000
+    rhs_ns, ctrl_ns = _call_costs(lib, model, X_traj, n_calls)
+    numba_ns = _numba_cost(s, X_traj, n_calls)
+    contenders = _contenders(s, model, t_final, grid, lib, X_traj, rhs_ns, numba_ns)
     entries = []
     for c in contenders:
         if log:
@@ -416,17 +592,16 @@ def run(
         entries.append(tune_and_time(c, y_ref, repeat, log))
     by = {e.name: e for e in entries}
     c_roll = by["C rollout (flexarm_rollout)"]
-    rhs_ns, ctrl_ns = _call_costs(
-        extra["lib"], model, ref.X[: ref.n_grid : max(1, ref.n_grid // 1000)], 20_000 if quick else 200_000
-    )
-    limit_s = c_roll.evaluations * rhs_ns * 1e-9 if c_roll.evaluations else None
+    lim = independent_limit(entries, {"C flexarm_closed_loop": rhs_ns, "numba closed_loop": numba_ns})
+    limit_s = lim["limit_s"]
     entries.append(
         Entry(
-            "limit (rollout evaluations x compiled evaluation)",
+            "limit (fewest evaluations x cheapest evaluation)",
             limit_s,
-            c_roll.max_abs_dy,
-            c_roll.evaluations,
-            f"{c_roll.evaluations} x {rhs_ns:.0f} ns",
+            None,
+            lim["limit_evaluations"],
+            f"{lim['limit_evaluations']} ({lim['limit_evaluations_by']}) x {lim['limit_ns_per_evaluation']:.0f} ns "
+            f"({lim['limit_ns_by']})",
         )
     )
     dt_out = float(grid[1] - grid[0])
@@ -438,14 +613,17 @@ def run(
         x, y = by[a].seconds, by[b].seconds
         return x / y if x is not None and y else None
 
-    timed_scipy = [by[n] for n in ("scipy LSODA (CasADi Jacobian)", "scipy RK45") if by[n].seconds is not None]
+    scipy_names = ("scipy LSODA (compiled RHS and Jacobian)", "scipy RK45 (compiled RHS)")
+    timed_scipy = [by[n] for n in scipy_names if by[n].seconds is not None]
     scipy_best = min(timed_scipy, key=lambda e: e.seconds or 0.0, default=None)  # seconds is not None here
     c_s = c_roll.seconds
+    # simulate's default path: compiled, cvodes, at its first tolerance within the accuracy
+    default = [x["seconds"] for x in by["simulate (compiled)"].timed if x["config"].startswith("cvodes")]
     return BenchResult(
         scenario={
-            "preset": "designed",
+            "preset": PRESET,
             "t_final": t_final,
-            "dt_out": float(grid[1] - grid[0]),
+            "dt_out": dt_out,
             "accuracy": ACCURACY,
             "reference": "cvodes rtol 1e-12 atol 1e-14",
             "repeat": repeat,
@@ -458,8 +636,15 @@ def run(
         speedup_vs_numba=ratio("numba RK4", "C rollout (flexarm_rollout)"),
         speedup_compiled_vs_vm=ratio("simulate (VM)", "simulate (compiled)"),
         ratio_to_limit=c_s / limit_s if c_s and limit_s else None,
+        limit_evaluations=lim["limit_evaluations"],
+        limit_evaluations_by=lim["limit_evaluations_by"],
+        limit_ns_per_evaluation=lim["limit_ns_per_evaluation"],
+        limit_ns_by=lim["limit_ns_by"],
+        limit_s=limit_s,
+        simulate_over_c=default[0] / c_s if default and c_s else None,
         controller_step_ns=ctrl_ns,
         rhs_ns=rhs_ns,
+        numba_rhs_ns=numba_ns,
         throughput_runs_per_s=throughput["runs_per_s"],
         throughput=throughput,
         machine=before | {"load_average_after": machine()["load_average"]},
@@ -482,11 +667,24 @@ def format_table(report: BenchResult) -> str:
     str
         The table and two lines of ratios and machine.
     """
-    rows = ["| contender | setting | seconds | max abs dy [rad] | evaluations |", "|---|---|---|---|---|"]
+    rows = [
+        "| contender | setting | seconds | max abs dy [rad] | evaluations | Jacobian evaluations "
+        "| ns per evaluation | seconds outside the RHS |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+
+    def num(v: Any, fmt: str) -> str:
+        return "-" if v is None or (isinstance(v, float) and v != v) else fmt.format(v)
+
     for e in report.contenders:
-        sec = "-" if e["seconds"] is None else f"{e['seconds']:.4g}"
-        ev = "-" if e["evaluations"] is None else f"{e['evaluations']:,}".replace(",", " ")
-        rows.append(f"| {e['name']} | {e['config']} | {sec} | {e['max_abs_dy']:.2g} | {ev} |")
+        ev = num(e["evaluations"], "{:,}").replace(",", " ")
+        jev = num(e.get("jacobian_evaluations"), "{:,}").replace(",", " ")
+        est = "" if e.get("inside_measured") or e.get("outside_rhs_s") is None else " (est.)"
+        rows.append(
+            f"| {e['name']} | {e['config']} | {num(e['seconds'], '{:.4g}')} | {num(e['max_abs_dy'], '{:.2g}')} "
+            f"| {ev} | {jev} | {num(e.get('ns_per_evaluation'), '{:.0f}')} "
+            f"| {num(e.get('outside_rhs_s'), '{:.3g}')}{est} |"
+        )
 
     def g(key: str, fmt: str = "{:.3g}") -> str:
         v = report[key]
@@ -497,7 +695,9 @@ def format_table(report: BenchResult) -> str:
         "",
         f"C rollout vs {report.speedup_vs_scipy_method}: {g('speedup_vs_scipy')}x; "
         f"vs python-control: {g('speedup_vs_python_control')}x; vs numba: {g('speedup_vs_numba')}x; "
-        f"simulate compiled vs VM: {g('speedup_compiled_vs_vm')}x; rollout / limit: {g('ratio_to_limit')}; "
+        f"simulate compiled vs VM: {g('speedup_compiled_vs_vm')}x; simulate (default) / C: {g('simulate_over_c')}; "
+        f"rollout / limit: {g('ratio_to_limit')} (limit {g('limit_s')} s = {report.limit_evaluations} evaluations "
+        f"x {g('limit_ns_per_evaluation', '{:.0f}')} ns); "
         f"flexarm_closed_loop {g('rhs_ns', '{:.0f}')} ns, flexarm_controller_step "
         f"{g('controller_step_ns', '{:.0f}')} ns; batch: {g('throughput_runs_per_s', '{:.1f}')} designed 20-s "
         f"runs/s on {report.throughput['threads']} threads",

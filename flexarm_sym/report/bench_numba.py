@@ -2,11 +2,14 @@
 
 Nothing here calls CasADi or the project's law modules (only the state layout,
 ``closed_loop.SLICES``, is shared): every equation of the 54-state loop is typed again
-from ``CONTROL_LAW.md`` and the settings (the plant reads ``arm.*`` and ``dead_zone.*``;
+from ``docs/control_law.md`` and the settings (the plant reads ``arm.*`` and ``dead_zone.*``;
 the controller's chain scaling and its dead zone read the nominal model,
 :meth:`Settings.nominal_value`). It is therefore also one more independent check of
 the law: the test suite compares :func:`closed_loop` with ``Model.closed_loop`` at random
-states (to 1e-12 relative). State order as ``Model.state_names``.
+states (to 1e-12 relative). State order as ``Model.state_names``. Because it is typed again
+on purpose, its constants (:data:`N_RULES`, :data:`JOIN_DEGREE`, ``_SUM_GUARD``) and its
+chain scaling are not imported from the package but pinned to it by a test
+(``tests/test_bench.py::test_mirror_constants_and_chain_scaling_are_the_packages``).
 
 :func:`parameters` turns settings into this module's own flat array (names in
 :data:`NAMES`); :func:`closed_loop` is dX = f(t, X); :func:`rk4_rollout` is classical RK4
@@ -462,3 +465,31 @@ def rk4_rollout(X0: np.ndarray, q: np.ndarray, dt: float, n_steps: int, stride: 
         if (step + 1) % stride == 0:
             ys[(step + 1) // stride] = X[_X.x]
     return ys, X
+
+
+@njit(cache=True)
+def time_closed_loop(t: float, X_traj: np.ndarray, q: np.ndarray, n_calls: int) -> float:
+    """Call :func:`closed_loop` ``n_calls`` times at t on the rows of X_traj in turn (the bench times it).
+
+    Parameters
+    ----------
+    t : float
+        Time [s].
+    X_traj : numpy.ndarray
+        States, one per row.
+    q : numpy.ndarray
+        :func:`parameters`.
+    n_calls : int
+        Calls in all.
+
+    Returns
+    -------
+    float
+        The sum of the first derivative over the calls (so that no call is optimised away).
+    """
+    dX = np.empty(X_traj.shape[1])
+    total = 0.0
+    for i in range(n_calls):
+        closed_loop(t, X_traj[i % X_traj.shape[0]], q, dX)
+        total += dX[0]
+    return total
