@@ -204,7 +204,7 @@ class Fuzzy:
 
 @dataclass(frozen=True)
 class Filter:
-    """First-order filters giving xh3_f, xh5_f, u_f (Section 6 of CONTROL_LAW.md)."""
+    """First-order filters giving xh3_f, xh5_f, u_f (Section 6 of docs/control_law.md)."""
 
     tau: float = _f(0.01, "s", "[default]", "time constant")
 
@@ -320,7 +320,7 @@ class Simulation:
 
 @dataclass(frozen=True)
 class Stability:
-    """Settings of the Theorem 1 certificate (Section 10 of CONTROL_LAW.md)."""
+    """Settings of the Theorem 1 certificate (Section 10 of docs/control_law.md)."""
 
     q: float = _f(1.0, "1", "[default]", "Q = q Q0 in A^T P + P A = -Q")
     Q: tuple[tuple[float, ...], ...] | None = _f(
@@ -889,7 +889,7 @@ def validate(s: Settings) -> Settings:
 
 
 def paper_settings() -> Settings:
-    """The paper's printed values (Table 1, Section 5) and the [default]s of CONTROL_LAW.md.
+    """The paper's printed values (Table 1, Section 5) and the [default]s of docs/control_law.md.
 
     Returns
     -------

@@ -30,7 +30,7 @@ def test_paper_settings_diverge_honestly(paper, paper_model):
     )
     r = fa.simulate(unlimited, model=paper_model, t_final=0.05)
     assert r.status == "diverged" and r.t_diverged < 1e-3 and "non-finite" in r.message and _all_finite(r)
-    # the paper's cascade peaks at t = 0 (CONTROL_LAW.md, issue section 7)
+    # the paper's cascade peaks at t = 0 (docs/control_law.md, issue section 7)
     sig = paper_model.evaluate_signals([0.0], paper_model.initial_state[None, :])
     assert 1e5 <= abs(sig["alpha"][0, 3]) <= 1e6
 

@@ -7,7 +7,7 @@ and no dead zone, the law makes V = 1/2 sum r_i^2 satisfy identically
        + (c5 + 3/2) r5^2 - (1 - (g / nominal_b) N(zeta)) r5 a = 0,
 
 where g = sign T5 / L is the plant's input gain in chain coordinates (1/L in the
-paper's coordinates: it enters where m does in CONTROL_LAW.md section 9) and
+paper's coordinates: it enters where m does in docs/control_law.md section 9) and
 r5 a = zeta' / gamma. Any sign or index error in alpha_1..4, a, w or the filters
 breaks it by O(1).
 """

@@ -1,6 +1,6 @@
 """The closed loop: plant, dead zone, observer, filters, laws and adaptation as one Function.
 
-State order (CONTROL_LAW.md section 12, 54 states)::
+State order (docs/control_law.md, "State order", 54 states)::
 
     x(5) | xh(5) | theta2(5) | theta4(5) | theta5(5) | kappa(8) | w(5) | zeta | xh3_f, xh5_f, u_f
     | x_plus(5) | x_minus(5) | evidence(2)
@@ -239,7 +239,7 @@ def build_functions(true_model: bool = False) -> dict[str, ca.Function]:
     Parameters
     ----------
     true_model : bool
-        The test mode of CONTROL_LAW.md (:func:`flexarm_sym.model.model.build_model`): the
+        The test mode of docs/control_law.md (:func:`flexarm_sym.model.model.build_model`): the
         observer replaced by the plant state, each fuzzy term by the true f_k, no dead zone
         and no voltage limit.
 

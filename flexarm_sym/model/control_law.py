@@ -1,6 +1,6 @@
 """Virtual controls, adaptation laws and the Nussbaum control, eq. (32)-(56).
 
-Signs restored as in CONTROL_LAW.md sections 8-9. Each r_i coefficient is what the
+Signs restored as in docs/control_law.md sections 8-9. Each r_i coefficient is what the
 Young bounds of the paper's step i need: 1/2 for k_i (y - xh1), 1/2 more for the fuzzy
 error in steps 2 and 4, 1/2 more for the dead-zone residual h in step 5.
 """
@@ -71,7 +71,7 @@ def adaptation_laws() -> ca.Function:
 def control() -> ca.Function:
     """Eq. (49)-(50), with the [fix] v = -N(zeta) a (not N'(zeta)).
 
-    ``control(z5, r4, r5, F5, ab4_dot, zeta, N, p) -> (a, v_cmd, zeta_dot)`` with
+    ``control(z5, r4, r5, F5, ab4_dot, N, p) -> (a, v_cmd, zeta_dot)`` (N = N(zeta), eq. (51)) with
     a = c5 z5 + theta5'phi5 - ab4' + r4 + 3/2 r5, v_cmd = -N(zeta) a / nominal_b and
     zeta' = gamma e a / (1 + |e a| / s0), s0 = ``controller.nussbaum_rate_scale``, e = r5 (the
     paper) or z5 (``controller.nussbaum_evidence = 'z5'``).
@@ -82,9 +82,9 @@ def control() -> ca.Function:
     Returns
     -------
     casadi.Function
-        ``(z5, r4, r5, F5, ab4_dot, zeta, N, p) -> (a, v_cmd, zeta_dot)``.
+        ``(z5, r4, r5, F5, ab4_dot, N, p) -> (a, v_cmd, zeta_dot)``: seven inputs.
     """
-    z5, r4, r5, F5, abd4, zeta_n, p = (
+    z5, r4, r5, F5, abd4, nussbaum_n, p = (
         _sym("z5"),
         _sym("r4"),
         _sym("r5"),
@@ -102,8 +102,8 @@ def control() -> ca.Function:
     rate = P["controller.nussbaum_gain"] * evidence / (1 + ca.fabs(evidence) / P["controller.nussbaum_rate_scale"])
     return ca.Function(
         "control",
-        [z5, r4, r5, F5, abd4, zeta_n, p],
-        [a, -zeta_n * a / P["controller.nominal_b"], rate],
+        [z5, r4, r5, F5, abd4, nussbaum_n, p],
+        [a, -nussbaum_n * a / P["controller.nominal_b"], rate],
         ["z5", "r4", "r5", "F5", "ab4_dot", "N", "p"],
         ["a", "v_cmd", "zeta_dot"],
     )

@@ -88,7 +88,7 @@ def build_model(settings: Settings, true_model: bool = False) -> Model:
     settings : Settings
         The settings (validated here).
     true_model : bool
-        The test mode of CONTROL_LAW.md: the observer is replaced by the plant state, each
+        The test mode of docs/control_law.md: the observer is replaced by the plant state, each
         fuzzy term by the true f_k of the pure-feedback form (3), and there is no dead zone
         or voltage limit.
 
