@@ -26,3 +26,36 @@ def test_site_front_page_is_the_readme():
     """docs/index.md is README.md with its links made relative to docs/ (one front page, two places)."""
     readme = (ROOT / "README.md").read_text().replace("docs/", "")
     assert (ROOT / "docs" / "index.md").read_text() == readme, "docs/index.md differs from README.md"
+
+
+def test_numbers_from_result_files_are_current():
+    """Every number between <!--n:key--> markers in the README and docs is what its committed result
+    file holds (the bench JSON, the Monte Carlo summaries, generated/cost.json): regenerate with
+    `python scripts/readme_numbers.py`. The README quotes each kind of file, so this cannot pass on
+    pages without markers."""
+    from flexarm_sym.report import numbers
+
+    assert numbers.update(ROOT, write=False) == [], "stale numbers: run python scripts/readme_numbers.py"
+    used = numbers.keys_used((ROOT / "README.md").read_text())
+    for prefix in ("bench.", "mc.", "cost."):
+        assert any(k.startswith(prefix) for k in used), prefix
+    assert "bench.table" in numbers.keys_used((ROOT / "docs" / "speed.md").read_text())
+
+
+def test_a_stale_or_unknown_number_is_caught():
+    """render rewrites a wrong value from the file and refuses a key no file gives."""
+    import pytest
+
+    from flexarm_sym.report import numbers
+
+    vals = numbers.values(ROOT)
+    wrong = "C rollout <!--n:bench.scipy-->99.9<!--/n-->x SciPy"
+    right = f"C rollout <!--n:bench.scipy-->{vals['bench.scipy']}<!--/n-->x SciPy"
+    assert numbers.render(wrong, vals) == right != wrong
+    with pytest.raises(KeyError, match="no.such"):
+        numbers.render("<!--n:no.such-->1<!--/n-->", vals)
+
+
+def test_readme_front_page_stays_under_8_kB():
+    """The README is a front page: under 8 kB (8000 bytes, markers included); detail goes to docs/."""
+    assert len((ROOT / "README.md").read_bytes()) < 8000

@@ -1,0 +1,312 @@
+"""The numbers the README and docs quote from committed result files, written in by a script.
+
+A number that a committed result file holds (the bench JSON in ``benchmarks/results/``,
+the Monte Carlo studies' ``scripts/montecarlo/<study>/summary.json``, the C's
+``generated/cost.json``) is not typed into the Markdown by hand: the Markdown carries it
+between two HTML comments, invisible in the rendered page,
+
+    <!--n:mc.spread0.1.rate-->95.5<!--/n-->
+
+and ``python scripts/readme_numbers.py`` rewrites what stands between them from the file
+(:func:`values` names every key and its source); ``tests/test_docs.py`` fails when a page
+disagrees with its files. ``docs/index.md`` is the README with its links made relative
+(:func:`index_page`), written by the same script.
+
+There is no committed result file for the fuzz counts (``make fuzz`` prints them; only a
+comment in ``generated/flexarm_controller.h`` records a run), so they are not keyed here.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+#: The bench run the README and docs/speed.md quote.
+BENCH_RESULT = "benchmarks/results/20261218-0836-fair-bench.json"
+#: The Monte Carlo studies, by folder under scripts/montecarlo/.
+STUDIES = ("spread0.1", "spread0.2", "spread0.3", "spread0.1_noise1e-4", "spread0.2_noise1e-4", "spread0.3_noise1e-4")
+#: The pages that carry numbers (docs/index.md follows the README; docs/settings.md is generated from the code).
+PAGES = ("README.md", "docs/speed.md", "docs/montecarlo.md", "docs/c_code.md", "docs/presets.md")
+
+MARKER = re.compile(r"<!--n:([A-Za-z0-9_.\-]+)-->(.*?)<!--/n-->", re.DOTALL)
+
+
+def root() -> Path:
+    """The repository's root (the folder holding README.md).
+
+    Returns
+    -------
+    Path
+        Two levels above this package's ``report/``.
+    """
+    return Path(__file__).resolve().parents[2]
+
+
+def _spaced(n: float) -> str:
+    """An integer with thin groups, as the docs write them: 160000 -> '160 000'."""
+    return f"{int(round(n)):,}".replace(",", " ")
+
+
+def _short(name: str | None) -> str:
+    """A setting's name without its section ('arm.J2' -> 'J2'); '-' for none."""
+    return "-" if name is None else name.split(".", 1)[-1]
+
+
+def _contender(report: dict[str, Any], name: str) -> dict[str, Any]:
+    for c in report["contenders"]:
+        if c["name"].startswith(name):
+            return c
+    raise KeyError(f"{name!r}: no such contender in the bench result")
+
+
+def _bench_values(report: dict[str, Any], path: str) -> dict[str, str]:
+    def g(key: str, fmt: str) -> str:
+        v = report.get(key)
+        return "-" if v is None else fmt.format(v)
+
+    out = {
+        "bench.file": f"`{path}`",  # a code span: the marker stands outside it (inside, it would show)
+        "bench.scipy": g("speedup_vs_scipy", "{:.3g}"),
+        "bench.scipy_method": str(report.get("speedup_vs_scipy_method")),
+        "bench.control": g("speedup_vs_python_control", "{:.3g}"),
+        "bench.numba": g("speedup_vs_numba", "{:.2f}"),
+        "bench.compiled_vs_vm": g("speedup_compiled_vs_vm", "{:.2g}"),
+        "bench.ratio_to_limit": g("ratio_to_limit", "{:.3g}"),
+        "bench.limit_evaluations": _spaced(report["limit_evaluations"]) if report.get("limit_evaluations") else "-",
+        "bench.limit_ns": g("limit_ns_per_evaluation", "{:.0f}"),
+        "bench.limit_ms": "-" if report.get("limit_s") is None else f"{report['limit_s'] * 1e3:.2g}",
+        "bench.simulate_over_c": g("simulate_over_c", "{:.3g}"),
+        "bench.runs_per_s": g("throughput_runs_per_s", "{:.1f}"),
+        "bench.rhs_ns": g("rhs_ns", "{:.0f}"),
+        "bench.numba_rhs_ns": g("numba_rhs_ns", "{:.0f}"),
+        "bench.controller_step_ns": g("controller_step_ns", "{:.0f}"),
+        "bench.load": "-"
+        if report["machine"].get("load_average") is None
+        else f"{report['machine']['load_average'][0]:.1f}",
+        "bench.table": contender_table(report),
+    }
+    for key, name in (
+        ("c", "C rollout"),
+        ("numba", "numba"),
+        ("lsoda", "scipy LSODA"),
+        ("rk45", "scipy RK45"),
+        ("control", "python-control"),
+    ):
+        c = _contender(report, name)
+        out[f"bench.{key}.seconds"] = "-" if c["seconds"] is None else f"{c['seconds']:.2g}"
+        out[f"bench.{key}.evaluations"] = "-" if c["evaluations"] is None else _spaced(c["evaluations"])
+        out[f"bench.{key}.config"] = c["config"]
+    return out
+
+
+def contender_table(report: dict[str, Any]) -> str:
+    """The bench's contenders as a Markdown table (docs/speed.md's).
+
+    Parameters
+    ----------
+    report : dict
+        A bench result (``flexarm bench --json``).
+
+    Returns
+    -------
+    str
+        The table: setting, seconds, max |dy|, RHS and Jacobian evaluations, ns per
+        evaluation, seconds outside the RHS ('est.' where estimated from the cost per evaluation).
+    """
+
+    def num(v: Any, fmt: str) -> str:
+        return "-" if v is None or (isinstance(v, float) and v != v) else fmt.format(v)
+
+    rows = [
+        "| contender | setting that meets 1e-6 rad | seconds | max abs dy [rad] | evaluations "
+        "| Jacobian evaluations | ns per evaluation | seconds outside the RHS |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for c in report["contenders"]:
+        ev = "-" if c.get("evaluations") is None else _spaced(c["evaluations"])
+        jev = "-" if c.get("jacobian_evaluations") is None else _spaced(c["jacobian_evaluations"])
+        outside = num(c.get("outside_rhs_s"), "{:.2g}")
+        if outside != "-" and not c.get("inside_measured"):
+            outside += " (est.)"
+        rows.append(
+            f"| {c['name']} | {c['config']} | {num(c['seconds'], '{:.2g}')} | {num(c['max_abs_dy'], '{:.1e}')} "
+            f"| {ev} | {jev} | {num(c.get('ns_per_evaluation'), '{:.0f}')} | {outside} |"
+        )
+    return "\n".join(rows)
+
+
+def _study_values(summary: dict[str, Any], study: str) -> dict[str, str]:
+    k = f"mc.{study}"
+    out = {
+        f"{k}.n": _spaced(summary["n"]),
+        f"{k}.tracks": _spaced(summary["tracks"]),
+        f"{k}.rate": f"{100 * summary['success_rate']:.1f}",
+        f"{k}.most_correlated": _short(summary.get("most_correlated_with_failure")),
+    }
+    by_gain = summary.get("failure_rate_by_input_gain") or {}
+    for tag, group in (("b_below", "b < b_nominal"), ("b_above", "b >= b_nominal"), ("b_below08", "b < 0.8 b_nominal")):
+        if group in by_gain:
+            g = by_gain[group]
+            out[f"{k}.fail_{tag}"] = f"{100 * g['failure_rate']:.{1 if tag == 'b_above' else 0}f}"
+            out[f"{k}.{tag}.n"] = _spaced(g["n"])
+            out[f"{k}.{tag}.failed"] = _spaced(g["failure_rate"] * g["n"])
+    r = (summary.get("correlation_with_failure") or {}).get("b/b_nominal")
+    if r is not None:
+        out[f"{k}.r_b"] = f"{r:.2f}"
+    return out
+
+
+def _cost_values(cost: dict[str, Any]) -> dict[str, str]:
+    rows = [
+        "| | .text step | stack step | .text init | stack init | ns per step | RHS (ns) | full-loop RK4 step (ns) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for level, lv in cost["levels"].items():
+        step, init, timing = lv["flexarm_ctrl_step"], lv["flexarm_ctrl_init"], lv["timing"]
+        rows.append(
+            f"| {level} | {step['text_bytes']} B | {step['stack_bytes']} B | {init['text_bytes']} B "
+            f"| {init['stack_bytes']} B | {timing['ctrl_step_ns']:.0f} | {timing['closed_loop_ns']:.0f} "
+            f"| {timing['rk4_step_ns']:.0f} |"
+        )
+    out = {"cost.table": "\n".join(rows)}
+    for level, tag in (("-Os", "Os"), ("-O2", "O2")):
+        step = cost["levels"][level]["flexarm_ctrl_step"]
+        timing = cost["levels"][level]["timing"]
+        out[f"cost.text_kB.{tag}"] = f"{step['text_bytes'] / 1000:.1f}"
+        out[f"cost.stack_kB.{tag}"] = f"{step['stack_bytes'] / 1000:.1f}"
+        out[f"cost.step_us.{tag}"] = f"{timing['ctrl_step_ns'] / 1000:.1f}"
+        out[f"cost.rhs_us.{tag}"] = f"{timing['closed_loop_ns'] / 1000:.2f}"
+    return out
+
+
+def values(base: Path | None = None) -> dict[str, str]:
+    """Every key a page may carry, with its value as the page writes it, read from the result files.
+
+    Parameters
+    ----------
+    base : Path, optional
+        The repository's root (default :func:`root`).
+
+    Returns
+    -------
+    dict of str to str
+        ``bench.*`` from :data:`BENCH_RESULT`, ``mc.<study>.*`` from each study's
+        summary.json (:data:`STUDIES`), ``cost.*`` from generated/cost.json.
+    """
+    base = root() if base is None else base
+
+    def load(rel: str) -> Any:
+        return json.loads((base / rel).read_text())
+
+    out = _bench_values(load(BENCH_RESULT), BENCH_RESULT)
+    for study in STUDIES:
+        out |= _study_values(load(f"scripts/montecarlo/{study}/summary.json"), study)
+    out |= _cost_values(load("generated/cost.json"))
+    return out
+
+
+def render(text: str, vals: dict[str, str]) -> str:
+    """``text`` with what stands between each marker pair replaced by its key's value.
+
+    A multi-line value (a table) is set off by blank lines, so that Markdown reads it as a block.
+
+    Parameters
+    ----------
+    text : str
+        A page.
+    vals : dict of str to str
+        :func:`values`.
+
+    Returns
+    -------
+    str
+        The page with current numbers.
+
+    Raises
+    ------
+    KeyError
+        If a marker names a key that :func:`values` does not have.
+    """
+
+    def sub(m: re.Match[str]) -> str:
+        key = m.group(1)
+        if key not in vals:
+            raise KeyError(f"<!--n:{key}-->: no such number (see flexarm_sym.report.numbers.values)")
+        value = vals[key]
+        if "\n" in value:
+            value = f"\n\n{value}\n\n"
+        return f"<!--n:{key}-->{value}<!--/n-->"
+
+    return MARKER.sub(sub, text)
+
+
+def keys_used(text: str) -> list[str]:
+    """The keys of the markers in ``text``, in order.
+
+    Parameters
+    ----------
+    text : str
+        A page.
+
+    Returns
+    -------
+    list of str
+        Each marker's key.
+    """
+    return [m.group(1) for m in MARKER.finditer(text)]
+
+
+def index_page(readme: str) -> str:
+    """docs/index.md: the README with its links made relative to docs/.
+
+    Parameters
+    ----------
+    readme : str
+        README.md's text.
+
+    Returns
+    -------
+    str
+        The site's front page.
+    """
+    return readme.replace("docs/", "")
+
+
+def update(base: Path | None = None, write: bool = True) -> list[str]:
+    """Render every page of :data:`PAGES` (and docs/index.md from the README); write those that changed.
+
+    Parameters
+    ----------
+    base : Path, optional
+        The repository's root (default :func:`root`).
+    write : bool
+        Write the changed pages (False: only say which would change).
+
+    Returns
+    -------
+    list of str
+        The pages (relative paths) that differ from their files.
+    """
+    base = root() if base is None else base
+    vals = values(base)
+    changed = []
+    readme = None
+    for rel in PAGES:
+        path = base / rel
+        old = path.read_text()
+        new = render(old, vals)
+        if rel == "README.md":
+            readme = new
+        if new != old:
+            changed.append(rel)
+            if write:
+                path.write_text(new)
+    if readme is not None:
+        index = base / "docs" / "index.md"
+        if index.read_text() != index_page(readme):
+            changed.append("docs/index.md")
+            if write:
+                index.write_text(index_page(readme))
+    return changed
