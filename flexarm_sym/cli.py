@@ -306,6 +306,8 @@ def cmd_stability(args: argparse.Namespace) -> int:
     if args.search:
         b = data["search"]["best"]
         print(f"search over Q = q I and poles all at -p: feasible = {data['search']['feasible']}; best: {b}")
+        if data["search"]["failing_premises"]:
+            print(f"  no gains make Theorem 1 cover this loop: {', '.join(data['search']['failing_premises'])} fail")
     if args.bound:
         d = data["bound_detail"]
         if d["bound"] is None:

@@ -532,3 +532,16 @@ def test_bias_and_nominal_mismatch_are_covered_not_premises(over):
     base = certificate(fa.designed_settings().replace(PROVED_LOOP), optimise_q=True)
     cert = certificate(fa.designed_settings().replace(PROVED_LOOP | over), optimise_q=True)
     assert cert.premises_hold and cert.C == base.C
+
+
+def test_the_search_does_not_promise_gains_for_a_loop_outside_the_theorem():
+    """search_feasible finds C > 0 for sigma = 2500 (poles near -1.5) in the proved loop; with the
+    designed preset's 3-kV limit the same gains are no longer 'feasible', and the limit is named."""
+    from flexarm_sym.analysis.stability import search_feasible
+
+    s = fa.designed_settings().replace(PROVED_LOOP)
+    ok = search_feasible(s)
+    assert ok["feasible"] and ok["failing_premises"] == [] and ok["best"]["C"] > 0
+    limited = search_feasible(s.replace({"controller.v_max": 3000.0}))
+    assert not limited["feasible"] and limited["failing_premises"] == ["no voltage limit"]
+    assert limited["rows"] == ok["rows"]  # what the gains would give the proved loop, unchanged

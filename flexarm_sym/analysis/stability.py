@@ -1010,6 +1010,9 @@ def search_feasible(s: Settings, pole_grid: Sequence[float] = (0.5, 1.0, 1.5, 2.
 
     P scales with q, so for each p the best q is found on a grid; if none gives C > 0 the
     sigma that would is reported: sigma_k > 1/2 + (q ||P(Q = I)||)^2 with q just above 3.
+    The gains cannot mend a loop that is not the one Theorem 1 proves: when a premise of
+    :func:`structural_premises` fails, ``feasible`` is False whatever the rows' C (which is
+    then what the gains would give the proved loop) and ``failing_premises`` names it.
 
     Parameters
     ----------
@@ -1022,8 +1025,9 @@ def search_feasible(s: Settings, pole_grid: Sequence[float] = (0.5, 1.0, 1.5, 2.
     -------
     dict
         ``rows`` (per pole: ``pole``, ``norm_P_at_Q_I``, ``q``, ``C``, ``sigma_needed``),
-        ``feasible`` (some q gives C > 0) and ``best`` (the row of largest C, or of least
-        sigma needed when none is feasible).
+        ``feasible`` (some q gives C > 0 and every structural premise holds),
+        ``failing_premises`` (the structural premises that fail) and ``best`` (the row of
+        largest C, or of least sigma needed when no q gives C > 0).
     """
     from ..design import gains_from_poles
 
@@ -1036,7 +1040,8 @@ def search_feasible(s: Settings, pole_grid: Sequence[float] = (0.5, 1.0, 1.5, 2.
         rows.append({"pole": -pole, "norm_P_at_Q_I": norm1, "q": q, "C": C, "sigma_needed": 0.5 + (3.03 * norm1) ** 2})
     feasible = [r for r in rows if r["q"] is not None]
     best = max(feasible, key=lambda r: r["C"]) if feasible else min(rows, key=lambda r: r["sigma_needed"])
-    return {"rows": rows, "feasible": bool(feasible), "best": best}
+    failing = [name for name, pr in structural_premises(s).items() if not pr["holds"]]
+    return {"rows": rows, "feasible": bool(feasible) and not failing, "failing_premises": failing, "best": best}
 
 
 # --------------------------------------------------------------------------------------
