@@ -1,6 +1,6 @@
 """The closed loop: plant, dead zone, observer, filters, laws and adaptation as one Function.
 
-State order (CONTROL_LAW.md section 12, 54 states)::
+State order (docs/control_law.md, "State order", 54 states)::
 
     x(5) | xh(5) | theta2(5) | theta4(5) | theta5(5) | kappa(8) | w(5) | zeta | xh3_f, xh5_f, u_f
     | x_plus(5) | x_minus(5) | evidence(2)
@@ -112,18 +112,20 @@ def _loop(
     true_model: bool,
     reference_values=None,
     plant_model: str = "arm",
-    measured: bool = False,
+    sensor_bias: bool | None = None,
     held=None,
     law: str | None = None,
 ) -> tuple[ca.SX, dict[str, ca.SX]]:
     """dX and every named signal, as expressions of (t, X, p).
 
     ``reference_values = (y_r, y_r_dot)`` replaces the built-in reference generator (the
-    deployable controller receives the reference as inputs). ``plant_model = "nominal"``
+    deployable controller receives the reference as inputs). ``sensor_bias`` says whether
+    the controller measures x1 + ``sensor.y_bias`` (True) or X's x1 itself (False); the
+    default (None) is True with the built-in reference and False with ``reference_values``
+    (the deployable controller's X holds the measurement). ``plant_model = "nominal"``
     closes the loop around the controller's own model of the arm instead of the true one
     (the loop as the controller believes it; only the plant's part of dX changes).
-    ``measured`` (implied by ``reference_values``): X[0] is the measurement y itself, not
-    x1 seen through the sensor. ``held = (v, limit_error)``: the sampled controller's voltage
+    ``held = (v, limit_error)``: the sampled controller's voltage
     and limit cut of its last sample, which drive everything between samples (zero-order
     hold) in place of the ones the continuous law would compute at t.
     ``law``: None, both laws with ``controller.law``'s flag choosing (the generic Function of
@@ -137,7 +139,8 @@ def _loop(
     T = chain_scaling()(p)
     # what the controller measures: x1 through the sensor (its offset; the simulation adds its
     # noise there too); the deployable controller is handed the measurement itself
-    y = x[0] if (measured or reference_values is not None) else x[0] + P["sensor.y_bias"]
+    biased = reference_values is None if sensor_bias is None else sensor_bias
+    y = x[0] + P["sensor.y_bias"] if biased else x[0]
     y_r, y_r_dot = reference()(t, p) if reference_values is None else reference_values
 
     if true_model:
@@ -303,7 +306,7 @@ def build_functions(true_model: bool = False, law: str | None = None) -> dict[st
     Parameters
     ----------
     true_model : bool
-        The test mode of CONTROL_LAW.md (:func:`flexarm_sym.model.model.build_model`): the
+        The test mode of docs/control_law.md (:func:`flexarm_sym.model.model.build_model`): the
         observer replaced by the plant state, each fuzzy term by the true f_k, no dead zone
         and no voltage limit.
     law : {None, "backstepping", "flatness"}
@@ -505,9 +508,9 @@ def controller_functions(law: str | None = None) -> dict[str, ca.Function]:
     )
     # the start: the loop as the controller sees it (X[0] is the measurement)
     X = _sym("X", N_STATES)
-    _, msig = _loop(t, X, p, False, measured=True, law=law)
+    _, msig = _loop(t, X, p, False, sensor_bias=False, law=law)
     signals = ca.Function("signals_measured", [t, X, p], [msig[k] for k in SIGNAL_NAMES], ["t", "X", "p"], SIGNAL_NAMES)
-    flow = _loop(t, X, p, False, plant_model="nominal", measured=True, law=law)[0]
+    flow = _loop(t, X, p, False, plant_model="nominal", sensor_bias=False, law=law)[0]
     rate, accel = _along(msig["alpha"], t, X, flow)
     belief = ca.Function(
         "alpha_dot_measured",
