@@ -99,7 +99,9 @@ def study_preset(name: str, low: float) -> dict:
     out["least_start_voltage"] = low
     tolerated = 0.0
     for level in NOISE_LEVELS:
-        runs = [errors(fa.simulate(s.replace({"sensor.noise_std": level, "sensor.noise_seed": k}))) for k in NOISE_SEEDS]
+        runs = [
+            errors(fa.simulate(s.replace({"sensor.noise_std": level, "sensor.noise_seed": k}))) for k in NOISE_SEEDS
+        ]
         if not all(e["tracks"] for e in runs):
             break
         tolerated = level
@@ -136,21 +138,27 @@ def table(results: dict, mc: dict, tunes: dict) -> list[str]:
     row("steady max abs(v) <= 2 max abs(u*), t >= 5 s", effort)
     row(
         "start-up peak max abs(v), t < 5 s",
-        lambda r: "-"
-        if "startup_peak_v" not in r
-        else f"{r['startup_peak_v']:.0f} V = {r['startup_peak_v'] / r['least_start_voltage']:.2f}x the least "
-        f"start voltage ({r['least_start_voltage']:.0f} V)",
+        lambda r: (
+            "-"
+            if "startup_peak_v" not in r
+            else f"{r['startup_peak_v']:.0f} V = {r['startup_peak_v'] / r['least_start_voltage']:.2f}x the least "
+            f"start voltage ({r['least_start_voltage']:.0f} V)"
+        ),
     )
     row(
         "largest noise at which 3 of 3 seeds track",
-        lambda r: "none tried (below 1e-6 rad)" if r["largest_noise_tracked"] == 0 else f"{r['largest_noise_tracked']:g} rad",
+        lambda r: (
+            "none tried (below 1e-6 rad)" if r["largest_noise_tracked"] == 0 else f"{r['largest_noise_tracked']:g} rad"
+        ),
     )
     row(
         "noise gain y to v, linearised (peak)",
-        lambda r: "-"
-        if "noise_gain" not in r
-        else f"{r['noise_gain']['max_peak_gain_V_per_rad']:.2g} V/rad at "
-        f"{r['noise_gain']['peak_frequency_rad_s'][0]:.3g} rad/s",
+        lambda r: (
+            "-"
+            if "noise_gain" not in r
+            else f"{r['noise_gain']['max_peak_gain_V_per_rad']:.2g} V/rad at "
+            f"{r['noise_gain']['peak_frequency_rad_s'][0]:.3g} rad/s"
+        ),
     )
     row("1024-line quadrature encoder (1.5e-3 rad), RMS <= 0.05 rad", lambda r: verdict(r["lab_encoder"], LAB_TARGET))
     row("actuator reversed", lambda r: verdict(r["reversed"]))
@@ -214,8 +222,7 @@ def main() -> None:
     ]
     Path(args.out).write_text("\n".join(lines))
     Path(args.out).with_suffix(".json").write_text(
-        json.dumps({"bench": BENCH, "presets": results, "montecarlo": mc, "tune": tunes}, indent=1, default=str)
-        + "\n"
+        json.dumps({"bench": BENCH, "presets": results, "montecarlo": mc, "tune": tunes}, indent=1, default=str) + "\n"
     )
     print(f"wrote {args.out} and {Path(args.out).with_suffix('.json')}")
 
