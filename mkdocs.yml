@@ -5,10 +5,13 @@ site_description: >-
 docs_dir: docs
 exclude_docs: |
   griffe_roles.py
+  hooks/
 strict: true
 
 theme:
   name: material
+  # the system fonts: the theme's default loads Google Fonts on every page, and the site works offline
+  font: false
   features:
     - navigation.sections
     - navigation.top
@@ -20,13 +23,32 @@ markdown_extensions:
   - toc:
       permalink: true
   - pymdownx.superfences
+  # equations: $...$ inline, $$...$$ displayed, typeset in the browser by the bundled KaTeX
+  - pymdownx.arithmatex:
+      generic: true
   - pymdownx.snippets:
       # the repository's root first: docs/simulation.md includes scripts/status_check.md
       base_path: [".", "docs"]
       check_paths: true
 
+# KaTeX and the offline search's iframe-worker shim are copied into the site at build time
+# (docs/hooks/katex.py: pinned npm packages); nothing is loaded from a CDN
+hooks:
+  - docs/hooks/katex.py
+extra:
+  polyfills:
+    - assets/iframe-worker/shim.js
+extra_css:
+  - assets/katex/katex.min.css
+  - stylesheets/katex-layout.css
+extra_javascript:
+  - assets/katex/katex.min.js
+  - javascripts/katex-init.js
+
 plugins:
   - search
+  # the site opens from the file system too (no directory URLs, search without a web worker)
+  - offline
   - mkdocstrings:
       default_handler: python
       handlers:
