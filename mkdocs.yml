@@ -6,6 +6,7 @@ docs_dir: docs
 exclude_docs: |
   griffe_roles.py
   hooks/
+  figures/examples/*.md
 strict: true
 
 theme:
@@ -76,6 +77,7 @@ nav:
   - Home: index.md
   - The control law: control_law.md
   - Presets: presets.md
+  - Examples: examples.md
   - Simulation: simulation.md
   - Stability: stability.md
   - C code: c_code.md
