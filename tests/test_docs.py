@@ -26,3 +26,33 @@ def test_site_front_page_is_the_readme():
     """docs/index.md is README.md with its links made relative to docs/ (one front page, two places)."""
     readme = (ROOT / "README.md").read_text().replace("docs/", "")
     assert (ROOT / "docs" / "index.md").read_text() == readme, "docs/index.md differs from README.md"
+
+
+def _nav_pages(node) -> list[str]:
+    if isinstance(node, str):
+        return [node]
+    if isinstance(node, dict):
+        return [p for v in node.values() for p in _nav_pages(v)]
+    return [p for item in node for p in _nav_pages(item)]
+
+
+def test_readme_links_every_page_of_the_site():
+    """The README (the site's front page) links every page of the site's navigation (the API
+    reference by its overview) and the examples."""
+    import pytest
+
+    yaml = pytest.importorskip("yaml")
+    nav = _nav_pages(yaml.safe_load((ROOT / "mkdocs.yml").read_text())["nav"])
+    pages = [p for p in nav if p != "index.md" and not (p.startswith("api/") and p != "api/index.md")]
+    readme = (ROOT / "README.md").read_text()
+    missing = [p for p in pages if f"](docs/{p}" not in readme]
+    assert not missing, f"README.md does not link {missing}"
+    assert "](docs/examples.md)" in readme and "`examples/`" in readme
+
+
+def test_readme_stays_short():
+    """A ceiling on the README's size. The aim is under 8 kB; it was 8539 bytes before the
+    links to the examples, the model page and the API reference (issue 25) were added, and
+    getting under 8 kB means cutting text, which is for the README's owner to decide."""
+    size = len((ROOT / "README.md").read_bytes())
+    assert size < 8800, f"README.md is {size} bytes"
