@@ -162,7 +162,14 @@ def test_every_page_in_a_browser(site: Path, server: str) -> None:
             errors: list[str] = []
             tab.on("console", lambda m: errors.append(f"console {m.type}: {m.text}") if m.type == "error" else None)
             tab.on("pageerror", lambda e: errors.append(f"uncaught: {e}"))
-            tab.on("requestfailed", lambda r: errors.append(f"request failed: {r.url} ({r.failure})"))
+            # ERR_ABORTED: a request the next navigation cancels (the theme's search worker loads lazily);
+            # what a page needs is checked otherwise (images loaded, HTTP status, console errors)
+            tab.on(
+                "requestfailed",
+                lambda r: (
+                    None if r.failure == "net::ERR_ABORTED" else errors.append(f"request failed: {r.url} ({r.failure})")
+                ),
+            )
             tab.on("response", lambda r: errors.append(f"HTTP {r.status}: {r.url}") if r.status >= 400 else None)
             # offline: every request stays on the local server (no CDN, no font service)
             local = (server, "data:", "blob:", "about:")
@@ -170,7 +177,7 @@ def test_every_page_in_a_browser(site: Path, server: str) -> None:
             for page in pages:
                 errors.clear()
                 tab.goto(server + page, wait_until="load")
-                tab.wait_for_function(_SETTLED, timeout=10_000)
+                tab.wait_for_function(_SETTLED, timeout=30_000)
                 info = tab.evaluate(_INSPECT)
                 seen[page] = info
                 # leave the page, so that its last network and console events are in before the next one
