@@ -3,8 +3,9 @@
 For every page of the site: no console error and no failed request, every image loaded
 (naturalWidth > 0), every internal link and #anchor resolves (the anchor exists on the target
 page), every equation typeset by KaTeX (as many ``.katex`` nodes as ``.arithmatex`` elements,
-and no raw ``$...$``, ``\\(`` or ``\\[`` left in the text outside code). Each failure names its
-page.
+and no raw ``$...$``, ``\\(`` or ``\\[`` left in the text outside code), and no list item of a
+Markdown page swallowed into a paragraph (a line of a paragraph starting with ``- ``, as after
+a displayed equation inside a list item). Each failure names its page.
 
 The site is the one .ci/run built (``$FLEXARM_SITE_DIR``) or is built here with ``mkdocs build``.
 Without chromium or Playwright the test is skipped, unless ``FLEXARM_REQUIRE_BROWSER=1`` (set by
@@ -116,6 +117,8 @@ _INSPECT = """() => {
     typeset: document.querySelectorAll('.arithmatex > .katex, .arithmatex > .katex-display').length,
     katexErrors: document.querySelectorAll('.katex-error').length,
     text: visibleText(main),
+    swallowed: [...main.querySelectorAll('p')].map(p => p.textContent)
+                 .filter(s => /\\n\\s*[-+*] \\S/.test(s)).map(s => s.slice(0, 80)),
   };
 }"""
 # Loaded: every image settled, the web fonts in, and the equations typeset (or failed to).
@@ -192,6 +195,8 @@ def test_every_page_in_a_browser(site: Path, server: str) -> None:
                 raw = _RAW_MATH.findall(info["text"])
                 if raw:
                     problems.append(f"{page}: raw TeX left in the text: {raw[:3]}")
+                if not page.startswith("api/"):  # the API pages render docstrings (numpydoc), not Markdown
+                    problems += [f"{page}: a list item read as text: {s!r}" for s in info["swallowed"]]
                 links[page] = {t for h in info["links"] if (t := _internal_target(h, server))}
         finally:
             browser.close()
