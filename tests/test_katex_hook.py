@@ -111,3 +111,12 @@ def test_mkdocs_yml_names_the_bundled_files():
     for url in loaded:
         assert "://" not in url, url
         assert url in bundled or (ROOT / "docs" / url).is_file(), url
+
+
+def test_fetch_without_npm_says_what_to_do(tmp_path, monkeypatch):
+    def no_npm(*args, **kwargs):
+        raise FileNotFoundError("npm")
+
+    monkeypatch.setattr(hook.subprocess, "run", no_npm)
+    with pytest.raises(FileNotFoundError, match="FLEXARM_KATEX_DIR"):
+        hook.fetch(hook.KATEX, tmp_path / "cache")

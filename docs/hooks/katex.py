@@ -164,13 +164,24 @@ def fetch(bundle: Bundle, dest: Path) -> Path:
     -------
     pathlib.Path
         ``dest``.
+
+    Raises
+    ------
+    FileNotFoundError
+        When npm is not installed.
     """
     with tempfile.TemporaryDirectory() as tmp:
-        subprocess.run(
-            ["npm", "pack", "--silent", f"{bundle.name}@{bundle.version}", "--pack-destination", tmp],
-            check=True,
-            stdout=subprocess.DEVNULL,
-        )
+        try:
+            subprocess.run(
+                ["npm", "pack", "--silent", f"{bundle.name}@{bundle.version}", "--pack-destination", tmp],
+                check=True,
+                stdout=subprocess.DEVNULL,
+            )
+        except FileNotFoundError:
+            raise FileNotFoundError(
+                f"npm not found: the site bundles {bundle.name}@{bundle.version} from the npm registry "
+                f"(apt-get install npm), or set {bundle.env} to a folder holding {sorted(bundle.files.values())}"
+            ) from None
         (tarball,) = Path(tmp).glob("*.tgz")
         check_integrity(tarball, bundle.integrity)
         return unpack(bundle, tarball, dest)
