@@ -59,3 +59,25 @@ def test_a_stale_or_unknown_number_is_caught():
 def test_readme_front_page_stays_under_8_kB():
     """The README is a front page: under 8 kB (8000 bytes, markers included); detail goes to docs/."""
     assert len((ROOT / "README.md").read_bytes()) < 8000
+
+
+def _nav_pages(node) -> list[str]:
+    if isinstance(node, str):
+        return [node]
+    if isinstance(node, dict):
+        return [p for v in node.values() for p in _nav_pages(v)]
+    return [p for item in node for p in _nav_pages(item)]
+
+
+def test_readme_links_every_page_of_the_site():
+    """The README (the site's front page) links every page of the site's navigation (the API
+    reference by its overview) and the examples."""
+    import pytest
+
+    yaml = pytest.importorskip("yaml")
+    nav = _nav_pages(yaml.safe_load((ROOT / "mkdocs.yml").read_text())["nav"])
+    pages = [p for p in nav if p != "index.md" and not (p.startswith("api/") and p != "api/index.md")]
+    readme = (ROOT / "README.md").read_text()
+    missing = [p for p in pages if f"](docs/{p}" not in readme]
+    assert not missing, f"README.md does not link {missing}"
+    assert "](docs/examples.md)" in readme and "`examples/`" in readme
