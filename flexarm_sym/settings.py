@@ -1088,10 +1088,10 @@ def deployable_settings() -> Settings:
 
     The controller runs at 1 kHz on a 16-bit encoder (2 pi / 65536 rad per count) with
     1e-4 rad of white noise and a 1e-4 rad offset on y, under the designed 3 kV limit. Its
-    structure (``controller.law = 'flatness'``, ``fuzzy.prior = 'nominal'``) and gains were
-    found by ``flexarm tune`` (provenance in :data:`DEPLOYABLE_PROVENANCE`); the paper's
-    backstepping does not reach the targets with this sensor at any setting the tune tried
-    (``scripts/deployable_study.md``).
+    structure is ``controller.law = 'flatness'`` with ``fuzzy.prior = 'nominal'``
+    (docs/deployable.md); its gains were found by ``flexarm tune`` (provenance in
+    :data:`DEPLOYABLE_PROVENANCE`). The paper's backstepping tracks on this bench at no
+    setting the tune tried (``scripts/tune/backstepping``, ``scripts/deployable_study.md``).
 
     Returns
     -------
@@ -1102,11 +1102,30 @@ def deployable_settings() -> Settings:
     return apply_overrides(dataclasses.replace(base, preset="deployable"), DEPLOYABLE_OVERRIDES)
 
 
+# Found by flexarm tune (trial 30 of 48, objective 3.777 against
+# 4.765 for the hand-set start, scripts/tune/deployable_start.toml); the study is
+# scripts/tune/deployable/ (summary.json, trials.csv), and tests/test_tune.py checks that this
+# preset is its best.toml.
+DEPLOYABLE_PROVENANCE: dict[str, Any] = {
+    "command": (
+        "flexarm tune --config scripts/tune/deployable_start.toml --trials 48 --seed 1 --workers 2 "
+        "--out scripts/tune/deployable"
+    ),
+    "objective": 3.777302411234469,
+    "baseline_objective": 4.7645833066448695,
+    "trial": 30,
+    "date": "2026-12-18",
+}
 DEPLOYABLE_OVERRIDES: dict[str, Any] = {
     "controller.law": "flatness",
     "fuzzy.prior": "nominal",
-    "observer.poles": [-3.0] * 5,
-    "controller.c": [2.0] * 5,
+    "observer.poles": [-3.4411845873079496] * 5,
+    "controller.c": [1.5410838727748195] * 5,
+    "controller.sigma": [35.213673842577805] * 3,
+    "controller.omega_n": 48.743675155660945,  # the command filters are held by the flatness law
+    "controller.varsigma": 0.8137142072162029,
+    "filter.tau": 0.003622173309134952,
+    "fuzzy.width": 1.1146311092565082,
     "controller.sample_period": 1e-3,
     "sensor.resolution": 2 * math.pi / 65536,
     "sensor.noise_std": 1e-4,

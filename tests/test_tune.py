@@ -58,7 +58,8 @@ def test_score_is_the_targets_recomputed():
     e = r.X[:n, 0][late] - r.signals["y_r"][:n][late]
     rms, mx = math.sqrt(float(np.mean(e**2))), float(np.max(np.abs(e)))
     ratio = float(np.max(np.abs(r.signals["v"][:n][late]))) / float(np.max(np.abs(reference_voltage(s, r.t[:n][late]))))
-    want = (rms / 0.02 + mx / 0.05) / 2 + (0 if rms <= 0.02 and mx <= 0.05 else 1) + 0.25 * max(0.0, ratio - 2)
+    q = max(rms / 0.02, mx / 0.05)
+    want = math.log10(1 + 9 * q) + (0 if rms <= 0.02 and mx <= 0.05 else 2) + min(0.25 * max(0.0, ratio - 2), 2)
     assert got["verdict"] == "track"
     assert got["score"] == pytest.approx(want, rel=1e-12)
 
@@ -136,3 +137,21 @@ def test_cli_bad_input_is_one_line(argv, named, tmp_path):
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and named in lines[0] and "Traceback" not in proc.stderr
+
+
+def test_the_deployable_preset_is_the_committed_tunes_best():
+    """The preset is what the committed study found (scripts/tune/deployable/best.toml), and its
+    provenance names that study's command, trial and objective."""
+    from pathlib import Path
+
+    from flexarm_sym.settings import DEPLOYABLE_PROVENANCE
+
+    root = Path(__file__).resolve().parents[1] / "scripts" / "tune" / "deployable"
+    summary = json.loads((root / "summary.json").read_text())
+    assert settings_hash(fa.preset("deployable")) == summary["best_settings_sha256"]
+    assert settings_hash(load_settings(root / "best.toml")) == summary["best_settings_sha256"]
+    assert DEPLOYABLE_PROVENANCE["command"] == summary["command"]
+    assert DEPLOYABLE_PROVENANCE["trial"] == summary["best_trial"]
+    assert DEPLOYABLE_PROVENANCE["objective"] == summary["best_objective"]
+    rows = (root / "trials.csv").read_text().splitlines()
+    assert len(rows) == 1 + summary["n_trials"]

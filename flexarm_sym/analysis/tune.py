@@ -43,10 +43,11 @@ from ..settings import Settings, settings_hash, settings_to_toml
 
 # Scenario verdicts in trials.csv
 TRACK, MISS, LOST = "track", "miss", "lost"
-DIVERGED_SCORE = 200.0  # a scenario that diverges or fails costs this (a tracking one costs about 1)
-MISS_PENALTY = 1.0  # added for each scenario that misses a target
+EFFORT_CAP = 2.0  # the effort term's largest value
+DIVERGED_SCORE = 6.0  # a lost scenario costs this + MISS_PENALTY: more than any run that reaches its end
+MISS_PENALTY = 2.0  # added for each scenario that misses a target: tracking more scenarios beats erring less
 EFFORT_WEIGHT = 0.25  # per unit of steady max |v| beyond 2 max |u*|
-RATIO_CAP = 100.0  # RMS / target and max / target are capped here, so that one lost arm cannot drown the rest
+RATIO_CAP = 1000.0  # the error ratio is capped here (a lost arm costs about log10(1 + 9 cap) = 4)
 MOVING_SPEED = 0.05  # rad/s: the unknown initial link speed of the 'moving' scenario
 
 
@@ -244,11 +245,13 @@ def scenario_settings(s: Settings, scenario: Scenario, spread: float, t_final: f
 def scenario_score(s: Settings) -> dict[str, Any]:
     """Simulate one scenario and score it (lower is better).
 
-    score = (min(RMS e / rms_target, cap) + min(max |e| / max_target, cap)) / 2, plus
-    :data:`MISS_PENALTY` if it misses either target, plus :data:`EFFORT_WEIGHT` times how far
-    the steady max |v| passes 2 max |u*| (in units of max |u*|); a run that does not end
-    ``ok`` scores :data:`DIVERGED_SCORE`. e = x1 - y_r over [5 s, t_final] (``montecarlo.*``
-    targets).
+    score = log10(1 + 9 q), q = min(max(RMS e / rms_target, max |e| / max_target), cap) (1 at
+    the targets, 4 for an arm lost), plus :data:`MISS_PENALTY` if it misses either target,
+    plus :data:`EFFORT_WEIGHT` times how far the steady max |v| passes 2 max |u*| (in units
+    of max |u*|, at most :data:`EFFORT_CAP`); a run that does not end ``ok`` scores
+    :data:`DIVERGED_SCORE` + the miss penalty, more than any run that reaches its end.
+    e = x1 - y_r over [5 s, t_final] (``montecarlo.*`` targets). The logarithm keeps one lost
+    arm from outweighing the tracking of the others.
 
     Parameters
     ----------
@@ -271,7 +274,7 @@ def scenario_score(s: Settings) -> dict[str, Any]:
     late = t >= SETTLE_S
     if r.status != "ok" or not late.any():
         return {
-            "score": DIVERGED_SCORE,
+            "score": DIVERGED_SCORE + MISS_PENALTY,
             "verdict": LOST,
             "rms_error": None,
             "max_abs_error": None,
@@ -282,10 +285,11 @@ def scenario_score(s: Settings) -> dict[str, Any]:
     u_star = float(np.max(np.abs(reference_voltage(s, t[late]))))
     ratio = float(np.max(np.abs(r.signals["v"][:n][late]))) / max(u_star, 1e-9)
     tracks = rms <= mc.rms_target and mx <= mc.max_target
-    score = (min(rms / mc.rms_target, RATIO_CAP) + min(mx / mc.max_target, RATIO_CAP)) / 2
-    score += (0 if tracks else MISS_PENALTY) + EFFORT_WEIGHT * max(0.0, ratio - 2.0)
+    q = min(max(rms / mc.rms_target, mx / mc.max_target), RATIO_CAP)
+    effort = min(EFFORT_WEIGHT * max(0.0, ratio - 2.0), EFFORT_CAP)
+    score = math.log10(1 + 9 * q) + (0 if tracks else MISS_PENALTY) + effort
     if not math.isfinite(score):
-        score = DIVERGED_SCORE
+        score = DIVERGED_SCORE + MISS_PENALTY
     return {
         "score": float(score),
         "verdict": TRACK if tracks else MISS,
@@ -301,7 +305,7 @@ def _evaluate(job: tuple[Settings, dict[str, Any], Scenario, float, float]) -> d
     try:
         return scenario_score(scenario_settings(candidate(base, params), scenario, spread, t_final))
     except SettingsError as exc:  # a candidate the settings refuse (e.g. a start that does not settle)
-        return {"score": DIVERGED_SCORE, "verdict": LOST, "error": str(exc)}
+        return {"score": DIVERGED_SCORE + MISS_PENALTY, "verdict": LOST, "error": str(exc)}
 
 
 @dataclass
@@ -593,8 +597,9 @@ def _write(folder: Path, study, base: Settings, scen, dims, baseline: float, com
         "baseline_scenarios": dict(zip([sc.name for sc in scen], study.user_attrs["baseline"]["results"])),
         "scenarios": [{"name": sc.name, "changes": sc.changes, "arm": sc.draw_index} for sc in scen],
         "objective": {
-            "per_scenario": "(min(RMS/target, 100) + min(max/target, 100))/2 + 1 if missed + 0.25 max(0, v/u* - 2)",
-            "lost_scenario": DIVERGED_SCORE,
+            "per_scenario": "log10(1 + 9 min(max(RMS/target, max/target), 1000)) + 2 if missed "
+            "+ min(0.25 max(0, steady max|v| / max|u*| - 2), 2)",
+            "lost_scenario": DIVERGED_SCORE + MISS_PENALTY,
             "aggregate": "mean over scenarios",
         },
         "base_settings_sha256": settings_hash(base),

@@ -28,7 +28,14 @@ BENCH_RESULT = "benchmarks/results/20261218-0836-fair-bench.json"
 #: The Monte Carlo studies, by folder under scripts/montecarlo/.
 STUDIES = ("spread0.1", "spread0.2", "spread0.3", "spread0.1_noise1e-4", "spread0.2_noise1e-4", "spread0.3_noise1e-4")
 #: The pages that carry numbers (docs/index.md follows the README; docs/settings.md is generated from the code).
-PAGES = ("README.md", "docs/speed.md", "docs/montecarlo.md", "docs/c_code.md", "docs/presets.md")
+PAGES = (
+    "README.md",
+    "docs/speed.md",
+    "docs/montecarlo.md",
+    "docs/c_code.md",
+    "docs/presets.md",
+    "docs/deployable.md",
+)
 
 MARKER = re.compile(r"<!--n:([A-Za-z0-9_.\-]+)-->(.*?)<!--/n-->", re.DOTALL)
 
@@ -181,6 +188,45 @@ def _cost_values(cost: dict[str, Any]) -> dict[str, str]:
     return out
 
 
+#: The deployable design study (scripts/deployable_study.py).
+DEPLOYABLE_STUDY = "scripts/deployable_study.json"
+
+
+def _deployable_values(study: dict[str, Any]) -> dict[str, str]:
+    """``dep.<preset>.*``: each preset's rows on the bench; ``dep.mc.*`` and ``dep.tune.*``."""
+    out: dict[str, str] = {}
+
+    def g(v: Any, fmt: str) -> str:
+        return "-" if v is None else fmt.format(v)
+
+    for name, r in study["presets"].items():
+        k = f"dep.{name}"
+        for row in ("nominal", "moving", "lab_encoder", "reversed"):
+            out[f"{k}.{row}.rms"] = g(r[row]["rms"], "{:.2g}")
+            out[f"{k}.{row}.max"] = g(r[row]["max"], "{:.2g}")
+        effort = r.get("effort") or {}
+        out[f"{k}.steady_v"] = g(effort.get("max_abs_v"), "{:.0f}")
+        out[f"{k}.steady_ratio"] = g(effort.get("max_ratio"), "{:.2f}")
+        out[f"{k}.startup_peak"] = g(r.get("startup_peak_v"), "{:.0f}")
+        out[f"{k}.noise_tolerated"] = g(r.get("largest_noise_tracked") or None, "{:g}")
+        gain = (r.get("noise_gain") or {}).get("max_peak_gain_V_per_rad")
+        out[f"{k}.noise_gain"] = g(gain, "{:.1e}")
+    out["dep.least_start_voltage"] = g(study["presets"]["deployable"]["least_start_voltage"], "{:.0f}")
+    for label, sm in (study.get("montecarlo") or {}).items():
+        if sm is not None and label == "deployable":
+            out["dep.mc.n"] = _spaced(sm["n"])
+            out["dep.mc.tracks"] = _spaced(sm["tracks"])
+            out["dep.mc.rate"] = f"{100 * sm['success_rate']:.1f}"
+    for label, sm in (study.get("tune") or {}).items():
+        if sm is None:
+            continue
+        tag = "paper" if label.startswith("paper") else "deployable"
+        out[f"dep.tune.{tag}.trials"] = str(sm["n_trials"])
+        out[f"dep.tune.{tag}.tracks_in"] = str(sm["best_tracks_in"])
+        out[f"dep.tune.{tag}.scenarios"] = str(len(sm["best_scenarios"]))
+    return out
+
+
 def values(base: Path | None = None) -> dict[str, str]:
     """Every key a page may carry, with its value as the page writes it, read from the result files.
 
@@ -204,6 +250,7 @@ def values(base: Path | None = None) -> dict[str, str]:
     for study in STUDIES:
         out |= _study_values(load(f"scripts/montecarlo/{study}/summary.json"), study)
     out |= _cost_values(load("generated/cost.json"))
+    out |= _deployable_values(load(DEPLOYABLE_STUDY))
     return out
 
 
