@@ -31,6 +31,7 @@ import flexarm_sym as fa
 from flexarm_sym.analysis import planning
 from flexarm_sym.analysis.noise_gain import noise_gain
 from flexarm_sym.model.model import build_model
+from flexarm_sym.settings import DEPLOYABLE_PROVENANCE
 from flexarm_sym.simulation.summary import SETTLE_S, reference_voltage, steady_effort
 
 ROOT = Path(__file__).resolve().parent
@@ -45,10 +46,7 @@ NOISE_LEVELS = (1e-6, 3e-6, 1e-5, 3e-5, 1e-4, 3e-4, 1e-3)
 NOISE_SEEDS = (0, 1, 2)
 LAB_ENCODER = 2 * math.pi / 4096  # a 1024-line quadrature encoder
 LAB_TARGET = 0.05  # rad: the stretch row's RMS target
-MONTECARLO = {
-    "deployable": ROOT / "montecarlo" / "deployable_spread0.2",
-    "deployable, either sign": ROOT / "montecarlo" / "deployable_spread0.2_flip0.5",
-}
+MONTECARLO = {"deployable": ROOT / "montecarlo" / "deployable_spread0.2"}
 TUNES = {
     "paper's structure (backstepping, fuzzy.prior none)": ROOT / "tune" / "backstepping",
     "deployable (structure searched)": ROOT / "tune" / "deployable",
@@ -95,7 +93,13 @@ def study_preset(name: str, low: float) -> dict:
     if r.status == "ok":
         out["effort"] = steady_effort(r.signals["v"][:n][late], reference_voltage(s, r.t[:n][late]))
         out["startup_peak_v"] = float(np.max(np.abs(r.signals["v"][:n][~late])))
-        out["noise_gain"] = noise_gain(model, r.t[:n], r.X[:n]).to_dict()
+        pass
+    # the noise gain is the design's along its own run with an exact sensor (a run that sits on
+    # the voltage limit has gain 0 through the clip, which says nothing of the design)
+    exact = fa.preset(name).replace({"sensor.noise_std": 0.0, "sensor.resolution": 0.0})
+    exact_model = build_model(exact)
+    run = fa.simulate(exact, model=exact_model)
+    out["noise_gain"] = noise_gain(exact_model, run.t[: run.n_grid], run.X[: run.n_grid]).to_dict()
     out["least_start_voltage"] = low
     tolerated = 0.0
     for level in NOISE_LEVELS:
@@ -148,11 +152,14 @@ def table(results: dict, mc: dict, tunes: dict) -> list[str]:
     row(
         "largest noise at which 3 of 3 seeds track",
         lambda r: (
-            "none tried (below 1e-6 rad)" if r["largest_noise_tracked"] == 0 else f"{r['largest_noise_tracked']:g} rad"
+            "below 1e-6 rad"
+            if r["largest_noise_tracked"] == 0
+            else f"{r['largest_noise_tracked']:g} rad"
+            + (" (the largest tried)" if r["largest_noise_tracked"] == NOISE_LEVELS[-1] else "")
         ),
     )
     row(
-        "noise gain y to v, linearised (peak)",
+        "noise gain y to v, the loop linearised along its run with an exact sensor (peak)",
         lambda r: (
             "-"
             if "noise_gain" not in r
@@ -188,12 +195,10 @@ def table(results: dict, mc: dict, tunes: dict) -> list[str]:
 COMMANDS = [
     "flexarm montecarlo --set preset=deployable --n 200 --spread 0.2 --workers 2 "
     "--out scripts/montecarlo/deployable_spread0.2",
-    "flexarm montecarlo --set preset=deployable --set montecarlo.sign_flip_share=0.5 --n 200 --spread 0.2 "
-    "--workers 2 --out scripts/montecarlo/deployable_spread0.2_flip0.5",
-    "flexarm tune --set preset=deployable --trials 32 --seed 1 --workers 2 --out scripts/tune/deployable",
+    DEPLOYABLE_PROVENANCE["command"],
     "flexarm tune --set preset=designed --set controller.sample_period=1e-3 "
     "--set sensor.resolution=9.587379924285257e-05 --set sensor.noise_std=1e-4 --set sensor.y_bias=1e-4 "
-    "--keep law --keep prior --trials 32 --seed 1 --workers 2 --out scripts/tune/backstepping",
+    "--keep law --keep prior --trials 48 --seed 1 --workers 2 --out scripts/tune/backstepping",
 ]
 
 
