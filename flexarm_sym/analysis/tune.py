@@ -65,7 +65,18 @@ class Dimension:
     repeat: int = 0  # set a vector of this many equal entries
 
     def value(self, x: Any) -> Any:
-        """The settings value for the searched x."""
+        """The settings value for the searched x.
+
+        Parameters
+        ----------
+        x : float or str
+            The searched value (a magnitude for a pole; a choice for a categorical).
+
+        Returns
+        -------
+        float or str or list of float
+            What the settings take: -x for a pole, ``repeat`` equal entries for a vector.
+        """
         if self.choices:
             return x
         v = -float(x) if self.negate else float(x)
@@ -186,7 +197,8 @@ def base_params(base: Settings, dims: Sequence[Dimension]) -> dict[str, Any]:
         if value is None:  # observer.k given instead of poles: start from the middle of the range
             value = math.sqrt(d.low * d.high) if d.log else (d.low + d.high) / 2
         elif isinstance(value, (tuple, list)):
-            value = float(np.mean([abs(complex(v)) for v in value]))
+            mags = [abs(complex(v)) for v in value]
+            value = mags[0] if len(set(mags)) == 1 else float(np.mean(mags))  # equal entries: exactly
         out[d.name] = float(min(max(abs(float(value)), d.low), d.high))
     return out
 

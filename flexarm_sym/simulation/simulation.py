@@ -777,7 +777,21 @@ class SampledMeasurement:
     """p as a sampled controller's measurement makes it: ``sensor.y_bias`` set, at each sample
     t_k, so that x1 + y_bias is the y_k the controller read (offset, noise and counts), which
     makes the model's signals there the controller's own (v = v_k); a time between samples
-    takes the sample before it."""
+    takes the sample before it.
+
+    Parameters
+    ----------
+    model : Model
+        The model (its p).
+    t : numpy.ndarray
+        The sample times k Ts.
+    X : numpy.ndarray
+        The state at them.
+    y : numpy.ndarray
+        The measurement at each (NaN at the last time, where no sample is taken).
+    ts : float
+        The sample period [s].
+    """
 
     def __init__(self, model: Model, t: np.ndarray, X: np.ndarray, y: np.ndarray, ts: float):
         self.p, self.ts = model.p, ts
