@@ -104,3 +104,140 @@ def test_simulations_in_threads_equal_the_serial_ones():
     for a, b in zip(serial, threaded):
         np.testing.assert_array_equal(a.X, b.X)
         assert a.stats == b.stats and a.status == b.status
+
+
+# --------------------------------------------------------------------------- the cache checks what it loads
+
+
+def _square():
+    import casadi as ca
+
+    x = ca.SX.sym("x", 3)
+    return ca.Function("flexarm_test_square", [x], [x * x])
+
+
+def _fresh(monkeypatch, folder):
+    monkeypatch.setenv("FLEXARM_CACHE_DIR", str(folder))
+    monkeypatch.setattr(compiled, "_loaded", {})
+    monkeypatch.setattr(compiled, "_noted", [])
+
+
+def _works(fns):
+    return fns is not None and list(np.asarray(fns[0]([1.0, 2.0, 3.0])).ravel()) == [1.0, 4.0, 9.0]
+
+
+def test_a_damaged_cached_library_is_said_deleted_and_rebuilt_never_loaded(tmp_path):
+    """Truncated to 1000 bytes (a full disk, a killed copy), the cached library used to be
+    dlopened and crash every later run with SIGBUS. The load runs in a child process, so that
+    the old behaviour fails this test instead of killing the suite."""
+    import subprocess
+    import sys
+
+    script = (
+        "from flexarm_sym.simulation import compiled; import casadi as ca; x = ca.SX.sym('x', 3); "
+        "f = compiled.compile_functions('flexarm_test', [ca.Function('flexarm_test_square', [x], [x * x])]); "
+        "print(f is not None and f[0]([1.0, 2.0, 3.0]).full().ravel().tolist())"
+    )
+    env = {**__import__("os").environ, "FLEXARM_CACHE_DIR": str(tmp_path)}
+    first = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env)
+    assert first.returncode == 0 and first.stdout.strip() == "[1.0, 4.0, 9.0]" and first.stderr == ""
+    (lib,) = tmp_path.glob("flexarm_test-*.so")
+    record = lib.with_name(lib.name + ".sha256")
+    assert record.read_text().strip() == compiled.file_sha256(lib)  # recorded when built
+    with open(lib, "r+b") as fh:
+        fh.truncate(1000)
+    again = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env)
+    assert again.returncode == 0 and again.stdout.strip() == "[1.0, 4.0, 9.0]", (again.returncode, again.stderr)
+    err = again.stderr.strip().splitlines()
+    assert len(err) == 1 and "does not match its recorded SHA-256" in err[0] and "rebuilding" in err[0]
+    assert lib.stat().st_size > 1000 and record.read_text().strip() == compiled.file_sha256(lib)
+
+
+def test_a_foreign_library_under_the_cache_name_is_never_loaded(tmp_path, monkeypatch, capsys):
+    """Any shared object with a constructor, put in the library's place, used to run when
+    the cache dlopened it; now it is deleted and the library rebuilt first."""
+    import subprocess
+
+    _fresh(monkeypatch, tmp_path)
+    assert _works(compiled.compile_functions("flexarm_test", [_square()]))
+    (lib,) = tmp_path.glob("flexarm_test-*.so")
+    marker = tmp_path / "foreign_code_ran"
+    src = tmp_path / "foreign.c"
+    src.write_text(
+        "#include <stdio.h>\n"
+        f'__attribute__((constructor)) static void planted(void) {{ FILE *f = fopen("{marker}", "w"); '
+        "if (f) fclose(f); }\n"
+    )
+    subprocess.run([compiled.find_compiler(), "-shared", "-fPIC", str(src), "-o", str(lib)], check=True)
+    _fresh(monkeypatch, tmp_path)
+    assert _works(compiled.compile_functions("flexarm_test", [_square()]))
+    assert not marker.exists()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "does not match its recorded SHA-256" in err[0]
+    # junk in its place (300 kB of random bytes): one line, rebuilt, and the next run is quiet
+    lib.write_bytes(np.random.default_rng(1).bytes(300_000))
+    _fresh(monkeypatch, tmp_path)
+    assert _works(compiled.compile_functions("flexarm_test", [_square()]))
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+    _fresh(monkeypatch, tmp_path)
+    assert _works(compiled.compile_functions("flexarm_test", [_square()])) and capsys.readouterr().err == ""
+
+
+def test_the_cache_folder_is_the_users_alone(tmp_path, monkeypatch, capsys):
+    """Created 0700; a folder others can write to is refused (the VM is used, said once);
+    an empty HOME gives no cache folder rather than one under the filesystem's root."""
+    import os
+    import stat
+
+    folder = tmp_path / "new" / "cache"
+    _fresh(monkeypatch, folder)
+    assert _works(compiled.compile_functions("flexarm_test", [_square()]))
+    assert stat.S_IMODE(folder.stat().st_mode) == 0o700
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    os.chmod(shared, 0o777)
+    _fresh(monkeypatch, shared)
+    assert compiled.compile_functions("flexarm_test", [_square()]) is None and not list(shared.iterdir())
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "writable by other users (mode 0777)" in err[0] and "VM" in err[0]
+    _fresh(monkeypatch, tmp_path)
+    monkeypatch.delenv("FLEXARM_CACHE_DIR")
+    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+    monkeypatch.setenv("HOME", "")
+    before = os.path.exists("/.cache/flexarm_sym")
+    assert compiled.compile_functions("flexarm_test", [_square()]) is None
+    assert os.path.exists("/.cache/flexarm_sym") == before
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "HOME is ''" in err[0] and "FLEXARM_CACHE_DIR" in err[0]
+
+
+def test_a_compiler_that_writes_no_or_part_of_a_library_stores_nothing(tmp_path):
+    """A $CC that exits 0 after writing half a library used to have it stored under the real
+    key (and crash every later run with SIGBUS: the compile runs in a child process, so that
+    the old behaviour fails this test instead of killing the suite); one that writes none
+    gave a raw errno."""
+    import os
+    import subprocess
+    import sys
+
+    compiler = compiled.find_compiler()
+    partial = tmp_path / "partial-cc"
+    partial.write_text(
+        f'#!/bin/sh\n{compiler} "$@" || exit $?\nwhile [ $# -gt 1 ]; do [ "$1" = -o ] && truncate -s 1000 "$2"; '
+        "shift; done\nexit 0\n"
+    )
+    partial.chmod(0o755)
+    script = (
+        "from flexarm_sym.simulation import compiled; import casadi as ca; x = ca.SX.sym('x', 3); "
+        "print(compiled.compile_functions('flexarm_test', [ca.Function('flexarm_test_square', [x], [x * x])]))"
+    )
+    for k, (cc, needle) in enumerate(
+        ((str(partial), "wrote an incomplete library (1000 bytes"), ("true", "wrote no library"))
+    ):
+        cache = tmp_path / f"cache{k}"
+        env = {**os.environ, "FLEXARM_CACHE_DIR": str(cache), "CC": cc}
+        proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env)
+        err = proc.stderr.strip().splitlines()
+        assert proc.returncode == 0 and proc.stdout.strip() == "None", (proc.returncode, err)
+        assert len(err) == 1 and needle in err[0] and "Errno" not in err[0], err
+        assert not list(cache.glob("flexarm_test-*"))

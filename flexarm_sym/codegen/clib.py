@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import CodegenError
+from ..outputs import write_text
 from ..simulation import compiled
 from .codegen import CFLAGS, ROLLOUT_STEPS, compile_error
 
@@ -64,7 +65,7 @@ def source_dir(src: str | Path | None = None) -> Path:
     from .codegen import generate
 
     version = ca.__version__  # type: ignore[attr-defined]  # not in casadi's stubs
-    fresh = compiled.cache_dir() / f"generated-casadi-{version}"
+    fresh = _cache() / f"generated-casadi-{version}"
     if not (fresh / "flexarm.c").exists():
         generate(fresh)
     return fresh
@@ -107,13 +108,11 @@ def build(src: str | Path | None = None, cflags: list[str] | None = None) -> Pat
             ]
         )
     )
-    lib = compiled.cache_dir() / f"libflexarm-{key.hexdigest()[:24]}.so"
-    if lib.exists():
-        return lib
-    lib.parent.mkdir(parents=True, exist_ok=True)
+    lib = _cache() / f"libflexarm-{key.hexdigest()[:24]}.so"
     with compiled._locked(lib.parent / "compile.lock"):
-        if lib.exists():
+        if compiled.verified(lib):  # never a library this cache did not build (compiled.py)
             return lib
+        compiled._remove(lib)
         with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
             shutil.copy(folder / "flexarm.h", tmp)
             out = Path(tmp) / lib.name
@@ -133,8 +132,20 @@ def build(src: str | Path | None = None, cflags: list[str] | None = None) -> Pat
             proc = subprocess.run(cmd, capture_output=True, text=True)
             if proc.returncode != 0:
                 raise compile_error(cmd, proc.stderr)
+            if not compiled.elf_complete(out):
+                raise CodegenError(f"{cmd[0]} exited 0 but wrote no whole library ({out.name}); check $CC")
+            digest = compiled.file_sha256(out)
             out.replace(lib)
+        write_text(lib.with_name(lib.name + ".sha256"), digest + "\n")
     return lib
+
+
+def _cache() -> Path:
+    """The compiled-function cache folder (:func:`flexarm_sym.simulation.compiled.cache_dir`), or a CodegenError."""
+    try:
+        return compiled.cache_dir()
+    except compiled.CacheError as exc:
+        raise CodegenError(str(exc)) from None
 
 
 def _sizes(so, name: str) -> tuple[int, int, int, int]:

@@ -15,6 +15,14 @@ The cache folder is ``$FLEXARM_CACHE_DIR``, else ``$XDG_CACHE_HOME/flexarm_sym``
 (or when it fails) :func:`compile_functions` returns None after saying so in one line on
 stderr, once per process, and the caller evaluates the Functions in CasADi's virtual
 machine instead: slower, never different in kind.
+
+The cache never loads what it did not build. Each library's SHA-256 is recorded when it is
+built (``<library>.sha256``, written atomically beside it, after the compiler's output was
+checked to be a whole ELF file), and the library is hashed again and compared before
+every ``dlopen``: a truncated, junk or foreign file is said in one line, deleted and
+rebuilt, never loaded. The folder is created 0700; one that another user owns or that
+group or others can write (where anyone could plant a matching pair) is refused, as ssh
+and pip refuse such folders, and the Functions run in the VM.
 """
 
 from __future__ import annotations
@@ -23,6 +31,8 @@ import contextlib
 import hashlib
 import os
 import shutil
+import stat
+import struct
 import subprocess
 import sys
 import tempfile
@@ -41,18 +51,158 @@ _noted: list[str] = []
 _loaded: dict[str, list[ca.Function]] = {}
 
 
-def cache_dir() -> Path:
-    """Where compiled libraries are kept (created on first use).
+class CacheError(OSError):
+    """The cache folder cannot be used safely (said in one line; the VM is used instead)."""
+
+
+def cache_dir(create: bool = True) -> Path:
+    """Where compiled libraries are kept, created 0700 and checked to be the user's alone.
+
+    Parameters
+    ----------
+    create : bool
+        Create the folder (mode 0700) when it does not exist.
 
     Returns
     -------
     Path
         ``$FLEXARM_CACHE_DIR``, else ``$XDG_CACHE_HOME/flexarm_sym``, else ``~/.cache/flexarm_sym``.
+
+    Raises
+    ------
+    CacheError
+        If none of these gives an absolute folder (an empty ``HOME``, which would put the
+        cache under the filesystem's root), or the folder is not owned by the user, or group
+        or others can write to it, or it cannot be created.
     """
     if os.environ.get("FLEXARM_CACHE_DIR"):
-        return Path(os.environ["FLEXARM_CACHE_DIR"])
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "flexarm_sym"
+        folder = Path(os.environ["FLEXARM_CACHE_DIR"])
+    elif os.environ.get("XDG_CACHE_HOME"):
+        folder = Path(os.environ["XDG_CACHE_HOME"]) / "flexarm_sym"
+    else:
+        home = os.environ.get("HOME", "")
+        if not home or not os.path.isabs(home) or home == os.sep:
+            raise CacheError(
+                f"no folder for the compiled-function cache: HOME is {home!r} and neither FLEXARM_CACHE_DIR nor "
+                "XDG_CACHE_HOME is set (set FLEXARM_CACHE_DIR to a folder of yours)"
+            )
+        folder = Path(home) / ".cache" / "flexarm_sym"
+    if create and not folder.exists():
+        try:
+            folder.parent.mkdir(parents=True, exist_ok=True)
+            folder.mkdir(mode=0o700, exist_ok=True)
+        except OSError as exc:
+            raise CacheError(f"cannot create the cache folder {str(folder)!r} ({exc.strerror or exc})") from None
+    if folder.exists():
+        st = folder.stat()
+        if not stat.S_ISDIR(st.st_mode):
+            raise CacheError(f"the cache folder {str(folder)!r} is not a folder (set FLEXARM_CACHE_DIR to a folder)")
+        if hasattr(os, "geteuid") and st.st_uid != os.geteuid():
+            raise CacheError(
+                f"the cache folder {str(folder)!r} belongs to another user (uid {st.st_uid}): its libraries "
+                "would run as you; set FLEXARM_CACHE_DIR to a folder of yours"
+            )
+        if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+            raise CacheError(
+                f"the cache folder {str(folder)!r} is writable by other users (mode {stat.S_IMODE(st.st_mode):04o}): "
+                f"its libraries would run as you; chmod 700 it, or set FLEXARM_CACHE_DIR to a folder of yours"
+            )
+    return folder
+
+
+def _sidecar(lib: Path) -> Path:
+    return lib.with_name(lib.name + ".sha256")
+
+
+def file_sha256(path: Path) -> str:
+    """The SHA-256 of a file's bytes.
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+
+    Returns
+    -------
+    str
+        Hex digest.
+    """
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def verified(lib: Path) -> bool | None:
+    """Whether ``lib`` is byte for byte the library this cache built under its name.
+
+    Parameters
+    ----------
+    lib : Path
+        A cached library.
+
+    Returns
+    -------
+    bool or None
+        True when it matches its recorded SHA-256; None when neither it nor a record
+        exists; False otherwise (damaged, replaced, or a library without a record).
+    """
+    record = _sidecar(lib)
+    if not lib.exists() and not record.exists():
+        return None
+    try:
+        return lib.is_file() and record.read_text().strip() == file_sha256(lib)
+    except OSError:
+        return False
+
+
+def elf_complete(path: Path) -> bool:
+    """Whether ``path`` is a whole ELF file: every segment and the section table inside it.
+
+    A compiler that exits 0 after writing part of a library (a full disk, a killed linker)
+    leaves a file that ``dlopen`` maps and then faults on (SIGBUS); the table of section
+    headers comes last in the file, so a truncated one fails this check.
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+
+    Returns
+    -------
+    bool
+        True for a structurally whole ELF file.
+    """
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as fh:
+            head = fh.read(64)
+            if len(head) < 52 or head[:4] != b"\x7fELF" or head[4] not in (1, 2) or head[5] not in (1, 2):
+                return False
+            end = "<" if head[5] == 1 else ">"
+            if head[4] == 2:
+                if len(head) < 64:
+                    return False
+                phoff, shoff = struct.unpack(end + "QQ", head[32:48])
+                phentsize, phnum, shentsize, shnum = struct.unpack(end + "HHHH", head[54:62])
+            else:
+                phoff, shoff = struct.unpack(end + "II", head[28:36])
+                phentsize, phnum, shentsize, shnum = struct.unpack(end + "HHHH", head[42:50])
+            if shoff + shnum * shentsize > size or phoff + phnum * phentsize > size:
+                return False
+            for i in range(phnum):
+                fh.seek(phoff + i * phentsize)
+                ph = fh.read(phentsize)
+                if head[4] == 2:
+                    offset, filesz = struct.unpack(end + "Q", ph[8:16])[0], struct.unpack(end + "Q", ph[32:40])[0]
+                else:
+                    offset, filesz = struct.unpack(end + "I", ph[4:8])[0], struct.unpack(end + "I", ph[16:20])[0]
+                if offset + filesz > size:
+                    return False
+    except (OSError, struct.error):
+        return False
+    return True
 
 
 _CC_NOTED = "FLEXARM_CC_NOTED"  # the $CC already said to be missing, for the worker processes
@@ -154,7 +304,27 @@ def _build(code: str, lib: Path, compiler: str) -> None:
         if proc.returncode != 0:
             first = (proc.stderr.strip().splitlines() or ["no message"])[0]
             raise RuntimeError(f"{' '.join(cmd[:1])} failed ({first})")
+        if not out.is_file():
+            raise RuntimeError(f"{cmd[0]} exited 0 but wrote no library (expected {out.name}); check $CC")
+        if not elf_complete(out):
+            raise RuntimeError(
+                f"{cmd[0]} exited 0 but wrote an incomplete library ({out.stat().st_size} bytes, not a whole "
+                "ELF file); check $CC and the free space in the cache folder"
+            )
+        digest = file_sha256(out)
         os.replace(out, lib)  # atomic: a reader sees no library or a whole one
+    from ..outputs import write_text
+
+    write_text(_sidecar(lib), digest + "\n")  # atomic too; until it exists the library is not loaded
+
+
+def _remove(lib: Path) -> None:
+    for path in (lib, _sidecar(lib)):
+        with contextlib.suppress(FileNotFoundError):
+            if path.is_dir():
+                shutil.rmtree(path)
+            else:
+                path.unlink()
 
 
 def compile_functions(
@@ -182,18 +352,31 @@ def compile_functions(
     if compiler is None:
         note_fallback("no C compiler found ($CC, gcc or cc) for simulation.rhs = 'compiled'")
         return None
+    try:
+        folder = cache_dir()
+    except CacheError as exc:
+        note_fallback(str(exc))
+        return None
     code = source(name, functions)
     version = ca.__version__  # type: ignore[attr-defined]  # not in casadi's stubs
     key = hashlib.sha256("\n".join([code, _compiler_identity(compiler), " ".join(CFLAGS), version]).encode())
-    lib = cache_dir() / f"{name}-{key.hexdigest()[:24]}.so"
+    lib = folder / f"{name}-{key.hexdigest()[:24]}.so"
     if str(lib) in _loaded:
         return _loaded[str(lib)]
     try:
-        if not lib.exists():
-            lib.parent.mkdir(parents=True, exist_ok=True)
-            with _locked(lib.parent / "compile.lock"):
-                if not lib.exists():
-                    _build(code, lib, compiler)
+        # under the lock: a library another process is building is not judged between its
+        # rename and its record
+        with _locked(folder / "compile.lock"):
+            state = verified(lib)
+            if state is not True:
+                if state is False and _sidecar(lib).exists():
+                    print(
+                        f"flexarm: the cached library {lib} does not match its recorded SHA-256 (damaged or "
+                        "replaced): deleted, rebuilding it",
+                        file=sys.stderr,
+                    )
+                _remove(lib)
+                _build(code, lib, compiler)
         out = [ca.external(n, str(lib)) for n in (load or [fn.name() for fn in functions])]
     except (OSError, RuntimeError) as exc:
         note_fallback(f"compiling {name} failed: {exc}")
