@@ -2,7 +2,8 @@
 
 Exit status: 0 success; 1 a simulated loop diverged (or a validate-c check failed);
 2 a user's mistake (bad setting, missing file, missing compiler), one line on stderr;
-3 the integrator failed while the loop's state was within its limits.
+3 the integrator failed while the loop's state was within its limits (montecarlo: a worker
+died); 4 montecarlo: some samples are error rows; 130 Ctrl-C; 143 SIGTERM.
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ if TYPE_CHECKING:
     from .simulation.simulation import SimulationResult
 
 EXIT_STATUS = {"ok": 0, "diverged": 1, "integrator_failed": 3}
+EXIT_SAMPLE_ERRORS = 4  # montecarlo: some samples are error rows (no verdict on their arm)
+RUN_FILES = ("trajectory.npz", "summary.json", "settings.toml", ".flexarm.lock")  # what simulate writes
 # Ranges of the planners' arguments: a join over more than a few periods of the 2*pi-s sine
 # teaches nothing new, and these sizes keep IPOPT's problem to seconds.
 MAX_JOIN_S = 100.0
@@ -172,7 +175,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from .simulation.summary import summarise
 
     s = settings_from_args(args)
-    out = prepare_folder(args.out)
+    out = prepare_folder(args.out, files=RUN_FILES)  # before the run: a set of files is all old or all new
     r = simulate(s, verify=args.verify)
     _warn_if_not_hurwitz(s)  # after the run, so that a user error before it stays one line
     summary = summarise(r)
@@ -602,7 +605,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     Returns
     -------
     int
-        The exit status: 0, or 3 when a worker died (rerun with --resume).
+        The exit status: 0; 3 when a worker died (rerun with --resume); 4 when some samples
+        are error rows (they raised or ran out of time, and have no verdict).
 
     Raises
     ------
@@ -637,7 +641,13 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
     try:
         study = run_study(
-            s, args.out, workers=args.workers or 1, scheduler=args.scheduler, resume=args.resume, progress=progress
+            s,
+            args.out,
+            workers=args.workers or 1,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            progress=progress,
+            overwrite=args.overwrite,
         )
     except StudyStopped as exc:
         print(f"flexarm: {exc}", file=sys.stderr)
@@ -649,14 +659,30 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     if args.json:
         print(to_json(sm))
     else:
-        lo, hi = sm["success_rate_wilson_95"]
+        targets = (
+            f"RMS e <= {sm['targets']['rms_error_max_rad']:g} rad and max |e| <= "
+            f"{sm['targets']['max_abs_error_max_rad']:g} rad after {sm['targets']['after_s']:g} s"
+        )
+        if sm["success_rate"] is None:
+            rate = f"no sample has a verdict ({targets})"
+        else:
+            lo, hi = sm["success_rate_wilson_95"]
+            rate = (
+                f"{sm['tracks']} of {sm['n_with_verdict']} samples with a verdict track ({targets}): "
+                f"{100 * sm['success_rate']:.1f} % (95 % Wilson {100 * lo:.1f}-{100 * hi:.1f} %)"
+            )
         print(
-            f"{sm['tracks']} of {sm['n']} samples track (RMS e <= {sm['targets']['rms_error_max_rad']:g} rad and "
-            f"max |e| <= {sm['targets']['max_abs_error_max_rad']:g} rad after {sm['targets']['after_s']:g} s): "
-            f"{100 * sm['success_rate']:.1f} % (95 % Wilson {100 * lo:.1f}-{100 * hi:.1f} %); statuses "
-            f"{sm['status_counts']}; most correlated with failure: {sm['most_correlated_with_failure']}; "
+            f"{rate}; {sm['errors']} of {sm['n']} samples are error rows; statuses {sm['status_counts']}; "
+            f"most correlated with failure: {sm['most_correlated_with_failure']}; "
             f"{study.samples_per_s:.3g} samples/s; wrote {study.out}"
         )
+    if sm["errors"]:
+        print(
+            f"flexarm: {sm['errors']} of {sm['n']} samples raised or ran out of time (status error in samples.csv): "
+            "they have no verdict; see their messages",
+            file=sys.stderr,
+        )
+        return EXIT_SAMPLE_ERRORS
     return 0
 
 
@@ -868,6 +894,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", default="out/montecarlo", metavar="DIR")
     p.add_argument("--resume", action="store_true", help="complete the study in DIR without redoing its rows")
+    p.add_argument(
+        "--overwrite", action="store_true", help="remove the files of the study already in DIR and start afresh"
+    )
     p.add_argument("--sample", type=int, metavar="I", help="run sample I alone and print its row")
     p.add_argument(
         "--timeout-per-sample",
@@ -936,13 +965,94 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
+def _standard_streams() -> None:
+    """Make stdin, stdout and stderr safe to use whatever the caller did to them.
+
+    A closed descriptor 0, 1 or 2 (``2>&-``, some daemons) is opened on /dev/null, so that
+    no file the run opens takes its number and receives its messages; a text stream that
+    cannot encode a character (``PYTHONIOENCODING=ascii`` and a non-ASCII ``--out``) writes
+    it as a backslash escape; stdout and stderr become :class:`_Resilient` streams.
+    """
+    import io
+    import os
+
+    for fd in (0, 1, 2):
+        try:
+            os.fstat(fd)
+        except OSError:
+            null = os.open(os.devnull, os.O_RDWR)
+            if null != fd:
+                os.dup2(null, fd)
+                os.close(null)
+    for name, fd in (("stdout", 1), ("stderr", 2)):
+        stream = getattr(sys, name)
+        if stream is None:  # Python found the descriptor closed at start-up
+            stream = io.TextIOWrapper(open(fd, "wb", buffering=0, closefd=False), write_through=True)
+        if isinstance(stream, io.TextIOWrapper):
+            stream.reconfigure(errors="backslashreplace")
+        setattr(sys, name, _Resilient(stream, fd))
+
+
+class _Resilient:
+    """A standard stream whose write and flush never raise.
+
+    Once the stream fails (a closed pipe, ``| true``; a full device), what is written to it
+    is lost, its descriptor is pointed at /dev/null (so that the interpreter's last flush
+    fails no more), and the run goes on: its exit status says what the run did, not what
+    became of its output. A failure other than a closed pipe is said once on stderr.
+    """
+
+    def __init__(self, stream, fd: int):
+        self._stream = stream
+        self._fd = fd
+        self.lost: OSError | None = None
+
+    def _fail(self, exc: OSError) -> None:
+        import errno
+        import os
+
+        first = self.lost is None
+        self.lost = exc
+        try:
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, self._fd)
+            os.close(null)
+        except OSError:
+            pass
+        if first and exc.errno != errno.EPIPE and self._fd == 1:
+            print(f"flexarm: warning: stdout lost ({exc.strerror or exc}); the files are written", file=sys.stderr)
+
+    def write(self, text: str) -> int:
+        if self.lost is None:
+            try:
+                return self._stream.write(text)
+            except OSError as exc:
+                self._fail(exc)
+        return len(text)
+
+    def flush(self) -> None:
+        if self.lost is None:
+            try:
+                self._stream.flush()
+            except OSError as exc:
+                self._fail(exc)
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
 def run() -> None:
-    """The console entry point: :func:`main` with Ctrl-C answered by one line and status 130."""
+    """The console entry point: :func:`main` with Ctrl-C (or SIGTERM) answered by one line.
+
+    Exit status 130 for Ctrl-C, 143 for SIGTERM; a lost stdout or stderr does not change
+    the status (:class:`_Resilient`).
+    """
     import warnings
 
     from . import interrupt
     from .simulation.simulation import interrupted
 
+    _standard_streams()
     interrupt.install()
     # numpy/scipy RuntimeWarnings (overflow on an absurd setting, a perturbed Lyapunov solve)
     # are not the user's business: the command reports what came of the computation
@@ -953,8 +1063,9 @@ def run() -> None:
         if not (interrupt.requested() or interrupted(exc)):
             raise
         interrupt.handled()
-        print("flexarm: interrupted (Ctrl-C); stopped", file=sys.stderr)
-        code = 130
+        print(interrupt.stop_message(), file=sys.stderr)
+        code = interrupt.exit_status()
+    sys.stdout.flush()
     sys.exit(code)
 
 

@@ -17,7 +17,7 @@ import numpy as np
 from .errors import DesignError
 
 if TYPE_CHECKING:
-    from .settings import Arm
+    from .settings import Arm, DeadZone
 
 
 def gains_from_poles(poles: Iterable[complex | float | str]) -> tuple[float, ...]:
@@ -85,6 +85,28 @@ def unit_chain_input_gain(arm: Arm) -> float:
         b [chain units/V].
     """
     return arm.Kt * arm.K / (arm.J1 * arm.J2 * arm.N * arm.L)
+
+
+def input_gain_from_voltage(arm: Arm, dead_zone: DeadZone) -> float:
+    """b m: the gain from the voltage v to the chain's s5', with m the dead zone's mean slope.
+
+    The chain's b multiplies the dead zone's output u (s5' = f5 + b u, docs/control_law.md),
+    and u = m v + h with |h| bounded (eq. (17)), so the controller's v acts through b m;
+    with m_r != m_l the slope depends on the sign of v, and m = (m_r + m_l) / 2 is their mean.
+
+    Parameters
+    ----------
+    arm : Arm
+        The arm's parameters.
+    dead_zone : DeadZone
+        The dead zone's parameters (only the slopes m_r, m_l are used).
+
+    Returns
+    -------
+    float
+        b (m_r + m_l) / 2 [chain units/V].
+    """
+    return unit_chain_input_gain(arm) * 0.5 * (dead_zone.m_r + dead_zone.m_l)
 
 
 def premise_inductance(arm: Arm) -> float:

@@ -7,6 +7,10 @@ therefore installs :func:`install`: the first Ctrl-C raises KeyboardInterrupt as
 records that it was asked for (the simulation checks :func:`check` after every integrator
 call), and arms a watchdog that ends the process with status 130 if it is still running
 ``grace`` seconds later. A second Ctrl-C ends it at once.
+
+SIGTERM (what ``timeout``, systemd and ``docker stop`` send) is answered the same way,
+with status 143 (128 + 15). Worker processes (:func:`worker_start`) leave both to their
+parent, which ends them, and exit by themselves when the parent dies (even by SIGKILL).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from collections.abc import Iterator
 from typing import TextIO
 
 _requested = threading.Event()
+_signal: list[int] = []  # the signal that asked for the stop (SIGINT or SIGTERM)
 _watchdog: list[threading.Timer] = []
 _local = threading.local()  # per-thread deadline (a Monte Carlo sample's timeout)
 
@@ -80,10 +85,73 @@ def deadline(seconds: float) -> Iterator[None]:
         _local.deadline, _local.seconds = old
 
 
+def exit_status() -> int:
+    """The exit status of a run stopped by :func:`install`'s handler: 130 (SIGINT) or 143 (SIGTERM).
+
+    Returns
+    -------
+    int
+        128 + the signal's number (130 when none was recorded: a KeyboardInterrupt).
+    """
+    return 128 + (_signal[0] if _signal else signal.SIGINT)
+
+
+def stop_message() -> str:
+    """The one line that reports the stop.
+
+    Returns
+    -------
+    str
+        ``flexarm: interrupted (Ctrl-C); stopped`` or ``flexarm: terminated (SIGTERM); stopped``.
+    """
+    if _signal and _signal[0] == signal.SIGTERM:
+        return "flexarm: terminated (SIGTERM); stopped"
+    return "flexarm: interrupted (Ctrl-C); stopped"
+
+
 def _force_exit() -> None:
-    sys.stderr.write("flexarm: interrupted (Ctrl-C); stopped\n")
-    sys.stderr.flush()
-    os._exit(130)
+    with contextlib.suppress(Exception):
+        sys.stderr.write(stop_message() + "\n")
+        sys.stderr.flush()
+    os._exit(exit_status())
+
+
+def worker_start(parent_pid: int) -> None:
+    """Initializer of a worker process: follow the parent, leave Ctrl-C and SIGTERM to it.
+
+    On Linux the kernel sends the worker SIGTERM when its parent dies
+    (``prctl(PR_SET_PDEATHSIG)``), whatever killed the parent (the OOM killer's SIGKILL
+    included); elsewhere a daemon thread polls the parent's pid every half second. A worker
+    ignores SIGINT (a Ctrl-C reaches the whole process group): the parent stops the study,
+    writes the completed rows and ends its workers.
+
+    Parameters
+    ----------
+    parent_pid : int
+        The pid of the process that started the worker (checked after arming the signal, so
+        that a parent that died meanwhile is noticed too).
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    armed = False
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            armed = libc.prctl(1, int(signal.SIGTERM), 0, 0, 0) == 0  # 1 = PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            armed = False
+    if os.getppid() != parent_pid:
+        os._exit(1)
+    if not armed:
+
+        def watch() -> None:
+            while os.getppid() == parent_pid:
+                time.sleep(0.5)
+            os._exit(1)
+
+        threading.Thread(target=watch, daemon=True, name="flexarm-parent-watch").start()
 
 
 _NOISE = re.compile(r"^\s*(rhs\w*|psetup|psolve|jtimes\w*|lsetup|lsolve|res\w*) failed:")
@@ -132,10 +200,11 @@ def terminal_stderr() -> TextIO:
 
 
 def install(grace: float = 1.5) -> None:
-    """Install the SIGINT handler described in the module docstring (main thread only).
+    """Install the SIGINT and SIGTERM handler described in the module docstring (main thread only).
 
-    The first Ctrl-C raises KeyboardInterrupt; a second one, or ``grace`` seconds without
-    the interrupt reaching the top level (:func:`handled`), ends the process.
+    The first Ctrl-C (or SIGTERM) raises KeyboardInterrupt; a second one, or ``grace``
+    seconds without the interrupt reaching the top level (:func:`handled`), ends the process
+    with :func:`exit_status`.
 
     Parameters
     ----------
@@ -148,6 +217,7 @@ def install(grace: float = 1.5) -> None:
     def handler(signum, frame):
         if _requested.is_set():
             _force_exit()
+        _signal[:] = [signum]
         _requested.set()
         timer = threading.Timer(grace, _force_exit)
         timer.daemon = True
@@ -156,6 +226,7 @@ def install(grace: float = 1.5) -> None:
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
 
 
 def handled() -> None:

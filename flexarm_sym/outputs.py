@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import errno
 import fcntl
 import io
 import json
@@ -47,7 +48,17 @@ class Record:
         return getattr(self, key)
 
 
-def prepare_folder(out: str | Path, option: str = "--out") -> Path:
+def _path_error(option: str, path: Path, exc: OSError) -> SettingsError:
+    """A one-line SettingsError for an OSError on a path the user named."""
+    if exc.errno == errno.ENAMETOOLONG:
+        return SettingsError(
+            f"{option} {str(path)!r}: a name in it is longer than the file system allows "
+            f"({os.pathconf('/', 'PC_NAME_MAX') if hasattr(os, 'pathconf') else 255} bytes): shorten it"
+        )
+    return SettingsError(f"{option} {str(path)!r}: cannot use it ({exc.strerror or exc})")
+
+
+def prepare_folder(out: str | Path, option: str = "--out", files: tuple[str, ...] = ()) -> Path:
     """Create ``out`` (and its parents) or raise a one-line SettingsError saying why not.
 
     Parameters
@@ -56,6 +67,10 @@ def prepare_folder(out: str | Path, option: str = "--out") -> Path:
         The folder.
     option : str
         The command-line option that named it, for the message.
+    files : tuple of str
+        The names of the files the command will write into it: each that exists as
+        something other than a file (a folder named ``summary.json``) is refused now, before
+        any work, so that a set of outputs is never left half-written.
 
     Returns
     -------
@@ -65,19 +80,29 @@ def prepare_folder(out: str | Path, option: str = "--out") -> Path:
     Raises
     ------
     SettingsError
-        If the name is empty, names a file, or the folder cannot be created or written.
+        If the name is empty, names a file, is too long, or the folder cannot be created or
+        written, or one of ``files`` is in the way.
     """
     if str(out).strip() == "":
         raise SettingsError(f"{option} {str(out)!r}: give a folder name (e.g. {option} out/run)")
     path = Path(out)
-    if path.exists() and not path.is_dir():
-        raise SettingsError(f"{option} {str(path)!r} is a file: give a folder")
     try:
+        if path.exists() and not path.is_dir():
+            raise SettingsError(f"{option} {str(path)!r} is a file: give a folder")
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
+        if exc.errno == errno.ENAMETOOLONG:
+            raise _path_error(option, path, exc) from None
         raise SettingsError(f"{option} {str(path)!r}: cannot create the folder ({exc.strerror or exc})") from None
     if not os.access(path, os.W_OK):
         raise SettingsError(f"{option} {str(path)!r}: the folder is not writable")
+    for name in files:
+        target = path / name
+        if target.exists() and not target.is_file():
+            raise SettingsError(
+                f"{option} {str(path)!r}: {str(target)!r} is a folder (or another non-file) where flexarm writes "
+                f"the file {name}: remove it, or choose another {option}"
+            )
     return path
 
 
@@ -104,36 +129,144 @@ def prepare_file(out: str | Path, option: str = "--out") -> Path:
     if str(out).strip() == "":
         raise SettingsError(f"{option} {str(out)!r}: give a file name (e.g. {option} out/cost.json)")
     path = Path(out)
-    if path.is_dir():
+    try:
+        is_dir = path.is_dir()
+    except OSError as exc:
+        raise _path_error(option, path, exc) from None
+    if is_dir:
         raise SettingsError(f"{option} {str(path)!r} is a folder: give a file name (e.g. {path / 'cost.json'})")
     prepare_folder(path.parent if str(path.parent) else ".", option=f"{option} {str(path)!r}: its folder")
     return path
 
 
+LOCK_NAME = ".flexarm.lock"
+
+
 @contextlib.contextmanager
-def folder_lock(folder: str | Path) -> Iterator[None]:
+def folder_lock(folder: str | Path, wait: bool = True, option: str = "--out") -> Iterator[None]:
     """Hold an exclusive lock on ``folder`` while a command writes its set of files.
 
     Two runs writing one folder at once leave one run's complete set, never a mix
-    (``fcntl.flock`` on ``folder/.flexarm.lock``).
+    (``fcntl.flock`` on ``folder/.flexarm.lock``, which holds the holder's pid). The lock
+    goes with the process: a killed holder leaves no stale lock.
 
     Parameters
     ----------
     folder : str or Path
         An existing folder.
+    wait : bool
+        Wait for another holder to finish (``simulate``: the later run's set wins), or, with
+        False, refuse at once (a study or a tuning run, which must not interleave).
+    option : str
+        The command-line option that named the folder, for the message.
 
     Yields
     ------
     None
         While the lock is held.
+
+    Raises
+    ------
+    SettingsError
+        If ``wait`` is False and another process holds the lock, or the lock file cannot be
+        opened (a folder of that name is in the way).
     """
-    fd = os.open(Path(folder) / ".flexarm.lock", os.O_CREAT | os.O_RDWR, 0o644)
+    lock = Path(folder) / LOCK_NAME
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
-        yield
+        fd = os.open(lock, os.O_CREAT | os.O_RDWR, 0o644)
+    except OSError as exc:
+        raise SettingsError(
+            f"{option} {str(folder)!r}: cannot open its lock file {str(lock)!r} ({exc.strerror or exc}): "
+            f"remove what is in the way, or choose another {option}"
+        ) from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+            raise SettingsError(
+                f"{option} {str(folder)!r}: another flexarm run (pid {holder}) is writing into this folder; "
+                f"wait for it to end, or choose another {option}"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        try:
+            yield
+        finally:
+            fcntl.flock(fd, fcntl.LOCK_UN)
     finally:
-        fcntl.flock(fd, fcntl.LOCK_UN)
         os.close(fd)
+
+
+@contextlib.contextmanager
+def claim_folder(
+    out: str | Path,
+    record: str,
+    files: tuple[str, ...],
+    resume: bool = False,
+    overwrite: bool = False,
+    option: str = "--out",
+    what: str = "run",
+) -> Iterator[Path]:
+    """Hold the folder ``out`` for one long job (a Monte Carlo study, a tuning run) from start to end.
+
+    The API a command that writes a set of files over minutes uses:
+
+    - the folder is created (:func:`prepare_folder`, which refuses a folder in the place of
+      one of ``files``) and locked without waiting (:func:`folder_lock`): a second writer
+      gets a one-line SettingsError, never a mix of two jobs;
+    - a folder that already holds a job's files (``record`` or any of ``files``) is refused
+      unless ``resume`` (the caller then checks that ``record`` is its own job's) or
+      ``overwrite`` (the old job's files are removed first, so that nothing of it is left
+      beside the new one).
+
+    Parameters
+    ----------
+    out : str or Path
+        The folder.
+    record : str
+        The file that identifies the job a folder holds (``study.json``).
+    files : tuple of str
+        The names (or glob patterns, ``hist_*.png``) of every file the job writes, ``record``
+        among them or not.
+    resume : bool
+        The job continues the one in the folder.
+    overwrite : bool
+        Replace the job in the folder.
+    option : str
+        The command-line option that named the folder, for the messages.
+    what : str
+        What a job is called in the messages (``study``).
+
+    Yields
+    ------
+    Path
+        The folder, locked until the block ends.
+
+    Raises
+    ------
+    SettingsError
+        For ``resume`` with ``overwrite``, a folder held by another process, or one that
+        holds another job's files without ``resume`` or ``overwrite``.
+    """
+    if resume and overwrite:
+        raise SettingsError(
+            f"--resume with --overwrite: --resume continues the {what} in {option}, --overwrite replaces it; drop one"
+        )
+    names = (record, *files)
+    path = prepare_folder(out, option, files=tuple(n for n in names if "*" not in n) + (LOCK_NAME,))
+    with folder_lock(path, wait=False, option=option):
+        held = sorted({p for n in names for p in path.glob(n) if p.is_file()}, key=lambda p: (p.name != record, p.name))
+        if held and not resume:
+            if not overwrite:
+                raise SettingsError(
+                    f"{option} {str(path)!r} holds another {what} ({', '.join(p.name for p in held[:3])}"
+                    f"{', ...' if len(held) > 3 else ''}): continue it with --resume, replace it with --overwrite, "
+                    f"or choose another {option}"
+                )
+            for p in held:
+                p.unlink()
+        yield path
 
 
 def _file_mode() -> int:

@@ -1106,10 +1106,17 @@ def load_settings(path: str | Path) -> Settings:
     """
     path = Path(path)
     text = read_settings_text(path)
+    if text.startswith("\ufeff"):
+        raise SettingsError(
+            f"{path}: starts with a UTF-8 byte-order mark (BOM), which TOML does not allow: "
+            "save it as UTF-8 without BOM"
+        )
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SettingsError(f"{path}: not valid TOML ({exc})") from None
+    except RecursionError:
+        raise SettingsError(f"{path}: nested too deeply to be a settings file (arrays or tables in arrays)") from None
     flat = _flatten(data, str(path))
     if not flat:
         raise SettingsError(
@@ -1238,6 +1245,11 @@ def parse_override(text: str) -> tuple[str, Any]:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw
+    except RecursionError:
+        raise SettingsError(
+            f"--set {key}=...: the value is nested too deeply ({len(raw)} characters): give a number, a string or "
+            "a list of numbers"
+        ) from None
     return key, value
 
 

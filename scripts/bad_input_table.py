@@ -60,7 +60,11 @@ def main_() -> None:
         "stands for a scratch folder; `{file}`, `{dir}`, `{binary}`, `{latin1}`, `{big}`, `{empty}`, `{badstudy}`, "
         "`{badrows}` are a text file that is not TOML, a folder, a binary file, a Latin-1 file, a 2-MB "
         "file, a file that sets nothing, a study folder whose study.json is not JSON and one whose "
-        "timings.csv is broken.\n\n" + "\n".join(rows) + "\n"
+        "timings.csv is broken; `{deep}` and `{bom}` a settings file nested 100 000 deep and one that "
+        "starts with a UTF-8 byte-order mark; `{lockdir}` and `{summarydir}` folders that hold a folder named "
+        "`.flexarm.lock` or `summary.json`; `{otherstudy}` a folder that holds another study.\n\n"
+        + "\n".join(rows)
+        + "\n"
     )
     print(f"wrote {out} ({len(rows) - 2} cases)")
 

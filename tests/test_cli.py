@@ -132,7 +132,9 @@ def test_config_with_a_preset_override_is_refused(tmp_path, capsys):
 # no traceback, nothing half-written in --out). {tmp} is a scratch folder; {file}, {dir},
 # {binary}, {latin1}, {big}, {empty}, {badstudy}, {badrows} are a plain file, a folder, a binary file, a Latin-1 file,
 # a 2-MB file, a file that sets nothing, a study folder whose study.json is not JSON and one whose
-# timings.csv is broken in it.
+# timings.csv is broken in it; {deep}, {bom} a settings file nested 100 000 deep and one that starts
+# with a byte-order mark; {lockdir}, {summarydir} folders holding a folder named .flexarm.lock or
+# summary.json; {otherstudy} a folder that holds another study.
 BAD_INPUT = [
     (["simulate", "--config", "{dir}"], "is a folder"),
     (["simulate", "--config", "{binary}"], "is binary"),
@@ -281,6 +283,15 @@ BAD_INPUT = [
     (["montecarlo", "--timeout-per-sample", "0"], "montecarlo.timeout_per_sample = 0.0"),
     (["montecarlo", "--resume", "--out", "{tmp}/fresh"], "holds no study.json"),
     (["montecarlo", "--out", "{file}"], "is a file"),
+    (["simulate", "--config", "{deep}"], "nested too deeply"),
+    (["simulate", "--set", "arm.J1=" + "[" * 2000 + "]" * 2000], "nested too deeply"),
+    (["simulate", "--config", "{bom}"], "byte-order mark (BOM)"),
+    (["simulate", "--out", "{tmp}/" + "a" * 300], "longer than the file system allows"),
+    (["c-cost", "--out", "{tmp}/" + "a" * 300 + "/cost.json"], "longer than the file system allows"),
+    (["simulate", "--out", "{lockdir}"], ".flexarm.lock' is a folder"),
+    (["simulate", "--out", "{summarydir}"], "summary.json' is a folder"),
+    (["montecarlo", "--out", "{otherstudy}"], "holds another study (study.json"),
+    (["montecarlo", "--resume", "--overwrite"], "--resume with --overwrite"),
 ]
 
 
@@ -303,8 +314,15 @@ def write_hostile_files(folder):
     config = mc._config(mc.study_base(fa.paper_settings()))
     (folder / "badrows" / "study.json").write_text(json.dumps(config))
     (folder / "badrows" / "timings.csv").write_text("index,wall_s\n0;0.5\n")
+    (folder / "deep.toml").write_text('preset = "designed"\n[arm]\nJ1 = ' + "[" * 100_000 + "]" * 100_000 + "\n")
+    (folder / "bom.toml").write_bytes(b'\xef\xbb\xbfpreset = "designed"\n')
+    (folder / "lockdir" / ".flexarm.lock").mkdir(parents=True)
+    (folder / "summarydir" / "summary.json").mkdir(parents=True)
+    (folder / "otherstudy").mkdir()
+    (folder / "otherstudy" / "study.json").write_text(json.dumps({"settings_toml": "", "columns": []}))
     names = {"dir": "dir", "file": "file", "binary": "binary.toml", "latin1": "latin1.toml", "big": "big.toml"}
-    names |= {"empty": "empty.toml", "badstudy": "badstudy", "badrows": "badrows"}
+    names |= {"empty": "empty.toml", "badstudy": "badstudy", "badrows": "badrows", "deep": "deep.toml"}
+    names |= {"bom": "bom.toml", "lockdir": "lockdir", "summarydir": "summarydir", "otherstudy": "otherstudy"}
     return {"tmp": str(folder)} | {key: str(folder / name) for key, name in names.items()}
 
 
@@ -398,4 +416,149 @@ def test_an_unreachable_scheduler_leaves_nothing_written(tmp_path, capsys):
     rc = main(["montecarlo", "--set", "montecarlo.n=2", "--scheduler", "tcp://127.0.0.1:1", "--out", str(out)])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "cannot connect" in err[0]
-    assert not out.exists() or not any(out.iterdir())
+    assert not out.exists() or not [p for p in out.iterdir() if p.name != ".flexarm.lock"]  # the study's lock only
+
+
+# --------------------------------------------------------------------------- streams, signals, processes
+# Each runs the console entry point in a child process, as a shell, a pipe or a daemon would.
+
+
+def _flexarm(*args):
+    import sys
+
+    return [sys.executable, "-c", "from flexarm_sym.cli import run; run()", *args]
+
+
+DESIGNED_SHORT = ["--set", "preset=designed", "--set", "simulation.t_final=0.1"]
+
+
+def _is_run_folder(folder):
+    return json.loads((folder / "summary.json").read_text())["status"] == "ok" and (folder / "trajectory.npz").exists()
+
+
+def test_a_lost_stdout_does_not_change_the_exit_status(tmp_path):
+    """`flexarm simulate ... | true`, `flexarm stability --json | true` and stdout on a full
+    device used to exit 1 ("diverged") after a traceback, though the run succeeded."""
+    import os
+    import subprocess
+
+    read, write = os.pipe()
+    os.close(read)  # the reader is gone: every write is EPIPE
+    try:
+        for args in [["simulate", *DESIGNED_SHORT, "--out", str(tmp_path / "a")], ["stability", "--json"]]:
+            proc = subprocess.run(_flexarm(*args), stdout=write, stderr=subprocess.PIPE, text=True)
+            assert proc.returncode == 0 and "Traceback" not in proc.stderr and proc.stderr == "", proc.stderr
+    finally:
+        os.close(write)
+    assert _is_run_folder(tmp_path / "a")
+    if os.path.exists("/dev/full"):
+        with open("/dev/full", "w") as full:
+            proc = subprocess.run(
+                _flexarm("simulate", *DESIGNED_SHORT, "--out", str(tmp_path / "b")),
+                stdout=full,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
+        err = proc.stderr.strip().splitlines()
+        assert proc.returncode == 0 and len(err) == 1 and "stdout lost (No space left on device)" in err[0]
+        assert _is_run_folder(tmp_path / "b")
+
+
+def test_a_closed_stderr_or_an_ascii_terminal_gives_the_run_s_own_status(tmp_path):
+    """`2>&-` used to make every run exit 120, good or bad; PYTHONIOENCODING=ascii and a
+    non-ASCII --out gave a UnicodeEncodeError traceback and exit 1 after a good run."""
+    import os
+    import subprocess
+
+    closed = ["sh", "-c", 'exec "$@" 2>&-', "sh"]
+    good = subprocess.run(closed + _flexarm("simulate", *DESIGNED_SHORT, "--out", str(tmp_path / "a")))
+    bad = subprocess.run(closed + _flexarm("simulate", "--set", "arm.J1=-1", "--out", str(tmp_path / "b")))
+    assert (good.returncode, bad.returncode) == (0, 2) and _is_run_folder(tmp_path / "a")
+    out = tmp_path / "r\u00e9sultat"
+    proc = subprocess.run(
+        _flexarm("simulate", *DESIGNED_SHORT, "--out", str(out)),
+        capture_output=True,
+        env={**os.environ, "PYTHONIOENCODING": "ascii"},
+    )
+    assert proc.returncode == 0 and b"Traceback" not in proc.stderr and b"r\\xe9sultat" in proc.stdout
+    assert _is_run_folder(out)
+
+
+def _children(pid):
+    """The pids whose parent is ``pid`` (from /proc)."""
+    import os
+
+    kids = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as fh:
+                    fields = fh.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                kids.append(int(entry))
+    return kids
+
+
+def _alive(pid):
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"  # a zombie holds no memory
+    except OSError:
+        return False
+
+
+def _wait_for(condition, limit_s=60.0):
+    """Poll ``condition`` until it holds (a bound against a hang, not a timed assert)."""
+    import time
+
+    end = time.monotonic() + limit_s
+    while time.monotonic() < end:
+        if condition():
+            return True
+        time.sleep(0.1)
+    return condition()
+
+
+def _study_with_workers(tmp_path):
+    import subprocess
+
+    out = tmp_path / "study"
+    args = ["montecarlo", "--set", "preset=designed", "--set", "simulation.t_final=1", "--n", "400"]
+    proc = subprocess.Popen(
+        _flexarm(*args, "--workers", "2", "--out", str(out)), stderr=subprocess.PIPE, stdout=subprocess.PIPE
+    )
+    # both workers started and at least one row written
+    assert _wait_for(lambda: len(_children(proc.pid)) >= 3 and (out / "samples.csv").exists())
+    return proc, out, _children(proc.pid)
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
+def test_sigterm_stops_a_study_like_ctrl_c_and_leaves_no_worker(tmp_path):
+    """SIGTERM (timeout, systemd, docker stop) used to exit 143 at once with nothing said and
+    leave the two workers and the resource tracker running as orphans."""
+    import signal
+
+    from flexarm_sym.simulation import montecarlo as mc
+
+    proc, out, kids = _study_with_workers(tmp_path)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    lines = err.decode().strip().splitlines()
+    assert proc.returncode == 143 and lines == ["flexarm: terminated (SIGTERM); stopped"]
+    assert _wait_for(lambda: not any(_alive(k) for k in kids)), [k for k in kids if _alive(k)]
+    rows = mc.read_samples(out / "samples.csv")  # valid, and resumable
+    assert 0 < len(rows) < 400 and [r["index"] for r in rows] == sorted(r["index"] for r in rows)
+    assert not (out / "summary.json").exists()
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
+def test_workers_exit_when_the_main_process_is_killed(tmp_path):
+    """kill -9 of the main process alone (the OOM killer) used to leave the workers running."""
+    import signal
+
+    proc, out, kids = _study_with_workers(tmp_path)
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate(timeout=60)
+    assert _wait_for(lambda: not any(_alive(k) for k in kids)), [k for k in kids if _alive(k)]

@@ -47,11 +47,10 @@ def test_rows_are_byte_identical_serially_in_processes_and_on_a_dask_cluster(bas
     rows = list(csv.DictReader(text.decode().splitlines()))
     assert [int(r["index"]) for r in rows] == list(range(12)) and set(rows[0]) == set(mc.COLUMNS)
     summary = json.loads((tmp_path / "serial" / "summary.json").read_text())
-    k, n = summary["tracks"], summary["n"]
-    lo, hi = summary["success_rate_wilson_95"]
-    assert (
-        n == 12 and lo <= k / n <= hi and summary["most_correlated_with_failure"] in summary["correlation_with_failure"]
-    )
+    # the rate and its counts from the rows themselves (none is an error row here)
+    tracks = sum(r["tracks"] == "true" for r in rows)
+    assert summary["n"] == summary["n_with_verdict"] == 12 and summary["errors"] == 0
+    assert summary["tracks"] == tracks and summary["success_rate"] == tracks / 12
     assert summary["flexarm_sym_version"] == fa.__version__
     assert summary["settings_sha256"] == fa.settings.settings_hash(mc.study_base(base))
     for name in ("hist_rms_error.png", "hist_max_abs_v.png", "samples.csv", "timings.csv"):
@@ -95,6 +94,128 @@ def test_resume_completes_an_interrupted_study_without_redoing_rows(base, tmp_pa
         mc.run_study(base.replace({"montecarlo.seed": 8}), part, resume=True)
 
 
+def _committed(name="spread0.2"):
+    from pathlib import Path
+
+    folder = Path(__file__).resolve().parents[1] / "scripts" / "montecarlo" / name
+    return folder, list(csv.DictReader((folder / "samples.csv").read_text().splitlines()))
+
+
+def test_correlations_and_the_input_gain_split_match_an_independent_computation(tmp_path):
+    """The committed study at +-20 % (1000 samples): the correlations with failure and the
+    b/b_nominal split, computed here from samples.csv with numpy and scipy alone, against
+    summarise_study; and the README's numbers (44 % of the arms with b below the nominal fail,
+    0.6 % of the others)."""
+    import numpy as np
+    from scipy import stats
+
+    folder, raw = _committed()
+    config = tmp_path / "study.toml"
+    config.write_text(json.loads((folder / "study.json").read_text())["settings_toml"])
+    base = mc.study_base(fa.load_settings(config))
+    summary = mc.summarise_study(mc.read_samples(folder / "samples.csv"), base)
+    col = {k: np.array([float(r[k]) for r in raw]) for k in mc.PERTURBED}
+    fail = np.array([r["tracks"] != "true" for r in raw], float)
+    assert all(r["status"] != "error" for r in raw) and summary["n_with_verdict"] == 1000
+    # b = Kt K / (J1 J2 N L) in numbers: Table 1 gives Kt K = 200, J1 J2 N L = 250 000
+    assert (base.arm.Kt, base.arm.K, base.arm.J1, base.arm.J2, base.arm.N, base.arm.L) == (10, 20, 50, 50, 1, 100)
+    b = col["arm.Kt"] * col["arm.K"] / (col["arm.J1"] * col["arm.J2"] * 1.0 * col["arm.L"]) / (200 / 250_000)
+    bm = b * (col["dead_zone.m_r"] + col["dead_zone.m_l"]) / 2  # the nominal slopes are 1
+    expected = {name: stats.pearsonr(x, fail)[0] for name, x in col.items()}
+    expected |= {"b/b_nominal": stats.pearsonr(b, fail)[0], "b m/(b m)_nominal": stats.pearsonr(bm, fail)[0]}
+    got = summary["correlation_with_failure"]
+    assert set(got) == set(expected)
+    for name, r in expected.items():
+        assert got[name] == pytest.approx(r, abs=1e-12), name
+    drawn = sorted(mc.PERTURBED, key=lambda k: -abs(expected[k]))
+    assert summary["most_correlated_with_failure"] == drawn[0] == "arm.Kt"
+    split = summary["failure_rate_by_input_gain"]
+    for label, mask in (("b < b_nominal", b < 1), ("b >= b_nominal", b >= 1), ("b < 0.8 b_nominal", b < 0.8)):
+        assert split[label]["n"] == int(mask.sum()) and split[label]["failures"] == int(fail[mask].sum()), label
+    # the README's sentence, from the file alone
+    assert (int(fail[b < 1].sum()), int((b < 1).sum())) == (212, 479) and round(100 * fail[b < 1].mean()) == 44
+    assert (int(fail[b >= 1].sum()), int((b >= 1).sum())) == (3, 521) and round(100 * fail[b >= 1].mean(), 1) == 0.6
+
+
+def test_error_rows_are_no_verdict_and_the_command_says_so(base, tmp_path, capsys):
+    """Samples that time out have no verdict: the rate is over the samples with one (None when
+    none has), the errors are counted beside it, and the command exits 4."""
+    rows = [
+        {"index": 0, "status": "ok", "tracks": True},
+        {"index": 1, "status": "error", "tracks": False},
+        {"index": 2, "status": "diverged", "tracks": False},
+        {"index": 3, "status": "ok", "tracks": True},
+    ]
+    filled = [
+        r | {k: 1.0 for k in (*mc.PERTURBED, mc.SIGN, *mc.X0)} | {m: None for m in mc.METRICS} | {"message": ""}
+        for r in rows
+    ]
+    sm = mc.summarise_study(filled, mc.study_base(base))
+    assert (sm["n"], sm["n_with_verdict"], sm["errors"], sm["tracks"]) == (4, 3, 1, 2)
+    assert sm["success_rate"] == 2 / 3 and sm["success_rate_wilson_95"] == list(mc.wilson_interval(2, 3))
+    none = mc.summarise_study([r for r in filled if r["status"] == "error"], mc.study_base(base))
+    assert none["success_rate"] is None and none["success_rate_wilson_95"] is None and none["errors"] == 1
+    rc = main(
+        [
+            "montecarlo",
+            "--set",
+            "preset=designed",
+            "--n",
+            "2",
+            "--timeout-per-sample",
+            "1e-3",
+            "--out",
+            str(tmp_path / "t"),
+        ]
+    )
+    captured = capsys.readouterr()
+    assert rc == 4 and "no sample has a verdict" in captured.out and "2 of 2 samples are error rows" in captured.out
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and "2 of 2 samples raised or ran out of time" in err[0]
+    assert json.loads((tmp_path / "t" / "summary.json").read_text())["success_rate"] is None
+
+
+def test_a_study_folder_holds_one_study(base, tmp_path, capsys, monkeypatch):
+    """A second writer is refused while a study holds the folder; a new study into a folder
+    that holds another is refused unless --overwrite, which leaves nothing of the old one; an
+    interrupted study leaves no summary.json or figure of an older samples.csv."""
+    from flexarm_sym.outputs import folder_lock
+
+    short = base.replace({"montecarlo.n": 2, "simulation.t_final": 0.5})
+    out = tmp_path / "study"
+    mc.run_study(short, out)
+    assert (out / "summary.json").exists() and (out / "hist_rms_error.png").exists()
+    with folder_lock(out):  # as if another study were running into it
+        with pytest.raises(fa.SettingsError, match="another flexarm run \\(pid \\d+\\) is writing into this folder"):
+            mc.run_study(short, out, resume=True)
+    other = short.replace({"montecarlo.seed": 99})
+    args = ["montecarlo", "--set", "preset=designed", "--n", "2", "--seed", "99", "--out", str(out)]
+    args += ["--set", "simulation.t_final=0.5", "--set", "montecarlo.spread=0.2"]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds another study (study.json" in err[0] and "--overwrite" in err[0]
+    before = (out / "samples.csv").read_bytes()
+    assert mc.read_samples(out / "samples.csv")[0]["arm.J1"] == mc.draw(mc.study_base(short), 0).drawn["arm.J1"]
+
+    real = mc.run_sample
+
+    def stop_after_one(b, i):
+        if i == 1:
+            raise KeyboardInterrupt
+        return real(b, i)
+
+    monkeypatch.setattr(mc, "run_sample", stop_after_one)
+    with pytest.raises(KeyboardInterrupt):
+        mc.run_study(other, out, overwrite=True)
+    # the new study's record and rows, and nothing of the old study's
+    assert json.loads((out / "study.json").read_text()) == mc._config(mc.study_base(other))
+    assert (out / "samples.csv").read_bytes() != before and len(mc.read_samples(out / "samples.csv")) == 1
+    assert not (out / "summary.json").exists() and not list(out.glob("*.png"))
+    monkeypatch.setattr(mc, "run_sample", real)
+    done = mc.run_study(other, out, resume=True)
+    assert done.complete and json.loads((out / "summary.json").read_text())["seed"] == 99
+
+
 def test_a_failing_or_slow_sample_is_an_error_row_never_a_lost_one(base, tmp_path, monkeypatch):
     import flexarm_sym.simulation.simulation as simulation
 
@@ -109,6 +230,9 @@ def test_a_failing_or_slow_sample_is_an_error_row_never_a_lost_one(base, tmp_pat
     study = mc.run_study(base.replace({"montecarlo.n": 6}), tmp_path / "a", workers=1)
     bad = [r for r in study.rows if r["status"] == "error"]
     assert [r["index"] for r in bad] == [4] and bad[0]["message"] == "ValueError: boom" and len(study.rows) == 6
+    judged = [r for r in study.rows if r["status"] != "error"]
+    assert study.summary["errors"] == 1 and study.summary["n_with_verdict"] == 5
+    assert study.summary["success_rate"] == sum(r["tracks"] for r in judged) / 5
     monkeypatch.setattr(simulation, "simulate", real)
     slow = mc.run_study(base.replace({"montecarlo.n": 2, "montecarlo.timeout_per_sample": 1e-3}), tmp_path / "b")
     assert all(r["status"] == "error" and r["message"].startswith("TimeoutError") for r in slow.rows)

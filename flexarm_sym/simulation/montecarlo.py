@@ -19,6 +19,7 @@ leaves a valid ``samples.csv``; ``resume`` completes it without redoing its rows
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
@@ -35,7 +36,7 @@ from .._version import __version__
 from ..design import unit_chain_input_gain
 from ..errors import SettingsError
 from ..model.closed_loop import SLICES
-from ..outputs import prepare_folder, write_json, write_text
+from ..outputs import claim_folder, write_json, write_text
 from ..settings import Settings, settings_hash, settings_to_toml
 from .summary import SETTLE_S  # the error statistics exclude the start-up transient, as summary.json's do
 
@@ -296,29 +297,73 @@ def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float
 
 
 B_RATIO = "b/b_nominal"
+BM_RATIO = "b m/(b m)_nominal"
 
 
-def _by_input_gain(ratio: np.ndarray | None, fail: np.ndarray) -> dict[str, Any] | None:
-    """Failure rate of the samples whose chain input gain is below / at or above the nominal."""
+def input_gains(row: dict[str, Any], base: Settings) -> tuple[float, float]:
+    """The drawn arm's chain input gain b and its gain from the voltage b m, against the nominal ones.
+
+    b = Kt K / (J1 J2 N L) (:func:`~flexarm_sym.design.unit_chain_input_gain`) multiplies
+    the dead zone's output u; the controller's voltage acts through b m, m the dead zone's
+    mean slope (:func:`~flexarm_sym.design.input_gain_from_voltage`). Both are computed here
+    and nowhere else in the study, from the row's drawn values; the nominal ones are those of
+    ``base`` (the configured plant, which the controller was designed on).
+
+    Parameters
+    ----------
+    row : dict
+        A row of samples.csv (its drawn ``arm.*`` and ``dead_zone.*``).
+    base : Settings
+        The study's base settings.
+
+    Returns
+    -------
+    tuple of float
+        (b / b_nominal, b m / (b m)_nominal).
+    """
+    import dataclasses
+
+    from ..design import input_gain_from_voltage
+
+    def drawn(section: str, obj: Any) -> Any:
+        return dataclasses.replace(
+            obj, **{k.split(".", 1)[1]: row[k] for k in PERTURBED if k.startswith(section + ".")}
+        )
+
+    arm, dz = drawn("arm", base.arm), drawn("dead_zone", base.dead_zone)
+    b = unit_chain_input_gain(arm) / unit_chain_input_gain(base.arm)
+    bm = input_gain_from_voltage(arm, dz) / input_gain_from_voltage(base.arm, base.dead_zone)
+    return b, bm
+
+
+def _by_input_gain(ratio: np.ndarray | None, fail: np.ndarray, b: str = "b") -> dict[str, Any] | None:
+    """Failure rate of the samples whose input gain ratio is below / at or above 1."""
     if ratio is None or not len(ratio):
         return None
     out = {}
     for label, mask in (
-        ("b < 0.8 b_nominal", ratio < 0.8),
-        ("b < b_nominal", ratio < 1),
-        ("b >= b_nominal", ratio >= 1),
+        (f"{b} < 0.8 {b}_nominal", ratio < 0.8),
+        (f"{b} < {b}_nominal", ratio < 1),
+        (f"{b} >= {b}_nominal", ratio >= 1),
     ):
-        out[label] = {"n": int(mask.sum()), "failure_rate": float(fail[mask].mean()) if mask.any() else None}
+        out[label] = {
+            "n": int(mask.sum()),
+            "failures": int(fail[mask].sum()),
+            "failure_rate": float(fail[mask].mean()) if mask.any() else None,
+        }
     return out
 
 
 def summarise_study(rows: list[dict[str, Any]], base: Settings) -> dict[str, Any]:
     """The study's summary.
 
-    Success rate (tracking targets met) with its Wilson interval, status counts,
-    percentiles of each metric, the drawn parameters (and the chain's input gain b against
-    the nominal one) ranked by their correlation with failure, and the failure rate on
-    either side of b = b_nominal.
+    A row with status ``error`` (the sample raised or ran out of time) says nothing about the
+    arm: it is counted in ``errors`` and left out of everything else. Over the rows with a
+    verdict (``n_with_verdict``): the success rate (tracking targets met; None when no row has
+    a verdict) with its Wilson interval, the percentiles of each metric, the drawn parameters
+    and the two input gains against the nominal ones (:func:`input_gains`) ranked by their
+    Pearson correlation with failure, and the failure rate on either side of b = b_nominal
+    (and of b m = (b m)_nominal).
 
     Parameters
     ----------
@@ -333,40 +378,40 @@ def summarise_study(rows: list[dict[str, Any]], base: Settings) -> dict[str, Any
         The keys of summary.json but for what :func:`run_study` adds.
     """
     n = len(rows)
-    ok = [r for r in rows if r["tracks"]]
+    judged = [r for r in rows if r["status"] != "error"]
+    nv = len(judged)
+    ok = [r for r in judged if r["tracks"]]
     statuses = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
-    lo, hi = wilson_interval(len(ok), n)
+    lo, hi = wilson_interval(len(ok), nv)
     percentiles = {}
     for m in METRICS:
-        vals = np.array([r[m] for r in rows if r[m] is not None and np.isfinite(r[m])], float)
+        vals = np.array([r[m] for r in judged if r[m] is not None and np.isfinite(r[m])], float)
         percentiles[m] = (
             {f"p{q}": float(np.percentile(vals, q)) for q in (5, 25, 50, 75, 95)} | {"n": int(vals.size)}
             if vals.size
             else {"n": 0}
         )
-    fail = np.array([0.0 if r["tracks"] else 1.0 for r in rows])
-    columns = {name: np.array([r[name] for r in rows], float) for name in (*PERTURBED, SIGN, *X0)}
-    # the one combination the controller's design rests on: the chain's input gain
-    # b = Kt K / (J1 J2 N L) of the drawn arm against the nominal one it was designed with
-    if n:
-        b_nominal = unit_chain_input_gain(base.arm)
-        columns[B_RATIO] = (
-            columns["arm.Kt"]
-            * columns["arm.K"]
-            / (columns["arm.J1"] * columns["arm.J2"] * base.arm.N * columns["arm.L"])
-        ) / b_nominal
+    fail = np.array([0.0 if r["tracks"] else 1.0 for r in judged])
+    columns = {name: np.array([r[name] for r in judged], float) for name in (*PERTURBED, SIGN, *X0)}
+    # the one combination the controller's design rests on: the chain's input gain of the
+    # drawn arm against the nominal one it was designed with (and the same through the dead zone)
+    if nv:
+        gains = np.array([input_gains(r, base) for r in judged], float)
+        columns[B_RATIO], columns[BM_RATIO] = gains[:, 0], gains[:, 1]
     correlations = {}
     for name, x in columns.items():
         # ptp, not std: the std of a constant column is a rounding error, not a spread
-        if n > 2 and np.ptp(x) > 0 and np.ptp(fail) > 0:
+        if nv > 2 and np.ptp(x) > 0 and np.ptp(fail) > 0:
             correlations[name] = float(np.corrcoef(x, fail)[0, 1])
     ranked = sorted(correlations, key=lambda k: -abs(correlations[k]))
     mc = base.montecarlo
     return {
         "n": n,
+        "n_with_verdict": nv,
+        "errors": statuses["error"],
         "tracks": len(ok),
-        "success_rate": len(ok) / n if n else None,
-        "success_rate_wilson_95": [lo, hi],
+        "success_rate": len(ok) / nv if nv else None,
+        "success_rate_wilson_95": [lo, hi] if nv else None,
         "status_counts": statuses,
         "targets": {"rms_error_max_rad": mc.rms_target, "max_abs_error_max_rad": mc.max_target, "after_s": SETTLE_S},
         "spread": mc.spread,
@@ -376,8 +421,9 @@ def summarise_study(rows: list[dict[str, Any]], base: Settings) -> dict[str, Any
         "x0_spread": list(mc.x0_spread),
         "percentiles": percentiles,
         "correlation_with_failure": {k: correlations[k] for k in ranked},
-        "most_correlated_with_failure": next((k for k in ranked if k != B_RATIO), None),
+        "most_correlated_with_failure": next((k for k in ranked if k not in (B_RATIO, BM_RATIO)), None),
         "failure_rate_by_input_gain": _by_input_gain(columns.get(B_RATIO), fail),
+        "failure_rate_by_input_gain_from_voltage": _by_input_gain(columns.get(BM_RATIO), fail, "b m"),
     }
 
 
@@ -405,7 +451,7 @@ def save_figures(rows: list[dict[str, Any]], summary: dict[str, Any], out: Path)
 
     paths = []
     good = [r for r in rows if r["tracks"]]
-    bad = [r for r in rows if not r["tracks"]]
+    bad = [r for r in rows if not r["tracks"] and r["status"] != "error"]  # an error row is no verdict
     for key, label, name in (
         ("rms_error", "RMS e over [5 s, t_final] [rad]", "hist_rms_error.png"),
         ("max_abs_v", "max |v| [V]", "hist_max_abs_v.png"),
@@ -428,9 +474,12 @@ def save_figures(rows: list[dict[str, Any]], summary: dict[str, Any], out: Path)
             ax.axvline(summary["targets"]["rms_error_max_rad"], color="k", ls="--", lw=1, label="target")
         ax.set_xlabel(label)
         ax.set_ylabel("samples")
+        rate = summary["success_rate"]
+        errors = f", {summary['errors']} error rows" if summary["errors"] else ""
         ax.set_title(
             f"{summary['n']} samples, spread +-{summary['spread']:g}: "
-            f"{100 * (summary['success_rate'] or 0):.1f} % track",
+            + (f"{100 * rate:.1f} % of {summary['n_with_verdict']} track" if rate is not None else "no verdict")
+            + errors,
             fontsize=10,
         )
         if ax.get_legend_handles_labels()[0]:
@@ -440,7 +489,7 @@ def save_figures(rows: list[dict[str, Any]], summary: dict[str, Any], out: Path)
         fig.savefig(out / name, dpi=110)
         plt.close(fig)
         paths.append(out / name)
-    ranked = [k for k in summary["correlation_with_failure"] if k != B_RATIO]  # drawn columns only
+    ranked = [k for k in summary["correlation_with_failure"] if k not in (B_RATIO, BM_RATIO)]  # drawn columns only
     if len(ranked) >= 2:
         a, b = ranked[:2]
         fig, ax = plt.subplots(figsize=(5.5, 4.2))
@@ -485,13 +534,29 @@ def _config(base: Settings) -> dict[str, Any]:
 
 
 def _executor(workers: int, scheduler: str | None):
-    """(submit, as_completed, shutdown) of the chosen backend."""
+    """(submit, as_completed, shutdown) of the chosen backend; ``shutdown(kill=True)`` ends the workers now."""
     if scheduler is None:
         import concurrent.futures as cf
         import multiprocessing
+        import os
 
-        pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
-        return pool.submit, cf.as_completed, lambda: pool.shutdown(wait=False, cancel_futures=True)
+        from ..interrupt import worker_start
+
+        pool = cf.ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=worker_start,
+            initargs=(os.getpid(),),
+        )
+
+        def stop(kill: bool = False) -> None:
+            if kill:  # interrupted: a running sample is lost anyway (its row is not written)
+                for proc in list((getattr(pool, "_processes", None) or {}).values()):
+                    with contextlib.suppress(OSError, AttributeError):
+                        proc.terminate()
+            pool.shutdown(wait=False, cancel_futures=True)
+
+        return pool.submit, cf.as_completed, stop
     try:
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError:
@@ -505,12 +570,24 @@ def _executor(workers: int, scheduler: str | None):
         except (OSError, TimeoutError, ValueError) as exc:
             raise SettingsError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
 
-    def shutdown():
+    def shutdown(kill: bool = False) -> None:
         client.close()
         if cluster is not None:
             cluster.close()
 
     return (lambda fn, *a: client.submit(fn, *a, pure=False)), as_completed, shutdown
+
+
+STUDY_RECORD = "study.json"
+STUDY_FILES = ("samples.csv", "timings.csv", "summary.json", "hist_*.png", "scatter_failure.png")
+_DERIVED = ("summary.json", "hist_*.png", "scatter_failure.png")  # rewritten, or removed, with samples.csv
+
+
+def _timed_sample(base: Settings, index: int) -> tuple[dict[str, Any], float, float]:
+    """:func:`run_sample` and the CPU time it took in its process [s] (beside the wall time)."""
+    cpu = time.process_time()
+    row, wall = run_sample(base, index)
+    return row, wall, time.process_time() - cpu
 
 
 def run_study(
@@ -520,13 +597,19 @@ def run_study(
     scheduler: str | None = None,
     resume: bool = False,
     progress: Callable[[int, int], None] | None = None,
+    overwrite: bool = False,
 ) -> Study:
     """Run (or complete, with ``resume``) the study of ``settings.montecarlo`` into ``out``.
 
-    Writes ``samples.csv``, ``timings.csv``, ``study.json`` (the settings it ran, to check a
-    resume against), ``summary.json`` (with the package's version and the study's settings
-    hash) and the figures. A KeyboardInterrupt or a dead worker stops the study with the
-    completed rows written; call again with ``resume=True``.
+    Writes ``samples.csv``, ``timings.csv`` (wall and CPU time of each sample), ``study.json``
+    (the settings it ran, to check a resume against), ``summary.json`` (with the package's
+    version and the study's settings hash) and the figures. The folder is held for the whole
+    study (:func:`~flexarm_sym.outputs.claim_folder`): a second study into it is refused, and
+    so is a new study into a folder that holds another one, unless ``overwrite``. summary.json
+    and the figures describe samples.csv: they are removed when the study starts and written
+    when it ends, so an interrupted folder holds a resumable study and no stale summary. A
+    KeyboardInterrupt (Ctrl-C, SIGTERM) or a dead worker stops the study with the completed
+    rows written; call again with ``resume=True``.
 
     Parameters
     ----------
@@ -543,6 +626,8 @@ def run_study(
         Complete the study in ``out`` without redoing its rows.
     progress : callable, optional
         ``progress(done, n)`` after each sample.
+    overwrite : bool
+        Remove the files of a study already in ``out`` and start afresh.
 
     Returns
     -------
@@ -552,26 +637,40 @@ def run_study(
     Raises
     ------
     SettingsError
-        If ``resume`` finds no study or one of other settings, or the scheduler is unavailable.
+        If ``resume`` finds no study or one of other settings, ``out`` holds another study
+        (without ``overwrite``) or is being written by another process, or the scheduler is
+        unavailable.
     StudyStopped
         If a worker process died (the completed rows are written).
     """
     wall = time.perf_counter()
     if scheduler is not None and scheduler != "local" and ":" not in str(scheduler):
         raise SettingsError(f"--scheduler {scheduler!r}: give 'local' (a Dask LocalCluster) or tcp://host:port")
-    out = prepare_folder(out)
+    with claim_folder(out, STUDY_RECORD, STUDY_FILES, resume=resume, overwrite=overwrite, what="study") as folder:
+        return _run_study(settings, folder, workers, scheduler, resume, progress, wall)
+
+
+def _run_study(
+    settings: Settings,
+    out: Path,
+    workers: int,
+    scheduler: str | None,
+    resume: bool,
+    progress: Callable[[int, int], None] | None,
+    wall: float,
+) -> Study:
     base = study_base(settings)
     config = _config(base)
     rows: dict[int, dict[str, Any]] = {}
-    timings: dict[int, float] = {}
+    timings: dict[int, tuple[float, float | None]] = {}
     if resume:
-        if not (out / "study.json").exists():
+        if not (out / STUDY_RECORD).exists():
             raise SettingsError(f"--resume: {out} holds no study.json (nothing to resume)")
         try:
-            previous = json.loads((out / "study.json").read_text())
+            previous = json.loads((out / STUDY_RECORD).read_text())
         except (ValueError, OSError) as exc:
             raise SettingsError(
-                f"--resume: {out / 'study.json'} is not a study's record ({exc}); use a new --out"
+                f"--resume: {out / STUDY_RECORD} is not a study's record ({exc}); use a new --out"
             ) from None
         if previous != config:
             raise SettingsError(
@@ -583,8 +682,10 @@ def run_study(
                 rows = {r["index"]: r for r in read_samples(out / "samples.csv")}
             if (out / "timings.csv").exists():
                 for line in (out / "timings.csv").read_text().splitlines()[1:]:
-                    index, w = line.split(",")
-                    timings[int(index)] = float(w)
+                    index, wall_text, *cpu = line.split(",")  # a study of an older version has no cpu_s
+                    if len(cpu) > 1:
+                        raise ValueError(f"{line!r} has {2 + len(cpu)} columns")
+                    timings[int(index)] = (float(wall_text), float(cpu[0]) if cpu and cpu[0] else None)
         except (ValueError, KeyError, TypeError, OSError) as exc:
             raise SettingsError(
                 f"--resume: {out} holds a samples.csv or timings.csv that is not a study's ({exc}); use a new --out"
@@ -593,14 +694,19 @@ def run_study(
     in_process = workers == 1 and scheduler is None
     # the backend first: a scheduler that cannot be reached leaves nothing written
     backend = _executor(workers, scheduler) if todo and not in_process else None
-    write_json(out / "study.json", config)
+    for pattern in _DERIVED:  # they describe the samples.csv about to change
+        for path in out.glob(pattern):
+            path.unlink()
+    write_json(out / STUDY_RECORD, config)
     last_write = [0.0]
 
     def flush(force: bool = False):
         if force or time.perf_counter() - last_write[0] > _WRITE_EVERY_S:
             write_text(out / "samples.csv", rows_to_csv(rows.values()))
             write_text(
-                out / "timings.csv", "index,wall_s\n" + "".join(f"{i},{timings[i]!r}\n" for i in sorted(timings))
+                out / "timings.csv",
+                "index,wall_s,cpu_s\n"
+                + "".join(f"{i},{w!r},{'' if c is None else repr(c)}\n" for i, (w, c) in sorted(timings.items())),
             )
             last_write[0] = time.perf_counter()
 
@@ -609,7 +715,8 @@ def run_study(
     try:
         if todo and in_process:
             for i in todo:
-                rows[i], timings[i] = run_sample(base, i)
+                row, w, c = _timed_sample(base, i)
+                rows[i], timings[i] = row, (w, c)
                 done_now += 1
                 flush()
                 if progress:
@@ -618,23 +725,25 @@ def run_study(
             from concurrent.futures.process import BrokenProcessPool
 
             submit, as_completed, shutdown = backend
+            stopped = True
             try:
-                futures = [submit(run_sample, base, i) for i in todo]
+                futures = [submit(_timed_sample, base, i) for i in todo]
                 for fut in as_completed(futures):
                     try:
-                        row, w = fut.result()
+                        row, w, c = fut.result()
                     except BrokenProcessPool:
                         raise StudyStopped(
                             f"a worker process died after {len(rows)} of {base.montecarlo.n} samples; "
                             "the completed rows are in samples.csv: rerun with --resume"
                         ) from None
-                    rows[row["index"]], timings[row["index"]] = row, w
+                    rows[row["index"]], timings[row["index"]] = row, (w, c)
                     done_now += 1
                     flush()
                     if progress:
                         progress(len(rows), base.montecarlo.n)
+                stopped = False
             finally:
-                shutdown()
+                shutdown(kill=stopped)  # interrupted: end the workers now, leave no orphan
         complete = len(rows) == base.montecarlo.n
     finally:
         flush(force=True)
@@ -646,8 +755,9 @@ def run_study(
     summary["samples_per_s_this_run"] = done_now / elapsed if elapsed > 0 else None
     summary["workers"] = workers
     summary["scheduler"] = scheduler or "processes"
-    files = [out / "samples.csv", out / "timings.csv", out / "study.json", write_json(out / "summary.json", summary)]
+    files = [out / "samples.csv", out / "timings.csv", out / STUDY_RECORD]
     files += save_figures(list(rows.values()), summary, out)
+    files.append(write_json(out / "summary.json", summary))  # last: its presence says the figures are this study's
     return Study(
         rows=[rows[i] for i in sorted(rows)],
         summary=summary,
