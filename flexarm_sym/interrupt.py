@@ -116,23 +116,19 @@ def _force_exit() -> None:
     os._exit(exit_status())
 
 
-def worker_start(parent_pid: int) -> None:
-    """Initializer of a worker process: follow the parent, leave Ctrl-C and SIGTERM to it.
+def follow_parent(parent_pid: int) -> None:
+    """Make this (worker) process exit when the process ``parent_pid`` dies.
 
-    On Linux the kernel sends the worker SIGTERM when its parent dies
-    (``prctl(PR_SET_PDEATHSIG)``), whatever killed the parent (the OOM killer's SIGKILL
-    included); elsewhere a daemon thread polls the parent's pid every half second. A worker
-    ignores SIGINT (a Ctrl-C reaches the whole process group): the parent stops the study,
-    writes the completed rows and ends its workers.
+    On Linux the kernel sends SIGTERM when the parent dies (``prctl(PR_SET_PDEATHSIG)``),
+    whatever killed it (the OOM killer's SIGKILL included); elsewhere a daemon thread polls the
+    parent's pid every half second and exits. A parent that died before this was armed is
+    noticed too.
 
     Parameters
     ----------
     parent_pid : int
-        The pid of the process that started the worker (checked after arming the signal, so
-        that a parent that died meanwhile is noticed too).
+        The pid of the process that started this one.
     """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     armed = False
     if sys.platform.startswith("linux"):
         import ctypes
@@ -152,6 +148,23 @@ def worker_start(parent_pid: int) -> None:
             os._exit(1)
 
         threading.Thread(target=watch, daemon=True, name="flexarm-parent-watch").start()
+
+
+def worker_start(parent_pid: int) -> None:
+    """Initializer of a Monte Carlo worker process: follow the parent, leave Ctrl-C and SIGTERM to it.
+
+    The worker exits when its parent dies (:func:`follow_parent`) and ignores SIGINT (a
+    Ctrl-C reaches the whole process group): the parent stops the study, writes the
+    completed rows and ends its workers.
+
+    Parameters
+    ----------
+    parent_pid : int
+        The pid of the process that started the worker.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    follow_parent(parent_pid)
 
 
 _NOISE = re.compile(r"^\s*(rhs\w*|psetup|psolve|jtimes\w*|lsetup|lsolve|res\w*) failed:")

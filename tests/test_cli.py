@@ -527,7 +527,10 @@ def _study_with_workers(tmp_path):
     out = tmp_path / "study"
     args = ["montecarlo", "--set", "preset=designed", "--set", "simulation.t_final=1", "--n", "400"]
     proc = subprocess.Popen(
-        _flexarm(*args, "--workers", "2", "--out", str(out)), stderr=subprocess.PIPE, stdout=subprocess.PIPE
+        _flexarm(*args, "--workers", "2", "--out", str(out)),
+        stderr=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        start_new_session=True,  # its own process group, as a shell's job
     )
     # both workers started and at least one row written
     assert _wait_for(lambda: len(_children(proc.pid)) >= 3 and (out / "samples.csv").exists())
@@ -551,6 +554,23 @@ def test_sigterm_stops_a_study_like_ctrl_c_and_leaves_no_worker(tmp_path):
     rows = mc.read_samples(out / "samples.csv")  # valid, and resumable
     assert 0 < len(rows) < 400 and [r["index"] for r in rows] == sorted(r["index"] for r in rows)
     assert not (out / "summary.json").exists()
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
+def test_ctrl_c_to_the_process_group_stops_a_study_with_workers(tmp_path):
+    """A terminal's Ctrl-C reaches the workers too: they leave it to the main process, which
+    writes the completed rows, ends them and exits 130 with one line."""
+    import os
+    import signal
+
+    from flexarm_sym.simulation import montecarlo as mc
+
+    proc, out, kids = _study_with_workers(tmp_path)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and err.decode().strip().splitlines() == ["flexarm: interrupted (Ctrl-C); stopped"]
+    assert _wait_for(lambda: not any(_alive(k) for k in kids)), [k for k in kids if _alive(k)]
+    assert 0 < len(mc.read_samples(out / "samples.csv")) < 400
 
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")

@@ -77,11 +77,13 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-def _worker_init() -> None:
-    # a worker stops on Ctrl-C like the CLI does (CasADi would otherwise swallow it inside CVODES)
+def _worker_init(parent_pid: int) -> None:
+    # a worker stops on Ctrl-C like the CLI does (CasADi would otherwise swallow it inside CVODES),
+    # and exits when the parent dies, however it died
     from .. import interrupt
 
     interrupt.install()
+    interrupt.follow_parent(parent_pid)
 
 
 class _Progress:
@@ -142,7 +144,9 @@ def _execute(chosen: dict[str, Settings], out: Path, jobs: int, progress: _Progr
                 progress.step(name, f"{group[0]} ... {group[-1]}")
         return done
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_worker_init) as pool:
+    with ProcessPoolExecutor(
+        max_workers=jobs, mp_context=context, initializer=_worker_init, initargs=(os.getpid(),)
+    ) as pool:
         pending: dict[Future, tuple[str, str]] = {pool.submit(_simulate_task, s): key for key, s in tasks.items()}
         try:
             while pending:
