@@ -582,3 +582,30 @@ def test_workers_exit_when_the_main_process_is_killed(tmp_path):
     proc.send_signal(signal.SIGKILL)
     proc.communicate(timeout=60)
     assert _wait_for(lambda: not any(_alive(k) for k in kids)), [k for k in kids if _alive(k)]
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
+def test_a_second_study_into_a_running_one_s_folder_is_refused(tmp_path, capsys):
+    """Two `flexarm montecarlo` into one --out used to both exit 0 and print "wrote DIR", the
+    first study lost. The second now gets exit 2 naming the first one's pid."""
+    import signal
+
+    proc, out, _ = _study_with_workers(tmp_path)
+    try:
+        rc = main(["montecarlo", "--set", "preset=designed", "--n", "3", "--out", str(out)])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert rc == 2 and len(err) == 1 and f"another flexarm run (pid {proc.pid})" in err[0], err
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=120)
+    assert json.loads((out / "study.json").read_text())["settings_toml"].count("n = 400") == 1
+
+
+def test_a_folder_in_the_place_of_an_output_file_leaves_the_old_set(tmp_path, capsys):
+    """A folder named summary.json in --out used to end the run with IsADirectoryError after
+    trajectory.npz and settings.toml were written: half a set. It is now refused before the run."""
+    out = tmp_path / "run"
+    (out / "summary.json").mkdir(parents=True)
+    assert main(["simulate", *DESIGNED_SHORT, "--out", str(out)]) == 2
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json"]
+    assert "summary.json' is a folder" in capsys.readouterr().err
