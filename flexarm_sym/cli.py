@@ -963,6 +963,17 @@ def main(argv: list[str] | None = None) -> int:
     except (SettingsError, DesignError, CodegenError, SimulationInputError) as exc:
         print(f"flexarm: error: {one_line(exc)}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        import errno
+
+        if exc.errno != errno.ENAMETOOLONG:
+            raise
+        # a path argument with a component over the file system's limit, wherever it is first used
+        print(
+            f"flexarm: error: {exc.filename!r}: a name in it is longer than the file system allows: shorten it",
+            file=sys.stderr,
+        )
+        return 2
 
 
 def _standard_streams() -> None:

@@ -288,6 +288,8 @@ BAD_INPUT = [
     (["simulate", "--config", "{bom}"], "byte-order mark (BOM)"),
     (["simulate", "--out", "{tmp}/" + "a" * 300], "longer than the file system allows"),
     (["c-cost", "--out", "{tmp}/" + "a" * 300 + "/cost.json"], "longer than the file system allows"),
+    (["codegen", "--check", "--out", "{tmp}/" + "a" * 300], "longer than the file system allows"),
+    (["validate-c", "--src", "{tmp}/" + "a" * 300], "longer than the file system allows"),
     (["simulate", "--out", "{lockdir}"], ".flexarm.lock' is a folder"),
     (["simulate", "--out", "{summarydir}"], "summary.json' is a folder"),
     (["montecarlo", "--out", "{otherstudy}"], "holds another study (study.json"),
