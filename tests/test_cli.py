@@ -534,8 +534,12 @@ def _study_with_workers(tmp_path):
         stdout=subprocess.PIPE,
         start_new_session=True,  # its own process group, as a shell's job
     )
-    # both workers started and at least one row written
-    assert _wait_for(lambda: len(_children(proc.pid)) >= 3 and (out / "samples.csv").exists())
+    # both workers started (beside multiprocessing's resource tracker) and at least one row written
+    started = _wait_for(lambda: len(_children(proc.pid)) >= 3 and (out / "samples.csv").exists(), 300.0)
+    if not started:
+        proc.kill()
+        _, err = proc.communicate()
+        raise AssertionError(f"the study did not start: status {proc.returncode}, stderr {err.decode()[-2000:]}")
     return proc, out, _children(proc.pid)
 
 
