@@ -14,7 +14,11 @@ process with ``--workers 1`` and then ``--workers 2`` and records, for each run:
 samples.csv must be byte-identical between the two runs of a round. Prints a table and,
 with ``--json``, the rows.
 
-    python benchmarks/montecarlo_workers.py [--n 64] [--rounds 2] [--json]
+    python benchmarks/montecarlo_workers.py [--n 64] [--rounds 2] [--tree DIR] [--json]
+
+``--tree DIR`` runs the package of another checkout (``git worktree add /tmp/base <rev>``)
+through PYTHONPATH, for an A/B of two revisions; a revision whose timings.csv has no cpu_s
+column reports no sample CPU time.
 """
 
 from __future__ import annotations
@@ -41,14 +45,16 @@ def _busy_jiffies() -> tuple[int, int] | None:
     return sum(v) - idle, sum(v)
 
 
-def run(n: int, workers: int, out: Path) -> dict:
+def run(n: int, workers: int, out: Path, tree: str | None = None) -> dict:
     """One study as a child process; its wall and CPU times and the machine's other load."""
     cmd = [sys.executable, "-c", "from flexarm_sym.cli import run; run()", "montecarlo", "--set", "preset=designed"]
     cmd += ["--n", str(n), "--spread", "0.2", "--seed", "1", "--workers", str(workers), "--out", str(out), "--json"]
     tick = os.sysconf("SC_CLK_TCK")
     before = _busy_jiffies()
     wall = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    env = dict(os.environ, PYTHONPATH=tree) if tree else None
+    # run from the study's parent folder: a checkout in the working directory would shadow --tree
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env, cwd=out.parent)
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - wall
     after = _busy_jiffies()
@@ -57,13 +63,13 @@ def run(n: int, workers: int, out: Path) -> dict:
     cpu = usage.ru_utime + usage.ru_stime
     lines = (out / "timings.csv").read_text().splitlines()[1:]
     walls = [float(line.split(",")[1]) for line in lines]
-    cpus = [float(line.split(",")[2]) for line in lines]
+    cpus = [float(line.split(",")[2]) for line in lines if len(line.split(",")) > 2]
     row = {
         "workers": workers,
         "wall_s": wall,
         "cpu_s": cpu,
         "sample_wall_s": statistics.mean(walls),
-        "sample_cpu_s": statistics.mean(cpus),
+        "sample_cpu_s": statistics.mean(cpus) if cpus else float("nan"),
         "samples_csv": (out / "samples.csv").read_bytes(),
     }
     if before and after:
@@ -78,13 +84,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=64)
     ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--tree", help="the checkout whose package to run (default: the installed one)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(args.rounds):
-            one = run(args.n, 1, Path(tmp) / f"r{k}w1")
-            two = run(args.n, 2, Path(tmp) / f"r{k}w2")
+            one = run(args.n, 1, Path(tmp) / f"r{k}w1", args.tree)
+            two = run(args.n, 2, Path(tmp) / f"r{k}w2", args.tree)
             same = one.pop("samples_csv") == two.pop("samples_csv")
             for r in (one, two):
                 r["round"] = k
