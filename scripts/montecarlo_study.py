@@ -52,13 +52,15 @@ def main() -> None:
         sm = study.summary
         for png in (out / name).glob("*.png"):
             shutil.copy(png, figures / f"{name}_{png.name}")
-        lo, hi = sm["success_rate_wilson_95"]
+        rate = sm["success_rate"]  # over the samples with a verdict; None when every row is an error
+        shown = "-" if rate is None else f"{100 * rate:.1f} %"
+        lo, hi = sm["success_rate_wilson_95"] or (float("nan"), float("nan"))
         top = sm["most_correlated_with_failure"]
         corr = f"{top} ({sm['correlation_with_failure'][top]:+.2f})" if top else "-"
         med = sm["percentiles"]["rms_error"].get("p50")
         c = sm["status_counts"]
         rows.append(
-            f"| {name} | {spread:g} | {1e-4 if noisy else 0:g} | {sm['n']} | {100 * sm['success_rate']:.1f} % | "
+            f"| {name} | {spread:g} | {1e-4 if noisy else 0:g} | {sm['n']} | {shown} | "
             f"{100 * lo:.1f}-{100 * hi:.1f} % | {c['diverged']} | {c['integrator_failed']} | {c['error']} | "
             f"{'-' if med is None else f'{med:.3g}'} | {corr} | {study.samples_per_s:.3g} |"
         )
