@@ -225,12 +225,32 @@ def rows_to_csv(rows: Iterable[dict[str, Any]]) -> str:
     str
         The CSV text, header first.
     """
+    return _csv_line(COLUMNS) + "".join(row_line(row) for row in sorted(rows, key=lambda r: r["index"]))
+
+
+def _csv_line(cells: Iterable[str]) -> str:
     buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(COLUMNS)
-    for row in sorted(rows, key=lambda r: r["index"]):
-        w.writerow([_cell(row.get(c)) for c in COLUMNS])
+    csv.writer(buf, lineterminator="\n").writerow(cells)
     return buf.getvalue()
+
+
+def row_line(row: dict[str, Any]) -> str:
+    """One row of samples.csv as its line of CSV text (what :func:`rows_to_csv` joins).
+
+    A running study renders each row once and joins the lines at every rewrite of
+    samples.csv, instead of formatting every row again (30 ms per rewrite at 1000 rows).
+
+    Parameters
+    ----------
+    row : dict
+        A row with the keys of :data:`COLUMNS`.
+
+    Returns
+    -------
+    str
+        Its CSV line, newline included.
+    """
+    return _csv_line(_cell(row.get(c)) for c in COLUMNS)
 
 
 def _parse(column: str, text: str) -> Any:
@@ -699,10 +719,13 @@ def _run_study(
             path.unlink()
     write_json(out / STUDY_RECORD, config)
     last_write = [0.0]
+    lines = {i: row_line(r) for i, r in rows.items()}  # each row rendered once (rows_to_csv's lines)
 
     def flush(force: bool = False):
         if force or time.perf_counter() - last_write[0] > _WRITE_EVERY_S:
-            write_text(out / "samples.csv", rows_to_csv(rows.values()))
+            for i in rows.keys() - lines.keys():
+                lines[i] = row_line(rows[i])
+            write_text(out / "samples.csv", _csv_line(COLUMNS) + "".join(lines[i] for i in sorted(lines)))
             write_text(
                 out / "timings.csv",
                 "index,wall_s,cpu_s\n"
