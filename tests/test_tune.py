@@ -109,7 +109,7 @@ def test_resume_keeps_the_finished_rows(one_go, tmp_path):
 
 def test_refuses_a_second_study_and_a_resume_of_nothing(one_go, tmp_path):
     _, out = one_go
-    with pytest.raises(SettingsError, match="holds a tune study already"):
+    with pytest.raises(SettingsError, match="holds another tune study"):
         _run(out, 3)
     with pytest.raises(SettingsError, match="holds no tune study"):
         _run(tmp_path / "empty", 3, resume=True)

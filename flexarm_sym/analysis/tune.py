@@ -38,7 +38,7 @@ import numpy as np
 
 from .._version import __version__
 from ..errors import SettingsError
-from ..outputs import folder_lock, prepare_folder, to_json, write_json, write_text
+from ..outputs import claim_folder, to_json, write_json, write_text
 from ..settings import Settings, settings_hash, settings_to_toml
 
 # Scenario verdicts in trials.csv
@@ -360,6 +360,8 @@ class _Runner:
 
 
 TRIAL_COLUMNS_FIXED = ("trial", "objective")
+#: What a tune study writes in its folder (tune.json, its record, besides).
+STUDY_FILES = ("study.db", "trials.csv", "best.toml", "summary.json", "convergence.png")
 
 
 def _csv(rows: list[dict[str, Any]], columns: list[str]) -> str:
@@ -389,6 +391,7 @@ def run_tune(
     n_arms: int = 6,
     command: str = "",
     progress: Callable[[int, int], None] | None = None,
+    overwrite: bool = False,
 ) -> TuneResult:
     """Search the design of ``base`` for ``trials`` trials; write the study into ``out``.
 
@@ -422,6 +425,8 @@ def run_tune(
         The command line, recorded in summary.json.
     progress : callable, optional
         ``progress(done, total)`` after each batch.
+    overwrite : bool
+        Replace the study ``out`` holds (its files are removed first).
 
     Returns
     -------
@@ -441,8 +446,10 @@ def run_tune(
             raise SettingsError(f"{name} {v!r}: must be a whole number in [{lo}, {hi}]")
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
         raise SettingsError(f"--seed {seed!r}: must be a whole number in [0, 2^32)")
-    if not (isinstance(spread, (int, float)) and 0 <= spread < 1):
+    if isinstance(spread, bool) or not (isinstance(spread, (int, float)) and 0 <= spread < 1):
         raise SettingsError(f"--spread {spread!r}: must be in [0, 1)")
+    if scheduler is not None and scheduler != "local" and ":" not in str(scheduler):
+        raise SettingsError(f"--scheduler {scheduler!r}: 'local' or an address tcp://host:port")
     dims = space(base, keep)
     t_final = 10.0 if quick else base.simulation.t_final
     base = base.replace({"simulation.t_final": t_final})
@@ -456,10 +463,8 @@ def run_tune(
         "arms": n_arms,
         "space": [d.name for d in dims],
     }
-    folder = prepare_folder(out)
-    db = folder / "study.db"
-    cfg_path = folder / "tune.json"
-    with folder_lock(folder):
+    with claim_folder(out, "tune.json", STUDY_FILES, resume=resume, overwrite=overwrite, what="tune study") as folder:
+        db, cfg_path = folder / "study.db", folder / "tune.json"
         if resume:
             if not db.exists() or not cfg_path.exists():
                 raise SettingsError(f"--resume: {folder} holds no tune study (no study.db); drop --resume")
@@ -474,8 +479,6 @@ def run_tune(
                     "give the same settings and options, or another --out"
                 )
         else:
-            if db.exists() or (folder / "trials.csv").exists():
-                raise SettingsError(f"--out {folder}: holds a tune study already; --resume it, or give another --out")
             write_text(cfg_path, to_json(config))
         scen = scenarios(base, quick, spread, n_arms)
         optuna.logging.set_verbosity(optuna.logging.WARNING)
