@@ -14,7 +14,7 @@ import numpy as np  # noqa: E402
 
 import flexarm_sym as fa  # noqa: E402
 
-PRESET = "designed"  # any preset name
+PRESET = "deployable"  # any preset name; deployable runs sampled at 1 kHz on a 16-bit encoder
 QUICK = os.environ.get("FLEXARM_EXAMPLE_QUICK") == "1"  # the test suite's small run
 
 settings = fa.preset(PRESET)  # .replace({"controller.omega_n": 70.0}) to try a change

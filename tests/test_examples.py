@@ -22,6 +22,7 @@ OUTPUTS = {
     "own_arm_c.py": ["own_arm.toml", "own_arm_sil.png", "own_arm_c/params_own_arm.txt", "own_arm_c/trace.csv"],
     "montecarlo.py": ["montecarlo.png", "montecarlo.md", "montecarlo/samples.csv", "montecarlo/summary.json"],
     "python_control.py": ["python_control.png"],
+    "tune.py": ["tune.md", "tune/best.toml", "tune/trials.csv", "tune/summary.json", "tune/convergence.png"],
 }
 PNG = b"\x89PNG\r\n\x1a\n"
 
