@@ -65,15 +65,23 @@ def test_the_right_predictor_is_the_arm(robust_runs, sign):
     """A consistency check, not a measurement: on the nominal arm the predictor with the
     actuator's sign is the plant itself (the plant Function and the controller's nominal model
     are separate Functions of separate p entries) integrated side by side, so they agree to
-    rounding over the whole run (measured 5e-15 relative to max |x|; bound 1e-12) unless the
-    nominal model or the start is mapped wrongly; the other predictor is off by far more than
-    the identification scale (4 rad)."""
+    rounding until the latch (measured 4e-16 relative to max |x|; bound 1e-12) unless the
+    nominal model or the start is mapped wrongly; the other predictor is off by about a scale
+    when it is rejected (2.9e-4 rad, scale 3e-4 rad; asked: half a scale). From the latch (|gap| =
+    3, at 0.44 s) both predictors are held: cvodes' BDF history moves them by at most 6.9e-7
+    over the rest of the run (bound 1e-5), so they stay bounded (measured max |x_+-| = 4.2,
+    against the 11.8 A an unlatched wrong predictor reached)."""
     r = robust_runs[sign]
     n = r.n_grid
     x = r.X[:n, SLICES["x"]]
+    ev = r.X[:n, SLICES["evidence"]]
+    gap = (ev[:, 1] - ev[:, 0]) / r.settings.controller.identification_evidence
+    latch = int(np.flatnonzero(np.abs(gap) >= 3)[0])
     right, wrong = (SLICES["x_plus"], SLICES["x_minus"]) if sign > 0 else (SLICES["x_minus"], SLICES["x_plus"])
-    assert np.abs(r.X[:n, right] - x).max() <= 1e-12 * np.abs(x).max()
-    assert np.abs(r.X[:n, wrong][:, 0] - x[:, 0]).max() > 100 * r.settings.controller.identification_scale
+    assert np.abs(r.X[:latch, right] - x[:latch]).max() <= 1e-12 * np.abs(x[:latch]).max()
+    assert np.abs(r.X[:latch, wrong][:, 0] - x[:latch, 0]).max() > 0.5 * r.settings.controller.identification_scale
+    for part in (right, wrong):
+        assert np.abs(r.X[latch:n, part] - r.X[latch, part]).max() <= 1e-5
 
 
 def _identifier_at(gap, scale=1e-4, evidence=1e-3, y=0.0, x_plus0=0.0, x_minus0=0.0):

@@ -31,7 +31,7 @@ from .dead_zone import dead_zone
 from .parameters import SymbolicParameters
 from .plant import _sym, n_parameters, plant
 from .reference import reference
-from .rk4 import rk4
+from .rk4 import rk4, rk4_increment
 
 N_PLANT = SLICES["x"].stop
 N_CONTROLLER = N_STATES - N_PLANT
@@ -75,17 +75,42 @@ def controller_step() -> ca.Function:
     casadi.Function
         ``(t, y, y_r, y_r_dot, xc[49], p, dt) -> (v, xc_next[49])``.
     """
+    t, y, yr, yrd, dt = _sym("t"), _sym("y"), _sym("y_r"), _sym("y_r_dot"), _sym("dt")
+    xc, p = _sym("xc", N_CONTROLLER), _sym("p", n_parameters())
+    v, dxc = controller_increment()(t, y, yr, yrd, xc, p, dt)
+    return ca.Function(
+        "controller_step",
+        [t, y, yr, yrd, xc, p, dt],
+        [v, xc + dxc],
+        ["t", "y", "y_r", "y_r_dot", "xc", "p", "dt"],
+        ["v", "xc_next"],
+    )
+
+
+@cache
+def controller_increment() -> ca.Function:
+    """:func:`controller_step` with the state's increment instead of the next state:
+    ``(t, y, y_r, y_r_dot, xc, p, dt) -> (v, dxc)``, xc_next = xc + dxc.
+
+    The float C build runs this one and adds dxc to its state compensated (Kahan), since in
+    float xc + dxc keeps only the top ~12 bits of an increment ~2.5e-4 of the state.
+
+    Returns
+    -------
+    casadi.Function
+        ``(t, y, y_r, y_r_dot, xc[49], p, dt) -> (v, dxc[49])``.
+    """
     f = controller_functions()
     t, y, yr, yrd, dt = _sym("t"), _sym("y"), _sym("y_r"), _sym("y_r_dot"), _sym("dt")
     xc, p = _sym("xc", N_CONTROLLER), _sym("p", n_parameters())
     v, cut = f["controller_output"](t, y, yr, yrd, xc, p)
-    xc_next = rk4(lambda tt, zz: f["controller_rhs"](tt, y, yr, yrd, zz, v, cut, p), t, xc, dt)
+    dxc = rk4_increment(lambda tt, zz: f["controller_rhs"](tt, y, yr, yrd, zz, v, cut, p), t, xc, dt)
     return ca.Function(
-        "controller_step",
+        "controller_increment",
         [t, y, yr, yrd, xc, p, dt],
-        [v, xc_next],
+        [v, dxc],
         ["t", "y", "y_r", "y_r_dot", "xc", "p", "dt"],
-        ["v", "xc_next"],
+        ["v", "dxc"],
     )
 
 

@@ -26,7 +26,9 @@ just wrong). With gap = (E_- - E_+) / ``controller.identification_evidence``:
   time, 1 from two (reported; the decision is taken by then);
 * g = 1 while |gap| < 3 and 0 from there: a latch (the evidence states stop, and so does
   everything computed from them), so that later model error, drift of the open-loop
-  predictors or sensor noise cannot undo the decision.
+  predictors or sensor noise cannot undo the decision. The predictors stop with them: once
+  the decision is held nothing reads them, and an open-loop predictor of the wrong sign
+  would otherwise drift without bound (11.8 A in the robust preset's 60 s).
 
 On the nominal arm the right predictor reproduces y to the integrator's tolerance, so its
 evidence stays near 0 and the wrong one's decides. While d passes from +1 to -1 the
@@ -85,7 +87,7 @@ def sign_identifier() -> ca.Function:
     -------
     casadi.Function
         The predictors' derivatives (the nominal arm with input +u and -u) and the
-        evidence's derivative (module docstring), latched from |gap| = 3.
+        evidence's derivative (module docstring), all three latched (0) from |gap| = 3.
     """
     xp, xm, ev, y, u, p = (
         _sym("x_plus", 5),
@@ -110,7 +112,7 @@ def sign_identifier() -> ca.Function:
     return ca.Function(
         "sign_identifier",
         [xp, xm, ev, y, u, p],
-        [model(xp, u, p), model(xm, -u, p), dev],
+        [accumulate * model(xp, u, p), accumulate * model(xm, -u, p), dev],
         ["x_plus", "x_minus", "evidence", "y", "u", "p"],
         ["dx_plus", "dx_minus", "devidence"],
     )
