@@ -466,7 +466,7 @@ def cmd_plan_reference(args: argparse.Namespace) -> int:
 
 
 def cmd_codegen(args: argparse.Namespace) -> int:
-    """``flexarm codegen``: write the C builds, or with --check compare them with a fresh generation.
+    """``flexarm codegen``: write a self-contained C folder, or with --check compare one with a fresh generation.
 
     Parameters
     ----------
@@ -481,11 +481,24 @@ def cmd_codegen(args: argparse.Namespace) -> int:
     Raises
     ------
     SettingsError
-        For --check on a folder that does not exist, or an --out that cannot be written.
+        For --check on a folder that does not exist, an --out that cannot be written, a bad
+        --config or --set, --name or --specialize without settings.
     """
     from .codegen.codegen import BUILDS, check, generate
     from .outputs import prepare_folder
 
+    custom = args.config is not None or bool(args.overrides)
+    if args.name is not None and not custom:
+        raise SettingsError(f"--name {args.name}: names the user's settings; give --config FILE or --set K=V too")
+    if args.specialize and not custom:
+        raise SettingsError("--specialize folds one setting's p into the code: give --config FILE or --set K=V")
+    settings = settings_from_args(args) if custom else None
+    if custom:
+        from .codegen.codegen import param_sets
+
+        param_sets(settings, args.name)  # a bad --name before any folder is made
+    if args.check and (custom or args.specialize):
+        raise SettingsError("--check reads the folder's own settings (settings_<name>.toml): drop --config/--set")
     out = Path(args.out) if args.check else prepare_folder(args.out)
     if args.check and not out.is_dir():
         raise SettingsError(f"--out {str(out)!r}: no such folder to check (the committed C is in generated/)")
@@ -501,7 +514,12 @@ def cmd_codegen(args: argparse.Namespace) -> int:
             return 1
         print(f"{out}: up to date")
         return 0
-    for path in generate(out, reals):
+    written = generate(out, reals, settings, args.name)
+    if args.specialize:
+        from .codegen.specialize import generate_specialized
+
+        written += generate_specialized(out, settings, args.name)
+    for path in written:
         print(f"wrote {path}")
     return 0
 
@@ -522,8 +540,20 @@ def _check_line(c: dict) -> str:
     if name.startswith(("tier3", "tier4")) and "table" in c:
         rows = ", ".join(f"{r['dt']:g}: {r['max_abs_error']:.3g}" for r in c["table"] if "max_abs_error" in r)
         tail = f", order {c['order']:.3g}" if "order" in c else ""
+        tail += f", max |dy| / dt {c['error_constant']:.3g} rad/s" if "error_constant" in c else ""
         return f"max |dy| at dt {rows}{tail}" if rows else ""
-    if name == "float_vs_double" and "max_abs_dy" in c:
+    if name.startswith("sil_vs_python") and "max_abs_dy" in c:
+        same = (
+            "bit for bit" if c["bit_identical"] else f"max |dy| {c['max_abs_dy']:.3g} rad, |dv| {c['max_abs_dv']:.3g} V"
+        )
+        return f"C SIL against simulate, Ts = {c['Ts']:g} s, {c['samples']} samples: {same}"
+    if name.startswith("specialized") and "max_rel_difference" in c:
+        same = "bit for bit" if c["bit_identical"] else f"max rel difference {c['max_rel_difference']:.3g}"
+        return (
+            f"specialised against generic at {c['n_points']} samples: {same}; {c['kept_states']} states kept, "
+            f"{c['dropped_states']} dropped"
+        )
+    if name.startswith("float_vs_double") and "max_abs_dy" in c:
         d, f = c["double"], c["float"]
         return (
             f"max |y_f - y_d| {c['max_abs_dy']:.3g} rad; RMS e double {d['rms_error_after_5s']:.4g}, float "
@@ -531,9 +561,10 @@ def _check_line(c: dict) -> str:
             f"{d['max_abs_error_after_5s']:.4g}, float {f['max_abs_error_after_5s']:.4g}; "
             f"from {c['v_window_start']:g} s "
             f"max |v| double {c['max_abs_v_double']:.4g} V, float {c['max_abs_v_float']:.4g} V, RMS |v_f - v_d| "
-            f"{c['rms_v_difference']:.4g} V"
+            f"{c['rms_v_difference']:.4g} V ({100 * c['rms_v_difference_over_max_v']:.3g} % of max |v|; float "
+            f"inputs alone {c['rms_v_difference_float_inputs']:.4g} V)"
         )
-    if name == "sil_sample_period" and "rows" in c:
+    if name.startswith("sil_sample_period") and "rows" in c:
         enc = "; ".join(
             f"2^{e['bits']} counts: "
             + (
@@ -561,10 +592,19 @@ def cmd_validate_c(args: argparse.Namespace) -> int:
     -------
     int
         The exit status: 0 when every applicable check passes, 1 otherwise.
+
+    Raises
+    ------
+    SettingsError
+        For a --src that is not a folder, or a bad --config or --set.
     """
     from .codegen.validate_c import validate
 
-    result = validate(Path(args.src))
+    custom = args.config is not None or bool(args.overrides)
+    src = Path(args.src)
+    if not src.is_dir():
+        raise SettingsError(f"--src {str(src)!r}: no such folder (write one with `flexarm codegen --out {src}`)")
+    result = validate(src, settings=settings_from_args(args) if custom else None, name=args.name)
     if args.json:
         print(to_json(result.to_dict()))
     else:
@@ -701,6 +741,11 @@ def cmd_c_cost(args: argparse.Namespace) -> int:
     -------
     int
         The exit status: 0.
+
+    Raises
+    ------
+    SettingsError
+        For a --src without flexarm.c, or an --out that cannot be written.
     """
     import tempfile
 
@@ -708,8 +753,11 @@ def cmd_c_cost(args: argparse.Namespace) -> int:
     from .outputs import prepare_file, write_text
 
     target = prepare_file(args.out) if args.out is not None else None  # before minutes of measuring
+    src = Path(args.src)
+    if not (src / "flexarm.c").is_file():
+        raise SettingsError(f"--src {str(src)!r}: no flexarm.c there (write a folder with `flexarm codegen --out DIR`)")
     with tempfile.TemporaryDirectory() as tmp:
-        result = cost(Path(args.src), Path(tmp))
+        result = cost(src, Path(tmp))
     if target is not None:
         write_text(target, to_json(result) + "\n")
     if args.json:
@@ -726,6 +774,14 @@ def cmd_c_cost(args: argparse.Namespace) -> int:
                 f"{opt}: " + "; ".join(parts) + f"; ns per call: ctrl_step {tm['ctrl_step_ns']:.0f}, "
                 f"closed_loop (RHS) {tm['closed_loop_ns']:.0f}, rk4_step {tm['rk4_step_ns']:.0f}"
             )
+            if "specialized" in r:
+                sp = r["specialized"]
+                print(
+                    f"{opt} specialised: flexarm_spec_ctrl_step .text {sp['flexarm_spec_ctrl_step']['text_bytes']} B, "
+                    f"stack {sp['flexarm_spec_ctrl_step']['stack_bytes']} B; ns per step "
+                    f"{sp['timing']['spec_ctrl_step_ns']:.0f} against the generic {sp['timing']['ctrl_step_ns']:.0f} "
+                    f"in the same run (max |dv| {sp['timing']['max_abs_dv']:.3g} V)"
+                )
     return 0
 
 
@@ -877,8 +933,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_montecarlo)
-    p = sub.add_parser("codegen", help="generate the C builds (flexarm.c, flexarm_f.c), their headers and manifests")
+    p = sub.add_parser(
+        "codegen",
+        help="write a self-contained C folder: the generated builds (flexarm.c, flexarm_f.c), the controller API, "
+        "the SIL, tests, Makefile and CMakeLists.txt, and p for the presets or for --config / --set",
+    )
+    _settings_args(p)
     p.add_argument("--out", default="generated", metavar="DIR")
+    p.add_argument("--name", metavar="NAME", help="the name of the --config/--set setting (default: custom)")
+    p.add_argument(
+        "--specialize",
+        action="store_true",
+        help="also write flexarm_spec.c: the controller with this setting's p folded in (then cse)",
+    )
     p.add_argument(
         "--real",
         action="append",
@@ -904,6 +971,8 @@ def build_parser() -> argparse.ArgumentParser:
         "(exit 0 when every applicable check passes, 1 otherwise)",
     )
     p.add_argument("--src", default="generated", metavar="DIR")
+    _settings_args(p)
+    p.add_argument("--name", metavar="NAME", help="the name of the --config/--set setting in the check names")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_validate_c)
     p = sub.add_parser("c-cost", help="the controller's .text, worst-case stack and ns per step at -Os and -O2")

@@ -1,11 +1,11 @@
-/* Hand-written (not regenerated): time per call of the plain controller step and of the
+/* Hand-written (shipped in the flexarm_sym package): time per call of the plain controller step and of the
  * closed-loop right-hand side, on this machine.
  *
  *   ./cost_flexarm PARAMS N
  *
  * Runs the controller (flexarm_ctrl_step, sample period COST_TS) around the plant for N
  * samples and times every controller call; then times N calls each of flexarm_closed_loop
- * (the 42-state RHS), flexarm_rk4_step and flexarm_controller_step (the generated step the
+ * (the 54-state RHS), flexarm_rk4_step and flexarm_controller_step (the generated step the
  * API wraps) along the same loop's states. Prints one JSON line with the median ns per call.
  * Exit 0, 2 for bad arguments, 3 if a call fails. */
 #define _POSIX_C_SOURCE 199309L
@@ -61,7 +61,7 @@ int main(int argc, char** argv) {
   arg[0] = p;
   res[0] = X;
   if (flexarm_initial_state(arg, res, iw, w, 0)) return 3;
-  if (flexarm_ctrl_init(&ctrl, p, dt) != FLEXARM_CTRL_OK) return 3;
+  if (flexarm_ctrl_init(&ctrl, p, dt, X[0]) != FLEXARM_CTRL_OK) return 3;
   for (k = 0; k < n; ++k) {
     t = (double)k * dt;
     arg[0] = &t;

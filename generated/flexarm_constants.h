@@ -166,11 +166,11 @@
 #define FLEXARM_PRESET_NAMES "paper", "consistent", "designed", "robust"
 
 /* Work sizes of the plain controller API: the largest of flexarm_controller_step and
- * flexarm_initial_state in either build, at least 1 (a C array cannot be empty). */
+ * flexarm_controller_initial_state in either build, at least 1 (a C array cannot be empty). */
 #define FLEXARM_CTRL_SZ_ARG 7
 #define FLEXARM_CTRL_SZ_RES 2
 #define FLEXARM_CTRL_SZ_IW 1
-#define FLEXARM_CTRL_SZ_W 343
+#define FLEXARM_CTRL_SZ_W 339
 
 /* Documented input ranges (README, flexarm_controller.h): inside them every output of
  * flexarm_controller_step and flexarm_rk4_step is finite (the fuzz test checks it). */

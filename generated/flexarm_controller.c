@@ -1,4 +1,5 @@
-/* Hand-written (not regenerated): the plain controller API, double build (see flexarm_controller.h).
+/* Hand-written (shipped in the flexarm_sym package): the plain controller API, double build
+ * (see flexarm_controller.h).
  * Link with flexarm.c. */
 #include "flexarm.h"
 
@@ -6,4 +7,5 @@
 #define CTX flexarm_ctrl
 #define API(x) flexarm_ctrl_##x
 #define GEN(x) flexarm_##x
+#define COMPENSATED 0
 #include "flexarm_controller_impl.h"

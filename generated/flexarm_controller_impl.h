@@ -1,7 +1,11 @@
-/* Hand-written (not regenerated): the body of the plain controller API, written once and
- * included by flexarm_controller.c (double) and flexarm_f_controller.c (float), which define
+/* Hand-written (shipped in the flexarm_sym package): the body of the plain controller API,
+ * written once and included by flexarm_controller.c (double) and flexarm_f_controller.c
+ * (float), which define
  *   REAL      the real type             CTX      the context type
  *   API(x)    the API's name for x      GEN(x)   the generated function's name for x
+ *   COMPENSATED  1 when GEN(controller_step) returns the state's increment, added to the
+ *                state by compensated (Kahan) summation (the float build), 0 when it returns
+ *                the next state (the double build)
  * and include the matching generated header first. Not a public header. */
 #include <math.h>
 #include <string.h>
@@ -24,8 +28,33 @@ static int API(has_size)(const casadi_int* sparsity, casadi_int n) {
   return !(sparsity && sparsity[0] * sparsity[1] == n && sparsity[2] == 1);
 }
 
-int API(init)(CTX* ctx, const REAL* p, REAL Ts) {
-  REAL X0[FLEXARM_N_STATES];
+/* xc(0) from y0 with the context's p; t = 0. */
+static int API(start)(CTX* ctx, REAL y0) {
+  int i;
+  if (!isfinite(y0)) {
+    ctx->status = FLEXARM_CTRL_EARG;
+    return ctx->status;
+  }
+  ctx->arg[0] = &y0;
+  ctx->arg[1] = ctx->p;
+  ctx->res[0] = ctx->xc;
+  if (GEN(controller_initial_state)(ctx->arg, ctx->res, (casadi_int*)ctx->iw, ctx->w, 0)) {
+    ctx->status = FLEXARM_CTRL_ECALL;
+    return ctx->status;
+  }
+  for (i = 0; i < FLEXARM_N_CONTROLLER; ++i) {
+    ctx->xc_lo[i] = 0;
+    if (!isfinite(ctx->xc[i])) {
+      ctx->status = FLEXARM_CTRL_ENONFINITE;
+      return ctx->status;
+    }
+  }
+  ctx->k = 0;
+  ctx->status = FLEXARM_CTRL_OK;
+  return ctx->status;
+}
+
+int API(init)(CTX* ctx, const REAL* p, REAL Ts, REAL y0) {
   casadi_int n_arg, n_res, n_iw, n_w;
   int i, failed;
   if (!ctx) return FLEXARM_CTRL_EARG;
@@ -36,33 +65,27 @@ int API(init)(CTX* ctx, const REAL* p, REAL Ts) {
     if (isnan(p[i])) return ctx->status;
   ctx->status = FLEXARM_CTRL_EWORK;
   /* (called directly, not through a pointer, so that the call graph bounds the stack) */
-  failed = GEN(initial_state_work)(&n_arg, &n_res, &n_iw, &n_w);
+  failed = GEN(controller_initial_state_work)(&n_arg, &n_res, &n_iw, &n_w);
   if (API(fits)(failed, n_arg, n_res, n_iw, n_w)) return ctx->status;
   failed = GEN(controller_step_work)(&n_arg, &n_res, &n_iw, &n_w);
   if (API(fits)(failed, n_arg, n_res, n_iw, n_w)) return ctx->status;
-  if (API(has_size)(GEN(initial_state_sparsity_in)(0), FLEXARM_N_P) ||
-      API(has_size)(GEN(initial_state_sparsity_out)(0), FLEXARM_N_STATES) ||
+  if (API(has_size)(GEN(controller_initial_state_sparsity_in)(0), 1) ||
+      API(has_size)(GEN(controller_initial_state_sparsity_in)(1), FLEXARM_N_P) ||
+      API(has_size)(GEN(controller_initial_state_sparsity_out)(0), FLEXARM_N_CONTROLLER) ||
       API(has_size)(GEN(controller_step_sparsity_in)(4), FLEXARM_N_CONTROLLER) ||
-      API(has_size)(GEN(controller_step_sparsity_in)(5), FLEXARM_N_P))
+      API(has_size)(GEN(controller_step_sparsity_in)(5), FLEXARM_N_P) ||
+      API(has_size)(GEN(controller_step_sparsity_out)(1), FLEXARM_N_CONTROLLER))
     return ctx->status;
   for (i = 0; i < FLEXARM_N_P; ++i) ctx->p[i] = p[i];
-  ctx->arg[0] = ctx->p;
-  ctx->res[0] = X0;
-  if (GEN(initial_state)(ctx->arg, ctx->res, (casadi_int*)ctx->iw, ctx->w, 0)) {
-    ctx->status = FLEXARM_CTRL_ECALL;
-    return ctx->status;
-  }
-  for (i = 0; i < FLEXARM_N_CONTROLLER; ++i) {
-    ctx->xc[i] = X0[FLEXARM_N_PLANT + i];
-    if (!isfinite(ctx->xc[i])) {
-      ctx->status = FLEXARM_CTRL_ENONFINITE;
-      return ctx->status;
-    }
-  }
   ctx->Ts = Ts;
-  ctx->k = 0;
-  ctx->status = FLEXARM_CTRL_OK;
-  return ctx->status;
+  ctx->has_p = 1;
+  return API(start)(ctx, y0);
+}
+
+int API(reset)(CTX* ctx, REAL y0) {
+  if (!ctx) return FLEXARM_CTRL_EARG;
+  if (!ctx->has_p) return ctx->status;
+  return API(start)(ctx, y0);
 }
 
 REAL API(step)(CTX* ctx, REAL y, REAL y_r, REAL y_r_dot) {
@@ -94,7 +117,18 @@ REAL API(step)(CTX* ctx, REAL y, REAL y_r, REAL y_r_dot) {
     ctx->status = FLEXARM_CTRL_ENONFINITE;
     return 0;
   }
+#if COMPENSATED
+  /* xc_next holds the increment: Kahan's sum, xc_lo the part of it the last sums dropped
+   * (compiled without -ffast-math and with -ffp-contract=off, so the roundings are kept) */
+  for (i = 0; i < FLEXARM_N_CONTROLLER; ++i) {
+    REAL y_i = ctx->xc_next[i] - ctx->xc_lo[i];
+    REAL s = ctx->xc[i] + y_i;
+    ctx->xc_lo[i] = (s - ctx->xc[i]) - y_i;
+    ctx->xc[i] = s;
+  }
+#else
   for (i = 0; i < FLEXARM_N_CONTROLLER; ++i) ctx->xc[i] = ctx->xc_next[i];
+#endif
   ctx->k += 1;
   return v;
 }

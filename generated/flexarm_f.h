@@ -143,6 +143,42 @@ int flexarm_f_reference_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define flexarm_f_reference_SZ_RES 2
 #define flexarm_f_reference_SZ_IW 0
 #define flexarm_f_reference_SZ_W 0
+int flexarm_f_sensor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int flexarm_f_sensor_checkout(void);
+void flexarm_f_sensor_release(int mem);
+void flexarm_f_sensor_incref(void);
+void flexarm_f_sensor_decref(void);
+casadi_int flexarm_f_sensor_n_in(void);
+casadi_int flexarm_f_sensor_n_out(void);
+casadi_real flexarm_f_sensor_default_in(casadi_int i);
+const char* flexarm_f_sensor_name_in(casadi_int i);
+const char* flexarm_f_sensor_name_out(casadi_int i);
+const casadi_int* flexarm_f_sensor_sparsity_in(casadi_int i);
+const casadi_int* flexarm_f_sensor_sparsity_out(casadi_int i);
+int flexarm_f_sensor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int flexarm_f_sensor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define flexarm_f_sensor_SZ_ARG 3
+#define flexarm_f_sensor_SZ_RES 1
+#define flexarm_f_sensor_SZ_IW 0
+#define flexarm_f_sensor_SZ_W 0
+int flexarm_f_controller_initial_state(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int flexarm_f_controller_initial_state_checkout(void);
+void flexarm_f_controller_initial_state_release(int mem);
+void flexarm_f_controller_initial_state_incref(void);
+void flexarm_f_controller_initial_state_decref(void);
+casadi_int flexarm_f_controller_initial_state_n_in(void);
+casadi_int flexarm_f_controller_initial_state_n_out(void);
+casadi_real flexarm_f_controller_initial_state_default_in(casadi_int i);
+const char* flexarm_f_controller_initial_state_name_in(casadi_int i);
+const char* flexarm_f_controller_initial_state_name_out(casadi_int i);
+const casadi_int* flexarm_f_controller_initial_state_sparsity_in(casadi_int i);
+const casadi_int* flexarm_f_controller_initial_state_sparsity_out(casadi_int i);
+int flexarm_f_controller_initial_state_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int flexarm_f_controller_initial_state_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define flexarm_f_controller_initial_state_SZ_ARG 2
+#define flexarm_f_controller_initial_state_SZ_RES 1
+#define flexarm_f_controller_initial_state_SZ_IW 0
+#define flexarm_f_controller_initial_state_SZ_W 0
 void flexarm_f_casadi_version(int* major, int* minor, int* patch);
 int flexarm_f_casadi_int_size(void);
 int flexarm_f_casadi_real_size(void);

@@ -1,5 +1,5 @@
-/* Hand-written (not regenerated): random and extreme inputs through flexarm_controller_step,
- * flexarm_rk4_step (double) and flexarm_f_controller_step (float), for a build with
+/* Hand-written (shipped in the flexarm_sym package): random and extreme inputs through
+ * flexarm_controller_step, flexarm_rk4_step (double) and flexarm_f_controller_step (float), for a build with
  * -fsanitize=address,undefined (`make fuzz`, and the test suite).
  *
  *   ./fuzz_flexarm PARAMS N SEED
@@ -15,10 +15,12 @@
  *             in [FLEXARM_RANGE_DT_MIN, FLEXARM_RANGE_DT_MAX];
  *   extreme   an in-range case with 1 to 8 entries of any input replaced by NaN, +-inf,
  *             +-DBL_MAX, +-1e300, +-1e30, a denormal, +-0, or every state scaled by 1e6.
- * Every output of the double build on an in-range case must be finite; the float build's
- * counts are reported, not required (float overflows at 3.4e38, where the next zeta of a few
- * in-range states goes). Prints one JSON line with the counts; exit 0 if no double in-range
- * output was non-finite, 1 otherwise (the first such case on stderr), 2 for bad arguments.
+ * Every output of both builds on an in-range case must be finite (the float controller step
+ * returns the state's increment, which its API sums compensated; since it holds v over the RK4
+ * stages no stage recomputes exp(zeta^2) from a stage's zeta, which overflowed float on 5 of
+ * 30140 in-range cases before). PARAMS may be any preset's p (the test suite fuzzes designed
+ * and robust). Prints one JSON line with the counts; exit 0 if no in-range output was
+ * non-finite, 1 otherwise (the first such case on stderr), 2 for bad arguments.
  * A sanitizer report aborts the run (-fno-sanitize-recover). */
 #include <float.h>
 #include <math.h>
@@ -177,5 +179,5 @@ int main(int argc, char** argv) {
          "\"nonfinite_in_range\": %ld, \"extreme\": %ld, \"nonfinite_extreme\": %ld}}\n",
          n, argv[3], counts[0][0], nonfinite[0][0], counts[0][1], nonfinite[0][1], counts[1][0], nonfinite[1][0],
          counts[1][1], nonfinite[1][1], float_cases[0], nonfinite_f[0], float_cases[1], nonfinite_f[1]);
-  return nonfinite[0][0] || nonfinite[1][0] ? 1 : 0;
+  return nonfinite[0][0] || nonfinite[1][0] || nonfinite_f[0] ? 1 : 0;
 }

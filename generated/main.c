@@ -1,4 +1,4 @@
-/* Hand-written example (not regenerated): run a scenario of the generated closed loop.
+/* Hand-written example (shipped in the flexarm_sym package): run a scenario of the generated closed loop.
  *
  *   ./flexarm_main PARAMS T_FINAL DT > out.csv
  *

@@ -1,9 +1,10 @@
-/* Hand-written C test (not regenerated): every step function on extreme states and parameters.
+/* Hand-written C test (shipped in the flexarm_sym package): every step function on extreme states and parameters.
  *
  *   ./test_flexarm PARAMS
  *
  * Fills X (and xc) with NaN, +-inf, +-1e300, 0 and random values, perturbs p the same way,
- * and calls closed_loop, rk4_step, controller_step, plant_step, signals and reference. Built with
+ * and calls closed_loop, rk4_step, controller_step, plant_step, signals, reference, sensor and
+ * controller_initial_state. Built with
  * -fsanitize=address,undefined by the test suite: it must finish without a report. */
 #include <math.h>
 #include <stdio.h>
@@ -34,8 +35,9 @@ int main(int argc, char** argv) {
   {
     int (*work[])(casadi_int*, casadi_int*, casadi_int*, casadi_int*) = {
         flexarm_closed_loop_work, flexarm_rk4_step_work, flexarm_signals_work, flexarm_plant_step_work,
-        flexarm_controller_step_work, flexarm_reference_work};
-    for (j = 0; j < 6; ++j) {
+        flexarm_controller_step_work, flexarm_reference_work, flexarm_sensor_work,
+        flexarm_controller_initial_state_work};
+    for (j = 0; j < 8; ++j) {
       work[j](&sz_arg, &sz_res, &sz_iw, &sz_w);
       if (sz_w > MAXW || sz_iw > 1024 || sz_res > 32 || sz_arg > 16) return 2;
     }
@@ -61,7 +63,13 @@ int main(int argc, char** argv) {
       arg[0] = X; arg[1] = p;
       res[0] = out; res[1] = out + 1;
       if (flexarm_reference(arg, res, iw, w, 0)) return 1;
-      calls += 6;
+      arg[0] = X; arg[1] = X + 1; arg[2] = p;
+      res[0] = out;
+      if (flexarm_sensor(arg, res, iw, w, 0)) return 1;
+      arg[0] = X; arg[1] = p;
+      res[0] = out;
+      if (flexarm_controller_initial_state(arg, res, iw, w, 0)) return 1;
+      calls += 8;
     }
   }
   printf("%d calls\n", calls);

@@ -26,12 +26,17 @@ from flexarm_sym.codegen.codegen import (
     exported_functions,
     generate,
     guard_exp_of_squares,
+    hand_written_files,
     params_files,
 )
 from flexarm_sym.codegen.validate_c import (
     DEPLOYED_PRESET,
+    DEPLOYED_PRESETS,
+    SIL_PYTHON_TOLERANCE,
     TIER3_TOLERANCE,
-    TIER4_ORDER,
+    TIER3_TOLERANCES,
+    TIER4_CONSTANT,
+    TIER4_MIN_ORDER,
     _random_inputs,
     tier3_rollout,
     tier4_controller,
@@ -75,7 +80,10 @@ def test_generation_is_deterministic(tmp_path):
     assert float_manifest["options"]["casadi_real"] == "float"
     assert all(f["name"].startswith("flexarm_f_") for f in float_manifest["functions"])
     # one exp(zeta^2) per evaluation of the loop: 1 in the RHS, 4 RK4 stages, + the output v
+    # (the float controller step is the increment's Function: the same stages)
     assert float_manifest["exp_guard"]["guarded_nodes"]["flexarm_f_controller_step"] == 5
+    f_step = next(f for f in float_manifest["functions"] if f["name"] == "flexarm_f_controller_step")
+    assert [o[0] for o in f_step["outputs"]] == ["v", "dxc"]
     assert float_manifest["exp_guard"]["guarded_nodes"]["flexarm_f_rk4_step"] == 4
 
 
@@ -84,7 +92,8 @@ def test_codegen_real_float_writes_only_the_float_build(tmp_path, capsys):
 
     assert main(["codegen", "--out", str(tmp_path), "--real", "float"]) == 0
     names = {p.name for p in tmp_path.iterdir()}
-    assert {"flexarm_f.c", "flexarm_f.h", "manifest_f.json", "flexarm_constants.h", *params_files()} == names
+    shared = {"flexarm_constants.h", "flexarm_params.h", "flexarm_params.mk", *params_files(), *hand_written_files()}
+    assert {"flexarm_f.c", "flexarm_f.h", "manifest_f.json"} | shared == names
     assert main(["codegen", "--out", str(tmp_path), "--real", "float", "--check"]) == 0
     assert main(["codegen", "--out", str(tmp_path), "--check"]) == 1  # the double build is missing
     assert "flexarm.c" in capsys.readouterr().err
@@ -185,6 +194,10 @@ def test_validate_c_passes_on_the_committed_code(validated):
     assert r["passed"] and r["n_failed"] == 0, [c for c in r["checks"] if c["passed"] is False]
     na = [c["check"] for c in r["checks"] if c["passed"] is None]
     assert na == ["tier3_rollout[paper]"]
+    names = [c["check"] for c in r["checks"]]
+    for name in DEPLOYED_PRESETS:  # the controller-level checks run on the robust preset too
+        for check_name in ("tier4_controller", "sil_vs_python", "float_vs_double", "sil_sample_period"):
+            assert f"{check_name}[{name}]" in names
     assert r.flexarm_sym_version == fa.__version__
     assert r.settings_sha256 == {name: fa.settings.settings_hash(fa.preset(name)) for name in fa.settings.PRESETS}
     reason = validated["checks"]["tier3_rollout[paper]"]["reason"]
@@ -197,14 +210,14 @@ def test_validate_c_exit_status_and_report(validated, monkeypatch, capsys):
     from flexarm_sym.codegen import validate_c
 
     result = validated["result"]
-    monkeypatch.setattr(validate_c, "validate", lambda src: result)
+    monkeypatch.setattr(validate_c, "validate", lambda src, **kw: result)
     assert cli.main(["validate-c"]) == 0
     out = capsys.readouterr().out
     assert "N/A  tier3_rollout[paper]" in out and "PASSED" in out and "FAIL " not in out
     checks = json.loads(to_json(result.checks))
     checks[-1]["passed"] = False
     broken = dataclasses.replace(result, checks=checks, passed=False)
-    monkeypatch.setattr(validate_c, "validate", lambda src: broken)
+    monkeypatch.setattr(validate_c, "validate", lambda src, **kw: broken)
     assert cli.main(["validate-c", "--json"]) == 1
     assert json.loads(capsys.readouterr().out)["passed"] is False
 
@@ -219,14 +232,16 @@ def test_tier1_and_tier2_on_the_committed_code(validated):
 
 
 def test_tier3_rollout_matches_cvodes(validated):
-    designed, consistent = (
-        validated["checks"]["tier3_rollout[designed]"],
-        validated["checks"]["tier3_rollout[consistent]"],
-    )
-    assert designed["passed"] and consistent["passed"]
-    # measured 5e-9 rad: well inside the gate's 2e-4, so a loss of RK4 accuracy shows here
-    assert designed["max_abs_error"] <= 1e-6, designed["table"]
-    assert consistent["max_abs_error"] <= TIER3_TOLERANCE
+    """The gate is set from the measured error with a margin (TIER3_TOLERANCE, module comment):
+    designed and robust 4.9e-9 / 5.2e-9 rad at 6.25e-5 s against 1e-6; consistent 2.7e-5 against 1e-4."""
+    checks = validated["checks"]
+    for name in ("designed", "robust", "consistent"):
+        r = checks[f"tier3_rollout[{name}]"]
+        assert r["passed"] and r["tolerance"] == TIER3_TOLERANCES.get(name, TIER3_TOLERANCE), r
+        assert r["max_abs_error"] <= r["tolerance"]
+    # the margin is what the comment says: two orders of magnitude, not four
+    assert 50 * checks["tier3_rollout[designed]"]["max_abs_error"] <= TIER3_TOLERANCE
+    assert 1000 * checks["tier3_rollout[designed]"]["max_abs_error"] > TIER3_TOLERANCE
 
 
 def test_tier3_fails_when_the_smallest_step_cannot_follow_the_loop(validated):
@@ -235,37 +250,76 @@ def test_tier3_fails_when_the_smallest_step_cannot_follow_the_loop(validated):
     assert r["passed"] is False and r["max_abs_error"] > TIER3_TOLERANCE
 
 
-def test_tier4_sampled_controller_is_first_order(validated):
-    r = validated["checks"]["tier4_controller"]
-    lo, hi = TIER4_ORDER
+@pytest.mark.parametrize("name", DEPLOYED_PRESETS)
+def test_tier4_sampled_controller_is_first_order_with_a_bounded_constant(validated, name):
+    """Measured on both presets: 1.21e-3 ... 2.46e-4 rad at 5e-4 ... 6.25e-5 s (order 0.77,
+    max |dy| / dt = 3.9 rad/s against the gate's 10)."""
+    r = validated["checks"][f"tier4_controller[{name}]"]
     errs = [row["max_abs_error"] for row in r["table"]]
-    assert r["passed"] and lo <= r["order"] <= hi and len(errs) >= 3, r
+    assert r["passed"] and r["order"] >= TIER4_MIN_ORDER and len(errs) >= 3, r
+    assert all(row["max_abs_error"] <= TIER4_CONSTANT * row["dt"] for row in r["table"])
     assert errs == sorted(errs, reverse=True)
 
 
-def test_tier4_fails_on_a_second_order_loop(validated, tmp_path):
-    """Without the voltage limit the designed loop's sampling error is second order in dt
-    (measured: 6.6e-3, 1.6e-3, 4.1e-4 rad at 1e-3, 5e-4, 2.5e-4 s): outside [0.7, 1.3]."""
+def test_tier4_fails_on_a_controller_that_is_not_the_loops(validated, tmp_path):
+    """The API run with gains c 1.5 times the loop's: the difference does not shrink with dt
+    (order near 0, max |dy| / dt far above the constant), and the check says so."""
     r = tier4_controller(
         validated["lib"],
         validated["sil"],
         tmp_path,
         t_end=2.0,
         dts=(1e-3, 5e-4, 2.5e-4),
-        overrides={"controller.v_max": math.inf},
+        controller_overrides={"controller.c": [3.0, 3.0, 3.0, 3.0, 3.0]},
     )
-    assert r["passed"] is False and r["order"] > TIER4_ORDER[1], r
+    assert r["passed"] is False and (r["order"] < TIER4_MIN_ORDER or r["error_constant"] > TIER4_CONSTANT), r
+
+
+@pytest.mark.parametrize("name", DEPLOYED_PRESETS)
+def test_c_sil_equals_the_python_sampled_simulation(validated, name):
+    """The C SIL and flexarm_sym.simulate run the same Functions (sensor, controller step, plant
+    substeps) on the same noise: measured bit for bit; the gate is SIL_PYTHON_TOLERANCE (1e-9 rad,
+    what an FMA in either compiler could make of one rounding)."""
+    r = validated["checks"][f"sil_vs_python[{name}]"]
+    assert r["passed"] and r["max_abs_dy"] <= SIL_PYTHON_TOLERANCE and r["samples"] == 5000, r
+    assert r["substeps"] == r["sil_substeps"]
+
+
+def test_c_sil_equals_simulate_with_an_encoder_an_offset_and_noise(validated, tmp_path):
+    """The same comparison through fa.simulate itself (not march) on a setting with every part of
+    the sensor: 2^20 counts, 1e-4 rad offset, 1e-7 rad noise, Ts = 1 ms, plant substeps of 2.5e-4 s."""
+    from flexarm_sym.codegen.validate_c import sil_vs_python
+
+    s = fa.preset("designed").replace(
+        {
+            "controller.sample_period": 1e-3,
+            "sensor.resolution": 2 * math.pi / 2**20,
+            "sensor.y_bias": 1e-4,
+            "sensor.noise_std": 1e-7,
+            "sensor.noise_seed": 5,
+        }
+    )
+    r = sil_vs_python(validated["sil"], tmp_path, "sensor", settings=s, t_final=2.0)
+    assert r["passed"] and r["max_abs_dy"] <= SIL_PYTHON_TOLERANCE, r
+    sim = fa.simulate(s.replace({"simulation.t_final": 2.0, "simulation.dt_out": 1e-3}))
+    trace = c_build.read_trace(tmp_path / "silpy_sensor.csv")
+    n = min(len(trace["y"]), sim.n_grid)
+    assert n == 2000
+    assert np.abs(trace["y"][:n] - sim.X[:n, 0]).max() <= SIL_PYTHON_TOLERANCE
 
 
 def test_plain_api_around_the_plant_equals_the_generated_functions_called_from_python(validated, tmp_path):
-    """The SIL program (flexarm_ctrl_* around flexarm_plant_step, plant step = Ts) against the
-    generated controller and plant steps called one by one through casadi.external."""
+    """The SIL program (flexarm_ctrl_* around flexarm_plant_step, plant step = Ts, exact y) against
+    the generated controller start, controller and plant steps called one by one through
+    casadi.external."""
     lib, dt, n = validated["lib"], 5e-4, 400
     p = fa.parameter_vector(fa.preset(DEPLOYED_PRESET))
     ctrl, plant = ca.external("flexarm_controller_step", str(lib)), ca.external("flexarm_plant_step", str(lib))
     ref = ca.external("flexarm_reference", str(lib))
     X0 = np.asarray(ca.external("flexarm_initial_state", str(lib))(p)).ravel()
-    x, xc, ys = X0[:N_PLANT].copy(), X0[N_PLANT:].copy(), []
+    start = ca.external("flexarm_controller_initial_state", str(lib))
+    x = X0[:N_PLANT].copy()
+    xc, ys = np.asarray(start(x[0], p)).ravel(), []
     for k in range(n):
         ys.append(x[0])
         yr, yrd = (float(v) for v in ref(k * dt, p))
@@ -276,19 +330,25 @@ def test_plain_api_around_the_plant_equals_the_generated_functions_called_from_p
     np.testing.assert_array_equal(c_build.read_trace(tmp_path / "t.csv")["y"], ys)
 
 
-def test_float_build_follows_the_double_build(validated):
-    r = validated["checks"]["float_vs_double"]
+@pytest.mark.parametrize("name", DEPLOYED_PRESETS)
+def test_float_build_follows_the_double_build(validated, name):
+    """Tracking within 10 % and the voltage: the compensated state sum brings RMS |v_f - v_d| from
+    1434 V to ~44 V, within twice what float-rounded inputs alone cost the double build (~36 V)."""
+    r = validated["checks"][f"float_vs_double[{name}]"]
     assert r["passed"] and r["rms_relative_difference"] <= 0.1, r
     assert r["double"]["targets_met"] and r["float"]["targets_met"]
+    assert r["rms_v_difference"] <= 2 * r["rms_v_difference_float_inputs"]
+    assert r["rms_v_difference"] <= 0.25 * r["max_abs_v_double"]  # 18 %; 580 % before the fix
 
 
-def test_sil_largest_sample_period(validated):
-    r = validated["checks"]["sil_sample_period"]
+@pytest.mark.parametrize("name", DEPLOYED_PRESETS)
+def test_sil_largest_sample_period(validated, name):
+    r = validated["checks"][f"sil_sample_period[{name}]"]
     assert r["passed"] and r["largest_Ts"] is not None
     met = [row["Ts"] for row in r["rows"] if row["targets_met"]]
     missed = [row["Ts"] for row in r["rows"] if not row["targets_met"]]
     assert max(met) == r["largest_Ts"] and min(missed) > r["largest_Ts"]
-    # five bisections of the bracket (1e-3, 2e-3) s: within 2e-3 / 32 of the first miss
+    # five bisections of the bracket (1e-3, 2e-3) s: within 1e-3 / 32 of the first miss
     assert min(missed) - r["largest_Ts"] <= 1e-3 / 2**5 + 1e-12
     # the design finding the README states: a 16-bit encoder misses the targets at every Ts
     enc = {e["bits"]: e for e in r["encoders"]}
@@ -331,7 +391,7 @@ def test_validate_c_exits_1_on_a_changed_constant(tmp_path, capsys):
     assert checks["tier1_sizes"]["passed"] and checks["tier2_functions"]["passed"] is False
     assert not checks["tier2_functions"]["functions"]["flexarm_controller_step"]["bit_identical"]
     assert checks["tier2_functions"]["functions"]["flexarm_closed_loop"]["bit_identical"]
-    assert "not run: tier2_functions failed" in checks["tier4_controller"]["reason"]
+    assert "not run: tier2_functions failed" in checks["tier4_controller[designed]"]["reason"]
 
 
 def test_validate_c_exits_1_on_a_float_library_loaded_as_double(tmp_path, capsys):
@@ -428,18 +488,41 @@ def _deps(manifest: str) -> dict[str, list[str]]:
     return {f["name"]: f["p_dependencies"] for f in m["functions"]}
 
 
-def test_manifest_lists_the_p_dependencies_and_the_controller_reads_no_true_plant_entry():
+FORBIDDEN = ("arm.", "dead_zone.", "sensor.", "initial.x[")
+
+
+def test_manifest_lists_the_p_dependencies_and_the_controller_api_reads_no_plant_sensor_or_true_start():
+    """Everything flexarm_controller.h calls (manifest.json's controller_api), in both builds."""
     deps = _deps("manifest.json")
+    api = json.loads((GENERATED / "manifest.json").read_text())["controller_api"]
+    assert api == ["controller_step", "controller_initial_state"]
+    for build, prefix in (("manifest.json", "flexarm_"), ("manifest_f.json", "flexarm_f_")):
+        for fn in api:
+            read = _deps(build)[prefix + fn]
+            assert not [n for n in read if n.startswith(FORBIDDEN)], (build, fn)
     ctrl = deps["flexarm_controller_step"]
-    assert not [n for n in ctrl if n.startswith(("arm.", "dead_zone."))]
     # the nominal dead zone (the observer's u_obs) and the nominal arm (the sign identifier's predictors)
     assert [n for n in ctrl if n.startswith("nominal.")] == [
         n for n in fa.parameter_names() if n.startswith("nominal.")
     ]
-    init = deps["flexarm_initial_state"]
-    assert not [n for n in init if n.startswith(("arm.", "dead_zone."))] and "nominal.K" in init
+    init = deps["flexarm_controller_initial_state"]
+    assert "nominal.K" in init and "initial.xhat[1]" in init
     assert {n.split(".")[0] for n in deps["flexarm_plant_step"]} == {"arm", "dead_zone"}
+    assert {n.split(".")[0] for n in deps["flexarm_sensor"]} == {"sensor"}
     assert _deps("manifest_f.json")["flexarm_f_controller_step"] == ctrl
+
+
+def test_controller_api_functions_read_no_plant_entry_by_their_jacobian():
+    """Independent of the manifest: the Jacobian sparsity of the exported Functions themselves."""
+    names = fa.parameter_names()
+    for fn in exported_functions() + exported_functions("float"):
+        if not fn.name().endswith(("_controller_step", "_controller_initial_state")):
+            continue
+        ip = fn.index_in("p")
+        read = set()
+        for o in range(fn.n_out()):
+            read |= {names[j] for j in set(fn.jac_sparsity(o, ip).get_col())}
+        assert read and not [n for n in read if n.startswith(FORBIDDEN)], fn.name()
 
 
 def test_p_dependencies_agree_with_perturbing_p(rng):
@@ -450,7 +533,12 @@ def test_p_dependencies_agree_with_perturbing_p(rng):
     names = fa.parameter_names()
     deps = _deps("manifest.json")
     for fn in exported_functions():
-        if fn.name() not in ("flexarm_controller_step", "flexarm_plant_step", "flexarm_reference"):
+        if fn.name() not in (
+            "flexarm_controller_step",
+            "flexarm_plant_step",
+            "flexarm_reference",
+            "flexarm_controller_initial_state",
+        ):
             continue
         listed = set(deps[fn.name()])
         points = _random_inputs(fn, rng, 30)
@@ -467,7 +555,7 @@ def test_p_dependencies_agree_with_perturbing_p(rng):
             off = all(not np.isfinite(args[ip][j]) for args in points)
             if name not in listed:
                 assert not changed, (fn.name(), name)
-            elif name not in P_FLAGS and not off and fn.name() != "flexarm_reference":
+            elif name not in P_FLAGS and not off and fn.name() in ("flexarm_controller_step", "flexarm_plant_step"):
                 assert changed, (fn.name(), name)
 
 
@@ -501,11 +589,11 @@ def test_make_test_runs_the_example_the_api_test_and_the_sil(tmp_path):
     proc = subprocess.run(["make", "-s", "-j2", "test"], cwd=work, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert (work / "libflexarm.a").exists() and (work / "libflexarm_f.a").exists()
-    last = (work / "designed.csv").read_text().strip().splitlines()[-1].split(",")
+    last = (work / "run.csv").read_text().strip().splitlines()[-1].split(",")
     assert float(last[0]) == pytest.approx(20.0) and abs(float(last[1]) - float(last[2])) < 0.05
     assert re.search(r"^(\d+) checks passed, 0 failed, 0 heap calls$", proc.stdout, re.M)
     sil = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
-    assert [s["counts"] for s in sil] == [0, 2**20] and all(s["targets_met"] for s in sil)
+    assert [s["resolution"] for s in sil] == [0, 2 * math.pi / 2**20] and all(s["targets_met"] for s in sil)
 
 
 @pytest.fixture(scope="module")
@@ -528,29 +616,35 @@ def _clean(proc) -> bool:
 
 
 @needs_gcc
-def test_fuzz_controller_and_rk4_step_under_sanitizers(sanitized):
+@pytest.mark.parametrize("name", DEPLOYED_PRESETS)
+def test_fuzz_controller_and_rk4_step_under_sanitizers(sanitized, name):
     """1e5 seeded random and extreme inputs: no crash, no sanitizer report, every output of an
-    in-range case finite (the README's figures)."""
+    in-range case finite in both builds (the header's figures: 0 of 30110, designed and robust)."""
     exe = _sanitized_exe(sanitized, ["fuzz_flexarm.c"], ["flexarm.o", "flexarm_f.o"], "fuzz")
     proc = subprocess.run(
-        [str(exe), str(GENERATED / "params_designed.txt"), "100000", "1"], capture_output=True, text=True, timeout=600
+        [str(exe), str(GENERATED / f"params_{name}.txt"), "100000", "1"], capture_output=True, text=True, timeout=600
     )
     assert proc.returncode == 0 and _clean(proc), proc.stderr[-2000:]
     r = json.loads(proc.stdout)
-    for fn in ("controller_step", "rk4_step"):
+    for fn in ("controller_step", "rk4_step", "f_controller_step"):
         assert r[fn]["nonfinite_in_range"] == 0 and r[fn]["in_range"] > 29000 and r[fn]["extreme"] > 19000
     assert r["controller_step"]["nonfinite_extreme"] > 0  # the extreme cases do reach non-finite outputs
+    header = (GENERATED / "flexarm_controller.h").read_text()
+    assert f"0 non-finite in {r['controller_step']['in_range']}" in header
+    assert f"0 in {r['rk4_step']['in_range']} RK4 cases" in header
 
 
 @needs_gcc
 def test_fuzz_reports_non_finite_outputs(sanitized):
-    """The same driver on the paper's p (its loop overflows within a step) exits 1."""
+    """The same driver on the paper's p (its closed loop overflows within a step) exits 1."""
     exe = _sanitized_exe(sanitized, ["fuzz_flexarm.c"], ["flexarm.o", "flexarm_f.o"], "fuzz")
     proc = subprocess.run(
         [str(exe), str(GENERATED / "params_paper.txt"), "2000", "1"], capture_output=True, text=True, timeout=300
     )
     assert proc.returncode == 1 and _clean(proc)
-    assert json.loads(proc.stdout)["controller_step"]["nonfinite_in_range"] > 0
+    # the closed loop's RK4 step: its stages recompute v from zeta (the sampled controller step,
+    # which holds v over its stages, stays finite on these cases: 0 of 597)
+    assert json.loads(proc.stdout)["rk4_step"]["nonfinite_in_range"] > 0
 
 
 @needs_gcc
@@ -559,7 +653,7 @@ def test_step_functions_survive_extreme_states_under_sanitizers(sanitized):
     exe = _sanitized_exe(sanitized, ["test_flexarm.c"], ["flexarm.o"], "extreme")
     proc = subprocess.run([str(exe), str(GENERATED / "params_paper.txt")], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0 and _clean(proc), proc.stderr[-1500:]
-    assert proc.stdout.strip() == "126 calls"
+    assert proc.stdout.strip() == "168 calls"  # 7 extremes x 3 modes x 8 functions
 
 
 @needs_gcc

@@ -135,10 +135,17 @@ def test_public_names(name):
 def test_package_data_ships_every_c_file_and_py_typed():
     """What the code compiles or declares beside the modules is listed as package data."""
     config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
-    listed = {(pkg, pattern) for pkg, patterns in config.items() for pattern in patterns}
-    needed = {(_module_name(p.parent / "__init__.py"), p.name) for p in PACKAGE.rglob("*") if p.suffix in (".c", ".h")}
-    needed.add(("flexarm_sym", "py.typed"))
-    assert needed <= listed
+    shipped = {
+        f
+        for pkg, patterns in config.items()
+        for pattern in patterns
+        for f in (ROOT / pkg.replace(".", "/")).glob(pattern)
+    }
+    needed = {p for p in PACKAGE.rglob("*") if p.suffix in (".c", ".h")}
+    # the hand-written C folder ships whole: its Makefile, CMakeLists.txt and README.txt too
+    needed |= {p for p in (PACKAGE / "codegen" / "c").iterdir() if p.is_file()}
+    needed.add(PACKAGE / "py.typed")
+    assert sorted(map(str, needed - shipped)) == []
     assert (PACKAGE / "py.typed").exists()
 
 

@@ -192,6 +192,25 @@ def write_params(path: Path, p: ArrayLike) -> Path:
     return path
 
 
+def write_noise(path: Path, noise: ArrayLike) -> Path:
+    """Write the sensor noise of each sample one number a line (``repr``, exact), as the SIL reads it.
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+    noise : array_like
+        One value per sample [rad] (:func:`flexarm_sym.simulation.sampled.measurement_noise`).
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    path.write_text("".join(f"{float(v)!r}\n" for v in np.asarray(noise, float).ravel()))
+    return path
+
+
 def run_sil(
     exe: Path,
     params: Path,
@@ -199,10 +218,10 @@ def run_sil(
     Ts: float,
     *,
     plant_dt: float | None = None,
-    counts: float = 0,
-    noise: float = 0.0,
-    seed: int = 1,
+    noise_file: Path | None = None,
+    resolution: float | None = None,
     real: str = "double",
+    float_inputs: bool = False,
     trace: Path | None = None,
     timeout: float = 600,
 ) -> dict:
@@ -211,18 +230,20 @@ def run_sil(
     Parameters
     ----------
     exe, params : Path
-        The SIL executable and a p file.
+        The SIL executable and a p file (its ``sensor.*`` entries are the sensor's).
     t_final, Ts : float
         Horizon and sample period [s].
     plant_dt : float, optional
-        Largest plant step (the program's default if None).
-    counts : float
-        Encoder counts per revolution (0: exact y).
-    noise : float
-        Standard deviation of the noise on y [rad].
-    seed : int
+        Largest plant substep (the program's default if None; the Python side's is
+        ``simulation.fixed_step``).
+    noise_file : Path, optional
+        The noise of each sample (:func:`write_noise`); None: no noise.
+    resolution : float, optional
+        Replaces p's ``sensor.resolution`` [rad/count] (0: exact y).
     real : {"double", "float"}
         Which build of the controller.
+    float_inputs : bool
+        The double controller with its inputs rounded to float.
     trace : Path, optional
         Where to write the per-sample CSV.
     timeout : float
@@ -232,29 +253,24 @@ def run_sil(
     -------
     dict
         The program's summary (``rms_error_after_5s``, ``max_abs_error_after_5s``,
-        ``targets_met``, ...) and ``exit_status``.
+        ``targets_met``, ``substeps``, ...) and ``exit_status``.
 
     Raises
     ------
     CodegenError
         If the program rejects its arguments or prints no summary.
     """
-    cmd = [
-        str(exe),
-        str(params),
-        repr(float(t_final)),
-        repr(float(Ts)),
-        "--counts",
-        repr(float(counts)),
-        "--noise",
-        repr(float(noise)),
-        "--seed",
-        str(int(seed)),
-    ]
+    cmd = [str(exe), str(params), repr(float(t_final)), repr(float(Ts))]
     if plant_dt is not None:
         cmd += ["--plant-dt", repr(float(plant_dt))]
+    if noise_file is not None:
+        cmd += ["--noise-file", str(noise_file)]
+    if resolution is not None:
+        cmd += ["--resolution", repr(float(resolution))]
     if real == "float":
         cmd.append("--float")
+    if float_inputs:
+        cmd.append("--float-inputs")
     if trace is not None:
         cmd += ["--trace", str(trace)]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)

@@ -27,6 +27,9 @@ from .codegen import BUILDS, CFLAGS, require_compiler
 
 OPT_LEVELS = ("-Os", "-O2")
 ENTRY_POINTS = ("flexarm_ctrl_step", "flexarm_ctrl_init")
+# the specialised build (`flexarm codegen --specialize`), measured beside the generic one when present
+SPEC_SOURCE, SPEC_API, SPEC_COST = "flexarm_spec.c", "flexarm_spec_controller.c", "cost_spec.c"
+SPEC_ENTRY_POINTS = ("flexarm_spec_ctrl_step", "flexarm_spec_ctrl_init")
 TIMING_SAMPLES = 20000  # controller steps timed (5 s of the designed run at 2.5e-4 s)
 TIMING_PRESET = "designed"
 COST_SOURCE = "cost_flexarm.c"
@@ -139,6 +142,14 @@ def footprint(
     }
 
 
+def _timing_params(src: Path) -> tuple[str, Any]:
+    """The setting timed: the folder's own (its settings_<name>.toml), else TIMING_PRESET."""
+    from .codegen import folder_settings
+
+    settings, name = folder_settings(src)
+    return (name or "custom", settings) if settings is not None else (TIMING_PRESET, preset(TIMING_PRESET))
+
+
 def measure(src: Path, build: Path, opt: str, samples: int = TIMING_SAMPLES) -> dict:
     """Footprint of the API's entry points and ns per call at one optimisation level.
 
@@ -172,13 +183,24 @@ def measure(src: Path, build: Path, opt: str, samples: int = TIMING_SAMPLES) -> 
     objects = c_build.compile_objects(src, out, sources, cflags=flags)
     frames, calls = call_graph([o.with_suffix(".ci") for o in objects[:2]])
     sizes = symbol_sizes(objects[:2])
-    result = {root: footprint(root, frames, calls, sizes) for root in ENTRY_POINTS}
+    result: dict[str, Any] = {root: footprint(root, frames, calls, sizes) for root in ENTRY_POINTS}
     exe = c_build.link(objects, out / "cost_flexarm")
-    params = c_build.write_params(out / "params.txt", parameter_vector(preset(TIMING_PRESET)))
+    _, settings = _timing_params(src)
+    params = c_build.write_params(out / "params.txt", parameter_vector(settings))
     proc = subprocess.run([str(exe), str(params), str(samples)], capture_output=True, text=True, timeout=600)
     if proc.returncode != 0:
         raise CodegenError(f"{exe} exited {proc.returncode}: {proc.stderr.strip()[:300]}")
     result["timing"] = json.loads(proc.stdout)
+    if (src / SPEC_SOURCE).exists():
+        spec = c_build.compile_objects(src, out, [SPEC_SOURCE, SPEC_API, SPEC_COST], cflags=flags)
+        frames, calls = call_graph([o.with_suffix(".ci") for o in spec[:2]])
+        sizes = symbol_sizes(spec[:2])
+        result["specialized"] = {root: footprint(root, frames, calls, sizes) for root in SPEC_ENTRY_POINTS}
+        exe = c_build.link([*spec, *objects[:2]], out / "cost_spec")
+        proc = subprocess.run([str(exe), str(params), str(samples)], capture_output=True, text=True, timeout=600)
+        if proc.returncode != 0:
+            raise CodegenError(f"{exe} exited {proc.returncode}: {proc.stderr.strip()[:300]}")
+        result["specialized"]["timing"] = json.loads(proc.stdout)
     return result
 
 
@@ -209,7 +231,7 @@ def cost(src: Path, build: Path, opts: Sequence[str] = OPT_LEVELS) -> dict[str, 
         ``machine`` and, per level, the footprints and timings.
     """
     return {
-        "preset": TIMING_PRESET,
+        "preset": _timing_params(src)[0],
         **_machine(),
         "entry_points": list(ENTRY_POINTS),
         "levels": {opt: measure(src, build, opt) for opt in opts},

@@ -276,7 +276,7 @@ def rollout(
     done = 0
     block: np.ndarray = np.empty(0)
     while done < n_steps:
-        block = f(t0, X, p, dts)[0].reshape(ROLLOUT_STEPS, -1)  # column-major 42 x 1000 = (1000, 42)
+        block = f(t0, X, p, dts)[0].reshape(ROLLOUT_STEPS, -1)  # column-major 54 x 1000 = (1000, 54)
         take = min(ROLLOUT_STEPS, n_steps - done)
         # steps done + 1 .. done + take; keep those that are multiples of stride
         first = (-(done + 1)) % stride

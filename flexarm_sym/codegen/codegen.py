@@ -1,7 +1,11 @@
 """C code for the closed-loop step and the deployable controller, from the model's own Functions.
 
 Nothing here writes a law a second time: every exported C function is CasADi's code
-for a Function built from :func:`flexarm_sym.model.closed_loop.build_functions`. The output
+for a Function of the model: the closed loop's from
+:func:`flexarm_sym.model.closed_loop.build_functions`, the deployable controller's, the
+plant's and the sensor's from :mod:`flexarm_sym.model.sampled` (the ones the sampled
+simulation runs) and the controller's start from the measured y(0) from
+:func:`flexarm_sym.model.closed_loop.controller_functions`. The output
 is deterministic for a CasADi version (file names and function order fixed, every
 physical value in p), so ``flexarm codegen --check`` can compare byte for byte.
 
@@ -11,7 +15,9 @@ Two builds, each its own library and manifest (:data:`BUILDS`):
 * ``float`` (``flexarm_f.c``, functions ``flexarm_f_*``, ``manifest_f.json``):
   ``casadi_real = float``, the SX Functions only (no rollout), with one guard:
   every exp(x^2) (the Nussbaum gain's exp(zeta^2)) becomes exp(min(x^2,
-  :data:`FLOAT_EXP_LIMIT`)), since a float's exp overflows past 88.72.
+  :data:`FLOAT_EXP_LIMIT`)), since a float's exp overflows past 88.72; its controller
+  step returns the state's increment (``controller_increment``), which the float API adds
+  to its state compensated.
 
 Beside them ``flexarm_constants.h`` (sizes, indices, work sizes, documented input
 ranges, tracking targets) is shared by both builds and the hand-written C.
@@ -35,7 +41,7 @@ import casadi as ca
 
 from .._version import __version__
 from ..errors import CodegenError
-from ..model.closed_loop import N_STATES, SIGNAL_NAMES, SLICES, _loop, build_functions, state_names
+from ..model.closed_loop import N_STATES, SIGNAL_NAMES, SLICES, build_functions, state_names
 from ..model.parameters import FLAGS, parameter_names
 from ..model.rk4 import rk4
 from ..simulation.summary import SETTLE_S
@@ -46,6 +52,11 @@ N_CONTROLLER = N_STATES - N_PLANT
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-Werror", "-Wno-unused-parameter", "-ffp-contract=off"]
 CASADI_INT = "long long int"
 CONSTANTS_HEADER = "flexarm_constants.h"
+PARAMS_HEADER = "flexarm_params.h"  # each parameter vector of the folder as a static const double array
+PARAMS_MAKE = "flexarm_params.mk"  # the Makefile's default p file
+HAND_WRITTEN_DIR = Path(__file__).parent / "c"  # the hand-written C, package data, copied into every folder
+# what the plain controller API (flexarm_controller.h) calls: nothing of these may read the plant
+CONTROLLER_API = ("controller_step", "controller_initial_state")
 
 # ln(FLT_MAX) = 88.72: exp of a larger argument overflows a float (and converting C's
 # double exp of it to float is undefined behaviour). The float build clamps the exponent
@@ -157,36 +168,16 @@ def _double_functions() -> tuple[ca.Function, ...]:
     traj = many(ca.vertcat(mt, mX), ca.repmat(mp, 1, ROLLOUT_STEPS), ca.repmat(mdt, 1, ROLLOUT_STEPS))
     rollout = ca.Function("flexarm_rollout", [mt, mX, mp, mdt], [traj[1:, :]], ["t0", "X0", "p", "dt"], ["X"])
 
-    # The controller: everything but the plant, driven by the measured y and the reference.
-    y, yr, yrd = ca.SX.sym("y"), ca.SX.sym("y_r"), ca.SX.sym("y_r_dot")
-    xc = ca.SX.sym("xc", N_CONTROLLER)
-
-    def ctrl_rhs(tt, xcc):
-        Xc = ca.vertcat(y, ca.SX.zeros(4), xcc)
-        dX, _ = _loop(tt, Xc, p, False, reference_values=(yr, yrd))
-        return dX[N_PLANT:]
-
-    Xc0 = ca.vertcat(y, ca.SX.zeros(4), xc)
-    _, sig0 = _loop(t, Xc0, p, False, reference_values=(yr, yrd))
-    xc_next = rk4(ctrl_rhs, t, xc, dt)
-    controller = ca.Function(
-        "flexarm_controller_step",
-        [t, y, yr, yrd, xc, p, dt],
-        [sig0["v"], xc_next],
-        ["t", "y", "y_r", "y_r_dot", "xc", "p", "dt"],
-        ["v", "xc_next"],
-    )
-    # The plant alone, RK4 with the voltage held over the step (for closing the controller around it).
-    from ..model.dead_zone import dead_zone
-    from ..model.plant import plant
+    # The deployable controller and the plant around it: model/sampled.py's Functions, the
+    # ones the sampled simulation runs, renamed (called on fresh symbols, so inlined).
+    from ..model.closed_loop import controller_functions
     from ..model.reference import reference
+    from ..model.sampled import controller_step as sampled_controller_step
+    from ..model.sampled import plant_step as sampled_plant_step
+    from ..model.sampled import sensor as sampled_sensor
 
-    xp, vin = ca.SX.sym("x", 5), ca.SX.sym("v")
-    u_held = dead_zone()(vin, p)
-    plant_next = rk4(lambda tt, xx: plant()(xx, u_held, p), t, xp, dt)
-    plant_step = ca.Function(
-        "flexarm_plant_step", [t, xp, vin, p, dt], [plant_next], ["t", "x", "v", "p", "dt"], ["x_next"]
-    )
+    controller = _renamed(sampled_controller_step(), "flexarm_controller_step")
+    plant_step = _renamed(sampled_plant_step(), "flexarm_plant_step")
     init = ca.Function("flexarm_initial_state", [p], [f["initial_state"](p)], ["p"], ["X0"])
     # a Function called on SX gives one SX per output, a tuple, which casadi's stubs type as one SX
     outputs = f["signals"](t, X, p)
@@ -195,7 +186,17 @@ def _double_functions() -> tuple[ca.Function, ...]:
     # controller without a second implementation of y_r. Appended last: the functions
     # before it keep their generated code.
     ref = ca.Function("flexarm_reference", [t, p], list(reference()(t, p)), ["t", "p"], ["y_r", "y_r_dot"])
-    return (closed, step, rollout, controller, plant_step, init, signals, ref)
+    # what the C SIL measures (offset, noise, encoder) and where the controller starts from it
+    sensor = _renamed(sampled_sensor(), "flexarm_sensor")
+    ctrl_init = _renamed(controller_functions()["controller_initial_state"], "flexarm_controller_initial_state")
+    return (closed, step, rollout, controller, plant_step, init, signals, ref, sensor, ctrl_init)
+
+
+def _renamed(fn: ca.Function, name: str) -> ca.Function:
+    """``fn`` (an SX Function) under ``name``, with the same inputs and outputs (inlined)."""
+    syms = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
+    outs = fn.call(syms)
+    return ca.Function(name, syms, outs, fn.name_in(), fn.name_out())
 
 
 def guard_exp_of_squares(fn: ca.Function, limit: float, name: str) -> tuple[ca.Function, int]:
@@ -261,10 +262,15 @@ def guard_exp_of_squares(fn: ca.Function, limit: float, name: str) -> tuple[ca.F
 
 @cache
 def _float_functions() -> tuple[tuple[ca.Function, int], ...]:
+    from ..model.sampled import controller_increment
+
     prefix = BUILDS["double"].prefix + "_"
     out = []
     for fn in _double_functions():
         if fn.is_a("SXFunction"):
+            if fn.name() == "flexarm_controller_step":
+                # the float API sums the state compensated: it needs the increment, not xc + it
+                fn = _renamed(controller_increment(), fn.name())
             new = BUILDS["float"].prefix + "_" + fn.name()[len(prefix) :]
             out.append(guard_exp_of_squares(fn, FLOAT_EXP_LIMIT, new))
     return tuple(out)
@@ -294,7 +300,7 @@ def exported_functions(real: str = "double") -> list[ca.Function]:
 
 
 def controller_state_names() -> list[str]:
-    """The controller's states: the closed loop's without the plant's (37).
+    """The controller's states: the closed loop's without the plant's (49).
 
     Returns
     -------
@@ -394,13 +400,13 @@ def constants_header() -> str:
     api = [
         fn
         for fn in _double_functions() + tuple(exported_functions("float"))
-        if fn.name().endswith(("_controller_step", "_initial_state"))
+        if fn.name().endswith(("_controller_step", "_controller_initial_state"))
     ]
     sizes = _work_sizes(api)
     lines += [
         "",
         "/* Work sizes of the plain controller API: the largest of flexarm_controller_step and",
-        " * flexarm_initial_state in either build, at least 1 (a C array cannot be empty). */",
+        " * flexarm_controller_initial_state in either build, at least 1 (a C array cannot be empty). */",
     ]
     lines += [f"#define FLEXARM_CTRL_SZ_{key.upper()} {value}" for key, value in sizes.items()]
     lines += [
@@ -439,7 +445,124 @@ def _function_entry(fn: ca.Function) -> dict:
     }
 
 
-def _generate_build(build: Build, out: Path) -> list[Path]:
+@dataclass(frozen=True)
+class ParamSet:
+    """One parameter vector a folder holds: ``params_<name>.txt`` and ``flexarm_p_<name>`` in
+    :data:`PARAMS_HEADER`, from a preset or from the user's settings."""
+
+    name: str
+    settings: Any  # flexarm_sym.settings.Settings
+    preset: bool  # a preset of PRESETS (else the user's settings, written as settings_<name>.toml)
+
+    @property
+    def file(self) -> str:
+        """``params_<name>.txt``."""
+        return f"params_{self.name}.txt"
+
+    @property
+    def array(self) -> str:
+        """The C array's name in :data:`PARAMS_HEADER`: ``flexarm_p_<name>``."""
+        return f"flexarm_p_{_c_name(self.name).lower()}"
+
+    @property
+    def settings_file(self) -> str | None:
+        """``settings_<name>.toml`` for the user's settings (None for a preset)."""
+        return None if self.preset else f"settings_{self.name}.toml"
+
+
+def param_sets(settings: Any = None, name: str | None = None) -> list[ParamSet]:
+    """The parameter vectors ``flexarm codegen`` writes.
+
+    Parameters
+    ----------
+    settings : Settings, optional
+        The user's settings (``--config`` / ``--set``); None: every preset of PRESETS.
+    name : str, optional
+        Its name in the file names (default ``"custom"``): letters, digits, ``_`` and ``-``.
+
+    Returns
+    -------
+    list of ParamSet
+
+    Raises
+    ------
+    CodegenError
+        For a name that is not a C identifier's tail or a file name.
+    """
+    from ..settings import preset
+
+    if settings is None:
+        return [ParamSet(n, preset(n), True) for n in _presets()]
+    name = name or "custom"
+    if not re.fullmatch(r"[A-Za-z0-9_-]{1,64}", name):
+        raise CodegenError(f"--name {name!r}: must be 1-64 letters, digits, '_' or '-' (it names params_<name>.txt)")
+    return [ParamSet(name, settings, False)]
+
+
+def params_header(sets: list[ParamSet]) -> str:
+    """The text of :data:`PARAMS_HEADER`: each set's p as a ``static const double`` array.
+
+    Parameters
+    ----------
+    sets : list of ParamSet
+
+    Returns
+    -------
+    str
+        A C header; each entry commented with its name in p.
+    """
+    from ..model.parameters import parameter_vector
+    from ..settings import settings_hash
+
+    names = parameter_names()
+    lines = [
+        "/* Generated by `flexarm codegen` (do not edit): the parameter vectors of this folder, in the",
+        " * order of manifest.json's p_names (FLEXARM_P_* of flexarm_constants.h), one static const",
+        " * array per setting (the same numbers as params_<name>.txt): pass it to flexarm_ctrl_init. */",
+        "#ifndef FLEXARM_PARAMS_H",
+        "#define FLEXARM_PARAMS_H",
+        "",
+        "#include <math.h> /* INFINITY */",
+        "",
+        '#include "flexarm_constants.h"',
+    ]
+    for ps in sets:
+        p = parameter_vector(ps.settings)
+        lines += [
+            "",
+            f"/* {ps.name}: settings SHA-256 {settings_hash(ps.settings)} */",
+            f"static const double {ps.array}[FLEXARM_N_P] = {{",
+        ]
+        lines += [f"    {_c_double(float(v))}, /* {n} */" for n, v in zip(names, p)]
+        lines += ["};"]
+    lines += ["", "#endif", ""]
+    return "\n".join(lines)
+
+
+def _c_double(v: float) -> str:
+    """A double as C source: exact (repr), +-inf as C99's INFINITY (an option that is off)."""
+    if v == float("inf"):
+        return "INFINITY"
+    if v == float("-inf"):
+        return "-INFINITY"
+    text = repr(v)
+    return text if any(c in text for c in ".e") else text + ".0"
+
+
+def hand_written_files() -> list[str]:
+    """The hand-written C shipped in the package (:data:`HAND_WRITTEN_DIR`), copied into every folder.
+
+    Returns
+    -------
+    list of str
+        File names, sorted.
+    """
+    return sorted(p.name for p in HAND_WRITTEN_DIR.iterdir() if p.is_file() and not p.name.startswith("."))
+
+
+def _generate_build(build: Build, out: Path, sets: list[ParamSet]) -> list[Path]:
+    from ..settings import settings_hash
+
     cg = ca.CodeGenerator(build.source, build.options)
     functions = exported_functions(build.real)
     for fn in functions:
@@ -456,9 +579,21 @@ def _generate_build(build: Build, out: Path) -> list[Path]:
         "cflags": CFLAGS,
         "constants_header": CONSTANTS_HEADER,
         "functions": [_function_entry(fn) for fn in functions],
+        "controller_api": list(CONTROLLER_API),
         "p_names": parameter_names(),
         "state_names": state_names(),
         "controller_state_names": controller_state_names(),
+        "params": [
+            {
+                "name": ps.name,
+                "file": ps.file,
+                "header": PARAMS_HEADER,
+                "array": ps.array,
+                "settings_sha256": settings_hash(ps.settings),
+                "settings": f"preset {ps.name}" if ps.preset else ps.settings_file,
+            }
+            for ps in sets
+        ],
         # machine-dependent, so outside this byte-reproducible manifest:
         "cost": "cost.json (.text, worst-case stack and ns per step at -Os and -O2; written by `flexarm c-cost "
         "--out generated/cost.json` on the machine it names)",
@@ -472,22 +607,31 @@ def _generate_build(build: Build, out: Path) -> list[Path]:
             "zeta_exact_up_to": FLOAT_EXP_LIMIT**0.5,
             "guarded_nodes": {fn.name(): n for fn, n in _float_functions()},
         }
-    shared = [CONSTANTS_HEADER, *params_files()]
+    shared = [CONSTANTS_HEADER, PARAMS_HEADER, PARAMS_MAKE, *(ps.file for ps in sets), *hand_written_files()]
+    shared += [ps.settings_file for ps in sets if ps.settings_file]
     manifest["sha256"] = {name: _sha(out / name) for name in build.files + shared}
     (out / build.manifest).write_text(json.dumps(manifest, indent=2) + "\n")
     return [out / name for name in build.files] + [out / build.manifest]
 
 
-def generate(out: Path, reals: Iterable[str] = tuple(BUILDS)) -> list[Path]:
-    """Write the builds ``reals`` and the shared files into ``out``.
+def generate(
+    out: Path, reals: Iterable[str] = tuple(BUILDS), settings: Any = None, name: str | None = None
+) -> list[Path]:
+    """Write a self-contained C folder: the builds ``reals``, the shared files and the hand-written C.
 
     Parameters
     ----------
     out : Path
         Target folder (created if missing).
     reals : iterable of str
-        Keys of :data:`BUILDS` to write; the shared files (``flexarm_constants.h``,
-        ``params_<preset>.txt``) are written every time.
+        Keys of :data:`BUILDS` to write; the shared files (``flexarm_constants.h``, the
+        parameter vectors, the hand-written C of :data:`HAND_WRITTEN_DIR`) are written every time.
+    settings : Settings, optional
+        The user's settings: the folder holds their p (``params_<name>.txt``, ``flexarm_p_<name>``
+        in ``flexarm_params.h``) and ``settings_<name>.toml``; None: every preset's p (the
+        repository's generated/).
+    name : str, optional
+        The user's setting's name (default ``"custom"``).
 
     Returns
     -------
@@ -497,27 +641,44 @@ def generate(out: Path, reals: Iterable[str] = tuple(BUILDS)) -> list[Path]:
     Raises
     ------
     CodegenError
-        For an unknown build.
+        For an unknown build or a bad name.
     """
     unknown = [r for r in reals if r not in BUILDS]
     if unknown:
         raise CodegenError(f"--real {unknown[0]!r}: must be one of {', '.join(BUILDS)}")
     from ..model.parameters import parameter_vector
-    from ..settings import preset
+    from ..settings import settings_to_toml
 
+    sets = param_sets(settings, name)
     out.mkdir(parents=True, exist_ok=True)
     (out / CONSTANTS_HEADER).write_text(constants_header())
     written = [out / CONSTANTS_HEADER]
-    for name, file in zip(_presets(), params_files()):
-        (out / file).write_text("".join(f"{float(v)!r}\n" for v in parameter_vector(preset(name))))
-        written.append(out / file)
+    for ps in sets:
+        (out / ps.file).write_text("".join(f"{float(v)!r}\n" for v in parameter_vector(ps.settings)))
+        written.append(out / ps.file)
+        if ps.settings_file:
+            (out / ps.settings_file).write_text(settings_to_toml(ps.settings))
+            written.append(out / ps.settings_file)
+    (out / PARAMS_HEADER).write_text(params_header(sets))
+    default = next((ps for ps in sets if ps.name == "designed"), sets[0])
+    (out / PARAMS_MAKE).write_text(
+        "# Generated by `flexarm codegen` (do not edit): the p file the Makefile's runs use.\n"
+        f"PARAMS = {default.file}\n"
+    )
+    written += [out / PARAMS_HEADER, out / PARAMS_MAKE]
+    for fname in hand_written_files():
+        shutil.copyfile(HAND_WRITTEN_DIR / fname, out / fname)
+        written.append(out / fname)
     for real in reals:
-        written += _generate_build(BUILDS[real], out)
+        written += _generate_build(BUILDS[real], out, sets)
     return written
 
 
 def check(out: Path, reals: Iterable[str] = tuple(BUILDS)) -> list[str]:
     """Regenerate into a temporary folder; return the names of files in ``out`` that differ.
+
+    A folder written for the user's settings (its manifest names a ``settings_<name>.toml``)
+    is regenerated from that file; any other from the presets.
 
     Parameters
     ----------
@@ -531,14 +692,53 @@ def check(out: Path, reals: Iterable[str] = tuple(BUILDS)) -> list[str]:
     list of str
         Stale or missing file names (empty when up to date).
     """
+    settings, name = folder_settings(out)
     with tempfile.TemporaryDirectory() as tmp:
-        fresh = generate(Path(tmp), reals)
+        fresh = generate(Path(tmp), reals, settings, name)
         stale = []
         for path in fresh:
             mine = out / path.name
             if not mine.exists() or mine.read_bytes() != path.read_bytes():
                 stale.append(path.name)
     return stale
+
+
+def folder_settings(src: Path) -> tuple[Any, str | None]:
+    """The user's settings a C folder was written for, from its manifest and settings_<name>.toml.
+
+    Parameters
+    ----------
+    src : Path
+        A folder written by :func:`generate`.
+
+    Returns
+    -------
+    (Settings or None, str or None)
+        The settings and their name; (None, None) for a folder of the presets (or one without a
+        readable manifest).
+
+    Raises
+    ------
+    CodegenError
+        If the manifest names a settings file that is missing or invalid.
+    """
+    from ..errors import SettingsError
+    from ..settings import load_settings
+
+    for build in BUILDS.values():
+        try:
+            entries = json.loads((src / build.manifest).read_text()).get("params", [])
+        except (OSError, ValueError, AttributeError):
+            continue
+        for entry in entries if isinstance(entries, list) else []:
+            file = entry.get("settings") if isinstance(entry, dict) else None
+            if isinstance(file, str) and file.endswith(".toml"):
+                try:
+                    return load_settings(src / file), str(entry.get("name"))
+                except (OSError, SettingsError) as exc:
+                    raise CodegenError(f"{src / file}: {exc}; regenerate the folder with `flexarm codegen`") from exc
+        return None, None
+    return None, None
 
 
 def compile_error(cmd: list[str], stderr: str) -> CodegenError:

@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# CI: the user's path from a wheel to a C project for their own arm (issue 21 item 5). Builds
+# the wheel, installs it into a fresh virtual environment, and in an empty folder outside the
+# repository writes the C for a non-preset arm (the designed controller on an arm with
+# J1 = 40 and K = 18), builds and tests it with make, validates it against the Python model
+# and runs reproduce. Run by .ci/run; each step's time goes to stderr.
+set -euo pipefail
+repo="$(cd "$(dirname "$0")/.." && pwd)"
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+step() {
+    local start=$SECONDS
+    echo "+ $*" >&2
+    "$@"
+    echo "  ($((SECONDS - start)) s)" >&2
+}
+step python -m pip wheel --quiet --no-deps -w "$work/dist" "$repo"
+step python -m venv "$work/venv"
+step "$work/venv/bin/python" -m pip install --quiet "$work"/dist/flexarm_sym-*.whl
+mkdir "$work/user"
+cd "$work/user"
+cat > myarm.toml <<'TOML'
+preset = "designed"
+
+[arm]
+J1 = 40.0
+K = 18.0
+TOML
+flexarm="$work/venv/bin/flexarm"
+step "$flexarm" codegen --config myarm.toml --name myarm --specialize --out gen
+step make -C gen -s test
+step "$flexarm" validate-c --src gen
+step "$flexarm" reproduce --out rep
+test -s rep/report.md
+echo "user path: wheel, codegen --config, make test, validate-c --src, reproduce: passed" >&2
