@@ -790,3 +790,110 @@ def test_cost_program_runs(validated):
     assert proc.returncode == 0, proc.stderr
     r = json.loads(proc.stdout)
     assert r["n"] == 200 and all(r[k] > 0 for k in ("ctrl_step_ns", "closed_loop_ns", "rk4_step_ns"))
+
+
+# --------------------------------------------------------------------------- a folder for the user's settings
+
+
+@pytest.fixture(scope="module")
+def user_folder(tmp_path_factory):
+    """`flexarm codegen --set ... --name myarm --specialize` into an empty folder (no compiler needed)."""
+    from flexarm_sym.cli import main
+
+    out = tmp_path_factory.mktemp("user") / "gen"
+    args = ["codegen", "--out", str(out), "--set", "preset=designed", "--set", "arm.J1=40", "--name", "myarm"]
+    assert main([*args, "--specialize"]) == 0
+    return out, fa.preset("designed").replace({"arm.J1": 40.0})
+
+
+def test_codegen_for_the_users_settings_writes_their_p_and_the_hand_written_c(user_folder):
+    out, s = user_folder
+    names = {p.name for p in out.iterdir()}
+    assert {"params_myarm.txt", "settings_myarm.toml", "flexarm_params.h", "CMakeLists.txt", "README.txt"} <= names
+    assert set(hand_written_files()) <= names and not [n for n in names if n.startswith("params_designed")]
+    values = [float(v) for v in (out / "params_myarm.txt").read_text().split()]
+    np.testing.assert_array_equal(values, fa.parameter_vector(s))
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["params"] == [
+        {
+            "name": "myarm",
+            "file": "params_myarm.txt",
+            "header": "flexarm_params.h",
+            "array": "flexarm_p_myarm",
+            "settings_sha256": fa.settings.settings_hash(s),
+            "settings": "settings_myarm.toml",
+        }
+    ]
+    assert fa.settings.settings_hash(
+        fa.settings.load_settings(out / "settings_myarm.toml")
+    ) == fa.settings.settings_hash(s)
+    assert "PARAMS = params_myarm.txt" in (out / "flexarm_params.mk").read_text()
+    for name in hand_written_files():  # copied as shipped
+        assert (out / name).read_bytes() == (GENERATED / name).read_bytes()
+
+
+def test_codegen_check_reads_the_folders_own_settings(user_folder, capsys):
+    from flexarm_sym.cli import main
+
+    out, _ = user_folder
+    assert main(["codegen", "--out", str(out), "--check"]) == 0
+    assert "up to date" in capsys.readouterr().out
+
+
+@needs_gcc
+def test_params_header_holds_the_same_numbers_as_the_txt(user_folder, tmp_path):
+    """flexarm_params.h compiled and printed with %.17g: the p file's numbers, bit for bit."""
+    out, s = user_folder
+    (tmp_path / "print.c").write_text(
+        '#include <stdio.h>\n#include "flexarm_params.h"\n'
+        'int main(void) { int i; for (i = 0; i < FLEXARM_N_P; ++i) printf("%.17g\\n", flexarm_p_myarm[i]); '
+        "return 0; }\n"
+    )
+    exe = tmp_path / "print"
+    proc = subprocess.run(
+        ["gcc", *CFLAGS, "-I", str(out), str(tmp_path / "print.c"), "-o", str(exe)], capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stderr
+    printed = [float(v) for v in subprocess.run([str(exe)], capture_output=True, text=True).stdout.split()]
+    np.testing.assert_array_equal(printed, fa.parameter_vector(s))
+
+
+def test_specialized_functions_equal_the_generic_ones(user_folder, rng):
+    """In the VM, independent of the C: the folded step and start against the generic Functions with
+    p at random states (1e-12 relative; measured 0), the identifier's 12 states dropped, none other."""
+    from flexarm_sym.codegen.specialize import specialized_functions
+    from flexarm_sym.model.closed_loop import controller_functions
+    from flexarm_sym.model.sampled import controller_step
+
+    _, s = user_folder
+    (step, init), kept = specialized_functions(s)
+    p = fa.parameter_vector(s)
+    names = state_names()[N_PLANT:]
+    dropped = [names[j] for j in range(len(names)) if j not in kept]
+    identifier = state_names()[SLICES["x_plus"].start : SLICES["evidence"].stop]
+    assert len(kept) == 37 and dropped == identifier and len(identifier) == 12, dropped
+    generic_step, generic_init = controller_step(), controller_functions()["controller_initial_state"]
+    for args in _random_inputs(generic_step, rng, 50):
+        t, y, yr, yrd, xc, _, dt = args
+        xc = np.asarray(xc, float)
+        vg, xg = (np.asarray(o).ravel() for o in generic_step(t, y, yr, yrd, xc, p, dt))
+        vs, xs = (np.asarray(o).ravel() for o in step(t, y, yr, yrd, xc[kept], dt))
+        np.testing.assert_allclose(vs, vg, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(xs, xg[kept], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        np.asarray(init(0.03)).ravel(), np.asarray(generic_init(0.03, p)).ravel()[kept], rtol=1e-12
+    )
+    assert step.n_instructions() < 0.7 * controller_step().n_instructions()
+
+
+def test_validate_c_checks_the_compiled_specialized_build_against_the_generic(user_folder, validated, tmp_path):
+    """The generic flexarm.c does not depend on p, so the committed library serves the user's folder:
+    compiled spec against compiled generic at 200 samples of the setting's loop (measured bit for bit)."""
+    from flexarm_sym.codegen.validate_c import SPEC_RTOL, specialized_vs_generic
+
+    out, s = user_folder
+    assert (out / "flexarm.c").read_bytes() == (GENERATED / "flexarm.c").read_bytes()
+    r = specialized_vs_generic(out, tmp_path, validated["lib"], s, "myarm")
+    assert r["passed"] and r["max_rel_difference"] <= SPEC_RTOL and r["dropped_states"] == 12, r
+    other = specialized_vs_generic(out, tmp_path, validated["lib"], s.replace({"arm.J1": 41.0}), "other")
+    assert other["passed"] is False and "other settings" in other["reason"]
