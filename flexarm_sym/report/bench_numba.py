@@ -404,6 +404,8 @@ def closed_loop(t: float, X: np.ndarray, q: np.ndarray, dX: np.ndarray) -> None:
         _arm(X, _X.x_plus, u_pred, q, _O.nominal, dX)
         _arm(X, _X.x_minus, -u_pred, q, _O.nominal, dX)
         held = 1.0 if abs(gap) < 3.0 else 0.0
+        for i in range(_X.x_plus, _X.evidence):  # the predictors stop with the evidence (the latch)
+            dX[i] *= held
         sc = q[_O.id_scale]
         ep = ((y - X[_X.x_plus]) / sc) ** 2
         em = ((y - X[_X.x_minus]) / sc) ** 2
