@@ -553,6 +553,11 @@ def _check_line(c: dict) -> str:
             f"specialised against generic at {c['n_points']} samples: {same}; {c['kept_states']} states kept, "
             f"{c['dropped_states']} dropped"
         )
+    if name.startswith("spec_rollout") and "n_rhs" in c:
+        return (
+            f"Dormand-Prince 5(4) against cvodes: max |dy| {c['max_abs_error']:.3g} rad with {c['n_rhs']} RHS "
+            f"evaluations ({c['n_accept']} steps, {c['n_reject']} rejected), {1e3 * c['s_per_run']:.3g} ms per run"
+        )
     if name.startswith("float_vs_double") and "max_abs_dy" in c:
         d, f = c["double"], c["float"]
         return (
@@ -781,6 +786,11 @@ def cmd_c_cost(args: argparse.Namespace) -> int:
                     f"stack {sp['flexarm_spec_ctrl_step']['stack_bytes']} B; ns per step "
                     f"{sp['timing']['spec_ctrl_step_ns']:.0f} against the generic {sp['timing']['ctrl_step_ns']:.0f} "
                     f"in the same run (max |dv| {sp['timing']['max_abs_dv']:.3g} V)"
+                )
+                ro = sp["rollout"]
+                print(
+                    f"{opt} C fast path (Dormand-Prince 5(4), rtol {ro['rtol']:g}): {1e3 * ro['s_per_run']:.3g} ms per "
+                    f"{ro['t_final']:g}-s run, {ro['n_rhs']} RHS evaluations ({ro['ns_per_rhs']:.0f} ns each)"
                 )
     return 0
 

@@ -75,8 +75,17 @@ flexarm_spec.o: flexarm_spec.c flexarm_spec.h
 flexarm_spec_controller.o: flexarm_spec_controller.c flexarm_spec_controller.h flexarm_spec.h flexarm_spec_constants.h
 	$(CC) $(CFLAGS) -c flexarm_spec_controller.c -o $@
 
-libflexarm_spec.a: flexarm_spec.o flexarm_spec_controller.o
+flexarm_dp54.o: flexarm_dp54.c flexarm_dp54.h flexarm_spec.h flexarm_constants.h
+	$(CC) $(CFLAGS) -c flexarm_dp54.c -o $@
+
+# the specialised controller, and the C fast path (flexarm_dp54.h: an adaptive rollout of the loop)
+libflexarm_spec.a: flexarm_spec.o flexarm_spec_controller.o flexarm_dp54.o
 	ar rcs $@ $^
+
+all: spec_rollout
+
+spec_rollout: spec_rollout.c libflexarm_spec.a
+	$(CC) $(CFLAGS) spec_rollout.c -L. -lflexarm_spec -lm -o $@
 
 # ns per step of the specialised controller beside the generic one (same p, same plant)
 cost-spec: cost_spec.c libflexarm.a libflexarm_spec.a
@@ -86,6 +95,6 @@ endif
 
 clean:
 	rm -f *.o libflexarm.a libflexarm_f.a libflexarm_spec.a flexarm_main flexarm_sil test_controller test_flexarm \
-	  fuzz_flexarm cost_flexarm cost_spec run.csv
+	  fuzz_flexarm cost_flexarm cost_spec spec_rollout run.csv
 
 .PHONY: all test sanitize fuzz cost cost-spec clean

@@ -866,7 +866,7 @@ def test_specialized_functions_equal_the_generic_ones(user_folder, rng):
     from flexarm_sym.model.sampled import controller_step
 
     _, s = user_folder
-    (step, init), kept = specialized_functions(s)
+    (step, init, _), kept = specialized_functions(s)
     p = fa.parameter_vector(s)
     names = state_names()[N_PLANT:]
     dropped = [names[j] for j in range(len(names)) if j not in kept]
@@ -897,3 +897,15 @@ def test_validate_c_checks_the_compiled_specialized_build_against_the_generic(us
     assert r["passed"] and r["max_rel_difference"] <= SPEC_RTOL and r["dropped_states"] == 12, r
     other = specialized_vs_generic(out, tmp_path, validated["lib"], s.replace({"arm.J1": 41.0}), "other")
     assert other["passed"] is False and "other settings" in other["reason"]
+
+
+def test_c_fast_path_follows_cvodes(user_folder, tmp_path):
+    """The specialised closed loop rolled out by the adaptive Dormand-Prince 5(4) of flexarm_dp54.h
+    against cvodes at rtol 1e-10: within 1e-6 rad over 20 s (measured 2.7e-8 rad on this arm, 4.7e-7 on
+    the designed one) with far fewer RHS evaluations than RK4's 160 000 for the same accuracy."""
+    from flexarm_sym.codegen.validate_c import DP_TOLERANCE, spec_rollout
+
+    out, s = user_folder
+    r = spec_rollout(out, tmp_path, s, "myarm")
+    assert r["passed"] and r["max_abs_error"] <= DP_TOLERANCE and r["rc"] == 0, r
+    assert r["n_rhs"] < 100_000 and r["n_accept"] > 1000

@@ -201,7 +201,31 @@ def measure(src: Path, build: Path, opt: str, samples: int = TIMING_SAMPLES) -> 
         if proc.returncode != 0:
             raise CodegenError(f"{exe} exited {proc.returncode}: {proc.stderr.strip()[:300]}")
         result["specialized"]["timing"] = json.loads(proc.stdout)
+        result["specialized"]["rollout"] = _spec_rollout(src, out, flags, settings)
     return result
+
+
+def _spec_rollout(src: Path, out: Path, flags: list[str], settings: Any) -> dict[str, Any]:
+    """The C fast path's cost: one rollout of the setting's t_final by the adaptive Dormand-Prince
+    5(4) of flexarm_dp54.h at validate-c's tolerances (median of 5 runs, this machine)."""
+    from ..model.model import build_model
+    from .validate_c import DP_ATOL, DP_RTOL
+
+    objs = c_build.compile_objects(src, out / "dp54", [SPEC_SOURCE, "flexarm_dp54.c", "spec_rollout.c"], cflags=flags)
+    exe = c_build.link(objs, out / "dp54" / "spec_rollout")
+    x0 = c_build.write_params(out / "dp54" / "X0.txt", build_model(settings).initial_state)
+    t_final = settings.simulation.t_final
+    cmd = [str(exe), str(x0), repr(float(t_final)), "1e-3", repr(DP_RTOL), repr(DP_ATOL), "5"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    if proc.returncode != 0:
+        raise CodegenError(f"{exe} exited {proc.returncode}: {proc.stderr.strip()[:300]}")
+    stats = json.loads(proc.stderr.strip().splitlines()[-1])
+    return stats | {
+        "t_final": t_final,
+        "rtol": DP_RTOL,
+        "atol": DP_ATOL,
+        "ns_per_rhs": 1e9 * stats["s_per_run"] / stats["n_rhs"],
+    }
 
 
 def _machine() -> dict:

@@ -11,7 +11,9 @@ the folded expressions themselves (not from a list), so the step takes only the 
 uses. The files:
 
 * ``flexarm_spec.c`` / ``.h``: ``flexarm_spec_controller_step(t, y, y_r, y_r_dot, xc[n], dt)
-  -> (v, xc_next)`` and ``flexarm_spec_controller_initial_state(y0) -> xc0``;
+  -> (v, xc_next)``, ``flexarm_spec_controller_initial_state(y0) -> xc0`` and
+  ``flexarm_spec_rhs(t, X[54]) -> dX``, the closed loop with p folded, which the C fast path
+  (``flexarm_dp54.h``: an adaptive Dormand-Prince 5(4) rollout) integrates;
 * ``flexarm_spec_constants.h``: n, the generic index of each kept state, the settings' SHA-256;
 * ``manifest_spec.json``: the same, with the files' SHA-256.
 
@@ -33,7 +35,7 @@ import casadi as ca
 import numpy as np
 
 from .._version import __version__
-from ..model.closed_loop import controller_functions
+from ..model.closed_loop import N_STATES, build_functions, controller_functions
 from ..model.parameters import parameter_vector
 from ..model.sampled import controller_step
 from .codegen import CASADI_INT, N_CONTROLLER, controller_state_names
@@ -98,7 +100,16 @@ def _specialized_cached(p_bytes: bytes) -> tuple[tuple[ca.Function, ...], tuple[
         ["y0"],
         ["xc0"],
     )
-    return (step, init), tuple(kept)
+    # the closed loop with p folded: the right-hand side of the C fast path (flexarm_dp54.h)
+    X = ca.SX.sym("X", N_STATES)
+    rhs = ca.Function(
+        f"{SPEC_PREFIX}_rhs",
+        [t, X],
+        [ca.cse(build_functions(False)["closed_loop"](t, X, ca.DM(p)))],
+        ["t", "X"],
+        ["dX"],
+    )
+    return (step, init, rhs), tuple(kept)
 
 
 def specialized_functions(settings: Any) -> tuple[list[ca.Function], list[int]]:
@@ -112,8 +123,9 @@ def specialized_functions(settings: Any) -> tuple[list[ca.Function], list[int]]:
     Returns
     -------
     (list of casadi.Function, list of int)
-        ``flexarm_spec_controller_step``, ``flexarm_spec_controller_initial_state``, and the
-        index (in the generic controller state, 0..48) of each state they keep.
+        ``flexarm_spec_controller_step``, ``flexarm_spec_controller_initial_state``,
+        ``flexarm_spec_rhs`` (t, X[54]) -> dX (the closed loop, for the C fast path), and the
+        index (in the generic controller state, 0..48) of each state the controller keeps.
     """
     p = np.ascontiguousarray(parameter_vector(settings), dtype=float)
     fns, kept = _specialized_cached(p.tobytes())

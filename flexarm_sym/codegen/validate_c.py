@@ -25,7 +25,10 @@ or the user's settings a folder was written for (``flexarm codegen --config``; i
 6. ``float_vs_double[name]``: the float build's controller against the double build's in the
    SIL run, tracking and voltage;
 7. ``sil_sample_period[name]``: the largest sample period that meets the tracking targets,
-   with exact y, with encoders and with noise.
+   with exact y, with encoders and with noise;
+8. with a specialised build (``flexarm codegen --specialize``): ``specialized[name]``, it
+   against the generic build, and ``spec_rollout[name]``, its C fast path (adaptive
+   Dormand-Prince 5(4)) against cvodes.
 """
 
 from __future__ import annotations
@@ -883,6 +886,81 @@ def specialized_vs_generic(src: Path, build: Path, lib: Path, settings: Settings
     )
 
 
+# The C fast path (flexarm_dp54.h on flexarm_spec_rhs): Dormand-Prince 5(4) at these tolerances
+# against cvodes at TIER3_RTOL on a 1-ms grid. Measured on designed: 4.7e-7 rad with 62353 RHS
+# evaluations (RK4 needs 160000 for 1e-6 rad); the gate is the bench's accuracy, 1e-6 rad.
+DP_RTOL, DP_ATOL = 1e-6, 1e-8
+DP_TOLERANCE = 1e-6  # rad
+DP_REPEAT = 5  # timed runs, median reported
+
+
+def spec_rollout(src: Path, build: Path, settings: Settings, name: str) -> dict[str, Any]:
+    """The C fast path of a specialised build: the adaptive Dormand-Prince 5(4) rollout of
+    ``flexarm_spec_rhs`` (``spec_rollout``) against cvodes at rtol TIER3_RTOL.
+
+    Parameters
+    ----------
+    src, build : Path
+        The folder (with flexarm_spec.c) and a scratch folder.
+    settings : Settings
+        The setting the specialised build was made for (its continuous loop is rolled out).
+    name : str
+        Its name.
+
+    Returns
+    -------
+    dict
+        The check: max |y_DP - y_cvodes|, RHS evaluations, accepted and rejected steps, seconds
+        per run (median of DP_REPEAT, this machine).
+
+    Raises
+    ------
+    CodegenError
+        If the C does not compile or the program rejects its arguments.
+    """
+    import json
+    import subprocess
+
+    from ..model.model import build_model
+    from ..simulation.simulation import simulate
+
+    check = f"spec_rollout[{name}]"
+    base = _continuous(settings)
+    t_end = base.simulation.t_final
+    criterion = (
+        f"max |y_DP54 - y_cvodes| on a {TIER3_GRID:g}-s grid over [0, {t_end:g}] s <= {DP_TOLERANCE:g} rad at "
+        f"rtol {DP_RTOL:g}, atol {DP_ATOL:g} (cvodes at rtol {TIER3_RTOL:g})"
+    )
+    s = base.replace(
+        {"simulation.rtol": TIER3_RTOL, "simulation.atol": TIER3_RTOL * 1e-2, "simulation.dt_out": TIER3_GRID}
+    )
+    ref = simulate(s)
+    if ref.status != "ok":
+        return _check(check, None, criterion, f"no trajectory to follow: the loop itself {ref.message}")
+    objs = c_build.compile_objects(src, build / "dp54", ["flexarm_spec.c", "flexarm_dp54.c", "spec_rollout.c"])
+    exe = c_build.link(objs, build / "dp54" / "spec_rollout")
+    x0 = build / "dp54" / "X0.txt"
+    c_build.write_params(x0, build_model(s).initial_state)
+    cmd = [str(exe), str(x0), repr(float(t_end)), repr(TIER3_GRID), repr(DP_RTOL), repr(DP_ATOL), str(DP_REPEAT)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    if proc.returncode not in (0, 3) or not proc.stderr.strip():
+        raise CodegenError(f"{' '.join(cmd)} exited {proc.returncode}: {proc.stderr.strip()[:300]}")
+    stats = json.loads(proc.stderr.strip().splitlines()[-1])
+    y = np.array([float(v) for v in proc.stdout.split()])
+    y_ref = ref.X[: ref.n_grid, 0]
+    n = min(len(y), len(y_ref))
+    err = float(np.max(np.abs(y[:n] - y_ref[:n]))) if stats["rc"] == 0 and n == len(y_ref) else math.inf
+    passed = err <= DP_TOLERANCE
+    return _check(
+        check,
+        bool(passed),
+        criterion,
+        "" if passed else f"max |dy| = {err:.3g} rad (return code {stats['rc']})",
+        max_abs_error=err,
+        **stats,
+    )
+
+
 def validate(
     src: Path,
     presets: Iterable[str] | None = None,
@@ -978,6 +1056,7 @@ def validate(
                     )
                 else:
                     checks.append(specialized_vs_generic(src, build, lib, settings, name or "custom"))
+                    checks.append(spec_rollout(src, build, settings, name or "custom"))
     status = [c["passed"] for c in checks]
     if settings is not None:
         hashes = {name or "custom": settings_hash(settings)}
