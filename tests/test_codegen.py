@@ -909,3 +909,12 @@ def test_c_fast_path_follows_cvodes(user_folder, tmp_path):
     r = spec_rollout(out, tmp_path, s, "myarm")
     assert r["passed"] and r["max_abs_error"] <= DP_TOLERANCE and r["rc"] == 0, r
     assert r["n_rhs"] < 100_000 and r["n_accept"] > 1000
+
+
+def test_sil_vs_python_is_not_applicable_where_the_loop_has_no_trajectory(validated, tmp_path):
+    """The paper's loop becomes non-finite within its first samples: the check says so (N/A with both
+    stops), instead of passing on two samples."""
+    from flexarm_sym.codegen.validate_c import sil_vs_python
+
+    r = sil_vs_python(validated["sil"], tmp_path, "paper")
+    assert r["passed"] is None and "no trajectory to follow" in r["reason"] and r["samples"] < 10, r

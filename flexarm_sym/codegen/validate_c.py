@@ -567,13 +567,22 @@ def sil_vs_python(
     dy = float(np.max(np.abs(tr["y"][:n] - X[:n, 0]))) if n else math.inf
     dv = float(np.max(np.abs(tr["v"][:n] - v_py[:n]))) if n else math.inf
     dym = float(np.max(np.abs(tr["y_meas"][:n] - y_py[:n]))) if n else math.inf
-    same_length = n == k or (out["status"] != "ok" and n == len(tr["y"]))
-    passed = bool(same_length and dy <= SIL_PYTHON_TOLERANCE)
+    agree = bool(dy <= SIL_PYTHON_TOLERANCE)
+    passed: bool | None = agree and n == k
+    reason = "" if passed else f"max |dy| = {dy:.3g} rad over {n} of {k} samples"
+    finite = np.isfinite(X[:-1]).all(axis=1) & np.isfinite(v_py[: len(X) - 1])
+    py_stop = int(np.argmin(finite)) if not finite.all() else len(X) - 1
+    if agree and py_stop < k:  # the loop itself left its limits: nothing to follow past there
+        passed = None
+        reason = (
+            f"no trajectory to follow: the loop becomes non-finite at sample {py_stop} of {k} in Python and the C "
+            f"SIL stops at sample {n}; up to there they agree (max |dy| {dy:.3g} rad)"
+        )
     return _check(
         check,
         passed,
         criterion,
-        "" if passed else f"max |dy| = {dy:.3g} rad over {n} of {k} samples",
+        reason,
         preset=name,
         Ts=ts,
         t_final=t_final,
@@ -692,8 +701,12 @@ def sil_sample_period(
         f"{t_final:g}] s at Ts = {RECOMMENDED_DT:g} s with exact y",
         ""
         if met
-        else f"targets missed at Ts = {RECOMMENDED_DT:g} s: RMS {at_dt['rms_error_after_5s']:.3g}, "
-        f"max {at_dt['max_abs_error_after_5s']:.3g} rad"
+        else (
+            f"targets missed at Ts = {RECOMMENDED_DT:g} s: RMS {at_dt['rms_error_after_5s']:.3g}, "
+            f"max {at_dt['max_abs_error_after_5s']:.3g} rad"
+            if at_dt["status"] == "ok"
+            else f"the run at Ts = {RECOMMENDED_DT:g} s fails (the loop leaves its limits before 5 s)"
+        )
         + ("" if settings is None else " (a finding about this setting, not the code: the targets are the project's)"),
         preset=name,
         t_final=t_final,
