@@ -201,6 +201,15 @@ class Controller:
     consistent_init: str = _f(
         "none", "-", "[design]", "command-filter start: 'none' (paper), 'rate' or 'rate_acceleration'"
     )
+    law: str = _f(
+        "backstepping",
+        "-",
+        "[design]",
+        "'backstepping' (paper: virtual laws (32)-(41), command filters, compensation, Nussbaum control (49)) or "
+        "'flatness': v = DZ^-1(u* + u_fb) of the nominal model, with u* the flat inverse of the planned reference "
+        "and u_fb = -(k1 e5 + ... + k5 e1) / nominal_b on the observer's error e = xh - T x*, its gains placing "
+        "the error's poles at -controller.c; the fuzzy observer (21) and the adaptation (36), (42), (52) on e",
+    )
     sample_period: float = _f(
         0.0,
         "s",
@@ -217,11 +226,19 @@ class Fuzzy:
 
     centres: tuple[float, ...] = _f((-2.0, -1.0, 0.0, 1.0, 2.0), "input units", "Section 5", "rule centres (5)")
     width: float = _f(1.0, "input units", "Section 5", "Gaussian width")
+    prior: str = _f(
+        "none",
+        "-",
+        "[design]",
+        "what the fuzzy systems approximate: 'none' (paper: F_k = theta_k' phi_k is all of f_k) or 'nominal' "
+        "(F_k = f_k of the nominal arm at the estimate + theta_k' phi_k: the controller's model of the arm "
+        "carries f_k and the fuzzy systems learn what it misses)",
+    )
 
 
 @dataclass(frozen=True)
 class Filter:
-    """First-order filters giving xh3_f, xh5_f, u_f (Section 6 of CONTROL_LAW.md)."""
+    """First-order filters giving xh3_f, xh5_f, u_f (Section 6 of docs/control_law.md)."""
 
     tau: float = _f(0.01, "s", "[default]", "time constant")
 
@@ -337,7 +354,7 @@ class Simulation:
 
 @dataclass(frozen=True)
 class Stability:
-    """Settings of the Theorem 1 certificate (Section 10 of CONTROL_LAW.md)."""
+    """Settings of the Theorem 1 certificate (Section 10 of docs/control_law.md)."""
 
     q: float = _f(1.0, "1", "[default]", "Q = q Q0 in A^T P + P A = -Q")
     Q: tuple[tuple[float, ...], ...] | None = _f(
@@ -481,6 +498,8 @@ _CHOICES = {
     ("observer", "input"): ("u", "v"),
     ("observer", "input_direction"): ("nominal", "nussbaum"),
     ("observer", "scaling"): ("none", "unit_chain"),
+    ("fuzzy", "prior"): ("none", "nominal"),
+    ("controller", "law"): ("backstepping", "flatness"),
     ("observer", "start"): ("given", "matched"),
     ("controller", "consistent_init"): ("none", "rate", "rate_acceleration"),
     ("controller", "nussbaum_evidence"): ("r5", "z5"),
@@ -961,7 +980,7 @@ def validate(s: Settings) -> Settings:
 
 
 def paper_settings() -> Settings:
-    """The paper's printed values (Table 1, Section 5) and the [default]s of CONTROL_LAW.md.
+    """The paper's printed values (Table 1, Section 5) and the [default]s of docs/control_law.md.
 
     Returns
     -------
@@ -1063,11 +1082,62 @@ ROBUST_OVERRIDES: dict[str, Any] = {
     "controller.identification_evidence": 1e-3,
 }
 
+
+def deployable_settings() -> Settings:
+    """The designed arm and reference for the bench it will meet: a sampled controller, a real encoder.
+
+    The controller runs at 1 kHz on a 16-bit encoder (2 pi / 65536 rad per count) with
+    1e-4 rad of white noise and a 1e-4 rad offset on y, under the designed 3 kV limit. Its
+    structure is ``controller.law = 'flatness'`` with ``fuzzy.prior = 'nominal'``
+    (docs/deployable.md); its gains were found by ``flexarm tune`` (provenance in
+    :data:`DEPLOYABLE_PROVENANCE`). The paper's backstepping tracks on this bench at no
+    setting the tune tried (``scripts/tune/backstepping``, ``scripts/deployable_study.md``).
+
+    Returns
+    -------
+    Settings
+        The ``deployable`` preset.
+    """
+    base = designed_settings()
+    return apply_overrides(dataclasses.replace(base, preset="deployable"), DEPLOYABLE_OVERRIDES)
+
+
+# Found by flexarm tune (trial 30 of 48, objective 3.777 against
+# 4.765 for the hand-set start, scripts/tune/deployable_start.toml); the study is
+# scripts/tune/deployable/ (summary.json, trials.csv), and tests/test_tune.py checks that this
+# preset is its best.toml.
+DEPLOYABLE_PROVENANCE: dict[str, Any] = {
+    "command": (
+        "flexarm tune --config scripts/tune/deployable_start.toml --trials 48 --seed 1 --workers 2 "
+        "--out scripts/tune/deployable"
+    ),
+    "objective": 3.777302411234469,
+    "baseline_objective": 4.7645833066448695,
+    "trial": 30,
+    "date": "2026-12-18",
+}
+DEPLOYABLE_OVERRIDES: dict[str, Any] = {
+    "controller.law": "flatness",
+    "fuzzy.prior": "nominal",
+    "observer.poles": [-3.4411845873079496] * 5,
+    "controller.c": [1.5410838727748195] * 5,
+    "controller.sigma": [35.213673842577805] * 3,
+    "controller.omega_n": 48.743675155660945,  # the command filters are held by the flatness law
+    "controller.varsigma": 0.8137142072162029,
+    "filter.tau": 0.003622173309134952,
+    "fuzzy.width": 1.1146311092565082,
+    "controller.sample_period": 1e-3,
+    "sensor.resolution": 2 * math.pi / 65536,
+    "sensor.noise_std": 1e-4,
+    "sensor.y_bias": 1e-4,
+}
+
 PRESETS = {
     "paper": paper_settings,
     "consistent": consistent_settings,
     "designed": designed_settings,
     "robust": robust_settings,
+    "deployable": deployable_settings,
 }
 
 

@@ -8,7 +8,7 @@
 
 #include "flexarm_constants.h"
 
-/* paper: settings SHA-256 5b669ffe3373aa90fcbf429e5fc3162af103dcfc4b3aac4718e4f9be6e9be870 */
+/* paper: settings SHA-256 02a4b8e8d6722f9fd70698465c2517d3ca64f9b444561cef8557adf65e43bbaf */
 static const double flexarm_p_paper[FLEXARM_N_P] = {
     50.0, /* arm.J1 */
     50.0, /* arm.J2 */
@@ -76,6 +76,7 @@ static const double flexarm_p_paper[FLEXARM_N_P] = {
     0.0, /* controller.nussbaum_evidence_z */
     0.0, /* controller.consistent_init */
     0.0, /* controller.direction_identified */
+    0.0, /* controller.law_flatness */
     0.0001, /* controller.identification_scale */
     0.001, /* controller.identification_evidence */
     -2.0, /* fuzzy.centres[0] */
@@ -84,6 +85,7 @@ static const double flexarm_p_paper[FLEXARM_N_P] = {
     1.0, /* fuzzy.centres[3] */
     2.0, /* fuzzy.centres[4] */
     1.0, /* fuzzy.width */
+    0.0, /* fuzzy.prior_nominal */
     0.01, /* filter.tau */
     1.0, /* reference.amplitude */
     1.0, /* reference.frequency */
@@ -109,7 +111,7 @@ static const double flexarm_p_paper[FLEXARM_N_P] = {
     0.0, /* initial.xhat[4] */
 };
 
-/* consistent: settings SHA-256 fa7731aff81e4b403b91a19a7dea14ee45792cd9470f876ed2826fbf4db2858b */
+/* consistent: settings SHA-256 eb547f23d6db6a223a4b4d5be2d0230c6c1e4c725f7c02aee4c2bfa60ee3c77d */
 static const double flexarm_p_consistent[FLEXARM_N_P] = {
     50.0, /* arm.J1 */
     50.0, /* arm.J2 */
@@ -177,6 +179,7 @@ static const double flexarm_p_consistent[FLEXARM_N_P] = {
     0.0, /* controller.nussbaum_evidence_z */
     0.0, /* controller.consistent_init */
     0.0, /* controller.direction_identified */
+    0.0, /* controller.law_flatness */
     0.0001, /* controller.identification_scale */
     0.001, /* controller.identification_evidence */
     -2.0, /* fuzzy.centres[0] */
@@ -185,6 +188,7 @@ static const double flexarm_p_consistent[FLEXARM_N_P] = {
     1.0, /* fuzzy.centres[3] */
     2.0, /* fuzzy.centres[4] */
     1.0, /* fuzzy.width */
+    0.0, /* fuzzy.prior_nominal */
     0.01, /* filter.tau */
     1.0, /* reference.amplitude */
     1.0, /* reference.frequency */
@@ -210,7 +214,7 @@ static const double flexarm_p_consistent[FLEXARM_N_P] = {
     0.0, /* initial.xhat[4] */
 };
 
-/* designed: settings SHA-256 cba373016cefe7eeec274c84ec958df126b08e933a1c205b46d5c2f6b73229e0 */
+/* designed: settings SHA-256 290cc69aa5cf37e460f2b51b8dbfd67c51aa99e9c7d09f945f70092637382be2 */
 static const double flexarm_p_designed[FLEXARM_N_P] = {
     50.0, /* arm.J1 */
     50.0, /* arm.J2 */
@@ -278,6 +282,7 @@ static const double flexarm_p_designed[FLEXARM_N_P] = {
     0.0, /* controller.nussbaum_evidence_z */
     0.0, /* controller.consistent_init */
     0.0, /* controller.direction_identified */
+    0.0, /* controller.law_flatness */
     0.0001, /* controller.identification_scale */
     0.001, /* controller.identification_evidence */
     -2.0, /* fuzzy.centres[0] */
@@ -286,6 +291,7 @@ static const double flexarm_p_designed[FLEXARM_N_P] = {
     1.0, /* fuzzy.centres[3] */
     2.0, /* fuzzy.centres[4] */
     1.0, /* fuzzy.width */
+    0.0, /* fuzzy.prior_nominal */
     0.01, /* filter.tau */
     1.0, /* reference.amplitude */
     1.0, /* reference.frequency */
@@ -311,7 +317,7 @@ static const double flexarm_p_designed[FLEXARM_N_P] = {
     0.0, /* initial.xhat[4] */
 };
 
-/* robust: settings SHA-256 0ce895f964df17bc4e2a02f7daaba270ffe2602b72c262171edbee9e45c3638b */
+/* robust: settings SHA-256 8ab8a1683843973e4fc27ea134b55f6dd508742f65fe2858be8462c428e28970 */
 static const double flexarm_p_robust[FLEXARM_N_P] = {
     50.0, /* arm.J1 */
     50.0, /* arm.J2 */
@@ -379,6 +385,7 @@ static const double flexarm_p_robust[FLEXARM_N_P] = {
     0.0, /* controller.nussbaum_evidence_z */
     0.0, /* controller.consistent_init */
     1.0, /* controller.direction_identified */
+    0.0, /* controller.law_flatness */
     0.0003, /* controller.identification_scale */
     0.001, /* controller.identification_evidence */
     -2.0, /* fuzzy.centres[0] */
@@ -387,7 +394,111 @@ static const double flexarm_p_robust[FLEXARM_N_P] = {
     1.0, /* fuzzy.centres[3] */
     2.0, /* fuzzy.centres[4] */
     1.0, /* fuzzy.width */
+    0.0, /* fuzzy.prior_nominal */
     0.01, /* filter.tau */
+    1.0, /* reference.amplitude */
+    1.0, /* reference.frequency */
+    0.0, /* reference.phase */
+    -1.0, /* reference.offset */
+    0.0, /* reference.transition_rate */
+    5.0, /* reference.join_time */
+    -0.16110172175778503, /* reference.join_coefficients[0] */
+    -0.0765097433447914, /* reference.join_coefficients[1] */
+    -0.14483719348665114, /* reference.join_coefficients[2] */
+    0.11614319580548507, /* reference.join_coefficients[3] */
+    -0.07035801996028625, /* reference.join_coefficients[4] */
+    0.05794879926843653, /* reference.join_coefficients[5] */
+    0.03, /* initial.x[0] */
+    0.01, /* initial.x[1] */
+    0.0, /* initial.x[2] */
+    0.0, /* initial.x[3] */
+    0.0, /* initial.x[4] */
+    0.03, /* initial.xhat[0] */
+    0.01, /* initial.xhat[1] */
+    0.0, /* initial.xhat[2] */
+    0.0, /* initial.xhat[3] */
+    0.0, /* initial.xhat[4] */
+};
+
+/* deployable: settings SHA-256 81be35f3392395ea21f5cf2b048fb8ddfa0f81c461ae9e231aa713961a7872ac */
+static const double flexarm_p_deployable[FLEXARM_N_P] = {
+    50.0, /* arm.J1 */
+    50.0, /* arm.J2 */
+    0.01, /* arm.F1 */
+    0.01, /* arm.F2 */
+    20.0, /* arm.K */
+    1.0, /* arm.N */
+    0.1, /* arm.m */
+    9.8, /* arm.g */
+    0.5, /* arm.d */
+    10.0, /* arm.Kt */
+    0.976, /* arm.Kb */
+    2.0, /* arm.R */
+    100.0, /* arm.L */
+    1.0, /* arm.input_gain_sign */
+    1.0, /* dead_zone.m_r */
+    1.0, /* dead_zone.m_l */
+    0.5, /* dead_zone.b_r */
+    -0.5, /* dead_zone.b_l */
+    0.0001, /* sensor.y_bias */
+    9.587379924285257e-05, /* sensor.resolution */
+    50.0, /* nominal.J1 */
+    50.0, /* nominal.J2 */
+    0.01, /* nominal.F1 */
+    0.01, /* nominal.F2 */
+    20.0, /* nominal.K */
+    1.0, /* nominal.N */
+    0.1, /* nominal.m */
+    9.8, /* nominal.g */
+    0.5, /* nominal.d */
+    10.0, /* nominal.Kt */
+    0.976, /* nominal.Kb */
+    2.0, /* nominal.R */
+    100.0, /* nominal.L */
+    1.0, /* nominal.m_r */
+    1.0, /* nominal.m_l */
+    0.5, /* nominal.b_r */
+    -0.5, /* nominal.b_l */
+    17.20592293653975, /* observer.k[0] */
+    118.41751363925785, /* observer.k[1] */
+    407.496522802743, /* observer.k[2] */
+    701.1353768251909, /* observer.k[3] */
+    482.5472504694396, /* observer.k[4] */
+    0.0, /* observer.input_is_v */
+    0.0008, /* observer.input_gain */
+    1.0, /* observer.nussbaum_direction */
+    1.0, /* observer.unit_chain */
+    0.0, /* observer.start_matched */
+    1.5410838727748195, /* controller.c[0] */
+    1.5410838727748195, /* controller.c[1] */
+    1.5410838727748195, /* controller.c[2] */
+    1.5410838727748195, /* controller.c[3] */
+    1.5410838727748195, /* controller.c[4] */
+    35.213673842577805, /* controller.sigma[0] */
+    35.213673842577805, /* controller.sigma[1] */
+    35.213673842577805, /* controller.sigma[2] */
+    48.743675155660945, /* controller.omega_n */
+    0.8137142072162029, /* controller.varsigma */
+    1e-06, /* controller.nussbaum_gain */
+    0.0008, /* controller.nominal_b */
+    INFINITY, /* controller.nussbaum_cap */
+    INFINITY, /* controller.nussbaum_rate_scale */
+    3000.0, /* controller.v_max */
+    1.0, /* controller.limit_compensation */
+    0.0, /* controller.nussbaum_evidence_z */
+    0.0, /* controller.consistent_init */
+    0.0, /* controller.direction_identified */
+    1.0, /* controller.law_flatness */
+    0.0001, /* controller.identification_scale */
+    0.001, /* controller.identification_evidence */
+    -2.0, /* fuzzy.centres[0] */
+    -1.0, /* fuzzy.centres[1] */
+    0.0, /* fuzzy.centres[2] */
+    1.0, /* fuzzy.centres[3] */
+    2.0, /* fuzzy.centres[4] */
+    1.1146311092565082, /* fuzzy.width */
+    1.0, /* fuzzy.prior_nominal */
+    0.003622173309134952, /* filter.tau */
     1.0, /* reference.amplitude */
     1.0, /* reference.frequency */
     0.0, /* reference.phase */

@@ -325,8 +325,10 @@ def _order(dts, errs) -> float:
 
 
 def _continuous(settings: Settings) -> Settings:
-    """The settings' continuous loop (tier 3 compares the closed-loop RHS, which has no sampling)."""
-    return settings.replace({"controller.sample_period": 0.0, "sensor.resolution": 0.0})
+    """The settings' continuous loop without noise (tiers 3 and 4 and the fast path compare the
+    closed-loop RHS, which has no sampling, no encoder and no noise; the sensor's offset stays,
+    being an entry of p the RHS reads)."""
+    return settings.replace({"controller.sample_period": 0.0, "sensor.resolution": 0.0, "sensor.noise_std": 0.0})
 
 
 def tier3_rollout(
