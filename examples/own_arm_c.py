@@ -7,16 +7,15 @@ file; the C controller (`flexarm_ctrl_init` / `flexarm_ctrl_step`, flexarm_contr
 is then closed around the C plant at a 1-ms sample period. Needs gcc. Writes own_arm.toml,
 own_arm_c/ (the C and the SIL program) and own_arm_sil.png, and prints the SIL's summary.
 
-Today `flexarm codegen` (codegen.generate) writes only CasADi's part of the C; the
-hand-written controller API and SIL program exist in the repository's generated/ folder
-(issue 21 ships them in the package). So this example copies them from there, and runs
-from a checkout of the repository only.
+`flexarm codegen --config own_arm.toml --name own_arm --out own_arm_c` (here
+codegen.generate) writes a self-contained folder: the generated code, the hand-written
+controller API and SIL program (shipped in the package) and the arm's p file, so this runs
+from an installed package in any folder.
 
     python examples/own_arm_c.py            # about 15 s (most of it gcc)
 """
 
 import os
-import shutil
 from pathlib import Path
 
 import matplotlib
@@ -30,28 +29,27 @@ from flexarm_sym.codegen import c_build, codegen  # noqa: E402
 PRESET = "designed"  # the controller design to start from
 QUICK = os.environ.get("FLEXARM_EXAMPLE_QUICK") == "1"  # the test suite's small run
 SAMPLE_PERIOD = 1e-3  # s, the controller's sample period in the SIL run
-REPOSITORY_C = Path(__file__).resolve().parents[1] / "generated"  # the hand-written C (issue 21)
-HAND_WRITTEN = ["flexarm_controller.h", "flexarm_controller_impl.h", "flexarm_controller.c", "flexarm_sil.c"]
 
 # 1. Your arm, as a settings file: a preset plus what differs (any setting of
 #    docs/settings.md). The controller's nominal model follows the arm (nominal.* unset).
 Path("own_arm.toml").write_text(f'preset = "{PRESET}"\n\n[arm]\nm = 0.15  # kg, the link mass (Table 1: 0.1)\n')
 settings = fa.load_settings("own_arm.toml")
 
-# 2. The C: CasADi's code for the model (double build), the shared constants header, then
-#    the hand-written API and SIL beside it; its parameter vector as the C programs read it.
+# 2. The C: CasADi's code for the model (double build), the shared constants header, the
+#    hand-written API and SIL, and the arm's parameter vector (params_own_arm.txt).
 out = Path("own_arm_c")
-codegen.generate(out, reals=["double"])
-for name in HAND_WRITTEN:
-    shutil.copyfile(REPOSITORY_C / name, out / name)
-params = c_build.write_params(out / "params_own_arm.txt", fa.parameter_vector(settings))
+codegen.generate(out, reals=["double"], settings=settings, name="own_arm")
+params = out / "params_own_arm.txt"
 
 # 3. Compile (flexarm.c once, then the SIL program linked with it) and run the SIL:
-#    the C controller at SAMPLE_PERIOD around the C plant, y exact (counts=0).
+#    the C controller at SAMPLE_PERIOD around the C plant (substeps of simulation.fixed_step),
+#    y as the settings' sensor gives it (exact here).
 objects = c_build.libraries(out, out / "build", reals=["double"])
 sil = c_build.sil_executable(out, out / "build", objects)
 t_final = 8.0 if QUICK else 20.0
-summary = c_build.run_sil(sil, params, t_final, SAMPLE_PERIOD, trace=out / "trace.csv")
+summary = c_build.run_sil(
+    sil, params, t_final, SAMPLE_PERIOD, plant_dt=settings.simulation.fixed_step, trace=out / "trace.csv"
+)
 for key in ("rms_error_after_5s", "max_abs_error_after_5s", "max_abs_v", "targets_met"):
     print(f"{key:24s} {summary.get(key)}")
 

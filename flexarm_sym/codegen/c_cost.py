@@ -27,6 +27,9 @@ from .codegen import BUILDS, CFLAGS, require_compiler
 
 OPT_LEVELS = ("-Os", "-O2")
 ENTRY_POINTS = ("flexarm_ctrl_step", "flexarm_ctrl_init")
+# the specialised build (`flexarm codegen --specialize`), measured beside the generic one when present
+SPEC_SOURCE, SPEC_API, SPEC_COST = "flexarm_spec.c", "flexarm_spec_controller.c", "cost_spec.c"
+SPEC_ENTRY_POINTS = ("flexarm_spec_ctrl_step", "flexarm_spec_ctrl_init")
 TIMING_SAMPLES = 20000  # controller steps timed (5 s of the designed run at 2.5e-4 s)
 TIMING_PRESET = "designed"
 COST_SOURCE = "cost_flexarm.c"
@@ -139,6 +142,14 @@ def footprint(
     }
 
 
+def _timing_params(src: Path) -> tuple[str, Any]:
+    """The setting timed: the folder's own (its settings_<name>.toml), else TIMING_PRESET."""
+    from .codegen import folder_settings
+
+    settings, name = folder_settings(src)
+    return (name or "custom", settings) if settings is not None else (TIMING_PRESET, preset(TIMING_PRESET))
+
+
 def measure(src: Path, build: Path, opt: str, samples: int = TIMING_SAMPLES) -> dict:
     """Footprint of the API's entry points and ns per call at one optimisation level.
 
@@ -172,14 +183,49 @@ def measure(src: Path, build: Path, opt: str, samples: int = TIMING_SAMPLES) -> 
     objects = c_build.compile_objects(src, out, sources, cflags=flags)
     frames, calls = call_graph([o.with_suffix(".ci") for o in objects[:2]])
     sizes = symbol_sizes(objects[:2])
-    result = {root: footprint(root, frames, calls, sizes) for root in ENTRY_POINTS}
+    result: dict[str, Any] = {root: footprint(root, frames, calls, sizes) for root in ENTRY_POINTS}
     exe = c_build.link(objects, out / "cost_flexarm")
-    params = c_build.write_params(out / "params.txt", parameter_vector(preset(TIMING_PRESET)))
+    _, settings = _timing_params(src)
+    params = c_build.write_params(out / "params.txt", parameter_vector(settings))
     proc = subprocess.run([str(exe), str(params), str(samples)], capture_output=True, text=True, timeout=600)
     if proc.returncode != 0:
         raise CodegenError(f"{exe} exited {proc.returncode}: {proc.stderr.strip()[:300]}")
     result["timing"] = json.loads(proc.stdout)
+    if (src / SPEC_SOURCE).exists():
+        spec = c_build.compile_objects(src, out, [SPEC_SOURCE, SPEC_API, SPEC_COST], cflags=flags)
+        frames, calls = call_graph([o.with_suffix(".ci") for o in spec[:2]])
+        sizes = symbol_sizes(spec[:2])
+        result["specialized"] = {root: footprint(root, frames, calls, sizes) for root in SPEC_ENTRY_POINTS}
+        exe = c_build.link([*spec, *objects[:2]], out / "cost_spec")
+        proc = subprocess.run([str(exe), str(params), str(samples)], capture_output=True, text=True, timeout=600)
+        if proc.returncode != 0:
+            raise CodegenError(f"{exe} exited {proc.returncode}: {proc.stderr.strip()[:300]}")
+        result["specialized"]["timing"] = json.loads(proc.stdout)
+        result["specialized"]["rollout"] = _spec_rollout(src, out, flags, settings)
     return result
+
+
+def _spec_rollout(src: Path, out: Path, flags: list[str], settings: Any) -> dict[str, Any]:
+    """The C fast path's cost: one rollout of the setting's t_final by the adaptive Dormand-Prince
+    5(4) of flexarm_dp54.h at validate-c's tolerances (median of 5 runs, this machine)."""
+    from ..model.model import build_model
+    from .validate_c import DP_ATOL, DP_RTOL
+
+    objs = c_build.compile_objects(src, out / "dp54", [SPEC_SOURCE, "flexarm_dp54.c", "spec_rollout.c"], cflags=flags)
+    exe = c_build.link(objs, out / "dp54" / "spec_rollout")
+    x0 = c_build.write_params(out / "dp54" / "X0.txt", build_model(settings).initial_state)
+    t_final = settings.simulation.t_final
+    cmd = [str(exe), str(x0), repr(float(t_final)), "1e-3", repr(DP_RTOL), repr(DP_ATOL), "5"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    if proc.returncode != 0:
+        raise CodegenError(f"{exe} exited {proc.returncode}: {proc.stderr.strip()[:300]}")
+    stats = json.loads(proc.stderr.strip().splitlines()[-1])
+    return stats | {
+        "t_final": t_final,
+        "rtol": DP_RTOL,
+        "atol": DP_ATOL,
+        "ns_per_rhs": 1e9 * stats["s_per_run"] / stats["n_rhs"],
+    }
 
 
 def _machine() -> dict:
@@ -209,7 +255,7 @@ def cost(src: Path, build: Path, opts: Sequence[str] = OPT_LEVELS) -> dict[str, 
         ``machine`` and, per level, the footprints and timings.
     """
     return {
-        "preset": TIMING_PRESET,
+        "preset": _timing_params(src)[0],
         **_machine(),
         "entry_points": list(ENTRY_POINTS),
         "levels": {opt: measure(src, build, opt) for opt in opts},
