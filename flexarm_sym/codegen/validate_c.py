@@ -629,7 +629,7 @@ def sil_deployable(sil: Path, work: Path, t_final: float = SIL_T_FINAL) -> dict[
     x = list(s.initial.x)
     moving = s.replace({"initial.x": [x[0], x[1] + 0.05, *x[2:]]})
     noise = c_build.write_noise(work / "sil_deployable_noise.txt", measurement_noise(s, int(round(t_final / ts))))
-    rows = {}
+    rows: dict[str, dict[str, Any]] = {}
     for label, st in (("start", s), ("moving 0.05 rad/s", moving)):
         params = c_build.write_params(work / f"sil_deployable_{len(rows)}.txt", parameter_vector(st))
         out = c_build.run_sil(sil, params, t_final, ts, plant_dt=st.simulation.fixed_step, noise_file=noise)
