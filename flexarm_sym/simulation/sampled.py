@@ -27,7 +27,7 @@ import numpy as np
 
 from ..model.closed_loop import SLICES, controller_functions
 from ..model.model import Model
-from ..model.sampled import N_PLANT, sampled_period
+from ..model.sampled import sampled_period, sensor
 from ..settings import Settings
 from .compiled import compile_functions
 
@@ -188,8 +188,6 @@ def sampled_sensor(model: Model, x1: float, noise: float) -> float:
     float
         y [rad].
     """
-    from ..model.sampled import sensor
-
     return float(sensor()(x1, noise, model.p))
 
 
@@ -203,4 +201,4 @@ def _out_of_limits(settings: Settings, X: np.ndarray) -> np.ndarray:
         )
 
 
-__all__ = ["CHUNK", "N_PLANT", "march", "measurement_noise", "plant_substeps", "initial_controller_state"]
+__all__ = ["CHUNK", "march", "measurement_noise", "plant_substeps", "initial_controller_state"]
