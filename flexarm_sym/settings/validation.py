@@ -1,0 +1,424 @@
+"""Validation: one small validator per section, each raising a one-line SettingsError.
+
+:func:`validate` runs the validators in a fixed order (the first bad setting is the one
+reported); each names the setting, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import fields
+from typing import Any
+
+from ..errors import SettingsError
+from .coercion import _coerce
+from .schema import _NOMINAL_POSITIVE, NOMINAL_SOURCE, SECTIONS, Settings, Simulation
+
+# The sign identifier's ranges: (scale / e)^2 must stay representable for errors up to
+# simulation.state_limit, and an evidence time outside these is no start-up decision.
+IDENTIFICATION_RANGES = {
+    "identification_scale": (1e-9, 1.0, "rad"),
+    "identification_evidence": (1e-6, 10.0, "s"),
+}
+
+
+# A sanity range for reference.join_time, not a physical limit: the join's fifth derivative
+# scales as 1/T^5 (u* is 1.3e23 V at T = 1e-3 s, 1.3e158 V at 1e-30 s; 1e-300 s gives NaN).
+JOIN_TIME_RANGE = (1e-3, 100.0)
+
+
+def _check(cond: bool, name: str, value: Any, allowed: str) -> None:
+    if not cond:
+        raise SettingsError(f"{name} = {value!r}: must be {allowed}")
+
+
+def check_simulation_size(sim: Simulation, t_final: float) -> None:
+    """Refuse a run whose output grid or fixed-step work alone exceeds ``simulation.max_steps``.
+
+    Every output interval costs at least one step, and a fixed-step method
+    t_final / fixed_step steps: both are known before any work is done.
+
+    Parameters
+    ----------
+    sim : Simulation
+        The simulation settings.
+    t_final : float
+        The horizon [s].
+
+    Raises
+    ------
+    SettingsError
+        If the grid or the fixed-step work needs more than ``simulation.max_steps`` steps.
+    """
+    points = t_final / sim.dt_out
+    if points > sim.max_steps * (1 + 1e-9):
+        raise SettingsError(
+            f"simulation.t_final = {t_final:g} s at simulation.dt_out = {sim.dt_out:g} s gives "
+            f"{points:.3g} output intervals, more than simulation.max_steps = {sim.max_steps:g}: "
+            "shorten t_final, or raise dt_out or max_steps"
+        )
+    if sim.integrator in ("rk", "collocation"):
+        steps = t_final / sim.fixed_step
+        if steps > sim.max_steps * (1 + 1e-9):
+            raise SettingsError(
+                f"simulation.fixed_step = {sim.fixed_step:g}: {sim.integrator} needs {steps:.3g} steps "
+                f"over t_final = {t_final:g} s, more than simulation.max_steps = {sim.max_steps:g}: "
+                "raise fixed_step or max_steps"
+            )
+
+
+SAMPLE_PERIOD_RANGE = (1e-6, 0.1)  # s: a sanity range (faster than 1 MHz or slower than 10 Hz is a typo here)
+
+
+def check_sampling(s: Settings) -> None:
+    """Refuse a sampled controller that the simulation cannot run as stated.
+
+    ``controller.sample_period`` is 0 (continuous) or in :data:`SAMPLE_PERIOD_RANGE`; the
+    output grid ``simulation.dt_out`` and the horizon ``simulation.t_final`` are whole
+    multiples of it (the controller's samples are the grid the run is reported on), and an
+    encoder (``sensor.resolution > 0``) is read by a sampled controller only (a quantised y
+    in a continuous controller is a discontinuous right-hand side no integrator honours).
+
+    Parameters
+    ----------
+    s : Settings
+        The settings.
+
+    Raises
+    ------
+    SettingsError
+        Naming the setting and the fix.
+    """
+    ts = s.controller.sample_period
+    lo, hi = SAMPLE_PERIOD_RANGE
+    _check(
+        math.isfinite(ts) and (ts == 0 or lo <= ts <= hi),
+        "controller.sample_period",
+        ts,
+        f"0 (continuous) or a period in [{lo:g}, {hi:g}] [s]",
+    )
+    if s.sensor.resolution > 0 and ts == 0:
+        raise SettingsError(
+            f"sensor.resolution = {s.sensor.resolution:g}: an encoder needs a sampled controller; "
+            "set controller.sample_period > 0 (e.g. 1e-3 s)"
+        )
+    if ts == 0:
+        return
+    sim = s.simulation
+    for key in ("dt_out", "t_final"):
+        value = getattr(sim, key)
+        ratio = value / ts
+        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+            raise SettingsError(
+                f"simulation.{key} = {value:g} s: must be a whole multiple of controller.sample_period = {ts:g} s "
+                "(the sampled run is reported on the controller's samples)"
+            )
+
+
+def _check_types(s: Settings) -> None:
+    """Each section of the right class, each field of the right type and length: what TOML
+    loading checks, also for settings built directly as dataclasses."""
+    if not isinstance(s, Settings):
+        raise SettingsError(f"settings: must be a flexarm_sym.Settings, got {type(s).__name__}")
+    for section, cls in SECTIONS.items():
+        obj = getattr(s, section)
+        if not isinstance(obj, cls):
+            raise SettingsError(
+                f"settings.{section}: must be a flexarm_sym.settings.{cls.__name__}, got {type(obj).__name__}"
+            )
+        for f in fields(cls):
+            _coerce(section, f.name, getattr(obj, f.name))
+
+
+def _check_preset(s: Settings) -> None:
+    from .presets import PRESETS
+
+    _check(isinstance(s.preset, str) and s.preset in PRESETS, "preset", s.preset, f"one of {', '.join(PRESETS)}")
+
+
+def _check_arm(s: Settings) -> None:
+    a = s.arm
+    for key in ("J1", "J2", "K", "N", "Kt", "R", "L"):
+        v = getattr(a, key)
+        _check(math.isfinite(v) and v > 0, f"arm.{key}", v, "a finite number > 0")
+    for key in ("F1", "F2", "m", "g", "d", "Kb"):
+        v = getattr(a, key)
+        _check(math.isfinite(v) and v >= 0, f"arm.{key}", v, "a finite number >= 0")
+    _check(a.input_gain_sign in (1.0, -1.0), "arm.input_gain_sign", a.input_gain_sign, "+1 or -1")
+
+
+def _check_dead_zone(s: Settings) -> None:
+    dz = s.dead_zone
+    _check(dz.b_r > 0 and math.isfinite(dz.b_r), "dead_zone.b_r", dz.b_r, "> 0 (b_l < 0 < b_r)")
+    _check(dz.b_l < 0 and math.isfinite(dz.b_l), "dead_zone.b_l", dz.b_l, "< 0 (b_l < 0 < b_r)")
+    _check(dz.m_r > 0 and math.isfinite(dz.m_r), "dead_zone.m_r", dz.m_r, "a finite number > 0")
+    _check(dz.m_l > 0 and math.isfinite(dz.m_l), "dead_zone.m_l", dz.m_l, "a finite number > 0")
+
+
+def _check_nominal(s: Settings) -> None:
+    for key in NOMINAL_SOURCE:
+        v = getattr(s.nominal, key)
+        if v is None:
+            continue
+        unset = f"or unset for {NOMINAL_SOURCE[key]}.{key}"
+        if key == "b_l":
+            _check(math.isfinite(v) and v < 0, "nominal.b_l", v, f"< 0 (b_l < 0 < b_r), {unset}")
+        elif key in _NOMINAL_POSITIVE:
+            _check(math.isfinite(v) and v > 0, f"nominal.{key}", v, f"a finite number > 0, {unset}")
+        else:
+            _check(math.isfinite(v) and v >= 0, f"nominal.{key}", v, f"a finite number >= 0, {unset}")
+
+
+def _check_observer_poles(poles: tuple[complex, ...]) -> None:
+    from ..design import gains_from_poles
+    from ..errors import DesignError
+
+    for i, v in enumerate(poles):
+        _check(math.isfinite(v.real) and math.isfinite(v.imag), f"observer.poles[{i}]", v, "finite")
+        # poles are placed to design a Hurwitz observer; a non-Hurwitz one is studied through observer.k
+        _check(
+            v.real < 0,
+            f"observer.poles[{i}]",
+            v,
+            "in the open left half-plane (real part < 0); to study a non-Hurwitz observer give observer.k",
+        )
+    try:
+        gains = gains_from_poles(poles)
+    except DesignError as exc:
+        raise SettingsError(str(exc)) from None
+    _check(
+        all(math.isfinite(g) for g in gains),
+        "observer.poles",
+        poles,
+        "poles whose placed gains k1..k5 are finite (|pole|^5 below 1.8e308)",
+    )
+
+
+def _check_observer(s: Settings) -> None:
+    o = s.observer
+    if o.k is None and o.poles is None:
+        raise SettingsError("observer: neither k nor poles is given: give observer.k = [k1..k5] or observer.poles")
+    if o.k is not None and o.poles is not None:
+        raise SettingsError("observer.k and observer.poles are both given: give one (gains, or poles to place)")
+    if o.k is not None:
+        for i, v in enumerate(o.k):
+            _check(math.isfinite(v), f"observer.k[{i}]", v, "finite")
+    if o.poles is not None:
+        _check_observer_poles(o.poles)
+    _check(
+        math.isfinite(o.input_gain) and o.input_gain != 0, "observer.input_gain", o.input_gain, "finite and non-zero"
+    )
+
+
+def _check_controller(s: Settings) -> None:
+    c = s.controller
+    for i, v in enumerate(c.c):
+        _check(math.isfinite(v) and v > 0, f"controller.c[{i}]", v, "a finite number > 0")
+    for i, v in enumerate(c.sigma):
+        _check(math.isfinite(v) and v > 0, f"controller.sigma[{i}]", v, "a finite number > 0")
+    _check(math.isfinite(c.omega_n) and c.omega_n > 0, "controller.omega_n", c.omega_n, "a finite number > 0")
+    _check(0 < c.varsigma <= 1, "controller.varsigma", c.varsigma, "in (0, 1]")
+    _check(
+        math.isfinite(c.nussbaum_gain) and c.nussbaum_gain > 0,
+        "controller.nussbaum_gain",
+        c.nussbaum_gain,
+        "a finite number > 0",
+    )
+    _check(math.isfinite(c.nominal_b) and c.nominal_b > 0, "controller.nominal_b", c.nominal_b, "a finite number > 0")
+    _check(
+        c.nussbaum_cap >= 1 and not math.isnan(c.nussbaum_cap),
+        "controller.nussbaum_cap",
+        c.nussbaum_cap,
+        ">= 1 (N(0) = 1), or inf for the paper's unbounded lobes",
+    )
+    _check(
+        c.nussbaum_rate_scale > 0 and not math.isnan(c.nussbaum_rate_scale),
+        "controller.nussbaum_rate_scale",
+        c.nussbaum_rate_scale,
+        "> 0, or inf for the paper's zeta' = gamma r5 a",
+    )
+    _check(c.v_max > 0, "controller.v_max", c.v_max, "> 0 (inf for no limit)")
+    for key, (lo, hi, unit) in IDENTIFICATION_RANGES.items():
+        v = getattr(c, key)
+        _check(lo <= v <= hi, f"controller.{key}", v, f"in [{lo:g}, {hi:g}] [{unit}]")
+
+
+def _check_fuzzy(s: Settings) -> None:
+    for i, v in enumerate(s.fuzzy.centres):
+        _check(math.isfinite(v), f"fuzzy.centres[{i}]", v, "finite")
+    _check(math.isfinite(s.fuzzy.width) and s.fuzzy.width > 0, "fuzzy.width", s.fuzzy.width, "a finite number > 0")
+
+
+def _check_filter(s: Settings) -> None:
+    _check(math.isfinite(s.filter.tau) and s.filter.tau > 0, "filter.tau", s.filter.tau, "a finite number > 0")
+
+
+def _check_reference(s: Settings) -> None:
+    ref = s.reference
+    for key in ("amplitude", "frequency", "phase", "offset"):
+        v = getattr(ref, key)
+        _check(math.isfinite(v), f"reference.{key}", v, "finite")
+    lo, hi = JOIN_TIME_RANGE
+    _check(
+        math.isfinite(ref.join_time) and (ref.join_time == 0 or lo <= ref.join_time <= hi),
+        "reference.join_time",
+        ref.join_time,
+        f"0 (off) or a time in [{lo:g}, {hi:g}] [s]",
+    )
+    _check(
+        not (ref.join_time > 0 and ref.transition_rate > 0),
+        "reference.join_time",
+        ref.join_time,
+        "0 while reference.transition_rate > 0 (choose one transition)",
+    )
+    for i, v in enumerate(ref.join_coefficients):
+        _check(math.isfinite(v), f"reference.join_coefficients[{i}]", v, "finite")
+    _check(
+        math.isfinite(ref.transition_rate) and ref.transition_rate >= 0,
+        "reference.transition_rate",
+        ref.transition_rate,
+        "a finite number >= 0 (0 = the paper's reference)",
+    )
+
+
+def _check_initial(s: Settings) -> None:
+    for key in ("x", "xhat"):
+        for i, v in enumerate(getattr(s.initial, key)):
+            _check(math.isfinite(v), f"initial.{key}[{i}]", v, "finite")
+
+
+def _check_simulation(s: Settings) -> None:
+    sim = s.simulation
+    _check(math.isfinite(sim.t_final) and sim.t_final > 0, "simulation.t_final", sim.t_final, "a finite number > 0 [s]")
+    _check(
+        math.isfinite(sim.dt_out) and 0 < sim.dt_out <= sim.t_final,
+        "simulation.dt_out",
+        sim.dt_out,
+        f"in (0, t_final = {sim.t_final:g}] [s]",
+    )
+    _check(0 < sim.rtol < 1, "simulation.rtol", sim.rtol, "in (0, 1)")
+    _check(0 < sim.atol < 1, "simulation.atol", sim.atol, "in (0, 1)")
+    _check(
+        0 < sim.zeta_limit <= 26,
+        "simulation.zeta_limit",
+        sim.zeta_limit,
+        "in (0, 26] (exp(zeta^2) overflows past 26.6)",
+    )
+    for key, unit in (("voltage_limit", "V"), ("current_limit", "A"), ("state_limit", "state units")):
+        v = getattr(sim, key)
+        _check(v > 0 and not math.isnan(v), f"simulation.{key}", v, f"> 0 [{unit}] (inf for none)")
+    _check(
+        math.isfinite(sim.max_steps) and 1 <= sim.max_steps <= 1e12,
+        "simulation.max_steps",
+        sim.max_steps,
+        "a number in [1, 1e12]",
+    )
+    _check(
+        math.isfinite(sim.fixed_step) and sim.fixed_step > 0,
+        "simulation.fixed_step",
+        sim.fixed_step,
+        "a finite step > 0 [s]",
+    )
+    check_simulation_size(sim, sim.t_final)
+
+
+def _check_sensor(s: Settings) -> None:
+    sn = s.sensor
+    _check(math.isfinite(sn.y_bias), "sensor.y_bias", sn.y_bias, "finite [rad]")
+    _check(
+        math.isfinite(sn.noise_std) and sn.noise_std >= 0,
+        "sensor.noise_std",
+        sn.noise_std,
+        "a finite standard deviation >= 0 [rad]",
+    )
+    _check(0 <= sn.noise_seed < 2**63, "sensor.noise_seed", sn.noise_seed, "a whole number in [0, 2^63)")
+    _check(
+        math.isfinite(sn.resolution) and 0 <= sn.resolution <= 1,
+        "sensor.resolution",
+        sn.resolution,
+        "in [0, 1] [rad/count] (0 = no quantisation; 2 pi / 65536 for a 16-bit encoder)",
+    )
+
+
+def _check_montecarlo(s: Settings) -> None:
+    mc = s.montecarlo
+    _check(1 <= mc.n <= 10**7, "montecarlo.n", mc.n, "a whole number in [1, 1e7]")
+    _check(0 <= mc.spread < 1, "montecarlo.spread", mc.spread, "in [0, 1) (a relative half-width)")
+    _check(0 <= mc.seed < 2**63, "montecarlo.seed", mc.seed, "a whole number in [0, 2^63)")
+    _check(0 <= mc.sign_flip_share <= 1, "montecarlo.sign_flip_share", mc.sign_flip_share, "in [0, 1]")
+    for i, v in enumerate(mc.x0_spread):
+        _check(math.isfinite(v) and v >= 0, f"montecarlo.x0_spread[{i}]", v, "a finite half-width >= 0")
+    for key in ("rms_target", "max_target"):
+        v = getattr(mc, key)
+        _check(v > 0 and not math.isnan(v), f"montecarlo.{key}", v, "> 0 [rad]")
+    _check(
+        mc.timeout_per_sample > 0 and not math.isnan(mc.timeout_per_sample),
+        "montecarlo.timeout_per_sample",
+        mc.timeout_per_sample,
+        "> 0 [s] (inf for none)",
+    )
+
+
+def _check_stability(s: Settings) -> None:
+    _check(math.isfinite(s.stability.q) and s.stability.q > 0, "stability.q", s.stability.q, "a finite number > 0")
+    if s.stability.Q is not None:
+        import numpy as np
+
+        Q = np.array(s.stability.Q)
+        _check(
+            bool(np.all(np.isfinite(Q))) and np.array_equal(Q, Q.T),
+            "stability.Q",
+            s.stability.Q,
+            "finite and symmetric",
+        )
+        _check(bool(np.linalg.eigvalsh(Q).min() > 0), "stability.Q", s.stability.Q, "positive definite")
+
+
+#: The validators, in the order they run: the first setting that fails is the one reported.
+#: Each takes the whole Settings (some checks span sections: the sampling needs the
+#: simulation's grid); to change one rule, edit its section's validator.
+VALIDATORS = (
+    _check_types,
+    _check_preset,
+    _check_arm,
+    _check_dead_zone,
+    _check_nominal,
+    _check_observer,
+    _check_controller,
+    _check_fuzzy,
+    _check_filter,
+    _check_reference,
+    _check_initial,
+    _check_simulation,
+    _check_sensor,
+    check_sampling,
+    _check_montecarlo,
+    _check_stability,
+)
+
+
+def validate(s: Settings) -> Settings:
+    """Check every setting's type and range.
+
+    Runs :data:`VALIDATORS` in order: the types first (for settings built directly as
+    dataclasses), then one validator per section.
+
+    Parameters
+    ----------
+    s : Settings
+        The settings.
+
+    Returns
+    -------
+    Settings
+        ``s`` itself, when valid.
+
+    Raises
+    ------
+    SettingsError
+        For the first setting of the wrong type or out of its allowed range; the message
+        names the setting, the value and what is allowed.
+    """
+    for check in VALIDATORS:
+        check(s)
+    return s
