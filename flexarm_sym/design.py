@@ -5,53 +5,29 @@ Table 1 the chain gains are K/(J1 N), Kt/J2 and 1/L; in the scaled coordinates
 s = T x with T = diag(1, 1, K/(J1 N), K/(J1 N), K Kt/(J1 N J2)) the chain is
 s1' = s2, s2' = f2 + s3, s3' = s4, s4' = f4 + s5, s5' = f5 + b u with the single input
 gain b = Kt K / (J1 J2 N L).
+
+The formulas themselves are written once, on plain numbers, in :mod:`flexarm_sym.formulas`;
+the functions here apply them to an :class:`~flexarm_sym.settings.schema.Arm` (and
+:func:`gains_from_poles` is re-exported from there).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
-import numpy as np
-
-from .errors import DesignError
+from . import formulas
+from .formulas import gains_from_poles
 
 if TYPE_CHECKING:
     from .settings import Arm, DeadZone
 
-
-def gains_from_poles(poles: Iterable[complex | float | str]) -> tuple[float, ...]:
-    """Observer gains k1..k5 with p(s) = prod (s - pole) = s^5 + k1 s^4 + ... + k5, eq. (22).
-
-    Parameters
-    ----------
-    poles : sequence of complex
-        Five poles (numbers, or strings such as ``"-4+1j"``); complex poles must come in
-        conjugate pairs (the gains are real).
-
-    Returns
-    -------
-    tuple of float
-        k1..k5.
-
-    Raises
-    ------
-    DesignError
-        If a complex pole has no conjugate partner.
-    """
-    values = [complex(p) for p in poles]
-    remaining = list(values)
-    while remaining:
-        p = remaining.pop(0)
-        if abs(p.imag) > 0:
-            match = [i for i, q in enumerate(remaining) if abs(q - p.conjugate()) <= 1e-12 * max(1.0, abs(p))]
-            if not match:
-                raise DesignError(
-                    f"observer.poles: {p} has no conjugate partner; complex poles come in pairs (add {p.conjugate()})"
-                )
-            remaining.pop(match[0])
-    coeffs = np.poly(values)
-    return tuple(float(c) for c in np.real(coeffs[1:]))
+__all__ = [
+    "gains_from_poles",
+    "chain_scaling",
+    "unit_chain_input_gain",
+    "input_gain_from_voltage",
+    "premise_inductance",
+]
 
 
 def chain_scaling(arm: Arm) -> tuple[float, ...]:
@@ -67,8 +43,8 @@ def chain_scaling(arm: Arm) -> tuple[float, ...]:
     tuple of float
         (1, 1, K/(J1 N), K/(J1 N), K Kt/(J1 N J2)).
     """
-    t3 = arm.K / (arm.J1 * arm.N)
-    return (1.0, 1.0, t3, t3, t3 * arm.Kt / arm.J2)
+    t3, t5 = formulas.chain_scaling(K=arm.K, J1=arm.J1, N=arm.N, Kt=arm.Kt, J2=arm.J2)
+    return (1.0, 1.0, t3, t3, t5)
 
 
 def unit_chain_input_gain(arm: Arm) -> float:
@@ -84,7 +60,7 @@ def unit_chain_input_gain(arm: Arm) -> float:
     float
         b [chain units/V].
     """
-    return arm.Kt * arm.K / (arm.J1 * arm.J2 * arm.N * arm.L)
+    return formulas.unit_chain_input_gain(Kt=arm.Kt, K=arm.K, J1=arm.J1, J2=arm.J2, N=arm.N, L=arm.L)
 
 
 def input_gain_from_voltage(arm: Arm, dead_zone: DeadZone) -> float:
@@ -122,4 +98,4 @@ def premise_inductance(arm: Arm) -> float:
     float
         L = Kt K / (J1 J2 N) [H].
     """
-    return arm.Kt * arm.K / (arm.J1 * arm.J2 * arm.N)
+    return formulas.premise_inductance(Kt=arm.Kt, K=arm.K, J1=arm.J1, J2=arm.J2, N=arm.N)

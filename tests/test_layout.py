@@ -26,6 +26,7 @@ STAGES = {
     "flexarm_sym.errors": 0,
     "flexarm_sym.outputs": 0,
     "flexarm_sym.interrupt": 0,
+    "flexarm_sym.formulas": 1,
     "flexarm_sym.settings": 1,
     "flexarm_sym.design": 1,
     "flexarm_sym.model": 2,
@@ -125,6 +126,45 @@ def test_the_check_catches_an_import_up_the_pipeline(tmp_path):
         (4, "flexarm_sym.model.plant"),
     ]
     assert [stage(t) for _, t in found] == [3, 6, 2]
+
+
+def room(name: str) -> str:
+    """The room of module ``name``: its top-level module or subpackage (``flexarm_sym.settings``)."""
+    return ".".join(name.split(".")[:2])
+
+
+def test_no_import_cycle_between_rooms():
+    """No room imports, directly or through others, a room that imports it back (lazy imports
+    and TYPE_CHECKING ones included). The one cycle there was: settings imported design for its
+    presets' formulas and design imported settings' Arm; the formulas now live in the leaf
+    ``flexarm_sym.formulas``."""
+    edges: dict[str, set[str]] = {}
+    for path in _modules():
+        name = _module_name(path)
+        if name == FACADE:
+            continue
+        for _, target in imports(path):
+            if target != FACADE and room(target) != room(name):
+                edges.setdefault(room(name), set()).add(room(target))
+
+    def reaches(start: str, goal: str) -> bool:
+        seen, todo = set(), [start]
+        while todo:
+            here = todo.pop()
+            if here == goal:
+                return True
+            if here not in seen:
+                seen.add(here)
+                todo += edges.get(here, ())
+        return False
+
+    cycles = sorted(f"{a} <-> {b}" for a in edges for b in edges[a] if reaches(b, a))
+    assert cycles == []
+
+
+def test_the_formulas_are_a_leaf():
+    """flexarm_sym.formulas takes plain numbers and imports nothing of the package but its errors."""
+    assert {t for _, t in imports(PACKAGE / "formulas.py")} == {"flexarm_sym.errors"}
 
 
 @pytest.mark.parametrize("name", fa.__all__)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from .. import formulas
 from .parameters import SymbolicParameters, parameter_names
 
 
@@ -86,9 +87,9 @@ def chain_scaling() -> ca.Function:
     p = _sym("p", n_parameters())
     P = SymbolicParameters(p)
     on = P["observer.unit_chain"] > 0.5
-    K, J1, J2, N, Kt = (P[f"nominal.{k}"] for k in ("K", "J1", "J2", "N", "Kt"))
-    t3 = ca.if_else(on, K / (J1 * N), 1)
-    t5 = ca.if_else(on, K * Kt / (J1 * N * J2), 1)
+    t3, t5 = formulas.chain_scaling(**{k: P[f"nominal.{k}"] for k in ("K", "J1", "N", "Kt", "J2")})
+    t3 = ca.if_else(on, t3, 1)
+    t5 = ca.if_else(on, t5, 1)
     return ca.Function("chain_scaling", [p], [ca.vertcat(1, 1, t3, t3, t5)], ["p"], ["T"])
 
 

@@ -7,6 +7,7 @@ import math
 from typing import Any
 
 from ..errors import SettingsError
+from ..formulas import premise_inductance, unit_chain_input_gain
 from .coercion import _did_you_mean
 from .overrides import apply_overrides
 from .schema import Settings
@@ -37,13 +38,12 @@ def consistent_settings() -> Settings:
     Settings
         The ``consistent`` preset.
     """
-    from ..design import premise_inductance
-
     s = Settings(preset="consistent")
+    a = s.arm
     return apply_overrides(
         s,
         {
-            "arm.L": premise_inductance(s.arm),
+            "arm.L": premise_inductance(Kt=a.Kt, K=a.K, J1=a.J1, J2=a.J2, N=a.N),
             "observer.poles": [-5.0] * 5,
             "controller.nussbaum_gain": 1e-12,
         },
@@ -60,10 +60,9 @@ def designed_settings() -> Settings:
     Settings
         The ``designed`` preset.
     """
-    from ..design import unit_chain_input_gain
-
     s = Settings(preset="designed")
-    b = unit_chain_input_gain(s.arm)
+    a = s.arm
+    b = unit_chain_input_gain(Kt=a.Kt, K=a.K, J1=a.J1, J2=a.J2, N=a.N, L=a.L)
     return apply_overrides(s, DESIGNED_OVERRIDES | {"observer.input_gain": b, "controller.nominal_b": b})
 
 

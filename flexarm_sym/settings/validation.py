@@ -10,7 +10,8 @@ import math
 from dataclasses import fields
 from typing import Any
 
-from ..errors import SettingsError
+from ..errors import DesignError, SettingsError
+from ..formulas import gains_from_poles
 from .coercion import _coerce
 from .schema import _NOMINAL_POSITIVE, NOMINAL_SOURCE, SECTIONS, Settings, Simulation
 
@@ -170,9 +171,6 @@ def _check_nominal(s: Settings) -> None:
 
 
 def _check_observer_poles(poles: tuple[complex, ...]) -> None:
-    from ..design import gains_from_poles
-    from ..errors import DesignError
-
     for i, v in enumerate(poles):
         _check(math.isfinite(v.real) and math.isfinite(v.imag), f"observer.poles[{i}]", v, "finite")
         # poles are placed to design a Hurwitz observer; a non-Hurwitz one is studied through observer.k
