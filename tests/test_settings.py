@@ -1,5 +1,6 @@
 """Settings: the paper preset, TOML round trips, overrides and validation messages."""
 
+import dataclasses
 import math
 import subprocess
 import sys
@@ -7,6 +8,7 @@ import sys
 import pytest
 
 import flexarm_sym as fa
+from flexarm_sym.errors import SettingsError
 from flexarm_sym.settings import SECTIONS, parse_override, settings_to_dict
 
 
@@ -140,3 +142,93 @@ def test_cli_bad_setting_is_one_line_and_exit_2(argv, fragment):
 def test_settings_dict_omits_unset_gains(paper):
     d = settings_to_dict(paper.replace({"observer.poles": [-1] * 5}))
     assert "k" not in d["observer"] and d["observer"]["poles"] == [-1.0] * 5
+
+
+def _counting_validators(monkeypatch):
+    """Wrap every validator of settings.validation.VALIDATORS to record the sections it reads."""
+    from flexarm_sym.settings import validation
+
+    ran: list[tuple[str, ...]] = []
+
+    def wrap(reads, check):
+        def counted(s):
+            ran.append(reads)
+            check(s)
+
+        return reads, counted
+
+    monkeypatch.setattr(validation, "VALIDATORS", tuple(wrap(r, c) for r, c in validation.VALIDATORS))
+    return ran
+
+
+def test_a_validated_settings_is_not_validated_again(monkeypatch):
+    """Validate once at the boundary: a preset (validated) passes validate, build_model and
+    simulate's entry without a validator running; a copy made by dataclasses.replace (a new,
+    unchecked object) is checked again in full."""
+    from flexarm_sym.settings import validate
+    from flexarm_sym.settings.validation import VALIDATORS, is_validated
+
+    s = fa.preset("designed")
+    assert is_validated(s)
+    ran = _counting_validators(monkeypatch)
+    assert validate(s) is s
+    assert ran == []
+    copy = dataclasses.replace(s, preset="designed")
+    assert not is_validated(copy)
+    validate(copy)
+    assert len(ran) == len(VALIDATORS) and is_validated(copy)
+
+
+def test_replace_runs_only_the_validators_of_the_changed_sections(monkeypatch):
+    """--verify's tighter rerun changes simulation.* only: the simulation's validator and the
+    sampling's (which reads the simulation's grid) run, no other."""
+    from flexarm_sym.simulation.simulation import verification_settings
+
+    s = fa.preset("deployable")
+    ran = _counting_validators(monkeypatch)
+    tight, _ = verification_settings(s)
+    assert ran == [("simulation",), ("controller", "sensor", "simulation")]
+    assert tight == dataclasses.replace(s).replace(
+        {"simulation.rtol": s.simulation.rtol / 10, "simulation.atol": s.simulation.atol / 10}
+        | {"simulation.fixed_step": s.simulation.fixed_step / 2, "simulation.max_steps": 2 * s.simulation.max_steps}
+    )
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {"simulation.dt_out": 1.5e-3},  # not a multiple of the deployable preset's sample period
+        {"controller.sample_period": 0.0},  # the encoder then needs a sampled controller
+        {"sensor.noise_std": -1.0},
+        {"arm.J1": 0.0, "simulation.rtol": 2.0},  # the first in validation order is reported
+        {"observer.poles": [1.0] * 5},
+        {"simulation.t_final": 1e9},
+        {"stability.Q": [[1.0 if i == j else 2.0 for j in range(5)] for i in range(5)]},
+    ],
+    ids=repr,
+)
+def test_replace_on_a_validated_base_says_what_full_validation_says(overrides):
+    """The validators a change cannot fail pass again on the validated base, so skipping them
+    gives the error a full validation of the same settings gives."""
+    from flexarm_sym.settings import validate
+
+    base = fa.preset("deployable")
+    with pytest.raises(SettingsError) as partial:
+        base.replace(overrides)
+    with pytest.raises(SettingsError) as full:
+        dataclasses.replace(base).replace(overrides)  # an unvalidated base: validated in full
+    assert str(partial.value) == str(full.value)
+    # and the full path is validate's own message on the assembled settings
+    with pytest.raises(SettingsError) as direct:
+        validate(dataclasses.replace(base, **_sections_of(base, overrides)))
+    assert str(direct.value) == str(partial.value)
+
+
+def _sections_of(base, overrides):
+    from flexarm_sym.settings.coercion import _coerce
+
+    out: dict = {}
+    for dotted, value in overrides.items():
+        section, _, key = dotted.partition(".")
+        out.setdefault(section, {})[key] = _coerce(section, key, value)
+    return {k: dataclasses.replace(getattr(base, k), **v) for k, v in out.items()}

@@ -86,7 +86,7 @@ def build_model(settings: Settings, true_model: bool = False) -> Model:
     Parameters
     ----------
     settings : Settings
-        The settings (validated here).
+        The settings (validated here, unless they already were).
     true_model : bool
         The test mode of docs/control_law.md: the observer is replaced by the plant state, each
         fuzzy term by the true f_k of the pure-feedback form (3), and there is no dead zone

@@ -71,6 +71,8 @@ from .validation import (
     VALIDATORS,
     check_sampling,
     check_simulation_size,
+    is_validated,
+    revalidate,
     validate,
 )
 
@@ -120,5 +122,7 @@ __all__ = [
     "VALIDATORS",
     "check_sampling",
     "check_simulation_size",
+    "is_validated",
+    "revalidate",
     "validate",
 ]

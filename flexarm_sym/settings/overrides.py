@@ -10,7 +10,7 @@ from typing import Any
 from ..errors import SettingsError
 from .coercion import _coerce, _did_you_mean, _short
 from .schema import SECTIONS, Settings
-from .validation import validate
+from .validation import revalidate
 
 
 def apply_overrides(base: Settings, overrides: dict[str, Any]) -> Settings:
@@ -30,7 +30,8 @@ def apply_overrides(base: Settings, overrides: dict[str, Any]) -> Settings:
     Returns
     -------
     Settings
-        The new, validated settings.
+        The new, validated settings (when ``base`` is validated, only by the validators
+        that read a changed section: :func:`~flexarm_sym.settings.validation.revalidate`).
 
     Raises
     ------
@@ -68,8 +69,7 @@ def apply_overrides(base: Settings, overrides: dict[str, Any]) -> Settings:
                 values.setdefault("poles", None)
         changes[section] = dataclasses.replace(getattr(base, section), **values)
     out = dataclasses.replace(base, **changes)
-    validate(out)
-    return out
+    return revalidate(out, base, changes)
 
 
 def parse_override(text: str) -> tuple[str, Any]:

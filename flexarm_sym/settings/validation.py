@@ -7,6 +7,7 @@ reported); each names the setting, the value and what is allowed.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable
 from dataclasses import fields
 from typing import Any
 
@@ -116,12 +117,13 @@ def check_sampling(s: Settings) -> None:
             )
 
 
-def _check_types(s: Settings) -> None:
+def _check_types(s: Settings, sections: Iterable[str] = SECTIONS) -> None:
     """Each section of the right class, each field of the right type and length: what TOML
     loading checks, also for settings built directly as dataclasses."""
     if not isinstance(s, Settings):
         raise SettingsError(f"settings: must be a flexarm_sym.Settings, got {type(s).__name__}")
-    for section, cls in SECTIONS.items():
+    for section in sections:
+        cls = SECTIONS[section]
         obj = getattr(s, section)
         if not isinstance(obj, cls):
             raise SettingsError(
@@ -372,34 +374,64 @@ def _check_stability(s: Settings) -> None:
         _check(bool(np.linalg.eigvalsh(Q).min() > 0), "stability.Q", s.stability.Q, "positive definite")
 
 
-#: The validators, in the order they run: the first setting that fails is the one reported.
-#: Each takes the whole Settings (some checks span sections: the sampling needs the
-#: simulation's grid); to change one rule, edit its section's validator.
-VALIDATORS = (
-    _check_types,
-    _check_preset,
-    _check_arm,
-    _check_dead_zone,
-    _check_nominal,
-    _check_observer,
-    _check_controller,
-    _check_fuzzy,
-    _check_filter,
-    _check_reference,
-    _check_initial,
-    _check_simulation,
-    _check_sensor,
-    check_sampling,
-    _check_montecarlo,
-    _check_stability,
+#: The validators, in the order they run (the first setting that fails is the one reported),
+#: each with the sections it reads: to change one rule, edit its section's validator. The
+#: sections let :func:`revalidate` run only the validators a change can fail.
+VALIDATORS: tuple[tuple[tuple[str, ...], Callable[[Settings], None]], ...] = (
+    (("preset",), _check_preset),
+    (("arm",), _check_arm),
+    (("dead_zone",), _check_dead_zone),
+    (("nominal",), _check_nominal),
+    (("observer",), _check_observer),
+    (("controller",), _check_controller),
+    (("fuzzy",), _check_fuzzy),
+    (("filter",), _check_filter),
+    (("reference",), _check_reference),
+    (("initial",), _check_initial),
+    (("simulation",), _check_simulation),
+    (("sensor",), _check_sensor),
+    (("controller", "sensor", "simulation"), check_sampling),
+    (("montecarlo",), _check_montecarlo),
+    (("stability",), _check_stability),
 )
+
+_VALIDATED = "_validated"  # set on a Settings (frozen: it stays valid) once it passed every validator
+
+
+def is_validated(s: Any) -> bool:
+    """Whether ``s`` is a Settings that passed :func:`validate` (then nothing checks it again).
+
+    A Settings is frozen all the way down, so one that passed stays valid; a copy made by
+    ``dataclasses.replace`` is a new object and is checked again.
+
+    Parameters
+    ----------
+    s : object
+        Anything.
+
+    Returns
+    -------
+    bool
+        True for a validated Settings.
+    """
+    return isinstance(s, Settings) and s.__dict__.get(_VALIDATED, False) is True
+
+
+def _run(s: Settings, sections: Iterable[str]) -> Settings:
+    wanted = set(sections)
+    _check_types(s, [k for k in SECTIONS if k in wanted])
+    for reads, check in VALIDATORS:
+        if wanted.intersection(reads):
+            check(s)
+    object.__setattr__(s, _VALIDATED, True)
+    return s
 
 
 def validate(s: Settings) -> Settings:
-    """Check every setting's type and range.
+    """Check every setting's type and range, once: a Settings that passed is not checked again.
 
-    Runs :data:`VALIDATORS` in order: the types first (for settings built directly as
-    dataclasses), then one validator per section.
+    The types first (for settings built directly as dataclasses), then :data:`VALIDATORS`
+    in order, one per section.
 
     Parameters
     ----------
@@ -417,6 +449,37 @@ def validate(s: Settings) -> Settings:
         For the first setting of the wrong type or out of its allowed range; the message
         names the setting, the value and what is allowed.
     """
-    for check in VALIDATORS:
-        check(s)
-    return s
+    if is_validated(s):
+        return s
+    return _run(s, ["preset", *SECTIONS])
+
+
+def revalidate(s: Settings, base: Settings, changed: Iterable[str]) -> Settings:
+    """Validate ``s``, a copy of ``base`` with only the sections ``changed``, by the validators that read them.
+
+    When ``base`` is validated, every validator that reads none of the changed sections
+    would pass again; the others run in :data:`VALIDATORS`' order, so the error raised is
+    the one :func:`validate` would raise. Otherwise this is :func:`validate`.
+
+    Parameters
+    ----------
+    s : Settings
+        The new settings.
+    base : Settings
+        The settings ``s`` was made from.
+    changed : iterable of str
+        The sections (or ``"preset"``) in which ``s`` differs from ``base``.
+
+    Returns
+    -------
+    Settings
+        ``s`` itself, when valid.
+
+    Raises
+    ------
+    SettingsError
+        As :func:`validate`.
+    """
+    if not is_validated(base):
+        return validate(s)
+    return _run(s, changed)

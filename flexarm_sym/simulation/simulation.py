@@ -60,7 +60,7 @@ from ..model.fastcall import Buffered, SampleMap
 from ..model.model import Model, build_model
 from ..model.rk4 import rk4
 from ..outputs import Record
-from ..settings import Settings, check_simulation_size, settings_to_dict
+from ..settings import Settings, check_simulation_size, settings_to_dict, validate
 from . import sampled
 from .compiled import compile_functions
 
@@ -676,7 +676,8 @@ def _check_inputs(model: Model, sim, t_final: float, x0) -> np.ndarray:
         or not (math.isfinite(t_final) and t_final > 0)
     ):
         raise SimulationInputError(f"t_final = {t_final!r}: must be a finite time > 0 [s]")
-    check_simulation_size(sim, float(t_final))
+    if float(t_final) != sim.t_final:  # the settings' own horizon was checked when they were validated
+        check_simulation_size(sim, float(t_final))
     if x0 is None:
         X0 = model.initial_state.copy()
         if not np.isfinite(X0).all():
@@ -1010,7 +1011,8 @@ def simulate(
     SimulationInputError
         ``settings`` not Settings, ``verify`` not a bool, ``t_final`` or ``x0`` malformed.
     SettingsError
-        The output grid or the fixed-step work exceeds ``simulation.max_steps``.
+        Invalid settings (validated here, once per Settings object), or the output grid or
+        the fixed-step work exceeds ``simulation.max_steps``.
     """
     wall = time.perf_counter()
     if not isinstance(settings, Settings):
@@ -1019,6 +1021,7 @@ def simulate(
         )
     if not isinstance(verify, (bool, np.bool_)):
         raise SimulationInputError(f"verify = {verify!r}: must be True or False")
+    validate(settings)  # the boundary: once per Settings object (replace and presets give validated ones)
     model = model or build_model(settings)
     sim = settings.simulation
     t_final = sim.t_final if t_final is None else t_final
