@@ -2,7 +2,7 @@
 
 Two instruments rest on them: the dual lower bound on the start voltage (planning.py),
 where lambda^T e^{A(T-s)} B is the adjoint kernel of the plant's linear part, and the
-peak-to-peak bound on the tracking error (stability.py), where e1^T e^{A tau} b is the
+peak-to-peak bound on the tracking error (analysis/stability/tighter.py), where e1^T e^{A tau} b is the
 impulse response of the compensated-error system. Each integral is bounded from above
 with a Taylor remainder on every interval, so no discretisation error enters a bound;
 what is left is floating-point rounding in expm and the sums (~1e-13 relative).
