@@ -204,14 +204,14 @@ def test_a_study_folder_holds_one_study(base, tmp_path, capsys, monkeypatch):
             raise KeyboardInterrupt
         return real(b, i)
 
-    monkeypatch.setattr(mc, "run_sample", stop_after_one)
+    monkeypatch.setattr(mc.samples, "run_sample", stop_after_one)  # where _timed_sample looks it up
     with pytest.raises(KeyboardInterrupt):
         mc.run_study(other, out, overwrite=True)
     # the new study's record and rows, and nothing of the old study's
     assert json.loads((out / "study.json").read_text()) == mc._config(mc.study_base(other))
     assert (out / "samples.csv").read_bytes() != before and len(mc.read_samples(out / "samples.csv")) == 1
     assert not (out / "summary.json").exists() and not list(out.glob("*.png"))
-    monkeypatch.setattr(mc, "run_sample", real)
+    monkeypatch.setattr(mc.samples, "run_sample", real)
     done = mc.run_study(other, out, resume=True)
     assert done.complete and json.loads((out / "summary.json").read_text())["seed"] == 99
 

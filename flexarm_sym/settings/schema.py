@@ -360,7 +360,7 @@ class MonteCarlo:
     """A robustness study (``flexarm montecarlo``): plants drawn around the configured arm.
 
     Each sample draws the true plant's physical parameters (``PERTURBED`` in
-    montecarlo.py) independently and uniformly within +-spread of their configured values;
+    simulation/montecarlo/drawing.py) independently and uniformly within +-spread of their configured values;
     the controller keeps its nominal model (the configured values, pinned). Disturbances
     are off at their defaults; sensor noise is ``sensor.noise_std`` (each sample its own seed).
     """

@@ -1,0 +1,151 @@
+"""Where the samples run: in this process, on local processes, or on a Dask cluster.
+
+A backend is three callables (:class:`Backend`): ``submit(fn, *args)`` gives a future,
+``as_completed(futures)`` yields them as they finish and ``shutdown(kill=False)`` ends the
+workers (``kill=True``: now, the study was interrupted). :func:`study_backend` is the one
+place a study's backend is chosen: a new backend is a function returning a Backend and one
+line there.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable, Iterable, Iterator
+from typing import Any, NamedTuple
+
+from ...errors import SettingsError
+
+
+class Backend(NamedTuple):
+    """What runs a study's samples: ``submit(fn, *args)``, ``as_completed(futures)``, ``shutdown(kill=False)``."""
+
+    submit: Callable[..., Any]
+    as_completed: Callable[[list[Any]], Iterable[Any]]
+    shutdown: Callable[..., None]
+
+
+class _Deferred:
+    """An in-process future: the call runs when its result is asked for, in submission order."""
+
+    def __init__(self, fn: Callable[..., Any], args: tuple[Any, ...]) -> None:
+        self._fn, self._args = fn, args
+
+    def result(self) -> Any:
+        return self._fn(*self._args)
+
+
+def _in_order(futures: list[Any]) -> Iterator[Any]:
+    return iter(futures)
+
+
+def in_process() -> Backend:
+    """This process, one sample after the other (each run when the study collects it).
+
+    Returns
+    -------
+    Backend
+        The in-process backend (its shutdown does nothing).
+    """
+    return Backend(lambda fn, *a: _Deferred(fn, a), _in_order, lambda kill=False: None)
+
+
+def processes(workers: int) -> Backend:
+    """``workers`` local processes (spawned; each ignores Ctrl-C and leaves it to this process).
+
+    Parameters
+    ----------
+    workers : int
+        The number of processes.
+
+    Returns
+    -------
+    Backend
+        A ProcessPoolExecutor's; ``shutdown(kill=True)`` terminates the running workers.
+    """
+    import concurrent.futures as cf
+    import multiprocessing
+    import os
+
+    from ...interrupt import worker_start
+
+    pool = cf.ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=worker_start,
+        initargs=(os.getpid(),),
+    )
+
+    def stop(kill: bool = False) -> None:
+        if kill:  # interrupted: a running sample is lost anyway (its row is not written)
+            for proc in list((getattr(pool, "_processes", None) or {}).values()):
+                with contextlib.suppress(OSError, AttributeError):
+                    proc.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+
+    return Backend(pool.submit, cf.as_completed, stop)
+
+
+def dask(workers: int, scheduler: str) -> Backend:
+    """A Dask cluster: ``"local"`` starts a LocalCluster of ``workers``, ``"tcp://host:port"`` joins one.
+
+    Parameters
+    ----------
+    workers : int
+        The LocalCluster's workers (for ``"local"``).
+    scheduler : str
+        ``"local"`` or the scheduler's address.
+
+    Returns
+    -------
+    Backend
+        The Dask client's.
+
+    Raises
+    ------
+    SettingsError
+        If dask.distributed is not installed or the scheduler cannot be reached.
+    """
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise SettingsError("--scheduler needs dask.distributed: pip install 'dask[distributed]'") from None
+    if scheduler == "local":
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        client = Client(cluster)
+    else:
+        try:
+            client, cluster = Client(scheduler, timeout="10s"), None
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise SettingsError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+
+    def shutdown(kill: bool = False) -> None:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+    return Backend(lambda fn, *a: client.submit(fn, *a, pure=False), as_completed, shutdown)
+
+
+def _executor(workers: int, scheduler: str | None) -> Backend:
+    """Local processes, or Dask with a ``scheduler`` (what ``flexarm tune`` runs its trials on)."""
+    return processes(workers) if scheduler is None else dask(workers, scheduler)
+
+
+def study_backend(workers: int, scheduler: str | None) -> Backend:
+    """The backend a study runs on: the one place it is chosen.
+
+    Parameters
+    ----------
+    workers : int
+        Parallel workers (1 without a scheduler: this process).
+    scheduler : str, optional
+        ``"local"`` or ``"tcp://host:port"`` for Dask; None for local processes.
+
+    Returns
+    -------
+    Backend
+        In this process, local processes or Dask.
+    """
+    if workers == 1 and scheduler is None:
+        return in_process()
+    return _executor(workers, scheduler)

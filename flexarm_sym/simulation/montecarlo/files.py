@@ -1,0 +1,186 @@
+"""The study's files: samples.csv (one row per sample, ``repr`` floats), timings.csv, study.json."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import time
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from ...errors import SettingsError
+from ...outputs import write_text
+from .samples import COLUMNS
+
+Rows = dict[int, dict[str, Any]]  # index -> row of samples.csv
+Timings = dict[int, tuple[float, float | None]]  # index -> (wall_s, cpu_s or None)
+
+STUDY_RECORD = "study.json"
+STUDY_FILES = ("samples.csv", "timings.csv", "summary.json", "hist_*.png", "scatter_failure.png")
+_DERIVED = ("summary.json", "hist_*.png", "scatter_failure.png")  # rewritten, or removed, with samples.csv
+_WRITE_EVERY_S = 0.5  # samples.csv is rewritten at most this often while a study runs
+
+
+def _cell(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def rows_to_csv(rows: Iterable[dict[str, Any]]) -> str:
+    """The rows as CSV text, sorted by index, floats as ``repr`` (identical whatever ran them).
+
+    Parameters
+    ----------
+    rows : iterable of dict
+        Rows with the keys of :data:`COLUMNS`.
+
+    Returns
+    -------
+    str
+        The CSV text, header first.
+    """
+    return _csv_line(COLUMNS) + "".join(row_line(row) for row in sorted(rows, key=lambda r: r["index"]))
+
+
+def _csv_line(cells: Iterable[str]) -> str:
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow(cells)
+    return buf.getvalue()
+
+
+def row_line(row: dict[str, Any]) -> str:
+    """One row of samples.csv as its line of CSV text (what :func:`rows_to_csv` joins).
+
+    A running study renders each row once and joins the lines at every rewrite of
+    samples.csv, instead of formatting every row again (30 ms per rewrite at 1000 rows).
+
+    Parameters
+    ----------
+    row : dict
+        A row with the keys of :data:`COLUMNS`.
+
+    Returns
+    -------
+    str
+        Its CSV line, newline included.
+    """
+    return _csv_line(_cell(row.get(c)) for c in COLUMNS)
+
+
+def _parse(column: str, text: str) -> Any:
+    if column in ("index",):
+        return int(text)
+    if column in ("status", "message"):
+        return text
+    if column == "tracks":
+        return text == "true"
+    return None if text == "" else float(text)
+
+
+def read_samples(path: str | Path) -> list[dict[str, Any]]:
+    """Rows of a samples.csv written by :func:`rows_to_csv`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    list of dict
+        The rows, values parsed back (index int, tracks bool, numbers float or None).
+
+    Raises
+    ------
+    SettingsError
+        If the file's columns are not :data:`COLUMNS`.
+    """
+    with open(path, newline="") as fh:
+        reader = csv.DictReader(fh)
+        if tuple(reader.fieldnames or ()) != COLUMNS:
+            raise SettingsError(f"{path}: not a samples.csv of this version (columns differ)")
+        return [{c: _parse(c, row[c]) for c in COLUMNS} for row in reader]
+
+
+def read_study(out: Path, config: dict[str, Any]) -> tuple[Rows, Timings]:
+    """The rows and timings of the study in ``out`` to resume, checked against ``config``.
+
+    Parameters
+    ----------
+    out : Path
+        The study's folder.
+    config : dict
+        The record (study.json) of the study about to run.
+
+    Returns
+    -------
+    rows : dict
+        Index to row, from samples.csv (empty without one).
+    timings : dict
+        Index to (wall_s, cpu_s or None), from timings.csv (empty without one).
+
+    Raises
+    ------
+    SettingsError
+        If ``out`` holds no study.json, one of other settings, or files that are not a study's.
+    """
+    rows: Rows = {}
+    timings: Timings = {}
+    if not (out / STUDY_RECORD).exists():
+        raise SettingsError(f"--resume: {out} holds no study.json (nothing to resume)")
+    try:
+        previous = json.loads((out / STUDY_RECORD).read_text())
+    except (ValueError, OSError) as exc:
+        raise SettingsError(
+            f"--resume: {out / STUDY_RECORD} is not a study's record ({exc}); use a new --out"
+        ) from None
+    if previous != config:
+        raise SettingsError(
+            f"--resume: the settings differ from those of the study in {out}; "
+            "resume with the same --config/--set, or use a new --out"
+        )
+    try:
+        if (out / "samples.csv").exists():
+            rows = {r["index"]: r for r in read_samples(out / "samples.csv")}
+        if (out / "timings.csv").exists():
+            for line in (out / "timings.csv").read_text().splitlines()[1:]:
+                index, wall_text, *cpu = line.split(",")  # a study of an older version has no cpu_s
+                if len(cpu) > 1:
+                    raise ValueError(f"{line!r} has {2 + len(cpu)} columns")
+                timings[int(index)] = (float(wall_text), float(cpu[0]) if cpu and cpu[0] else None)
+    except (ValueError, KeyError, TypeError, OSError) as exc:
+        raise SettingsError(
+            f"--resume: {out} holds a samples.csv or timings.csv that is not a study's ({exc}); use a new --out"
+        ) from None
+    return rows, timings
+
+
+class _SampleFiles:
+    """samples.csv and timings.csv of a running study, rewritten atomically at most every
+    ``_WRITE_EVERY_S`` (each row rendered once: :func:`row_line`)."""
+
+    def __init__(self, out: Path, rows: Rows, timings: Timings) -> None:
+        self.out, self.rows, self.timings = out, rows, timings
+        self.last_write = 0.0
+        self.lines = {i: row_line(r) for i, r in rows.items()}  # each row rendered once (rows_to_csv's lines)
+
+    def flush(self, force: bool = False) -> None:
+        if force or time.perf_counter() - self.last_write > _WRITE_EVERY_S:
+            for i in self.rows.keys() - self.lines.keys():
+                self.lines[i] = row_line(self.rows[i])
+            write_text(
+                self.out / "samples.csv", _csv_line(COLUMNS) + "".join(self.lines[i] for i in sorted(self.lines))
+            )
+            write_text(
+                self.out / "timings.csv",
+                "index,wall_s,cpu_s\n"
+                + "".join(f"{i},{w!r},{'' if c is None else repr(c)}\n" for i, (w, c) in sorted(self.timings.items())),
+            )
+            self.last_write = time.perf_counter()
