@@ -89,6 +89,7 @@ nav:
   - Settings reference: settings.md
   - The model in code: model.md
   - How the code is checked: testing.md
+  - Architecture: architecture.md
   - How to:
       - Simulate and sweep: howto/simulate_and_sweep.md
       - Check the stability constants: howto/stability_constants.md

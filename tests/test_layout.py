@@ -38,6 +38,33 @@ STAGES = {
 }
 FACADE = "flexarm_sym"
 
+#: The rooms with one job each, in the packages that were split by job (docs/architecture.md
+#: says which owns what): a newcomer who changes one validation rule, one bound or one Monte
+#: Carlo column finds the one module here.
+ROOMS = {
+    "flexarm_sym.formulas": "the arm's formulas on plain numbers (a leaf)",
+    "flexarm_sym.settings.schema": "the sections' fields, units and sources; Settings",
+    "flexarm_sym.settings.coercion": "one value to its field's type",
+    "flexarm_sym.settings.validation": "one validator per section; validate once",
+    "flexarm_sym.settings.overrides": "apply_overrides, --set",
+    "flexarm_sym.settings.presets": "the presets",
+    "flexarm_sym.settings.files": "TOML reading and writing, the hash",
+    "flexarm_sym.settings.reference": "the settings reference page",
+    "flexarm_sym.analysis.stability.algebra": "Routh, Hurwitz minors, Lyapunov, Sylvester",
+    "flexarm_sym.analysis.stability.theorem": "the Theorem 1 certificate",
+    "flexarm_sym.analysis.stability.bounds": "Theorem 1's a-posteriori bound (minimax fits)",
+    "flexarm_sym.analysis.stability.tighter": "the tighter peak-to-peak bound",
+    "flexarm_sym.analysis.stability.search": "the feasibility search",
+    "flexarm_sym.simulation.montecarlo.drawing": "the plants drawn",
+    "flexarm_sym.simulation.montecarlo.samples": "one sample's run and row",
+    "flexarm_sym.simulation.montecarlo.backends": "where samples run (one dispatch)",
+    "flexarm_sym.simulation.montecarlo.files": "samples.csv, timings.csv, study.json",
+    "flexarm_sym.simulation.montecarlo.statistics": "summary.json's numbers",
+    "flexarm_sym.simulation.montecarlo.figures": "the study's figures",
+    "flexarm_sym.simulation.montecarlo.study": "run_study",
+}
+SPLIT = ("flexarm_sym.settings", "flexarm_sym.analysis.stability", "flexarm_sym.simulation.montecarlo")
+
 
 def _module_name(path: Path) -> str:
     parts = path.relative_to(ROOT).with_suffix("").parts
@@ -160,6 +187,33 @@ def test_no_import_cycle_between_rooms():
 
     cycles = sorted(f"{a} <-> {b}" for a in edges for b in edges[a] if reaches(b, a))
     assert cycles == []
+
+
+def test_the_rooms_are_listed_and_documented():
+    """Every module of a package split by job is a room of ROOMS, and docs/architecture.md names each."""
+    found = {
+        _module_name(p) for p in _modules() if p.name != "__init__.py" and _module_name(p).rpartition(".")[0] in SPLIT
+    }
+    assert found == {r for r in ROOMS if r.rpartition(".")[0] in SPLIT}
+    page = (ROOT / "docs" / "architecture.md").read_text()
+    assert [r for r in ROOMS if f"`{r}`" not in page] == []
+
+
+def test_the_split_packages_keep_their_names():
+    """flexarm_sym.settings, .analysis.stability and .simulation.montecarlo were modules: each
+    re-exports the public names of its rooms, so every old import still works."""
+    import importlib
+
+    for package in SPLIT:
+        pkg = importlib.import_module(package)
+        rooms = [importlib.import_module(r) for r in ROOMS if r.rpartition(".")[0] == package]
+        for room in rooms:
+            public = [
+                n
+                for n, v in vars(room).items()
+                if not n.startswith("_") and getattr(v, "__module__", None) == room.__name__
+            ]
+            assert [n for n in public if getattr(pkg, n, None) is not getattr(room, n)] == [], room.__name__
 
 
 def test_the_formulas_are_a_leaf():
