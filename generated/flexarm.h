@@ -70,7 +70,7 @@ int flexarm_rollout_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define flexarm_rollout_SZ_ARG 16
 #define flexarm_rollout_SZ_RES 5
 #define flexarm_rollout_SZ_IW 0
-#define flexarm_rollout_SZ_W 226945
+#define flexarm_rollout_SZ_W 226958
 int flexarm_controller_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int flexarm_controller_step_checkout(void);
 void flexarm_controller_step_release(int mem);

@@ -172,7 +172,7 @@
 #define FLEXARM_CTRL_SZ_ARG 7
 #define FLEXARM_CTRL_SZ_RES 2
 #define FLEXARM_CTRL_SZ_IW 1
-#define FLEXARM_CTRL_SZ_W 1184
+#define FLEXARM_CTRL_SZ_W 1186
 
 /* Documented input ranges (README, flexarm_controller.h): inside them every output of
  * flexarm_controller_step and flexarm_rk4_step is finite (the fuzz test checks it). */

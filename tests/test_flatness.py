@@ -58,3 +58,45 @@ def test_steady_sine_needs_the_voltage_the_designed_run_uses():
     t = np.linspace(5.0, 5.0 + 2 * np.pi, 2001)
     u = reference_voltage(s, t)
     assert 230.0 < np.max(np.abs(u)) < 245.0
+
+
+def test_flatness_law_acts_in_the_direction_it_is_given():
+    """v = DZ^-1(d (u* + u_fb)): through a reversed actuator and the (nominal) dead zone, the
+    arm receives sign * DZ(v(d = -1)) = u* + u_fb, the input the law designs for d = +1."""
+    from flexarm_sym.model.closed_loop import flatness_law
+    from flexarm_sym.model.dead_zone import dead_zone
+
+    s = fa.preset("deployable").replace({"dead_zone.b_r": 0.7, "dead_zone.b_l": -0.3, "dead_zone.m_l": 0.8})
+    p = fa.parameter_vector(s)
+    law, dz = flatness_law(), dead_zone("nominal")
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        t, y, xh = rng.uniform(0, 20), rng.uniform(-2, 0), rng.normal(0, 0.3, 5)
+        v_plus = float(law(t, y, xh, 1.0, p)[0])
+        v_minus = float(law(t, y, xh, -1.0, p)[0])
+        # the dead zone's inverse and the dead zone are exact inverses off the dead band:
+        # the two inputs agree to rounding (1e-9 V on voltages of 1e1-1e3 V)
+        assert abs(-float(dz(v_minus, p)) - float(dz(v_plus, p))) < 1e-9 * max(1.0, abs(v_plus))
+
+
+def test_reversed_arm_is_identified_under_the_flatness_law():
+    """The start-up identifier decides the reversed sign on the bench sensor, and the flatness
+    law then acts in it: the arm is held (no divergence) instead of lost (RMS e of 1.4e3 rad
+    with the law in the nominal direction, scripts/deployable_study.md)."""
+    s = fa.preset("deployable").replace(
+        {
+            "controller.direction": "identified",
+            "controller.identification_scale": 1e-4,
+            "controller.identification_evidence": 1e-3,
+            "arm.input_gain_sign": -1.0,
+        }
+    )
+    r = fa.simulate(s)
+    assert r.success
+    d = r.signals["direction"]
+    decided = r.t[np.argmax(d <= -1.0)]
+    assert d[-1] == -1.0 and decided < 1.0
+    late = r.t >= 5.0
+    e = r.signals["y"][late] - r.signals["y_r"][late]
+    # measured 0.051 rad RMS, 0.24 max: held, though not yet to the 0.02 / 0.05 targets
+    assert np.sqrt(np.mean(e**2)) < 0.1 and np.max(np.abs(e)) < 0.5

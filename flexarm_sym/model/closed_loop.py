@@ -168,12 +168,15 @@ def _loop(
     z = ca.vertcat(y - y_r, est[1] - ab[0], est[2] - ab[1], est[3] - ab[2], est[4] - ab[3])
     r = z - w
     alpha = virtual_laws()(z, r, y_r_dot, F, ab_dot, p)
-    v_flat, e_flat = (0, ca.SX.zeros(5)) if law == "backstepping" else flatness_law()(t, y, est, p)
-    # the flatness law adapts the fuzzy weights on its own errors (nothing is filtered there)
-    r = ca.if_else(flat, e_flat, r)
     identified = P["controller.direction_identified"] > 0.5
     xp, xm, evidence = part["x_plus"], part["x_minus"], part["evidence"]
     d_identified, confidence = identified_direction()(evidence, p)
+    # the flatness law has no Nussbaum search: it acts in the nominal direction, or in the one
+    # the start-up identifier decides
+    d_flat = ca.if_else(identified, d_identified, 1)
+    v_flat, e_flat = (0, ca.SX.zeros(5)) if law == "backstepping" else flatness_law()(t, y, est, d_flat, p)
+    # the flatness law adapts the fuzzy weights on its own errors (nothing is filtered there)
+    r = ca.if_else(flat, e_flat, r)
     n_zeta = ca.if_else(identified, d_identified, nussbaum_gain()(zeta, p))
     a, v_cmd, zeta_dot = control()(z[4], r[3], r[4], F[2], ab_dot[3], n_zeta, p)
     # with the identifier the direction is decided, not searched: zeta is held (and with the
@@ -247,7 +250,7 @@ def _loop(
 
 @cache
 def flatness_law() -> ca.Function:
-    """``controller.law = 'flatness'``: ``flatness_law(t, y, xh[5], p) -> (v_cmd, e[5])``.
+    """``controller.law = 'flatness'``: ``flatness_law(t, y, xh[5], d, p) -> (v_cmd, e[5])``.
 
     A two-degree-of-freedom law on the controller's nominal model, in place of the
     backstepping of eq. (32)-(50):
@@ -258,8 +261,11 @@ def flatness_law() -> ca.Function:
     * feedback on the observer's error e = (y - y_r, xh2 - s*2, ..., xh5 - s*5):
       u_fb = -(k5 e1 + k4 e2 + k3 e3 + k2 e4 + k1 e5) / nominal_b, with s^5 + k1 s^4 + ...
       + k5 = (s + c1) ... (s + c5), so that the chain e^(5) = b u_fb has its poles at -c_i;
-    * v_cmd = DZ^-1(u* + u_fb) by the nominal dead zone's inverse (u / m_r + b_r for u > 0,
-      u / m_l + b_l for u < 0, 0 at 0).
+    * v_cmd = DZ^-1(d (u* + u_fb)) by the nominal dead zone's inverse (u / m_r + b_r for
+      u > 0, u / m_l + b_l for u < 0, 0 at 0), d the input direction the controller acts in:
+      1 (as designed), or the start-up identifier's decision (``controller.direction =
+      'identified'``), so that an arm whose input gain turned out negative receives
+      sign * DZ(v) = u* + u_fb.
 
     The planned reference comes from the controller's own generator (``reference.*``: it
     needs y_r's first five derivatives). The observer (21) and the fuzzy adaptation
@@ -268,9 +274,9 @@ def flatness_law() -> ca.Function:
     Returns
     -------
     casadi.Function
-        ``(t, y, xh[5], p) -> (v_cmd, e[5])``.
+        ``(t, y, xh[5], d, p) -> (v_cmd, e[5])``.
     """
-    t, y, xh, p = _sym("t"), _sym("y"), _sym("xh", 5), _sym("p", n_parameters())
+    t, y, xh, d, p = _sym("t"), _sym("y"), _sym("xh", 5), _sym("d"), _sym("p", n_parameters())
     P = SymbolicParameters(p)
     x_star, u_star = reference_input("nominal")(t, p)
     s_star = chain_scaling()(p) * x_star
@@ -281,10 +287,10 @@ def flatness_law() -> ca.Function:
     for ci in [c[i] for i in range(5)]:
         coeffs = [a + ci * b for a, b in zip([*coeffs, zero], [zero, *coeffs])]
     k = coeffs[1:]  # k1..k5
-    u = u_star - sum(k[4 - j] * e[j] for j in range(5)) / P["controller.nominal_b"]
+    u = d * (u_star - sum(k[4 - j] * e[j] for j in range(5)) / P["controller.nominal_b"])
     m_r, m_l, b_r, b_l = (P[f"nominal.{key}"] for key in ("m_r", "m_l", "b_r", "b_l"))
     v = ca.if_else(u > 0, u / m_r + b_r, ca.if_else(u < 0, u / m_l + b_l, 0))
-    return ca.Function("flatness_law", [t, y, xh, p], [v, e], ["t", "y", "xh", "p"], ["v_cmd", "e"])
+    return ca.Function("flatness_law", [t, y, xh, d, p], [v, e], ["t", "y", "xh", "d", "p"], ["v_cmd", "e"])
 
 
 def _along(e: ca.SX, t: ca.SX, X: ca.SX, dX: ca.SX) -> tuple[ca.SX, ca.SX]:

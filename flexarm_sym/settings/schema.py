@@ -199,7 +199,8 @@ class Controller:
         "-",
         "[design]",
         "'backstepping' (paper: virtual laws (32)-(41), command filters, compensation, Nussbaum control (49)) or "
-        "'flatness': v = DZ^-1(u* + u_fb) of the nominal model, with u* the flat inverse of the planned reference "
+        "'flatness': v = DZ^-1(d (u* + u_fb)) of the nominal model (d = +1, or the start-up identifier's sign "
+        "with controller.direction = 'identified'), with u* the flat inverse of the planned reference "
         "and u_fb = -(k1 e5 + ... + k5 e1) / nominal_b on the observer's error e = xh - T x*, its gains placing "
         "the error's poles at -controller.c; the fuzzy observer (21) and the adaptation (36), (42), (52) on e",
     )
