@@ -46,7 +46,18 @@ NOISE_LEVELS = (1e-6, 3e-6, 1e-5, 3e-5, 1e-4, 3e-4, 1e-3)
 NOISE_SEEDS = (0, 1, 2)
 LAB_ENCODER = 2 * math.pi / 4096  # a 1024-line quadrature encoder
 LAB_TARGET = 0.05  # rad: the stretch row's RMS target
-MONTECARLO = {"deployable": ROOT / "montecarlo" / "deployable_spread0.2"}
+MONTECARLO = {
+    "deployable": ROOT / "montecarlo" / "deployable_spread0.2",
+    "deployable with the start-up identifier, half the actuators reversed": ROOT
+    / "montecarlo"
+    / "deployable_spread0.2_flip0.5",
+}
+# the start-up identifier as the flatness law uses it on this bench (decided in 0.44 s)
+IDENTIFIER = {
+    "controller.direction": "identified",
+    "controller.identification_scale": 1e-4,
+    "controller.identification_evidence": 1e-3,
+}
 TUNES = {
     "paper's structure (backstepping, fuzzy.prior none)": ROOT / "tune" / "backstepping",
     "deployable (structure searched)": ROOT / "tune" / "deployable",
@@ -112,6 +123,7 @@ def study_preset(name: str, low: float) -> dict:
     out["largest_noise_tracked"] = tolerated
     out["lab_encoder"] = errors(fa.simulate(s.replace({"sensor.resolution": LAB_ENCODER})))
     out["reversed"] = errors(fa.simulate(s.replace({"arm.input_gain_sign": -1.0})))
+    out["reversed_identified"] = errors(fa.simulate(s.replace(IDENTIFIER | {"arm.input_gain_sign": -1.0})))
     return out
 
 
@@ -169,6 +181,10 @@ def table(results: dict, mc: dict, tunes: dict) -> list[str]:
     )
     row("1024-line quadrature encoder (1.5e-3 rad), RMS <= 0.05 rad", lambda r: verdict(r["lab_encoder"], LAB_TARGET))
     row("actuator reversed", lambda r: verdict(r["reversed"]))
+    row(
+        "actuator reversed, start-up identifier on (scale 1e-4 rad, evidence 1e-3 s)",
+        lambda r: verdict(r["reversed_identified"]),
+    )
     lines.append("")
     for label, sm in mc.items():
         if sm is None:
@@ -195,6 +211,10 @@ def table(results: dict, mc: dict, tunes: dict) -> list[str]:
 COMMANDS = [
     "flexarm montecarlo --set preset=deployable --n 200 --spread 0.2 --workers 2 "
     "--out scripts/montecarlo/deployable_spread0.2",
+    "flexarm montecarlo --set preset=deployable --set controller.direction=identified "
+    "--set controller.identification_scale=1e-4 --set controller.identification_evidence=1e-3 "
+    "--set montecarlo.sign_flip_share=0.5 --n 100 --spread 0.2 --workers 1 "
+    "--out scripts/montecarlo/deployable_spread0.2_flip0.5",
     DEPLOYABLE_PROVENANCE["command"],
     "flexarm tune --set preset=designed --set controller.sample_period=1e-3 "
     "--set sensor.resolution=9.587379924285257e-05 --set sensor.noise_std=1e-4 --set sensor.y_bias=1e-4 "

@@ -201,7 +201,7 @@ def _deployable_values(study: dict[str, Any]) -> dict[str, str]:
 
     for name, r in study["presets"].items():
         k = f"dep.{name}"
-        for row in ("nominal", "moving", "lab_encoder", "reversed"):
+        for row in ("nominal", "moving", "lab_encoder", "reversed", "reversed_identified"):
             out[f"{k}.{row}.rms"] = g(r[row]["rms"], "{:.2g}")
             out[f"{k}.{row}.max"] = g(r[row]["max"], "{:.2g}")
         effort = r.get("effort") or {}
@@ -213,10 +213,13 @@ def _deployable_values(study: dict[str, Any]) -> dict[str, str]:
         out[f"{k}.noise_gain"] = g(gain, "{:.1e}")
     out["dep.least_start_voltage"] = g(study["presets"]["deployable"]["least_start_voltage"], "{:.0f}")
     for label, sm in (study.get("montecarlo") or {}).items():
-        if sm is not None and label == "deployable":
-            out["dep.mc.n"] = _spaced(sm["n"])
-            out["dep.mc.tracks"] = _spaced(sm["tracks"])
-            out["dep.mc.rate"] = f"{100 * sm['success_rate']:.1f}"
+        if sm is None:
+            continue
+        tag = "dep.mc" if label == "deployable" else "dep.mc_flip" if "reversed" in label else None
+        if tag is not None:
+            out[f"{tag}.n"] = _spaced(sm["n"])
+            out[f"{tag}.tracks"] = _spaced(sm["tracks"])
+            out[f"{tag}.rate"] = f"{100 * sm['success_rate']:.1f}"
     for label, sm in (study.get("tune") or {}).items():
         if sm is None:
             continue
@@ -224,6 +227,30 @@ def _deployable_values(study: dict[str, Any]) -> dict[str, str]:
         out[f"dep.tune.{tag}.trials"] = str(sm["n_trials"])
         out[f"dep.tune.{tag}.tracks_in"] = str(sm["best_tracks_in"])
         out[f"dep.tune.{tag}.scenarios"] = str(len(sm["best_scenarios"]))
+    return out
+
+
+#: The linear proxy's search of the deployable structure (scripts/robust_limit.py).
+ROBUST_LIMIT = "scripts/robust_limit.json"
+
+
+def _robust_limit_values(study: dict[str, Any]) -> dict[str, str]:
+    """``rl.*``: the proxy's agreement with the Monte Carlo, the shares it finds, the trade-off."""
+    v = study["validation"]
+    out = {"rl.agree": f"{100 * v['agree']:.1f}", "rl.n": str(v["n"]), "rl.test": str(study["settings"]["test"])}
+    for tag, key in (("preset", "preset"), ("flat", "flatness"), ("im", "flatness_internal_model")):
+        out[f"rl.{tag}.stable"] = f"{100 * study[key]['stable']:.0f}"
+        out[f"rl.{tag}.tracks"] = f"{100 * study[key]['tracks']:.0f}"
+    lo, hi = study["arms"]["input_gain_ratio_p2.5_p97.5"]
+    out["rl.gain_range"] = f"{lo:.1f}-{hi:.1f}"
+    lo, hi = study["arms"]["flexible_mode_rad_s_min_max"]
+    out["rl.mode_range"] = f"{lo:.2f}-{hi:.2f}"
+    out["rl.slowest"] = f"{study['arms']['preset_nominal_slowest_pole']:.2f}"
+    out["rl.best_tradeoff"] = f"{100 * study['tradeoff_best_tracks']:.0f}"
+    for t in study["tradeoff"]:
+        tag = f"rl.w{t['bandwidth']:g}{'.im' if t['internal_model'] else ''}"
+        out[f"{tag}.tracks"] = f"{100 * t['tracks_without_noise_limit']:.0f}"
+        out[f"{tag}.noise_v"] = f"{t['median_noise_v']:.2g}"
     return out
 
 
@@ -251,6 +278,7 @@ def values(base: Path | None = None) -> dict[str, str]:
         out |= _study_values(load(f"scripts/montecarlo/{study}/summary.json"), study)
     out |= _cost_values(load("generated/cost.json"))
     out |= _deployable_values(load(DEPLOYABLE_STUDY))
+    out |= _robust_limit_values(load(ROBUST_LIMIT))
     return out
 
 
