@@ -710,6 +710,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             resume=args.resume,
             progress=progress,
             overwrite=args.overwrite,
+            backend=args.backend,
         )
     except StudyStopped as exc:
         print(f"flexarm: {exc}", file=sys.stderr)
@@ -1037,6 +1038,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--scheduler",
         metavar="ADDRESS",
         help="run on Dask: 'local' starts a LocalCluster of W workers, tcp://host:port uses a running one",
+    )
+    p.add_argument(
+        "--backend",
+        choices=("python", "c"),
+        default="python",
+        help="c: the C fast path on W threads in this process, where the settings allow (docs/montecarlo.md)",
     )
     p.add_argument("--out", default="out/montecarlo", metavar="DIR")
     p.add_argument("--resume", action="store_true", help="complete the study in DIR without redoing its rows")

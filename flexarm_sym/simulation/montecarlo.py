@@ -618,6 +618,7 @@ def run_study(
     resume: bool = False,
     progress: Callable[[int, int], None] | None = None,
     overwrite: bool = False,
+    backend: str = "python",
 ) -> Study:
     """Run (or complete, with ``resume``) the study of ``settings.montecarlo`` into ``out``.
 
@@ -648,6 +649,10 @@ def run_study(
         ``progress(done, n)`` after each sample.
     overwrite : bool
         Remove the files of a study already in ``out`` and start afresh.
+    backend : {"python", "c"}
+        ``"c"``: the C fast path (:mod:`flexarm_sym.simulation.c_backend`) on ``workers``
+        threads in this process, where the settings allow it (else the Python path, said in
+        one line).
 
     Returns
     -------
@@ -666,8 +671,10 @@ def run_study(
     wall = time.perf_counter()
     if scheduler is not None and scheduler != "local" and ":" not in str(scheduler):
         raise SettingsError(f"--scheduler {scheduler!r}: give 'local' (a Dask LocalCluster) or tcp://host:port")
+    if backend not in ("python", "c") or (backend == "c" and scheduler is not None):
+        raise SettingsError(f"--backend {backend!r}: 'python', or 'c' (threads in this process, no --scheduler)")
     with claim_folder(out, STUDY_RECORD, STUDY_FILES, resume=resume, overwrite=overwrite, what="study") as folder:
-        return _run_study(settings, folder, workers, scheduler, resume, progress, wall)
+        return _run_study(settings, folder, workers, scheduler, resume, progress, wall, backend)
 
 
 def _run_study(
@@ -678,9 +685,10 @@ def _run_study(
     resume: bool,
     progress: Callable[[int, int], None] | None,
     wall: float,
+    engine: str = "python",
 ) -> Study:
     base = study_base(settings)
-    config = _config(base)
+    config = _config(base) | ({"backend": engine} if engine != "python" else {})
     rows: dict[int, dict[str, Any]] = {}
     timings: dict[int, tuple[float, float | None]] = {}
     if resume:
@@ -711,7 +719,12 @@ def _run_study(
                 f"--resume: {out} holds a samples.csv or timings.csv that is not a study's ({exc}); use a new --out"
             ) from None
     todo = [i for i in range(base.montecarlo.n) if i not in rows]
-    in_process = workers == 1 and scheduler is None
+    c_rows = None  # the C fast path's rows, batch by batch; None: the Python path
+    if engine == "c" and todo:
+        from .c_backend import sample_rows
+
+        c_rows = sample_rows(base, todo, workers)
+    in_process = c_rows is not None or (workers == 1 and scheduler is None)
     # the backend first: a scheduler that cannot be reached leaves nothing written
     backend = _executor(workers, scheduler) if todo and not in_process else None
     for pattern in _DERIVED:  # they describe the samples.csv about to change
@@ -737,9 +750,8 @@ def _run_study(
     complete = False
     try:
         if todo and in_process:
-            for i in todo:
-                row, w, c = _timed_sample(base, i)
-                rows[i], timings[i] = row, (w, c)
+            for row, w, c in c_rows if c_rows is not None else (_timed_sample(base, i) for i in todo):
+                rows[row["index"]], timings[row["index"]] = row, (w, c)
                 done_now += 1
                 flush()
                 if progress:
@@ -777,7 +789,8 @@ def _run_study(
     summary["complete"] = complete
     summary["samples_per_s_this_run"] = done_now / elapsed if elapsed > 0 else None
     summary["workers"] = workers
-    summary["scheduler"] = scheduler or "processes"
+    summary["scheduler"] = scheduler or ("threads" if c_rows is not None else "processes")
+    summary["backend"] = "c" if c_rows is not None else "python"
     files = [out / "samples.csv", out / "timings.csv", out / STUDY_RECORD]
     files += save_figures(list(rows.values()), summary, out)
     files.append(write_json(out / "summary.json", summary))  # last: its presence says the figures are this study's

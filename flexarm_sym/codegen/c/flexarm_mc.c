@@ -1,0 +1,506 @@
+/* Hand-written (shipped in the flexarm_sym package): the C fast path of `flexarm montecarlo
+ * --backend c`, a batch of samples on POSIX threads. flexarm_sym.simulation.c_backend appends
+ * this file to CasADi's code for the study's Functions, in which every entry of p is folded but
+ * q, the entries a study draws (the arm, the dead zone, the actuator's sign, x(0)):
+ *
+ *   continuous loop (controller.sample_period = 0), FLEXARM_MC_SAMPLED undefined:
+ *     flexarm_mc_rhs(t, X[54], q) -> dX          the closed loop
+ *     flexarm_mc_out(t, X[54], q, y_bias) -> [e = y - y_r, v, v_cmd]
+ *   integrated by the adaptive Dormand-Prince 5(4) of flexarm_dp54.c (same coefficients, step
+ *   control and dense output), the signals and the limits taken on the dt_out grid by the dense
+ *   output, and the limits also at every accepted step's end;
+ *
+ *   sampled loop (FLEXARM_MC_SAMPLED defined):
+ *     flexarm_mc_period(X[54], t_k, noise_k, q) -> (X_next, y_k, v_k)   one sample period
+ *     flexarm_mc_out(t, X[54], q, y_bias) -> [e, v, v_cmd]
+ *   marched over the K samples as flexarm_sym.simulation.sampled.march does, the limits at every
+ *   sample (y_bias at sample k: y_k - x1(t_k), what the sensor added, as SampledMeasurement).
+ *
+ *   int flexarm_mc_run(const flexarm_mc_config* cfg, long n, const double* Q, const double* X0,
+ *                      const double* noise, int n_threads, double* out)
+ *
+ * Q: n x nq, X0: n x 54, noise: n x K (sampled; NULL otherwise), out: n x FLEXARM_MC_N_OUT (the
+ * FLEXARM_MC_* slots below). Samples are taken by the threads one at a time from a shared counter,
+ * so the rows do not depend on n_threads. Returns 0, or 1 if a thread could not be started or
+ * memory not allocated (then no row is valid). */
+#include <math.h>
+#include <pthread.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#define MC_NX 54
+
+typedef struct {
+  double t_final, dt_out, rtol, atol, h_max, settle, ts, timeout_s;
+  double lim[4]; /* simulation.voltage_limit, current_limit, zeta_limit, state_limit */
+  double y_bias; /* sensor.y_bias of the continuous loop */
+  long max_steps, nq, k_samples, every; /* every: dt_out / ts samples per output interval */
+  long i_x5, i_zeta;
+} flexarm_mc_config;
+
+enum { MC_OK = 0, MC_DIVERGED = 1, MC_FAILED = 2, MC_TIMEOUT = 3 };
+enum { R_NONE = 0, R_NONFINITE, R_ZETA, R_VOLTAGE, R_CURRENT, R_STATE, R_SIGNAL, R_STEP, R_BUDGET, R_RHS, R_INITIAL };
+enum {
+  FLEXARM_MC_STATUS,
+  FLEXARM_MC_REASON,
+  FLEXARM_MC_REASON_INDEX,
+  FLEXARM_MC_REASON_VALUE,
+  FLEXARM_MC_T_END,
+  FLEXARM_MC_T_STOP,
+  FLEXARM_MC_RMS,
+  FLEXARM_MC_MAX_E,
+  FLEXARM_MC_MAX_V,
+  FLEXARM_MC_MAX_X5,
+  FLEXARM_MC_ZETA_FINAL,
+  FLEXARM_MC_N_GRID,
+  FLEXARM_MC_N_LATE,
+  FLEXARM_MC_N_RHS,
+  FLEXARM_MC_N_STEPS,
+  FLEXARM_MC_N_REJECT,
+  FLEXARM_MC_WALL_S,
+  FLEXARM_MC_CPU_S,
+  FLEXARM_MC_N_OUT
+};
+
+long flexarm_mc_n_out(void) { return FLEXARM_MC_N_OUT; }
+long flexarm_mc_sizeof_config(void) { return (long)sizeof(flexarm_mc_config); }
+
+typedef struct {
+  const flexarm_mc_config* cfg;
+  const casadi_real** arg;
+  casadi_real** res;
+  casadi_int* iw;
+  casadi_real* w;
+  const double* q;
+  long n_rhs;
+} mc_eval;
+
+static int out_fn(mc_eval* ev, double t, const double* X, double y_bias, double* o) {
+  ev->arg[0] = &t;
+  ev->arg[1] = X;
+  ev->arg[2] = ev->q;
+  ev->arg[3] = &y_bias;
+  ev->res[0] = o;
+  return flexarm_mc_out(ev->arg, ev->res, ev->iw, ev->w, 0);
+}
+
+/* The metrics of the samples on the grid within the limits (what montecarlo._metrics takes). */
+typedef struct {
+  double sum_e2, max_e, max_v, max_x5, zeta_last;
+  long n_grid, n_late;
+} mc_acc;
+
+static void acc_add(mc_acc* a, const flexarm_mc_config* cfg, double t, const double* X, const double* o) {
+  a->n_grid += 1;
+  if (t >= cfg->settle) {
+    a->sum_e2 += o[0] * o[0];
+    a->max_e = fmax(a->max_e, fabs(o[0]));
+    a->n_late += 1;
+  }
+  a->max_v = fmax(a->max_v, fabs(o[1]));
+  a->max_x5 = fmax(a->max_x5, fabs(X[cfg->i_x5]));
+  a->zeta_last = X[cfg->i_zeta];
+}
+
+/* The first limit X (and v_cmd = o[2]) is out of, in the order of simulation._Limits (0: none);
+ * *index and *value say which state and by how much. */
+static int violation(const flexarm_mc_config* cfg, const double* X, const double* o, long* index, double* value) {
+  int i, imax = 0;
+  double m = 0;
+  for (i = 0; i < MC_NX; ++i)
+    if (!isfinite(X[i])) {
+      *index = i;
+      *value = X[i];
+      return R_NONFINITE;
+    }
+  for (i = 0; i < MC_NX; ++i)
+    if (fabs(X[i]) > m) {
+      m = fabs(X[i]);
+      imax = i;
+    }
+  if (fabs(X[cfg->i_zeta]) > cfg->lim[2]) {
+    *value = fabs(X[cfg->i_zeta]);
+    return R_ZETA;
+  }
+  if (!isfinite(o[2]) || fabs(o[2]) > cfg->lim[0]) {
+    *value = isfinite(o[2]) ? fabs(o[2]) : INFINITY;
+    return R_VOLTAGE;
+  }
+  if (fabs(X[cfg->i_x5]) > cfg->lim[1]) {
+    *value = fabs(X[cfg->i_x5]);
+    return R_CURRENT;
+  }
+  if (m > cfg->lim[3]) {
+    *index = imax;
+    *value = m;
+    return R_STATE;
+  }
+  return 0;
+}
+
+static double clock_s(clockid_t which) {
+  struct timespec ts;
+  clock_gettime(which, &ts);
+  return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static double now_s(void) { return clock_s(CLOCK_MONOTONIC); }
+
+static void finish(double* out, const mc_acc* a, int status, int reason, long index, double value, double t_end,
+                   double t_stop) {
+  out[FLEXARM_MC_STATUS] = status;
+  out[FLEXARM_MC_REASON] = reason;
+  out[FLEXARM_MC_REASON_INDEX] = (double)index;
+  out[FLEXARM_MC_REASON_VALUE] = value;
+  out[FLEXARM_MC_T_END] = t_end;
+  out[FLEXARM_MC_T_STOP] = t_stop;
+  out[FLEXARM_MC_RMS] = a->n_late ? sqrt(a->sum_e2 / (double)a->n_late) : NAN;
+  out[FLEXARM_MC_MAX_E] = a->n_late ? a->max_e : NAN;
+  out[FLEXARM_MC_MAX_V] = a->n_grid ? a->max_v : NAN;
+  out[FLEXARM_MC_MAX_X5] = a->n_grid ? a->max_x5 : NAN;
+  out[FLEXARM_MC_ZETA_FINAL] = a->n_grid ? a->zeta_last : NAN;
+  out[FLEXARM_MC_N_GRID] = (double)a->n_grid;
+  out[FLEXARM_MC_N_LATE] = (double)a->n_late;
+}
+
+#ifndef FLEXARM_MC_SAMPLED
+/* ------------------------------------------------------------------ the continuous loop */
+#define N MC_NX
+static const double c2 = 1.0 / 5, c3 = 3.0 / 10, c4 = 4.0 / 5, c5 = 8.0 / 9;
+static const double a21 = 1.0 / 5, a31 = 3.0 / 40, a32 = 9.0 / 40, a41 = 44.0 / 45, a42 = -56.0 / 15,
+                    a43 = 32.0 / 9, a51 = 19372.0 / 6561, a52 = -25360.0 / 2187, a53 = 64448.0 / 6561,
+                    a54 = -212.0 / 729, a61 = 9017.0 / 3168, a62 = -355.0 / 33, a63 = 46732.0 / 5247,
+                    a64 = 49.0 / 176, a65 = -5103.0 / 18656, a71 = 35.0 / 384, a73 = 500.0 / 1113,
+                    a74 = 125.0 / 192, a75 = -2187.0 / 6784, a76 = 11.0 / 84;
+static const double e1 = 71.0 / 57600, e3 = -71.0 / 16695, e4 = 71.0 / 1920, e5 = -17253.0 / 339200,
+                    e6 = 22.0 / 525, e7 = -1.0 / 40;
+static const double d1 = -12715105075.0 / 11282082432.0, d3 = 87487479700.0 / 32700410799.0,
+                    d4 = -10690763975.0 / 1880347072.0, d5 = 701980252875.0 / 199316789632.0,
+                    d6 = -1453857185.0 / 822651844.0, d7 = 69997945.0 / 29380423.0;
+
+typedef struct {
+  double y[N], yn[N], ys[N], k[7][N], xd[N], o[3];
+} mc_dp_work;
+
+static int rhs(mc_eval* ev, double t, const double* x, double* dx) {
+  ev->arg[0] = &t;
+  ev->arg[1] = x;
+  ev->arg[2] = ev->q;
+  ev->res[0] = dx;
+  ev->n_rhs += 1;
+  return flexarm_mc_rhs(ev->arg, ev->res, ev->iw, ev->w, 0);
+}
+
+/* X at t + th h of the accepted step from y (k1, k3..k7) to yn: Hairer's dense output. */
+static void dense(const mc_dp_work* wk, double h, double th, double* o) {
+  const double *y = wk->y, *yn = wk->yn, *k1 = wk->k[0], *k3 = wk->k[2], *k4 = wk->k[3], *k5 = wk->k[4],
+               *k6 = wk->k[5], *k7 = wk->k[6];
+  double th1 = 1 - th;
+  int i;
+  for (i = 0; i < N; ++i) {
+    double ydiff = yn[i] - y[i], bspl = h * k1[i] - ydiff;
+    double r4 = ydiff - h * k7[i] - bspl;
+    double r5 = h * (d1 * k1[i] + d3 * k3[i] + d4 * k4[i] + d5 * k5[i] + d6 * k6[i] + d7 * k7[i]);
+    o[i] = y[i] + th * (ydiff + th1 * (bspl + th * (r4 + th1 * r5)));
+  }
+}
+
+/* The limits at time s in [t, t + h] of the accepted step (the dense output), 0 if within. */
+static int check_at(mc_eval* ev, mc_dp_work* wk, double t, double h, double s, long* index, double* value) {
+  dense(wk, h, h > 0 ? (s - t) / h : 1.0, wk->xd);
+  if (out_fn(ev, s, wk->xd, ev->cfg->y_bias, wk->o)) return R_RHS;
+  return violation(ev->cfg, wk->xd, wk->o, index, value);
+}
+
+static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double* out) {
+  const flexarm_mc_config* cfg = ev->cfg;
+  double *y = wk->y, *yn = wk->yn, *ys = wk->ys, *k1 = wk->k[0], *k2 = wk->k[1], *k3 = wk->k[2], *k4 = wk->k[3],
+         *k5 = wk->k[4], *k6 = wk->k[5], *k7 = wk->k[6];
+  double t = 0, h = 1e-5, err, fac, fac11, facold = 1e-4, beta = 0.04, expo1 = 0.2 - 0.04 * 0.75, hnew;
+  double t_final = cfg->t_final, dt = cfg->dt_out, start = now_s(), value = 0;
+  long k_out = 1, n_grid_total = (long)floor(t_final / dt + 1e-9), steps = 0, rejects = 0, index = 0, n_total;
+  int i, last = 0, reject = 0, why;
+  mc_acc a = {0, 0, 0, 0, 0, 0, 0};
+  n_total = n_grid_total + (t_final - (double)n_grid_total * dt > 1e-9 * dt);
+  ev->n_rhs = 0;
+  memcpy(y, X0, sizeof(double) * N);
+  if (out_fn(ev, 0, y, cfg->y_bias, wk->o)) {
+    finish(out, &a, MC_FAILED, R_RHS, 0, 0, 0, 0);
+    return;
+  }
+  if ((why = violation(cfg, y, wk->o, &index, &value))) {
+    acc_add(&a, cfg, 0, y, wk->o);
+    finish(out, &a, MC_DIVERGED, R_INITIAL * 100 + why, index, value, 0, 0);
+    return;
+  }
+  acc_add(&a, cfg, 0, y, wk->o);
+  if (rhs(ev, t, y, k1)) goto rhs_failed;
+  while (!last) {
+    if (t + h >= t_final - 1e-12 * fabs(t_final)) {
+      h = t_final - t;
+      last = 1;
+    }
+    for (i = 0; i < N; ++i) ys[i] = y[i] + h * a21 * k1[i];
+    if (rhs(ev, t + c2 * h, ys, k2)) goto rhs_failed;
+    for (i = 0; i < N; ++i) ys[i] = y[i] + h * (a31 * k1[i] + a32 * k2[i]);
+    if (rhs(ev, t + c3 * h, ys, k3)) goto rhs_failed;
+    for (i = 0; i < N; ++i) ys[i] = y[i] + h * (a41 * k1[i] + a42 * k2[i] + a43 * k3[i]);
+    if (rhs(ev, t + c4 * h, ys, k4)) goto rhs_failed;
+    for (i = 0; i < N; ++i) ys[i] = y[i] + h * (a51 * k1[i] + a52 * k2[i] + a53 * k3[i] + a54 * k4[i]);
+    if (rhs(ev, t + c5 * h, ys, k5)) goto rhs_failed;
+    for (i = 0; i < N; ++i)
+      ys[i] = y[i] + h * (a61 * k1[i] + a62 * k2[i] + a63 * k3[i] + a64 * k4[i] + a65 * k5[i]);
+    if (rhs(ev, t + h, ys, k6)) goto rhs_failed;
+    for (i = 0; i < N; ++i)
+      yn[i] = y[i] + h * (a71 * k1[i] + a73 * k3[i] + a74 * k4[i] + a75 * k5[i] + a76 * k6[i]);
+    if (rhs(ev, t + h, yn, k7)) goto rhs_failed;
+    err = 0;
+    for (i = 0; i < N; ++i) {
+      double sk = cfg->atol + cfg->rtol * fmax(fabs(y[i]), fabs(yn[i]));
+      double e = h * (e1 * k1[i] + e3 * k3[i] + e4 * k4[i] + e5 * k5[i] + e6 * k6[i] + e7 * k7[i]) / sk;
+      err += e * e;
+    }
+    err = sqrt(err / N);
+    steps += 1;
+    if (!isfinite(err)) {
+      /* a non-finite stage: the loop is leaving its limits inside this step, or the numerics failed */
+      hnew = h / 10;
+      reject = 1;
+      last = 0;
+      rejects += 1;
+      h = hnew;
+    } else {
+      fac11 = pow(err, expo1);
+      fac = fac11 / pow(facold, beta);
+      fac = fmax(1.0 / 10, fmin(1.0 / 0.2, fac / 0.9));
+      hnew = h / fac;
+      if (err <= 1.0) {
+        double t_new = last ? t_final : t + h, good = t, bad = -1;
+        int found = 0;
+        facold = fmax(err, 1e-4);
+        /* the grid times in (t, t_new]: the signals and the limits there */
+        while (k_out <= n_total) {
+          /* simulate's grid: k dt_out, its last time t_final itself (and t_final after it if off it) */
+          double tk = k_out == n_total ? t_final : (double)k_out * dt;
+          if (tk > t_new + 1e-12) break;
+          if ((why = check_at(ev, wk, t, h, tk, &index, &value))) {
+            bad = tk;
+            found = why;
+            break;
+          }
+          acc_add(&a, cfg, tk, wk->xd, wk->o);
+          good = tk;
+          k_out += 1;
+        }
+        /* and at the step's end: a spike between two grid times */
+        if (!found && (found = check_at(ev, wk, t, h, t_new, &index, &value))) bad = t_new;
+        if (found) {
+          /* bisection on the dense output to dt_out / 1000, as simulate's refinement */
+          long idx2;
+          double val2;
+          int w2;
+          if (found == R_RHS) goto rhs_failed;
+          while (bad - good > dt / 1000) {
+            double mid = 0.5 * (good + bad);
+            if ((w2 = check_at(ev, wk, t, h, mid, &idx2, &val2))) {
+              bad = mid;
+              found = w2;
+              index = idx2;
+              value = val2;
+            } else {
+              good = mid;
+            }
+          }
+          finish(out, &a, MC_DIVERGED, found == R_RHS ? R_SIGNAL : found, index, value, good, bad);
+          goto done;
+        }
+        memcpy(y, yn, sizeof(double) * N);
+        memcpy(k1, k7, sizeof(double) * N);
+        t = t_new;
+        if (fabs(hnew) > cfg->h_max) hnew = cfg->h_max;
+        if (reject) hnew = fmin(hnew, h);
+        reject = 0;
+        h = hnew;
+      } else {
+        hnew = h / fmin(1.0 / 0.2, fac11 / 0.9);
+        reject = 1;
+        last = 0;
+        rejects += 1;
+        h = hnew;
+      }
+    }
+    if (h < 1e-14) {
+      finish(out, &a, MC_FAILED, R_STEP, 0, h, t, t);
+      goto done;
+    }
+    if (steps >= cfg->max_steps) {
+      finish(out, &a, MC_FAILED, R_BUDGET, 0, (double)steps, t, t);
+      goto done;
+    }
+    if ((steps & 255) == 0 && now_s() - start > cfg->timeout_s) {
+      finish(out, &a, MC_TIMEOUT, 0, 0, now_s() - start, t, t);
+      goto done;
+    }
+  }
+  finish(out, &a, MC_OK, 0, 0, 0, t_final, t_final);
+  goto done;
+rhs_failed:
+  finish(out, &a, MC_FAILED, R_RHS, 0, 0, t, t);
+done:
+  out[FLEXARM_MC_N_RHS] = (double)ev->n_rhs;
+  out[FLEXARM_MC_N_STEPS] = (double)steps;
+  out[FLEXARM_MC_N_REJECT] = (double)rejects;
+}
+#undef N
+
+#else
+/* ------------------------------------------------------------------ the sampled loop */
+typedef struct {
+  double x[MC_NX], xn[MC_NX], o[3];
+} mc_dp_work;
+
+static int period(mc_eval* ev, const double* X, double t, double noise, double* Xn, double* y, double* v) {
+  ev->arg[0] = X;
+  ev->arg[1] = &t;
+  ev->arg[2] = &noise;
+  ev->arg[3] = ev->q;
+  ev->res[0] = Xn;
+  ev->res[1] = y;
+  ev->res[2] = v;
+  ev->n_rhs += 1;
+  return flexarm_mc_period(ev->arg, ev->res, ev->iw, ev->w, 0);
+}
+
+static void run_sampled(mc_eval* ev, mc_dp_work* wk, const double* X0, const double* noise, double* out) {
+  const flexarm_mc_config* cfg = ev->cfg;
+  long k, K = cfg->k_samples, index = 0;
+  double y = NAN, y_prev = NAN, v, bias, value = 0, start = now_s(), tk = 0;
+  double *x = wk->x, *xn = wk->xn, *sw;
+  int why = 0;
+  mc_acc a = {0, 0, 0, 0, 0, 0, 0};
+  ev->n_rhs = 0;
+  memcpy(x, X0, sizeof(double) * MC_NX);
+  for (k = 0; k <= K; ++k) {
+    int on_grid = k % cfg->every == 0, finite;
+    tk = (double)k * cfg->ts;
+    if (k < K) {
+      if (period(ev, x, tk, noise[k], xn, &y, &v)) {
+        finish(out, &a, MC_FAILED, R_RHS, 0, 0, tk, tk);
+        break;
+      }
+      bias = y - x[0];
+      y_prev = y;
+    } else {
+      bias = (K > 0 ? y_prev : x[0]) - x[0]; /* no sample at t_K: the last one holds */
+    }
+    if (out_fn(ev, tk, x, bias, wk->o)) {
+      finish(out, &a, MC_FAILED, R_RHS, 0, 0, tk, tk);
+      break;
+    }
+    why = violation(cfg, x, wk->o, &index, &value);
+    finite = isfinite(wk->o[0]) && isfinite(wk->o[1]);
+    if (!why && !finite) why = R_SIGNAL;
+    if (on_grid && finite) acc_add(&a, cfg, tk, x, wk->o);
+    if (why) {
+      /* the run keeps the sample out of its limits (simulate's sampled march), not past it */
+      /* its signals not finite: the run ends at the sample kept before it (every dt_out / Ts-th) */
+      long prev = on_grid ? k - cfg->every : (k / cfg->every) * cfg->every;
+      finish(out, &a, MC_DIVERGED, why, index, value, finite ? tk : (double)(prev > 0 ? prev : 0) * cfg->ts, tk);
+      break;
+    }
+    if (k == K) finish(out, &a, MC_OK, 0, 0, 0, tk, tk);
+    if ((k & 1023) == 1023 && now_s() - start > cfg->timeout_s) {
+      finish(out, &a, MC_TIMEOUT, 0, 0, now_s() - start, tk, tk);
+      break;
+    }
+    sw = x;
+    x = xn;
+    xn = sw;
+  }
+  out[FLEXARM_MC_N_RHS] = (double)ev->n_rhs;
+  out[FLEXARM_MC_N_STEPS] = (double)(k < K ? k : K);
+  out[FLEXARM_MC_N_REJECT] = 0;
+}
+#endif
+
+/* ------------------------------------------------------------------ the threads */
+typedef struct {
+  const flexarm_mc_config* cfg;
+  long n, *next;
+  const double *Q, *X0, *noise;
+  double* out;
+  int failed;
+} mc_job;
+
+static void* worker(void* arg) {
+  mc_job* job = (mc_job*)arg;
+  casadi_int sz_arg = 0, sz_res = 0, sz_iw = 0, sz_w = 0, a2, r2, i2, w2;
+  mc_eval ev;
+  mc_dp_work* wk = malloc(sizeof(mc_dp_work));
+  long i;
+#ifndef FLEXARM_MC_SAMPLED
+  flexarm_mc_rhs_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+#else
+  flexarm_mc_period_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+#endif
+  flexarm_mc_out_work(&a2, &r2, &i2, &w2);
+  sz_arg = sz_arg > a2 ? sz_arg : a2;
+  sz_res = sz_res > r2 ? sz_res : r2;
+  sz_iw = sz_iw > i2 ? sz_iw : i2;
+  sz_w = sz_w > w2 ? sz_w : w2;
+  ev.cfg = job->cfg;
+  ev.arg = malloc(sizeof(casadi_real*) * (size_t)(sz_arg + 1));
+  ev.res = malloc(sizeof(casadi_real*) * (size_t)(sz_res + 1));
+  ev.iw = malloc(sizeof(casadi_int) * (size_t)(sz_iw + 1));
+  ev.w = malloc(sizeof(casadi_real) * (size_t)(sz_w + 1));
+  if (!wk || !ev.arg || !ev.res || !ev.iw || !ev.w) {
+    job->failed = 1;
+  } else {
+    while ((i = __atomic_fetch_add(job->next, 1, __ATOMIC_RELAXED)) < job->n) {
+      double wall = now_s(), cpu = clock_s(CLOCK_THREAD_CPUTIME_ID), *o = job->out + i * FLEXARM_MC_N_OUT;
+      ev.q = job->Q + i * job->cfg->nq;
+#ifndef FLEXARM_MC_SAMPLED
+      run_continuous(&ev, wk, job->X0 + i * MC_NX, o);
+#else
+      run_sampled(&ev, wk, job->X0 + i * MC_NX, job->noise + i * job->cfg->k_samples, o);
+#endif
+      o[FLEXARM_MC_WALL_S] = now_s() - wall;
+      o[FLEXARM_MC_CPU_S] = clock_s(CLOCK_THREAD_CPUTIME_ID) - cpu;
+    }
+  }
+  free(wk);
+  free(ev.arg);
+  free(ev.res);
+  free(ev.iw);
+  free(ev.w);
+  return 0;
+}
+
+int flexarm_mc_run(const flexarm_mc_config* cfg, long n, const double* Q, const double* X0, const double* noise,
+                   int n_threads, double* out) {
+  pthread_t th[256];
+  mc_job jobs[256];
+  long next = 0;
+  int j, started = 0, failed = 0;
+  if (n_threads < 1) n_threads = 1;
+  if (n_threads > 256) n_threads = 256;
+  for (j = 0; j < n_threads; ++j) {
+    jobs[j].cfg = cfg;
+    jobs[j].n = n;
+    jobs[j].next = &next;
+    jobs[j].Q = Q;
+    jobs[j].X0 = X0;
+    jobs[j].noise = noise;
+    jobs[j].out = out;
+    jobs[j].failed = 0;
+  }
+  for (j = 1; j < n_threads; ++j) {
+    if (pthread_create(&th[j], 0, worker, &jobs[j])) break;
+    started = j;
+  }
+  worker(&jobs[0]); /* the calling thread works too */
+  for (j = 1; j <= started; ++j) pthread_join(th[j], 0);
+  for (j = 0; j <= started; ++j) failed |= jobs[j].failed;
+  return failed;
+}

@@ -1,0 +1,508 @@
+"""The C fast path of a Monte Carlo study: ``flexarm montecarlo --backend c``.
+
+A study's samples differ only in the entries of p it draws (:data:`FREE`: the arm's and the
+dead zone's parameters, the actuator's sign, x(0)); the controller keeps its nominal model.
+So every other entry is folded into the loop's Functions, CasADi's ``cse`` shares what is
+left, and q, the drawn entries, stays an input: one library serves every sample of the
+study, at the cost of the fully specialised build (700 instructions for the designed loop's
+right-hand side against 672 with every entry folded, and 1 200 generic; 6 295 for one sample
+period of the deployable loop against 24 017 generic). The generic RHS with p as input
+would work too, and cost 1.7x (continuous) to 3.8x (sampled) as much per evaluation.
+
+The library is CasADi's C for those Functions with the hand-written driver
+``codegen/c/flexarm_mc.c`` appended, compiled once per study (cached on disk by the hash of
+its code, as :mod:`flexarm_sym.simulation.compiled` caches) and called through ctypes. It
+runs a batch of samples on POSIX threads (``--workers`` threads in this process):
+
+* the continuous loop (``controller.sample_period = 0``) by the adaptive Dormand-Prince 5(4)
+  of ``flexarm_dp54.c`` at ``simulation.rtol`` and ``atol``, the signals and the limits on the
+  dt_out grid by its dense output, the limits also at every step's end, and the exit from
+  the limits located by bisection to dt_out / 1000 (``simulate`` refines to the same);
+* the sampled loop (``controller.sample_period > 0``) one sample period at a time, the same
+  Function :func:`flexarm_sym.model.sampled.sampled_period` that ``simulate`` marches, with
+  the same RK4 substeps and the same noise sequence.
+
+The metrics are computed in C with montecarlo's definitions (the grid samples within the
+limits, RMS and max |e| over t >= SETTLE_S), so no trajectory crosses into Python.
+
+How close to the Python path (tests/test_c_backend.py): the sampled loop runs the same
+arithmetic but for the folding of p (rounding, ~1e-15 relative per period), so its metrics
+agree to 1e-9 where the loop is stable; the continuous loop is a different integrator at the
+same tolerances (DP54 against cvodes at rtol 1e-6: y within ~1e-6 rad), so its RMS and max
+errors agree to 1e-5 rad. A sample whose loop diverges or wanders far (RMS error of radians)
+is chaotic and only its status and verdict are comparable; the verdicts agree.
+
+Not supported (the study runs on the Python path, after one line on stderr): the continuous
+loop with sensor noise (``sensor.noise_std > 0``: cvodes restarts at every sample period
+there), a continuous loop with a fixed-step ``simulation.integrator``, and a machine without
+a C compiler.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import math
+import sys
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from ..model.closed_loop import N_STATES, SLICES, controller_functions
+from ..model.model import Model, build_model
+from ..model.parameters import parameter_vector
+from ..model.sampled import sampled_period, sensor
+from ..settings import Settings
+from . import compiled
+from .summary import SETTLE_S
+
+PERTURBED_AND_SIGN = (
+    "arm.J1",
+    "arm.J2",
+    "arm.F1",
+    "arm.F2",
+    "arm.K",
+    "arm.m",
+    "arm.d",
+    "arm.Kt",
+    "arm.Kb",
+    "arm.R",
+    "arm.L",
+    "dead_zone.m_r",
+    "dead_zone.m_l",
+    "dead_zone.b_r",
+    "dead_zone.b_l",
+    "arm.input_gain_sign",
+)
+FREE = (*PERTURBED_AND_SIGN, *(f"initial.x[{i}]" for i in range(5)))  # the entries of p a study draws
+DRIVER = "flexarm_mc.c"
+BATCH_PER_THREAD = 4  # samples per thread in one call: progress, and Ctrl-C, between calls
+H_MAX_S = 1e-2  # the largest Dormand-Prince step (the spec rollout's)
+
+# the slots of a sample's output (flexarm_mc.c's FLEXARM_MC_* enum)
+(
+    STATUS,
+    REASON,
+    REASON_INDEX,
+    REASON_VALUE,
+    T_END,
+    T_STOP,
+    RMS,
+    MAX_E,
+    MAX_V,
+    MAX_X5,
+    ZETA_FINAL,
+    N_GRID,
+    N_LATE,
+    N_RHS,
+    N_STEPS,
+    N_REJECT,
+    WALL_S,
+    CPU_S,
+    N_OUT,
+) = range(19)
+_STATUS = {0: "ok", 1: "diverged", 2: "integrator_failed", 3: "error"}
+(_NONFINITE, _ZETA, _VOLTAGE, _CURRENT, _STATE, _SIGNAL, _STEP, _BUDGET, _RHS, _INITIAL) = range(1, 11)
+
+
+class _Config(ctypes.Structure):
+    """flexarm_mc.c's flexarm_mc_config, field for field."""
+
+    _fields_ = [
+        ("t_final", ctypes.c_double),
+        ("dt_out", ctypes.c_double),
+        ("rtol", ctypes.c_double),
+        ("atol", ctypes.c_double),
+        ("h_max", ctypes.c_double),
+        ("settle", ctypes.c_double),
+        ("ts", ctypes.c_double),
+        ("timeout_s", ctypes.c_double),
+        ("lim", ctypes.c_double * 4),
+        ("y_bias", ctypes.c_double),
+        ("max_steps", ctypes.c_long),
+        ("nq", ctypes.c_long),
+        ("k_samples", ctypes.c_long),
+        ("every", ctypes.c_long),
+        ("i_x5", ctypes.c_long),
+        ("i_zeta", ctypes.c_long),
+    ]
+
+
+def unsupported(settings: Settings) -> str | None:
+    """Why the C fast path cannot run this study, or None if it can.
+
+    Parameters
+    ----------
+    settings : Settings
+        The study's settings.
+
+    Returns
+    -------
+    str or None
+        The reason, one line.
+    """
+    if settings.controller.sample_period > 0:
+        return None
+    if settings.sensor.noise_std > 0:
+        return "the continuous loop with sensor noise (sensor.noise_std > 0) has no C fast path"
+    if settings.simulation.integrator not in ("cvodes", "idas"):
+        return f"simulation.integrator = {settings.simulation.integrator!r} has no C fast path (cvodes, idas have)"
+    return None
+
+
+def _free_indices(p_names: Sequence[str]) -> list[int]:
+    return [list(p_names).index(name) for name in FREE]
+
+
+def _folded(p: np.ndarray, free: list[int], q: ca.SX, bias: tuple[int, ca.SX] | None = None) -> ca.SX:
+    entries = [ca.SX(float(v)) for v in p]
+    for k, i in enumerate(free):
+        entries[i] = q[k]
+    if bias is not None:
+        entries[bias[0]] = bias[1]
+    return ca.vertcat(*entries)
+
+
+def study_functions(base: Settings, model: Model) -> list[ca.Function]:
+    """The study's Functions with every entry of p but q (:data:`FREE`) folded, then ``cse``.
+
+    Parameters
+    ----------
+    base : Settings
+        The study's base settings (``montecarlo.study_base``).
+    model : Model
+        Its model.
+
+    Returns
+    -------
+    list of casadi.Function
+        Continuous: ``flexarm_mc_rhs(t, X, q) -> dX`` and ``flexarm_mc_out(t, X, q, y_bias) ->
+        [e, v, v_cmd]``; sampled: ``flexarm_mc_period(X, t, noise, q) -> (X_next, y, v)`` and
+        ``flexarm_mc_out``.
+    """
+    p, free = model.p, _free_indices(model.p_names)
+    t, X, q, b = ca.SX.sym("t"), ca.SX.sym("X", N_STATES), ca.SX.sym("q", len(free)), ca.SX.sym("y_bias")
+    i_bias = list(model.p_names).index("sensor.y_bias")
+    sig = model.signals(t, X, _folded(p, free, q, (i_bias, b)))
+    names = model.signals.name_out()
+    y, y_r, v, v_cmd = (sig[names.index(n)] for n in ("y", "y_r", "v", "v_cmd"))
+    out = ca.Function("flexarm_mc_out", [t, X, q, b], [ca.cse(ca.vertcat(y - y_r, v, v_cmd))])
+    ts = base.controller.sample_period
+    if ts > 0:
+        from .sampled import plant_substeps
+
+        period = sampled_period(plant_substeps(base), base.controller.law)
+        noise = ca.SX.sym("noise")
+        Xn, yk, vk = period(X, t, noise, _folded(p, free, q), ts)
+        both = ca.cse(ca.vertcat(Xn, yk, vk))
+        main = ca.Function("flexarm_mc_period", [X, t, noise, q], [both[:N_STATES], both[N_STATES], both[N_STATES + 1]])
+    else:
+        main = ca.Function("flexarm_mc_rhs", [t, X, q], [ca.cse(model.closed_loop(t, X, _folded(p, free, q)))])
+    return [main, out]
+
+
+def _driver_source() -> str:
+    return resources.files("flexarm_sym.codegen").joinpath("c", DRIVER).read_text()
+
+
+def _compile(name: str, code: str) -> Path | None:
+    """The cached library of ``code`` (built with -pthread), or None after one line on stderr."""
+    compiler = compiled.find_compiler()
+    if compiler is None:
+        print("flexarm: no C compiler found ($CC, gcc or cc) for montecarlo --backend c", file=sys.stderr)
+        return None
+    compiler = f"{compiler} -pthread"
+    try:
+        folder = compiled.cache_dir()
+        version = ca.__version__  # type: ignore[attr-defined]  # not in casadi's stubs
+        key = hashlib.sha256(
+            "\n".join([code, compiled._compiler_identity(compiler), " ".join(compiled.CFLAGS), version]).encode()
+        )
+        lib = folder / f"{name}-{key.hexdigest()[:24]}.so"
+        with compiled._locked(folder / "compile.lock"):
+            if compiled.verified(lib) is not True:
+                compiled._remove(lib)
+                compiled._build(code, lib, compiler)
+        if compiled.verified(lib) is not True:  # checked again just before the dlopen
+            raise RuntimeError(f"{lib} does not match its recorded SHA-256")
+    except (OSError, RuntimeError) as exc:
+        print(f"flexarm: compiling the C fast path failed ({exc})", file=sys.stderr)
+        return None
+    return lib
+
+
+@dataclass(frozen=True)
+class StudyLibrary:
+    """A compiled study: the library, its entry point and what it needs per sample."""
+
+    cdll: Any
+    path: Path
+    model: Model
+    free: tuple[int, ...]
+    sampled: bool
+    functions: tuple[ca.Function, ...]
+
+
+_LIBRARIES: dict[str, StudyLibrary | None] = {}
+
+
+def _build_library(base: Settings) -> StudyLibrary | None:
+    model = build_model(base)
+    fns = study_functions(base, model)
+    sampled = base.controller.sample_period > 0
+    head = "#define _POSIX_C_SOURCE 200809L\n" + ("#define FLEXARM_MC_SAMPLED 1\n" if sampled else "")
+    code = head + compiled.source("flexarm_mc", fns) + "\n" + _driver_source()
+    path = _compile("flexarm_mc_" + ("sampled" if sampled else "continuous"), code)
+    if path is None:
+        return None
+    cdll = ctypes.CDLL(str(path))
+    cdll.flexarm_mc_run.restype = ctypes.c_int
+    ptr = ctypes.c_void_p
+    cdll.flexarm_mc_run.argtypes = [ctypes.POINTER(_Config), ctypes.c_long, ptr, ptr, ptr, ctypes.c_int, ptr]
+    if cdll.flexarm_mc_n_out() != N_OUT or cdll.flexarm_mc_sizeof_config() != ctypes.sizeof(_Config):
+        raise RuntimeError(f"{path}: its driver does not match flexarm_sym.simulation.c_backend")
+    return StudyLibrary(cdll, path, model, tuple(_free_indices(model.p_names)), sampled, tuple(fns))
+
+
+def library(base: Settings) -> StudyLibrary | None:
+    """The compiled study of ``base`` (built once per process and cached on disk).
+
+    Parameters
+    ----------
+    base : Settings
+        The study's base settings.
+
+    Returns
+    -------
+    StudyLibrary or None
+        None when no compiler is found or compiling fails (said in one line on stderr).
+    """
+    from ..settings import settings_hash
+
+    key = settings_hash(base)
+    if key not in _LIBRARIES:
+        _LIBRARIES[key] = _build_library(base)
+    return _LIBRARIES[key]
+
+
+def _config(base: Settings, lib: StudyLibrary) -> _Config:
+    sim, ts = base.simulation, base.controller.sample_period
+    cfg = _Config()
+    cfg.t_final, cfg.dt_out, cfg.rtol, cfg.atol = sim.t_final, sim.dt_out, sim.rtol, sim.atol
+    cfg.h_max, cfg.settle, cfg.ts = min(H_MAX_S, sim.t_final), SETTLE_S, ts
+    cfg.timeout_s = base.montecarlo.timeout_per_sample
+    cfg.lim[:] = [sim.voltage_limit, sim.current_limit, sim.zeta_limit, sim.state_limit]
+    cfg.y_bias = base.sensor.y_bias
+    cfg.max_steps = int(min(sim.max_steps, 2**62))
+    cfg.nq = len(lib.free)
+    cfg.k_samples = int(round(sim.t_final / ts)) if ts > 0 else 0
+    cfg.every = max(1, int(round(sim.dt_out / ts))) if ts > 0 else 1
+    cfg.i_x5, cfg.i_zeta = SLICES["x"].start + 4, SLICES["zeta"].start
+    return cfg
+
+
+def _inputs(base: Settings, lib: StudyLibrary, index: int, k_samples: int):
+    """(drawn row, q, X0, noise) of sample ``index``."""
+    from .montecarlo import draw
+    from .sampled import measurement_noise
+
+    sample = draw(base, index)
+    p = parameter_vector(sample.settings)
+    fixed = np.ones(len(p), bool)
+    fixed[list(lib.free)] = False
+    if not np.array_equal(p[fixed], lib.model.p[fixed]):
+        names = [lib.model.p_names[i] for i in np.nonzero(fixed & (p != lib.model.p))[0]]
+        raise RuntimeError(f"sample {index} changes entries of p the C fast path folded: {', '.join(names)}")
+    q = p[list(lib.free)]
+    noise = None
+    if lib.sampled:
+        noise = measurement_noise(sample.settings, k_samples)
+        x0 = np.asarray(sample.settings.initial.x, dtype=float)
+        y0 = float(sensor()(x0[0], noise[0] if k_samples else 0.0, p))
+        xc0 = controller_functions(base.controller.law)["controller_initial_state"](y0, p)
+        X0 = np.r_[x0, np.asarray(xc0).ravel()]
+    else:
+        X0 = np.asarray(lib.model.initial_state_function(p)).ravel()
+    return sample, q, X0, noise
+
+
+def _reason(code: int, index: int, value: float, base: Settings, names: Sequence[str]) -> str:
+    sim = base.simulation
+    if code > 100 * _INITIAL:
+        return "the initial state is already out of range: " + _reason(code - 100 * _INITIAL, index, value, base, names)
+    texts = {
+        _NONFINITE: lambda: f"state {names[index]} became non-finite",
+        _ZETA: lambda: (
+            f"the Nussbaum argument |zeta| = {value:.3g} passed simulation.zeta_limit = {sim.zeta_limit:g} "
+            f"(exp(zeta^2) = {math.exp(min(value**2, 700)):.3g})"
+        ),
+        _VOLTAGE: lambda: (
+            f"the commanded voltage |v_cmd| = {value:.3g} V passed simulation.voltage_limit = {sim.voltage_limit:g} V"
+        ),
+        _CURRENT: lambda: f"the current |x5| = {value:.3g} A passed simulation.current_limit = {sim.current_limit:g} A",
+        _STATE: lambda: f"|{names[index]}| = {value:.3g} passed simulation.state_limit = {sim.state_limit:g}",
+        _SIGNAL: lambda: "signal y - y_r or v became non-finite",
+        _STEP: lambda: f"the Dormand-Prince step fell to {value:.3g} s",
+        _BUDGET: lambda: f"simulation.max_steps = {sim.max_steps:g} steps were used up",
+        _RHS: lambda: "the right-hand side failed",
+    }
+    return texts.get(code, lambda: f"reason {code}")()
+
+
+def row_from_output(base: Settings, index: int, drawn: dict[str, float], o: np.ndarray, names: Sequence[str]):
+    """A sample's row of samples.csv (montecarlo.COLUMNS) from its slots of the C output.
+
+    Parameters
+    ----------
+    base : Settings
+        The study's base settings (targets, limits).
+    index : int
+        The sample.
+    drawn : dict
+        What was drawn (``montecarlo.Sample.drawn``).
+    o : numpy.ndarray
+        Its :data:`N_OUT` slots.
+    names : sequence of str
+        The state names (for the messages).
+
+    Returns
+    -------
+    dict
+        The row.
+    """
+    from .montecarlo import METRICS
+
+    mc = base.montecarlo
+    status = _STATUS[int(o[STATUS])]
+    row: dict[str, Any] = {"index": index} | drawn | {"status": status}
+    if status == "error":
+        row |= {
+            "tracks": False,
+            "message": f"TimeoutError: the sample ran {o[REASON_VALUE]:.3g} s, past montecarlo.timeout_per_sample",
+        }
+        return row | {k: None for k in METRICS}
+    reason = _reason(int(o[REASON]), int(o[REASON_INDEX]), float(o[REASON_VALUE]), base, names)
+    if status == "ok":
+        row["message"] = f"reached t = {base.simulation.t_final:g} s"
+    elif status == "diverged":
+        row["message"] = f"diverged at t = {o[T_STOP]:.6g} s: {reason}"
+    else:
+        row["message"] = f"integrator failed at t = {o[T_STOP]:.6g} s: {reason}"
+
+    def value(slot: int) -> float | None:
+        return None if math.isnan(o[slot]) else float(o[slot])
+
+    row |= {
+        "t_end": float(o[T_END]),
+        "rms_error": value(RMS),
+        "max_abs_error": value(MAX_E),
+        "max_abs_v": value(MAX_V),
+        "max_abs_x5": value(MAX_X5),
+        "zeta_final": value(ZETA_FINAL),
+    }
+    row["tracks"] = bool(
+        status == "ok"
+        and row["rms_error"] is not None
+        and row["rms_error"] <= mc.rms_target
+        and row["max_abs_error"] <= mc.max_target
+    )
+    return row
+
+
+def run_batch(base: Settings, indices: Sequence[int], threads: int, lib: StudyLibrary) -> np.ndarray:
+    """The C output of the samples ``indices``, on ``threads`` threads (the GIL released).
+
+    Parameters
+    ----------
+    base : Settings
+        The study's base settings.
+    indices : sequence of int
+        The samples.
+    threads : int
+        Threads.
+    lib : StudyLibrary
+        :func:`library` of ``base``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (len(indices), :data:`N_OUT`): each sample's slots.
+    """
+    return _run(base, indices, threads, lib)[1]
+
+
+def _run(base: Settings, indices: Sequence[int], threads: int, lib: StudyLibrary):
+    cfg = _config(base, lib)
+    inputs = [_inputs(base, lib, i, cfg.k_samples) for i in indices]
+    n = len(indices)
+    Q = np.ascontiguousarray([q for _, q, _, _ in inputs], dtype=float).reshape(n, len(lib.free))
+    X0 = np.ascontiguousarray([x for _, _, x, _ in inputs], dtype=float).reshape(n, N_STATES)
+    noise = (
+        np.ascontiguousarray([z for _, _, _, z in inputs], dtype=float).reshape(n, cfg.k_samples)
+        if lib.sampled
+        else None
+    )
+    out = np.zeros((n, N_OUT))
+    rc = lib.cdll.flexarm_mc_run(
+        ctypes.byref(cfg),
+        n,
+        Q.ctypes.data,
+        X0.ctypes.data,
+        None if noise is None else noise.ctypes.data,
+        int(threads),
+        out.ctypes.data,
+    )
+    if rc:
+        raise MemoryError("flexarm_mc_run could not start its threads or allocate their memory")
+    return [s for s, _, _, _ in inputs], out
+
+
+def sample_rows(
+    base: Settings, indices: Sequence[int], threads: int
+) -> Iterator[tuple[dict[str, Any], float, float]] | None:
+    """The rows of samples ``indices`` on the C fast path, batch by batch; None if it cannot run.
+
+    When it cannot (:func:`unsupported`, no compiler), says why in one line on stderr and
+    returns None: the caller runs the Python path.
+
+    Parameters
+    ----------
+    base : Settings
+        The study's base settings.
+    indices : sequence of int
+        The samples to run.
+    threads : int
+        Threads in this process.
+
+    Returns
+    -------
+    iterator of (row, wall_s, cpu_s) or None
+        Each sample's row, its wall time and its thread's CPU time in C [s].
+    """
+    why = unsupported(base)
+    if why is not None:
+        print(f"flexarm: {why}: montecarlo runs on the Python path instead", file=sys.stderr)
+        return None
+    lib = library(base)
+    if lib is None:
+        print("flexarm: montecarlo runs on the Python path instead", file=sys.stderr)
+        return None
+    return _rows(base, list(indices), threads, lib)
+
+
+def _rows(base: Settings, indices: list[int], threads: int, lib: StudyLibrary):
+    from .. import interrupt
+
+    step = max(1, BATCH_PER_THREAD * threads)
+    names = lib.model.state_names
+    for start in range(0, len(indices), step):
+        part = indices[start : start + step]
+        samples, out = _run(base, part, threads, lib)
+        for sample, o in zip(samples, out):
+            yield row_from_output(base, sample.index, sample.drawn, o, names), float(o[WALL_S]), float(o[CPU_S])
+        interrupt.check()
