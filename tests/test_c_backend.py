@@ -1,0 +1,123 @@
+"""montecarlo --backend c: the C fast path's rows against the Python path's, within stated tolerances.
+
+Tolerances (docs/montecarlo.md, *The C fast path*):
+
+* the sampled loop runs the same Function as simulate's sampled march but for the folding of p
+  (a different rounding): every metric within 1e-9 relative, the same statuses and verdicts;
+* the continuous loop is another integrator (Dormand-Prince 5(4) against cvodes, both at
+  rtol 1e-6, atol 1e-8): compared with cvodes at rtol 1e-9, RMS and max |e| within 5e-6 rad,
+  max |x5| within 2e-5 relative, the other metrics within 1e-6 relative (zeta, ~2e-6 at
+  the end, within 1e-10 absolute); against the default
+  cvodes, whose own error is the larger (7e-5 rad in max |e|, 0.2 % in max |x5| on this
+  preset), the same statuses and verdicts.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import flexarm_sym as fa
+from flexarm_sym.simulation import c_backend as cb
+from flexarm_sym.simulation import compiled
+from flexarm_sym.simulation import montecarlo as mc
+
+pytestmark = pytest.mark.skipif(compiled.find_compiler() is None, reason="no C compiler")
+
+SHORT = {"montecarlo.n": 6, "montecarlo.spread": 0.2, "montecarlo.seed": 7, "simulation.t_final": 6.0}
+
+
+def c_rows(base, indices, threads=1):
+    rows = cb.sample_rows(base, indices, threads)
+    assert rows is not None
+    return [r for r, _, _ in rows]
+
+
+def close(a, b, rel, abs_=0.0):
+    if a is None or b is None:
+        return a is b
+    return math.isclose(a, b, rel_tol=rel, abs_tol=abs_)
+
+
+@pytest.fixture(scope="module")
+def designed():
+    return mc.study_base(fa.designed_settings().replace(SHORT))
+
+
+def test_continuous_rows_match_a_tight_cvodes_and_the_default_verdicts(designed):
+    rows = c_rows(designed, list(range(6)))
+    python = [mc.run_sample(designed, i)[0] for i in range(6)]
+    assert [(r["status"], r["tracks"]) for r in rows] == [(r["status"], r["tracks"]) for r in python]
+    assert [r["message"] for r in rows] == [r["message"] for r in python]
+    tight = designed.replace({"simulation.rtol": 1e-9, "simulation.atol": 1e-11})
+    for i in (0, 2):  # two samples that track: the metrics are those of a well-posed run
+        assert rows[i]["tracks"]
+        ref = mc.run_sample(tight, i)[0]
+        assert abs(rows[i]["rms_error"] - ref["rms_error"]) < 5e-6
+        assert abs(rows[i]["max_abs_error"] - ref["max_abs_error"]) < 5e-6
+        assert close(rows[i]["max_abs_x5"], ref["max_abs_x5"], 2e-5)
+        for key in ("t_end", "max_abs_v", "zeta_final"):
+            assert close(rows[i][key], ref[key], 1e-6, 1e-10), key  # zeta ~2e-6: atol 1e-8 bounds it
+        assert {k: rows[i][k] for k in mc.COLUMNS[: 1 + len(mc.PERTURBED) + 6]} == {
+            k: python[i][k] for k in mc.COLUMNS[: 1 + len(mc.PERTURBED) + 6]
+        }
+
+
+def test_sampled_rows_match_the_python_march(tmp_path):
+    base = mc.study_base(fa.preset("deployable").replace(SHORT | {"montecarlo.n": 3}))
+    rows = c_rows(base, [0, 1, 2], threads=2)
+    for i, row in enumerate(rows):
+        ref = mc.run_sample(base, i)[0]
+        assert (row["status"], row["tracks"], row["message"]) == (ref["status"], ref["tracks"], ref["message"])
+        for key in mc.METRICS:
+            assert close(row[key], ref[key], 1e-9, 1e-12), (i, key, row[key], ref[key])
+
+
+def test_a_diverging_sample_stops_where_simulate_stops(designed):
+    base = designed.replace({"simulation.current_limit": 5.0, "montecarlo.n": 2})
+    row = c_rows(base, [0])[0]
+    ref = mc.run_sample(base, 0)[0]
+    assert row["status"] == ref["status"] == "diverged" and not row["tracks"]
+    t_c = float(row["message"].split("t = ")[1].split(" s")[0])
+    t_py = float(ref["message"].split("t = ")[1].split(" s")[0])
+    # both locate the exit to dt_out / 1000 (1e-6 s); the integrators differ by their errors
+    assert abs(t_c - t_py) < 2e-5 and abs(row["t_end"] - ref["t_end"]) < 2e-5  # measured: 4e-6 s
+    # the same limit (simulate may see it first by its quadrature, "between samples")
+    assert "the current |x5|" in row["message"] and "the current |x5|" in ref["message"]
+
+
+def test_rows_do_not_depend_on_the_threads(designed):
+    one = cb.run_batch(designed, [0, 1, 2, 3], 1, cb.library(designed))
+    three = cb.run_batch(designed, [0, 1, 2, 3], 3, cb.library(designed))
+    assert np.array_equal(one[:, : cb.WALL_S], three[:, : cb.WALL_S])
+
+
+def test_a_study_on_the_c_backend_is_recorded_as_such_and_resumes_only_so(designed, tmp_path):
+    settings = fa.designed_settings().replace(SHORT | {"montecarlo.n": 4})
+    study = mc.run_study(settings, tmp_path, workers=2, backend="c")
+    assert study.complete and study.summary["backend"] == "c" and study.summary["scheduler"] == "threads"
+    assert [r["index"] for r in mc.read_samples(tmp_path / "samples.csv")] == [0, 1, 2, 3]
+    timings = (tmp_path / "timings.csv").read_text().splitlines()
+    assert len(timings) == 5 and all(float(line.split(",")[1]) > 0 for line in timings[1:])
+    with pytest.raises(fa.SettingsError, match="the settings differ"):
+        mc.run_study(settings, tmp_path, resume=True)  # the Python path: another study
+    again = mc.run_study(settings, tmp_path, resume=True, backend="c")
+    assert again.rows == study.rows
+    with pytest.raises(fa.SettingsError, match="--backend 'c'"):
+        mc.run_study(settings, tmp_path / "x", scheduler="local", backend="c")
+
+
+def test_without_a_compiler_or_support_it_says_so_and_the_python_path_runs(designed, tmp_path, monkeypatch, capsys):
+    noisy = designed.replace({"sensor.noise_std": 1e-4})
+    assert cb.sample_rows(noisy, [0], 1) is None
+    assert "sensor noise" in capsys.readouterr().err
+    monkeypatch.setattr(cb, "_LIBRARIES", {})
+    monkeypatch.setattr(compiled, "find_compiler", lambda: None)
+    settings = fa.designed_settings().replace(SHORT | {"montecarlo.n": 1})
+    study = mc.run_study(settings, tmp_path, backend="c")
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "flexarm: no C compiler found ($CC, gcc or cc) for montecarlo --backend c",
+        "flexarm: montecarlo runs on the Python path instead",
+    ]
+    assert study.summary["backend"] == "python" and study.complete
