@@ -107,6 +107,7 @@ BENCH_KEYS = {
     "limit_evaluations",
     "limit_ns_per_evaluation",
     "simulate_over_c",
+    "fast_rhs_ns",
     "flexarm_sym_version",
     "settings_sha256",
 }
@@ -181,6 +182,7 @@ def test_quick_bench_prints_every_key(capsys):
         "simulate (VM)",
         "simulate (compiled)",
         "C rollout (flexarm_rollout)",
+        "C fast path (DP54, flexarm_mc)",
         "limit (fewest evaluations x cheapest evaluation)",
     ]
     # SciPy and python-control call the compiled RHS, LSODA with the Jacobian (counted), RK45 without
@@ -199,11 +201,18 @@ def test_quick_bench_prints_every_key(capsys):
     # the limit's arithmetic: fewest evaluations of any setting within the accuracy x the cheapest RHS
     fewest = min(t["evaluations"] for c in timed for t in c["timed"])
     assert report["limit_evaluations"] == fewest
-    assert report["limit_ns_per_evaluation"] == min(report["rhs_ns"], report["numba_rhs_ns"])
+    assert report["limit_ns_per_evaluation"] == min(report["rhs_ns"], report["numba_rhs_ns"], report["fast_rhs_ns"])
     limit_s = report["limit_evaluations"] * report["limit_ns_per_evaluation"] * 1e-9
     assert report["limit_s"] == pytest.approx(limit_s, rel=1e-12)
     assert by["limit (fewest evaluations x cheapest evaluation)"]["seconds"] == report["limit_s"]
-    c_s = by["C rollout (flexarm_rollout)"]["seconds"]
+    # the ratios are the C fast path's: the faster C contender (the DP54 one, or the RK4 rollout)
+    fast = min(("C rollout (flexarm_rollout)", "C fast path (DP54, flexarm_mc)"), key=lambda n: by[n]["seconds"])
+    assert report["c_fast_path"] == fast
+    c_s = by[fast]["seconds"]
+    assert report["speedup_vs_numba"] == pytest.approx(by["numba RK4"]["seconds"] / c_s, rel=1e-12)
+    assert report["throughput_runs_per_s"] == max(
+        report["throughput"]["runs_per_s"], report["fast_throughput"]["runs_per_s"]
+    )
     assert report["ratio_to_limit"] == pytest.approx(c_s / limit_s, rel=1e-12)
     cvodes = [t["seconds"] for t in by["simulate (compiled)"]["timed"] if t["config"].startswith("cvodes")]
     assert report["simulate_over_c"] == pytest.approx(cvodes[0] / c_s, rel=1e-12)

@@ -53,6 +53,9 @@ from ..outputs import Record
 from ..settings import Settings, preset, settings_hash
 
 PRESET = "designed"  # the scenario's preset
+RK4_ROLLOUT = "C rollout (flexarm_rollout)"  # the generated C's RK4 rollout, p an input
+FAST = "C fast path (DP54, flexarm_mc)"  # montecarlo --backend c's integrator on the folded loop
+FAST_RHS = "C flexarm_mc_rhs (p folded but q)"
 ACCURACY = 1e-6  # rad: max |y - y_ref| on the output grid every contender must reach
 REFERENCE = {"simulation.rtol": 1e-12, "simulation.atol": 1e-14}
 STEP_DIVISORS = (1, 2, 3, 4, 5, 6, 8)  # RK4 steps dt_out / k
@@ -93,23 +96,27 @@ class BenchResult(Record):
 
     scenario: dict[str, Any]  # preset, t_final, dt_out, accuracy, reference, repeat, quick
     contenders: list[dict[str, Any]]  # each :class:`Entry` as a dict (its ladder's setting left out)
-    speedup_vs_scipy: float | None  # the best SciPy contender's time / the C rollout's
+    c_fast_path: str  # the C contender the ratios are of: the faster of the DP54 fast path and the RK4 rollout
+    speedup_vs_scipy: float | None  # the best SciPy contender's time / the C fast path's
     speedup_vs_scipy_method: str | None
     speedup_vs_python_control: float | None
     speedup_vs_numba: float | None
     speedup_compiled_vs_vm: float | None
-    ratio_to_limit: float | None  # the C rollout's time / limit_s
+    ratio_to_limit: float | None  # the C fast path's time / limit_s
     limit_evaluations: int | None  # the fewest RHS evaluations any method of the bench needs for ACCURACY
     limit_evaluations_by: str | None  # which contender and setting
     limit_ns_per_evaluation: float  # the cheapest RHS of any contender (numba's or the C's)
     limit_ns_by: str
     limit_s: float | None  # limit_evaluations x limit_ns_per_evaluation
-    simulate_over_c: float | None  # simulate's default path (compiled, cvodes) / the C rollout, same accuracy
+    simulate_over_c: float | None  # simulate's default path (compiled, cvodes) / the C fast path, same accuracy
+    rk4_rollout_s: float | None  # the generated C's RK4 rollout (the C contender before the fast path)
     controller_step_ns: float
     rhs_ns: float  # flexarm_closed_loop of the generated C, per call
     numba_rhs_ns: float  # bench_numba.closed_loop, per call
-    throughput_runs_per_s: float
-    throughput: dict[str, Any]
+    fast_rhs_ns: float | None  # flexarm_mc_rhs (p folded but the drawn entries), per call
+    throughput_runs_per_s: float  # the faster batch's: the C fast path's (fast_throughput) or the RK4 one
+    throughput: dict[str, Any]  # the RK4 batch (batch_rollout)
+    fast_throughput: dict[str, Any] | None  # the C fast path's batch (flexarm_mc_run, every core)
     machine: dict[str, Any]
     wall_s: float
     flexarm_sym_version: str
@@ -304,7 +311,14 @@ def _per_sample_ns(fn, grid: np.ndarray, X_traj: np.ndarray, p: np.ndarray, repe
 
 
 def _contenders(
-    s: Settings, model, t_final: float, grid: np.ndarray, lib, X_traj: np.ndarray, rhs_ns: float, numba_ns: float
+    s: Settings,
+    model,
+    t_final: float,
+    grid: np.ndarray,
+    lib,
+    X_traj: np.ndarray,
+    costs: dict[str, float],
+    fast_lib=None,
 ) -> list[Contender]:
     import casadi as ca
     from scipy.integrate import solve_ivp
@@ -316,6 +330,7 @@ def _contenders(
     from ..simulation.simulation import simulate
     from . import bench_numba
 
+    rhs_ns, numba_ns = costs["C flexarm_closed_loop"], costs["numba closed_loop"]
     p, X0 = model.p, model.initial_state
     dt_out = float(grid[1] - grid[0])
     n_out = len(grid) - 1
@@ -405,6 +420,25 @@ def _contenders(
             ", jac: compiled (solve_ivp_kwargs)" if mr[0] == "LSODA" else ""
         )
 
+    fast: list[Contender] = []
+    if fast_lib is not None:
+        from ..simulation import c_backend
+
+        s_fast = s.replace({"simulation.t_final": t_final})
+
+        def fast_run(rtol, instrument):
+            y, out = c_backend.trajectory(s_fast, fast_lib, rtol, rtol / 100)
+            return Run(y, int(out[c_backend.N_RHS]))
+
+        fast.append(
+            Contender(
+                FAST,
+                [list(RTOLS)],
+                fast_run,
+                lambda r: f"rtol={r:g}, atol={r / 100:g}, p folded but the drawn entries",
+                costs[FAST_RHS],
+            )
+        )
     return [
         Contender(
             "scipy LSODA (compiled RHS and Jacobian)",
@@ -417,7 +451,8 @@ def _contenders(
         Contender("numba RK4", [steps], numba_run, lambda k: f"dt={dt_out / k:g} s", numba_ns),
         Contender("simulate (VM)", sim_ladders, simulate_run("vm"), simulate_describe, ns_vm),
         Contender("simulate (compiled)", sim_ladders, simulate_run("compiled"), simulate_describe, ns_compiled),
-        Contender("C rollout (flexarm_rollout)", [steps], c_run, lambda k: f"dt={dt_out / k:g} s", rhs_ns),
+        Contender(RK4_ROLLOUT, [steps], c_run, lambda k: f"dt={dt_out / k:g} s", rhs_ns),
+        *fast,
     ]
 
 
@@ -459,16 +494,11 @@ def _numba_cost(s: Settings, X_traj: np.ndarray, n_calls: int) -> float:
     return statistics.median(times) / n_calls * 1e9
 
 
-def _throughput(s: Settings, t_final: float, dt: float, dt_out: float, n_samples: int, repeat: int) -> dict:
+def _throughput(samples: list[Settings], t_final: float, dt: float, dt_out: float, repeat: int) -> dict:
+    """The RK4 batch (:func:`flexarm_sym.simulation.batch.batch_rollout`) of ``samples``, in 20-s runs/s."""
     from ..simulation.batch import batch_inputs, batch_rollout
 
-    rng = np.random.default_rng(20231019)
-    pinned = s.with_nominal_pinned()
-    keys = ("J1", "J2", "F1", "F2", "K", "Kt", "Kb", "R", "L")
-    samples = [
-        pinned.replace({f"arm.{k}": getattr(s.arm, k) * (1 + 0.05 * rng.uniform(-1, 1)) for k in keys})
-        for _ in range(n_samples)
-    ]
+    n_samples = len(samples)
     P, X0 = batch_inputs(samples)
     first = batch_rollout(P, X0, t_final, dt, dt_out)
     times = []
@@ -533,6 +563,106 @@ def machine() -> dict:
     }
 
 
+def _fast_throughput(samples: list[Settings], fast_lib, repeat: int) -> dict[str, Any]:
+    """The C fast path's batch (flexarm_mc_run on every core) of the throughput's samples, in 20-s runs/s."""
+    from ..simulation import c_backend
+
+    threads = os.cpu_count() or 1
+    first = c_backend.run_settings(samples, threads, fast_lib)
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        c_backend.run_settings(samples, threads, fast_lib)
+        times.append(time.perf_counter() - start)
+    wall = statistics.median(times)
+    t_final = samples[0].simulation.t_final
+    return {
+        "runs_per_s": len(samples) / wall * (t_final / 20.0),
+        "samples": len(samples),
+        "threads": threads,
+        "seconds": wall,
+        "times": times,
+        "ok": int(np.sum(first[:, c_backend.STATUS] == 0)),
+        "evaluations_per_run": float(np.mean(first[:, c_backend.N_RHS])),
+    }
+
+
+def _throughput_samples(s: Settings, n_samples: int) -> list[Settings]:
+    """Monte Carlo samples of the designed preset: arm parameters +-5 %, the controller's model pinned."""
+    rng = np.random.default_rng(20231019)
+    pinned = s.with_nominal_pinned()
+    keys = ("J1", "J2", "F1", "F2", "K", "Kt", "Kb", "R", "L")
+    return [
+        pinned.replace({f"arm.{k}": getattr(s.arm, k) * (1 + 0.05 * rng.uniform(-1, 1)) for k in keys})
+        for _ in range(n_samples)
+    ]
+
+
+def _reference(s: Settings, model, t_final: float):
+    """The yardstick run (cvodes at :data:`REFERENCE`) and a thousand states along it."""
+    from ..simulation.simulation import simulate
+
+    ref = simulate(s.replace(REFERENCE | {"simulation.t_final": t_final}), model=model)
+    if ref.status != "ok":
+        raise RuntimeError(f"the reference run failed: {ref.message}")
+    return ref, ref.X[: ref.n_grid : max(1, ref.n_grid // 1000)]
+
+
+def _rhs_costs(s: Settings, lib, fast_lib, model, X_traj: np.ndarray, n_calls: int) -> tuple[dict[str, float], float]:
+    """Each C or numba RHS's ns per evaluation, timed inside its own loop, and the controller step's ns."""
+    rhs_ns, ctrl_ns = _call_costs(lib, model, X_traj, n_calls)
+    costs = {"C flexarm_closed_loop": rhs_ns, "numba closed_loop": _numba_cost(s, X_traj, n_calls)}
+    if fast_lib is not None:
+        from ..simulation import c_backend
+
+        costs[FAST_RHS] = statistics.median(c_backend.rhs_ns(s, fast_lib, X_traj, n_calls) for _ in range(3))
+    return costs, ctrl_ns
+
+
+def _fast_path(by: dict[str, Entry]) -> Entry:
+    """The C fast path: the faster of the C contenders that met the accuracy (the RK4 rollout
+    when the DP54 one is missing)."""
+    met = [by[n] for n in (FAST, RK4_ROLLOUT) if n in by and by[n].seconds is not None]
+    return min(met, key=lambda e: e.seconds or 0.0) if met else by[RK4_ROLLOUT]
+
+
+def _ratios(by: dict[str, Entry], c: Entry, limit_s: float | None) -> dict[str, Any]:
+    """The speed-ups of the C fast path ``c`` and its ratios to the limit and to ``simulate``."""
+
+    def over_c(name: str) -> float | None:
+        x = by[name].seconds
+        return x / c.seconds if x is not None and c.seconds else None
+
+    scipy_names = ("scipy LSODA (compiled RHS and Jacobian)", "scipy RK45 (compiled RHS)")
+    timed_scipy = [by[n] for n in scipy_names if by[n].seconds is not None]
+    scipy_best = min(timed_scipy, key=lambda e: e.seconds or 0.0, default=None)  # seconds is not None here
+    vm, compiled = by["simulate (VM)"].seconds, by["simulate (compiled)"].seconds
+    # simulate's default path: compiled, cvodes, at its first tolerance within the accuracy
+    default = [x["seconds"] for x in by["simulate (compiled)"].timed if x["config"].startswith("cvodes")]
+    return {
+        "c_fast_path": c.name,
+        "speedup_vs_scipy": over_c(scipy_best.name) if scipy_best else None,
+        "speedup_vs_scipy_method": scipy_best.name if scipy_best else None,
+        "speedup_vs_python_control": over_c("python-control nlsys"),
+        "speedup_vs_numba": over_c("numba RK4"),
+        "speedup_compiled_vs_vm": vm / compiled if vm is not None and compiled else None,
+        "ratio_to_limit": c.seconds / limit_s if c.seconds and limit_s else None,
+        "simulate_over_c": default[0] / c.seconds if default and c.seconds else None,
+        "rk4_rollout_s": by[RK4_ROLLOUT].seconds,
+    }
+
+
+def _limit_entry(lim: dict[str, Any]) -> Entry:
+    return Entry(
+        "limit (fewest evaluations x cheapest evaluation)",
+        lim["limit_s"],
+        None,
+        lim["limit_evaluations"],
+        f"{lim['limit_evaluations']} ({lim['limit_evaluations_by']}) x {lim['limit_ns_per_evaluation']:.0f} ns "
+        f"({lim['limit_ns_by']})",
+    )
+
+
 def run(
     quick: bool = False,
     repeat: int = 3,
@@ -567,7 +697,7 @@ def run(
     """
     from ..codegen import clib
     from ..model.model import build_model
-    from ..simulation.simulation import simulate
+    from ..simulation import c_backend
 
     if repeat < 3 and not quick:
         raise ValueError("repeat must be >= 3 (the median of at least three runs)")
@@ -575,50 +705,26 @@ def run(
     before = machine()
     s, t_final = _scenario(quick)
     model = build_model(s)
-    ref = simulate(s.replace(REFERENCE | {"simulation.t_final": t_final}), model=model)
-    if ref.status != "ok":
-        raise RuntimeError(f"the reference run failed: {ref.message}")
+    ref, X_traj = _reference(s, model, t_final)
     grid, y_ref = ref.t[: ref.n_grid], ref.X[: ref.n_grid, 0]
-    X_traj = ref.X[: ref.n_grid : max(1, ref.n_grid // 1000)]
-    lib = clib.build(src)
-    n_calls = 20_000 if quick else 200_000
-    rhs_ns, ctrl_ns = _call_costs(lib, model, X_traj, n_calls)
-    numba_ns = _numba_cost(s, X_traj, n_calls)
-    contenders = _contenders(s, model, t_final, grid, lib, X_traj, rhs_ns, numba_ns)
+    lib, fast_lib = clib.build(src), c_backend.library(s)
+    costs, ctrl_ns = _rhs_costs(s, lib, fast_lib, model, X_traj, 20_000 if quick else 200_000)
     entries = []
-    for c in contenders:
+    for c in _contenders(s, model, t_final, grid, lib, X_traj, costs, fast_lib):
         if log:
             log(f"{c.name} ...")
         entries.append(tune_and_time(c, y_ref, repeat, log))
     by = {e.name: e for e in entries}
-    c_roll = by["C rollout (flexarm_rollout)"]
-    lim = independent_limit(entries, {"C flexarm_closed_loop": rhs_ns, "numba closed_loop": numba_ns})
-    limit_s = lim["limit_s"]
-    entries.append(
-        Entry(
-            "limit (fewest evaluations x cheapest evaluation)",
-            limit_s,
-            None,
-            lim["limit_evaluations"],
-            f"{lim['limit_evaluations']} ({lim['limit_evaluations_by']}) x {lim['limit_ns_per_evaluation']:.0f} ns "
-            f"({lim['limit_ns_by']})",
-        )
-    )
+    lim = independent_limit(entries, costs)
+    entries.append(_limit_entry(lim))
     dt_out = float(grid[1] - grid[0])
-    # the batch runs at the rollout's step (the largest RK4 step within the accuracy)
+    # the RK4 batch runs at the rollout's step (the largest RK4 step within the accuracy)
+    c_roll = by[RK4_ROLLOUT]
     dt_c = dt_out / (c_roll.setting if c_roll.seconds is not None else STEP_DIVISORS[-1])
-    throughput = _throughput(s, t_final, dt_c, dt_out, 4 if quick else 16, repeat)
-
-    def ratio(a: str, b: str) -> float | None:
-        x, y = by[a].seconds, by[b].seconds
-        return x / y if x is not None and y else None
-
-    scipy_names = ("scipy LSODA (compiled RHS and Jacobian)", "scipy RK45 (compiled RHS)")
-    timed_scipy = [by[n] for n in scipy_names if by[n].seconds is not None]
-    scipy_best = min(timed_scipy, key=lambda e: e.seconds or 0.0, default=None)  # seconds is not None here
-    c_s = c_roll.seconds
-    # simulate's default path: compiled, cvodes, at its first tolerance within the accuracy
-    default = [x["seconds"] for x in by["simulate (compiled)"].timed if x["config"].startswith("cvodes")]
+    samples = _throughput_samples(s.replace({"simulation.t_final": t_final}), 4 if quick else 16)
+    throughput = _throughput(samples, t_final, dt_c, dt_out, repeat)
+    fast = _fast_throughput(samples, fast_lib, repeat) if fast_lib is not None else None
+    best = max([throughput] + ([fast] if fast else []), key=lambda x: x["runs_per_s"])
     return BenchResult(
         scenario={
             "preset": PRESET,
@@ -630,23 +736,15 @@ def run(
             "quick": quick,
         },
         contenders=[{k: v for k, v in asdict(e).items() if k != "setting"} for e in entries],
-        speedup_vs_scipy=scipy_best.seconds / c_s if scipy_best and scipy_best.seconds and c_s else None,
-        speedup_vs_scipy_method=scipy_best.name if scipy_best else None,
-        speedup_vs_python_control=ratio("python-control nlsys", "C rollout (flexarm_rollout)"),
-        speedup_vs_numba=ratio("numba RK4", "C rollout (flexarm_rollout)"),
-        speedup_compiled_vs_vm=ratio("simulate (VM)", "simulate (compiled)"),
-        ratio_to_limit=c_s / limit_s if c_s and limit_s else None,
-        limit_evaluations=lim["limit_evaluations"],
-        limit_evaluations_by=lim["limit_evaluations_by"],
-        limit_ns_per_evaluation=lim["limit_ns_per_evaluation"],
-        limit_ns_by=lim["limit_ns_by"],
-        limit_s=limit_s,
-        simulate_over_c=default[0] / c_s if default and c_s else None,
+        **_ratios(by, _fast_path(by), lim["limit_s"]),
+        **lim,
         controller_step_ns=ctrl_ns,
-        rhs_ns=rhs_ns,
-        numba_rhs_ns=numba_ns,
-        throughput_runs_per_s=throughput["runs_per_s"],
+        rhs_ns=costs["C flexarm_closed_loop"],
+        numba_rhs_ns=costs["numba closed_loop"],
+        fast_rhs_ns=costs.get(FAST_RHS),
+        throughput_runs_per_s=best["runs_per_s"],
         throughput=throughput,
+        fast_throughput=fast,
         machine=before | {"load_average_after": machine()["load_average"]},
         wall_s=time.perf_counter() - wall,
         flexarm_sym_version=__version__,
@@ -693,14 +791,14 @@ def format_table(report: BenchResult) -> str:
     m = report.machine
     rows += [
         "",
-        f"C rollout vs {report.speedup_vs_scipy_method}: {g('speedup_vs_scipy')}x; "
+        f"{report.c_fast_path} vs {report.speedup_vs_scipy_method}: {g('speedup_vs_scipy')}x; "
         f"vs python-control: {g('speedup_vs_python_control')}x; vs numba: {g('speedup_vs_numba')}x; "
         f"simulate compiled vs VM: {g('speedup_compiled_vs_vm')}x; simulate (default) / C: {g('simulate_over_c')}; "
-        f"rollout / limit: {g('ratio_to_limit')} (limit {g('limit_s')} s = {report.limit_evaluations} evaluations "
+        f"C / limit: {g('ratio_to_limit')} (limit {g('limit_s')} s = {report.limit_evaluations} evaluations "
         f"x {g('limit_ns_per_evaluation', '{:.0f}')} ns); "
         f"flexarm_closed_loop {g('rhs_ns', '{:.0f}')} ns, flexarm_controller_step "
-        f"{g('controller_step_ns', '{:.0f}')} ns; batch: {g('throughput_runs_per_s', '{:.1f}')} designed 20-s "
-        f"runs/s on {report.throughput['threads']} threads",
+        f"{g('controller_step_ns', '{:.0f}')} ns, flexarm_mc_rhs {g('fast_rhs_ns', '{:.0f}')} ns; batch: "
+        f"{g('throughput_runs_per_s', '{:.1f}')} designed 20-s runs/s on {report.throughput['threads']} threads",
         f"machine: {m['cpu']}, {m['cores']} cores, load average {m['load_average']} -> "
         f"{m['load_average_after']}; {report.scenario['t_final']:g} s of the designed preset, median of "
         f"{report.scenario['repeat']}",

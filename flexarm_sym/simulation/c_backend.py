@@ -264,6 +264,11 @@ def _build_library(base: Settings) -> StudyLibrary | None:
     cdll.flexarm_mc_run.restype = ctypes.c_int
     ptr = ctypes.c_void_p
     cdll.flexarm_mc_run.argtypes = [ctypes.POINTER(_Config), ctypes.c_long, ptr, ptr, ptr, ctypes.c_int, ptr]
+    if not sampled:
+        cdll.flexarm_mc_trajectory.restype = ctypes.c_int
+        cdll.flexarm_mc_trajectory.argtypes = [ctypes.POINTER(_Config), ptr, ptr, ptr, ptr]
+        cdll.flexarm_mc_time_rhs.restype = ctypes.c_double
+        cdll.flexarm_mc_time_rhs.argtypes = [ctypes.POINTER(_Config), ptr, ptr, ctypes.c_long, ctypes.c_long]
     if cdll.flexarm_mc_n_out() != N_OUT or cdll.flexarm_mc_sizeof_config() != ctypes.sizeof(_Config):
         raise RuntimeError(f"{path}: its driver does not match flexarm_sym.simulation.c_backend")
     return StudyLibrary(cdll, path, model, tuple(_free_indices(model.p_names)), sampled, tuple(fns))
@@ -290,10 +295,11 @@ def library(base: Settings) -> StudyLibrary | None:
     return _LIBRARIES[key]
 
 
-def _config(base: Settings, lib: StudyLibrary) -> _Config:
+def _config(base: Settings, lib: StudyLibrary, rtol: float | None = None, atol: float | None = None) -> _Config:
     sim, ts = base.simulation, base.controller.sample_period
     cfg = _Config()
-    cfg.t_final, cfg.dt_out, cfg.rtol, cfg.atol = sim.t_final, sim.dt_out, sim.rtol, sim.atol
+    cfg.t_final, cfg.dt_out = sim.t_final, sim.dt_out
+    cfg.rtol, cfg.atol = sim.rtol if rtol is None else rtol, sim.atol if atol is None else atol
     cfg.h_max, cfg.settle, cfg.ts = min(H_MAX_S, sim.t_final), SETTLE_S, ts
     cfg.timeout_s = base.montecarlo.timeout_per_sample
     cfg.lim[:] = [sim.voltage_limit, sim.current_limit, sim.zeta_limit, sim.state_limit]
@@ -307,28 +313,34 @@ def _config(base: Settings, lib: StudyLibrary) -> _Config:
 
 
 def _inputs(base: Settings, lib: StudyLibrary, index: int, k_samples: int):
-    """(drawn row, q, X0, noise) of sample ``index``."""
+    """(the sample, q, X0, noise) of sample ``index``."""
     from .montecarlo import draw
-    from .sampled import measurement_noise
 
     sample = draw(base, index)
-    p = parameter_vector(sample.settings)
+    return (sample, *_settings_inputs(sample.settings, lib, k_samples, f"sample {index}"))
+
+
+def _settings_inputs(settings: Settings, lib: StudyLibrary, k_samples: int, what: str):
+    """(q, X0, noise) of one run of ``settings`` on ``lib``."""
+    from .sampled import measurement_noise
+
+    p = parameter_vector(settings)
     fixed = np.ones(len(p), bool)
     fixed[list(lib.free)] = False
     if not np.array_equal(p[fixed], lib.model.p[fixed]):
         names = [lib.model.p_names[i] for i in np.nonzero(fixed & (p != lib.model.p))[0]]
-        raise RuntimeError(f"sample {index} changes entries of p the C fast path folded: {', '.join(names)}")
+        raise RuntimeError(f"{what} changes entries of p the C fast path folded: {', '.join(names)}")
     q = p[list(lib.free)]
     noise = None
     if lib.sampled:
-        noise = measurement_noise(sample.settings, k_samples)
-        x0 = np.asarray(sample.settings.initial.x, dtype=float)
+        noise = measurement_noise(settings, k_samples)
+        x0 = np.asarray(settings.initial.x, dtype=float)
         y0 = float(sensor()(x0[0], noise[0] if k_samples else 0.0, p))
-        xc0 = controller_functions(base.controller.law)["controller_initial_state"](y0, p)
+        xc0 = controller_functions(settings.controller.law)["controller_initial_state"](y0, p)
         X0 = np.r_[x0, np.asarray(xc0).ravel()]
     else:
         X0 = np.asarray(lib.model.initial_state_function(p)).ravel()
-    return sample, q, X0, noise
+    return q, X0, noise
 
 
 def _reason(code: int, index: int, value: float, base: Settings, names: Sequence[str]) -> str:
@@ -436,10 +448,38 @@ def run_batch(base: Settings, indices: Sequence[int], threads: int, lib: StudyLi
     return _run(base, indices, threads, lib)[1]
 
 
+def run_settings(samples: Sequence[Settings], threads: int, lib: StudyLibrary) -> np.ndarray:
+    """The C output of one run of each of ``samples`` (each differing from the library's settings
+    only in :data:`FREE`), on ``threads`` threads: what the bench's throughput times.
+
+    Parameters
+    ----------
+    samples : sequence of Settings
+        The runs; the first gives the horizon, tolerances and limits.
+    threads : int
+        Threads.
+    lib : StudyLibrary
+        :func:`library` of settings with the same folded entries.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape (len(samples), :data:`N_OUT`).
+    """
+    k = _config(samples[0], lib).k_samples
+    inputs = [(s, *_settings_inputs(s, lib, k, "a sample")) for s in samples]
+    return _call(samples[0], inputs, threads, lib)
+
+
 def _run(base: Settings, indices: Sequence[int], threads: int, lib: StudyLibrary):
     cfg = _config(base, lib)
     inputs = [_inputs(base, lib, i, cfg.k_samples) for i in indices]
-    n = len(indices)
+    return [s for s, _, _, _ in inputs], _call(base, inputs, threads, lib)
+
+
+def _call(base: Settings, inputs: list, threads: int, lib: StudyLibrary) -> np.ndarray:
+    cfg = _config(base, lib)
+    n = len(inputs)
     Q = np.ascontiguousarray([q for _, q, _, _ in inputs], dtype=float).reshape(n, len(lib.free))
     X0 = np.ascontiguousarray([x for _, _, x, _ in inputs], dtype=float).reshape(n, N_STATES)
     noise = (
@@ -459,7 +499,7 @@ def _run(base: Settings, indices: Sequence[int], threads: int, lib: StudyLibrary
     )
     if rc:
         raise MemoryError("flexarm_mc_run could not start its threads or allocate their memory")
-    return [s for s, _, _, _ in inputs], out
+    return out
 
 
 def sample_rows(
@@ -506,3 +546,65 @@ def _rows(base: Settings, indices: list[int], threads: int, lib: StudyLibrary):
         for sample, o in zip(samples, out):
             yield row_from_output(base, sample.index, sample.drawn, o, names), float(o[WALL_S]), float(o[CPU_S])
         interrupt.check()
+
+
+def trajectory(
+    settings: Settings, lib: StudyLibrary, rtol: float | None = None, atol: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """One continuous run of ``settings`` itself (its p, its x(0)) on the C fast path, with y on the grid.
+
+    Parameters
+    ----------
+    settings : Settings
+        The run's settings: p must differ from the library's only in :data:`FREE`.
+    lib : StudyLibrary
+        :func:`library` of settings with the same folded entries (a continuous loop).
+    rtol, atol : float, optional
+        The Dormand-Prince tolerances (default ``simulation.rtol``, ``atol``).
+
+    Returns
+    -------
+    y : numpy.ndarray
+        x1 on simulate's output grid (NaN past a stop).
+    out : numpy.ndarray
+        The run's :data:`N_OUT` slots (status, evaluations, ...).
+    """
+    cfg = _config(settings, lib, rtol, atol)
+    p = parameter_vector(settings)
+    q = np.ascontiguousarray(p[list(lib.free)])
+    X0 = np.ascontiguousarray(np.asarray(lib.model.initial_state_function(p)).ravel())
+    from .simulation import output_intervals
+
+    y = np.full(output_intervals(settings.simulation.t_final, settings.simulation.dt_out) + 1, np.nan)
+    out = np.zeros(N_OUT)
+    if lib.cdll.flexarm_mc_trajectory(ctypes.byref(cfg), q.ctypes.data, X0.ctypes.data, y.ctypes.data, out.ctypes.data):
+        raise MemoryError("flexarm_mc_trajectory could not allocate its memory")
+    return y, out
+
+
+def rhs_ns(settings: Settings, lib: StudyLibrary, X: np.ndarray, n_calls: int) -> float:
+    """ns per call of the folded right-hand side ``flexarm_mc_rhs``, timed inside one C loop.
+
+    Parameters
+    ----------
+    settings : Settings
+        Whose q (:data:`FREE` entries of p) the calls take.
+    lib : StudyLibrary
+        A continuous loop's library.
+    X : numpy.ndarray
+        States to call it on, shape (n, 54), cycled.
+    n_calls : int
+        Calls.
+
+    Returns
+    -------
+    float
+        ns per call.
+    """
+    cfg = _config(settings, lib)
+    q = np.ascontiguousarray(parameter_vector(settings)[list(lib.free)])
+    Xc = np.ascontiguousarray(X, dtype=float)
+    ns = lib.cdll.flexarm_mc_time_rhs(ctypes.byref(cfg), q.ctypes.data, Xc.ctypes.data, len(Xc), int(n_calls))
+    if ns < 0:
+        raise RuntimeError("flexarm_mc_rhs failed while being timed")
+    return float(ns)

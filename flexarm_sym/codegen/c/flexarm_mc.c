@@ -74,6 +74,7 @@ typedef struct {
   casadi_real* w;
   const double* q;
   long n_rhs;
+  double* y_grid; /* when set: x1 at each grid time the run reaches (the bench's accuracy check) */
 } mc_eval;
 
 static int out_fn(mc_eval* ev, double t, const double* X, double y_bias, double* o) {
@@ -235,6 +236,7 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
     return;
   }
   acc_add(&a, cfg, 0, y, wk->o);
+  if (ev->y_grid) ev->y_grid[0] = y[0];
   if (rhs(ev, t, y, k1)) goto rhs_failed;
   while (!last) {
     if (t + h >= t_final - 1e-12 * fabs(t_final)) {
@@ -290,6 +292,7 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
             break;
           }
           acc_add(&a, cfg, tk, wk->xd, wk->o);
+          if (ev->y_grid) ev->y_grid[k_out] = wk->xd[0];
           good = tk;
           k_out += 1;
         }
@@ -433,12 +436,9 @@ typedef struct {
   int failed;
 } mc_job;
 
-static void* worker(void* arg) {
-  mc_job* job = (mc_job*)arg;
+/* The work arrays of the Functions (the largest of each); 1 if out of memory. */
+static int eval_alloc(mc_eval* ev, const flexarm_mc_config* cfg) {
   casadi_int sz_arg = 0, sz_res = 0, sz_iw = 0, sz_w = 0, a2, r2, i2, w2;
-  mc_eval ev;
-  mc_dp_work* wk = malloc(sizeof(mc_dp_work));
-  long i;
 #ifndef FLEXARM_MC_SAMPLED
   flexarm_mc_rhs_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
 #else
@@ -449,12 +449,29 @@ static void* worker(void* arg) {
   sz_res = sz_res > r2 ? sz_res : r2;
   sz_iw = sz_iw > i2 ? sz_iw : i2;
   sz_w = sz_w > w2 ? sz_w : w2;
-  ev.cfg = job->cfg;
-  ev.arg = malloc(sizeof(casadi_real*) * (size_t)(sz_arg + 1));
-  ev.res = malloc(sizeof(casadi_real*) * (size_t)(sz_res + 1));
-  ev.iw = malloc(sizeof(casadi_int) * (size_t)(sz_iw + 1));
-  ev.w = malloc(sizeof(casadi_real) * (size_t)(sz_w + 1));
-  if (!wk || !ev.arg || !ev.res || !ev.iw || !ev.w) {
+  ev->cfg = cfg;
+  ev->y_grid = 0;
+  ev->n_rhs = 0;
+  ev->arg = malloc(sizeof(casadi_real*) * (size_t)(sz_arg + 1));
+  ev->res = malloc(sizeof(casadi_real*) * (size_t)(sz_res + 1));
+  ev->iw = malloc(sizeof(casadi_int) * (size_t)(sz_iw + 1));
+  ev->w = malloc(sizeof(casadi_real) * (size_t)(sz_w + 1));
+  return !ev->arg || !ev->res || !ev->iw || !ev->w;
+}
+
+static void eval_free(mc_eval* ev) {
+  free(ev->arg);
+  free(ev->res);
+  free(ev->iw);
+  free(ev->w);
+}
+
+static void* worker(void* arg) {
+  mc_job* job = (mc_job*)arg;
+  mc_eval ev;
+  mc_dp_work* wk = malloc(sizeof(mc_dp_work));
+  long i;
+  if (eval_alloc(&ev, job->cfg) || !wk) {
     job->failed = 1;
   } else {
     while ((i = __atomic_fetch_add(job->next, 1, __ATOMIC_RELAXED)) < job->n) {
@@ -470,10 +487,7 @@ static void* worker(void* arg) {
     }
   }
   free(wk);
-  free(ev.arg);
-  free(ev.res);
-  free(ev.iw);
-  free(ev.w);
+  eval_free(&ev);
   return 0;
 }
 
@@ -504,3 +518,43 @@ int flexarm_mc_run(const flexarm_mc_config* cfg, long n, const double* Q, const 
   for (j = 0; j <= started; ++j) failed |= jobs[j].failed;
   return failed;
 }
+
+#ifndef FLEXARM_MC_SAMPLED
+/* One continuous run in the calling thread with x1 on the grid (n_total + 1 values, NaN past a
+ * stop) into y_grid: the bench's contender. Returns 0, 1 out of memory. */
+int flexarm_mc_trajectory(const flexarm_mc_config* cfg, const double* q, const double* X0, double* y_grid,
+                          double* out) {
+  mc_eval ev;
+  mc_dp_work* wk = malloc(sizeof(mc_dp_work));
+  int failed = eval_alloc(&ev, cfg) || !wk;
+  if (!failed) {
+    ev.q = q;
+    ev.y_grid = y_grid;
+    run_continuous(&ev, wk, X0, out);
+  }
+  free(wk);
+  eval_free(&ev);
+  return failed;
+}
+
+/* ns per call of flexarm_mc_rhs over n_calls calls on the n_X states X (54 each, cycled), timed
+ * inside this loop as the bench times the generic C's and numba's RHS; negative if it failed. */
+double flexarm_mc_time_rhs(const flexarm_mc_config* cfg, const double* q, const double* X, long n_X, long n_calls) {
+  mc_eval ev;
+  double dx[MC_NX], sink = 0, t0;
+  long i;
+  if (eval_alloc(&ev, cfg) || n_X < 1 || n_calls < 1) {
+    eval_free(&ev);
+    return -1;
+  }
+  ev.q = q;
+  t0 = now_s();
+  for (i = 0; i < n_calls; ++i) {
+    if (rhs(&ev, 3.0, X + (i % n_X) * MC_NX, dx)) break;
+    sink += dx[i % MC_NX];
+  }
+  t0 = now_s() - t0;
+  eval_free(&ev);
+  return i < n_calls || !isfinite(sink + 1) ? -1 : t0 / (double)n_calls * 1e9;
+}
+#endif
