@@ -7,9 +7,11 @@ Tolerances (docs/montecarlo.md, *The C fast path*):
 * the continuous loop is another integrator (Dormand-Prince 5(4) against cvodes, both at
   rtol 1e-6, atol 1e-8): compared with cvodes at rtol 1e-9, RMS and max |e| within 5e-6 rad,
   max |x5| within 2e-5 relative, the other metrics within 1e-6 relative (zeta, ~2e-6 at
-  the end, within 1e-10 absolute); against the default
-  cvodes, whose own error is the larger (7e-5 rad in max |e|, 0.2 % in max |x5| on this
-  preset), the same statuses and verdicts.
+  the end, within 1e-10 absolute) on the samples tested here; against the default
+  cvodes, whose own error is the larger, the same statuses and verdicts. On the 400 samples of
+  the designed study (docs/montecarlo.md) the verdicts were all the same, and on the three
+  samples where the two paths' max |e| differed most (up to 1.1e-3 rad) the C was within
+  4e-5 rad of cvodes at rtol 1e-9 and the default cvodes within 1.1e-3.
 """
 
 import math

@@ -366,7 +366,9 @@ def _reason(code: int, index: int, value: float, base: Settings, names: Sequence
     return texts.get(code, lambda: f"reason {code}")()
 
 
-def row_from_output(base: Settings, index: int, drawn: dict[str, float], o: np.ndarray, names: Sequence[str]):
+def row_from_output(
+    base: Settings, index: int, drawn: dict[str, float], o: np.ndarray, names: Sequence[str]
+) -> dict[str, Any]:
     """A sample's row of samples.csv (montecarlo.COLUMNS) from its slots of the C output.
 
     Parameters
@@ -568,6 +570,11 @@ def trajectory(
         x1 on simulate's output grid (NaN past a stop).
     out : numpy.ndarray
         The run's :data:`N_OUT` slots (status, evaluations, ...).
+
+    Raises
+    ------
+    MemoryError
+        If the C could not allocate its work arrays.
     """
     cfg = _config(settings, lib, rtol, atol)
     p = parameter_vector(settings)
@@ -600,6 +607,11 @@ def rhs_ns(settings: Settings, lib: StudyLibrary, X: np.ndarray, n_calls: int) -
     -------
     float
         ns per call.
+
+    Raises
+    ------
+    RuntimeError
+        If the right-hand side failed.
     """
     cfg = _config(settings, lib)
     q = np.ascontiguousarray(parameter_vector(settings)[list(lib.free)])
