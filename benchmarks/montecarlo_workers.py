@@ -16,6 +16,7 @@ with ``--json``, the rows.
 
     python benchmarks/montecarlo_workers.py [--n 64] [--rounds 2] [--tree DIR] [--json]
 
+``--backend c`` times the C fast path (``--workers`` threads in one process).
 ``--tree DIR`` runs the package of another checkout (``git worktree add /tmp/base <rev>``)
 through PYTHONPATH, for an A/B of two revisions; a revision whose timings.csv has no cpu_s
 column reports no sample CPU time.
@@ -45,14 +46,23 @@ def _busy_jiffies() -> tuple[int, int] | None:
     return sum(v) - idle, sum(v)
 
 
-def run(n: int, workers: int, out: Path, tree: str | None = None) -> dict:
+def run(
+    n: int,
+    workers: int,
+    out: Path,
+    tree: str | None = None,
+    backend: str = "python",
+    preset: str = "designed",
+    env: dict | None = None,
+) -> dict:
     """One study as a child process; its wall and CPU times and the machine's other load."""
-    cmd = [sys.executable, "-c", "from flexarm_sym.cli import run; run()", "montecarlo", "--set", "preset=designed"]
+    cmd = [sys.executable, "-c", "from flexarm_sym.cli import run; run()", "montecarlo", "--set", f"preset={preset}"]
     cmd += ["--n", str(n), "--spread", "0.2", "--seed", "1", "--workers", str(workers), "--out", str(out), "--json"]
+    cmd += ["--backend", backend]
     tick = os.sysconf("SC_CLK_TCK")
     before = _busy_jiffies()
     wall = time.perf_counter()
-    env = dict(os.environ, PYTHONPATH=tree) if tree else None
+    env = dict(os.environ, **(env or {}), **({"PYTHONPATH": tree} if tree else {}))
     # run from the study's parent folder: a checkout in the working directory would shadow --tree
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env, cwd=out.parent)
     _, status, usage = os.wait4(proc.pid, 0)
@@ -85,13 +95,14 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=64)
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--tree", help="the checkout whose package to run (default: the installed one)")
+    ap.add_argument("--backend", choices=("python", "c"), default="python", help="montecarlo --backend")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(args.rounds):
-            one = run(args.n, 1, Path(tmp) / f"r{k}w1", args.tree)
-            two = run(args.n, 2, Path(tmp) / f"r{k}w2", args.tree)
+            one = run(args.n, 1, Path(tmp) / f"r{k}w1", args.tree, args.backend)
+            two = run(args.n, 2, Path(tmp) / f"r{k}w2", args.tree, args.backend)
             same = one.pop("samples_csv") == two.pop("samples_csv")
             for r in (one, two):
                 r["round"] = k

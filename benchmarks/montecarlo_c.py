@@ -1,0 +1,110 @@
+"""Monte Carlo on the C fast path (``flexarm montecarlo --backend c``) against the Python path.
+
+Each study is a child process (start-up, the model, the library's hash and load, the figures
+included; benchmarks/montecarlo_workers.py's ``run``), with the cores' worth of CPU the rest of
+the machine used meanwhile (``others_cores``) beside each wall time:
+
+- the designed preset, 400 samples (+-20 %, seed 1), two threads: once with an empty cache
+  folder (the C compiled first) and once warm; and, unless ``--skip-python``, the Python path
+  with two worker processes; the verdicts (status, tracks) of every row compared;
+- the designed preset, 64 samples on the C path with one and with two threads, alternated
+  (``--rounds``): issue 22's parallel efficiency;
+- the deployable preset (the sampled loop), 64 samples, C against Python, two each.
+
+    python benchmarks/montecarlo_c.py [--rounds 2] [--skip-python] [--save]
+
+``--save`` writes results/<date>-<host>-montecarlo-c.json, which flexarm_sym.report.numbers
+quotes in the README and docs/montecarlo.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import datetime
+import io
+import json
+import os
+import platform
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+from montecarlo_workers import run  # noqa: E402
+
+
+def _verdicts(text: bytes) -> list[tuple[str, str, str]]:
+    return [(r["index"], r["status"], r["tracks"]) for r in csv.DictReader(io.StringIO(text.decode()))]
+
+
+def _study(n: int, workers: int, out: Path, backend: str, preset: str, env: dict | None = None) -> dict:
+    row = run(n, workers, out, backend=backend, preset=preset, env=env)
+    text = row.pop("samples_csv")
+    row |= {"n": n, "backend": backend, "preset": preset, "load_average": os.getloadavg()}
+    row["verdicts"] = _verdicts(text)
+    row["tracks"] = sum(v[2] == "true" for v in row["verdicts"])
+    return row
+
+
+def _line(label: str, r: dict) -> str:
+    return (
+        f"{label}: {r['wall_s']:.2f} s wall, {r['cpu_s']:.1f} s CPU, {r['tracks']} of {r['n']} track "
+        f"(others used {r.get('others_cores', float('nan')):.2f} cores, load {r['load_average'][0]:.1f})"
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=2, help="alternated 1- and 2-thread pairs")
+    ap.add_argument("--skip-python", action="store_true", help="skip the Python path's 400 designed samples")
+    ap.add_argument("--save", action="store_true")
+    args = ap.parse_args()
+    report: dict = {"date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")}
+    with tempfile.TemporaryDirectory() as tmp:
+        t = Path(tmp)
+        (t / "cache").mkdir(mode=0o700)
+        cold = _study(400, 2, t / "cold", "c", "designed", env={"FLEXARM_CACHE_DIR": str(t / "cache")})
+        warm = _study(400, 2, t / "warm", "c", "designed")
+        print(_line("designed 400, C, 2 threads, empty cache", cold), flush=True)
+        print(_line("designed 400, C, 2 threads, warm", warm), flush=True)
+        report["designed_400"] = {"c_cold": cold, "c_warm": warm}
+        if not args.skip_python:
+            py = _study(400, 2, t / "py", "python", "designed")
+            print(_line("designed 400, Python, 2 workers", py), flush=True)
+            report["designed_400"]["python"] = py
+            report["designed_400"]["same_verdicts"] = py["verdicts"] == warm["verdicts"]
+            report["designed_400"]["speedup"] = py["wall_s"] / warm["wall_s"]
+        pairs = []
+        for k in range(args.rounds):
+            one = _study(64, 1, t / f"w1r{k}", "c", "designed")
+            two = _study(64, 2, t / f"w2r{k}", "c", "designed")
+            pairs.append({"one": one, "two": two, "ratio": one["wall_s"] / two["wall_s"]})
+            print(_line(f"designed 64, C, 1 thread (round {k})", one), flush=True)
+            print(_line(f"designed 64, C, 2 threads (round {k})", two) + f": {pairs[-1]['ratio']:.2f}x", flush=True)
+        report["designed_64_threads"] = pairs
+        dep_c = _study(64, 2, t / "dep_c", "c", "deployable")
+        dep_py = _study(64, 2, t / "dep_py", "python", "deployable")
+        print(_line("deployable 64, C, 2 threads", dep_c), flush=True)
+        print(_line("deployable 64, Python, 2 workers", dep_py), flush=True)
+        report["deployable_64"] = {
+            "c": dep_c,
+            "python": dep_py,
+            "same_verdicts": dep_c["verdicts"] == dep_py["verdicts"],
+            "speedup": dep_py["wall_s"] / dep_c["wall_s"],
+        }
+    for group in report.values():
+        for r in group.values() if isinstance(group, dict) else [x for p in group for x in (p["one"], p["two"])]:
+            if isinstance(r, dict):
+                r.pop("verdicts", None)
+    report["machine"] = {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count()}
+    if args.save:
+        out = Path(__file__).parent / "results"
+        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M")
+        path = out / f"{stamp}-{platform.node()}-montecarlo-c.json"
+        path.write_text(json.dumps(report, indent=2) + "\n")
+        print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
