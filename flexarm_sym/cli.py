@@ -788,6 +788,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
             command=" ".join(["flexarm", *sys.argv[1:]]) if sys.argv[1:2] == ["tune"] else "flexarm tune",
             progress=progress,
             overwrite=args.overwrite,
+            backend=args.backend,
         )
     finally:
         progress.close()
@@ -1070,6 +1071,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--scheduler",
         metavar="ADDRESS",
         help="run on Dask: 'local' starts a LocalCluster of W workers, tcp://host:port uses a running one",
+    )
+    p.add_argument(
+        "--backend",
+        choices=("python", "c"),
+        default="python",
+        help="c: each scenario on the C fast path where the settings allow (docs/montecarlo.md)",
     )
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--resume", action="store_true", help="continue the study in DIR (same settings and options)")

@@ -123,3 +123,32 @@ def test_without_a_compiler_or_support_it_says_so_and_the_python_path_runs(desig
         "flexarm: montecarlo runs on the Python path instead",
     ]
     assert study.summary["backend"] == "python" and study.complete
+
+
+def test_tune_scores_on_the_c_path_are_the_python_paths():
+    """tune --backend c: one library serves every trial (the design's entries of p are free); the
+    sampled loop's scores agree to 1e-9, the continuous loop's to the integrators' difference."""
+    from flexarm_sym.analysis import tune
+
+    for name, tol in (("deployable", 1e-9), ("designed", 1e-3)):
+        base = fa.preset(name)
+        params = tune.base_params(base, tune.space(base))
+        other = {k: v * 1.1 if isinstance(v, float) else v for k, v in params.items()}
+        for p in (params, other):
+            for sc in tune.scenarios(base, True, 0.2, 2):
+                s = tune.scenario_settings(tune.candidate(base, p), sc, 0.2, 10.0)
+                c, py = tune.scenario_score(s, "c"), tune.scenario_score(s, "python")
+                assert c["verdict"] == py["verdict"], (name, sc.name)
+                assert c["score"] == pytest.approx(py["score"], rel=tol, abs=tol), (name, sc.name)
+        assert len({k for k in cb._LIBRARIES if k[0] == base.controller.law and k[3]}) >= 1
+
+
+def test_a_tune_study_on_the_c_path_records_it(tmp_path):
+    from flexarm_sym.analysis.tune import run_tune
+
+    base = fa.preset("deployable")
+    r = run_tune(base, tmp_path, trials=2, seed=1, quick=True, batch=2, backend="c")
+    assert r.n_trials == 2
+    assert '"backend": "c"' in (tmp_path / "tune.json").read_text()
+    with pytest.raises(fa.SettingsError, match="other options"):
+        run_tune(base, tmp_path, trials=3, seed=1, quick=True, batch=2, resume=True)  # the Python path

@@ -254,7 +254,7 @@ def scenario_settings(s: Settings, scenario: Scenario, spread: float, t_final: f
     return s
 
 
-def scenario_score(s: Settings) -> dict[str, Any]:
+def scenario_score(s: Settings, backend: str = "python") -> dict[str, Any]:
     """Simulate one scenario and score it (lower is better).
 
     score = log10(1 + 9 q), q = min(max(RMS e / rms_target, max |e| / max_target), cap) (1 at
@@ -269,6 +269,10 @@ def scenario_score(s: Settings) -> dict[str, Any]:
     ----------
     s : Settings
         The scenario's settings.
+    backend : {"python", "c"}
+        ``"c"``: the run on the C fast path
+        (:func:`flexarm_sym.simulation.c_backend.scenario_metrics`) where it serves ``s``,
+        else ``simulate``.
 
     Returns
     -------
@@ -276,15 +280,12 @@ def scenario_score(s: Settings) -> dict[str, Any]:
         ``score``, ``verdict`` (track / miss / lost), ``rms_error``, ``max_abs_error``,
         ``steady_v_ratio``.
     """
-    from ..simulation.simulation import simulate
-    from ..simulation.summary import SETTLE_S, reference_voltage
+    from ..simulation.summary import reference_voltage
 
-    r = simulate(s)
+    run = _scenario_run(s, backend)
     mc = s.montecarlo
-    n = r.n_grid
-    t = r.t[:n]
-    late = t >= SETTLE_S
-    if r.status != "ok" or not late.any():
+    t_late = run["t_late"]
+    if run["status"] != "ok" or not len(t_late):
         return {
             "score": DIVERGED_SCORE + MISS_PENALTY,
             "verdict": LOST,
@@ -292,10 +293,9 @@ def scenario_score(s: Settings) -> dict[str, Any]:
             "max_abs_error": None,
             "steady_v_ratio": None,
         }
-    e = r.signals["y"][:n][late] - r.signals["y_r"][:n][late]
-    rms, mx = float(np.sqrt(np.mean(e**2))), float(np.max(np.abs(e)))
-    u_star = float(np.max(np.abs(reference_voltage(s, t[late]))))
-    ratio = float(np.max(np.abs(r.signals["v"][:n][late]))) / max(u_star, 1e-9)
+    rms, mx = run["rms_error"], run["max_abs_error"]
+    u_star = float(np.max(np.abs(reference_voltage(s, t_late))))
+    ratio = run["max_abs_v_late"] / max(u_star, 1e-9)
     tracks = rms <= mc.rms_target and mx <= mc.max_target
     q = min(max(rms / mc.rms_target, mx / mc.max_target), RATIO_CAP)
     effort = min(EFFORT_WEIGHT * max(0.0, ratio - 2.0), EFFORT_CAP)
@@ -311,11 +311,40 @@ def scenario_score(s: Settings) -> dict[str, Any]:
     }
 
 
-def _evaluate(job: tuple[Settings, dict[str, Any], Scenario, float, float]) -> dict[str, Any]:
+def _scenario_run(s: Settings, backend: str) -> dict[str, Any]:
+    """The run of a scenario as :func:`scenario_score` reads it: status, the late grid times, RMS
+    and max |e| and max |v| over them; on the C fast path when ``backend`` is ``"c"`` and it
+    serves ``s``."""
+    if backend == "c":
+        from ..simulation.c_backend import scenario_metrics
+
+        run = scenario_metrics(s)
+        if run is not None:
+            return run
+    from ..simulation.simulation import simulate
+    from ..simulation.summary import SETTLE_S
+
+    r = simulate(s)
+    n = r.n_grid
+    t = r.t[:n]
+    late = t >= SETTLE_S
+    out: dict[str, Any] = {"status": r.status, "t_late": t[late]}
+    if late.any():
+        e = r.signals["y"][:n][late] - r.signals["y_r"][:n][late]
+        out |= {
+            "rms_error": float(np.sqrt(np.mean(e**2))),
+            "max_abs_error": float(np.max(np.abs(e))),
+            "max_abs_v_late": float(np.max(np.abs(r.signals["v"][:n][late]))),
+        }
+    return out
+
+
+def _evaluate(job: tuple) -> dict[str, Any]:
     """One (candidate, scenario) in a worker: never raises for a bad candidate (a lost scenario)."""
-    base, params, scenario, spread, t_final = job
+    base, params, scenario, spread, t_final, *rest = job
+    backend = rest[0] if rest else "python"
     try:
-        return scenario_score(scenario_settings(candidate(base, params), scenario, spread, t_final))
+        return scenario_score(scenario_settings(candidate(base, params), scenario, spread, t_final), backend)
     except SettingsError as exc:  # a candidate the settings refuse (e.g. a start that does not settle)
         return {"score": DIVERGED_SCORE + MISS_PENALTY, "verdict": LOST, "error": str(exc)}
 
@@ -340,15 +369,16 @@ def _objective(results: list[dict[str, Any]]) -> float:
 class _Runner:
     """Evaluates (params, scenario) jobs on processes or Dask, results in job order."""
 
-    def __init__(self, workers: int, scheduler: str | None):
+    def __init__(self, workers: int, scheduler: str | None, backend: str = "python"):
         from ..simulation.montecarlo import _executor
 
-        self.workers = workers
+        self.workers, self.backend = workers, backend
         self.local = scheduler is None and workers == 1
         if not self.local:
             self.submit, self.as_completed, self.shutdown = _executor(workers, scheduler)
 
     def map(self, jobs: list[tuple]) -> list[dict[str, Any]]:
+        jobs = [(*j, self.backend) for j in jobs]  # each job names the path its scenario runs on
         if self.local:
             return [_evaluate(j) for j in jobs]
         futures = [self.submit(_evaluate, j) for j in jobs]
@@ -392,6 +422,7 @@ def run_tune(
     command: str = "",
     progress: Callable[[int, int], None] | None = None,
     overwrite: bool = False,
+    backend: str = "python",
 ) -> TuneResult:
     """Search the design of ``base`` for ``trials`` trials; write the study into ``out``.
 
@@ -427,6 +458,9 @@ def run_tune(
         ``progress(done, total)`` after each batch.
     overwrite : bool
         Replace the study ``out`` holds (its files are removed first).
+    backend : {"python", "c"}
+        ``"c"``: each scenario on the C fast path where it serves it
+        (:func:`scenario_score`); recorded in tune.json, so a resume keeps it.
 
     Returns
     -------
@@ -462,7 +496,9 @@ def run_tune(
         "spread": spread,
         "arms": n_arms,
         "space": [d.name for d in dims],
-    }
+    } | ({"backend": backend} if backend != "python" else {})
+    if backend not in ("python", "c"):
+        raise SettingsError(f"--backend {backend!r}: 'python' or 'c'")
     with claim_folder(out, "tune.json", STUDY_FILES, resume=resume, overwrite=overwrite, what="tune study") as folder:
         db, cfg_path = folder / "study.db", folder / "tune.json"
         if resume:
@@ -501,7 +537,7 @@ def run_tune(
             )
             if not resume:
                 study.enqueue_trial(start)
-        runner = _Runner(workers, scheduler)
+        runner = _Runner(workers, scheduler, backend)
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)

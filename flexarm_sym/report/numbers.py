@@ -24,7 +24,9 @@ from pathlib import Path
 from typing import Any
 
 #: The bench run the README and docs/speed.md quote.
-BENCH_RESULT = "benchmarks/results/20261218-0836-fair-bench.json"
+BENCH_RESULT = "benchmarks/results/20261218-1132-vm-bench.json"
+#: The C fast path's Monte Carlo against the Python path (benchmarks/montecarlo_c.py --save).
+MC_C_RESULT = "benchmarks/results/MC_C_PENDING.json"
 #: The Monte Carlo studies, by folder under scripts/montecarlo/.
 STUDIES = ("spread0.1", "spread0.2", "spread0.3", "spread0.1_noise1e-4", "spread0.2_noise1e-4", "spread0.3_noise1e-4")
 #: The pages that carry numbers (docs/index.md follows the README; docs/settings.md is generated from the code).
@@ -86,6 +88,11 @@ def _bench_values(report: dict[str, Any], path: str) -> dict[str, str]:
         "bench.limit_ms": "-" if report.get("limit_s") is None else f"{report['limit_s'] * 1e3:.2g}",
         "bench.simulate_over_c": g("simulate_over_c", "{:.3g}"),
         "bench.runs_per_s": g("throughput_runs_per_s", "{:.1f}"),
+        "bench.c_fast_path": str(report.get("c_fast_path", "C rollout (flexarm_rollout)")),
+        "bench.fast_rhs_ns": g("fast_rhs_ns", "{:.0f}"),
+        "bench.fast_runs_per_s": "-"
+        if not report.get("fast_throughput")
+        else f"{report['fast_throughput']['runs_per_s']:.1f}",
         "bench.rhs_ns": g("rhs_ns", "{:.0f}"),
         "bench.numba_rhs_ns": g("numba_rhs_ns", "{:.0f}"),
         "bench.controller_step_ns": g("controller_step_ns", "{:.0f}"),
@@ -96,6 +103,7 @@ def _bench_values(report: dict[str, Any], path: str) -> dict[str, str]:
     }
     for key, name in (
         ("c", "C rollout"),
+        ("fast", "C fast path"),
         ("numba", "numba"),
         ("lsoda", "scipy LSODA"),
         ("rk45", "scipy RK45"),
@@ -251,6 +259,39 @@ def values(base: Path | None = None) -> dict[str, str]:
         out |= _study_values(load(f"scripts/montecarlo/{study}/summary.json"), study)
     out |= _cost_values(load("generated/cost.json"))
     out |= _deployable_values(load(DEPLOYABLE_STUDY))
+    out |= _mc_c_values(load(MC_C_RESULT), MC_C_RESULT)
+    return out
+
+
+def _mc_c_values(report: dict[str, Any], path: str) -> dict[str, str]:
+    """``mcc.*``: the C fast path's Monte Carlo timings (benchmarks/montecarlo_c.py)."""
+
+    def others(r: dict[str, Any]) -> str:
+        return "-" if r.get("others_cores") is None else f"{r['others_cores']:.1f}"
+
+    d400, dep = report["designed_400"], report["deployable_64"]
+    pairs = report["designed_64_threads"]
+    out = {
+        "mcc.file": f"`{path}`",
+        "mcc.d400.c_cold_s": f"{d400['c_cold']['wall_s']:.1f}",
+        "mcc.d400.c_warm_s": f"{d400['c_warm']['wall_s']:.1f}",
+        "mcc.d400.c_others": others(d400["c_warm"]),
+        "mcc.d400.tracks": str(d400["c_warm"]["tracks"]),
+        "mcc.d64.ratios": ", ".join(f"{p['ratio']:.2f}x" for p in pairs),
+        "mcc.d64.others": ", ".join(f"{others(p['one'])}/{others(p['two'])}" for p in pairs),
+        "mcc.dep64.c_s": f"{dep['c']['wall_s']:.1f}",
+        "mcc.dep64.python_s": f"{dep['python']['wall_s']:.1f}",
+        "mcc.dep64.speedup": f"{dep['speedup']:.1f}",
+        "mcc.dep64.same": "the same" if dep["same_verdicts"] else "NOT the same",
+        "mcc.dep64.others": f"{others(dep['c'])}/{others(dep['python'])}",
+    }
+    if "python" in d400:
+        out |= {
+            "mcc.d400.python_s": f"{d400['python']['wall_s']:.0f}",
+            "mcc.d400.python_others": others(d400["python"]),
+            "mcc.d400.speedup": f"{d400['speedup']:.1f}",
+            "mcc.d400.same": "the same" if d400["same_verdicts"] else "NOT the same",
+        }
     return out
 
 

@@ -104,8 +104,9 @@ H_MAX_S = 1e-2  # the largest Dormand-Prince step (the spec rollout's)
     N_REJECT,
     WALL_S,
     CPU_S,
+    MAX_V_LATE,
     N_OUT,
-) = range(19)
+) = range(20)
 _STATUS = {0: "ok", 1: "diverged", 2: "integrator_failed", 3: "error"}
 (_NONFINITE, _ZETA, _VOLTAGE, _CURRENT, _STATE, _SIGNAL, _STEP, _BUDGET, _RHS, _INITIAL) = range(1, 11)
 
@@ -155,8 +156,31 @@ def unsupported(settings: Settings) -> str | None:
     return None
 
 
-def _free_indices(p_names: Sequence[str]) -> list[int]:
-    return [list(p_names).index(name) for name in FREE]
+TUNED_SECTIONS = ("observer", "controller", "filter", "fuzzy")  # what flexarm tune varies between trials
+
+
+def free_names(p_names: Sequence[str], sections: Sequence[str] = ()) -> tuple[str, ...]:
+    """The entries of p left free: :data:`FREE`, and every entry of ``sections``.
+
+    Parameters
+    ----------
+    p_names : sequence of str
+        The model's p names.
+    sections : sequence of str
+        Sections left free besides (``tune``: :data:`TUNED_SECTIONS`, the controller's design).
+
+    Returns
+    -------
+    tuple of str
+        In the order of q.
+    """
+    extra = tuple(n for n in p_names if n.split(".", 1)[0] in sections and n not in FREE)
+    return (*FREE, *extra)
+
+
+def _free_indices(p_names: Sequence[str], sections: Sequence[str] = ()) -> list[int]:
+    names = list(p_names)
+    return [names.index(name) for name in free_names(p_names, sections)]
 
 
 def _folded(p: np.ndarray, free: list[int], q: ca.SX, bias: tuple[int, ca.SX] | None = None) -> ca.SX:
@@ -168,7 +192,7 @@ def _folded(p: np.ndarray, free: list[int], q: ca.SX, bias: tuple[int, ca.SX] | 
     return ca.vertcat(*entries)
 
 
-def study_functions(base: Settings, model: Model) -> list[ca.Function]:
+def study_functions(base: Settings, model: Model, sections: Sequence[str] = ()) -> list[ca.Function]:
     """The study's Functions with every entry of p but q (:data:`FREE`) folded, then ``cse``.
 
     Parameters
@@ -177,6 +201,8 @@ def study_functions(base: Settings, model: Model) -> list[ca.Function]:
         The study's base settings (``montecarlo.study_base``).
     model : Model
         Its model.
+    sections : sequence of str
+        Sections of p left free besides :data:`FREE` (:func:`free_names`).
 
     Returns
     -------
@@ -185,7 +211,7 @@ def study_functions(base: Settings, model: Model) -> list[ca.Function]:
         [e, v, v_cmd]``; sampled: ``flexarm_mc_period(X, t, noise, q) -> (X_next, y, v)`` and
         ``flexarm_mc_out``.
     """
-    p, free = model.p, _free_indices(model.p_names)
+    p, free = model.p, _free_indices(model.p_names, sections)
     t, X, q, b = ca.SX.sym("t"), ca.SX.sym("X", N_STATES), ca.SX.sym("q", len(free)), ca.SX.sym("y_bias")
     i_bias = list(model.p_names).index("sensor.y_bias")
     sig = model.signals(t, X, _folded(p, free, q, (i_bias, b)))
@@ -248,12 +274,12 @@ class StudyLibrary:
     functions: tuple[ca.Function, ...]
 
 
-_LIBRARIES: dict[str, StudyLibrary | None] = {}
+_LIBRARIES: dict[tuple, StudyLibrary | None] = {}
 
 
-def _build_library(base: Settings) -> StudyLibrary | None:
+def _build_library(base: Settings, sections: Sequence[str]) -> StudyLibrary | None:
     model = build_model(base)
-    fns = study_functions(base, model)
+    fns = study_functions(base, model, sections)
     sampled = base.controller.sample_period > 0
     head = "#define _POSIX_C_SOURCE 200809L\n" + ("#define FLEXARM_MC_SAMPLED 1\n" if sampled else "")
     code = head + compiled.source("flexarm_mc", fns) + "\n" + _driver_source()
@@ -271,27 +297,37 @@ def _build_library(base: Settings) -> StudyLibrary | None:
         cdll.flexarm_mc_time_rhs.argtypes = [ctypes.POINTER(_Config), ptr, ptr, ctypes.c_long, ctypes.c_long]
     if cdll.flexarm_mc_n_out() != N_OUT or cdll.flexarm_mc_sizeof_config() != ctypes.sizeof(_Config):
         raise RuntimeError(f"{path}: its driver does not match flexarm_sym.simulation.c_backend")
-    return StudyLibrary(cdll, path, model, tuple(_free_indices(model.p_names)), sampled, tuple(fns))
+    return StudyLibrary(cdll, path, model, tuple(_free_indices(model.p_names, sections)), sampled, tuple(fns))
 
 
-def library(base: Settings) -> StudyLibrary | None:
+def library(base: Settings, sections: Sequence[str] = ()) -> StudyLibrary | None:
     """The compiled study of ``base`` (built once per process and cached on disk).
+
+    One library serves every setting with the same structure (the law, the sampling, the
+    plant's substeps) and the same folded entries of p: its key is those, not the settings.
 
     Parameters
     ----------
     base : Settings
         The study's base settings.
+    sections : sequence of str
+        Sections of p left free besides :data:`FREE` (:func:`free_names`).
 
     Returns
     -------
     StudyLibrary or None
         None when no compiler is found or compiling fails (said in one line on stderr).
     """
-    from ..settings import settings_hash
+    from .sampled import plant_substeps
 
-    key = settings_hash(base)
+    p = parameter_vector(base)
+    names = list(build_model(base).p_names)
+    fixed = np.array(p, dtype=float)
+    fixed[_free_indices(names, sections)] = 0.0
+    ts = base.controller.sample_period
+    key = (base.controller.law, ts, plant_substeps(base) if ts > 0 else 0, tuple(sections), fixed.tobytes())
     if key not in _LIBRARIES:
-        _LIBRARIES[key] = _build_library(base)
+        _LIBRARIES[key] = _build_library(base, sections)
     return _LIBRARIES[key]
 
 
@@ -620,3 +656,55 @@ def rhs_ns(settings: Settings, lib: StudyLibrary, X: np.ndarray, n_calls: int) -
     if ns < 0:
         raise RuntimeError("flexarm_mc_rhs failed while being timed")
     return float(ns)
+
+
+def scenario_metrics(settings: Settings, sections: Sequence[str] = TUNED_SECTIONS) -> dict[str, Any] | None:
+    """One run of ``settings`` on the C fast path and what ``tune`` scores it by; None if it cannot run.
+
+    The library leaves the design's entries of p free (``sections``), so one serves every
+    trial of a tune study with the same law and sampling.
+
+    Parameters
+    ----------
+    settings : Settings
+        The scenario's settings.
+    sections : sequence of str
+        Sections of p left free besides :data:`FREE`.
+
+    Returns
+    -------
+    dict or None
+        ``status`` (as ``simulate``'s), ``t_late`` (the grid times at or after SETTLE_S, for
+        an ``ok`` run), ``rms_error`` and ``max_abs_error`` of e there, ``max_abs_v_late``;
+        None when the C fast path does not serve these settings (:func:`unsupported`, no
+        compiler, or they change an entry of p the library folded).
+    """
+    if unsupported(settings) is not None:
+        return None
+    lib = library(settings, sections)
+    if lib is None:
+        return None
+    try:
+        o = run_settings([settings], 1, lib)[0]
+    except RuntimeError:  # an entry of p this library folded differs: not this library's setting
+        return None
+    sim, ts = settings.simulation, settings.controller.sample_period
+    if ts > 0:
+        k_total, every = int(round(sim.t_final / ts)), max(1, int(round(sim.dt_out / ts)))
+        t = np.arange(0, k_total + 1, every) * ts
+    else:
+        from .simulation import output_intervals
+
+        t = np.arange(output_intervals(sim.t_final, sim.dt_out) + 1) * sim.dt_out
+        t[-1] = sim.t_final
+
+    def value(slot: int) -> float | None:
+        return None if math.isnan(o[slot]) else float(o[slot])
+
+    return {
+        "status": _STATUS[int(o[STATUS])],
+        "t_late": t[t >= SETTLE_S],
+        "rms_error": value(RMS),
+        "max_abs_error": value(MAX_E),
+        "max_abs_v_late": value(MAX_V_LATE),
+    }
