@@ -22,6 +22,10 @@ runs a batch of samples on POSIX threads (``--workers`` threads in this process)
   Function :func:`flexarm_sym.model.sampled.sampled_period` that ``simulate`` marches, with
   the same RK4 substeps and the same noise sequence.
 
+``flexarm tune --backend c`` scores its scenarios by :func:`scenario_metrics`: the design's
+entries of p (:data:`TUNED_SECTIONS`) are left free as well, so that one library serves every
+trial of a law (the deployable period: 7 143 instructions).
+
 The metrics are computed in C with montecarlo's definitions (the grid samples within the
 limits, RMS and max |e| over t >= SETTLE_S), so no trajectory crosses into Python.
 
