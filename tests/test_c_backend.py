@@ -152,3 +152,10 @@ def test_a_tune_study_on_the_c_path_records_it(tmp_path):
     assert '"backend": "c"' in (tmp_path / "tune.json").read_text()
     with pytest.raises(fa.SettingsError, match="other options"):
         run_tune(base, tmp_path, trials=3, seed=1, quick=True, batch=2, resume=True)  # the Python path
+
+
+def test_a_sample_past_its_timeout_is_an_error_row(designed):
+    base = designed.replace({"montecarlo.timeout_per_sample": 1e-9})
+    row = c_rows(base, [0])[0]
+    assert row["status"] == "error" and not row["tracks"] and row["message"].startswith("TimeoutError: ")
+    assert all(row[k] is None for k in mc.METRICS)
