@@ -186,6 +186,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         check = ""
         if r.verification:
             check = f"; verify ({r.verification['rerun']}): max |dy| = {_g(r.verification['max_abs_dy'], ' rad')}"
+            fast = r.verification.get("c_fast_path")
+            if fast:
+                check += f", C fast path: max |dy| = {_g(fast['max_abs_dy'], ' rad')}"
         print(
             f"{s.preset}: {r.status}: {r.message}; RMS(e) after 5 s = {_g(summary['rms_error_after_5s'], ' rad')}, "
             f"max |v| = {_g(summary['max_abs_v'], ' V')}{check}; wrote {', '.join(str(p) for p in written)}"

@@ -159,3 +159,11 @@ def test_a_sample_past_its_timeout_is_an_error_row(designed):
     row = c_rows(base, [0])[0]
     assert row["status"] == "error" and not row["tracks"] and row["message"].startswith("TimeoutError: ")
     assert all(row[k] is None for k in mc.METRICS)
+
+
+def test_simulate_verify_compares_the_c_fast_path_with_cvodes():
+    s = fa.designed_settings()
+    r = fa.simulate(s, t_final=2.0, verify=True)
+    fast = r.verification["c_fast_path"]
+    assert fast["status"] == "ok" and fast["compared_until"] == 2.0 and 0 < fast["max_abs_dy"] < 1e-5
+    assert fa.simulate(fa.preset("deployable"), t_final=0.1, verify=True).verification["c_fast_path"] is None

@@ -591,7 +591,11 @@ def _rows(base: Settings, indices: list[int], threads: int, lib: StudyLibrary):
 
 
 def trajectory(
-    settings: Settings, lib: StudyLibrary, rtol: float | None = None, atol: float | None = None
+    settings: Settings,
+    lib: StudyLibrary,
+    rtol: float | None = None,
+    atol: float | None = None,
+    X0: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One continuous run of ``settings`` itself (its p, its x(0)) on the C fast path, with y on the grid.
 
@@ -603,6 +607,8 @@ def trajectory(
         :func:`library` of settings with the same folded entries (a continuous loop).
     rtol, atol : float, optional
         The Dormand-Prince tolerances (default ``simulation.rtol``, ``atol``).
+    X0 : numpy.ndarray, optional
+        The closed-loop state at t = 0 (default the model's, Lemma 2).
 
     Returns
     -------
@@ -619,7 +625,7 @@ def trajectory(
     cfg = _config(settings, lib, rtol, atol)
     p = parameter_vector(settings)
     q = np.ascontiguousarray(p[list(lib.free)])
-    X0 = np.ascontiguousarray(np.asarray(lib.model.initial_state_function(p)).ravel())
+    X0 = np.ascontiguousarray(np.asarray(lib.model.initial_state_function(p) if X0 is None else X0, float).ravel())
     from .simulation import output_intervals
 
     y = np.full(output_intervals(settings.simulation.t_final, settings.simulation.dt_out) + 1, np.nan)
@@ -711,4 +717,41 @@ def scenario_metrics(settings: Settings, sections: Sequence[str] = TUNED_SECTION
         "rms_error": value(RMS),
         "max_abs_error": value(MAX_E),
         "max_abs_v_late": value(MAX_V_LATE),
+    }
+
+
+def verify_against(settings: Settings, t: np.ndarray, y: np.ndarray, X0: np.ndarray) -> dict[str, Any] | None:
+    """``simulate --verify``'s second check: the same run on the C fast path, y compared on the grid.
+
+    Parameters
+    ----------
+    settings : Settings
+        The run's settings (its ``simulation.t_final`` the run's horizon).
+    t, y : numpy.ndarray
+        The run's output grid and y = x1 on it (``simulate``'s, cvodes: the reference path).
+    X0 : numpy.ndarray
+        The run's state at t = 0.
+
+    Returns
+    -------
+    dict or None
+        ``max_abs_dy`` [rad], ``compared_until`` [s], the C run's ``status`` and
+        ``evaluations``; None where the C fast path does not serve the settings (the sampled
+        loop, :func:`unsupported`, no compiler).
+    """
+    if settings.controller.sample_period > 0 or unsupported(settings) is not None:
+        return None
+    lib = library(settings)
+    if lib is None:
+        return None
+    try:
+        yc, o = trajectory(settings, lib, X0=X0)
+    except (RuntimeError, MemoryError):
+        return None
+    n = min(len(y), len(yc), int(np.argmin(np.isfinite(yc))) if not np.isfinite(yc).all() else len(yc))
+    return {
+        "max_abs_dy": float(np.max(np.abs(y[:n] - yc[:n]))) if n else None,
+        "compared_until": float(t[n - 1]) if n else None,
+        "status": _STATUS[int(o[STATUS])],
+        "evaluations": int(o[N_RHS]),
     }

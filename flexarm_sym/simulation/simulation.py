@@ -960,12 +960,17 @@ def _verify(settings: Settings, model: Model, t_final: float, X0: np.ndarray, ru
     other = simulate(tight, model=model, t_final=t_final, x0=X0)  # p does not hold simulation settings
     n = min(run.n_grid, other.n_grid)
     dy = float(np.max(np.abs(run.X[:n, 0] - other.X[:n, 0]))) if n else None
+    from .c_backend import verify_against  # the C fast path against this, the reference path
+
     return {
         "rerun": what,
         "status": other.status,
         "message": other.message,
         "compared_until": float(run.t[n - 1]) if n else None,
         "max_abs_dy": dy,
+        "c_fast_path": verify_against(
+            settings.replace({"simulation.t_final": t_final}), run.t[: run.n_grid], run.X[: run.n_grid, 0], X0
+        ),
     }
 
 
@@ -998,7 +1003,9 @@ def simulate(
         Initial closed-loop state; default the model's (Lemma 2).
     verify : bool
         Also rerun with tolerances / 10 (or half the fixed step) and report the largest
-        difference in y in ``result.verification``.
+        difference in y in ``result.verification``; and, where it serves the settings (the
+        continuous loop without noise), the C fast path's difference from this run
+        (``verification["c_fast_path"]``, :func:`flexarm_sym.simulation.c_backend.verify_against`).
 
     Returns
     -------
