@@ -3,7 +3,7 @@
 # the wheel, installs it into a fresh virtual environment, and in an empty folder outside the
 # repository writes the C for a non-preset arm (the designed controller on an arm with
 # J1 = 40 and K = 18), builds and tests it with make, validates it against the Python model
-# and runs reproduce. Run by .ci/run; each step's time goes to stderr.
+# runs reproduce and a Monte Carlo study on the C fast path. Run by .ci/run; each step's time goes to stderr.
 set -euo pipefail
 repo="$(cd "$(dirname "$0")/.." && pwd)"
 work=$(mktemp -d)
@@ -32,4 +32,7 @@ step make -C gen -s test
 step "$flexarm" validate-c --src gen
 step "$flexarm" reproduce --out rep
 test -s rep/report.md
-echo "user path: wheel, codegen --config, make test, validate-c --src, reproduce: passed" >&2
+# the C fast path's driver (codegen/c/flexarm_mc.c) is package data: a study on it from the wheel
+step "$flexarm" montecarlo --config myarm.toml --n 4 --workers 2 --backend c --set simulation.t_final=6 --out mc
+grep -q '"backend": "c"' mc/summary.json
+echo "user path: wheel, codegen --config, make test, validate-c --src, reproduce, montecarlo --backend c: passed" >&2

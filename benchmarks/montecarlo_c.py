@@ -12,6 +12,11 @@ the machine used meanwhile (``others_cores``) beside each wall time:
 - the deployable preset (the sampled loop), 64 samples, C against Python, two each.
 
     python benchmarks/montecarlo_c.py [--rounds 2] [--skip-python] [--save]
+    python benchmarks/montecarlo_c.py --threads-only [--rounds 3] [--save]
+
+``--threads-only`` times the C batch alone (``c_backend.run_batch`` of the 64 designed samples
+in this process, after a warm-up), 1 and 2 threads alternated: the threads' own scaling, without
+the start-up that dominates a 64-sample study on the C path.
 
 ``--save`` writes results/<date>-<host>-montecarlo-c.json, which flexarm_sym.report.numbers
 quotes in the README and docs/montecarlo.md.
@@ -31,7 +36,7 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from montecarlo_workers import run  # noqa: E402
+from montecarlo_workers import _busy_jiffies, run  # noqa: E402
 
 
 def _verdicts(text: bytes) -> list[tuple[str, str, str]]:
@@ -54,12 +59,46 @@ def _line(label: str, r: dict) -> str:
     )
 
 
+def threads_only(rounds: int) -> dict:
+    """The C batch of 64 designed samples on 1 and 2 threads, alternated; others' load beside each."""
+    import time
+
+    import flexarm_sym as fa
+    from flexarm_sym.simulation import c_backend, montecarlo
+
+    base = montecarlo.study_base(fa.preset("designed").replace({"montecarlo.n": 64, "montecarlo.seed": 1}))
+    lib = c_backend.library(base)
+    c_backend.run_batch(base, list(range(4)), 2, lib)  # warm-up
+    tick, rows = os.sysconf("SC_CLK_TCK"), []
+    for k in range(rounds):
+        for threads in (1, 2):
+            before, cpu0, t0 = _busy_jiffies(), time.process_time(), time.perf_counter()
+            c_backend.run_batch(base, list(range(64)), threads, lib)
+            wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
+            after = _busy_jiffies()
+            others = max(0.0, (after[0] - before[0]) / tick - cpu) / wall if before and after else None
+            rows.append({"round": k, "threads": threads, "wall_s": wall, "cpu_s": cpu, "others_cores": others})
+            print(f"round {k}, {threads} thread(s): {wall:.2f} s wall, {cpu:.2f} s CPU, others {others:.2f} cores")
+    ratios = [rows[i]["wall_s"] / rows[i + 1]["wall_s"] for i in range(0, len(rows), 2)]
+    print("2 threads / 1: " + ", ".join(f"{r:.2f}x" for r in ratios))
+    return {"rows": rows, "ratios": ratios, "load_average": os.getloadavg()}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=2, help="alternated 1- and 2-thread pairs")
     ap.add_argument("--skip-python", action="store_true", help="skip the Python path's 400 designed samples")
+    ap.add_argument("--threads-only", action="store_true", help="only the C batch on 1 and 2 threads")
     ap.add_argument("--save", action="store_true")
     args = ap.parse_args()
+    if args.threads_only:
+        report = threads_only(args.rounds)
+        if args.save:
+            stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M")
+            path = Path(__file__).parent / "results" / f"{stamp}-{platform.node()}-montecarlo-c-threads.json"
+            path.write_text(json.dumps(report, indent=2) + "\n")
+            print(f"wrote {path}")
+        return
     report: dict = {"date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")}
     with tempfile.TemporaryDirectory() as tmp:
         t = Path(tmp)
@@ -93,10 +132,11 @@ def main() -> None:
             "same_verdicts": dep_c["verdicts"] == dep_py["verdicts"],
             "speedup": dep_py["wall_s"] / dep_c["wall_s"],
         }
-    for group in report.values():
-        for r in group.values() if isinstance(group, dict) else [x for p in group for x in (p["one"], p["two"])]:
-            if isinstance(r, dict):
-                r.pop("verdicts", None)
+    runs = [*report["designed_400"].values(), *report["deployable_64"].values()]
+    runs += [x for pair in report["designed_64_threads"] for x in (pair["one"], pair["two"])]
+    for r in runs:
+        if isinstance(r, dict):
+            r.pop("verdicts", None)  # compared above; the file keeps the counts
     report["machine"] = {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count()}
     if args.save:
         out = Path(__file__).parent / "results"

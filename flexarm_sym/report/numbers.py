@@ -26,7 +26,9 @@ from typing import Any
 #: The bench run the README and docs/speed.md quote.
 BENCH_RESULT = "benchmarks/results/20261218-1132-vm-bench.json"
 #: The C fast path's Monte Carlo against the Python path (benchmarks/montecarlo_c.py --save).
-MC_C_RESULT = "benchmarks/results/MC_C_PENDING.json"
+MC_C_RESULT = "benchmarks/results/20261218-1157-vm-montecarlo-c.json"
+#: The C batch alone on 1 and 2 threads (benchmarks/montecarlo_c.py --threads-only --save).
+MC_C_THREADS_RESULT = "benchmarks/results/20261218-1157-vm-montecarlo-c-threads.json"
 #: The Monte Carlo studies, by folder under scripts/montecarlo/.
 STUDIES = ("spread0.1", "spread0.2", "spread0.3", "spread0.1_noise1e-4", "spread0.2_noise1e-4", "spread0.3_noise1e-4")
 #: The pages that carry numbers (docs/index.md follows the README; docs/settings.md is generated from the code).
@@ -260,6 +262,14 @@ def values(base: Path | None = None) -> dict[str, str]:
     out |= _cost_values(load("generated/cost.json"))
     out |= _deployable_values(load(DEPLOYABLE_STUDY))
     out |= _mc_c_values(load(MC_C_RESULT), MC_C_RESULT)
+    threads = load(MC_C_THREADS_RESULT)
+    out |= {
+        "mcc.threads.file": f"`{MC_C_THREADS_RESULT}`",
+        "mcc.threads.ratios": ", ".join(f"{r:.2f}x" for r in threads["ratios"]),
+        "mcc.threads.others": ", ".join(
+            "-" if r["others_cores"] is None else f"{r['others_cores']:.1f}" for r in threads["rows"]
+        ),
+    }
     return out
 
 
