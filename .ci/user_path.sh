@@ -32,7 +32,7 @@ step make -C gen -s test
 step "$flexarm" validate-c --src gen
 step "$flexarm" reproduce --out rep
 test -s rep/report.md
-# the C fast path's driver (codegen/c/flexarm_mc.c) is package data: a study on it from the wheel
+# the C fast path's driver (codegen/flexarm_mc.c) is package data: a study on it from the wheel
 step "$flexarm" montecarlo --config myarm.toml --n 4 --workers 2 --backend c --set simulation.t_final=6 --out mc
 grep -q '"backend": "c"' mc/summary.json
 echo "user path: wheel, codegen --config, make test, validate-c --src, reproduce, montecarlo --backend c: passed" >&2

@@ -118,10 +118,12 @@ def test_without_a_compiler_or_support_it_says_so_and_the_python_path_runs(desig
     settings = fa.designed_settings().replace(SHORT | {"montecarlo.n": 1})
     study = mc.run_study(settings, tmp_path, backend="c")
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == [
+    # one line each (the Python path may add its own, once, if this process has not compiled its loop yet)
+    assert err[:2] == [
         "flexarm: no C compiler found ($CC, gcc or cc) for montecarlo --backend c",
         "flexarm: montecarlo runs on the Python path instead",
     ]
+    assert all("VM instead" in line for line in err[2:])
     assert study.summary["backend"] == "python" and study.complete
 
 

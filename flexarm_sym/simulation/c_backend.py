@@ -10,7 +10,7 @@ period of the deployable loop against 24 017 generic). The generic RHS with p as
 would work too, and cost 1.7x (continuous) to 3.8x (sampled) as much per evaluation.
 
 The library is CasADi's C for those Functions with the hand-written driver
-``codegen/c/flexarm_mc.c`` appended, compiled once per study (cached on disk by the hash of
+``codegen/flexarm_mc.c`` appended, compiled once per study (cached on disk by the hash of
 its code, as :mod:`flexarm_sym.simulation.compiled` caches) and called through ctypes. It
 runs a batch of samples on POSIX threads (``--workers`` threads in this process):
 
@@ -237,7 +237,7 @@ def study_functions(base: Settings, model: Model, sections: Sequence[str] = ()) 
 
 
 def _driver_source() -> str:
-    return resources.files("flexarm_sym.codegen").joinpath("c", DRIVER).read_text()
+    return resources.files("flexarm_sym.codegen").joinpath(DRIVER).read_text()
 
 
 def _compile(name: str, code: str) -> Path | None:
