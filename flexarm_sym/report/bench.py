@@ -587,6 +587,15 @@ def _fast_throughput(samples: list[Settings], fast_lib, repeat: int) -> dict[str
     }
 
 
+def _throughputs(s: Settings, t_final: float, dt_out: float, c_roll: Entry, fast_lib, quick: bool, repeat: int):
+    """The RK4 batch (at the rollout's step: the largest RK4 step within the accuracy) and the C fast
+    path's batch (None without its library) of the same Monte Carlo samples."""
+    dt_c = dt_out / (c_roll.setting if c_roll.seconds is not None else STEP_DIVISORS[-1])
+    samples = _throughput_samples(s.replace({"simulation.t_final": t_final}), 4 if quick else 16)
+    throughput = _throughput(samples, t_final, dt_c, dt_out, repeat)
+    return throughput, (_fast_throughput(samples, fast_lib, repeat) if fast_lib is not None else None)
+
+
 def _throughput_samples(s: Settings, n_samples: int) -> list[Settings]:
     """Monte Carlo samples of the designed preset: arm parameters +-5 %, the controller's model pinned."""
     rng = np.random.default_rng(20231019)
@@ -649,6 +658,18 @@ def _ratios(by: dict[str, Entry], c: Entry, limit_s: float | None) -> dict[str, 
         "ratio_to_limit": c.seconds / limit_s if c.seconds and limit_s else None,
         "simulate_over_c": default[0] / c.seconds if default and c.seconds else None,
         "rk4_rollout_s": by[RK4_ROLLOUT].seconds,
+    }
+
+
+def _scenario_record(t_final: float, dt_out: float, repeat: int, quick: bool) -> dict[str, Any]:
+    return {
+        "preset": PRESET,
+        "t_final": t_final,
+        "dt_out": dt_out,
+        "accuracy": ACCURACY,
+        "reference": "cvodes rtol 1e-12 atol 1e-14",
+        "repeat": repeat,
+        "quick": quick,
     }
 
 
@@ -718,23 +739,10 @@ def run(
     lim = independent_limit(entries, costs)
     entries.append(_limit_entry(lim))
     dt_out = float(grid[1] - grid[0])
-    # the RK4 batch runs at the rollout's step (the largest RK4 step within the accuracy)
-    c_roll = by[RK4_ROLLOUT]
-    dt_c = dt_out / (c_roll.setting if c_roll.seconds is not None else STEP_DIVISORS[-1])
-    samples = _throughput_samples(s.replace({"simulation.t_final": t_final}), 4 if quick else 16)
-    throughput = _throughput(samples, t_final, dt_c, dt_out, repeat)
-    fast = _fast_throughput(samples, fast_lib, repeat) if fast_lib is not None else None
+    throughput, fast = _throughputs(s, t_final, dt_out, by[RK4_ROLLOUT], fast_lib, quick, repeat)
     best = max([throughput] + ([fast] if fast else []), key=lambda x: x["runs_per_s"])
     return BenchResult(
-        scenario={
-            "preset": PRESET,
-            "t_final": t_final,
-            "dt_out": dt_out,
-            "accuracy": ACCURACY,
-            "reference": "cvodes rtol 1e-12 atol 1e-14",
-            "repeat": repeat,
-            "quick": quick,
-        },
+        scenario=_scenario_record(t_final, dt_out, repeat, quick),
         contenders=[{k: v for k, v in asdict(e).items() if k != "setting"} for e in entries],
         **_ratios(by, _fast_path(by), lim["limit_s"]),
         **lim,
