@@ -186,6 +186,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         check = ""
         if r.verification:
             check = f"; verify ({r.verification['rerun']}): max |dy| = {_g(r.verification['max_abs_dy'], ' rad')}"
+            fast = r.verification.get("c_fast_path")
+            if fast:
+                check += f", C fast path: max |dy| = {_g(fast['max_abs_dy'], ' rad')}"
         print(
             f"{s.preset}: {r.status}: {r.message}; RMS(e) after 5 s = {_g(summary['rms_error_after_5s'], ' rad')}, "
             f"max |v| = {_g(summary['max_abs_v'], ' V')}{check}; wrote {', '.join(str(p) for p in written)}"
@@ -710,6 +713,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             resume=args.resume,
             progress=progress,
             overwrite=args.overwrite,
+            backend=args.backend,
         )
     except StudyStopped as exc:
         print(f"flexarm: {exc}", file=sys.stderr)
@@ -787,6 +791,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
             command=" ".join(["flexarm", *sys.argv[1:]]) if sys.argv[1:2] == ["tune"] else "flexarm tune",
             progress=progress,
             overwrite=args.overwrite,
+            backend=args.backend,
         )
     finally:
         progress.close()
@@ -1038,6 +1043,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="ADDRESS",
         help="run on Dask: 'local' starts a LocalCluster of W workers, tcp://host:port uses a running one",
     )
+    p.add_argument(
+        "--backend",
+        choices=("python", "c"),
+        default="python",
+        help="c: the C fast path on W threads in this process, where the settings allow (docs/montecarlo.md)",
+    )
     p.add_argument("--out", default="out/montecarlo", metavar="DIR")
     p.add_argument("--resume", action="store_true", help="complete the study in DIR without redoing its rows")
     p.add_argument(
@@ -1063,6 +1074,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--scheduler",
         metavar="ADDRESS",
         help="run on Dask: 'local' starts a LocalCluster of W workers, tcp://host:port uses a running one",
+    )
+    p.add_argument(
+        "--backend",
+        choices=("python", "c"),
+        default="python",
+        help="c: each scenario on the C fast path where the settings allow (docs/montecarlo.md)",
     )
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--resume", action="store_true", help="continue the study in DIR (same settings and options)")

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 from .backends import (
     Backend,
+    c_fast_path,
     dask,
     in_process,
     processes,
@@ -108,5 +109,6 @@ __all__ = [
     "processes",
     "dask",
     "study_backend",
+    "c_fast_path",
     "read_study",
 ]

@@ -17,11 +17,16 @@ from ...errors import SettingsError
 
 
 class Backend(NamedTuple):
-    """What runs a study's samples: ``submit(fn, *args)``, ``as_completed(futures)``, ``shutdown(kill=False)``."""
+    """What runs a study's samples: ``submit(fn, *args)``, ``as_completed(futures)``, ``shutdown(kill=False)``.
+
+    ``kind`` names it in summary.json: ``"processes"`` (this process or local ones), ``"dask"``
+    or ``"threads"`` (the C fast path).
+    """
 
     submit: Callable[..., Any]
     as_completed: Callable[[list[Any]], Iterable[Any]]
     shutdown: Callable[..., None]
+    kind: str = "processes"
 
 
 class _Deferred:
@@ -123,7 +128,7 @@ def dask(workers: int, scheduler: str) -> Backend:
         if cluster is not None:
             cluster.close()
 
-    return Backend(lambda fn, *a: client.submit(fn, *a, pure=False), as_completed, shutdown)
+    return Backend(lambda fn, *a: client.submit(fn, *a, pure=False), as_completed, shutdown, "dask")
 
 
 def _executor(workers: int, scheduler: str | None) -> Backend:
@@ -131,21 +136,66 @@ def _executor(workers: int, scheduler: str | None) -> Backend:
     return processes(workers) if scheduler is None else dask(workers, scheduler)
 
 
-def study_backend(workers: int, scheduler: str | None) -> Backend:
+class _NextRow:
+    """A future of the C fast path: its result is the next row the batch gives."""
+
+    def __init__(self, rows: Iterator[Any]) -> None:
+        self._rows = rows
+
+    def result(self) -> Any:
+        return next(self._rows)
+
+
+def c_fast_path(rows: Iterator[Any]) -> Backend:
+    """The C fast path's rows (:func:`flexarm_sym.simulation.c_backend.sample_rows`) as a backend.
+
+    The batch runs the samples on threads in C in its own order; each collected future takes
+    the next (row, wall, cpu) it yields, so the study files them as they come.
+
+    Parameters
+    ----------
+    rows : iterator of (row, wall_s, cpu_s)
+        The batch's rows, one per sample of the study's ``todo``.
+
+    Returns
+    -------
+    Backend
+        Its submit ignores the sample function (the batch runs the samples).
+    """
+    return Backend(
+        lambda fn, *a: None, lambda futures: (_NextRow(rows) for _ in futures), lambda kill=False: None, "threads"
+    )
+
+
+def study_backend(
+    workers: int, scheduler: str | None, engine: str = "python", base: Any = None, todo: list[int] | None = None
+) -> Backend:
     """The backend a study runs on: the one place it is chosen.
 
     Parameters
     ----------
     workers : int
-        Parallel workers (1 without a scheduler: this process).
+        Parallel workers (1 without a scheduler: this process); threads on the C fast path.
     scheduler : str, optional
         ``"local"`` or ``"tcp://host:port"`` for Dask; None for local processes.
+    engine : {"python", "c"}
+        ``"c"``: the C fast path where the settings allow it (else, said in one line, Python).
+    base : Settings, optional
+        The study's base settings (for ``engine = "c"``).
+    todo : list of int, optional
+        The samples to run (for ``engine = "c"``).
 
     Returns
     -------
     Backend
-        In this process, local processes or Dask.
+        In this process, local processes, Dask, or the C fast path.
     """
+    if engine == "c":
+        from ..c_backend import sample_rows
+
+        rows = sample_rows(base, todo or [], workers)
+        if rows is not None:
+            return c_fast_path(rows)
     if workers == 1 and scheduler is None:
         return in_process()
     return _executor(workers, scheduler)

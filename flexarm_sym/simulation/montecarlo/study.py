@@ -49,6 +49,7 @@ def run_study(
     resume: bool = False,
     progress: Callable[[int, int], None] | None = None,
     overwrite: bool = False,
+    backend: str = "python",
 ) -> Study:
     """Run (or complete, with ``resume``) the study of ``settings.montecarlo`` into ``out``.
 
@@ -79,6 +80,10 @@ def run_study(
         ``progress(done, n)`` after each sample.
     overwrite : bool
         Remove the files of a study already in ``out`` and start afresh.
+    backend : {"python", "c"}
+        ``"c"``: the C fast path (:mod:`flexarm_sym.simulation.c_backend`) on ``workers``
+        threads in this process, where the settings allow it (else the Python path, said in
+        one line).
 
     Returns
     -------
@@ -97,8 +102,10 @@ def run_study(
     wall = time.perf_counter()
     if scheduler is not None and scheduler != "local" and ":" not in str(scheduler):
         raise SettingsError(f"--scheduler {scheduler!r}: give 'local' (a Dask LocalCluster) or tcp://host:port")
+    if backend not in ("python", "c") or (backend == "c" and scheduler is not None):
+        raise SettingsError(f"--backend {backend!r}: 'python', or 'c' (threads in this process, no --scheduler)")
     with claim_folder(out, STUDY_RECORD, STUDY_FILES, resume=resume, overwrite=overwrite, what="study") as folder:
-        return _run_study(settings, folder, workers, scheduler, resume, progress, wall)
+        return _run_study(settings, folder, workers, scheduler, resume, progress, wall, backend)
 
 
 def _run_study(
@@ -109,13 +116,14 @@ def _run_study(
     resume: bool,
     progress: Callable[[int, int], None] | None,
     wall: float,
+    engine: str = "python",
 ) -> Study:
     base = study_base(settings)
-    config = _config(base)
+    config = _config(base) | ({"backend": engine} if engine != "python" else {})
     rows, timings = read_study(out, config) if resume else ({}, {})
     todo = [i for i in range(base.montecarlo.n) if i not in rows]
     # the backend first: a scheduler that cannot be reached leaves nothing written
-    backend = study_backend(workers, scheduler) if todo else None
+    backend = study_backend(workers, scheduler, engine, base, todo) if todo else None
     for pattern in _DERIVED:  # they describe the samples.csv about to change
         for path in out.glob(pattern):
             path.unlink()
@@ -129,7 +137,8 @@ def _run_study(
         complete = len(rows) == base.montecarlo.n
     finally:
         files.flush(force=True)
-    return _finish(base, out, rows, complete, done_now, time.perf_counter() - wall, workers, scheduler)
+    kind = backend.kind if backend is not None else "processes"
+    return _finish(base, out, rows, complete, done_now, time.perf_counter() - wall, workers, scheduler, kind)
 
 
 def _collect(
@@ -175,6 +184,7 @@ def _finish(
     elapsed: float,
     workers: int,
     scheduler: str | None,
+    kind: str = "processes",
 ) -> Study:
     """The summary and the figures of the rows, written; summary.json last."""
     summary = {"flexarm_sym_version": __version__, "settings_sha256": settings_hash(base)} | summarise_study(
@@ -183,7 +193,8 @@ def _finish(
     summary["complete"] = complete
     summary["samples_per_s_this_run"] = done_now / elapsed if elapsed > 0 else None
     summary["workers"] = workers
-    summary["scheduler"] = scheduler or "processes"
+    summary["scheduler"] = scheduler or ("threads" if kind == "threads" else "processes")
+    summary["backend"] = "c" if kind == "threads" else "python"
     files = [out / "samples.csv", out / "timings.csv", out / STUDY_RECORD]
     files += save_figures(list(rows.values()), summary, out)
     files.append(write_json(out / "summary.json", summary))  # last: its presence says the figures are this study's
