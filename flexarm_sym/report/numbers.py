@@ -264,6 +264,22 @@ def _robust_limit_values(study: dict[str, Any]) -> dict[str, str]:
     return out
 
 
+#: The README's two commands timed in fresh clones (scripts/time_readme_commands.py).
+README_COMMANDS = "benchmarks/results/readme_commands.json"
+
+
+def _readme_command_values(timed: dict[str, Any]) -> dict[str, str]:
+    """``t.*``: the main job's and the tests' wall times, reproduce's own, pytest's count and time."""
+    main, tests = timed["main"], timed["tests"]
+    return {
+        "t.main": f"{main['wall_s']:.0f}",
+        "t.rep": f"{main['reproduce_s']:.0f}",
+        "t.tests": f"{tests['wall_s'] / 60:.0f}",
+        "t.n": str(tests["pytest"]["passed"]),
+        "t.py": f"{tests['pytest']['seconds'] / 60:.1f}",
+    }
+
+
 def values(base: Path | None = None) -> dict[str, str]:
     """Every key a page may carry, with its value as the page writes it, read from the result files.
 
@@ -289,6 +305,8 @@ def values(base: Path | None = None) -> dict[str, str]:
     out |= _cost_values(load("generated/cost.json"))
     out |= _deployable_values(load(DEPLOYABLE_STUDY))
     out |= _robust_limit_values(load(ROBUST_LIMIT))
+    if (base / README_COMMANDS).exists():  # written by a timing run of a commit (the numbers come after it)
+        out |= _readme_command_values(load(README_COMMANDS))
     out |= _mc_c_values(load(MC_C_RESULT), MC_C_RESULT)
     threads = load(MC_C_THREADS_RESULT)
     out |= {
