@@ -29,7 +29,9 @@ import numpy as np
 
 import flexarm_sym as fa
 from flexarm_sym.analysis import planning
+from flexarm_sym.analysis.monodromy import monodromy
 from flexarm_sym.analysis.noise_gain import noise_gain
+from flexarm_sym.errors import SettingsError
 from flexarm_sym.model.model import build_model
 from flexarm_sym.settings import DEPLOYABLE_PROVENANCE
 from flexarm_sym.simulation.summary import SETTLE_S, reference_voltage, steady_effort
@@ -111,6 +113,10 @@ def study_preset(name: str, low: float) -> dict:
     exact_model = build_model(exact)
     run = fa.simulate(exact, model=exact_model)
     out["noise_gain"] = noise_gain(exact_model, run.t[: run.n_grid], run.X[: run.n_grid]).to_dict()
+    try:  # on the bench's sampling, exact sensor: the periodic response's multipliers
+        out["monodromy"] = monodromy(s)
+    except SettingsError as exc:
+        out["monodromy"] = {"error": str(exc)}
     out["least_start_voltage"] = low
     tolerated = 0.0
     for level in NOISE_LEVELS:
@@ -177,6 +183,15 @@ def table(results: dict, mc: dict, tunes: dict) -> list[str]:
             if "noise_gain" not in r
             else f"{r['noise_gain']['max_peak_gain_V_per_rad']:.2g} V/rad at "
             f"{r['noise_gain']['peak_frequency_rad_s'][0]:.3g} rad/s"
+        ),
+    )
+    row(
+        "local certificate: spectral radius of the sampled loop over one reference period from t = 15 s, "
+        "exact sensor (< 1: locally stable)",
+        lambda r: (
+            "no periodic response (the run is lost)"
+            if "error" in r["monodromy"]
+            else f"{r['monodromy']['spectral_radius']:.4g} ({r['monodromy']['rate_per_s']:.3g} /s)"
         ),
     )
     row("1024-line quadrature encoder (1.5e-3 rad), RMS <= 0.05 rad", lambda r: verdict(r["lab_encoder"], LAB_TARGET))

@@ -221,6 +221,9 @@ def _deployable_values(study: dict[str, Any]) -> dict[str, str]:
         out[f"{k}.noise_tolerated"] = g(r.get("largest_noise_tracked") or None, "{:g}")
         gain = (r.get("noise_gain") or {}).get("max_peak_gain_V_per_rad")
         out[f"{k}.noise_gain"] = g(gain, "{:.1e}")
+        mono = r.get("monodromy") or {}
+        out[f"{k}.rho"] = g(mono.get("spectral_radius"), "{:.2g}")
+        out[f"{k}.rho_rate"] = g(mono.get("rate_per_s"), "{:.2f}")
     out["dep.least_start_voltage"] = g(study["presets"]["deployable"]["least_start_voltage"], "{:.0f}")
     for label, sm in (study.get("montecarlo") or {}).items():
         if sm is None:
