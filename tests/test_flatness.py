@@ -22,7 +22,8 @@ def _open_loop_error(s, scale=1.0, t_final=3.0):
     F = ca.integrator("open_loop", "cvodes", ode, 0.0, grid[1:], {"abstol": 1e-12, "reltol": 1e-11})
     x0 = np.asarray(reference_input()(0.0, p)[0]).ravel()
     X = np.hstack([x0[:, None], np.asarray(F(x0=x0)["xf"])])
-    y_r = np.array([float(reference()(ti, p)[0]) for ti in grid])
+    ref = reference()  # built once: a new Function per grid point was 9 s of this test's 9.5
+    y_r = np.array([float(ref(ti, p)[0]) for ti in grid])
     return float(np.max(np.abs(X[0] - y_r)))
 
 
