@@ -6,9 +6,9 @@
  *   continuous loop (controller.sample_period = 0), FLEXARM_MC_SAMPLED undefined:
  *     flexarm_mc_rhs(t, X[54], q) -> dX          the closed loop
  *     flexarm_mc_out(t, X[54], q, y_bias) -> [e = y - y_r, v, v_cmd]
- *   integrated by the adaptive Dormand-Prince 5(4) of flexarm_dp54.c (same coefficients, step
- *   control and dense output), the signals and the limits taken on the dt_out grid by the dense
- *   output, and the limits also at every accepted step's end;
+ *   integrated by the adaptive Dormand-Prince 5(4) of flexarm_dp54_core.h (the one flexarm_dp54.c
+ *   uses too), the signals and the limits taken on the dt_out grid by the dense output, and the
+ *   limits also at every accepted step's end;
  *
  *   sampled loop (FLEXARM_MC_SAMPLED defined):
  *     flexarm_mc_period(X[54], t_k, noise_k, q) -> (X_next, y_k, v_k)   one sample period
@@ -171,23 +171,15 @@ static void finish(double* out, const mc_acc* a, int status, int reason, long in
 #ifndef FLEXARM_MC_SAMPLED
 /* ------------------------------------------------------------------ the continuous loop */
 #define N MC_NX
-static const double c2 = 1.0 / 5, c3 = 3.0 / 10, c4 = 4.0 / 5, c5 = 8.0 / 9;
-static const double a21 = 1.0 / 5, a31 = 3.0 / 40, a32 = 9.0 / 40, a41 = 44.0 / 45, a42 = -56.0 / 15,
-                    a43 = 32.0 / 9, a51 = 19372.0 / 6561, a52 = -25360.0 / 2187, a53 = 64448.0 / 6561,
-                    a54 = -212.0 / 729, a61 = 9017.0 / 3168, a62 = -355.0 / 33, a63 = 46732.0 / 5247,
-                    a64 = 49.0 / 176, a65 = -5103.0 / 18656, a71 = 35.0 / 384, a73 = 500.0 / 1113,
-                    a74 = 125.0 / 192, a75 = -2187.0 / 6784, a76 = 11.0 / 84;
-static const double e1 = 71.0 / 57600, e3 = -71.0 / 16695, e4 = 71.0 / 1920, e5 = -17253.0 / 339200,
-                    e6 = 22.0 / 525, e7 = -1.0 / 40;
-static const double d1 = -12715105075.0 / 11282082432.0, d3 = 87487479700.0 / 32700410799.0,
-                    d4 = -10690763975.0 / 1880347072.0, d5 = 701980252875.0 / 199316789632.0,
-                    d6 = -1453857185.0 / 822651844.0, d7 = 69997945.0 / 29380423.0;
+#define DP54_N MC_NX
+#include "flexarm_dp54_core.h" /* pasted here by flexarm_sym.simulation.c_backend (from codegen/c/) */
 
 typedef struct {
   double y[N], yn[N], ys[N], k[7][N], xd[N], o[3];
 } mc_dp_work;
 
-static int rhs(mc_eval* ev, double t, const double* x, double* dx) {
+static int rhs(void* ctx, double t, const double* x, double* dx) {
+  mc_eval* ev = (mc_eval*)ctx;
   ev->arg[0] = &t;
   ev->arg[1] = x;
   ev->arg[2] = ev->q;
@@ -196,35 +188,19 @@ static int rhs(mc_eval* ev, double t, const double* x, double* dx) {
   return flexarm_mc_rhs(ev->arg, ev->res, ev->iw, ev->w, 0);
 }
 
-/* X at t + th h of the accepted step from y (k1, k3..k7) to yn: Hairer's dense output. */
-static void dense(const mc_dp_work* wk, double h, double th, double* o) {
-  const double *y = wk->y, *yn = wk->yn, *k1 = wk->k[0], *k3 = wk->k[2], *k4 = wk->k[3], *k5 = wk->k[4],
-               *k6 = wk->k[5], *k7 = wk->k[6];
-  double th1 = 1 - th;
-  int i;
-  for (i = 0; i < N; ++i) {
-    double ydiff = yn[i] - y[i], bspl = h * k1[i] - ydiff;
-    double r4 = ydiff - h * k7[i] - bspl;
-    double r5 = h * (d1 * k1[i] + d3 * k3[i] + d4 * k4[i] + d5 * k5[i] + d6 * k6[i] + d7 * k7[i]);
-    o[i] = y[i] + th * (ydiff + th1 * (bspl + th * (r4 + th1 * r5)));
-  }
-}
-
 /* The limits at time s in [t, t + h] of the accepted step (the dense output), 0 if within. */
 static int check_at(mc_eval* ev, mc_dp_work* wk, double t, double h, double s, long* index, double* value) {
-  dense(wk, h, h > 0 ? (s - t) / h : 1.0, wk->xd);
+  dp54_dense(wk->y, wk->yn, wk->k, h, h > 0 ? (s - t) / h : 1.0, wk->xd);
   if (out_fn(ev, s, wk->xd, ev->cfg->y_bias, wk->o)) return R_RHS;
   return violation(ev->cfg, wk->xd, wk->o, index, value);
 }
 
 static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double* out) {
   const flexarm_mc_config* cfg = ev->cfg;
-  double *y = wk->y, *yn = wk->yn, *ys = wk->ys, *k1 = wk->k[0], *k2 = wk->k[1], *k3 = wk->k[2], *k4 = wk->k[3],
-         *k5 = wk->k[4], *k6 = wk->k[5], *k7 = wk->k[6];
-  double t = 0, h = 1e-5, err, fac, fac11, facold = 1e-4, beta = 0.04, expo1 = 0.2 - 0.04 * 0.75, hnew;
+  double *y = wk->y, *yn = wk->yn, t = 0, h = 1e-5, err, facold = 1e-4, hnew;
   double t_final = cfg->t_final, dt = cfg->dt_out, start = now_s(), value = 0;
   long k_out = 1, n_grid_total = (long)floor(t_final / dt + 1e-9), steps = 0, rejects = 0, index = 0, n_total;
-  int i, last = 0, reject = 0, why;
+  int last = 0, reject = 0, why;
   mc_acc a = {0, 0, 0, 0, 0, 0, 0, 0};
   n_total = n_grid_total + (t_final - (double)n_grid_total * dt > 1e-9 * dt);
   ev->n_rhs = 0;
@@ -240,101 +216,65 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
   }
   acc_add(&a, cfg, 0, y, wk->o);
   if (ev->y_grid) ev->y_grid[0] = y[0];
-  if (rhs(ev, t, y, k1)) goto rhs_failed;
+  if (rhs(ev, t, y, wk->k[0])) goto rhs_failed;
   while (!last) {
-    if (t + h >= t_final - 1e-12 * fabs(t_final)) {
-      h = t_final - t;
-      last = 1;
-    }
-    for (i = 0; i < N; ++i) ys[i] = y[i] + h * a21 * k1[i];
-    if (rhs(ev, t + c2 * h, ys, k2)) goto rhs_failed;
-    for (i = 0; i < N; ++i) ys[i] = y[i] + h * (a31 * k1[i] + a32 * k2[i]);
-    if (rhs(ev, t + c3 * h, ys, k3)) goto rhs_failed;
-    for (i = 0; i < N; ++i) ys[i] = y[i] + h * (a41 * k1[i] + a42 * k2[i] + a43 * k3[i]);
-    if (rhs(ev, t + c4 * h, ys, k4)) goto rhs_failed;
-    for (i = 0; i < N; ++i) ys[i] = y[i] + h * (a51 * k1[i] + a52 * k2[i] + a53 * k3[i] + a54 * k4[i]);
-    if (rhs(ev, t + c5 * h, ys, k5)) goto rhs_failed;
-    for (i = 0; i < N; ++i)
-      ys[i] = y[i] + h * (a61 * k1[i] + a62 * k2[i] + a63 * k3[i] + a64 * k4[i] + a65 * k5[i]);
-    if (rhs(ev, t + h, ys, k6)) goto rhs_failed;
-    for (i = 0; i < N; ++i)
-      yn[i] = y[i] + h * (a71 * k1[i] + a73 * k3[i] + a74 * k4[i] + a75 * k5[i] + a76 * k6[i]);
-    if (rhs(ev, t + h, yn, k7)) goto rhs_failed;
-    err = 0;
-    for (i = 0; i < N; ++i) {
-      double sk = cfg->atol + cfg->rtol * fmax(fabs(y[i]), fabs(yn[i]));
-      double e = h * (e1 * k1[i] + e3 * k3[i] + e4 * k4[i] + e5 * k5[i] + e6 * k6[i] + e7 * k7[i]) / sk;
-      err += e * e;
-    }
-    err = sqrt(err / N);
+    last = dp54_clip(t, t_final, &h);
+    if (dp54_attempt(rhs, ev, t, h, y, wk->k, wk->ys, yn, cfg->rtol, cfg->atol, &err)) goto rhs_failed;
     steps += 1;
     if (!isfinite(err)) {
       /* a non-finite stage: the loop is leaving its limits inside this step, or the numerics failed */
-      hnew = h / 10;
       reject = 1;
       last = 0;
       rejects += 1;
+      h = h / 10;
+    } else if (hnew = dp54_next_h(err, h, cfg->h_max, &facold, &reject), !reject) {
+      double t_new = last ? t_final : t + h, good = t, bad = -1;
+      int found = 0;
+      /* the grid times in (t, t_new]: the signals and the limits there */
+      while (k_out <= n_total) {
+        /* simulate's grid: k dt_out, its last time t_final itself (and t_final after it if off it) */
+        double tk = k_out == n_total ? t_final : (double)k_out * dt;
+        if (tk > t_new + 1e-12) break;
+        if ((why = check_at(ev, wk, t, h, tk, &index, &value))) {
+          bad = tk;
+          found = why;
+          break;
+        }
+        acc_add(&a, cfg, tk, wk->xd, wk->o);
+        if (ev->y_grid) ev->y_grid[k_out] = wk->xd[0];
+        good = tk;
+        k_out += 1;
+      }
+      /* and at the step's end: a spike between two grid times */
+      if (!found && (found = check_at(ev, wk, t, h, t_new, &index, &value))) bad = t_new;
+      if (found) {
+        /* bisection on the dense output to dt_out / 1000, as simulate's refinement */
+        long idx2;
+        double val2;
+        int w2;
+        if (found == R_RHS) goto rhs_failed;
+        while (bad - good > dt / 1000) {
+          double mid = 0.5 * (good + bad);
+          if ((w2 = check_at(ev, wk, t, h, mid, &idx2, &val2))) {
+            bad = mid;
+            found = w2;
+            index = idx2;
+            value = val2;
+          } else {
+            good = mid;
+          }
+        }
+        finish(out, &a, MC_DIVERGED, found == R_RHS ? R_SIGNAL : found, index, value, good, bad);
+        goto done;
+      }
+      memcpy(y, yn, sizeof(double) * N);
+      memcpy(wk->k[0], wk->k[6], sizeof(double) * N);
+      t = t_new;
       h = hnew;
     } else {
-      fac11 = pow(err, expo1);
-      fac = fac11 / pow(facold, beta);
-      fac = fmax(1.0 / 10, fmin(1.0 / 0.2, fac / 0.9));
-      hnew = h / fac;
-      if (err <= 1.0) {
-        double t_new = last ? t_final : t + h, good = t, bad = -1;
-        int found = 0;
-        facold = fmax(err, 1e-4);
-        /* the grid times in (t, t_new]: the signals and the limits there */
-        while (k_out <= n_total) {
-          /* simulate's grid: k dt_out, its last time t_final itself (and t_final after it if off it) */
-          double tk = k_out == n_total ? t_final : (double)k_out * dt;
-          if (tk > t_new + 1e-12) break;
-          if ((why = check_at(ev, wk, t, h, tk, &index, &value))) {
-            bad = tk;
-            found = why;
-            break;
-          }
-          acc_add(&a, cfg, tk, wk->xd, wk->o);
-          if (ev->y_grid) ev->y_grid[k_out] = wk->xd[0];
-          good = tk;
-          k_out += 1;
-        }
-        /* and at the step's end: a spike between two grid times */
-        if (!found && (found = check_at(ev, wk, t, h, t_new, &index, &value))) bad = t_new;
-        if (found) {
-          /* bisection on the dense output to dt_out / 1000, as simulate's refinement */
-          long idx2;
-          double val2;
-          int w2;
-          if (found == R_RHS) goto rhs_failed;
-          while (bad - good > dt / 1000) {
-            double mid = 0.5 * (good + bad);
-            if ((w2 = check_at(ev, wk, t, h, mid, &idx2, &val2))) {
-              bad = mid;
-              found = w2;
-              index = idx2;
-              value = val2;
-            } else {
-              good = mid;
-            }
-          }
-          finish(out, &a, MC_DIVERGED, found == R_RHS ? R_SIGNAL : found, index, value, good, bad);
-          goto done;
-        }
-        memcpy(y, yn, sizeof(double) * N);
-        memcpy(k1, k7, sizeof(double) * N);
-        t = t_new;
-        if (fabs(hnew) > cfg->h_max) hnew = cfg->h_max;
-        if (reject) hnew = fmin(hnew, h);
-        reject = 0;
-        h = hnew;
-      } else {
-        hnew = h / fmin(1.0 / 0.2, fac11 / 0.9);
-        reject = 1;
-        last = 0;
-        rejects += 1;
-        h = hnew;
-      }
+      last = 0;
+      rejects += 1;
+      h = hnew;
     }
     if (h < 1e-14) {
       finish(out, &a, MC_FAILED, R_STEP, 0, h, t, t);

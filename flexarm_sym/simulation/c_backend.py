@@ -10,14 +10,16 @@ period of the deployable loop against 24 017 generic). The generic RHS with p as
 would work too, and cost 1.7x (continuous) to 3.8x (sampled) as much per evaluation.
 
 The library is CasADi's C for those Functions with the hand-written driver
-``codegen/flexarm_mc.c`` appended, compiled once per study (cached on disk by the hash of
-its code, as :mod:`flexarm_sym.simulation.compiled` caches) and called through ctypes. It
-runs a batch of samples on POSIX threads (``--workers`` threads in this process):
+``codegen/flexarm_mc.c`` appended (``codegen/c/flexarm_dp54_core.h`` pasted at its include),
+compiled once per study (cached on disk by the hash of its code, as
+:mod:`flexarm_sym.simulation.compiled` caches) and called through ctypes. It runs a batch
+of samples on POSIX threads (``--workers`` threads in this process):
 
 * the continuous loop (``controller.sample_period = 0``) by the adaptive Dormand-Prince 5(4)
-  of ``flexarm_dp54.c`` at ``simulation.rtol`` and ``atol``, the signals and the limits on the
-  dt_out grid by its dense output, the limits also at every step's end, and the exit from
-  the limits located by bisection to dt_out / 1000 (``simulate`` refines to the same);
+  of ``flexarm_dp54_core.h`` (``flexarm_dp54.c``'s too) at ``simulation.rtol`` and ``atol``,
+  the signals and the limits on the dt_out grid by its dense output, the limits also at
+  every step's end, and the exit from the limits located by bisection to dt_out / 1000
+  (``simulate`` refines to the same);
 * the sampled loop (``controller.sample_period > 0``) one sample period at a time, the same
   Function :func:`flexarm_sym.model.sampled.sampled_period` that ``simulate`` marches, with
   the same RK4 substeps and the same noise sequence.
@@ -85,6 +87,7 @@ PERTURBED_AND_SIGN = (
 )
 FREE = (*PERTURBED_AND_SIGN, *(f"initial.x[{i}]" for i in range(5)))  # the entries of p a study draws
 DRIVER = "flexarm_mc.c"
+DP54_CORE = "c/flexarm_dp54_core.h"  # the integrator flexarm_dp54.c uses too, pasted into DRIVER at its #include
 BATCH_PER_THREAD = 4  # samples per thread in one call: progress, and Ctrl-C, between calls
 H_MAX_S = 1e-2  # the largest Dormand-Prince step (the spec rollout's)
 
@@ -237,7 +240,13 @@ def study_functions(base: Settings, model: Model, sections: Sequence[str] = ()) 
 
 
 def _driver_source() -> str:
-    return resources.files("flexarm_sym.codegen").joinpath(DRIVER).read_text()
+    """:data:`DRIVER` with :data:`DP54_CORE` pasted at its ``#include`` (the library is built from one string)."""
+    package = resources.files("flexarm_sym.codegen")
+    driver = package.joinpath(DRIVER).read_text()
+    include = f'#include "{Path(DP54_CORE).name}"'
+    if driver.count(include) != 1:
+        raise RuntimeError(f"{DRIVER} must #include {Path(DP54_CORE).name} exactly once")
+    return driver.replace(include, package.joinpath(DP54_CORE).read_text().rstrip("\n"))
 
 
 def _compile(name: str, code: str) -> Path | None:

@@ -75,7 +75,7 @@ flexarm_spec.o: flexarm_spec.c flexarm_spec.h
 flexarm_spec_controller.o: flexarm_spec_controller.c flexarm_spec_controller.h flexarm_spec.h flexarm_spec_constants.h
 	$(CC) $(CFLAGS) -c flexarm_spec_controller.c -o $@
 
-flexarm_dp54.o: flexarm_dp54.c flexarm_dp54.h flexarm_spec.h flexarm_constants.h
+flexarm_dp54.o: flexarm_dp54.c flexarm_dp54.h flexarm_dp54_core.h flexarm_spec.h flexarm_constants.h
 	$(CC) $(CFLAGS) -c flexarm_dp54.c -o $@
 
 # the specialised controller, and the C fast path (flexarm_dp54.h: an adaptive rollout of the loop)
