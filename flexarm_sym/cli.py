@@ -686,7 +686,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     SettingsError
         For --workers out of range or a bad setting.
     """
-    from .simulation.montecarlo import StudyStopped, run_sample, run_study, study_base
+    from .simulation.montecarlo import StudyStopped, draw, run_sample, run_study, study_base
 
     s = settings_from_args(args)
     cli = {
@@ -700,7 +700,14 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     if args.sample is not None:
         if args.resume:
             raise SettingsError("--sample with --resume: --sample reruns one sample alone and writes nothing; drop one")
-        row, wall = run_sample(study_base(s), args.sample)  # draw() refuses an index out of range
+        base = study_base(s)
+        draw(base, args.sample)  # refuses an index out of range
+        rows = None
+        if args.backend == "c":  # the row a C study has (else, said in one line, the Python path's)
+            from .simulation.c_backend import sample_rows
+
+            rows = sample_rows(base, [args.sample], 1)
+        row, wall = next(rows)[:2] if rows is not None else run_sample(base, args.sample)
         print(to_json(row | {"wall_s": wall}))
         return 0
     progress = _Progress(s.montecarlo.n, not args.json, "montecarlo")
@@ -773,6 +780,12 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
     s = settings_from_args(args)
     _check_workers(args)
+    if args.backend == "c":
+        from .simulation.c_backend import unsupported
+
+        why = unsupported(s)  # what tune varies (the design) does not change it
+        if why is not None:
+            print(f"flexarm: {why}: tune scores its scenarios on the Python path instead", file=sys.stderr)
     progress = _Progress(max(args.trials, 1), not args.json, "tune", unit="trial")
     try:
         r = run_tune(

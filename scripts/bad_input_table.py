@@ -62,9 +62,9 @@ def main_() -> None:
         "file, a file that sets nothing, a study folder whose study.json is not JSON and one whose "
         "timings.csv is broken; `{deep}` and `{bom}` a settings file nested 100 000 deep and one that "
         "starts with a UTF-8 byte-order mark; `{lockdir}` and `{summarydir}` folders that hold a folder named "
-        "`.flexarm.lock` or `summary.json`; `{otherstudy}` a folder that holds another study.\n\n"
-        + "\n".join(rows)
-        + "\n"
+        "`.flexarm.lock` or `summary.json`; `{otherstudy}` a folder that holds another study; `{cstudy}` a "
+        "study begun with `--backend c`, `{ctune}` a tune study begun with `--backend c` and `{listtune}` one "
+        "whose tune.json is a JSON list.\n\n" + "\n".join(rows) + "\n"
     )
     print(f"wrote {out} ({len(rows) - 2} cases)")
 

@@ -14,12 +14,14 @@ Tolerances (docs/montecarlo.md, *The C fast path*):
   4e-5 rad of cvodes at rtol 1e-9 and the default cvodes within 1.1e-3.
 """
 
+import json
 import math
 
 import numpy as np
 import pytest
 
 import flexarm_sym as fa
+from flexarm_sym.cli import main
 from flexarm_sym.simulation import c_backend as cb
 from flexarm_sym.simulation import compiled
 from flexarm_sym.simulation import montecarlo as mc
@@ -94,18 +96,25 @@ def test_rows_do_not_depend_on_the_threads(designed):
     assert np.array_equal(one[:, : cb.WALL_S], three[:, : cb.WALL_S])
 
 
-def test_a_study_on_the_c_backend_is_recorded_as_such_and_resumes_only_so(designed, tmp_path):
+def test_a_study_on_the_c_backend_is_recorded_as_such_and_resumes_only_so(designed, tmp_path, capsys):
     settings = fa.designed_settings().replace(SHORT | {"montecarlo.n": 4})
     study = mc.run_study(settings, tmp_path, workers=2, backend="c")
     assert study.complete and study.summary["backend"] == "c" and study.summary["scheduler"] == "threads"
     assert [r["index"] for r in mc.read_samples(tmp_path / "samples.csv")] == [0, 1, 2, 3]
     timings = (tmp_path / "timings.csv").read_text().splitlines()
     assert len(timings) == 5 and all(float(line.split(",")[1]) > 0 for line in timings[1:])
-    with pytest.raises(fa.SettingsError, match="the settings differ"):
+    with pytest.raises(fa.SettingsError, match="started with --backend c, not python; resume with --backend c"):
         mc.run_study(settings, tmp_path, resume=True)  # the Python path: another study
     again = mc.run_study(settings, tmp_path, resume=True, backend="c")
     assert again.rows == study.rows
-    with pytest.raises(fa.SettingsError, match="--backend 'c'"):
+    # --sample with --backend c reruns the row this study has (not the Python path's)
+    args = ["montecarlo", "--set", "preset=designed", "--set", "simulation.t_final=6", "--n", "4"]
+    args += ["--spread", "0.2", "--seed", "7", "--backend", "c", "--sample", "2"]
+    capsys.readouterr()
+    assert main(args) == 0
+    row = json.loads(capsys.readouterr().out)
+    assert row["rms_error"] == study.rows[2]["rms_error"] and row["t_end"] == study.rows[2]["t_end"]
+    with pytest.raises(fa.SettingsError, match="--backend c with --scheduler local: .* drop --scheduler"):
         mc.run_study(settings, tmp_path / "x", scheduler="local", backend="c")
 
 
@@ -120,7 +129,7 @@ def test_without_a_compiler_or_support_it_says_so_and_the_python_path_runs(desig
     err = capsys.readouterr().err.strip().splitlines()
     # one line each (the Python path may add its own, once, if this process has not compiled its loop yet)
     assert err[:2] == [
-        "flexarm: no C compiler found ($CC, gcc or cc) for montecarlo --backend c",
+        "flexarm: no C compiler found ($CC, gcc or cc) for --backend c",
         "flexarm: montecarlo runs on the Python path instead",
     ]
     assert all("VM instead" in line for line in err[2:])

@@ -307,6 +307,10 @@ BAD_INPUT = [
     (["simulate", "--out", "{summarydir}"], "summary.json' is a folder"),
     (["montecarlo", "--out", "{otherstudy}"], "holds another study (study.json"),
     (["montecarlo", "--resume", "--overwrite"], "--resume with --overwrite"),
+    (["montecarlo", "--backend", "c", "--scheduler", "local"], "--backend c with --scheduler local: the C fast path"),
+    (["montecarlo", "--resume", "--out", "{cstudy}"], "started with --backend c, not python; resume with --backend c"),
+    (["tune", "--trials", "1", "--seed", "1", "--resume", "--out", "{ctune}"], "was started with --backend c"),
+    (["tune", "--trials", "1", "--seed", "1", "--resume", "--out", "{listtune}"], "is not the JSON a tune writes"),
 ]
 
 
@@ -335,9 +339,17 @@ def write_hostile_files(folder):
     (folder / "summarydir" / "summary.json").mkdir(parents=True)
     (folder / "otherstudy").mkdir()
     (folder / "otherstudy" / "study.json").write_text(json.dumps({"settings_toml": "", "columns": []}))
+    # a study begun with --backend c, and tune studies begun with --backend c / with a tune.json that is a list
+    (folder / "cstudy").mkdir()
+    (folder / "cstudy" / "study.json").write_text(json.dumps(config | {"backend": "c"}))
+    for name, record in (("ctune", {"backend": "c"}), ("listtune", [1, 2])):
+        (folder / name).mkdir()
+        (folder / name / "tune.json").write_text(json.dumps(record))
+        (folder / name / "study.db").write_bytes(b"")
     names = {"dir": "dir", "file": "file", "binary": "binary.toml", "latin1": "latin1.toml", "big": "big.toml"}
     names |= {"empty": "empty.toml", "badstudy": "badstudy", "badrows": "badrows", "deep": "deep.toml"}
     names |= {"bom": "bom.toml", "lockdir": "lockdir", "summarydir": "summarydir", "otherstudy": "otherstudy"}
+    names |= {"cstudy": "cstudy", "ctune": "ctune", "listtune": "listtune"}
     return {"tmp": str(folder)} | {key: str(folder / name) for key, name in names.items()}
 
 

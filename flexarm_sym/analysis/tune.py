@@ -508,8 +508,16 @@ def run_tune(
                 old = json.loads(cfg_path.read_text())
             except (OSError, ValueError):
                 raise SettingsError(f"--resume: {cfg_path} is not the JSON a tune writes; start anew") from None
+            if not isinstance(old, dict):
+                raise SettingsError(f"--resume: {cfg_path} is not the JSON a tune writes; start anew")
+            was = old.get("backend", "python")
+            if was != backend:
+                raise SettingsError(
+                    f"--resume: the study in {folder} was started with --backend {was}, not {backend}; "
+                    f"resume with --backend {was}, or use another --out"
+                )
             if old != config:
-                diff = sorted(k for k in config if old.get(k) != config[k])
+                diff = sorted(k for k in set(config) | set(old) if old.get(k) != config.get(k))
                 raise SettingsError(
                     f"--resume: the study in {folder} ran other options ({', '.join(diff)}); "
                     "give the same settings and options, or another --out"

@@ -253,7 +253,7 @@ def _compile(name: str, code: str) -> Path | None:
     """The cached library of ``code`` (built with -pthread), or None after one line on stderr."""
     compiler = compiled.find_compiler()
     if compiler is None:
-        print("flexarm: no C compiler found ($CC, gcc or cc) for montecarlo --backend c", file=sys.stderr)
+        print("flexarm: no C compiler found ($CC, gcc or cc) for --backend c", file=sys.stderr)
         return None
     compiler = f"{compiler} -pthread"
     try:

@@ -141,6 +141,12 @@ def read_study(out: Path, config: dict[str, Any]) -> tuple[Rows, Timings]:
         raise SettingsError(
             f"--resume: {out / STUDY_RECORD} is not a study's record ({exc}); use a new --out"
         ) from None
+    was, now = (d.get("backend", "python") if isinstance(d, dict) else None for d in (previous, config))
+    if was != now and was in ("python", "c"):
+        raise SettingsError(
+            f"--resume: the study in {out} was started with --backend {was}, not {now}; "
+            f"resume with --backend {was}, or use a new --out"
+        )
     if previous != config:
         raise SettingsError(
             f"--resume: the settings differ from those of the study in {out}; "

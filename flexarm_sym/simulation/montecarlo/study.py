@@ -102,8 +102,13 @@ def run_study(
     wall = time.perf_counter()
     if scheduler is not None and scheduler != "local" and ":" not in str(scheduler):
         raise SettingsError(f"--scheduler {scheduler!r}: give 'local' (a Dask LocalCluster) or tcp://host:port")
-    if backend not in ("python", "c") or (backend == "c" and scheduler is not None):
-        raise SettingsError(f"--backend {backend!r}: 'python', or 'c' (threads in this process, no --scheduler)")
+    if backend not in ("python", "c"):
+        raise SettingsError(f"--backend {backend!r}: 'python', or 'c' (threads in this process)")
+    if backend == "c" and scheduler is not None:
+        raise SettingsError(
+            f"--backend c with --scheduler {scheduler}: the C fast path runs on --workers threads in this "
+            "process; drop --scheduler, or use --backend python"
+        )
     with claim_folder(out, STUDY_RECORD, STUDY_FILES, resume=resume, overwrite=overwrite, what="study") as folder:
         return _run_study(settings, folder, workers, scheduler, resume, progress, wall, backend)
 
