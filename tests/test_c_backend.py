@@ -161,7 +161,7 @@ def test_a_tune_study_on_the_c_path_records_it(tmp_path):
     r = run_tune(base, tmp_path, trials=2, seed=1, quick=True, batch=2, backend="c")
     assert r.n_trials == 2
     assert '"backend": "c"' in (tmp_path / "tune.json").read_text()
-    with pytest.raises(fa.SettingsError, match="other options"):
+    with pytest.raises(fa.SettingsError, match="started with --backend c, not python; resume with --backend c"):
         run_tune(base, tmp_path, trials=3, seed=1, quick=True, batch=2, resume=True)  # the Python path
 
 
