@@ -52,7 +52,9 @@ def run(command: str) -> dict:
         start = time.perf_counter()
         proc = subprocess.run(["bash", "-c", command], cwd=clone, env=env, capture_output=True, text=True)
         wall = time.perf_counter() - start
-        tail = (proc.stdout + proc.stderr).strip().splitlines()[-40:]
+        # pytest and reproduce print their summaries on stdout; pip's warnings go to stderr
+        tail = proc.stdout.strip().splitlines()[-20:]
+        err_tail = proc.stderr.strip().splitlines()[-20:]
     record = {
         "command": command,
         "commit": head,
@@ -60,7 +62,8 @@ def run(command: str) -> dict:
         "wall_s": wall,
         "load_1min_before": load_before,
         "load_1min_after": os.getloadavg()[0],
-        "output_tail": tail,
+        "stdout_tail": tail,
+        "stderr_tail": err_tail,
     }
     summary = [m for line in tail if (m := PYTEST_SUMMARY.search(line))]
     if summary:
