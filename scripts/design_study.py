@@ -14,6 +14,7 @@ piecewise-constant inputs (an estimate from above). Usage:
 from __future__ import annotations
 
 import argparse
+import json
 import math
 from pathlib import Path
 
@@ -158,8 +159,11 @@ def main() -> None:
         "wall [s]",
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    rows = []
     for label, name, ov in STEPS:
-        lines.append("| " + " | ".join(row(label, name, ov)) + " |")
+        cells = row(label, name, ov)
+        rows.append(dict(zip(head, cells, strict=True)) | {"preset_or_file": name})
+        lines.append("| " + " | ".join(cells) + " |")
         print(lines[-1], flush=True)
     bound = [
         "| join by t [s] | lower bound on max \\|u\\| [V] | least max \\|u\\|, piecewise-constant [V] |",
@@ -171,6 +175,8 @@ def main() -> None:
             f"| {t_join:g} | {lb:.4g} | {minimum_peak_voltage(fa.designed_settings(), t_join)['peak_voltage']:.4g} |"
         )
         print(bound[-1], flush=True)
+    # the table's cells as the page writes them, for the numbers the README quotes (report/numbers.py)
+    Path(args.out).with_suffix(".json").write_text(json.dumps({"rows": rows}, indent=1) + "\n")
     Path(args.out).write_text(
         "# Design study (20 s; e against y_r = sin t - 1)\n\n" + "\n".join(lines) + "\n\n"
         "## Peak \\|u\\| that brings the arm from x(0) onto y_r = sin t - 1 by t (flexarm start-voltage)\n\n"

@@ -267,6 +267,24 @@ def _robust_limit_values(study: dict[str, Any]) -> dict[str, str]:
     return out
 
 
+#: The design study's table (scripts/design_study.py), cell by cell as its page writes them.
+DESIGN_STUDY = "scripts/design_study.json"
+#: The rows the README's preset table quotes, by key.
+DESIGN_ROWS = {"paper": "paper", "consistent": "consistent (", "designed": "+ c = 2, observer poles -20"}
+
+
+def _design_study_values(study: dict[str, Any]) -> dict[str, str]:
+    """``ds.<row>.*``: where it stopped, RMS e, max |v| and max |u*| of the rows :data:`DESIGN_ROWS` names."""
+    out = {}
+    for key, start in DESIGN_ROWS.items():
+        row = next(r for r in study["rows"] if r["step"].startswith(start))
+        out[f"ds.{key}.stop"] = row["stopped at [s]"]
+        out[f"ds.{key}.rms"] = row["RMS e [5,20] s [rad]"]
+        out[f"ds.{key}.v"] = row["max abs v [V]"]
+        out[f"ds.{key}.u"] = row["max abs u* [V]"]
+    return out
+
+
 #: The README's two commands timed in fresh clones (scripts/time_readme_commands.py).
 README_COMMANDS = "benchmarks/results/readme_commands.json"
 
@@ -308,6 +326,7 @@ def values(base: Path | None = None) -> dict[str, str]:
     out |= _cost_values(load("generated/cost.json"))
     out |= _deployable_values(load(DEPLOYABLE_STUDY))
     out |= _robust_limit_values(load(ROBUST_LIMIT))
+    out |= _design_study_values(load(DESIGN_STUDY))
     if (base / README_COMMANDS).exists():  # written by a timing run of a commit (the numbers come after it)
         out |= _readme_command_values(load(README_COMMANDS))
     out |= _mc_c_values(load(MC_C_RESULT), MC_C_RESULT)
