@@ -54,6 +54,7 @@ import scipy.signal as ss
 from cmaes import CMA
 
 import flexarm_sym as fa
+from flexarm_sym.design import gains_from_poles, input_gain_from_voltage
 from flexarm_sym.model.plant import chain_scaling, plant
 from flexarm_sym.simulation.montecarlo import draw
 
@@ -63,14 +64,6 @@ DECAY = 0.3  # rad/s: every closed-loop pole left of -DECAY (the transient decay
 NOISE_V_RMS = 50.0  # V: the largest RMS of v caused by the sensor noise
 OBSERVER_RADIUS, FEEDBACK_RADIUS = 40.0, 10.0  # rad/s: the largest pole magnitudes searched
 TRADEOFF_BANDWIDTHS = (0.5, 1.0, 1.5, 2.0, 3.0)
-NOMINAL_KEYS = (
-    "J1",
-    "J2",
-    "K",
-    "N",
-    "Kt",
-    "L",
-)  # the chain scaling's entries  # rad/s: the slowest feedback pole of part 3
 C1 = np.array([1.0, 0.0, 0.0, 0.0, 0.0])
 
 
@@ -249,9 +242,9 @@ def main() -> None:
 
     # part 1: the proxy against the committed Monte Carlo (its samples are draws 0..199)
     plain = Proxy(base, internal_model=False)
-    k = np.real(np.poly([-c for c in base.controller.c]))[1:]
-    K_preset = k[::-1] / base.controller.nominal_b
-    L_preset = np.real(np.poly(list(base.observer.poles)))[1:]
+    # the flatness law's gains: (k5, ..., k1) / nominal_b with prod (s + c_i) = s^5 + k1 s^4 + ...
+    K_preset = np.array(gains_from_poles([-c for c in base.controller.c]))[::-1] / base.controller.nominal_b
+    L_preset = np.array(gains_from_poles(base.observer.poles))
     with open(MC_STUDY / "samples.csv", newline="") as f:
         kept = {int(r["index"]): float(r["rms_error"]) < 1.0 for r in csv.DictReader(f)}
     mc_base = base.replace({"montecarlo.n": len(kept)})
@@ -262,16 +255,11 @@ def main() -> None:
         table[key] += 1
     # what the drawn arms vary: the effective input gain b m against the nominal, and the
     # flexible mode (the fastest open-loop oscillation of the linearised arm)
-    b_nominal = float(np.abs(plain.Bc[4]))
+    b_nominal = input_gain_from_voltage(base.arm, base.dead_zone)
     gain_ratio, mode = [], []
     for a in test:
-        A, B = linear_arm(a, "arm")
-        T = np.array(
-            chain_scaling()(fa.parameter_vector(a.replace({f"nominal.{k}": getattr(a.arm, k) for k in NOMINAL_KEYS})))
-        ).ravel()
-        gain_ratio.append(abs(T[4] * B[4]) * 0.5 * (a.dead_zone.m_r + a.dead_zone.m_l) / b_nominal)
-        mode.append(float(np.abs(np.linalg.eigvals(A).imag).max()))
-    L0, K0 = L_preset, K_preset
+        gain_ratio.append(input_gain_from_voltage(a.arm, a.dead_zone) / b_nominal)
+        mode.append(float(np.abs(np.linalg.eigvals(linear_arm(a, "arm")[0]).imag).max()))
     results = {
         "arms": {
             "input_gain_ratio_p2.5_p97.5": [
@@ -279,7 +267,7 @@ def main() -> None:
                 float(np.percentile(gain_ratio, 97.5)),
             ],
             "flexible_mode_rad_s_min_max": [min(mode), max(mode)],
-            "preset_nominal_slowest_pole": plain.evaluate(base, L0, K0)["max_real"],
+            "preset_nominal_slowest_pole": plain.evaluate(base, L_preset, K_preset)["max_real"],
         },
         "validation": table | {"n": len(kept), "agree": (table["stable_kept"] + table["unstable_lost"]) / len(kept)},
         "preset": share(plain, test, L_preset, K_preset, rms_target),
