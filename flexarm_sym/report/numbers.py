@@ -270,18 +270,41 @@ def _robust_limit_values(study: dict[str, Any]) -> dict[str, str]:
 #: The design study's table (scripts/design_study.py), cell by cell as its page writes them.
 DESIGN_STUDY = "scripts/design_study.json"
 #: The rows the README's preset table quotes, by key.
-DESIGN_ROWS = {"paper": "paper", "consistent": "consistent (", "designed": "+ c = 2, observer poles -20"}
+DESIGN_ROWS = {
+    "paper": "paper",
+    "consistent": "consistent (",
+    "designed": "+ c = 2, observer poles -20",
+    "designed_omega50": "designed, omega_n = 50",
+    "designed_omega70": "designed, omega_n = 70",
+    "sign_robust": "sign-robust variant (",
+    "sign_robust_reversed": "sign-robust variant, actuator reversed",
+    "sign_robust_30kv": "sign-robust, reversed, v_max = 30 kV",
+    "robust": "robust preset (",
+    "robust_reversed": "robust preset, actuator reversed",
+}
+#: The cells of a design-study row that ``ds.<row>.<cell>`` names.
+DESIGN_CELLS = {
+    "stop": "stopped at [s]",
+    "rms": "RMS e [5,20] s [rad]",
+    "max_e": "max abs e [5,20] s [rad]",
+    "v": "max abs v [V]",
+    "v_late": "max abs v after 0.1 s [V]",
+    "u": "max abs u* [V]",
+}
 
 
 def _design_study_values(study: dict[str, Any]) -> dict[str, str]:
-    """``ds.<row>.*``: where it stopped, RMS e, max |v| and max |u*| of the rows :data:`DESIGN_ROWS` names."""
+    """``ds.<row>.<cell>``: the cells :data:`DESIGN_CELLS` of the rows :data:`DESIGN_ROWS` names.
+
+    A row is the first whose step starts with the row's text (the study's own wording).
+    """
     out = {}
     for key, start in DESIGN_ROWS.items():
         row = next(r for r in study["rows"] if r["step"].startswith(start))
-        out[f"ds.{key}.stop"] = row["stopped at [s]"]
-        out[f"ds.{key}.rms"] = row["RMS e [5,20] s [rad]"]
-        out[f"ds.{key}.v"] = row["max abs v [V]"]
-        out[f"ds.{key}.u"] = row["max abs u* [V]"]
+        out |= {f"ds.{key}.{cell}": row[column] for cell, column in DESIGN_CELLS.items()}
+    for key in ("designed_omega50", "designed_omega70"):  # against the designed preset's RMS e
+        change = float(out[f"ds.{key}.rms"]) / float(out["ds.designed.rms"]) - 1
+        out[f"ds.{key}.rms_change"] = f"{100 * change:+.0f}"
     return out
 
 
