@@ -4,10 +4,14 @@ Tolerances (docs/montecarlo.md, *The C fast path*):
 
 * the sampled loop runs the same Function as simulate's sampled march but for the folding of p
   (a different rounding): every metric within 1e-9 relative, the same statuses and verdicts;
+  the effort columns (montecarlo.EFFORT: v's numbers from the C grid, u*'s yardsticks from
+  summary.py) within 1e-12 relative (measured: 2e-15);
 * the continuous loop is another integrator (Dormand-Prince 5(4) against cvodes, both at
   rtol 1e-6, atol 1e-8): compared with cvodes at rtol 1e-9, RMS and max |e| within 5e-6 rad,
-  max |x5| within 2e-5 relative, the other metrics within 1e-6 relative (zeta, ~2e-6 at
-  the end, within 1e-10 absolute) on the samples tested here; against the default
+  max |x5| within 2e-5 relative, the steady max |v| and total variation of v (and their
+  ratios to u*'s) within 5e-5 relative (measured: 1.8e-5; the default cvodes is 0.9 % off),
+  the other metrics within 1e-6 relative (zeta, ~2e-6 at the end, within 1e-10 absolute)
+  on the samples tested here; against the default
   cvodes, whose own error is the larger, the same statuses and verdicts. On the 400 samples of
   the designed study (docs/montecarlo.md) the verdicts were all the same, and on the three
   samples where the two paths' max |e| differed most (up to 1.1e-3 rad) the C was within
@@ -60,8 +64,10 @@ def test_continuous_rows_match_a_tight_cvodes_and_the_default_verdicts(designed)
         assert abs(rows[i]["rms_error"] - ref["rms_error"]) < 5e-6
         assert abs(rows[i]["max_abs_error"] - ref["max_abs_error"]) < 5e-6
         assert close(rows[i]["max_abs_x5"], ref["max_abs_x5"], 2e-5)
-        for key in ("t_end", "max_abs_v", "zeta_final"):
+        for key in ("t_end", "max_abs_v", "zeta_final", "startup_peak_v"):
             assert close(rows[i][key], ref[key], 1e-6, 1e-10), key  # zeta ~2e-6: atol 1e-8 bounds it
+        for key in mc.EFFORT[:4]:  # the steady effort: max |v|, TV of v, their ratios (measured 1.8e-5)
+            assert close(rows[i][key], ref[key], 5e-5), (key, rows[i][key], ref[key])
         assert {k: rows[i][k] for k in mc.COLUMNS[: 1 + len(mc.PERTURBED) + 6]} == {
             k: python[i][k] for k in mc.COLUMNS[: 1 + len(mc.PERTURBED) + 6]
         }
@@ -75,6 +81,8 @@ def test_sampled_rows_match_the_python_march(tmp_path):
         assert (row["status"], row["tracks"], row["message"]) == (ref["status"], ref["tracks"], ref["message"])
         for key in mc.METRICS:
             assert close(row[key], ref[key], 1e-9, 1e-12), (i, key, row[key], ref[key])
+        for key in mc.EFFORT:  # the C's grid numbers with summary.py's yardsticks: the Python path's
+            assert row[key] is not None and close(row[key], ref[key], 1e-12), (i, key, row[key], ref[key])
 
 
 def test_a_diverging_sample_stops_where_simulate_stops(designed):

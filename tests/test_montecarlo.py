@@ -3,6 +3,7 @@
 import csv
 import json
 
+import numpy as np
 import pytest
 
 import flexarm_sym as fa
@@ -92,6 +93,56 @@ def test_resume_completes_an_interrupted_study_without_redoing_rows(base, tmp_pa
     assert full.summary["tracks"] == resumed.summary["tracks"]
     with pytest.raises(fa.SettingsError, match="--resume: the settings differ"):
         mc.run_study(base.replace({"montecarlo.seed": 8}), part, resume=True)
+
+
+def test_the_effort_columns_are_simulate_summary_numbers(base):
+    """Each sample's effort columns are summary.json's steady_effort and startup_peak_v of the
+    same run (simulate on the sample's drawn settings, so u* is the drawn arm's): one
+    definition of each number, whichever command reports it."""
+    from flexarm_sym.simulation.simulation import simulate
+    from flexarm_sym.simulation.summary import reference_voltage, summarise
+
+    b = mc.study_base(base)
+    row = mc.run_sample(b, 0)[0]
+    s = summarise(simulate(mc.draw(b, 0).settings))
+    se = s["steady_effort"]
+    assert (row["steady_max_abs_v"], row["steady_max_ratio"]) == (se["max_abs_v"], se["max_ratio"])
+    assert (row["steady_total_variation_v"], row["steady_total_variation_ratio"]) == (
+        se["total_variation_v"],
+        se["total_variation_ratio"],
+    )
+    assert row["startup_peak_v"] == s["startup_peak_v"] and row["steady_max_ratio"] > 0
+    # the yardstick is the drawn arm's u*, not the nominal one's
+    t = np.arange(int(round(6.0 / b.simulation.dt_out)) + 1) * b.simulation.dt_out
+    late = t >= 5.0
+    drawn_u = np.max(np.abs(reference_voltage(mc.draw(b, 0).settings, t[late])))
+    nominal_u = np.max(np.abs(reference_voltage(b, t[late])))
+    assert row["steady_max_ratio"] == pytest.approx(row["steady_max_abs_v"] / drawn_u, rel=1e-12)
+    assert abs(drawn_u / nominal_u - 1) > 1e-3
+
+
+def test_a_study_begun_before_the_effort_columns_resumes_in_its_own_columns(base, tmp_path):
+    """A samples.csv without the effort columns (an older version's) is still read (the effort
+    values None), and --resume completes its study in those columns: the kept rows byte for
+    byte, the new ones without effort values, no mixed file."""
+    short = base.replace({"montecarlo.n": 3})
+    full = mc.run_study(short, tmp_path / "full", workers=1)
+    assert full.summary["effort_of_tracking_arms"]["steady_max_ratio"]["n"] == full.summary["tracks"]
+    ok = [r for r in full.rows if r["tracks"]]
+    ratios = [r["steady_max_ratio"] for r in ok]
+    assert full.summary["effort_of_tracking_arms"]["steady_max_ratio"]["p50"] == pytest.approx(np.median(ratios))
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "study.json").write_text(json.dumps(mc._config(mc.study_base(short), mc.LEGACY_COLUMNS)))
+    kept = mc.rows_to_csv(full.rows[:2], mc.LEGACY_COLUMNS)
+    (old / "samples.csv").write_text(kept)
+    assert all(r[k] is None for r in mc.read_samples(old / "samples.csv") for k in mc.EFFORT)
+    resumed = mc.run_study(short, old, workers=1, resume=True)
+    text = (old / "samples.csv").read_text()
+    assert resumed.complete and text.startswith(kept) and text == mc.rows_to_csv(full.rows, mc.LEGACY_COLUMNS)
+    assert json.loads((old / "study.json").read_text())["columns"] == list(mc.LEGACY_COLUMNS)
+    assert resumed.summary["percentiles"]["startup_peak_v"] == {"n": 0}
+    assert resumed.summary["tracks"] == full.summary["tracks"]
 
 
 def _committed(name="spread0.2"):

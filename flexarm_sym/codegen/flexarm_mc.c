@@ -61,6 +61,8 @@ enum {
   FLEXARM_MC_WALL_S,
   FLEXARM_MC_CPU_S,
   FLEXARM_MC_MAX_V_LATE,
+  FLEXARM_MC_TV_V_LATE,
+  FLEXARM_MC_MAX_V_EARLY,
   FLEXARM_MC_N_OUT
 };
 
@@ -87,9 +89,12 @@ static int out_fn(mc_eval* ev, double t, const double* X, double y_bias, double*
   return flexarm_mc_out(ev->arg, ev->res, ev->iw, ev->w, 0);
 }
 
-/* The metrics of the samples on the grid within the limits (what montecarlo._metrics takes). */
+/* The metrics of the samples on the grid within the limits (what montecarlo._metrics takes):
+ * beside RMS and max |e| over t >= settle, summary.steady_effort's max |v| and total variation
+ * sum |v_{k+1} - v_k| of v over the grid times t >= settle (v_late_last: the last such v), and
+ * summary.startup_peak_v's max |v| over those before it. */
 typedef struct {
-  double sum_e2, max_e, max_v, max_x5, zeta_last, max_v_late;
+  double sum_e2, max_e, max_v, max_x5, zeta_last, max_v_late, tv_v_late, v_late_last, max_v_early;
   long n_grid, n_late;
 } mc_acc;
 
@@ -99,7 +104,11 @@ static void acc_add(mc_acc* a, const flexarm_mc_config* cfg, double t, const dou
     a->sum_e2 += o[0] * o[0];
     a->max_e = fmax(a->max_e, fabs(o[0]));
     a->max_v_late = fmax(a->max_v_late, fabs(o[1]));
+    if (a->n_late > 0) a->tv_v_late += fabs(o[1] - a->v_late_last);
+    a->v_late_last = o[1];
     a->n_late += 1;
+  } else {
+    a->max_v_early = fmax(a->max_v_early, fabs(o[1]));
   }
   a->max_v = fmax(a->max_v, fabs(o[1]));
   a->max_x5 = fmax(a->max_x5, fabs(X[cfg->i_x5]));
@@ -165,7 +174,9 @@ static void finish(double* out, const mc_acc* a, int status, int reason, long in
   out[FLEXARM_MC_ZETA_FINAL] = a->n_grid ? a->zeta_last : NAN;
   out[FLEXARM_MC_N_GRID] = (double)a->n_grid;
   out[FLEXARM_MC_N_LATE] = (double)a->n_late;
-  out[FLEXARM_MC_MAX_V_LATE] = a->n_late ? a->max_v_late : NAN; /* tune's steady max |v| */
+  out[FLEXARM_MC_MAX_V_LATE] = a->n_late ? a->max_v_late : NAN; /* tune's and montecarlo's steady max |v| */
+  out[FLEXARM_MC_TV_V_LATE] = a->n_late > 1 ? a->tv_v_late : NAN;
+  out[FLEXARM_MC_MAX_V_EARLY] = a->n_grid > a->n_late ? a->max_v_early : NAN;
 }
 
 #ifndef FLEXARM_MC_SAMPLED
@@ -201,7 +212,7 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
   double t_final = cfg->t_final, dt = cfg->dt_out, start = now_s(), value = 0;
   long k_out = 1, n_grid_total = (long)floor(t_final / dt + 1e-9), steps = 0, rejects = 0, index = 0, n_total;
   int last = 0, reject = 0, why;
-  mc_acc a = {0, 0, 0, 0, 0, 0, 0, 0};
+  mc_acc a = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
   n_total = n_grid_total + (t_final - (double)n_grid_total * dt > 1e-9 * dt);
   ev->n_rhs = 0;
   memcpy(y, X0, sizeof(double) * N);
@@ -324,7 +335,7 @@ static void run_sampled(mc_eval* ev, mc_dp_work* wk, const double* X0, const dou
   double y = NAN, y_prev = NAN, v, bias, value = 0, start = now_s(), tk = 0;
   double *x = wk->x, *xn = wk->xn, *sw;
   int why = 0;
-  mc_acc a = {0, 0, 0, 0, 0, 0, 0, 0};
+  mc_acc a = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
   ev->n_rhs = 0;
   memcpy(x, X0, sizeof(double) * MC_NX);
   for (k = 0; k <= K; ++k) {

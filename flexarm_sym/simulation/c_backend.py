@@ -29,7 +29,11 @@ entries of p (:data:`TUNED_SECTIONS`) are left free as well, so that one library
 trial of a law (the deployable period: 7 143 instructions).
 
 The metrics are computed in C with montecarlo's definitions (the grid samples within the
-limits, RMS and max |e| over t >= SETTLE_S), so no trajectory crosses into Python.
+limits, RMS and max |e| over t >= SETTLE_S; max |v| and the total variation of v over
+t >= SETTLE_S and max |v| before it, as ``summary.steady_effort`` and ``startup_peak_v``
+take them), so no trajectory crosses into Python. What depends on the drawn arm and the
+reference alone, u*'s yardsticks for the effort ratios, is computed in Python per sample by
+the functions ``summary.json`` uses (:func:`effort_from_output`).
 
 How close to the Python path (tests/test_c_backend.py): the sampled loop runs the same
 arithmetic but for the folding of p (rounding, ~1e-15 relative per period), so its metrics
@@ -65,7 +69,7 @@ from ..model.parameters import parameter_vector
 from ..model.sampled import sampled_period, sensor
 from ..settings import Settings
 from . import compiled
-from .summary import SETTLE_S
+from .summary import SETTLE_S, effort_against_reference, reference_voltage
 
 PERTURBED_AND_SIGN = (
     "arm.J1",
@@ -112,8 +116,10 @@ H_MAX_S = 1e-2  # the largest Dormand-Prince step (the spec rollout's)
     WALL_S,
     CPU_S,
     MAX_V_LATE,
+    TV_V_LATE,
+    MAX_V_EARLY,
     N_OUT,
-) = range(20)
+) = range(22)
 _STATUS = {0: "ok", 1: "diverged", 2: "integrator_failed", 3: "error"}
 (_NONFINITE, _ZETA, _VOLTAGE, _CURRENT, _STATE, _SIGNAL, _STEP, _BUDGET, _RHS, _INITIAL) = range(1, 11)
 
@@ -415,8 +421,75 @@ def _reason(code: int, index: int, value: float, base: Settings, names: Sequence
     return texts.get(code, lambda: f"reason {code}")()
 
 
+def grid_times(settings: Settings) -> np.ndarray:
+    """The output grid the C fast path takes its metrics on: ``simulate``'s.
+
+    Parameters
+    ----------
+    settings : Settings
+        The run's settings (``simulation.t_final``, ``dt_out``, ``controller.sample_period``).
+
+    Returns
+    -------
+    numpy.ndarray
+        The grid times [s]: the sampled loop's every dt_out / Ts-th sample time, the
+        continuous loop's k dt_out with t_final last.
+    """
+    sim, ts = settings.simulation, settings.controller.sample_period
+    if ts > 0:
+        k_total, every = int(round(sim.t_final / ts)), max(1, int(round(sim.dt_out / ts)))
+        return np.arange(0, k_total + 1, every) * ts
+    from .simulation import output_intervals
+
+    t = np.arange(output_intervals(sim.t_final, sim.dt_out) + 1) * sim.dt_out
+    t[-1] = sim.t_final
+    return t
+
+
+def effort_from_output(settings: Settings, o: np.ndarray) -> dict[str, Any]:
+    """The effort columns of samples.csv (``montecarlo.EFFORT``) from a run's C output.
+
+    The C gives v's numbers on its grid (max |v| and the total variation of v over
+    t >= SETTLE_S, max |v| before it); u*'s yardsticks and the ratios are those of
+    :func:`~flexarm_sym.simulation.summary.effort_against_reference`, with u* of the
+    run's own arm (:func:`~flexarm_sym.simulation.summary.reference_voltage`) on the grid
+    times the run reached.
+
+    Parameters
+    ----------
+    settings : Settings
+        The run's settings (a Monte Carlo sample's: its drawn arm).
+    o : numpy.ndarray
+        Its :data:`N_OUT` slots.
+
+    Returns
+    -------
+    dict
+        The effort columns.
+    """
+    from .montecarlo.samples import effort_metrics
+
+    def value(slot: int) -> float | None:
+        return None if math.isnan(o[slot]) else float(o[slot])
+
+    t = grid_times(settings)[: int(o[N_GRID])]
+    late = t >= SETTLE_S
+    steady = None
+    if np.count_nonzero(late) >= 2:  # summary.steady_effort's window: two grid times at least
+        mv, tv = value(MAX_V_LATE), value(TV_V_LATE)
+        steady = {"max_abs_v": mv, "total_variation_v": tv} | effort_against_reference(
+            mv, tv, reference_voltage(settings, t[late])
+        )
+    return effort_metrics(steady, value(MAX_V_EARLY))
+
+
 def row_from_output(
-    base: Settings, index: int, drawn: dict[str, float], o: np.ndarray, names: Sequence[str]
+    base: Settings,
+    index: int,
+    drawn: dict[str, float],
+    o: np.ndarray,
+    names: Sequence[str],
+    sample_settings: Settings | None = None,
 ) -> dict[str, Any]:
     """A sample's row of samples.csv (montecarlo.COLUMNS) from its slots of the C output.
 
@@ -432,13 +505,17 @@ def row_from_output(
         Its :data:`N_OUT` slots.
     names : sequence of str
         The state names (for the messages).
+    sample_settings : Settings, optional
+        The sample's settings (``montecarlo.Sample.settings``: its drawn arm, whose u* the
+        effort ratios take, :func:`effort_from_output`); default the sample ``index`` of
+        ``base`` drawn again.
 
     Returns
     -------
     dict
         The row.
     """
-    from .montecarlo import METRICS
+    from .montecarlo import METRICS, draw
 
     mc = base.montecarlo
     status = _STATUS[int(o[STATUS])]
@@ -468,6 +545,7 @@ def row_from_output(
         "max_abs_x5": value(MAX_X5),
         "zeta_final": value(ZETA_FINAL),
     }
+    row |= effort_from_output(draw(base, index).settings if sample_settings is None else sample_settings, o)
     row["tracks"] = bool(
         status == "ok"
         and row["rms_error"] is not None
@@ -595,7 +673,8 @@ def _rows(base: Settings, indices: list[int], threads: int, lib: StudyLibrary):
         part = indices[start : start + step]
         samples, out = _run(base, part, threads, lib)
         for sample, o in zip(samples, out):
-            yield row_from_output(base, sample.index, sample.drawn, o, names), float(o[WALL_S]), float(o[CPU_S])
+            row = row_from_output(base, sample.index, sample.drawn, o, names, sample.settings)
+            yield row, float(o[WALL_S]), float(o[CPU_S])
         interrupt.check()
 
 
@@ -707,15 +786,7 @@ def scenario_metrics(settings: Settings, sections: Sequence[str] = TUNED_SECTION
         o = run_settings([settings], 1, lib)[0]
     except RuntimeError:  # an entry of p this library folded differs: not this library's setting
         return None
-    sim, ts = settings.simulation, settings.controller.sample_period
-    if ts > 0:
-        k_total, every = int(round(sim.t_final / ts)), max(1, int(round(sim.dt_out / ts)))
-        t = np.arange(0, k_total + 1, every) * ts
-    else:
-        from .simulation import output_intervals
-
-        t = np.arange(output_intervals(sim.t_final, sim.dt_out) + 1) * sim.dt_out
-        t[-1] = sim.t_final
+    t = grid_times(settings)
 
     def value(slot: int) -> float | None:
         return None if math.isnan(o[slot]) else float(o[slot])

@@ -82,12 +82,68 @@ def reference_voltage(settings: Settings, t: np.ndarray) -> np.ndarray:
     return _U_CACHE[key].copy()
 
 
+def total_variation(a: np.ndarray) -> float:
+    """The total variation sum |a_{k+1} - a_k| of a sequence (0 for fewer than two values).
+
+    Parameters
+    ----------
+    a : numpy.ndarray
+        The values, in order (a signal on its grid).
+
+    Returns
+    -------
+    float
+        The sum of the absolute differences of consecutive values.
+    """
+    return float(np.sum(np.abs(np.diff(a))))
+
+
+def effort_against_reference(
+    max_abs_v: float | None, total_variation_v: float | None, u_star: np.ndarray
+) -> dict[str, Any]:
+    """The flat inverse u*'s max |u*| and total variation on a window, and v's ratios to them.
+
+    The yardsticks of :func:`steady_effort`, apart so that a caller who has max |v| and the
+    total variation of v already (the C fast path of ``flexarm montecarlo``, which computes
+    them on its grid) gets the same ratios from the same code.
+
+    Parameters
+    ----------
+    max_abs_v : float or None
+        max |v| over the window [V] (None: unknown).
+    total_variation_v : float or None
+        The total variation of v over the window [V] (:func:`total_variation`).
+    u_star : numpy.ndarray
+        u* on the window's grid [V] (:func:`reference_voltage`).
+
+    Returns
+    -------
+    dict
+        ``max_abs_u_reference``, ``max_ratio``, ``total_variation_u_reference``,
+        ``total_variation_ratio``; a ratio is None where v's number is None or not finite,
+        or u*'s is not positive.
+    """
+    mu = float(np.max(np.abs(u_star))) if len(u_star) else float("nan")
+    tu = total_variation(u_star)
+
+    def ratio(a: float | None, b: float) -> float | None:
+        return _finite_or_none(a / b) if a is not None and np.isfinite(a) and b > 0 else None
+
+    return {
+        "max_abs_u_reference": _finite_or_none(mu),
+        "max_ratio": ratio(max_abs_v, mu),
+        "total_variation_u_reference": _finite_or_none(tu),
+        "total_variation_ratio": ratio(total_variation_v, tu),
+    }
+
+
 def steady_effort(v: np.ndarray, u_star: np.ndarray) -> dict[str, Any] | None:
     """What holding the steady state costs the actuator, against what the arm itself needs.
 
     Over the window given (``summary.json``: t >= 5 s): max |v| and the total variation
-    sum |v_{k+1} - v_k| of the applied voltage, the same of the flat inverse u* of the
-    reference (the exact-tracking input), their ratios, and how often each crosses zero.
+    sum |v_{k+1} - v_k| of the applied voltage (:func:`total_variation`), the same of the
+    flat inverse u* of the reference (the exact-tracking input), their ratios
+    (:func:`effort_against_reference`), and how often each crosses zero.
 
     Parameters
     ----------
@@ -105,8 +161,8 @@ def steady_effort(v: np.ndarray, u_star: np.ndarray) -> dict[str, Any] | None:
     """
     if len(v) < 2:
         return None
-    mv, mu = float(np.max(np.abs(v))), float(np.max(np.abs(u_star)))
-    tv, tu = float(np.sum(np.abs(np.diff(v)))), float(np.sum(np.abs(np.diff(u_star))))
+    mv, tv = float(np.max(np.abs(v))), total_variation(v)
+    ref = effort_against_reference(mv, tv, u_star)
 
     def crossings(a: np.ndarray) -> int:
         signs = np.sign(a[a != 0])
@@ -114,14 +170,32 @@ def steady_effort(v: np.ndarray, u_star: np.ndarray) -> dict[str, Any] | None:
 
     return {
         "max_abs_v": _finite_or_none(mv),
-        "max_abs_u_reference": _finite_or_none(mu),
-        "max_ratio": _finite_or_none(mv / mu) if mu > 0 else None,
+        "max_abs_u_reference": ref["max_abs_u_reference"],
+        "max_ratio": ref["max_ratio"],
         "total_variation_v": _finite_or_none(tv),
-        "total_variation_u_reference": _finite_or_none(tu),
-        "total_variation_ratio": _finite_or_none(tv / tu) if tu > 0 else None,
+        "total_variation_u_reference": ref["total_variation_u_reference"],
+        "total_variation_ratio": ref["total_variation_ratio"],
         "v_zero_crossings": crossings(v),
         "u_reference_zero_crossings": crossings(u_star),
     }
+
+
+def startup_peak_v(t: np.ndarray, v: np.ndarray) -> float | None:
+    """The start-up peak: max |v| over the grid times before :data:`SETTLE_S`.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        The grid times [s].
+    v : numpy.ndarray
+        The applied voltage on them [V].
+
+    Returns
+    -------
+    float or None
+        max |v| over t < SETTLE_S [V]; None for no such time or a value that is not finite.
+    """
+    return _max(np.asarray(v)[np.asarray(t) < SETTLE_S])
 
 
 def summarise(r: SimulationResult) -> dict[str, Any]:
@@ -173,7 +247,7 @@ def summarise(r: SimulationResult) -> dict[str, Any]:
         "max_abs_v_cmd": _max(sig["v_cmd"]) if n else None,
         "max_abs_x5": _max(X[:, SLICES["x"].start + 4]) if n else None,
         "max_abs_u_reference": _max(u_star),
-        "startup_peak_v": _max(sig["v"][~late]) if n else None,
+        "startup_peak_v": startup_peak_v(t, sig["v"]) if n else None,
         "steady_effort": steady_effort(sig["v"][late], u_star[late]) if n else None,
         "max_abs_u_reference_after_0.1s": _max(u_star[t > 0.1]),
         "zeta_final": float(zeta[-1]) if zeta.size else None,

@@ -61,8 +61,12 @@ from .files import (
 )
 from .samples import (
     COLUMNS,
+    EFFORT,
+    EFFORT_RATIOS,
+    LEGACY_COLUMNS,
     METRICS,
     STATUSES,
+    effort_metrics,
     run_sample,
 )
 from .statistics import (
@@ -85,7 +89,11 @@ __all__ = [
     "X0",
     "METRICS",
     "COLUMNS",
+    "EFFORT",
+    "EFFORT_RATIOS",
+    "LEGACY_COLUMNS",
     "STATUSES",
+    "effort_metrics",
     "Sample",
     "study_base",
     "draw",

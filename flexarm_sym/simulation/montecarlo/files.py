@@ -12,7 +12,7 @@ from typing import Any
 
 from ...errors import SettingsError
 from ...outputs import write_text
-from .samples import COLUMNS
+from .samples import COLUMNS, LEGACY_COLUMNS
 
 Rows = dict[int, dict[str, Any]]  # index -> row of samples.csv
 Timings = dict[int, tuple[float, float | None]]  # index -> (wall_s, cpu_s or None)
@@ -33,20 +33,23 @@ def _cell(v: Any) -> str:
     return str(v)
 
 
-def rows_to_csv(rows: Iterable[dict[str, Any]]) -> str:
+def rows_to_csv(rows: Iterable[dict[str, Any]], columns: tuple[str, ...] = COLUMNS) -> str:
     """The rows as CSV text, sorted by index, floats as ``repr`` (identical whatever ran them).
 
     Parameters
     ----------
     rows : iterable of dict
         Rows with the keys of :data:`COLUMNS`.
+    columns : tuple of str
+        The file's columns: :data:`COLUMNS`, or :data:`LEGACY_COLUMNS` for a study begun
+        before the effort columns.
 
     Returns
     -------
     str
         The CSV text, header first.
     """
-    return _csv_line(COLUMNS) + "".join(row_line(row) for row in sorted(rows, key=lambda r: r["index"]))
+    return _csv_line(columns) + "".join(row_line(row, columns) for row in sorted(rows, key=lambda r: r["index"]))
 
 
 def _csv_line(cells: Iterable[str]) -> str:
@@ -55,7 +58,7 @@ def _csv_line(cells: Iterable[str]) -> str:
     return buf.getvalue()
 
 
-def row_line(row: dict[str, Any]) -> str:
+def row_line(row: dict[str, Any], columns: tuple[str, ...] = COLUMNS) -> str:
     """One row of samples.csv as its line of CSV text (what :func:`rows_to_csv` joins).
 
     A running study renders each row once and joins the lines at every rewrite of
@@ -65,13 +68,15 @@ def row_line(row: dict[str, Any]) -> str:
     ----------
     row : dict
         A row with the keys of :data:`COLUMNS`.
+    columns : tuple of str
+        The file's columns (:func:`rows_to_csv`).
 
     Returns
     -------
     str
         Its CSV line, newline included.
     """
-    return _csv_line(_cell(row.get(c)) for c in COLUMNS)
+    return _csv_line(_cell(row.get(c)) for c in columns)
 
 
 def _parse(column: str, text: str) -> Any:
@@ -95,18 +100,42 @@ def read_samples(path: str | Path) -> list[dict[str, Any]]:
     Returns
     -------
     list of dict
-        The rows, values parsed back (index int, tracks bool, numbers float or None).
+        The rows, values parsed back (index int, tracks bool, numbers float or None), with
+        every key of :data:`COLUMNS`: a file of :data:`LEGACY_COLUMNS` (written before the
+        effort columns) gives None for those.
 
     Raises
     ------
     SettingsError
-        If the file's columns are not :data:`COLUMNS`.
+        If the file's columns are neither :data:`COLUMNS` nor :data:`LEGACY_COLUMNS`.
     """
     with open(path, newline="") as fh:
         reader = csv.DictReader(fh)
-        if tuple(reader.fieldnames or ()) != COLUMNS:
+        if tuple(reader.fieldnames or ()) not in (COLUMNS, LEGACY_COLUMNS):
             raise SettingsError(f"{path}: not a samples.csv of this version (columns differ)")
-        return [{c: _parse(c, row[c]) for c in COLUMNS} for row in reader]
+        return [{c: _parse(c, row[c]) if c in row else None for c in COLUMNS} for row in reader]
+
+
+def study_columns(out: Path) -> tuple[str, ...]:
+    """The columns the study in ``out`` writes: :data:`LEGACY_COLUMNS` if its study.json records
+    them (a study begun before the effort columns, resumed as it began), else :data:`COLUMNS`.
+
+    Parameters
+    ----------
+    out : Path
+        The study's folder.
+
+    Returns
+    -------
+    tuple of str
+        Its samples.csv's columns (what :func:`read_study` then checks the record against).
+    """
+    try:
+        previous = json.loads((out / STUDY_RECORD).read_text())
+    except (ValueError, OSError):
+        return COLUMNS  # read_study says what is wrong with it
+    legacy = isinstance(previous, dict) and previous.get("columns") == list(LEGACY_COLUMNS)
+    return LEGACY_COLUMNS if legacy else COLUMNS
 
 
 def read_study(out: Path, config: dict[str, Any]) -> tuple[Rows, Timings]:
@@ -170,19 +199,19 @@ def read_study(out: Path, config: dict[str, Any]) -> tuple[Rows, Timings]:
 
 class _SampleFiles:
     """samples.csv and timings.csv of a running study, rewritten atomically at most every
-    ``_WRITE_EVERY_S`` (each row rendered once: :func:`row_line`)."""
+    ``_WRITE_EVERY_S`` (each row rendered once: :func:`row_line`), in ``columns``."""
 
-    def __init__(self, out: Path, rows: Rows, timings: Timings) -> None:
-        self.out, self.rows, self.timings = out, rows, timings
+    def __init__(self, out: Path, rows: Rows, timings: Timings, columns: tuple[str, ...] = COLUMNS) -> None:
+        self.out, self.rows, self.timings, self.columns = out, rows, timings, columns
         self.last_write = 0.0
-        self.lines = {i: row_line(r) for i, r in rows.items()}  # each row rendered once (rows_to_csv's lines)
+        self.lines = {i: row_line(r, columns) for i, r in rows.items()}  # each row rendered once
 
     def flush(self, force: bool = False) -> None:
         if force or time.perf_counter() - self.last_write > _WRITE_EVERY_S:
             for i in self.rows.keys() - self.lines.keys():
-                self.lines[i] = row_line(self.rows[i])
+                self.lines[i] = row_line(self.rows[i], self.columns)
             write_text(
-                self.out / "samples.csv", _csv_line(COLUMNS) + "".join(self.lines[i] for i in sorted(self.lines))
+                self.out / "samples.csv", _csv_line(self.columns) + "".join(self.lines[i] for i in sorted(self.lines))
             )
             write_text(
                 self.out / "timings.csv",

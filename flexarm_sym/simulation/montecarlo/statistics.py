@@ -11,7 +11,7 @@ from ...design import unit_chain_input_gain
 from ...settings import Settings
 from ..summary import SETTLE_S  # the error statistics exclude the start-up transient, as summary.json's do
 from .drawing import PERTURBED, SIGN, X0
-from .samples import METRICS, STATUSES
+from .samples import EFFORT, METRICS, STATUSES
 
 
 def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -97,6 +97,12 @@ def _by_input_gain(ratio: np.ndarray | None, fail: np.ndarray, b: str = "b") -> 
     return out
 
 
+def _percentiles(rows: list[dict[str, Any]], metric: str, qs: tuple[int, ...]) -> dict[str, Any]:
+    """The percentiles ``qs`` of a metric over the rows where it is a finite number, and how many."""
+    vals = np.array([r[metric] for r in rows if r.get(metric) is not None and np.isfinite(r[metric])], float)
+    return {f"p{q}": float(np.percentile(vals, q)) for q in qs} | {"n": int(vals.size)} if vals.size else {"n": 0}
+
+
 def summarise_study(rows: list[dict[str, Any]], base: Settings) -> dict[str, Any]:
     """The study's summary.
 
@@ -106,7 +112,11 @@ def summarise_study(rows: list[dict[str, Any]], base: Settings) -> dict[str, Any
     a verdict) with its Wilson interval, the percentiles of each metric, the drawn parameters
     and the two input gains against the nominal ones (:func:`input_gains`) ranked by their
     Pearson correlation with failure, and the failure rate on either side of b = b_nominal
-    (and of b m = (b m)_nominal).
+    (and of b m = (b m)_nominal). ``effort_of_tracking_arms``: the median and 95th
+    percentile of each effort column (:data:`~flexarm_sym.simulation.montecarlo.samples.EFFORT`:
+    the steady max |v| and total variation of v and their ratios to u*'s, the start-up peak)
+    over the arms that track, where they say what a working design costs (a lost arm's
+    voltage is the limit's, not the design's).
 
     Parameters
     ----------
@@ -126,14 +136,7 @@ def summarise_study(rows: list[dict[str, Any]], base: Settings) -> dict[str, Any
     ok = [r for r in judged if r["tracks"]]
     statuses = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
     lo, hi = wilson_interval(len(ok), nv)
-    percentiles = {}
-    for m in METRICS:
-        vals = np.array([r[m] for r in judged if r[m] is not None and np.isfinite(r[m])], float)
-        percentiles[m] = (
-            {f"p{q}": float(np.percentile(vals, q)) for q in (5, 25, 50, 75, 95)} | {"n": int(vals.size)}
-            if vals.size
-            else {"n": 0}
-        )
+    percentiles = {m: _percentiles(judged, m, (5, 25, 50, 75, 95)) for m in METRICS}
     fail = np.array([0.0 if r["tracks"] else 1.0 for r in judged])
     columns = {name: np.array([r[name] for r in judged], float) for name in (*PERTURBED, SIGN, *X0)}
     # the one combination the controller's design rests on: the chain's input gain of the
@@ -163,6 +166,7 @@ def summarise_study(rows: list[dict[str, Any]], base: Settings) -> dict[str, Any
         "sign_flip_share": mc.sign_flip_share,
         "x0_spread": list(mc.x0_spread),
         "percentiles": percentiles,
+        "effort_of_tracking_arms": {m: _percentiles(ok, m, (50, 95)) for m in EFFORT},
         "correlation_with_failure": {k: correlations[k] for k in ranked},
         "most_correlated_with_failure": next((k for k in ranked if k not in (B_RATIO, BM_RATIO)), None),
         "failure_rate_by_input_gain": _by_input_gain(columns.get(B_RATIO), fail),

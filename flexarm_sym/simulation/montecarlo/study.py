@@ -15,7 +15,7 @@ from ...settings import Settings, settings_hash, settings_to_toml
 from .backends import Backend, study_backend
 from .drawing import study_base
 from .figures import save_figures
-from .files import _DERIVED, STUDY_FILES, STUDY_RECORD, _SampleFiles, read_study
+from .files import _DERIVED, STUDY_FILES, STUDY_RECORD, _SampleFiles, read_study, study_columns
 from .samples import COLUMNS, _timed_sample
 from .statistics import summarise_study
 
@@ -37,8 +37,8 @@ class Study:
     files: list[Path] = field(default_factory=list)
 
 
-def _config(base: Settings) -> dict[str, Any]:
-    return {"settings_toml": settings_to_toml(base), "columns": list(COLUMNS)}
+def _config(base: Settings, columns: tuple[str, ...] = COLUMNS) -> dict[str, Any]:
+    return {"settings_toml": settings_to_toml(base), "columns": list(columns)}
 
 
 def run_study(
@@ -124,7 +124,9 @@ def _run_study(
     engine: str = "python",
 ) -> Study:
     base = study_base(settings)
-    config = _config(base) | ({"backend": engine} if engine != "python" else {})
+    # a study begun before the effort columns is completed in its own columns (its rows kept as they are)
+    columns = study_columns(out) if resume else COLUMNS
+    config = _config(base, columns) | ({"backend": engine} if engine != "python" else {})
     rows, timings = read_study(out, config) if resume else ({}, {})
     todo = [i for i in range(base.montecarlo.n) if i not in rows]
     # the backend first: a scheduler that cannot be reached leaves nothing written
@@ -133,7 +135,7 @@ def _run_study(
         for path in out.glob(pattern):
             path.unlink()
     write_json(out / STUDY_RECORD, config)
-    files = _SampleFiles(out, rows, timings)
+    files = _SampleFiles(out, rows, timings, columns)
     done_now = 0
     complete = False
     try:
@@ -169,6 +171,8 @@ def _collect(
                     f"a worker process died after {len(rows)} of {n} samples; "
                     "the completed rows are in samples.csv: rerun with --resume"
                 ) from None
+            # what the file holds: a legacy study's new rows keep no effort columns
+            row |= {k: None for k in COLUMNS if k not in files.columns}
             rows[row["index"]], files.timings[row["index"]] = row, (w, c)
             done_now += 1
             files.flush()
