@@ -34,7 +34,7 @@ from flexarm_sym.analysis.noise_gain import noise_gain
 from flexarm_sym.errors import SettingsError
 from flexarm_sym.model.model import build_model
 from flexarm_sym.settings import DEPLOYABLE_PROVENANCE
-from flexarm_sym.simulation.summary import SETTLE_S, reference_voltage, steady_effort
+from flexarm_sym.simulation.summary import SETTLE_S, reference_voltage, startup_peak_v, steady_effort
 
 ROOT = Path(__file__).resolve().parent
 PRESETS = ("designed", "robust", "deployable")
@@ -105,8 +105,7 @@ def study_preset(name: str, low: float) -> dict:
     out["moving"] = errors(fa.simulate(s.replace({"initial.x": [x[0], x[1] + 0.05, *x[2:]]})))
     if r.status == "ok":
         out["effort"] = steady_effort(r.signals["v"][:n][late], reference_voltage(s, r.t[:n][late]))
-        out["startup_peak_v"] = float(np.max(np.abs(r.signals["v"][:n][~late])))
-        pass
+        out["startup_peak_v"] = startup_peak_v(r.t[:n], r.signals["v"][:n])
     # the noise gain is the design's along its own run with an exact sensor (a run that sits on
     # the voltage limit has gain 0 through the clip, which says nothing of the design)
     exact = fa.preset(name).replace({"sensor.noise_std": 0.0, "sensor.resolution": 0.0})
@@ -135,6 +134,19 @@ def study_preset(name: str, low: float) -> dict:
 
 def read_json(path: Path) -> dict | None:
     return json.loads(path.read_text()) if path.exists() else None
+
+
+def mc_effort(sm: dict) -> str:
+    """What the tracking arms of a Monte Carlo cost (its summary's effort_of_tracking_arms), or ''."""
+    eff = sm.get("effort_of_tracking_arms") or {}
+    m, tv, peak = (eff.get(k) or {} for k in ("steady_max_ratio", "steady_total_variation_ratio", "startup_peak_v"))
+    if not m.get("n"):
+        return ""
+    return (
+        f"; over those (median, 95th percentile): max abs(v) at t >= 5 s {m['p50']:.2f}x, {m['p95']:.2f}x the "
+        f"arm's own max abs(u*), its total variation {tv['p50']:.1f}x, {tv['p95']:.1f}x u*'s; start-up peak "
+        f"{peak['p50']:.0f} V, {peak['p95']:.0f} V"
+    )
 
 
 def table(results: dict, mc: dict, tunes: dict) -> list[str]:
@@ -208,7 +220,9 @@ def table(results: dict, mc: dict, tunes: dict) -> list[str]:
         lo, hi = sm["success_rate_wilson_95"]
         lines.append(
             f"- Monte Carlo, {label}, +-{sm['spread'] * 100:.0f} % with this sensor: {sm['tracks']} of "
-            f"{sm['n']} arms track ({100 * sm['success_rate']:.1f} %, 95 % Wilson {100 * lo:.1f}-{100 * hi:.1f} %)."
+            f"{sm['n']} arms track ({100 * sm['success_rate']:.1f} %, 95 % Wilson {100 * lo:.1f}-{100 * hi:.1f} %)"
+            + mc_effort(sm)
+            + "."
         )
     for label, sm in tunes.items():
         if sm is None:
