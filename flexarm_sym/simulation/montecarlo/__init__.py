@@ -58,6 +58,7 @@ from .files import (
     read_study,
     row_line,
     rows_to_csv,
+    study_columns,
 )
 from .samples import (
     COLUMNS,
@@ -119,4 +120,5 @@ __all__ = [
     "study_backend",
     "c_fast_path",
     "read_study",
+    "study_columns",
 ]
