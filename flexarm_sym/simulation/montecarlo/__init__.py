@@ -58,11 +58,16 @@ from .files import (
     read_study,
     row_line,
     rows_to_csv,
+    study_columns,
 )
 from .samples import (
     COLUMNS,
+    EFFORT,
+    EFFORT_RATIOS,
+    LEGACY_COLUMNS,
     METRICS,
     STATUSES,
+    effort_metrics,
     run_sample,
 )
 from .statistics import (
@@ -85,7 +90,11 @@ __all__ = [
     "X0",
     "METRICS",
     "COLUMNS",
+    "EFFORT",
+    "EFFORT_RATIOS",
+    "LEGACY_COLUMNS",
     "STATUSES",
+    "effort_metrics",
     "Sample",
     "study_base",
     "draw",
@@ -111,4 +120,5 @@ __all__ = [
     "study_backend",
     "c_fast_path",
     "read_study",
+    "study_columns",
 ]
