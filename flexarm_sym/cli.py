@@ -179,6 +179,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     r = simulate(s, verify=args.verify)
     _warn_if_not_hurwitz(s)  # after the run, so that a user error before it stays one line
     summary = summarise(r)
+    if args.start_voltage:
+        from .analysis.planning import startup_yardstick
+        from .simulation.summary import SETTLE_S
+
+        summary["startup"] = startup_yardstick(s, summary["startup_peak_v"], SETTLE_S)
     written = write_run(out, r, summary)
     if args.json:
         print(to_json(summary))
@@ -189,6 +194,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             fast = r.verification.get("c_fast_path")
             if fast:
                 check += f", C fast path: max |dy| = {_g(fast['max_abs_dy'], ' rad')}"
+        if args.start_voltage:
+            start = summary["startup"]
+            ratio = start["startup_peak_over_least"]
+            check += f"; start-up peak = {_g(summary['startup_peak_v'], ' V')}" + (
+                f", {ratio:.2f}x the least start voltage ({start['least_start_voltage']:.0f} V)" if ratio else ""
+            )
         print(
             f"{s.preset}: {r.status}: {r.message}; RMS(e) after 5 s = {_g(summary['rms_error_after_5s'], ' rad')}, "
             f"max |v| = {_g(summary['max_abs_v'], ' V')}{check}; wrote {', '.join(str(p) for p in written)}"
@@ -975,6 +986,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--verify",
         action="store_true",
         help="rerun with tolerances / 10 (or half the fixed step) and report max |dy| in summary.json",
+    )
+    p.add_argument(
+        "--start-voltage",
+        action="store_true",
+        help="add the least start voltage by 5 s (flexarm start-voltage's bound) and the start-up peak over it",
     )
     p.set_defaults(func=cmd_simulate)
     p = sub.add_parser("reproduce", help="Figures 4-12 and report.md for every preset")

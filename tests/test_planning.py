@@ -132,3 +132,20 @@ def test_planned_join_is_near_the_optimum_and_the_preset_holds_the_plan():
     assert best < stored < 1.5 * best
     assert stored <= coarse["grid_peak_voltage"] * (1 + 1e-3)
     assert coarse["grid_peak_voltage"] < 1.02 * stored  # measured 1573 V against 1563 V
+
+
+def test_simulate_reports_the_start_up_peak_against_the_least_start_voltage(join5, tmp_path, capsys):
+    """``simulate --start-voltage``: the least start voltage is a lower bound, so it lies below
+    the v that the best piecewise-constant input (the primal, ``join5``) needs; the designed
+    preset tracks from 5 s on, so it joined by then and its start-up peak cannot be below it."""
+    out = tmp_path / "run"
+    assert main(["simulate", "--set", "preset=designed", "--start-voltage", "--json", "--out", str(out)]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    start = summary["startup"]
+    primal_v = peak_voltage_lower_bound(fa.designed_settings(), join5["peak_voltage"])
+    assert start["join_time"] == 5.0 and 0.95 * primal_v < start["least_start_voltage"] <= primal_v
+    assert summary["rms_error_after_5s"] <= 0.02 and summary["startup_peak_v"] >= start["least_start_voltage"]
+    assert start["startup_peak_over_least"] == pytest.approx(summary["startup_peak_v"] / start["least_start_voltage"])
+    assert json.loads((out / "summary.json").read_text())["startup"] == start
+    assert main(["simulate", "--set", "preset=designed", "--start-voltage", "--out", str(out)]) == 0
+    assert "x the least start voltage (" in capsys.readouterr().out

@@ -327,6 +327,40 @@ def peak_voltage_lower_bound(settings: Settings, peak_u: float) -> float:
     return min(peak_u / dz.m_r + dz.b_r, peak_u / dz.m_l + abs(dz.b_l))
 
 
+def startup_yardstick(settings: Settings, startup_peak_v: float | None, t_join: float) -> dict[str, Any]:
+    """A run's start-up peak against the least start voltage (``flexarm simulate --start-voltage``).
+
+    The least start voltage is :func:`peak_input_lower_bound`'s certified bound on v: no
+    input brings the arm from ``initial.x`` onto the reference's state by ``t_join`` with a
+    smaller peak |v|. A run that tracks from ``t_join`` on must have joined by then, so its
+    start-up peak over this bound says how much of the start is the controller's and how
+    much the arm's.
+
+    Parameters
+    ----------
+    settings : Settings
+        The run's settings (the arm, its dead zone, ``initial.x`` and the reference).
+    startup_peak_v : float or None
+        The run's max |v| before ``t_join`` [V] (``summary.json``'s ``startup_peak_v``).
+    t_join : float
+        The join time [s] (the summary's settling time, 5 s).
+
+    Returns
+    -------
+    dict
+        ``join_time`` [s], ``least_start_voltage`` [V] and ``startup_peak_over_least`` (None
+        without a peak).
+
+    Raises
+    ------
+    DesignError
+        If the bound's linear program finds no solution.
+    """
+    least = peak_input_lower_bound(settings, t_join)["peak_v_lower_bound"]
+    ratio = None if startup_peak_v is None or least <= 0 else startup_peak_v / least
+    return {"join_time": t_join, "least_start_voltage": least, "startup_peak_over_least": ratio}
+
+
 def plan_join(settings: Settings, join_time: float, points: int = 400) -> dict[str, Any]:
     """The join polynomial's free coefficients that minimise max |u*(t)| over [0, T].
 
