@@ -24,7 +24,7 @@ extern "C" {
 #endif
 
 typedef struct {
-  double y[FLEXARM_N_STATES], yn[FLEXARM_N_STATES], ys[FLEXARM_N_STATES], k[7][FLEXARM_N_STATES];
+  double y[FLEXARM_N_STATES], yn[FLEXARM_N_STATES], ys[FLEXARM_N_STATES], k[11][FLEXARM_N_STATES];
   const double* arg[flexarm_spec_rhs_SZ_ARG];
   double* res[flexarm_spec_rhs_SZ_RES];
   long long iw[flexarm_spec_rhs_SZ_IW > 0 ? flexarm_spec_rhs_SZ_IW : 1];

@@ -4,6 +4,7 @@
  * rollout, `flexarm codegen --specialize`) and flexarm_mc.c (the Monte Carlo batch of
  * `flexarm montecarlo --backend c`, into which flexarm_sym.simulation.c_backend pastes this file).
  * Each keeps its own loop (the grid, the limits, what ends a run); what they share is here.
+ * flexarm_dop853_core.h has the same interface for Dormand-Prince 8(5,3); flexarm_rk_core.h picks.
  *
  * Define DP54_N (the number of states) before including it. Everything is static: no symbol of
  * its own is exported. */
@@ -28,6 +29,10 @@ static const double dp54_e1 = 71.0 / 57600, dp54_e3 = -71.0 / 16695, dp54_e4 = 7
 static const double dp54_d1 = -12715105075.0 / 11282082432.0, dp54_d3 = 87487479700.0 / 32700410799.0,
                     dp54_d4 = -10690763975.0 / 1880347072.0, dp54_d5 = 701980252875.0 / 199316789632.0,
                     dp54_d6 = -1453857185.0 / 822651844.0, dp54_d7 = 69997945.0 / 29380423.0;
+
+/* rows of the stage array k a caller provides; k[DP54_FSAL] of an accepted step is the next k[0] */
+#define DP54_NK 11 /* k[0..6] the stages (k[6] = f(t + h, yn)), k[7..10] the dense output's coefficients */
+#define DP54_FSAL 6
 
 /* The right-hand side: dx = f(t, x); nonzero if it failed. ctx is the caller's. */
 typedef int (*dp54_rhs_fn)(void* ctx, double t, const double* x, double* dx);
@@ -64,7 +69,7 @@ static int dp54_attempt(dp54_rhs_fn f, void* ctx, double t, double h, const doub
     yn[i] = y[i] + h * (dp54_a71 * k1[i] + dp54_a73 * k3[i] + dp54_a74 * k4[i] + dp54_a75 * k5[i] + dp54_a76 * k6[i]);
   if (f(ctx, t + h, yn, k7)) return 1;
   for (i = 0; i < DP54_N; ++i) {
-    double sk = atol + rtol * fmax(fabs(y[i]), fabs(yn[i]));
+    double ay = fabs(y[i]), ayn = fabs(yn[i]), sk = atol + rtol * (ay > ayn ? ay : ayn); /* fmax is a call */
     double e = h * (dp54_e1 * k1[i] + dp54_e3 * k3[i] + dp54_e4 * k4[i] + dp54_e5 * k5[i] + dp54_e6 * k6[i] +
                     dp54_e7 * k7[i]) /
                sk;
@@ -94,18 +99,31 @@ static double dp54_next_h(double err, double h, double h_max, double* facold, in
   return hnew;
 }
 
-/* X at t + th h of the accepted step h from y (k[0], k[2] .. k[6]) to yn into o. */
-static void dp54_dense(const double* y, const double* yn, double (*k)[DP54_N], double h, double th, double* o) {
+/* The dense output's coefficients after an accepted step h from y (k[0], k[2] .. k[6]) to yn,
+ * into k[7..10] (Hairer's rcont; no evaluation: DOP853's needs three, flexarm_dop853_core.h).
+ * Once per step, so that each grid time costs four products per state. Returns 0. */
+static int dp54_prepare_dense(dp54_rhs_fn f, void* ctx, double t, double h, const double* y, const double* yn,
+                              double (*k)[DP54_N], double* ys) {
   const double *k1 = k[0], *k3 = k[2], *k4 = k[3], *k5 = k[4], *k6 = k[5], *k7 = k[6];
-  double th1 = 1 - th;
   int i;
+  (void)f, (void)ctx, (void)t, (void)ys;
   for (i = 0; i < DP54_N; ++i) {
     double ydiff = yn[i] - y[i], bspl = h * k1[i] - ydiff;
-    double r4 = ydiff - h * k7[i] - bspl;
-    double r5 = h * (dp54_d1 * k1[i] + dp54_d3 * k3[i] + dp54_d4 * k4[i] + dp54_d5 * k5[i] + dp54_d6 * k6[i] +
-                     dp54_d7 * k7[i]);
-    o[i] = y[i] + th * (ydiff + th1 * (bspl + th * (r4 + th1 * r5)));
+    k[7][i] = ydiff;
+    k[8][i] = bspl;
+    k[9][i] = ydiff - h * k7[i] - bspl;
+    k[10][i] = h * (dp54_d1 * k1[i] + dp54_d3 * k3[i] + dp54_d4 * k4[i] + dp54_d5 * k5[i] + dp54_d6 * k6[i] +
+                    dp54_d7 * k7[i]);
   }
+  return 0;
+}
+
+/* X at t + th h of the accepted step h from y to yn (after dp54_prepare_dense) into o. */
+static void dp54_dense(const double* y, const double* yn, double (*k)[DP54_N], double h, double th, double* o) {
+  double th1 = 1 - th;
+  int i;
+  (void)yn, (void)h;
+  for (i = 0; i < DP54_N; ++i) o[i] = y[i] + th * (k[7][i] + th1 * (k[8][i] + th * (k[9][i] + th1 * k[10][i])));
 }
 
 #endif

@@ -911,6 +911,20 @@ def test_c_fast_path_follows_cvodes(user_folder, tmp_path):
     assert r["n_rhs"] < 100_000 and r["n_accept"] > 1000
 
 
+def test_the_specialised_dop853_rollout_follows_cvodes(user_folder, tmp_path):
+    """The same rollout by Dormand-Prince 8(5,3) (flexarm_dop853.h, the loop flexarm_rk_rollout.h
+    shares with flexarm_dp54.c) at the bench's setting for it, rtol 1e-4: within 1e-6 rad of
+    cvodes at rtol 1e-10, with fewer evaluations than DP54 at rtol 1e-6."""
+    from flexarm_sym.codegen.validate_c import DP_TOLERANCE, spec_rollout
+
+    out, s = user_folder
+    r8 = spec_rollout(out, tmp_path, s, "myarm", method="dop853", rtol=1e-4)
+    r5 = spec_rollout(out, tmp_path, s, "myarm")
+    assert r8["check"].startswith("spec_rollout_dop853") and r8["rc"] == 0, r8
+    assert r8["passed"] and r8["max_abs_error"] <= DP_TOLERANCE, r8
+    assert r8["n_rhs"] < r5["n_rhs"], (r8, r5)
+
+
 def test_sil_vs_python_is_not_applicable_where_the_loop_has_no_trajectory(validated, tmp_path):
     """The paper's loop becomes non-finite within its first samples: the check says so (N/A with both
     stops), instead of passing on two samples."""

@@ -955,7 +955,9 @@ DP_TOLERANCE = 1e-6  # rad
 DP_REPEAT = 5  # timed runs, median reported
 
 
-def spec_rollout(src: Path, build: Path, settings: Settings, name: str) -> dict[str, Any]:
+def spec_rollout(
+    src: Path, build: Path, settings: Settings, name: str, method: str = "dp54", rtol: float = DP_RTOL
+) -> dict[str, Any]:
     """The C fast path of a specialised build: the adaptive Dormand-Prince 5(4) rollout of
     ``flexarm_spec_rhs`` (``spec_rollout``) against cvodes at rtol TIER3_RTOL.
 
@@ -967,6 +969,10 @@ def spec_rollout(src: Path, build: Path, settings: Settings, name: str) -> dict[
         The setting the specialised build was made for (its continuous loop is rolled out).
     name : str
         Its name.
+    method : str
+        ``"dp54"`` (flexarm_dp54.h, the check ``validate`` runs) or ``"dop853"`` (flexarm_dop853.h).
+    rtol : float
+        The rollout's rtol (atol = rtol / 100).
 
     Returns
     -------
@@ -985,12 +991,13 @@ def spec_rollout(src: Path, build: Path, settings: Settings, name: str) -> dict[
     from ..model.model import build_model
     from ..simulation.simulation import simulate
 
-    check = f"spec_rollout[{name}]"
+    check = f"spec_rollout[{name}]" if method == "dp54" else f"spec_rollout_{method}[{name}]"
+    atol = DP_ATOL if rtol == DP_RTOL else rtol / 100
     base = _continuous(settings)
     t_end = base.simulation.t_final
     criterion = (
-        f"max |y_DP54 - y_cvodes| on a {TIER3_GRID:g}-s grid over [0, {t_end:g}] s <= {DP_TOLERANCE:g} rad at "
-        f"rtol {DP_RTOL:g}, atol {DP_ATOL:g} (cvodes at rtol {TIER3_RTOL:g})"
+        f"max |y_{method.upper()} - y_cvodes| on a {TIER3_GRID:g}-s grid over [0, {t_end:g}] s <= {DP_TOLERANCE:g} rad "
+        f"at rtol {rtol:g}, atol {atol:g} (cvodes at rtol {TIER3_RTOL:g})"
     )
     s = base.replace(
         {"simulation.rtol": TIER3_RTOL, "simulation.atol": TIER3_RTOL * 1e-2, "simulation.dt_out": TIER3_GRID}
@@ -998,11 +1005,13 @@ def spec_rollout(src: Path, build: Path, settings: Settings, name: str) -> dict[
     ref = simulate(s)
     if ref.status != "ok":
         return _check(check, None, criterion, f"no trajectory to follow: the loop itself {ref.message}")
-    objs = c_build.compile_objects(src, build / "dp54", ["flexarm_spec.c", "flexarm_dp54.c", "spec_rollout.c"])
+    objs = c_build.compile_objects(
+        src, build / "dp54", ["flexarm_spec.c", "flexarm_dp54.c", "flexarm_dop853.c", "spec_rollout.c"]
+    )
     exe = c_build.link(objs, build / "dp54" / "spec_rollout")
     x0 = build / "dp54" / "X0.txt"
     c_build.write_params(x0, build_model(s).initial_state)
-    cmd = [str(exe), str(x0), repr(float(t_end)), repr(TIER3_GRID), repr(DP_RTOL), repr(DP_ATOL), str(DP_REPEAT)]
+    cmd = [str(exe), str(x0), repr(float(t_end)), repr(TIER3_GRID), repr(rtol), repr(atol), str(DP_REPEAT), method]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     if proc.returncode not in (0, 3) or not proc.stderr.strip():
         raise CodegenError(f"{' '.join(cmd)} exited {proc.returncode}: {proc.stderr.strip()[:300]}")

@@ -1,0 +1,44 @@
+/* Hand-written (shipped in the flexarm_sym package): picks the embedded Runge-Kutta pair a loop
+ * runs, under one set of names (rk_clip, rk_attempt, rk_next_h, rk_prepare_dense, rk_dense, RK_NK
+ * rows of stages, k[RK_FSAL] the next step's k[0]):
+ *
+ *   FLEXARM_RK_DOP853 defined   Dormand-Prince 8(5,3), flexarm_dop853_core.h
+ *   otherwise                   Dormand-Prince 5(4),   flexarm_dp54_core.h (the default)
+ *
+ * Define RK_N (the number of states) before including it. Callers: flexarm_rk_rollout.h (the
+ * specialised build's flexarm_dp54.c and flexarm_dop853.c) and flexarm_mc.c (into which
+ * flexarm_sym.simulation.c_backend pastes this file and both cores). */
+#ifndef FLEXARM_RK_CORE_H
+#define FLEXARM_RK_CORE_H
+
+#ifndef RK_N
+#error "define RK_N (the number of states) before including flexarm_rk_core.h"
+#endif
+
+#ifdef FLEXARM_RK_DOP853
+#define DOP853_N RK_N
+#include "flexarm_dop853_core.h"
+#define RK_NAME "DOP853"
+#define RK_NK DOP853_NK
+#define RK_FSAL DOP853_FSAL
+#define rk_rhs_fn dop853_rhs_fn
+#define rk_clip dop853_clip
+#define rk_attempt dop853_attempt
+#define rk_next_h dop853_next_h
+#define rk_prepare_dense dop853_prepare_dense
+#define rk_dense dop853_dense
+#else
+#define DP54_N RK_N
+#include "flexarm_dp54_core.h"
+#define RK_NAME "DP54"
+#define RK_NK DP54_NK
+#define RK_FSAL DP54_FSAL
+#define rk_rhs_fn dp54_rhs_fn
+#define rk_clip dp54_clip
+#define rk_attempt dp54_attempt
+#define rk_next_h dp54_next_h
+#define rk_prepare_dense dp54_prepare_dense
+#define rk_dense dp54_dense
+#endif
+
+#endif
