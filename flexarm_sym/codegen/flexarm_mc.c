@@ -171,11 +171,11 @@ static void finish(double* out, const mc_acc* a, int status, int reason, long in
 #ifndef FLEXARM_MC_SAMPLED
 /* ------------------------------------------------------------------ the continuous loop */
 #define N MC_NX
-#define DP54_N MC_NX
-#include "flexarm_dp54_core.h" /* pasted here by flexarm_sym.simulation.c_backend (from codegen/c/) */
+#define RK_N MC_NX
+#include "flexarm_rk_core.h" /* pasted here, with both pairs, by flexarm_sym.simulation.c_backend (from codegen/c/) */
 
 typedef struct {
-  double y[N], yn[N], ys[N], k[7][N], xd[N], o[3];
+  double y[N], yn[N], ys[N], k[RK_NK][N], xd[N], o[3];
 } mc_dp_work;
 
 static int rhs(void* ctx, double t, const double* x, double* dx) {
@@ -190,7 +190,7 @@ static int rhs(void* ctx, double t, const double* x, double* dx) {
 
 /* The limits at time s in [t, t + h] of the accepted step (the dense output), 0 if within. */
 static int check_at(mc_eval* ev, mc_dp_work* wk, double t, double h, double s, long* index, double* value) {
-  dp54_dense(wk->y, wk->yn, wk->k, h, h > 0 ? (s - t) / h : 1.0, wk->xd);
+  rk_dense(wk->y, wk->yn, wk->k, h, h > 0 ? (s - t) / h : 1.0, wk->xd);
   if (out_fn(ev, s, wk->xd, ev->cfg->y_bias, wk->o)) return R_RHS;
   return violation(ev->cfg, wk->xd, wk->o, index, value);
 }
@@ -218,8 +218,8 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
   if (ev->y_grid) ev->y_grid[0] = y[0];
   if (rhs(ev, t, y, wk->k[0])) goto rhs_failed;
   while (!last) {
-    last = dp54_clip(t, t_final, &h);
-    if (dp54_attempt(rhs, ev, t, h, y, wk->k, wk->ys, yn, cfg->rtol, cfg->atol, &err)) goto rhs_failed;
+    last = rk_clip(t, t_final, &h);
+    if (rk_attempt(rhs, ev, t, h, y, wk->k, wk->ys, yn, cfg->rtol, cfg->atol, &err)) goto rhs_failed;
     steps += 1;
     if (!isfinite(err)) {
       /* a non-finite stage: the loop is leaving its limits inside this step, or the numerics failed */
@@ -227,9 +227,10 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
       last = 0;
       rejects += 1;
       h = h / 10;
-    } else if (hnew = dp54_next_h(err, h, cfg->h_max, &facold, &reject), !reject) {
+    } else if (hnew = rk_next_h(err, h, cfg->h_max, &facold, &reject), !reject) {
       double t_new = last ? t_final : t + h, good = t, bad = -1;
       int found = 0;
+      if (rk_prepare_dense(rhs, ev, t, h, y, yn, wk->k, wk->ys)) goto rhs_failed;
       /* the grid times in (t, t_new]: the signals and the limits there */
       while (k_out <= n_total) {
         /* simulate's grid: k dt_out, its last time t_final itself (and t_final after it if off it) */
@@ -268,7 +269,7 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
         goto done;
       }
       memcpy(y, yn, sizeof(double) * N);
-      memcpy(wk->k[0], wk->k[6], sizeof(double) * N);
+      memcpy(wk->k[0], wk->k[RK_FSAL], sizeof(double) * N);
       t = t_new;
       h = hnew;
     } else {

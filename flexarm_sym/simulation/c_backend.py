@@ -10,13 +10,15 @@ period of the deployable loop against 24 017 generic). The generic RHS with p as
 would work too, and cost 1.7x (continuous) to 3.8x (sampled) as much per evaluation.
 
 The library is CasADi's C for those Functions with the hand-written driver
-``codegen/flexarm_mc.c`` appended (``codegen/c/flexarm_dp54_core.h`` pasted at its include),
+``codegen/flexarm_mc.c`` appended (``codegen/c/flexarm_rk_core.h`` pasted at its include, with
+the pairs it picks from: ``flexarm_dp54_core.h`` and ``flexarm_dop853_core.h``),
 compiled once per study (cached on disk by the hash of its code, as
 :mod:`flexarm_sym.simulation.compiled` caches) and called through ctypes. It runs a batch
 of samples on POSIX threads (``--workers`` threads in this process):
 
 * the continuous loop (``controller.sample_period = 0``) by the adaptive Dormand-Prince 5(4)
-  of ``flexarm_dp54_core.h`` (``flexarm_dp54.c``'s too) at ``simulation.rtol`` and ``atol``,
+  of ``flexarm_dp54_core.h`` (``flexarm_dp54.c``'s too; ``method="dop853"`` of :func:`library`:
+  Dormand-Prince 8(5,3), ``flexarm_dop853_core.h``) at ``simulation.rtol`` and ``atol``,
   the signals and the limits on the dt_out grid by its dense output, the limits also at
   every step's end, and the exit from the limits located by bisection to dt_out / 1000
   (``simulate`` refines to the same);
@@ -87,7 +89,10 @@ PERTURBED_AND_SIGN = (
 )
 FREE = (*PERTURBED_AND_SIGN, *(f"initial.x[{i}]" for i in range(5)))  # the entries of p a study draws
 DRIVER = "flexarm_mc.c"
-DP54_CORE = "c/flexarm_dp54_core.h"  # the integrator flexarm_dp54.c uses too, pasted into DRIVER at its #include
+RK_CORE = "c/flexarm_rk_core.h"  # picks the pair (flexarm_dp54.c's too), pasted into DRIVER at its #include
+RK_PAIRS = ("c/flexarm_dp54_core.h", "c/flexarm_dop853_core.h")  # pasted into RK_CORE at their #includes
+METHODS = ("dp54", "dop853")  # the continuous loop's pairs: Dormand-Prince 5(4) and 8(5,3)
+DEFAULT_METHOD = "dp54"
 BATCH_PER_THREAD = 4  # samples per thread in one call: progress, and Ctrl-C, between calls
 H_MAX_S = 1e-2  # the largest Dormand-Prince step (the spec rollout's)
 
@@ -239,14 +244,24 @@ def study_functions(base: Settings, model: Model, sections: Sequence[str] = ()) 
     return [main, out]
 
 
-def _driver_source() -> str:
-    """:data:`DRIVER` with :data:`DP54_CORE` pasted at its ``#include`` (the library is built from one string)."""
-    package = resources.files("flexarm_sym.codegen")
-    driver = package.joinpath(DRIVER).read_text()
-    include = f'#include "{Path(DP54_CORE).name}"'
-    if driver.count(include) != 1:
-        raise RuntimeError(f"{DRIVER} must #include {Path(DP54_CORE).name} exactly once")
-    return driver.replace(include, package.joinpath(DP54_CORE).read_text().rstrip("\n"))
+def _paste(text: str, what: str, header: str) -> str:
+    """``text`` with the package's ``header`` (a path under codegen/) pasted at its one ``#include``."""
+    include = f'#include "{Path(header).name}"'
+    if text.count(include) != 1:
+        raise RuntimeError(f"{what} must #include {Path(header).name} exactly once")
+    code = resources.files("flexarm_sym.codegen").joinpath(header).read_text().rstrip("\n")
+    return text.replace(include, code)
+
+
+def _driver_source(method: str = DEFAULT_METHOD) -> str:
+    """:data:`DRIVER` with :data:`RK_CORE` and :data:`RK_PAIRS` pasted at their ``#include`` (the library is
+    built from one string), the pair ``method`` picked."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
+    driver = _paste(resources.files("flexarm_sym.codegen").joinpath(DRIVER).read_text(), DRIVER, RK_CORE)
+    for pair in RK_PAIRS:
+        driver = _paste(driver, RK_CORE, pair)
+    return ("#define FLEXARM_RK_DOP853 1\n" if method == "dop853" else "") + driver
 
 
 def _compile(name: str, code: str) -> Path | None:
@@ -285,17 +300,18 @@ class StudyLibrary:
     free: tuple[int, ...]
     sampled: bool
     functions: tuple[ca.Function, ...]
+    method: str = DEFAULT_METHOD
 
 
 _LIBRARIES: dict[tuple, StudyLibrary | None] = {}
 
 
-def _build_library(base: Settings, sections: Sequence[str]) -> StudyLibrary | None:
+def _build_library(base: Settings, sections: Sequence[str], method: str = DEFAULT_METHOD) -> StudyLibrary | None:
     model = build_model(base)
     fns = study_functions(base, model, sections)
     sampled = base.controller.sample_period > 0
     head = "#define _POSIX_C_SOURCE 200809L\n" + ("#define FLEXARM_MC_SAMPLED 1\n" if sampled else "")
-    code = head + compiled.source("flexarm_mc", fns) + "\n" + _driver_source()
+    code = head + compiled.source("flexarm_mc", fns) + "\n" + _driver_source(method)
     path = _compile("flexarm_mc_" + ("sampled" if sampled else "continuous"), code)
     if path is None:
         return None
@@ -310,10 +326,11 @@ def _build_library(base: Settings, sections: Sequence[str]) -> StudyLibrary | No
         cdll.flexarm_mc_time_rhs.argtypes = [ctypes.POINTER(_Config), ptr, ptr, ctypes.c_long, ctypes.c_long]
     if cdll.flexarm_mc_n_out() != N_OUT or cdll.flexarm_mc_sizeof_config() != ctypes.sizeof(_Config):
         raise RuntimeError(f"{path}: its driver does not match flexarm_sym.simulation.c_backend")
-    return StudyLibrary(cdll, path, model, tuple(_free_indices(model.p_names, sections)), sampled, tuple(fns))
+    free = tuple(_free_indices(model.p_names, sections))
+    return StudyLibrary(cdll, path, model, free, sampled, tuple(fns), method)
 
 
-def library(base: Settings, sections: Sequence[str] = ()) -> StudyLibrary | None:
+def library(base: Settings, sections: Sequence[str] = (), method: str = DEFAULT_METHOD) -> StudyLibrary | None:
     """The compiled study of ``base`` (built once per process and cached on disk).
 
     One library serves every setting with the same structure (the law, the sampling, the
@@ -325,12 +342,22 @@ def library(base: Settings, sections: Sequence[str] = ()) -> StudyLibrary | None
         The study's base settings.
     sections : sequence of str
         Sections of p left free besides :data:`FREE` (:func:`free_names`).
+    method : str
+        The continuous loop's pair (:data:`METHODS`): ``"dp54"``, Dormand-Prince 5(4) (the
+        default), or ``"dop853"``, Dormand-Prince 8(5,3). The sampled loop ignores it.
 
     Returns
     -------
     StudyLibrary or None
         None when no compiler is found or compiling fails (said in one line on stderr).
+
+    Raises
+    ------
+    ValueError
+        If ``method`` is not one of :data:`METHODS`.
     """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
     from .sampled import plant_substeps
 
     p = parameter_vector(base)
@@ -338,9 +365,10 @@ def library(base: Settings, sections: Sequence[str] = ()) -> StudyLibrary | None
     fixed = np.array(p, dtype=float)
     fixed[_free_indices(names, sections)] = 0.0
     ts = base.controller.sample_period
-    key = (base.controller.law, ts, plant_substeps(base) if ts > 0 else 0, tuple(sections), fixed.tobytes())
+    method = method if ts == 0 else DEFAULT_METHOD
+    key = (base.controller.law, ts, plant_substeps(base) if ts > 0 else 0, tuple(sections), fixed.tobytes(), method)
     if key not in _LIBRARIES:
-        _LIBRARIES[key] = _build_library(base, sections)
+        _LIBRARIES[key] = _build_library(base, sections, method)
     return _LIBRARIES[key]
 
 

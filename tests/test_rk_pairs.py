@@ -1,0 +1,164 @@
+"""The C fast path's two embedded pairs (flexarm_rk_core.h): Dormand-Prince 5(4) and 8(5,3).
+
+* on linear ODEs with a known solution (expm), through the very loop the specialised build runs
+  (flexarm_rk_rollout.h, with a stand-in flexarm_spec_rhs): a non-stiff one, where both meet the
+  tolerance on the dense output and the 8th-order pair takes far fewer steps, and a stiff one
+  (|lambda| = 1e4), where both stay accurate but their step sits on the stability boundary
+  (h |lambda| about 3.3 for DP54, 6.4 for DOP853 on the real axis: docs/speed.md);
+* on the designed loop (montecarlo --backend c's library, ``method="dop853"``) against cvodes at
+  rtol 1e-10: within the bench's 1e-6 rad at the bench's setting (rtol 1e-4, atol 1e-6) with
+  fewer evaluations than DP54 needs at its (rtol 1e-6), and a study's rows with the same
+  statuses and verdicts as the Python path.
+"""
+
+import subprocess
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+import flexarm_sym as fa
+from flexarm_sym.codegen.codegen import HAND_WRITTEN_DIR
+from flexarm_sym.simulation import c_backend as cb
+from flexarm_sym.simulation import compiled
+from flexarm_sym.simulation import montecarlo as mc
+
+pytestmark = pytest.mark.skipif(compiled.find_compiler() is None, reason="no C compiler")
+
+HARNESS = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include <math.h>
+#define RK_N 3
+#include "flexarm_rk_core.h"
+static double A[RK_N][RK_N];
+static int flexarm_spec_rhs(const double** arg, double** res, long long* iw, double* w, int mem) {
+  int i, j;
+  (void)iw, (void)w, (void)mem;
+  for (i = 0; i < RK_N; ++i) {
+    res[0][i] = 0;
+    for (j = 0; j < RK_N; ++j) res[0][i] += A[i][j] * arg[1][j];
+  }
+  return 0;
+}
+typedef struct {
+  double y[RK_N], yn[RK_N], ys[RK_N], k[RK_NK][RK_N];
+  const double* arg[2];
+  double* res[1];
+  long long iw[1];
+  double w[1];
+  long n_rhs, n_accept, n_reject;
+} work;
+#define RK_ROLLOUT rollout
+#define RK_WORK work
+#include "flexarm_rk_rollout.h"
+int main(int argc, char** argv) {
+  static work wk;
+  double X0[RK_N], t_final = atof(argv[1]), dt_out = atof(argv[2]), rtol = atof(argv[3]), atol = atof(argv[4]);
+  long n_out = (long)(t_final / dt_out + 0.5) + 1, k;
+  double* out = malloc(sizeof(double) * RK_N * (size_t)n_out);
+  int i, rc;
+  if (argc != 5 + RK_N * RK_N + RK_N) return 2;
+  for (i = 0; i < RK_N * RK_N; ++i) A[i / RK_N][i % RK_N] = atof(argv[5 + i]);
+  for (i = 0; i < RK_N; ++i) X0[i] = atof(argv[5 + RK_N * RK_N + i]);
+  rc = rollout(&wk, 0, X0, t_final, dt_out, rtol, atol, 1.0, out, n_out);
+  printf("%d %ld %ld %ld\n", rc, wk.n_rhs, wk.n_accept, wk.n_reject);
+  for (k = 0; k < n_out * RK_N; ++k) printf("%.17g\n", out[k]);
+  free(out);
+  return 0;
+}
+"""
+
+
+@pytest.fixture(scope="module")
+def harness(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("rk")
+    (folder / "harness.c").write_text(HARNESS)
+    exes = {}
+    for method, flags in (("dp54", []), ("dop853", ["-DFLEXARM_RK_DOP853"])):
+        exe = folder / method
+        cmd = [compiled.find_compiler() or "cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-Werror"]
+        cmd += [*flags, "-ffp-contract=off", f"-I{HAND_WRITTEN_DIR}", str(folder / "harness.c"), "-lm", "-o", str(exe)]
+        subprocess.run(cmd, check=True, capture_output=True, text=True)
+        exes[method] = exe
+    return exes
+
+
+def run(exe, A, x0, t_final, dt_out, rtol, atol):
+    numbers = [t_final, dt_out, rtol, atol, *np.ravel(A), *x0]
+    args = [str(exe), *(repr(float(v)) for v in numbers)]
+    lines = subprocess.run(args, check=True, capture_output=True, text=True).stdout.split()
+    rc, n_rhs, n_accept, n_reject = map(int, lines[:4])
+    X = np.array(lines[4:], float).reshape(-1, len(x0))
+    t = np.arange(len(X)) * dt_out
+    exact = np.array([expm(A * tk) @ x0 for tk in t])
+    return rc, n_rhs, n_accept, n_reject, float(np.max(np.abs(X - exact)))
+
+
+NONSTIFF = np.array([[0.0, 1.0, 0.0], [-100.0, -0.2, 0.0], [0.5, 0.0, -1.0]])  # a 1.6-Hz oscillator, a decay
+STIFF = np.array([[-1.0, 0.0, 0.0], [1e3, -1e4, 0.0], [0.0, 1.0, -10.0]])  # |lambda| = 1, 10, 1e4
+X0 = [1.0, 0.0, 1.0]
+
+
+@pytest.mark.parametrize("rtol", [1e-6, 1e-9])
+def test_both_pairs_follow_a_non_stiff_linear_ode_on_their_dense_output(harness, rtol):
+    """5 s of the oscillator against expm on a 10-ms grid: both within 100 rtol (the global error
+    of a local test), and the 8th-order pair in fewer than half of DP54's steps."""
+    r54 = run(harness["dp54"], NONSTIFF, X0, 5.0, 0.01, rtol, rtol / 100)
+    r853 = run(harness["dop853"], NONSTIFF, X0, 5.0, 0.01, rtol, rtol / 100)
+    for rc, _, _, _, err in (r54, r853):
+        assert rc == 0 and err < 100 * rtol, (r54, r853)
+    assert r853[2] < r54[2] / 2, (r54, r853)
+    assert r853[1] < r54[1], (r54, r853)  # evaluations too, the dense output's three per step included
+
+
+def test_on_a_stiff_linear_ode_both_stay_accurate_with_the_step_on_the_stability_boundary(harness):
+    """|lambda| = 1e4 over 1 s at a loose tolerance: the accuracy would allow long steps, the
+    explicit pairs' stability regions do not (h |lambda| <= 3.31 for DP54, 6.39 for DOP853), so
+    the steps number about 1e4 / 3.3 and 1e4 / 6.4; the solution is still right."""
+    r54 = run(harness["dp54"], STIFF, X0, 1.0, 0.01, 1e-4, 1e-6)
+    r853 = run(harness["dop853"], STIFF, X0, 1.0, 0.01, 1e-4, 1e-6)
+    for rc, _, _, _, err in (r54, r853):
+        assert rc == 0 and err < 1e-3, (r54, r853)
+    assert 1e4 / 3.4 < r54[2] < 2 * 1e4 / 3.3, r54
+    assert 1e4 / 6.5 < r853[2] < 2 * 1e4 / 6.4, r853
+
+
+@pytest.fixture(scope="module")
+def designed_20s():
+    s = fa.designed_settings().replace({"simulation.t_final": 20.0})
+    ref = fa.simulate(s.replace({"simulation.rtol": 1e-10, "simulation.atol": 1e-12}))
+    assert ref.status == "ok"
+    return s, ref.X[: ref.n_grid, 0]
+
+
+def test_dop853_on_the_designed_loop_meets_the_bench_accuracy_with_fewer_evaluations(designed_20s):
+    """The bench's setting of each pair (the loosest rung of its ladder within 1e-6 rad: rtol 1e-4
+    for DOP853, 1e-6 for DP54, measured 2.4e-7 and 4.7e-7 rad): DOP853 with about 43 000 RHS
+    evaluations against DP54's 62 353."""
+    s, y_ref = designed_20s
+    lib8, lib5 = cb.library(s, method="dop853"), cb.library(s)
+    assert lib8 is not None and lib5 is not None and lib8.method == "dop853" and lib5.method == "dp54"
+    y8, o8 = cb.trajectory(s, lib8, 1e-4, 1e-6)
+    y5, o5 = cb.trajectory(s, lib5, 1e-6, 1e-8)
+    assert o8[cb.STATUS] == 0 and o5[cb.STATUS] == 0
+    assert np.max(np.abs(y8 - y_ref)) <= 1e-6 and np.max(np.abs(y5 - y_ref)) <= 1e-6
+    assert o8[cb.N_RHS] < 0.8 * o5[cb.N_RHS], (o8[cb.N_RHS], o5[cb.N_RHS])
+
+
+def test_a_study_on_dop853_has_the_python_paths_statuses_and_verdicts():
+    base = mc.study_base(
+        fa.designed_settings().replace(
+            {"montecarlo.n": 6, "montecarlo.spread": 0.2, "montecarlo.seed": 7, "simulation.t_final": 6.0}
+        )
+    )
+    lib = cb.library(base, method="dop853")
+    assert lib is not None
+    rows = [r for r, _, _ in cb._rows(base, list(range(6)), 1, lib)]
+    python = [mc.run_sample(base, i)[0] for i in range(6)]
+    assert [(r["status"], r["tracks"]) for r in rows] == [(r["status"], r["tracks"]) for r in python]
+
+
+def test_an_unknown_method_is_refused():
+    with pytest.raises(ValueError, match="dp54, dop853"):
+        cb.library(fa.designed_settings(), method="rk4")
