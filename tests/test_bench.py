@@ -183,6 +183,7 @@ def test_quick_bench_prints_every_key(capsys):
         "simulate (compiled)",
         "C rollout (flexarm_rollout)",
         "C fast path (DP54, flexarm_mc)",
+        "C fast path (DOP853, flexarm_mc)",
         "limit (fewest evaluations x cheapest evaluation)",
     ]
     # SciPy and python-control call the compiled RHS, LSODA with the Jacobian (counted), RK45 without
@@ -205,8 +206,9 @@ def test_quick_bench_prints_every_key(capsys):
     limit_s = report["limit_evaluations"] * report["limit_ns_per_evaluation"] * 1e-9
     assert report["limit_s"] == pytest.approx(limit_s, rel=1e-12)
     assert by["limit (fewest evaluations x cheapest evaluation)"]["seconds"] == report["limit_s"]
-    # the ratios are the C fast path's: the faster C contender (the DP54 one, or the RK4 rollout)
-    fast = min(("C rollout (flexarm_rollout)", "C fast path (DP54, flexarm_mc)"), key=lambda n: by[n]["seconds"])
+    # the ratios are the C fast path's: the fastest C contender (DP54 or DOP853, or the RK4 rollout)
+    c_names = ("C rollout (flexarm_rollout)", "C fast path (DP54, flexarm_mc)", "C fast path (DOP853, flexarm_mc)")
+    fast = min(c_names, key=lambda n: by[n]["seconds"])
     assert report["c_fast_path"] == fast
     c_s = by[fast]["seconds"]
     assert report["speedup_vs_numba"] == pytest.approx(by["numba RK4"]["seconds"] / c_s, rel=1e-12)

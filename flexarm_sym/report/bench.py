@@ -19,17 +19,20 @@ and LSODA; an nlsys carries no Jacobian, so LSODA gets
 numba (:mod:`flexarm_sym.report.bench_numba`, a hand-written njit loop and RK4); the project's
 ``simulate`` with the CasADi VM and compiled (ladders: cvodes tolerances, RK4 steps);
 the generated C's ``flexarm_rollout`` (RK4, ladder of steps: the largest that meets the
-accuracy). Each row gives the RHS evaluations, the Jacobian evaluations, the cost of one
-evaluation and the time outside the RHS (measured around each call for the contenders
+accuracy); the C fast path of ``montecarlo --backend c`` (:mod:`flexarm_sym.simulation.c_backend`)
+by Dormand-Prince 5(4) and by Dormand-Prince 8(5,3) (ladder: the tolerances); the fastest C
+contender within the accuracy is ``c_fast_path``, the one the ratios are of. Each row gives
+the RHS evaluations, the Jacobian evaluations, the cost of one evaluation and the time outside
+the RHS (measured around each call for the contenders
 called from Python, else estimated from the cost per evaluation timed on its own).
 
 "limit" is a bound no contender's own cost sets (:func:`independent_limit`): the fewest RHS
 evaluations any method of the bench needs for the accuracy (any ladder's setting within it;
 Jacobian evaluations not counted, so it is a lower bound for the implicit methods) times the
 cheapest RHS evaluation of any contender (the generated C's ``flexarm_closed_loop`` or numba's
-``closed_loop``, each timed inside its own loop); ``ratio_to_limit`` is the C rollout's time
+``closed_loop``, each timed inside its own loop); ``ratio_to_limit`` is the C fast path's time
 over it. ``simulate_over_c`` is ``simulate``'s default path (compiled, cvodes) at the accuracy
-over the C rollout. Throughput: :func:`flexarm_sym.simulation.batch.batch_rollout` of
+over the C fast path. Throughput: :func:`flexarm_sym.simulation.batch.batch_rollout` of
 Monte Carlo samples of the designed preset (arm parameters +-5 %, controller's model
 pinned) on every core, in 20-s runs per second.
 """
@@ -55,6 +58,7 @@ from ..settings import Settings, preset, settings_hash
 PRESET = "designed"  # the scenario's preset
 RK4_ROLLOUT = "C rollout (flexarm_rollout)"  # the generated C's RK4 rollout, p an input
 FAST = "C fast path (DP54, flexarm_mc)"  # montecarlo --backend c's integrator on the folded loop
+FAST853 = "C fast path (DOP853, flexarm_mc)"  # the same loop by Dormand-Prince 8(5,3) (c_backend.library(method=))
 FAST_RHS = "C flexarm_mc_rhs (p folded but q)"
 ACCURACY = 1e-6  # rad: max |y - y_ref| on the output grid every contender must reach
 REFERENCE = {"simulation.rtol": 1e-12, "simulation.atol": 1e-14}
@@ -319,6 +323,7 @@ def _contenders(
     X_traj: np.ndarray,
     costs: dict[str, float],
     fast_lib=None,
+    fast853_lib=None,
 ) -> list[Contender]:
     import casadi as ca
     from scipy.integrate import solve_ivp
@@ -421,24 +426,28 @@ def _contenders(
         )
 
     fast: list[Contender] = []
-    if fast_lib is not None:
+    s_fast = s.replace({"simulation.t_final": t_final})
+
+    def fast_runner(flib):
         from ..simulation import c_backend
 
-        s_fast = s.replace({"simulation.t_final": t_final})
-
         def fast_run(rtol, instrument):
-            y, out = c_backend.trajectory(s_fast, fast_lib, rtol, rtol / 100)
+            y, out = c_backend.trajectory(s_fast, flib, rtol, rtol / 100)
             return Run(y, int(out[c_backend.N_RHS]))
 
-        fast.append(
-            Contender(
-                FAST,
-                [list(RTOLS)],
-                fast_run,
-                lambda r: f"rtol={r:g}, atol={r / 100:g}, p folded but the drawn entries",
-                costs[FAST_RHS],
+        return fast_run
+
+    for name, flib in ((FAST, fast_lib), (FAST853, fast853_lib)):
+        if flib is not None:
+            fast.append(
+                Contender(
+                    name,
+                    [list(RTOLS)],
+                    fast_runner(flib),
+                    lambda r: f"rtol={r:g}, atol={r / 100:g}, p folded but the drawn entries",
+                    costs[FAST_RHS],
+                )
             )
-        )
     return [
         Contender(
             "scipy LSODA (compiled RHS and Jacobian)",
@@ -629,9 +638,9 @@ def _rhs_costs(s: Settings, lib, fast_lib, model, X_traj: np.ndarray, n_calls: i
 
 
 def _fast_path(by: dict[str, Entry]) -> Entry:
-    """The C fast path: the faster of the C contenders that met the accuracy (the RK4 rollout
-    when the DP54 one is missing)."""
-    met = [by[n] for n in (FAST, RK4_ROLLOUT) if n in by and by[n].seconds is not None]
+    """The C fast path: the fastest of the C contenders that met the accuracy (the two pairs of
+    flexarm_mc, the RK4 rollout; the RK4 rollout when none met it)."""
+    met = [by[n] for n in (FAST, FAST853, RK4_ROLLOUT) if n in by and by[n].seconds is not None]
     return min(met, key=lambda e: e.seconds or 0.0) if met else by[RK4_ROLLOUT]
 
 
@@ -729,9 +738,10 @@ def run(
     ref, X_traj = _reference(s, model, t_final)
     grid, y_ref = ref.t[: ref.n_grid], ref.X[: ref.n_grid, 0]
     lib, fast_lib = clib.build(src), c_backend.library(s)
+    fast853_lib = c_backend.library(s, method="dop853") if fast_lib is not None else None
     costs, ctrl_ns = _rhs_costs(s, lib, fast_lib, model, X_traj, 20_000 if quick else 200_000)
     entries = []
-    for c in _contenders(s, model, t_final, grid, lib, X_traj, costs, fast_lib):
+    for c in _contenders(s, model, t_final, grid, lib, X_traj, costs, fast_lib, fast853_lib):
         if log:
             log(f"{c.name} ...")
         entries.append(tune_and_time(c, y_ref, repeat, log))

@@ -105,13 +105,19 @@ def _bench_values(report: dict[str, Any], path: str) -> dict[str, str]:
     }
     for key, name in (
         ("c", "C rollout"),
-        ("fast", "C fast path"),
+        ("fast", "C fast path (DP54"),
+        ("fast853", "C fast path (DOP853"),
         ("numba", "numba"),
         ("lsoda", "scipy LSODA"),
         ("rk45", "scipy RK45"),
         ("control", "python-control"),
     ):
-        c = _contender(report, name)
+        try:
+            c = _contender(report, name)
+        except KeyError:  # a result file from before the contender existed
+            if key != "fast853":
+                raise
+            c = {"seconds": None, "evaluations": None, "config": "-"}
         out[f"bench.{key}.seconds"] = "-" if c["seconds"] is None else f"{c['seconds']:.2g}"
         out[f"bench.{key}.evaluations"] = "-" if c["evaluations"] is None else _spaced(c["evaluations"])
         out[f"bench.{key}.config"] = c["config"]
