@@ -24,11 +24,15 @@ from pathlib import Path
 from typing import Any
 
 #: The bench run the README and docs/speed.md quote.
-BENCH_RESULT = "benchmarks/results/20261218-1132-vm-bench.json"
+BENCH_RESULT = "benchmarks/results/20261218-1401-vm-bench.json"
 #: The C fast path's Monte Carlo against the Python path (benchmarks/montecarlo_c.py --save).
 MC_C_RESULT = "benchmarks/results/20261218-1157-vm-montecarlo-c.json"
 #: The C batch alone on 1 and 2 threads (benchmarks/montecarlo_c.py --threads-only --save).
 MC_C_THREADS_RESULT = "benchmarks/results/20261218-1157-vm-montecarlo-c-threads.json"
+#: Why DP54 needs the evaluations it does (benchmarks/dp54_diagnosis.py --save).
+DIAG_RESULT = "benchmarks/results/20261218-1359-vm-dp54-diagnosis.json"
+#: The two pairs of the C fast path in instructions (benchmarks/rk_pairs_instructions.py --save).
+PAIRS_RESULT = "benchmarks/results/20261218-1402-vm-rk-pairs-instructions.json"
 #: The Monte Carlo studies, by folder under scripts/montecarlo/.
 STUDIES = ("spread0.1", "spread0.2", "spread0.3", "spread0.1_noise1e-4", "spread0.2_noise1e-4", "spread0.3_noise1e-4")
 #: The pages that carry numbers (docs/index.md follows the README; docs/settings.md is generated from the code).
@@ -336,6 +340,8 @@ def values(base: Path | None = None) -> dict[str, str]:
     if (base / README_COMMANDS).exists():  # written by a timing run of a commit (the numbers come after it)
         out |= _readme_command_values(load(README_COMMANDS))
     out |= _mc_c_values(load(MC_C_RESULT), MC_C_RESULT)
+    out |= _diag_values(load(DIAG_RESULT), DIAG_RESULT)
+    out |= _pairs_values(load(PAIRS_RESULT), PAIRS_RESULT)
     threads = load(MC_C_THREADS_RESULT)
     out |= {
         "mcc.threads.file": f"`{MC_C_THREADS_RESULT}`",
@@ -344,6 +350,76 @@ def values(base: Path | None = None) -> dict[str, str]:
             "-" if r["others_cores"] is None else f"{r['others_cores']:.1f}" for r in threads["rows"]
         ),
     }
+    return out
+
+
+def _diag_values(d: dict[str, Any], path: str) -> dict[str, str]:
+    """``diag.*``: DP54's steps, rejections and the loop's eigenvalues (benchmarks/dp54_diagnosis.py)."""
+    errs = d["largest_error_component_group_accepted_rejected"]
+    accepted = sum(v[0] for v in errs.values())
+    eigs = d["largest_eigenvalues_mid_run"]["re_im"]
+    shown: list[str] = []
+    for re_, im in eigs:
+        z = f"{re_:.0f}" if im == 0 else f"{re_:.0f} ± {abs(im):.0f}i"
+        if z not in shown:
+            shown.append(z)
+    rows = ["| pair | rtol | evaluations | steps | rejected | max abs dy [rad] |", "|---|---|---|---|---|---|"]
+    for r in d.get("sweep", []):
+        rows.append(
+            f"| {r['method'].upper()} | {r['rtol']:g} | {_spaced(r['evaluations'])} | {_spaced(r['steps'])} "
+            f"| {r['rejected']} | {r['max_abs_dy']:.2g} |"
+        )
+    at = next(r for r in d["sweep"] if r["method"] == "dp54" and r["rtol"] == 1e-6)
+    ls = d["lsoda"]
+    return {
+        "diag.dy02": f"{at['abs_dy_at']['0.2']:.1g}",
+        "diag.dy05": f"{at['abs_dy_at']['0.5']:.1g}",
+        "diag.dy2": f"{at['abs_dy_at']['2']:.1g}",
+        "diag.t_max": f"{at['t_of_max_dy']:.2f}",
+        "diag.lsoda.evaluations": _spaced(ls["evaluations"]),
+        "diag.lsoda.jacobians": _spaced(ls["jacobians"]),
+        "diag.lsoda.bdf_pct": f"{100 * ls['bdf_fraction_of_grid']:.0f}",
+        "diag.lsoda.switch": f"{ls['first_switch_t']:.2f}",
+        "diag.lsoda.h_ms": f"{1e3 * ls['h_median']:.1f}",
+        "diag.lsoda.order": f"{ls['order_median']:.0f}",
+        "diag.file": f"`{path}`",
+        "diag.command": f"`{d['command']}`",
+        "diag.load": f"{d['load_average'][0]:.1f}",
+        "diag.evaluations": _spaced(d["evaluations"]),
+        "diag.accepted": _spaced(d["accepted"]),
+        "diag.rejected": str(d["rejected"]),
+        "diag.rejected_at_kink": str(d["rejections_at_a_kink"]),
+        "diag.kinks": str(d["kink_crossings"]),
+        "diag.rejected_pct": f"{100 * d['rejected_fraction_of_evaluations']:.2f}",
+        "diag.h_ms": f"{1e3 * d['h_median']:.2f}",
+        "diag.h_p10_ms": f"{1e3 * d['h_p10']:.2f}",
+        "diag.h_p90_ms": f"{1e3 * d['h_p90']:.2f}",
+        "diag.lambda_max": f"{d['abs_lambda_max_max']:.0f}",
+        "diag.h_lambda": f"{d['h_abs_lambda_median']:.2f}",
+        "diag.h_lambda_p90": f"{d['h_abs_lambda_p90']:.2f}",
+        "diag.bound": f"{d['dp5_real_axis_bound']:.2f}",
+        "diag.margin": f"{d['dp5_real_axis_bound'] / d['h_abs_lambda_p90']:.0f}",
+        "diag.R_fastest": f"{d['abs_R_of_fastest_mode_median']:.2f}",
+        "diag.kappa_pct": f"{100 * errs.get('kappa', [0, 0])[0] / accepted:.0f}",
+        "diag.filtered_pct": f"{100 * errs.get('filtered', [0, 0])[0] / accepted:.0f}",
+        "diag.eigs": ", ".join(shown),
+        "diag.sweep": "\n".join(rows),
+    }
+
+
+def _pairs_values(d: dict[str, Any], path: str) -> dict[str, str]:
+    """``pairs.*``: the C fast path's pairs in instructions (benchmarks/rk_pairs_instructions.py)."""
+    by = {r["method"]: r for r in d["rows"]}
+    out = {"pairs.file": f"`{path}`"}
+    for m, r in by.items():
+        total = r["instructions_run_continuous"]
+        out[f"pairs.{m}.total"] = f"{total / 1e6:.0f}"
+        out[f"pairs.{m}.rhs"] = f"{r['instructions_flexarm_mc_rhs'] / 1e6:.0f}"
+        out[f"pairs.{m}.grid"] = f"{r['instructions_check_at'] / 1e6:.0f}"
+        out[f"pairs.{m}.rest"] = f"{(total - r['instructions_flexarm_mc_rhs'] - r['instructions_check_at']) / 1e6:.0f}"
+    out["pairs.ratio"] = (
+        f"{by['dp54']['instructions_run_continuous'] / by['dop853']['instructions_run_continuous']:.2f}"
+    )
     return out
 
 
