@@ -33,6 +33,8 @@ MC_C_THREADS_RESULT = "benchmarks/results/20261218-1157-vm-montecarlo-c-threads.
 DIAG_RESULT = "benchmarks/results/20261218-1359-vm-dp54-diagnosis.json"
 #: The two pairs of the C fast path in instructions (benchmarks/rk_pairs_instructions.py --save).
 PAIRS_RESULT = "benchmarks/results/20261218-1402-vm-rk-pairs-instructions.json"
+#: montecarlo with 1 and 2 workers, Python and C backends (benchmarks/montecarlo_workers.py --json).
+WORKERS_RESULT = "benchmarks/results/20261218-1408-vm-montecarlo-workers.json"
 #: The Monte Carlo studies, by folder under scripts/montecarlo/.
 STUDIES = ("spread0.1", "spread0.2", "spread0.3", "spread0.1_noise1e-4", "spread0.2_noise1e-4", "spread0.3_noise1e-4")
 #: The pages that carry numbers (docs/index.md follows the README; docs/settings.md is generated from the code).
@@ -342,6 +344,7 @@ def values(base: Path | None = None) -> dict[str, str]:
     out |= _mc_c_values(load(MC_C_RESULT), MC_C_RESULT)
     out |= _diag_values(load(DIAG_RESULT), DIAG_RESULT)
     out |= _pairs_values(load(PAIRS_RESULT), PAIRS_RESULT)
+    out |= _workers_values(load(WORKERS_RESULT), WORKERS_RESULT)
     threads = load(MC_C_THREADS_RESULT)
     out |= {
         "mcc.threads.file": f"`{MC_C_THREADS_RESULT}`",
@@ -420,6 +423,23 @@ def _pairs_values(d: dict[str, Any], path: str) -> dict[str, str]:
     out["pairs.ratio"] = (
         f"{by['dp54']['instructions_run_continuous'] / by['dop853']['instructions_run_continuous']:.2f}"
     )
+    return out
+
+
+def _workers_values(d: dict[str, Any], path: str) -> dict[str, str]:
+    """``workers.*``: 2 workers over 1 on 64 samples, with what the rest of the machine used."""
+    out = {"workers.file": f"`{path}`", "workers.command": f"`{d['command']}`"}
+    for key in ("python", "c"):
+        rows = d[key]
+        pairs = [(rows[i], rows[i + 1]) for i in range(0, len(rows) - 1, 2)]
+        out[f"workers.{key}.ratios"] = ", ".join(f"{a['wall_s'] / b['wall_s']:.2f}x" for a, b in pairs)
+        out[f"workers.{key}.others"] = ", ".join(f"{a['others_cores']:.1f}/{b['others_cores']:.1f}" for a, b in pairs)
+        out[f"workers.{key}.wall1"] = ", ".join(f"{a['wall_s']:.1f}" for a, _ in pairs)
+        out[f"workers.{key}.wall2"] = ", ".join(f"{b['wall_s']:.1f}" for _, b in pairs)
+        out[f"workers.{key}.sample_wall1"] = f"{min(a['sample_wall_s'] for a, _ in pairs):.3g}"
+        out[f"workers.{key}.sample_wall2"] = f"{min(b['sample_wall_s'] for _, b in pairs):.3g}"
+        out[f"workers.{key}.sample_cpu"] = f"{min(a['sample_cpu_s'] for a, _ in pairs):.3g}"
+        out[f"workers.{key}.samples_s"] = f"{64 * min(a['sample_cpu_s'] for a, _ in pairs):.1f}"
     return out
 
 
