@@ -28,6 +28,13 @@ of two structures for the largest share of drawn arms that the proxy says track:
   reference frequency on y - y_r (eight feedback poles), which makes the steady error zero
   for every arm the loop keeps stable (the internal-model principle).
 
+Part 3 measures what bandwidth costs in noise. Part 4 asks what a measurement collocated
+with the input would buy: a motor encoder on q2 beside the link's (the same sensor model),
+with LQG gains (a Kalman observer on both channels, LQR feedback with the internal model;
+CMA-ES over the weights), against the same LQG design on the link encoder alone. The study
+also counts the drawn arms whose response at the reference frequency is turned by more than
+90 degrees against the nominal's (their flexible mode on the other side of 1 rad/s).
+
 An arm counts as tracked when the loop is stable with every pole left of -0.3 rad/s (the
 start-up transient decays by e^-1.5 in the 5 s before the targets apply), the steady error
 amplitude / sqrt 2 is <= the RMS target, and the noise in v is <= 50 V RMS (a sixth of the
@@ -79,15 +86,23 @@ def linear_arm(s: fa.Settings, model: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 class Proxy:
-    """The linearised flatness loop for the controller of settings ``s`` (its nominal model)."""
+    """The linearised flatness loop for the controller of settings ``s`` (its nominal model).
 
-    def __init__(self, s: fa.Settings, internal_model: bool):
+    ``measured``: the states the controller reads (0 = the link encoder, always first; 2 =
+    a motor encoder on q2), each through a sensor like ``sensor.*`` (white noise of
+    ``sensor.noise_std`` sampled at ``controller.sample_period``).
+    """
+
+    def __init__(self, s: fa.Settings, internal_model: bool, measured: tuple[int, ...] = (0,)):
         self.s, self.im = s, internal_model
         self.w = s.reference.frequency
         An, Bn = linear_arm(s, "nominal")
         self.T = np.array(chain_scaling()(fa.parameter_vector(s))).ravel()
         self.Ac = np.diag(self.T) @ An @ np.diag(1 / self.T)
         self.Bc = self.T * Bn
+        assert measured[0] == 0, "the link encoder is the first channel"
+        self.C = np.eye(5)[list(measured)]  # of the physical state
+        self.Cc = self.C @ np.diag(1 / self.T)  # of the chain state
         # the flat feedforward of y_r = e^{jwt}: u* = 1 / G(jw), x* = (jw - A)^-1 B u*
         xs = np.linalg.solve(1j * self.w * np.eye(5) - An, Bn)
         self.u_star = 1 / (C1 @ xs)
@@ -95,13 +110,46 @@ class Proxy:
 
     def gains(self, observer_poles, feedback_poles) -> tuple[np.ndarray, np.ndarray]:
         """Observer gains and feedback gains placed on the nominal linearisation."""
-        L = ss.place_poles(self.Ac.T, C1[:, None], observer_poles).gain_matrix.ravel()
-        A, B = self.Ac, self.Bc
-        if self.im:
-            A = np.block([[A, np.zeros((5, 3))], [np.outer([1.0, 0.0, 1.0], C1), self._resonator()]])
-            B = np.r_[B, 0.0, 0.0, 0.0]
+        L = ss.place_poles(self.Ac.T, C1[:, None], observer_poles).gain_matrix.T
+        A, B = self._augmented()
         K = ss.place_poles(A, B[:, None], feedback_poles).gain_matrix.ravel()
         return L, K
+
+    def _augmented(self) -> tuple[np.ndarray, np.ndarray]:
+        """(A, B) of the nominal chain with the internal model's states on y - y_r, if any."""
+        if not self.im:
+            return self.Ac, self.Bc
+        A = np.block([[self.Ac, np.zeros((5, 3))], [np.outer([1.0, 0.0, 1.0], C1), self._resonator()]])
+        return A, np.r_[self.Bc, 0.0, 0.0, 0.0]
+
+    def lqg_gains(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Observer gains of a Kalman filter and feedback gains of an LQR, from log weights x.
+
+        Kalman (the Riccati equation of the dual): process noise exp(x0) B B' (the model's
+        errors act through the input) on the nominal chain, every measured channel's white
+        noise of variance noise_std^2 Ts. LQR: weight exp(x1) on e1 (and, with the internal
+        model, exp(x1 + x3) on the integrator and exp(x1 + x4) on the resonator's output),
+        exp(x2) on u. A tiny identity keeps both Riccati equations well posed.
+        """
+        sigma, Ts = self.s.sensor.noise_std, self.s.controller.sample_period
+        Qn = np.exp(x[0]) * np.outer(self.Bc, self.Bc) + 1e-10 * np.eye(5)
+        Rn = sigma**2 * Ts * np.eye(len(self.C))
+        L = sl.solve_continuous_are(self.Ac.T, self.Cc.T, Qn, Rn) @ self.Cc.T @ np.linalg.inv(Rn)
+        A, B = self._augmented()
+        q = np.zeros(len(B))
+        q[0] = np.exp(x[1])
+        if self.im:
+            q[5], q[7] = np.exp(x[1] + x[3]), np.exp(x[1] + x[4])
+        r_u = np.exp(x[2])
+        Pc = sl.solve_continuous_are(A, B[:, None], np.diag(q) + 1e-9 * np.eye(len(B)), np.array([[r_u]]))
+        return L, (B @ Pc) / r_u
+
+    def response(self, arm: fa.Settings, model: str) -> complex:
+        """y / u of ``arm``'s linearisation at the reference frequency (u after the dead zone's mean slope)."""
+        A, B = linear_arm(arm, model)
+        if model == "arm":
+            B = B * 0.5 * (arm.dead_zone.m_r + arm.dead_zone.m_l) * arm.arm.input_gain_sign
+        return complex(np.linalg.solve(1j * self.w * np.eye(5) - A, B)[0])
 
     def _resonator(self) -> np.ndarray:
         return np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -(self.w**2), 0.0]])
@@ -120,8 +168,8 @@ class Proxy:
         M = np.zeros((n, n))
         M[:5, :5] = A
         M[:5] += np.outer(B, u_z)
-        M[5:10, 5:10] = self.Ac - np.outer(L, C1)
-        M[5:10, :5] += np.outer(L, C1)
+        M[5:10, 5:10] = self.Ac - L @ self.Cc
+        M[5:10, :5] += L @ self.C
         M[5:10] += np.outer(self.Bc, u_z)
         if self.im:
             M[10, :5] += C1
@@ -141,22 +189,79 @@ class Proxy:
             drive[10] = drive[12] = -1.0
         Z = np.linalg.solve(1j * self.w * np.eye(n) - M, drive)
         error = abs(C1 @ Z[:5] - 1.0)
-        # white noise n on y (std sigma, sampled at Ts: two-sided density sigma^2 Ts) enters
-        # where y is read: the observer's injection, e1 and the internal model
-        g = np.zeros(n)
-        g[:5] = -B * K[0]
-        g[5:10] = L - self.Bc * K[0]
-        if self.im:
-            g[10] = g[12] = 1.0
-        W = sl.solve_continuous_lyapunov(M, -np.outer(g, g))
+        # white noise on each channel (std sigma, sampled at Ts: two-sided density sigma^2 Ts),
+        # independent, enters where it is read: the observer's injection; the link's also in
+        # e1 and the internal model
         sigma, Ts = self.s.sensor.noise_std, self.s.controller.sample_period
-        noise_v = sigma * np.sqrt(Ts * max(u_z @ W @ u_z, 0.0) + K[0] ** 2)
+        variance = 0.0
+        for channel in range(len(self.C)):
+            g = np.zeros(n)
+            g[5:10] = L[:, channel]
+            if channel == 0:
+                g[:5] = -B * K[0]
+                g[5:10] -= self.Bc * K[0]
+                if self.im:
+                    g[10] = g[12] = 1.0
+            W = sl.solve_continuous_lyapunov(M, -np.outer(g, g))
+            variance += Ts * max(u_z @ W @ u_z, 0.0) + (K[0] ** 2 if channel == 0 else 0.0)
+        noise_v = sigma * np.sqrt(variance)
         return out | {"error": float(error), "noise_v": float(noise_v)}
 
 
 def tracks(m: dict, rms_target: float) -> bool:
     """The proxy's verdict: stable with margin DECAY, steady error and noise within bounds."""
     return m["max_real"] < -DECAY and m["error"] / np.sqrt(2) <= rms_target and m["noise_v"] <= NOISE_V_RMS
+
+
+def missed(proxy: Proxy, arms: list, L: np.ndarray, K: np.ndarray, rms_target: float) -> float:
+    """The searches' objective: a smooth count of the arms the gains miss (0 = all well inside).
+
+    Each of :func:`tracks`' three conditions is a ratio that is 1 on its boundary (the
+    slowest pole at -DECAY, the error at the target, the noise at its limit); an arm costs
+    nothing while the worst ratio is below 1/2, and at most 1.5 (2 if unstable).
+    """
+    total = 0.0
+    for arm in arms:
+        m = proxy.evaluate(arm, L, K)
+        if m["max_real"] >= 0:
+            total += 2.0
+            continue
+        worst = max(
+            2 + m["max_real"] / DECAY,  # 1 at -DECAY, 1/2 at -1.5 DECAY
+            m["error"] / np.sqrt(2) / rms_target,
+            m["noise_v"] / NOISE_V_RMS,
+        )
+        total += 0.0 if worst < 0.5 else min(worst - 0.5, 1.5)
+    return total / len(arms)
+
+
+def search_lqg(proxy: Proxy, arms: list, rms_target: float, generations: int, seed: int) -> dict:
+    """CMA-ES over the log weights of :meth:`Proxy.lqg_gains`, the objective of :func:`search`."""
+
+    def cost(x):
+        try:
+            return missed(proxy, arms, *proxy.lqg_gains(x), rms_target)
+        except (ValueError, np.linalg.LinAlgError):
+            return 10.0
+
+    f, x = minimise(cost, np.array([10.0, 10.0, 0.0, 0.0, 0.0][: 5 if proxy.im else 3]), 3.0, generations, seed)
+    return {"objective": f, "log_weights": [float(v) for v in x]}
+
+
+def minimise(cost, x0: np.ndarray, sigma: float, generations: int, seed: int) -> tuple[float, np.ndarray]:
+    """CMA-ES (16 a generation) from x0: the best (cost, x) it saw, x0 included."""
+    opt = CMA(mean=x0, sigma=sigma, seed=seed, population_size=16)
+    best = (cost(x0), x0)
+    for _ in range(generations):
+        told = []
+        for _ in range(opt.population_size):
+            x = opt.ask()
+            f = cost(x)
+            told.append((x, f))
+            if f < best[0]:
+                best = (f, x)
+        opt.tell(told)
+    return best
 
 
 def poles(x: np.ndarray, n: int, radius: float) -> list[complex]:
@@ -184,19 +289,7 @@ def search(proxy: Proxy, arms: list, rms_target: float, generations: int, seed: 
             L, K = proxy.gains(*split(x))
         except (ValueError, np.linalg.LinAlgError):
             return 10.0
-        total = 0.0
-        for arm in arms:
-            m = proxy.evaluate(arm, L, K)
-            if m["max_real"] >= 0:
-                total += 2.0
-                continue
-            worst = max(
-                2 * max(m["max_real"] + DECAY, 0) / DECAY,
-                m["error"] / np.sqrt(2) / rms_target,
-                m["noise_v"] / NOISE_V_RMS,
-            )
-            total += 0.0 if worst < 0.5 else min(worst - 0.5, 1.5)
-        return total / len(arms)
+        return missed(proxy, arms, L, K, rms_target)
 
     x0 = []
     for k in range(n_fb // 2):
@@ -204,19 +297,9 @@ def search(proxy: Proxy, arms: list, rms_target: float, generations: int, seed: 
     if n_fb % 2:
         x0 += [np.log(1.5)]
     x0 += [np.log(6.0), 0.5, np.log(6.0), 1.5, np.log(6.0)]
-    opt = CMA(mean=np.array(x0), sigma=0.6, seed=seed, population_size=16)
-    best = (cost(np.array(x0)), np.array(x0))
-    for _ in range(generations):
-        told = []
-        for _ in range(opt.population_size):
-            x = opt.ask()
-            f = cost(x)
-            told.append((x, f))
-            if f < best[0]:
-                best = (f, x)
-        opt.tell(told)
-    obs, fb = split(best[1])
-    return {"objective": best[0], "observer_poles": obs, "feedback_poles": fb}
+    f, x = minimise(cost, np.array(x0), 0.6, generations, seed)
+    obs, fb = split(x)
+    return {"objective": f, "observer_poles": obs, "feedback_poles": fb}
 
 
 def share(proxy: Proxy, arms: list, L, K, rms_target: float) -> dict:
@@ -244,7 +327,7 @@ def main() -> None:
     plain = Proxy(base, internal_model=False)
     # the flatness law's gains: (k5, ..., k1) / nominal_b with prod (s + c_i) = s^5 + k1 s^4 + ...
     K_preset = np.array(gains_from_poles([-c for c in base.controller.c]))[::-1] / base.controller.nominal_b
-    L_preset = np.array(gains_from_poles(base.observer.poles))
+    L_preset = np.array(gains_from_poles(base.observer.poles))[:, None]
     with open(MC_STUDY / "samples.csv", newline="") as f:
         kept = {int(r["index"]): float(r["rms_error"]) < 1.0 for r in csv.DictReader(f)}
     mc_base = base.replace({"montecarlo.n": len(kept)})
@@ -256,10 +339,15 @@ def main() -> None:
     # what the drawn arms vary: the effective input gain b m against the nominal, and the
     # flexible mode (the fastest open-loop oscillation of the linearised arm)
     b_nominal = input_gain_from_voltage(base.arm, base.dead_zone)
-    gain_ratio, mode = [], []
+    gain_ratio, mode, turned = [], [], []
+    nominal_response = plain.response(base, "nominal")
     for a in test:
         gain_ratio.append(input_gain_from_voltage(a.arm, a.dead_zone) / b_nominal)
         mode.append(float(np.abs(np.linalg.eigvals(linear_arm(a, "arm")[0]).imag).max()))
+        # the arm's response at the reference frequency against the nominal's: turned by more
+        # than 90 degrees, the feedback that corrects the nominal's error pushes this arm's the
+        # wrong way at that frequency
+        turned.append(bool(abs(np.angle(plain.response(a, "arm") / nominal_response, deg=True)) > 90))
     results = {
         "arms": {
             "input_gain_ratio_p2.5_p97.5": [
@@ -267,6 +355,11 @@ def main() -> None:
                 float(np.percentile(gain_ratio, 97.5)),
             ],
             "flexible_mode_rad_s_min_max": [min(mode), max(mode)],
+            "response_turned_share": sum(turned) / len(turned),
+            "turned_with_mode_above_reference": int(
+                sum(t and m > base.reference.frequency for t, m in zip(turned, mode))
+            ),
+            "nominal_mode_rad_s": float(np.abs(np.linalg.eigvals(linear_arm(base, "nominal")[0]).imag).max()),
             "preset_nominal_slowest_pole": plain.evaluate(base, L_preset, K_preset)["max_real"],
         },
         "validation": table | {"n": len(kept), "agree": (table["stable_kept"] + table["unstable_lost"]) / len(kept)},
@@ -282,6 +375,26 @@ def main() -> None:
             "observer_poles": [[p.real, p.imag] for p in found["observer_poles"]],
             "feedback_poles": [[p.real, p.imag] for p in found["feedback_poles"]],
         }
+    # part 4: a collocated measurement beside the link encoder, with LQG gains (Kalman observer
+    # on every channel, LQR feedback with the internal model), against the link alone
+    for name, measured in (("lqg_link", (0,)), ("lqg_link_motor", (0, 2))):
+        proxy = Proxy(base, internal_model=True, measured=measured)
+        found = search_lqg(proxy, train, rms_target, args.generations, seed=1)
+        L, K = proxy.lqg_gains(np.array(found["log_weights"]))
+        ms = [proxy.evaluate(a, L, K) for a in test]
+        results[name] = (
+            share(proxy, test, L, K, rms_target)
+            | found
+            | {
+                "measured": list(measured),
+                "misses": {
+                    "unstable": sum(m["max_real"] >= 0 for m in ms) / len(ms),
+                    "slow": sum(-DECAY <= m["max_real"] < 0 for m in ms) / len(ms),
+                    "error": sum(m["max_real"] < 0 and m["error"] / np.sqrt(2) > rms_target for m in ms) / len(ms),
+                    "noise": sum(m["max_real"] < 0 and m["noise_v"] > NOISE_V_RMS for m in ms) / len(ms),
+                },
+            }
+        )
     # part 3: what bandwidth costs in noise: real poles spread over [w, 1.8 w] (feedback) and
     # [5 w, 9 w] (observer), with and without the internal model, counted without the noise limit
     results["tradeoff"] = []
@@ -341,8 +454,14 @@ def report(r: dict) -> str:
         "",
         f"The drawn arms: effective input gain b m {r['arms']['input_gain_ratio_p2.5_p97.5'][0]:.2f}-"
         f"{r['arms']['input_gain_ratio_p2.5_p97.5'][1]:.2f} x nominal (2.5-97.5 %), flexible mode "
-        f"{r['arms']['flexible_mode_rad_s_min_max'][0]:.2f}-{r['arms']['flexible_mode_rad_s_min_max'][1]:.2f} rad/s; "
-        "the preset's slowest closed-loop pole on the nominal arm "
+        f"{r['arms']['flexible_mode_rad_s_min_max'][0]:.2f}-{r['arms']['flexible_mode_rad_s_min_max'][1]:.2f} rad/s. "
+        f"At the reference frequency {100 * r['arms']['response_turned_share']:.1f} % of them respond "
+        "turned by more than 90 degrees against the nominal arm; "
+        f"{r['arms']['turned_with_mode_above_reference']} of these "
+        f"{round(r['arms']['response_turned_share'] * r['settings']['test'])} "
+        "have their flexible mode above the reference frequency, where the nominal's is at "
+        f"{r['arms']['nominal_mode_rad_s']:.2f} rad/s. "
+        "The preset's slowest closed-loop pole on the nominal arm "
         f"{r['arms']['preset_nominal_slowest_pole']:.2f} rad/s.",
         "",
         f"Share of {r['settings']['test']} held-out arms (+-20 %):",
@@ -374,6 +493,21 @@ def report(r: dict) -> str:
         f"feedback poles {fmt(r['flatness']['feedback_poles'])}",
         f"- with internal model: observer poles {fmt(r['flatness_internal_model']['observer_poles'])}; "
         f"feedback poles {fmt(r['flatness_internal_model']['feedback_poles'])}",
+        "",
+        "A collocated measurement: a motor encoder on q2 beside the link's, with the same sensor "
+        "(white noise of sensor.noise_std at the sample period), LQG gains (a Kalman observer on "
+        "every channel, LQR feedback with the internal model; CMA-ES over the log weights, the "
+        "same objective and arms), against the link encoder alone with the same design:",
+        "",
+        "| measured | stable | tracks (proxy) | median noise in v | unstable | stable but slower than -0.3/s | "
+        "error over target | noise over limit |",
+        "|---|---|---|---|---|---|---|---|",
+        *[
+            f"| {label} | {r[key]['stable']:.0%} | {r[key]['tracks']:.0%} | {r[key]['median_noise_v']:.3g} V | "
+            f"{r[key]['misses']['unstable']:.0%} | {r[key]['misses']['slow']:.0%} | "
+            f"{r[key]['misses']['error']:.0%} | {r[key]['misses']['noise']:.0%} |"
+            for key, label in (("lqg_link", "link encoder"), ("lqg_link_motor", "link + motor encoder"))
+        ],
         "",
     ]
     return "\n".join(lines)

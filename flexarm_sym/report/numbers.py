@@ -271,6 +271,16 @@ def _robust_limit_values(study: dict[str, Any]) -> dict[str, str]:
     lo, hi = study["arms"]["flexible_mode_rad_s_min_max"]
     out["rl.mode_range"] = f"{lo:.2f}-{hi:.2f}"
     out["rl.slowest"] = f"{study['arms']['preset_nominal_slowest_pole']:.2f}"
+    out["rl.turned"] = f"{100 * study['arms']['response_turned_share']:.1f}"
+    out["rl.turned_above"] = str(study["arms"]["turned_with_mode_above_reference"])
+    out["rl.turned_n"] = str(round(study["arms"]["response_turned_share"] * study["settings"]["test"]))
+    out["rl.nominal_mode"] = f"{study['arms']['nominal_mode_rad_s']:.2f}"
+    for tag in ("lqg_link", "lqg_link_motor"):
+        for key in ("stable", "tracks"):
+            out[f"rl.{tag}.{key}"] = f"{100 * study[tag][key]:.0f}"
+        for key, share in study[tag]["misses"].items():
+            out[f"rl.{tag}.{key}"] = f"{100 * share:.0f}"
+        out[f"rl.{tag}.noise_v"] = f"{study[tag]['median_noise_v']:.2g}"
     out["rl.best_tradeoff"] = f"{100 * study['tradeoff_best_tracks']:.0f}"
     for t in study["tradeoff"]:
         tag = f"rl.w{t['bandwidth']:g}{'.im' if t['internal_model'] else ''}"
@@ -310,7 +320,7 @@ def _design_study_values(study: dict[str, Any]) -> dict[str, str]:
 
     A row is the first whose step starts with the row's text (the study's own wording).
     """
-    out = {}
+    out: dict[str, str] = {}
     for key, start in DESIGN_ROWS.items():
         row = next(r for r in study["rows"] if r["step"].startswith(start))
         out |= {f"ds.{key}.{cell}": row[column] for cell, column in DESIGN_CELLS.items()}
