@@ -35,6 +35,8 @@ DIAG_RESULT = "benchmarks/results/20261218-1359-vm-dp54-diagnosis.json"
 PAIRS_RESULT = "benchmarks/results/20261218-1402-vm-rk-pairs-instructions.json"
 #: montecarlo with 1 and 2 workers, Python and C backends (benchmarks/montecarlo_workers.py --json).
 WORKERS_RESULT = "benchmarks/results/20261218-1408-vm-montecarlo-workers.json"
+#: The same on a quiet machine (the rest of it used at most 0.02 cores).
+WORKERS_QUIET_RESULT = "benchmarks/results/20261218-1432-quiet-montecarlo-workers.json"
 #: The Monte Carlo studies, by folder under scripts/montecarlo/.
 STUDIES = ("spread0.1", "spread0.2", "spread0.3", "spread0.1_noise1e-4", "spread0.2_noise1e-4", "spread0.3_noise1e-4")
 #: The pages that carry numbers (docs/index.md follows the README; docs/settings.md is generated from the code).
@@ -378,6 +380,7 @@ def values(base: Path | None = None) -> dict[str, str]:
     out |= _diag_values(load(DIAG_RESULT), DIAG_RESULT)
     out |= _pairs_values(load(PAIRS_RESULT), PAIRS_RESULT)
     out |= _workers_values(load(WORKERS_RESULT), WORKERS_RESULT)
+    out |= _workers_values(load(WORKERS_QUIET_RESULT), WORKERS_QUIET_RESULT, "workers_quiet")
     threads = load(MC_C_THREADS_RESULT)
     out |= {
         "mcc.threads.file": f"`{MC_C_THREADS_RESULT}`",
@@ -459,20 +462,33 @@ def _pairs_values(d: dict[str, Any], path: str) -> dict[str, str]:
     return out
 
 
-def _workers_values(d: dict[str, Any], path: str) -> dict[str, str]:
-    """``workers.*``: 2 workers over 1 on 64 samples, with what the rest of the machine used."""
-    out = {"workers.file": f"`{path}`", "workers.command": f"`{d['command']}`"}
+def _workers_values(d: dict[str, Any], path: str, prefix: str = "workers") -> dict[str, str]:
+    """``<prefix>.*``: 2 workers over 1 on 64 samples, with what the rest of the machine used.
+
+    ``fixed1`` / ``fixed2``: the part of each run that is not its samples' share (wall time
+    less 64 mean sample wall times over the workers): the start-up and the last sample's tail.
+    """
+    out = {f"{prefix}.file": f"`{path}`", f"{prefix}.command": f"`{d['command']}`"}
     for key in ("python", "c"):
         rows = d[key]
         pairs = [(rows[i], rows[i + 1]) for i in range(0, len(rows) - 1, 2)]
-        out[f"workers.{key}.ratios"] = ", ".join(f"{a['wall_s'] / b['wall_s']:.2f}x" for a, b in pairs)
-        out[f"workers.{key}.others"] = ", ".join(f"{a['others_cores']:.1f}/{b['others_cores']:.1f}" for a, b in pairs)
-        out[f"workers.{key}.wall1"] = ", ".join(f"{a['wall_s']:.1f}" for a, _ in pairs)
-        out[f"workers.{key}.wall2"] = ", ".join(f"{b['wall_s']:.1f}" for _, b in pairs)
-        out[f"workers.{key}.sample_wall1"] = f"{min(a['sample_wall_s'] for a, _ in pairs):.3g}"
-        out[f"workers.{key}.sample_wall2"] = f"{min(b['sample_wall_s'] for _, b in pairs):.3g}"
-        out[f"workers.{key}.sample_cpu"] = f"{min(a['sample_cpu_s'] for a, _ in pairs):.3g}"
-        out[f"workers.{key}.samples_s"] = f"{64 * min(a['sample_cpu_s'] for a, _ in pairs):.1f}"
+        tag = f"{prefix}.{key}"
+        out[f"{tag}.ratios"] = ", ".join(f"{a['wall_s'] / b['wall_s']:.2f}x" for a, b in pairs)
+        out[f"{tag}.others"] = ", ".join(f"{a['others_cores']:.1f}/{b['others_cores']:.1f}" for a, b in pairs)
+        out[f"{tag}.wall1"] = ", ".join(f"{a['wall_s']:.1f}" for a, _ in pairs)
+        out[f"{tag}.wall2"] = ", ".join(f"{b['wall_s']:.1f}" for _, b in pairs)
+        out[f"{tag}.sample_wall1"] = f"{min(a['sample_wall_s'] for a, _ in pairs):.3g}"
+        out[f"{tag}.sample_wall2"] = f"{min(b['sample_wall_s'] for _, b in pairs):.3g}"
+        out[f"{tag}.sample_cpu"] = f"{min(a['sample_cpu_s'] for a, _ in pairs):.3g}"
+        out[f"{tag}.samples_s"] = f"{64 * min(a['sample_cpu_s'] for a, _ in pairs):.1f}"
+        fixed_all = []
+        for n, i in ((1, 0), (2, 1)):
+            fixed = [r[i]["wall_s"] - 64 * r[i]["sample_wall_s"] / n for r in pairs]
+            out[f"{tag}.fixed{n}"] = ", ".join(f"{f:.1f}" for f in fixed)
+            fixed_all += fixed
+        # the ratio two workers can reach when the fixed part stays: (F + 64 s) / (F + 32 s)
+        f, sample = sum(fixed_all) / len(fixed_all), min(a["sample_wall_s"] for a, _ in pairs)
+        out[f"{tag}.cap"] = f"{(f + 64 * sample) / (f + 32 * sample):.2f}"
     return out
 
 
