@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 #: The bench run the README and docs/speed.md quote.
-BENCH_RESULT = "benchmarks/results/20261218-1401-vm-bench.json"
+BENCH_RESULT = "benchmarks/results/20261218-1438-vm-bench.json"
 #: The C fast path's Monte Carlo against the Python path (benchmarks/montecarlo_c.py --save).
 MC_C_RESULT = "benchmarks/results/20261218-1157-vm-montecarlo-c.json"
 #: The C batch alone on 1 and 2 threads (benchmarks/montecarlo_c.py --threads-only --save).
@@ -129,7 +129,26 @@ def _bench_values(report: dict[str, Any], path: str) -> dict[str, str]:
         out[f"bench.{key}.seconds"] = "-" if c["seconds"] is None else f"{c['seconds']:.2g}"
         out[f"bench.{key}.evaluations"] = "-" if c["evaluations"] is None else _spaced(c["evaluations"])
         out[f"bench.{key}.config"] = c["config"]
+    met: list[str] = []
+    missed: list[str] = []
+    for label, key, goal, higher in BENCH_TARGETS:
+        value = report.get(key)
+        if value is not None:
+            (met if (value >= goal if higher else value <= goal) else missed).append(label)
+    out["bench.met"] = ", ".join(met) or "none"
+    out["bench.missed"] = ", ".join(missed) or "none"
     return out
+
+
+#: Issue 22's targets: (label, bench key, goal, whether higher is better).
+BENCH_TARGETS = (
+    ("SciPy (>= 30x)", "speedup_vs_scipy", 30.0, True),
+    ("python-control (>= 100x)", "speedup_vs_python_control", 100.0, True),
+    ("numba (>= 1.5x)", "speedup_vs_numba", 1.5, True),
+    ("the limit (<= 2x)", "ratio_to_limit", 2.0, False),
+    ("simulate over C (<= 3)", "simulate_over_c", 3.0, False),
+    ("200 runs/s", "throughput_runs_per_s", 200.0, True),
+)
 
 
 def contender_table(report: dict[str, Any]) -> str:
