@@ -278,6 +278,19 @@ def _deployable_values(study: dict[str, Any]) -> dict[str, str]:
 
 #: The linear proxy's search of the deployable structure (scripts/robust_limit.py).
 ROBUST_LIMIT = "scripts/robust_limit.json"
+#: The Monte Carlo with the nominal model set to each arm's own values (scripts/known_arm_study.py).
+KNOWN_ARM = "scripts/known_arm_study.json"
+
+
+def _known_arm_values(study: dict[str, Any]) -> dict[str, str]:
+    """``ka.<eps>.*``: arms tracking (count and percent, the Wilson interval) at each accuracy eps."""
+    out = {"ka.n": str(study["n"])}
+    for row in study["rows"]:
+        tag = f"ka.{row['eps']:g}"
+        out[f"{tag}.tracks"] = str(row["tracks"])
+        out[f"{tag}.rate"] = f"{100 * row['tracks'] / row['n']:.1f}"
+        out[f"{tag}.wilson"] = f"{100 * row['wilson_95'][0]:.1f}-{100 * row['wilson_95'][1]:.1f}"
+    return out
 
 
 def _robust_limit_values(study: dict[str, Any]) -> dict[str, str]:
@@ -392,6 +405,7 @@ def values(base: Path | None = None) -> dict[str, str]:
     out |= _cost_values(load("generated/cost.json"))
     out |= _deployable_values(load(DEPLOYABLE_STUDY))
     out |= _robust_limit_values(load(ROBUST_LIMIT))
+    out |= _known_arm_values(load(KNOWN_ARM))
     out |= _design_study_values(load(DESIGN_STUDY))
     if (base / README_COMMANDS).exists():  # written by a timing run of a commit (the numbers come after it)
         out |= _readme_command_values(load(README_COMMANDS))
