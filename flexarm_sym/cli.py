@@ -175,15 +175,18 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from .simulation.summary import summarise
 
     s = settings_from_args(args)
+    least = None
+    if args.start_voltage:  # before the run: a bound that cannot be had costs no run and leaves no files
+        from .analysis.planning import least_start_voltage, startup_yardstick
+        from .simulation.summary import SETTLE_S
+
+        least = least_start_voltage(s, SETTLE_S)
     out = prepare_folder(args.out, files=RUN_FILES)  # before the run: a set of files is all old or all new
     r = simulate(s, verify=args.verify)
     _warn_if_not_hurwitz(s)  # after the run, so that a user error before it stays one line
     summary = summarise(r)
     if args.start_voltage:
-        from .analysis.planning import startup_yardstick
-        from .simulation.summary import SETTLE_S
-
-        summary["startup"] = startup_yardstick(s, summary["startup_peak_v"], SETTLE_S)
+        summary["startup"] = startup_yardstick(s, summary["startup_peak_v"], SETTLE_S, least)
     written = write_run(out, r, summary)
     if args.json:
         print(to_json(summary))
@@ -198,7 +201,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             start = summary["startup"]
             ratio = start["startup_peak_over_least"]
             check += f"; start-up peak = {_g(summary['startup_peak_v'], ' V')}" + (
-                f", {ratio:.2f}x the least start voltage ({start['least_start_voltage']:.0f} V)" if ratio else ""
+                f", {ratio:.2f}x the least start voltage ({start['least_start_voltage']:.0f} V)"
+                if ratio is not None
+                else ""
             )
         print(
             f"{s.preset}: {r.status}: {r.message}; RMS(e) after 5 s = {_g(summary['rms_error_after_5s'], ' rad')}, "

@@ -149,3 +149,32 @@ def test_simulate_reports_the_start_up_peak_against_the_least_start_voltage(join
     assert json.loads((out / "summary.json").read_text())["startup"] == start
     assert main(["simulate", "--set", "preset=designed", "--start-voltage", "--out", str(out)]) == 0
     assert "x the least start voltage (" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        # no coupling to the link: the program is unbounded (HiGHS), found before any run
+        (["arm.K=1e-9"], "--start-voltage: peak_input_lower_bound(t_join = 5.0): the linear program failed"),
+        # a reference that joins the sine after 5 s: the bound by 5 s is no yardstick for the run
+        (["reference.join_time=8"], "--start-voltage: the least start voltage is the bound on joining the sine"),
+    ],
+)
+def test_simulate_start_voltage_without_a_bound_is_one_line_before_the_run(
+    overrides, message, tmp_path, capsys, monkeypatch
+):
+    """Where the least start voltage cannot be had (or would not bound this run's start), the
+    command says so in one line and exits 2 before the run: no simulation, no run files."""
+    import flexarm_sym.simulation.simulation as simulation
+
+    def no_run(*args, **kwargs):
+        raise AssertionError("simulate ran before the bound was checked")
+
+    monkeypatch.setattr(simulation, "simulate", no_run)
+    args = ["simulate", "--set", "preset=designed", "--start-voltage", "--out", str(tmp_path / "run")]
+    for o in overrides:
+        args += ["--set", o]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("flexarm: error: ") and message in err, err
+    assert not any((tmp_path / "run" / name).exists() for name in ("summary.json", "trajectory.npz", "settings.toml"))

@@ -36,7 +36,7 @@ import scipy.linalg
 import scipy.sparse
 from scipy.optimize import linprog
 
-from ..errors import DesignError
+from ..errors import DesignError, SettingsError
 from ..model.flatness import reference_input
 from ..model.parameters import parameter_names, parameter_vector
 from ..model.plant import plant
@@ -327,7 +327,51 @@ def peak_voltage_lower_bound(settings: Settings, peak_u: float) -> float:
     return min(peak_u / dz.m_r + dz.b_r, peak_u / dz.m_l + abs(dz.b_l))
 
 
-def startup_yardstick(settings: Settings, startup_peak_v: float | None, t_join: float) -> dict[str, Any]:
+def least_start_voltage(settings: Settings, t_join: float) -> float:
+    """The least start voltage by ``t_join`` (:func:`peak_input_lower_bound`'s bound on v), or one line why not.
+
+    ``flexarm simulate --start-voltage`` takes it before the run, so that a bound that cannot
+    be had costs no run and leaves no files. The bound is on joining the paper's sine by
+    ``t_join``: it is a yardstick for a run only if that run's reference is the sine from
+    ``t_join`` on (``reference.transition_rate = 0`` and ``reference.join_time <= t_join``).
+
+    Parameters
+    ----------
+    settings : Settings
+        The run's settings.
+    t_join : float
+        The join time [s].
+
+    Returns
+    -------
+    float
+        The bound [V].
+
+    Raises
+    ------
+    SettingsError
+        If the reference does not lie on the sine from ``t_join`` on.
+    DesignError
+        If the bound's linear program (or the numerics before it) finds no solution.
+    """
+    ref = settings.reference
+    if ref.transition_rate > 0 or ref.join_time > t_join:
+        raise SettingsError(
+            f"--start-voltage: the least start voltage is the bound on joining the sine by {t_join:g} s, and "
+            f"this reference is not on it by then (reference.transition_rate = {ref.transition_rate:g}, "
+            f"reference.join_time = {ref.join_time:g} s): use a join_time <= {t_join:g} s and no transition_rate"
+        )
+    try:
+        return float(peak_input_lower_bound(settings, t_join)["peak_v_lower_bound"])
+    except DesignError as exc:
+        raise DesignError(f"--start-voltage: {exc}") from None
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # expm / linprog on non-finite numbers
+        raise DesignError(f"--start-voltage: the least start voltage by {t_join:g} s failed ({exc})") from None
+
+
+def startup_yardstick(
+    settings: Settings, startup_peak_v: float | None, t_join: float, least: float | None = None
+) -> dict[str, Any]:
     """A run's start-up peak against the least start voltage (``flexarm simulate --start-voltage``).
 
     The least start voltage is :func:`peak_input_lower_bound`'s certified bound on v: no
@@ -344,6 +388,8 @@ def startup_yardstick(settings: Settings, startup_peak_v: float | None, t_join: 
         The run's max |v| before ``t_join`` [V] (``summary.json``'s ``startup_peak_v``).
     t_join : float
         The join time [s] (the summary's settling time, 5 s).
+    least : float, optional
+        :func:`least_start_voltage` already taken (default: taken here).
 
     Returns
     -------
@@ -353,10 +399,11 @@ def startup_yardstick(settings: Settings, startup_peak_v: float | None, t_join: 
 
     Raises
     ------
-    DesignError
-        If the bound's linear program finds no solution.
+    SettingsError, DesignError
+        As :func:`least_start_voltage`.
     """
-    least = peak_input_lower_bound(settings, t_join)["peak_v_lower_bound"]
+    if least is None:
+        least = least_start_voltage(settings, t_join)
     ratio = None if startup_peak_v is None or least <= 0 else startup_peak_v / least
     return {"join_time": t_join, "least_start_voltage": least, "startup_peak_over_least": ratio}
 
