@@ -111,6 +111,7 @@ def _bench_values(report: dict[str, Any], path: str) -> dict[str, str]:
         else f"{report['machine']['load_average'][0]:.1f}",
         "bench.table": contender_table(report),
     }
+    by: dict[str, dict[str, Any]] = {}
     for key, name in (
         ("c", "C rollout"),
         ("fast", "C fast path (DP54"),
@@ -129,6 +130,15 @@ def _bench_values(report: dict[str, Any], path: str) -> dict[str, str]:
         out[f"bench.{key}.seconds"] = "-" if c["seconds"] is None else f"{c['seconds']:.2g}"
         out[f"bench.{key}.evaluations"] = "-" if c["evaluations"] is None else _spaced(c["evaluations"])
         out[f"bench.{key}.config"] = c["config"]
+        jac = c.get("jacobian_evaluations")
+        out[f"bench.{key}.jacobians"] = "-" if jac is None else _spaced(jac)
+        by[key] = c
+    # the ratios speed.md's prose quotes (none typed by hand)
+    out["bench.rk4_runs_per_s"] = "-" if not report.get("throughput") else f"{report['throughput']['runs_per_s']:.1f}"
+    out["bench.c_over_lsoda_evaluations"] = f"{by['c']['evaluations'] / by['lsoda']['evaluations']:.0f}"
+    out["bench.lsoda_over_c_s"] = f"{by['lsoda']['seconds'] / by['c']['seconds']:.2g}"
+    fast, fast853 = by["fast"]["seconds"], by["fast853"]["seconds"]
+    out["bench.dp54_over_dop853_s"] = "-" if fast is None or fast853 is None else f"{fast / fast853:.2f}"
     met: list[str] = []
     missed: list[str] = []
     for label, key, goal, higher in BENCH_TARGETS:
