@@ -172,3 +172,84 @@ def test_the_driver_is_built_from_the_package_alone(method):
     assert '#include "flexarm_' not in code
     assert ("#define FLEXARM_RK_DOP853" in code) == (method == "dop853")
     assert "static int dop853_attempt" in code and "static int dp54_attempt" in code
+
+
+STEP_HARNESS = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include <math.h>
+#define RK_N 3
+#include "flexarm_rk_core.h"
+static double A[RK_N][RK_N];
+static int rhs(void* ctx, double t, const double* x, double* dx) {
+  int i, j;
+  (void)ctx;
+  for (i = 0; i < RK_N; ++i) {
+    dx[i] = 0;
+    for (j = 0; j < RK_N; ++j) dx[i] += A[i][j] * x[j];
+  }
+  dx[2] += cos(3 * t); /* non-autonomous: the stages' nodes c_i count too */
+  return 0;
+}
+int main(int argc, char** argv) {
+  static double k[RK_NK][RK_N];
+  double y[RK_N], yn[RK_N], ys[RK_N], o[RK_N], h = atof(argv[1]), rtol = atof(argv[2]), atol = atof(argv[3]), err;
+  const double th[4] = {0.1, 0.37, 0.5, 0.9};
+  int i, j;
+  (void)rk_clip, (void)rk_next_h;
+  if (argc != 4 + RK_N * RK_N + RK_N) return 2;
+  for (i = 0; i < RK_N * RK_N; ++i) A[i / RK_N][i % RK_N] = atof(argv[4 + i]);
+  for (i = 0; i < RK_N; ++i) y[i] = atof(argv[4 + RK_N * RK_N + i]);
+  rhs(NULL, 0, y, k[0]);
+  if (rk_attempt(rhs, NULL, 0, h, y, k, ys, yn, rtol, atol, &err)) return 3;
+  if (rk_prepare_dense(rhs, NULL, 0, h, y, yn, k, ys)) return 3;
+  printf("%.17g\n", err);
+  for (i = 0; i < RK_N; ++i) printf("%.17g\n", yn[i]);
+  for (j = 0; j < 4; ++j) {
+    rk_dense(y, yn, k, h, th[j], o);
+    for (i = 0; i < RK_N; ++i) printf("%.17g\n", o[i]);
+  }
+  return 0;
+}
+"""
+
+
+def test_one_dop853_step_is_scipys_step_error_norm_and_dense_output(tmp_path):
+    """One step of flexarm_dop853_core.h against SciPy's DOP853 (the reference the coefficients
+    come from: rk_step on its tables, its _estimate_error_norm, its Dop853DenseOutput) on a
+    linear ODE with a forcing term: the 8th-order solution, the error norm that combines the 5th- and 3rd-order
+    estimates and the 7th-order dense output at four points agree to rounding. The end-to-end
+    tests above cannot see a wrong 3rd-order estimate (it only enters the denominator) nor a
+    slightly wrong dense coefficient; this one does."""
+    from scipy.integrate._ivp import dop853_coefficients as dc
+    from scipy.integrate._ivp.rk import DOP853, Dop853DenseOutput, rk_step
+
+    (tmp_path / "step.c").write_text(STEP_HARNESS)
+    exe = tmp_path / "step"
+    cmd = [compiled.find_compiler() or "cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-DFLEXARM_RK_DOP853"]
+    cmd += ["-ffp-contract=off", f"-I{HAND_WRITTEN_DIR}", str(tmp_path / "step.c"), "-lm", "-o", str(exe)]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    A, y0 = NONSTIFF, np.array(X0)
+    for h, rtol, atol in ((0.05, 1e-6, 1e-8), (0.2, 1e-3, 1e-5)):
+        args = [str(exe), *(repr(float(v)) for v in (h, rtol, atol, *np.ravel(A), *y0))]
+        out = np.array(subprocess.run(args, check=True, capture_output=True, text=True).stdout.split(), float)
+        err, yn, dense = out[0], out[1:4], out[4:].reshape(4, 3)
+
+        def fun(t, x):
+            return A @ x + np.array([0.0, 0.0, np.cos(3 * t)])
+
+        K = np.zeros((dc.N_STAGES_EXTENDED, 3))
+        y_new, f_new = rk_step(fun, 0.0, y0, fun(0.0, y0), h, dc.A[:12, :12], dc.B, dc.C[:12], K[:13])
+        solver = DOP853(fun, 0.0, y0, 1.0)
+        scale = atol + np.maximum(np.abs(y0), np.abs(y_new)) * rtol
+        ref_err = solver._estimate_error_norm(K[:13], h, scale)
+        for s in range(13, 16):
+            K[s] = fun(dc.C[s] * h, y0 + h * K[:s].T @ dc.A[s, :s])
+        F = np.empty((dc.INTERPOLATOR_POWER, 3))
+        delta = y_new - y0
+        F[0], F[1], F[2] = delta, h * K[0] - delta, 2 * delta - h * (f_new + K[0])
+        F[3:] = h * dc.D @ K
+        ref_dense = Dop853DenseOutput(0.0, h, y0, F)(h * np.array([0.1, 0.37, 0.5, 0.9])).T
+        assert np.allclose(yn, y_new, rtol=1e-14, atol=1e-15), (yn, y_new)
+        assert err == pytest.approx(ref_err, rel=1e-12), (err, ref_err)
+        assert np.allclose(dense, ref_dense, rtol=1e-13, atol=1e-15), (dense, ref_dense)
