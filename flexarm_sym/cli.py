@@ -186,7 +186,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     _warn_if_not_hurwitz(s)  # after the run, so that a user error before it stays one line
     summary = summarise(r)
     if args.start_voltage:
-        summary["startup"] = startup_yardstick(s, summary["startup_peak_v"], SETTLE_S, least)
+        # a run that left its limits has no start-up to compare: its peak is the blow-up's
+        peak = summary["startup_peak_v"] if r.status == "ok" else None
+        summary["startup"] = startup_yardstick(s, peak, SETTLE_S, least)
     written = write_run(out, r, summary)
     if args.json:
         print(to_json(summary))

@@ -214,11 +214,12 @@ def tracks(m: dict, rms_target: float) -> bool:
 
 
 def missed(proxy: Proxy, arms: list, L: np.ndarray, K: np.ndarray, rms_target: float) -> float:
-    """The searches' objective: a smooth count of the arms the gains miss (0 = all well inside).
+    """The searches' objective: a smooth penalty on the arms the gains miss or nearly miss (0 = all well inside).
 
     Each of :func:`tracks`' three conditions is a ratio that is 1 on its boundary (the
     slowest pole at -DECAY, the error at the target, the noise at its limit); an arm costs
-    nothing while the worst ratio is below 1/2, and at most 1.5 (2 if unstable).
+    nothing while the worst ratio is below 1/2, up to 1/2 while it still tracks (so the
+    search buys margin too, not only the share), and at most 1.5 (2 if unstable).
     """
     total = 0.0
     for arm in arms:

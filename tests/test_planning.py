@@ -178,3 +178,13 @@ def test_simulate_start_voltage_without_a_bound_is_one_line_before_the_run(
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("flexarm: error: ") and message in err, err
     assert not any((tmp_path / "run" / name).exists() for name in ("summary.json", "trajectory.npz", "settings.toml"))
+
+
+def test_simulate_start_voltage_of_a_diverged_run_has_no_ratio(tmp_path, capsys):
+    """The paper preset leaves its limits at 1e-6 s: its 'start-up peak' is the blow-up's, so
+    the summary keeps the bound and gives no ratio (exit 1, the diverged status)."""
+    out = tmp_path / "run"
+    assert main(["simulate", "--set", "preset=paper", "--start-voltage", "--json", "--out", str(out)]) == 1
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["status"] == "diverged" and summary["startup_peak_v"] > 1e6
+    assert summary["startup"]["least_start_voltage"] > 0 and summary["startup"]["startup_peak_over_least"] is None

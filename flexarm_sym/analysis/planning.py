@@ -395,7 +395,7 @@ def startup_yardstick(
     -------
     dict
         ``join_time`` [s], ``least_start_voltage`` [V] and ``startup_peak_over_least`` (None
-        without a peak).
+        without a peak: ``flexarm simulate`` passes none for a run that did not reach t_final).
 
     Raises
     ------

@@ -26,9 +26,9 @@ from typing import Any
 #: The bench run the README and docs/speed.md quote.
 BENCH_RESULT = "benchmarks/results/20261218-1438-vm-bench.json"
 #: The C fast path's Monte Carlo against the Python path (benchmarks/montecarlo_c.py --save).
-MC_C_RESULT = "benchmarks/results/20261218-1157-vm-montecarlo-c.json"
+MC_C_RESULT = "benchmarks/results/20261218-1458-vm-montecarlo-c.json"
 #: The C batch alone on 1 and 2 threads (benchmarks/montecarlo_c.py --threads-only --save).
-MC_C_THREADS_RESULT = "benchmarks/results/20261218-1157-vm-montecarlo-c-threads.json"
+MC_C_THREADS_RESULT = "benchmarks/results/20261218-1458-vm-montecarlo-c-threads.json"
 #: Why DP54 needs the evaluations it does (benchmarks/dp54_diagnosis.py --save).
 DIAG_RESULT = "benchmarks/results/20261218-1359-vm-dp54-diagnosis.json"
 #: The two pairs of the C fast path in instructions (benchmarks/rk_pairs_instructions.py --save).
