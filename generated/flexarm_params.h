@@ -8,7 +8,7 @@
 
 #include "flexarm_constants.h"
 
-/* paper: settings SHA-256 02a4b8e8d6722f9fd70698465c2517d3ca64f9b444561cef8557adf65e43bbaf */
+/* paper: settings SHA-256 8c98ddd97fd836ed0aab250c41a44495f8a7ffccfb9a3af0583b9cc78acbadbb */
 static const double flexarm_p_paper[FLEXARM_N_P] = {
     50.0, /* arm.J1 */
     50.0, /* arm.J2 */
@@ -111,7 +111,7 @@ static const double flexarm_p_paper[FLEXARM_N_P] = {
     0.0, /* initial.xhat[4] */
 };
 
-/* consistent: settings SHA-256 eb547f23d6db6a223a4b4d5be2d0230c6c1e4c725f7c02aee4c2bfa60ee3c77d */
+/* consistent: settings SHA-256 2b38b9c497b3fa0c4363bb990a77a8a599f6af746c8ad0e8302b8bd410ba3ed0 */
 static const double flexarm_p_consistent[FLEXARM_N_P] = {
     50.0, /* arm.J1 */
     50.0, /* arm.J2 */
@@ -214,7 +214,7 @@ static const double flexarm_p_consistent[FLEXARM_N_P] = {
     0.0, /* initial.xhat[4] */
 };
 
-/* designed: settings SHA-256 290cc69aa5cf37e460f2b51b8dbfd67c51aa99e9c7d09f945f70092637382be2 */
+/* designed: settings SHA-256 60789018c14381c0e9b4214a57a5fdb33c034a6da544c656927e19158065c092 */
 static const double flexarm_p_designed[FLEXARM_N_P] = {
     50.0, /* arm.J1 */
     50.0, /* arm.J2 */
@@ -317,7 +317,7 @@ static const double flexarm_p_designed[FLEXARM_N_P] = {
     0.0, /* initial.xhat[4] */
 };
 
-/* robust: settings SHA-256 8ab8a1683843973e4fc27ea134b55f6dd508742f65fe2858be8462c428e28970 */
+/* robust: settings SHA-256 c42c748994950eee519af6d2408afdd398e8563562eab0dee67ea0199f4bea51 */
 static const double flexarm_p_robust[FLEXARM_N_P] = {
     50.0, /* arm.J1 */
     50.0, /* arm.J2 */
@@ -420,7 +420,7 @@ static const double flexarm_p_robust[FLEXARM_N_P] = {
     0.0, /* initial.xhat[4] */
 };
 
-/* deployable: settings SHA-256 81be35f3392395ea21f5cf2b048fb8ddfa0f81c461ae9e231aa713961a7872ac */
+/* deployable: settings SHA-256 77854364bb8f9d70f15e63fdf351eb7025a840a4907196a937090f95822b3c5d */
 static const double flexarm_p_deployable[FLEXARM_N_P] = {
     50.0, /* arm.J1 */
     50.0, /* arm.J2 */

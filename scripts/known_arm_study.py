@@ -7,15 +7,15 @@ bench sensor the deployable preset then tracks 2 of 200 arms at +-20 %
 (``scripts/robust_limit.py``) says why: near the flexible mode the arm's response at the
 reference frequency is too sensitive to its parameters for a loop of this bandwidth.
 
-This study replaces the pinned model with the drawn arm's own values, each perturbed by a
-relative error of standard deviation ``eps`` (what an identification of that accuracy
-would hand the controller): ``nominal.<k> = arm.<k> (1 + eps z_k)`` for every drawn
-parameter, z_k ~ N(0, 1) from ``default_rng([seed, index, 1])``, and the design constants
-that follow from the nominal model recomputed from it (``controller.nominal_b`` and
-``observer.input_gain``, the unit-chain input gain b, as the designed preset computes
-them). Everything else is the deployable preset on the bench sensor; each sample is the
-same draw (same arm, start and noise seed) as the committed Monte Carlo's sample of that
-index, simulated by the package (``fa.simulate``) and judged by its verdict.
+This study runs the same draws (same arm, start and noise seed as the committed Monte
+Carlo's sample of that index) with ``montecarlo.nominal = 'arm'``: the nominal model is the
+drawn arm's own, each value times exp(eps z) (``montecarlo.nominal_error`` = eps), what an
+identification of that accuracy would hand the controller, and the design constants that
+follow from the nominal model follow it (``drawing.arm_as_nominal``). Everything else is
+the deployable preset on the bench sensor; each sample is simulated by the package
+(``fa.simulate``) and judged by its verdict, as ``flexarm montecarlo --set
+montecarlo.nominal=arm --set montecarlo.nominal_error=eps`` would (the Python path: the C
+fast path folds the nominal model).
 
 It is not an identification: it asks how accurate one would have to be.
 
@@ -35,40 +35,25 @@ from pathlib import Path
 import numpy as np
 
 import flexarm_sym as fa
-from flexarm_sym.formulas import unit_chain_input_gain
-from flexarm_sym.simulation.montecarlo import PERTURBED, draw, study_base
+from flexarm_sym.simulation.montecarlo import draw, study_base
 from flexarm_sym.simulation.summary import summarise
 
 HERE = Path(__file__).resolve().parent
 ACCURACIES = (0.0, 0.005, 0.01, 0.02, 0.05)  # eps: relative standard deviation of each identified value
 
 
-def base_settings(n: int) -> fa.Settings:
-    """The committed deployable Monte Carlo's base (+-20 %, the bench sensor), n samples."""
-    return study_base(fa.preset("deployable").replace({"montecarlo.n": n, "montecarlo.spread": 0.2}))
-
-
-def identified(sample: fa.Settings, index: int, eps: float, seed: int) -> fa.Settings:
-    """``sample`` with its nominal model set to its own arm, each value off by eps z."""
-    z = np.random.default_rng([seed, index, 1]).standard_normal(len(PERTURBED))
-    values = {}
-    for key, zk in zip(PERTURBED, z):
-        section, _, name = key.partition(".")
-        values[f"nominal.{name}"] = float(getattr(getattr(sample, section), name)) * (1 + eps * zk)
-    for name in ("N", "g"):  # not drawn: the arm's own
-        values[f"nominal.{name}"] = float(getattr(sample.arm, name))
-    s = sample.replace(values)
-    n = s.nominal
-    b = unit_chain_input_gain(Kt=n.Kt, K=n.K, J1=n.J1, J2=n.J2, N=n.N, L=n.L)
-    return s.replace({"controller.nominal_b": b, "observer.input_gain": b})
+def base_settings(n: int, eps: float) -> fa.Settings:
+    """The committed deployable Monte Carlo's base (+-20 %, the bench sensor), n samples, the arm known to eps."""
+    overrides = {"montecarlo.n": n, "montecarlo.spread": 0.2, "montecarlo.nominal": "arm"}
+    overrides["montecarlo.nominal_error"] = eps
+    return study_base(fa.preset("deployable").replace(overrides))
 
 
 def run(args: tuple[int, float, int]) -> dict:
     """One sample at one accuracy: its verdict and error statistics."""
     index, eps, n = args
-    base = base_settings(n)
-    s = identified(draw(base, index).settings, index, eps, base.montecarlo.seed)
-    r = fa.simulate(s)
+    base = base_settings(n, eps)
+    r = fa.simulate(draw(base, index).settings)
     out = summarise(r)
     rms, peak = out["rms_error_after_5s"], out["max_abs_error_after_5s"]
     mc = base.montecarlo

@@ -38,6 +38,39 @@ def test_draws_depend_only_on_seed_and_index(base):
         mc.draw(b, 12)
 
 
+def test_nominal_arm_gives_the_controller_its_arm_with_the_drawn_error(base):
+    """montecarlo.nominal = 'arm': the same plants, starts and noise seeds as 'pinned'; the
+    nominal model is the drawn arm (exactly, at nominal_error 0), or off by exp(eps z) with z
+    from the sample's own stream (recomputed here from numpy, independently of the code); the
+    unit-chain gain the designed preset derives from it (b = Kt K / (J1 J2 N L), worked from the
+    values) follows; the C fast path declines it."""
+    from flexarm_sym.simulation.c_backend import unsupported
+
+    pinned = mc.draw(mc.study_base(base), 5)
+    known = mc.draw(mc.study_base(base.replace({"montecarlo.nominal": "arm"})), 5)
+    assert known.drawn == pinned.drawn and known.settings.arm == pinned.settings.arm
+    assert known.settings.sensor.noise_seed == pinned.settings.sensor.noise_seed
+    for name in mc.PERTURBED:
+        assert getattr(known.settings.nominal, name.partition(".")[2]) == mc._get(known.settings, name)
+    a = known.settings.arm
+    b = a.Kt * a.K / (a.J1 * a.J2 * a.N * a.L)
+    assert known.settings.controller.nominal_b == pytest.approx(b, rel=1e-14)
+    assert known.settings.observer.input_gain == pytest.approx(b, rel=1e-14)
+    assert base.controller.nominal_b != pytest.approx(b, rel=1e-6)  # the drawn arm's gain is not the configured one
+    eps = 0.01
+    off = mc.draw(mc.study_base(base.replace({"montecarlo.nominal": "arm", "montecarlo.nominal_error": eps})), 5)
+    z = np.random.default_rng([base.montecarlo.seed, 5, 1]).standard_normal(len(mc.PERTURBED))
+    for name, zk in zip(mc.PERTURBED, z):
+        ratio = getattr(off.settings.nominal, name.partition(".")[2]) / mc._get(off.settings, name)
+        assert ratio == pytest.approx(np.exp(eps * zk), rel=1e-14)
+    assert "montecarlo.nominal = 'arm'" in unsupported(known.settings)
+    assert unsupported(pinned.settings) is None
+    with pytest.raises(fa.SettingsError, match="montecarlo.nominal_error = 0.1: must be 0 unless"):
+        base.replace({"montecarlo.nominal_error": 0.1})
+    with pytest.raises(fa.SettingsError, match="montecarlo.nominal"):
+        base.replace({"montecarlo.nominal": "identified"})
+
+
 def test_rows_are_byte_identical_serially_in_processes_and_on_a_dask_cluster(base, tmp_path):
     serial = mc.run_study(base, tmp_path / "serial", workers=1)
     procs = mc.run_study(base, tmp_path / "procs", workers=2)

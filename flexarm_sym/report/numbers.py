@@ -290,6 +290,8 @@ def _deployable_values(study: dict[str, Any]) -> dict[str, str]:
 ROBUST_LIMIT = "scripts/robust_limit.json"
 #: The Monte Carlo with the nominal model set to each arm's own values (scripts/known_arm_study.py).
 KNOWN_ARM = "scripts/known_arm_study.json"
+#: The same through the CLI, montecarlo.nominal = 'arm' (scripts/montecarlo/<this>/study.json has the command).
+KNOWN_ARM_STUDY = "deployable_spread0.2_known"
 
 
 def _known_arm_values(study: dict[str, Any]) -> dict[str, str]:
@@ -416,6 +418,7 @@ def values(base: Path | None = None) -> dict[str, str]:
     out |= _deployable_values(load(DEPLOYABLE_STUDY))
     out |= _robust_limit_values(load(ROBUST_LIMIT))
     out |= _known_arm_values(load(KNOWN_ARM))
+    out |= _study_values(load(f"scripts/montecarlo/{KNOWN_ARM_STUDY}/summary.json"), "known")
     out |= _design_study_values(load(DESIGN_STUDY))
     if (base / README_COMMANDS).exists():  # written by a timing run of a commit (the numbers come after it)
         out |= _readme_command_values(load(README_COMMANDS))

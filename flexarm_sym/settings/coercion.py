@@ -37,6 +37,7 @@ _CHOICES = {
     ("simulation", "linear_solver"): ("csparse", "qr"),
     ("simulation", "fallback"): ("rk", "none"),
     ("simulation", "rhs"): ("compiled", "vm"),
+    ("montecarlo", "nominal"): ("pinned", "arm"),
 }
 
 

@@ -362,7 +362,8 @@ class MonteCarlo:
 
     Each sample draws the true plant's physical parameters (``PERTURBED`` in
     simulation/montecarlo/drawing.py) independently and uniformly within +-spread of their configured values;
-    the controller keeps its nominal model (the configured values, pinned). Disturbances
+    the controller keeps its nominal model (the configured values, pinned), or with ``nominal =
+    'arm'`` gets each sample's own arm, off by ``nominal_error``. Disturbances
     are off at their defaults; sensor noise is ``sensor.noise_std`` (each sample its own seed).
     """
 
@@ -379,6 +380,16 @@ class MonteCarlo:
     rms_target: float = _f(0.02, "rad", "[design]", "a sample tracks if RMS e over [5 s, t_final] is at most this ...")
     max_target: float = _f(0.05, "rad", "[design]", "... and max |e| over [5 s, t_final] at most this")
     timeout_per_sample: float = _f(math.inf, "s", "[default]", "wall time after which a sample is stopped as an error")
+    nominal: str = _f(
+        "pinned",
+        "-",
+        "[default]",
+        "the controller's nominal model in each sample: 'pinned' (the configured values) or 'arm' (the drawn "
+        "arm's own, each off by a relative error of std nominal_error, as an identification would hand them over)",
+    )
+    nominal_error: float = _f(
+        0.0, "1", "[default]", "with nominal = 'arm': relative standard deviation of each nominal value's error"
+    )
 
 
 SECTIONS: dict[str, type] = {

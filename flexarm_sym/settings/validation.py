@@ -346,6 +346,13 @@ def _check_montecarlo(s: Settings) -> None:
     _check(0 <= mc.spread < 1, "montecarlo.spread", mc.spread, "in [0, 1) (a relative half-width)")
     _check(0 <= mc.seed < 2**63, "montecarlo.seed", mc.seed, "a whole number in [0, 2^63)")
     _check(0 <= mc.sign_flip_share <= 1, "montecarlo.sign_flip_share", mc.sign_flip_share, "in [0, 1]")
+    _check(0 <= mc.nominal_error <= 0.5, "montecarlo.nominal_error", mc.nominal_error, "in [0, 0.5] (a relative std)")
+    _check(
+        mc.nominal_error == 0 or mc.nominal == "arm",
+        "montecarlo.nominal_error",
+        mc.nominal_error,
+        "0 unless montecarlo.nominal = 'arm' (the pinned model has no error to draw)",
+    )
     for i, v in enumerate(mc.x0_spread):
         _check(math.isfinite(v) and v >= 0, f"montecarlo.x0_spread[{i}]", v, "a finite half-width >= 0")
     for key in ("rms_target", "max_target"):

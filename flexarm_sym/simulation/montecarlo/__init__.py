@@ -44,6 +44,7 @@ from .drawing import (
     SIGN,
     X0,
     Sample,
+    arm_as_nominal,
     draw,
     study_base,
 )
@@ -85,6 +86,7 @@ from .study import (
 from .study import _config as _config
 
 __all__ = [
+    "arm_as_nominal",
     "PERTURBED",
     "SIGN",
     "X0",

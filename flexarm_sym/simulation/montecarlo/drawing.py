@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ...errors import SettingsError
+from ...formulas import unit_chain_input_gain
 from ...settings import Settings
 
 PERTURBED = (
@@ -64,6 +66,47 @@ def study_base(settings: Settings) -> Settings:
     return settings.with_nominal_pinned()
 
 
+def arm_as_nominal(s: Settings, rng: np.random.Generator, error: float) -> Settings:
+    """``montecarlo.nominal = 'arm'``: the controller's nominal model set to the sample's own arm.
+
+    Each drawn value (:data:`PERTURBED`) enters ``nominal.*`` times exp(error z), z ~ N(0, 1)
+    from ``rng`` (a relative error of standard deviation ~error that keeps every value's
+    sign), N and g as they are; the design constants that follow from the nominal model
+    (``controller.nominal_b`` and ``observer.input_gain``, where they equal its unit-chain
+    input gain b = Kt K / (J1 J2 N L), as the designed presets set them) follow it. What an
+    identification of that accuracy would hand the controller.
+
+    Parameters
+    ----------
+    s : Settings
+        The sample's settings (its drawn arm; the study's pinned nominal model).
+    rng : numpy.random.Generator
+        The sample's stream for the errors.
+    error : float
+        ``montecarlo.nominal_error``.
+
+    Returns
+    -------
+    Settings
+        The sample with its nominal model replaced.
+    """
+    z = rng.standard_normal(len(PERTURBED))
+    changes: dict[str, Any] = {
+        f"nominal.{name.partition('.')[2]}": _get(s, name) * float(np.exp(error * zk)) for name, zk in zip(PERTURBED, z)
+    }
+    changes |= {f"nominal.{key}": float(getattr(s.arm, key)) for key in ("N", "g")}
+
+    def chain_gain(t: Settings) -> float:
+        return unit_chain_input_gain(**{k: t.nominal_value(k) for k in ("Kt", "K", "J1", "J2", "N", "L")})
+
+    before = chain_gain(s)
+    out = s.replace(changes)
+    after = chain_gain(out)
+    derived = {"controller.nominal_b": s.controller.nominal_b, "observer.input_gain": s.observer.input_gain}
+    follow = {key: after for key, value in derived.items() if math.isclose(value, before, rel_tol=1e-12)}
+    return out.replace(follow) if follow else out
+
+
 def draw(base: Settings, index: int) -> Sample:
     """Sample ``index`` of the study on ``base`` (which :func:`study_base` returned).
 
@@ -101,6 +144,8 @@ def draw(base: Settings, index: int) -> Sample:
     changes["initial.x"] = [float(v) for v in np.asarray(base.initial.x) + offsets]
     changes["sensor.noise_seed"] = noise_seed  # used when sensor.noise_std > 0
     s = base.replace(changes)
+    if mc.nominal == "arm":  # its own stream: the plants, starts and noise seeds stay those of 'pinned'
+        s = arm_as_nominal(s, np.random.default_rng([mc.seed, index, 1]), mc.nominal_error)
     drawn = {name: float(changes[name]) for name in PERTURBED} | {SIGN: float(changes[SIGN])}
     drawn |= {name: float(v) for name, v in zip(X0, changes["initial.x"])}
     return Sample(index=index, settings=s, drawn=drawn)
