@@ -7,6 +7,7 @@ study run in one go. Quick studies (3 scenarios of 10 s, a few trials) keep this
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import subprocess
@@ -148,8 +149,12 @@ def test_the_deployable_preset_is_the_committed_tunes_best():
 
     root = Path(__file__).resolve().parents[1] / "scripts" / "tune" / "deployable"
     summary = json.loads((root / "summary.json").read_text())
-    assert settings_hash(fa.preset("deployable")) == summary["best_settings_sha256"]
-    assert settings_hash(load_settings(root / "best.toml")) == summary["best_settings_sha256"]
+    # best.toml is the file the study wrote (its hash is of that text), and the preset is the
+    # settings it holds; compared as settings, not as text, since fields added to the schema
+    # later (with their defaults) change the text of the same settings
+    text = (root / "best.toml").read_text()
+    assert hashlib.sha256(text.encode()).hexdigest() == summary["best_settings_sha256"]
+    assert fa.preset("deployable") == load_settings(root / "best.toml")
     assert DEPLOYABLE_PROVENANCE["command"] == summary["command"]
     assert DEPLOYABLE_PROVENANCE["trial"] == summary["best_trial"]
     assert DEPLOYABLE_PROVENANCE["objective"] == summary["best_objective"]
