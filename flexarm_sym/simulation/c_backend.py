@@ -71,27 +71,10 @@ from ..model.parameters import parameter_vector
 from ..model.sampled import sampled_period, sensor
 from ..settings import Settings
 from . import compiled
+from .montecarlo.drawing import PERTURBED, SIGN, X0
 from .summary import SETTLE_S, effort_against_reference, reference_voltage
 
-PERTURBED_AND_SIGN = (
-    "arm.J1",
-    "arm.J2",
-    "arm.F1",
-    "arm.F2",
-    "arm.K",
-    "arm.m",
-    "arm.d",
-    "arm.Kt",
-    "arm.Kb",
-    "arm.R",
-    "arm.L",
-    "dead_zone.m_r",
-    "dead_zone.m_l",
-    "dead_zone.b_r",
-    "dead_zone.b_l",
-    "arm.input_gain_sign",
-)
-FREE = (*PERTURBED_AND_SIGN, *(f"initial.x[{i}]" for i in range(5)))  # the entries of p a study draws
+FREE = (*PERTURBED, SIGN, *X0)  # the entries of p a study draws (montecarlo.drawing)
 DRIVER = "flexarm_mc.c"
 RK_CORE = "c/flexarm_rk_core.h"  # picks the pair (flexarm_dp54.c's too), pasted into DRIVER at its #include
 RK_PAIRS = ("c/flexarm_dp54_core.h", "c/flexarm_dop853_core.h")  # pasted into RK_CORE at their #includes
