@@ -95,16 +95,12 @@ def arm_as_nominal(s: Settings, rng: np.random.Generator, error: float) -> Setti
         f"nominal.{name.partition('.')[2]}": _get(s, name) * float(np.exp(error * zk)) for name, zk in zip(PERTURBED, z)
     }
     changes |= {f"nominal.{key}": float(getattr(s.arm, key)) for key in ("N", "g")}
-
-    def chain_gain(t: Settings) -> float:
-        return unit_chain_input_gain(**{k: t.nominal_value(k) for k in ("Kt", "K", "J1", "J2", "N", "L")})
-
-    before = chain_gain(s)
-    out = s.replace(changes)
-    after = chain_gain(out)
+    gain_keys = ("Kt", "K", "J1", "J2", "N", "L")
+    before = unit_chain_input_gain(**{k: s.nominal_value(k) for k in gain_keys})
+    after = unit_chain_input_gain(**{k: changes[f"nominal.{k}"] for k in gain_keys})
     derived = {"controller.nominal_b": s.controller.nominal_b, "observer.input_gain": s.observer.input_gain}
-    follow = {key: after for key, value in derived.items() if math.isclose(value, before, rel_tol=1e-12)}
-    return out.replace(follow) if follow else out
+    changes |= {key: after for key, value in derived.items() if math.isclose(value, before, rel_tol=1e-12)}
+    return s.replace(changes)
 
 
 def draw(base: Settings, index: int) -> Sample:
