@@ -8,7 +8,7 @@
 
 #include "flexarm_constants.h"
 
-/* paper: settings SHA-256 8c98ddd97fd836ed0aab250c41a44495f8a7ffccfb9a3af0583b9cc78acbadbb */
+/* paper: settings SHA-256 b21b04f7268f561c9061653b09ef2f727f1dd01acb2b46c16f35e0cffde46126 */
 static const double flexarm_p_paper[FLEXARM_N_P] = {
     50.0, /* arm.J1 */
     50.0, /* arm.J2 */
@@ -111,7 +111,7 @@ static const double flexarm_p_paper[FLEXARM_N_P] = {
     0.0, /* initial.xhat[4] */
 };
 
-/* consistent: settings SHA-256 2b38b9c497b3fa0c4363bb990a77a8a599f6af746c8ad0e8302b8bd410ba3ed0 */
+/* consistent: settings SHA-256 93655bbf7a8ca34c5b021bbe0da85aa98bd2a67c9c313f97c39772cf0c17b883 */
 static const double flexarm_p_consistent[FLEXARM_N_P] = {
     50.0, /* arm.J1 */
     50.0, /* arm.J2 */
@@ -214,7 +214,7 @@ static const double flexarm_p_consistent[FLEXARM_N_P] = {
     0.0, /* initial.xhat[4] */
 };
 
-/* designed: settings SHA-256 60789018c14381c0e9b4214a57a5fdb33c034a6da544c656927e19158065c092 */
+/* designed: settings SHA-256 51de0f8364e7f07fcc322fbea2869037d8989dd666146416d89e6100c765a1ca */
 static const double flexarm_p_designed[FLEXARM_N_P] = {
     50.0, /* arm.J1 */
     50.0, /* arm.J2 */
@@ -317,7 +317,7 @@ static const double flexarm_p_designed[FLEXARM_N_P] = {
     0.0, /* initial.xhat[4] */
 };
 
-/* robust: settings SHA-256 c42c748994950eee519af6d2408afdd398e8563562eab0dee67ea0199f4bea51 */
+/* robust: settings SHA-256 2bd41b94f819003363ea7cf780c1477de5ebf39bcf72a92853b0b25f7d8d3762 */
 static const double flexarm_p_robust[FLEXARM_N_P] = {
     50.0, /* arm.J1 */
     50.0, /* arm.J2 */
@@ -420,7 +420,7 @@ static const double flexarm_p_robust[FLEXARM_N_P] = {
     0.0, /* initial.xhat[4] */
 };
 
-/* deployable: settings SHA-256 77854364bb8f9d70f15e63fdf351eb7025a840a4907196a937090f95822b3c5d */
+/* deployable: settings SHA-256 3a322841b3c4269dd413ecb9b6c8786a8a9c80f9320d74a023e2cedee81f1e31 */
 static const double flexarm_p_deployable[FLEXARM_N_P] = {
     50.0, /* arm.J1 */
     50.0, /* arm.J2 */

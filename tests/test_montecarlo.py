@@ -68,7 +68,7 @@ def test_nominal_arm_gives_the_controller_its_arm_with_the_drawn_error(base):
     with pytest.raises(fa.SettingsError, match="montecarlo.nominal_error = 0.1: must be 0 unless"):
         base.replace({"montecarlo.nominal_error": 0.1})
     with pytest.raises(fa.SettingsError, match="montecarlo.nominal"):
-        base.replace({"montecarlo.nominal": "identified"})
+        base.replace({"montecarlo.nominal": "learned"})
 
 
 def test_rows_are_byte_identical_serially_in_processes_and_on_a_dask_cluster(base, tmp_path):

@@ -37,8 +37,11 @@ _CHOICES = {
     ("simulation", "linear_solver"): ("csparse", "qr"),
     ("simulation", "fallback"): ("rk", "none"),
     ("simulation", "rhs"): ("compiled", "vm"),
-    ("montecarlo", "nominal"): ("pinned", "arm"),
+    ("montecarlo", "nominal"): ("pinned", "arm", "identified"),
+    ("probe", "signs"): ("known", "both"),
 }
+# Lists of any length from 1 to 32 (checked against each other in validation).
+_ANY_LENGTH = {("probe", "frequencies"), ("probe", "amplitudes")}
 
 
 def _number(name: str, value: Any) -> float:
@@ -92,6 +95,10 @@ def _coerce(section: str, key: str, value: Any) -> Any:
             raise SettingsError(f"{name} has {len(value)} entries: must have exactly {n}")
         conv = _pole if key == "poles" else _number
         return tuple(conv(f"{name}[{i}]", v) for i, v in enumerate(value))
+    if (section, key) in _ANY_LENGTH:
+        if not (isinstance(value, (list, tuple)) and 1 <= len(value) <= 32):
+            raise SettingsError(f"{name} = {_short(value)}: must be a list of 1 to 32 numbers")
+        return tuple(_number(f"{name}[{i}]", v) for i, v in enumerate(value))
     if section == "nominal" and value is None:
         return None
     if (section, key) in _CHOICES:

@@ -84,7 +84,10 @@ class Nominal:
     the virtual laws at t = 0. Each field left unset (None) takes the true value of the same
     name, so a preset's controller is designed on the arm it drives; a robustness study pins
     them (:meth:`Settings.with_nominal_pinned`) and then varies the arm. The nominal model's
-    input direction is always +1: the sign is the unknown the Nussbaum gain is for.
+    input enters with +1: the sign is the unknown the Nussbaum gain is for, unless the
+    controller has learned it (``flexarm identify`` with ``probe.signs = 'both'``): a motor
+    wired the other way round is Kt < 0 with Kb < 0 (both turn), and that nominal arm's
+    input-output map is exactly the reversed actuator's.
     """
 
     J1: float | None = _f(None, "kg m^2", "[design]", "link inertia (unset: arm.J1)")
@@ -96,8 +99,8 @@ class Nominal:
     m: float | None = _f(None, "kg", "[design]", "link mass (unset: arm.m)")
     g: float | None = _f(None, "m/s^2", "[design]", "gravity (unset: arm.g)")
     d: float | None = _f(None, "m", "[design]", "centre-of-gravity distance (unset: arm.d)")
-    Kt: float | None = _f(None, "N m/A", "[design]", "motor torque constant (unset: arm.Kt)")
-    Kb: float | None = _f(None, "V s/rad", "[design]", "back-emf constant (unset: arm.Kb)")
+    Kt: float | None = _f(None, "N m/A", "[design]", "motor torque constant, < 0 for a reversed motor (unset: arm.Kt)")
+    Kb: float | None = _f(None, "V s/rad", "[design]", "back-emf constant, with Kt's sign (unset: arm.Kb)")
     R: float | None = _f(None, "ohm", "[design]", "armature resistance (unset: arm.R)")
     L: float | None = _f(None, "H", "[design]", "armature inductance (unset: arm.L)")
     m_r: float | None = _f(None, "1", "[design]", "dead-zone right slope (unset: dead_zone.m_r)")
@@ -363,7 +366,8 @@ class MonteCarlo:
     Each sample draws the true plant's physical parameters (``PERTURBED`` in
     simulation/montecarlo/drawing.py) independently and uniformly within +-spread of their configured values;
     the controller keeps its nominal model (the configured values, pinned), or with ``nominal =
-    'arm'`` gets each sample's own arm, off by ``nominal_error``. Disturbances
+    'arm'`` gets each sample's own arm, off by ``nominal_error``, or with ``nominal =
+    'identified'`` the fit of a probe on it (``probe.*``). Disturbances
     are off at their defaults; sensor noise is ``sensor.noise_std`` (each sample its own seed).
     """
 
@@ -384,11 +388,52 @@ class MonteCarlo:
         "pinned",
         "-",
         "[default]",
-        "the controller's nominal model in each sample: 'pinned' (the configured values) or 'arm' (the drawn "
-        "arm's own, each off by a relative error of std nominal_error, as an identification would hand them over)",
+        "the controller's nominal model in each sample: 'pinned' (the configured values), 'arm' (the drawn "
+        "arm's own, each off by a relative error of std nominal_error, as an identification would hand them over) "
+        "or 'identified' (fitted to a simulated probe on the drawn arm, read by the sensor: probe.*)",
     )
     nominal_error: float = _f(
         0.0, "1", "[default]", "with nominal = 'arm': relative standard deviation of each nominal value's error"
+    )
+
+
+@dataclass(frozen=True)
+class Probe:
+    """The probe experiment and fit of ``flexarm identify`` (and ``montecarlo.nominal = 'identified'``).
+
+    The arm rests in its hanging equilibrium; the probe v(t) = w(t) sum_k a_k sin(omega_k t +
+    phi_k) (Schroeder phases phi_k = -pi k (k + 1) / n, the envelope w rising as
+    min(1, t / ramp)^2) is held over periods of ``hold`` and the encoder (``sensor.*``) is
+    read at the start of each. The fit is output error with a Gaussian prior on the log of
+    each nominal value (the datasheet's values, std ``prior_std``), solved on growing
+    horizons (the last 1/2^(stages-1), ..., 1/2, 1 of the record's length from its start),
+    each started from the last, so that the flexible mode's phase error stays within the
+    basin of the least-squares fit.
+    """
+
+    duration: float = _f(20.0, "s", "[design]", "length of the probe")
+    hold: float = _f(0.01, "s", "[design]", "the probe's voltage is held, and y read, every hold seconds")
+    frequencies: tuple[float, ...] = _f(
+        (0.5, 0.7, 1.0), "rad/s", "[design]", "frequencies omega_k of the probe's sines (around the flexible mode)"
+    )
+    amplitudes: tuple[float, ...] = _f(
+        (1.7, 2.7, 4.8),
+        "V",
+        "[design]",
+        "amplitudes a_k, one per frequency (on Table 1's arm each moves the link by about 0.02 rad)",
+    )
+    ramp: float = _f(2.0, "s", "[design]", "rise time of the probe's envelope")
+    prior_std: float = _f(
+        0.1, "1", "[design]", "standard deviation of the prior on the log of each nominal value (the datasheet's)"
+    )
+    stages: int = _f(4, "1", "[design]", "growing horizons of the fit (the first covers 1/2^(stages-1) of the record)")
+    noise_seed: int = _f(1, "1", "[design]", "seed of the sensor noise of a simulated probe (numpy's default_rng)")
+    signs: str = _f(
+        "known",
+        "-",
+        "[design]",
+        "'known' (the actuator acts as designed, +1) or 'both' (fit either direction and keep the better: "
+        "the probe decides a reversed actuator)",
     )
 
 
@@ -406,6 +451,7 @@ SECTIONS: dict[str, type] = {
     "simulation": Simulation,
     "stability": Stability,
     "montecarlo": MonteCarlo,
+    "probe": Probe,
 }
 
 
@@ -427,6 +473,7 @@ class Settings:
     simulation: Simulation = field(default_factory=Simulation)
     stability: Stability = field(default_factory=Stability)
     montecarlo: MonteCarlo = field(default_factory=MonteCarlo)
+    probe: Probe = field(default_factory=Probe)
 
     def replace(self, overrides: dict[str, Any]) -> Settings:
         """Return a copy with ``{"section.key": value}`` overrides applied and validated.
@@ -466,6 +513,33 @@ class Settings:
         """
         value = getattr(self.nominal, key)
         return float(getattr(getattr(self, NOMINAL_SOURCE[key]), key)) if value is None else float(value)
+
+    def with_nominal_model(self, values: dict[str, float]) -> Settings:
+        """A copy whose nominal model takes ``values``, with the design constants that follow from it.
+
+        ``controller.nominal_b`` and ``observer.input_gain``, where they equal the present
+        nominal model's unit-chain input gain b = Kt K / (J1 J2 N L) (as the designed presets
+        set them), become the new model's b; set otherwise, they are the user's and stay.
+
+        Parameters
+        ----------
+        values : dict
+            ``{"J1": ..., "b_l": ...}``: nominal values by key (any subset of :data:`NOMINAL_SOURCE`).
+
+        Returns
+        -------
+        Settings
+            The copy, validated.
+        """
+        from ..formulas import unit_chain_input_gain
+
+        changes: dict[str, Any] = {f"nominal.{key}": float(v) for key, v in values.items()}
+        gain_keys = ("Kt", "K", "J1", "J2", "N", "L")
+        before = unit_chain_input_gain(**{k: self.nominal_value(k) for k in gain_keys})
+        after = unit_chain_input_gain(**{k: float(values.get(k, self.nominal_value(k))) for k in gain_keys})
+        derived = {"controller.nominal_b": self.controller.nominal_b, "observer.input_gain": self.observer.input_gain}
+        changes |= {key: after for key, value in derived.items() if math.isclose(value, before, rel_tol=1e-12)}
+        return self.replace(changes)
 
     def with_nominal_pinned(self) -> Settings:
         """A copy whose nominal model is written out.

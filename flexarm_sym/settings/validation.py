@@ -166,6 +166,18 @@ def _check_nominal(s: Settings) -> None:
         unset = f"or unset for {NOMINAL_SOURCE[key]}.{key}"
         if key == "b_l":
             _check(math.isfinite(v) and v < 0, "nominal.b_l", v, f"< 0 (b_l < 0 < b_r), {unset}")
+        elif key == "Kt":
+            _check(
+                math.isfinite(v) and v != 0, "nominal.Kt", v, f"finite and non-zero (< 0: a reversed motor), {unset}"
+            )
+        elif key == "Kb":
+            kt = s.nominal_value("Kt")
+            _check(
+                math.isfinite(v) and v * kt >= 0,
+                "nominal.Kb",
+                v,
+                f"finite, with the sign of nominal.Kt = {kt!r} (a reversed motor turns both), {unset}",
+            )
         elif key in _NOMINAL_POSITIVE:
             _check(math.isfinite(v) and v > 0, f"nominal.{key}", v, f"a finite number > 0, {unset}")
         else:
@@ -224,7 +236,12 @@ def _check_controller(s: Settings) -> None:
         c.nussbaum_gain,
         "a finite number > 0",
     )
-    _check(math.isfinite(c.nominal_b) and c.nominal_b > 0, "controller.nominal_b", c.nominal_b, "a finite number > 0")
+    _check(
+        math.isfinite(c.nominal_b) and c.nominal_b != 0,
+        "controller.nominal_b",
+        c.nominal_b,
+        "finite and non-zero (< 0 for a motor known to be reversed)",
+    )
     _check(
         c.nussbaum_cap >= 1 and not math.isnan(c.nussbaum_cap),
         "controller.nussbaum_cap",
@@ -366,6 +383,38 @@ def _check_montecarlo(s: Settings) -> None:
     )
 
 
+def _check_probe(s: Settings) -> None:
+    pr = s.probe
+    _check(math.isfinite(pr.hold) and 1e-4 <= pr.hold <= 1.0, "probe.hold", pr.hold, "in [1e-4, 1] [s]")
+    _check(
+        math.isfinite(pr.duration) and 10 * pr.hold <= pr.duration <= 600,
+        "probe.duration",
+        pr.duration,
+        f"in [10 probe.hold, 600] [s] (probe.hold = {pr.hold!r})",
+    )
+    _check(
+        len(pr.amplitudes) == len(pr.frequencies),
+        "probe.amplitudes",
+        list(pr.amplitudes),
+        f"one per probe.frequencies ({len(pr.frequencies)})",
+    )
+    for i, w in enumerate(pr.frequencies):
+        limit = math.pi / pr.hold
+        _check(
+            math.isfinite(w) and 0 < w < limit,
+            f"probe.frequencies[{i}]",
+            w,
+            f"in (0, pi / probe.hold = {limit:.4g}) [rad/s]",
+        )
+    for i, a in enumerate(pr.amplitudes):
+        _check(math.isfinite(a) and a >= 0, f"probe.amplitudes[{i}]", a, "a finite amplitude >= 0 [V]")
+    _check(any(a > 0 for a in pr.amplitudes), "probe.amplitudes", list(pr.amplitudes), "at least one > 0 [V]")
+    _check(math.isfinite(pr.ramp) and 0 <= pr.ramp < pr.duration, "probe.ramp", pr.ramp, "in [0, probe.duration) [s]")
+    _check(math.isfinite(pr.prior_std) and 0 < pr.prior_std <= 2, "probe.prior_std", pr.prior_std, "in (0, 2]")
+    _check(1 <= pr.stages <= 10, "probe.stages", pr.stages, "a whole number in [1, 10]")
+    _check(0 <= pr.noise_seed < 2**63, "probe.noise_seed", pr.noise_seed, "a whole number in [0, 2^63)")
+
+
 def _check_stability(s: Settings) -> None:
     _check(math.isfinite(s.stability.q) and s.stability.q > 0, "stability.q", s.stability.q, "a finite number > 0")
     if s.stability.Q is not None:
@@ -400,6 +449,7 @@ VALIDATORS: tuple[tuple[tuple[str, ...], Callable[[Settings], None]], ...] = (
     (("controller", "sensor", "simulation"), check_sampling),
     (("montecarlo",), _check_montecarlo),
     (("stability",), _check_stability),
+    (("probe",), _check_probe),
 )
 
 _VALIDATED = "_validated"  # set on a Settings (frozen: it stays valid) once it passed every validator

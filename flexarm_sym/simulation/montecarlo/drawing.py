@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ...errors import SettingsError
-from ...formulas import unit_chain_input_gain
 from ...settings import Settings
+from ..identification import identified_nominal
 
 PERTURBED = (
     "arm.J1",
@@ -71,7 +70,8 @@ def arm_as_nominal(s: Settings, rng: np.random.Generator, error: float) -> Setti
 
     Each drawn value (:data:`PERTURBED`) enters ``nominal.*`` times exp(error z), z ~ N(0, 1)
     from ``rng`` (a relative error of standard deviation ~error that keeps every value's
-    sign), N and g as they are; the design constants that follow from the nominal model
+    sign), N and g as they are, Kt and Kb times the arm's input sign (a reversed actuator
+    handed over as the motor wired the other way round); the design constants that follow from the nominal model
     (``controller.nominal_b`` and ``observer.input_gain``, where they equal its unit-chain
     input gain b = Kt K / (J1 J2 N L), as the designed presets set them) follow it. What an
     identification of that accuracy would hand the controller.
@@ -91,16 +91,11 @@ def arm_as_nominal(s: Settings, rng: np.random.Generator, error: float) -> Setti
         The sample with its nominal model replaced.
     """
     z = rng.standard_normal(len(PERTURBED))
-    changes: dict[str, Any] = {
-        f"nominal.{name.partition('.')[2]}": _get(s, name) * float(np.exp(error * zk)) for name, zk in zip(PERTURBED, z)
-    }
-    changes |= {f"nominal.{key}": float(getattr(s.arm, key)) for key in ("N", "g")}
-    gain_keys = ("Kt", "K", "J1", "J2", "N", "L")
-    before = unit_chain_input_gain(**{k: s.nominal_value(k) for k in gain_keys})
-    after = unit_chain_input_gain(**{k: changes[f"nominal.{k}"] for k in gain_keys})
-    derived = {"controller.nominal_b": s.controller.nominal_b, "observer.input_gain": s.observer.input_gain}
-    changes |= {key: after for key, value in derived.items() if math.isclose(value, before, rel_tol=1e-12)}
-    return s.replace(changes)
+    values = {name.partition(".")[2]: _get(s, name) * float(np.exp(error * zk)) for name, zk in zip(PERTURBED, z)}
+    values |= {key: float(getattr(s.arm, key)) for key in ("N", "g")}
+    # the arm as it is: a reversed actuator is the motor wired the other way round (Kt, Kb < 0)
+    values |= {key: values[key] * s.arm.input_gain_sign for key in ("Kt", "Kb")}
+    return s.with_nominal_model(values)
 
 
 def draw(base: Settings, index: int) -> Sample:
@@ -108,7 +103,10 @@ def draw(base: Settings, index: int) -> Sample:
 
     The draws come from ``default_rng([seed, index])`` in a fixed order (the parameter
     factors, the sign flip, the x(0) offsets, then the seed of the sample's sensor noise),
-    so switching a disturbance on does not change the plants drawn.
+    so switching a disturbance on does not change the plants drawn. With
+    ``montecarlo.nominal = 'identified'`` the sample's nominal model is the fit of a
+    simulated probe on its arm (:func:`~flexarm_sym.simulation.identification.identified_nominal`,
+    the probe's noise seeded from ``default_rng([seed, index, 2])``).
 
     Parameters
     ----------
@@ -142,6 +140,8 @@ def draw(base: Settings, index: int) -> Sample:
     s = base.replace(changes)
     if mc.nominal == "arm":  # its own stream: the plants, starts and noise seeds stay those of 'pinned'
         s = arm_as_nominal(s, np.random.default_rng([mc.seed, index, 1]), mc.nominal_error)
+    elif mc.nominal == "identified":  # the probe's sensor noise from a third stream, for the same reason
+        s = identified_nominal(s, int(np.random.default_rng([mc.seed, index, 2]).integers(2**63)))
     drawn = {name: float(changes[name]) for name in PERTURBED} | {SIGN: float(changes[SIGN])}
     drawn |= {name: float(v) for name, v in zip(X0, changes["initial.x"])}
     return Sample(index=index, settings=s, drawn=drawn)
