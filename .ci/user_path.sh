@@ -3,7 +3,8 @@
 # the wheel, installs it into a fresh virtual environment, and in an empty folder outside the
 # repository writes the C for a non-preset arm (the designed controller on an arm with
 # J1 = 40 and K = 18), builds and tests it with make, validates it against the Python model
-# runs reproduce and a Monte Carlo study on the C fast path. Run by .ci/run; each step's time goes to stderr.
+# runs reproduce and a Monte Carlo study on the C fast path, and fits the nominal model of a
+# bench arm to a probe (flexarm identify) and simulates with it. Run by .ci/run; each step's time goes to stderr.
 set -euo pipefail
 repo="$(cd "$(dirname "$0")/.." && pwd)"
 work=$(mktemp -d)
@@ -35,4 +36,18 @@ test -s rep/report.md
 # the C fast path's driver (codegen/flexarm_mc.c) is package data: a study on it from the wheel
 step "$flexarm" montecarlo --config myarm.toml --n 4 --workers 2 --backend c --set simulation.t_final=6 --out mc
 grep -q '"backend": "c"' mc/summary.json
-echo "user path: wheel, codegen --config, make test, validate-c --src, reproduce, montecarlo --backend c: passed" >&2
+# the bench workflow from the wheel: fit the nominal model to a (simulated) probe, refit its record, use it
+cat > bench.toml <<'TOML'
+preset = "deployable"
+
+[arm]
+K = 24.0
+
+[nominal]
+K = 20.0
+TOML
+step "$flexarm" identify --config bench.toml --out id
+step "$flexarm" identify --config bench.toml --record id/probe.csv --out id2
+cmp id/identified.toml id2/identified.toml
+step "$flexarm" simulate --config id/identified.toml --set simulation.t_final=6 --out run
+echo "user path: wheel, codegen --config, make test, validate-c --src, reproduce, montecarlo --backend c, identify: passed" >&2

@@ -776,6 +776,60 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_identify(args: argparse.Namespace) -> int:
+    """``flexarm identify``: a probe on the arm (simulated, or a bench record) and the fitted nominal model.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+
+    Returns
+    -------
+    int
+        The exit status: 0.
+
+    Raises
+    ------
+    SettingsError
+        For a bad setting or record.
+    """
+    from .formulas import unit_chain_input_gain
+    from .outputs import folder_lock, prepare_folder, write_json
+    from .report.figures import plot_probe_fit
+    from .settings import save_settings, settings_hash
+    from .simulation.identification import identify, read_record, run_probe, write_record
+
+    s = settings_from_args(args)
+    files = ("probe.csv", "identified.toml", "identification.json", "probe.png", ".flexarm.lock")
+    out = prepare_folder(args.out, files=files)  # before the work: the set is all old or all new
+    record = read_record(args.record, s.probe.hold) if args.record else run_probe(s)
+    result = identify(s, record)
+    with folder_lock(out):
+        written = [] if args.record else [write_record(record, out / "probe.csv")]
+        save_settings(result.settings, out / "identified.toml")
+        summary = result.to_dict() | {
+            "record": str(args.record) if args.record else "simulated on arm.* with sensor.*",
+            "samples": len(record.y),
+            "hold_s": s.probe.hold,
+            "settings_sha256": settings_hash(result.settings),
+        }
+        written += [out / "identified.toml", write_json(out / "identification.json", summary)]
+        written.append(plot_probe_fit(record, result.fitted, out / "probe.png"))
+    if args.json:
+        print(to_json(summary))
+        return 0
+    print(
+        f"fitted the nominal model to {len(record.y)} samples ({record.t[-1] + s.probe.hold:g} s): residual RMS "
+        f"{result.residual_rms:.3g} rad (the sensor alone: {result.noise_rms:.3g}); sensor offset {result.offset:.3g} "
+        f"rad; input gain b = {result.input_gain:.5g} (+-{100 * result.input_gain_relative_std:.2g} %, prior "
+        f"{unit_chain_input_gain(**{k: s.nominal_value(k) for k in ('Kt', 'K', 'J1', 'J2', 'N', 'L')}):.5g}); the "
+        f"nominal model and the design constants that follow it are in {out / 'identified.toml'} (use it with "
+        f"--config); wrote {', '.join(str(f) for f in written)}"
+    )
+    return 0
+
+
 def cmd_tune(args: argparse.Namespace) -> int:
     """``flexarm tune``: a design search against a robust objective (:mod:`flexarm_sym.analysis.tune`).
 
@@ -1099,6 +1153,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_montecarlo)
+    p = sub.add_parser(
+        "identify",
+        help="fit the controller's nominal model to a probe on the arm (simulated, or --record from a bench)",
+    )
+    _settings_args(p)
+    p.add_argument(
+        "--record",
+        metavar="CSV",
+        help="a bench record (columns t,v,y: s, V, rad, every probe.hold); default: simulate the probe on arm.*",
+    )
+    p.add_argument("--out", default="out/identify", metavar="DIR")
+    p.add_argument("--json", action="store_true", help="print identification.json")
+    p.set_defaults(func=cmd_identify)
     p = sub.add_parser("tune", help="search the design against a robust objective (optuna CMA-ES); write best.toml")
     _settings_args(p)
     p.add_argument(

@@ -311,6 +311,28 @@ BAD_INPUT = [
     (["montecarlo", "--resume", "--out", "{cstudy}"], "started with --backend c, not python; resume with --backend c"),
     (["tune", "--trials", "1", "--seed", "1", "--resume", "--out", "{ctune}"], "was started with --backend c"),
     (["tune", "--trials", "1", "--seed", "1", "--resume", "--out", "{listtune}"], "is not the JSON a tune writes"),
+    (["identify", "--record", "{tmp}/missing.csv"], "missing.csv': No such file"),
+    (["identify", "--record", "{file}"], "the first line must be the header t,v,y"),
+    (["identify", "--record", "{binary}"], "not a text CSV file"),
+    (["identify", "--record", "{badtimes}"], "the times must be k probe.hold = k 0.01 s"),
+    (["identify", "--record", "{nanrecord}"], "every value must be finite"),
+    (["identify", "--record", "{wordrecord}"], "every row must be three numbers t,v,y"),
+    (["identify", "--set", "probe.amplitudes=[1]"], "probe.amplitudes = [1.0]: must be one per probe.frequencies (3)"),
+    (["identify", "--set", "probe.frequencies=[]"], "probe.frequencies = []: must be a list of 1 to 32 numbers"),
+    (["identify", "--set", "probe.hold=0"], "probe.hold = 0.0: must be in [1e-4, 1]"),
+    (
+        ["identify", "--set", "probe.frequencies=[400, 1, 2]"],
+        "probe.frequencies[0] = 400.0: must be in (0, pi / probe.hold",
+    ),
+    (["identify", "--set", "probe.signs=maybe"], "probe.signs = 'maybe': must be one of 'known', 'both'"),
+    (
+        ["identify", "--set", "probe.amplitudes=[0, 0, 0]"],
+        "probe.amplitudes = [0.0, 0.0, 0.0]: must be at least one > 0",
+    ),
+    (["identify", "--set", "nominal.Kt=0"], "nominal.Kt = 0.0: must be finite and non-zero"),
+    (["identify", "--set", "nominal.Kb=-1"], "nominal.Kb = -1.0: must be finite, with the sign of nominal.Kt"),
+    (["identify", "--out", "{file}"], "is a file"),
+    (["montecarlo", "--set", "montecarlo.nominal=learned"], "must be one of 'pinned', 'arm', 'identified'"),
 ]
 
 
@@ -350,6 +372,13 @@ def write_hostile_files(folder):
     names |= {"empty": "empty.toml", "badstudy": "badstudy", "badrows": "badrows", "deep": "deep.toml"}
     names |= {"bom": "bom.toml", "lockdir": "lockdir", "summarydir": "summarydir", "otherstudy": "otherstudy"}
     names |= {"cstudy": "cstudy", "ctune": "ctune", "listtune": "listtune"}
+    # probe records (flexarm identify --record): times off the probe.hold grid, a NaN, a word
+    (folder / "badtimes.csv").write_text("t,v,y\n" + "".join(f"{0.02 * k},0,0\n" for k in range(20)))
+    (folder / "nanrecord.csv").write_text(
+        "t,v,y\n" + "".join(f"{0.01 * k},0,{'nan' if k == 5 else 0}\n" for k in range(20))
+    )
+    (folder / "wordrecord.csv").write_text("t,v,y\n0,0,zero\n")
+    names |= {"badtimes": "badtimes.csv", "nanrecord": "nanrecord.csv", "wordrecord": "wordrecord.csv"}
     return {"tmp": str(folder)} | {key: str(folder / name) for key, name in names.items()}
 
 

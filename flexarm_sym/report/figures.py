@@ -214,3 +214,43 @@ def save_figures(
         plt.close(fig)
         paths.append(out / name)
     return paths
+
+
+def plot_probe_fit(record: Any, fitted: np.ndarray, path: Path) -> Path:
+    """The probe's record against the fitted model (``flexarm identify``'s probe.png).
+
+    Top: the measured y and the fit's y; middle: their difference (the residual, which
+    should look like the sensor's noise); bottom: the probe voltage.
+
+    Parameters
+    ----------
+    record : ProbeRecord
+        The record (:mod:`flexarm_sym.simulation.identification`).
+    fitted : numpy.ndarray
+        The fit's y at the record's times [rad].
+    path : Path
+        The PNG to write (its folder is created).
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig, axes = plt.subplots(3, 1, figsize=(7, 6.4), sharex=True)
+    axes[0].plot(record.t, record.y, label="measured y")
+    axes[0].plot(record.t, fitted, "--", label="fitted model")
+    axes[0].set_ylabel("angle [rad]")
+    axes[0].legend(loc="best")
+    axes[0].set_title("The probe and the fitted nominal model")
+    axes[1].plot(record.t, record.y - fitted, lw=0.6)
+    axes[1].set_ylabel("residual [rad]")
+    axes[2].plot(record.t, record.v, lw=0.8)
+    axes[2].set_ylabel("v [V]")
+    axes[2].set_xlabel("t [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

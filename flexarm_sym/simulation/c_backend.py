@@ -148,8 +148,11 @@ def unsupported(settings: Settings) -> str | None:
     str or None
         The reason, one line.
     """
-    if settings.montecarlo.nominal == "arm":
-        return "montecarlo.nominal = 'arm' varies the nominal model per sample, which the C fast path folds"
+    if settings.montecarlo.nominal != "pinned":
+        return (
+            f"montecarlo.nominal = {settings.montecarlo.nominal!r} varies the nominal model per sample, which the "
+            "C fast path folds"
+        )
     if settings.controller.sample_period > 0:
         return None
     if settings.sensor.noise_std > 0:
