@@ -11,8 +11,10 @@ Rows: the nominal arm; the arm moving at 0.05 rad/s that the controller does not
 the steady effort (max |v| and total variation against u*); the start-up peak against the
 least start voltage (``flexarm start-voltage``'s certified lower bound); the largest sensor
 noise at which three seeds track; the noise gain of the loop linearised along the run; a
-1024-line quadrature encoder (4096 counts per turn); the reversed actuator; and the Monte
-Carlo at +-20 % with the sensor, read from the committed study under ``scripts/montecarlo/``
+1024-line quadrature encoder (4096 counts per turn); the reversed actuator (alone, with the
+start-up identifier, and with the nominal model fitted to a probe first); and the Monte
+Carlo at +-20 % with the sensor (the model pinned, and identified by the probe), read from
+the committed studies under ``scripts/montecarlo/``
 and the tune studies under ``scripts/tune/`` (run by the commands this file prints).
 
 Usage: ``python scripts/deployable_study.py`` (about a minute on two idle cores).
@@ -34,6 +36,7 @@ from flexarm_sym.analysis.noise_gain import noise_gain
 from flexarm_sym.errors import SettingsError
 from flexarm_sym.model.model import build_model
 from flexarm_sym.settings import DEPLOYABLE_PROVENANCE
+from flexarm_sym.simulation.identification import identified_nominal
 from flexarm_sym.simulation.summary import SETTLE_S, reference_voltage, startup_peak_v, steady_effort
 
 ROOT = Path(__file__).resolve().parent
@@ -53,6 +56,12 @@ MONTECARLO = {
     "deployable with the start-up identifier, half the actuators reversed": ROOT
     / "montecarlo"
     / "deployable_spread0.2_flip0.5",
+    "deployable, its nominal model identified by the probe first": ROOT
+    / "montecarlo"
+    / "deployable_spread0.2_identified",
+    "deployable, identified by the probe in either direction, half the actuators reversed": ROOT
+    / "montecarlo"
+    / "deployable_spread0.2_flip0.5_identified",
 }
 # the start-up identifier as the flatness law uses it on this bench (decided in 0.44 s)
 IDENTIFIER = {
@@ -129,6 +138,9 @@ def study_preset(name: str, low: float) -> dict:
     out["lab_encoder"] = errors(fa.simulate(s.replace({"sensor.resolution": LAB_ENCODER})))
     out["reversed"] = errors(fa.simulate(s.replace({"arm.input_gain_sign": -1.0})))
     out["reversed_identified"] = errors(fa.simulate(s.replace(IDENTIFIER | {"arm.input_gain_sign": -1.0})))
+    # the datasheet's model, the actuator reversed; the probe (either direction) hands over the fit
+    reversed_arm = s.with_nominal_pinned().replace({"arm.input_gain_sign": -1.0, "probe.signs": "both"})
+    out["reversed_probe"] = errors(fa.simulate(identified_nominal(reversed_arm)))
     return out
 
 
@@ -212,6 +224,10 @@ def table(results: dict, mc: dict, tunes: dict) -> list[str]:
         "actuator reversed, start-up identifier on (scale 1e-4 rad, evidence 1e-3 s)",
         lambda r: verdict(r["reversed_identified"]),
     )
+    row(
+        "actuator reversed, the nominal model fitted to the probe first (`flexarm identify`, probe.signs = both)",
+        lambda r: verdict(r["reversed_probe"]),
+    )
     lines.append("")
     for label, sm in mc.items():
         if sm is None:
@@ -244,6 +260,11 @@ COMMANDS = [
     "--set controller.identification_scale=1e-4 --set controller.identification_evidence=1e-3 "
     "--set montecarlo.sign_flip_share=0.5 --n 100 --spread 0.2 --workers 1 "
     "--out scripts/montecarlo/deployable_spread0.2_flip0.5",
+    "flexarm montecarlo --set preset=deployable --set montecarlo.nominal=identified --n 200 --spread 0.2 "
+    "--workers 2 --out scripts/montecarlo/deployable_spread0.2_identified",
+    "flexarm montecarlo --set preset=deployable --set montecarlo.nominal=identified --set probe.signs=both "
+    "--set montecarlo.sign_flip_share=0.5 --n 200 --spread 0.2 --workers 2 "
+    "--out scripts/montecarlo/deployable_spread0.2_flip0.5_identified",
     DEPLOYABLE_PROVENANCE["command"],
     "flexarm tune --set preset=designed --set controller.sample_period=1e-3 "
     "--set sensor.resolution=9.587379924285257e-05 --set sensor.noise_std=1e-4 --set sensor.y_bias=1e-4 "

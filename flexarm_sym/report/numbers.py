@@ -254,7 +254,9 @@ def _deployable_values(study: dict[str, Any]) -> dict[str, str]:
 
     for name, r in study["presets"].items():
         k = f"dep.{name}"
-        for row in ("nominal", "moving", "lab_encoder", "reversed", "reversed_identified"):
+        for row in ("nominal", "moving", "lab_encoder", "reversed", "reversed_identified", "reversed_probe"):
+            if row not in r:
+                continue
             out[f"{k}.{row}.rms"] = g(r[row]["rms"], "{:.2g}")
             out[f"{k}.{row}.max"] = g(r[row]["max"], "{:.2g}")
         effort = r.get("effort") or {}
@@ -271,7 +273,7 @@ def _deployable_values(study: dict[str, Any]) -> dict[str, str]:
     for label, sm in (study.get("montecarlo") or {}).items():
         if sm is None:
             continue
-        tag = "dep.mc" if label == "deployable" else "dep.mc_flip" if "reversed" in label else None
+        tag = _monte_carlo_tag(label)
         if tag is not None:
             out[f"{tag}.n"] = _spaced(sm["n"])
             out[f"{tag}.tracks"] = _spaced(sm["tracks"])
@@ -286,12 +288,44 @@ def _deployable_values(study: dict[str, Any]) -> dict[str, str]:
     return out
 
 
+def _monte_carlo_tag(label: str) -> str | None:
+    """The key prefix of a deployable study's Monte Carlo (its label in scripts/deployable_study.py)."""
+    reversed_ = "reversed" in label
+    if "probe" in label:
+        return "dep.mc_probe_flip" if reversed_ else "dep.mc_probe"
+    if reversed_:
+        return "dep.mc_flip"
+    return "dep.mc" if label == "deployable" else None
+
+
 #: The linear proxy's search of the deployable structure (scripts/robust_limit.py).
 ROBUST_LIMIT = "scripts/robust_limit.json"
 #: The Monte Carlo with the nominal model set to each arm's own values (scripts/known_arm_study.py).
 KNOWN_ARM = "scripts/known_arm_study.json"
 #: The same through the CLI, montecarlo.nominal = 'arm' (scripts/montecarlo/<this>/study.json has the command).
 KNOWN_ARM_STUDY = "deployable_spread0.2_known"
+
+
+#: The probe and the fit on an arm the datasheet gets wrong (scripts/identify_study.py).
+IDENTIFY_STUDY = "scripts/identify_study.json"
+
+
+def _identify_values(study: dict[str, Any]) -> dict[str, str]:
+    """``id.<case>.*``: the run with the datasheet's model and with the fit, and the fit itself."""
+    out = {}
+    for label, c in study["cases"].items():
+        tag = "id.designed" if label == "as designed" else "id.reversed"
+        for run in ("datasheet", "identified"):
+            out[f"{tag}.{run}.rms"] = f"{c[run]['rms']:.2g}"
+            out[f"{tag}.{run}.max"] = f"{c[run]['max']:.2g}"
+        fit = c["fit"]
+        out[f"{tag}.residual"] = f"{fit['residual_rms_rad']:.3g}"
+        out[f"{tag}.noise"] = f"{fit['sensor_noise_rms_rad']:.3g}"
+        out[f"{tag}.sign_ratio"] = f"{fit['sign_cost_ratio']:.0f}"
+        out[f"{tag}.wall"] = f"{fit['wall_s']:.1f}"
+        out[f"{tag}.peak_v"] = f"{c['probe_peak_v']:.1f}"
+        out[f"{tag}.motion"] = f"{c['probe_motion_rad']:.2f}"
+    return out
 
 
 def _known_arm_values(study: dict[str, Any]) -> dict[str, str]:
@@ -418,6 +452,7 @@ def values(base: Path | None = None) -> dict[str, str]:
     out |= _deployable_values(load(DEPLOYABLE_STUDY))
     out |= _robust_limit_values(load(ROBUST_LIMIT))
     out |= _known_arm_values(load(KNOWN_ARM))
+    out |= _identify_values(load(IDENTIFY_STUDY))
     out |= _study_values(load(f"scripts/montecarlo/{KNOWN_ARM_STUDY}/summary.json"), "known")
     out |= _design_study_values(load(DESIGN_STUDY))
     if (base / README_COMMANDS).exists():  # written by a timing run of a commit (the numbers come after it)
