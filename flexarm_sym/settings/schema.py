@@ -519,7 +519,9 @@ class Settings:
 
         ``controller.nominal_b`` and ``observer.input_gain``, where they equal the present
         nominal model's unit-chain input gain b = Kt K / (J1 J2 N L) (as the designed presets
-        set them), become the new model's b; set otherwise, they are the user's and stay.
+        set them), become the new model's b; set otherwise, they are the user's and keep their
+        magnitude, but take the new model's direction when ``values`` reverses the motor (Kt's
+        sign): a chain gain of the other sign than the model's pushes the arm the wrong way.
 
         Parameters
         ----------
@@ -538,7 +540,11 @@ class Settings:
         before = unit_chain_input_gain(**{k: self.nominal_value(k) for k in gain_keys})
         after = unit_chain_input_gain(**{k: float(values.get(k, self.nominal_value(k))) for k in gain_keys})
         derived = {"controller.nominal_b": self.controller.nominal_b, "observer.input_gain": self.observer.input_gain}
-        changes |= {key: after for key, value in derived.items() if math.isclose(value, before, rel_tol=1e-12)}
+        flip = math.copysign(1.0, after) != math.copysign(1.0, before)
+        changes |= {
+            key: after if math.isclose(value, before, rel_tol=1e-12) else -value if flip else value
+            for key, value in derived.items()
+        }
         return self.replace(changes)
 
     def with_nominal_pinned(self) -> Settings:

@@ -383,6 +383,24 @@ def _check_montecarlo(s: Settings) -> None:
     )
 
 
+#: The most samples a probe (probe.duration / probe.hold) or a bench record may have: the fit
+#: marches the state and its sensitivity (85 numbers) per sample and keeps a Jacobian row of
+#: each (~14 kB a sample in all, measured: 0.85 GB at 60000), so 1.4 GB at most.
+MAX_PROBE_SAMPLES = 100_000
+
+
+def check_gain_direction(s: Settings) -> None:
+    """controller.nominal_b with the nominal model's direction (nominal.Kt's sign: < 0 a reversed motor)."""
+    kt = s.nominal_value("Kt")
+    _check(
+        math.copysign(1.0, s.controller.nominal_b) == math.copysign(1.0, kt),
+        "controller.nominal_b",
+        s.controller.nominal_b,
+        f"of the sign of nominal.Kt = {kt!r} (the controller divides by the chain gain of its nominal model; "
+        "a reversed motor is nominal.Kt, nominal.Kb and controller.nominal_b all < 0)",
+    )
+
+
 def _check_probe(s: Settings) -> None:
     pr = s.probe
     _check(math.isfinite(pr.hold) and 1e-4 <= pr.hold <= 1.0, "probe.hold", pr.hold, "in [1e-4, 1] [s]")
@@ -391,6 +409,13 @@ def _check_probe(s: Settings) -> None:
         "probe.duration",
         pr.duration,
         f"in [10 probe.hold, 600] [s] (probe.hold = {pr.hold!r})",
+    )
+    _check(
+        round(pr.duration / pr.hold) <= MAX_PROBE_SAMPLES,
+        "probe.duration",
+        pr.duration,
+        f"at most {MAX_PROBE_SAMPLES} probe.hold = {MAX_PROBE_SAMPLES * pr.hold:g} s [s] (each sample costs the fit "
+        "~14 kB of memory; raise probe.hold or shorten the probe)",
     )
     _check(
         len(pr.amplitudes) == len(pr.frequencies),
@@ -447,6 +472,7 @@ VALIDATORS: tuple[tuple[tuple[str, ...], Callable[[Settings], None]], ...] = (
     (("simulation",), _check_simulation),
     (("sensor",), _check_sensor),
     (("controller", "sensor", "simulation"), check_sampling),
+    (("arm", "nominal", "controller"), check_gain_direction),
     (("montecarlo",), _check_montecarlo),
     (("stability",), _check_stability),
     (("probe",), _check_probe),
