@@ -794,6 +794,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
     SettingsError
         For a bad setting or record.
     """
+    import math
+
     from .formulas import unit_chain_input_gain
     from .outputs import folder_lock, prepare_folder, write_json
     from .report.figures import plot_probe_fit
@@ -802,9 +804,20 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
     s = settings_from_args(args)
     files = ("probe.csv", "identified.toml", "identification.json", "probe.png", ".flexarm.lock")
+    bench = read_record(args.record, s.probe.hold) if args.record else None  # a bad record leaves no folder
     out = prepare_folder(args.out, files=files)  # before the work: the set is all old or all new
-    record = read_record(args.record, s.probe.hold) if args.record else run_probe(s)
+    record = bench if bench is not None else run_probe(s)
     result = identify(s, record)
+    # design constants the user set (not the prior's b) stay: say so, they do not follow the fit
+    fitted = result.settings
+    kept = {
+        key: value
+        for key, value in (
+            ("controller.nominal_b", fitted.controller.nominal_b),
+            ("observer.input_gain", fitted.observer.input_gain),
+        )
+        if not math.isclose(value, result.input_gain, rel_tol=1e-12)
+    }
     with folder_lock(out):
         written = [] if args.record else [write_record(record, out / "probe.csv")]
         save_settings(result.settings, out / "identified.toml")
@@ -813,12 +826,18 @@ def cmd_identify(args: argparse.Namespace) -> int:
             "samples": len(record.y),
             "hold_s": s.probe.hold,
             "settings_sha256": settings_hash(result.settings),
+            "kept_design_constants": kept,
         }
         written += [out / "identified.toml", write_json(out / "identification.json", summary)]
         written.append(plot_probe_fit(record, result.fitted, out / "probe.png"))
     if args.json:
         print(to_json(summary))
         return 0
+    if kept:
+        print(
+            f"note: {', '.join(f'{k} = {v:.5g}' for k, v in kept.items())} kept as set (not the prior's b, so they do "
+            f"not follow the fit's b = {result.input_gain:.5g}; --set them to it to use the fitted gain)"
+        )
     print(
         f"fitted the nominal model to {len(record.y)} samples ({record.t[-1] + s.probe.hold:g} s): residual RMS "
         f"{result.residual_rms:.3g} rad (the sensor alone: {result.noise_rms:.3g}); sensor offset {result.offset:.3g} "

@@ -1,6 +1,7 @@
 """The flexarm command line: simulate and reproduce write what the README promises."""
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -333,6 +334,20 @@ BAD_INPUT = [
     (["identify", "--set", "nominal.Kb=-1"], "nominal.Kb = -1.0: must be finite, with the sign of nominal.Kt"),
     (["identify", "--out", "{file}"], "is a file"),
     (["montecarlo", "--set", "montecarlo.nominal=learned"], "must be one of 'pinned', 'arm', 'identified'"),
+    (["identify", "--record", "{raggedrecord}"], "line 4 has 2 fields; every row must be three numbers t,v,y"),
+    (["identify", "--record", "{bigfield}"], "not a CSV file t,v,y (field larger than field limit"),
+    (["identify", "--record", "{stillrecord}"], "the probe record does not determine the nominal model"),
+    (
+        ["identify", "--set", "probe.signs=both", "--record", "{stillrecord}"],
+        "probe.signs = 'both': the record does not decide the actuator's direction",
+    ),
+    (["identify", "--record", "{degreerecord}"], "y must be the link angle in rad"),
+    (["identify", "--record", "{hugevrecord}"], "the fit of the nominal model left the finite range"),
+    (["identify", "--set", "probe.hold=1e-4"], "probe.duration = 20.0: must be at most 100000 probe.hold"),
+    (
+        ["simulate", "--set", "nominal.Kt=-10", "--set", "nominal.Kb=-0.976"],
+        "controller.nominal_b = 1.0: must be of the sign of nominal.Kt = -10.0",
+    ),
 ]
 
 
@@ -379,6 +394,16 @@ def write_hostile_files(folder):
     )
     (folder / "wordrecord.csv").write_text("t,v,y\n0,0,zero\n")
     names |= {"badtimes": "badtimes.csv", "nanrecord": "nanrecord.csv", "wordrecord": "wordrecord.csv"}
+    # a row short of a field, a field over csv's limit, an arm at rest (v = 0: nothing to fit, no
+    # direction to decide), y in degrees, v in microvolts
+    rest = [f"{0.01 * k!r},0,{-math.pi / 2!r}\n" for k in range(200)]
+    (folder / "raggedrecord.csv").write_text("t,v,y\n" + "".join(rest[:2]) + "0.02,0\n" + "".join(rest[3:]))
+    (folder / "bigfield.csv").write_text("t,v,y\n0,0," + "1" * 200_000 + "\n")
+    (folder / "stillrecord.csv").write_text("t,v,y\n" + "".join(rest))
+    (folder / "degreerecord.csv").write_text("t,v,y\n" + "".join(f"{0.01 * k!r},1,-90\n" for k in range(200)))
+    (folder / "hugevrecord.csv").write_text("t,v,y\n" + "".join(r.replace(",0,", ",1e300,") for r in rest))
+    names |= {"raggedrecord": "raggedrecord.csv", "bigfield": "bigfield.csv", "stillrecord": "stillrecord.csv"}
+    names |= {"degreerecord": "degreerecord.csv", "hugevrecord": "hugevrecord.csv"}
     return {"tmp": str(folder)} | {key: str(folder / name) for key, name in names.items()}
 
 
@@ -392,7 +417,7 @@ def test_bad_input_is_one_line_and_exit_2(args, needle, hostile_files, capsys):
     for key, value in hostile_files.items():
         args = [a.replace("{" + key + "}", value) for a in args]
     out = str(Path(hostile_files["tmp"]) / "out")
-    if args and args[0] in ("simulate", "reproduce", "montecarlo") and "--out" not in args:
+    if args and args[0] in ("simulate", "reproduce", "montecarlo", "identify") and "--out" not in args:
         args += ["--out", out]
     try:
         rc = main(args)

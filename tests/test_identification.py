@@ -7,6 +7,7 @@ arm's frequency response, and the closed loop's own symmetry under a reversed mo
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -203,3 +204,100 @@ def test_cli_identify_then_the_same_from_its_record(tmp_path, capsys):
     assert (tmp_path / "a" / "identified.toml").read_bytes() == (tmp_path / "b" / "identified.toml").read_bytes()
     identified = fa.load_settings(tmp_path / "a" / "identified.toml")
     assert identified.nominal.K == pytest.approx(22, rel=0.05)  # the spring it was not told of
+
+
+def test_read_record_takes_a_spreadsheets_csv(tmp_path):
+    """A byte-order mark, T,V,Y, spaces around fields, blank and whitespace-only lines are a
+    spreadsheet's export of the same record, not a malformed one."""
+    rows = [f"{0.01 * k!r} , 1.5 , {-math.pi / 2!r}" for k in range(20)]
+    path = tmp_path / "bench.csv"
+    text = "\ufeffT, V ,Y\r\n" + "\r\n".join(rows[:10]) + "\r\n\r\n   \r\n" + "\r\n".join(rows[10:])
+    path.write_bytes(text.encode())
+    record = read_record(path, 0.01)
+    assert len(record.y) == 20 and record.v[3] == 1.5 and record.y[-1] == -math.pi / 2
+
+
+@pytest.mark.parametrize(
+    "text, needle",
+    [
+        ("t,v,y\n0,0,0\n0.01,0\n", "line 3 has 2 fields"),
+        ("t,v,y\n0,0,0,1\n", "line 2 has 4 fields"),
+        ("t;v;y\n0;0;0\n", "header t,v,y, not 't;v;y'"),
+        ("t,v,y\n0,0," + "1" * 200_000 + "\n", "not a CSV file t,v,y"),
+        ("t,v,y\n" + "".join(f"{0.01 * k},0,{'inf' if k == 7 else 0}\n" for k in range(20)), "y of data row 8 is inf"),
+        ("t,v,y\n" + "".join(f"{0.01 * k + (1e-4 if k == 4 else 0)},0,0\n" for k in range(20)), "data row 5 has t"),
+        ("t,v,y\n" + "".join(f"{0.01 * k + 3},0,0\n" for k in range(20)), "t = 0 at its first row"),
+    ],
+)
+def test_read_record_names_the_line_and_the_fix(tmp_path, text, needle):
+    path = tmp_path / "bench.csv"
+    path.write_text(text)
+    with pytest.raises(fa.SettingsError, match="--record") as info:
+        read_record(path, 0.01)
+    assert needle in str(info.value) and "\n" not in str(info.value)
+
+
+def test_read_record_refuses_more_rows_than_a_fit_can_hold(tmp_path):
+    from flexarm_sym.settings.validation import MAX_PROBE_SAMPLES
+
+    path = tmp_path / "long.csv"
+    path.write_text("t,v,y\n" + "0,0,0\n" * (MAX_PROBE_SAMPLES + 1))
+    with pytest.raises(fa.SettingsError, match=f"more than {MAX_PROBE_SAMPLES} rows"):
+        read_record(path, 0.01)
+
+
+def _rest_record(n=200, v=0.0, y=-math.pi / 2):
+    from flexarm_sym.simulation.identification import ProbeRecord
+
+    return ProbeRecord(t=np.arange(n) * 0.01, v=np.full(n, v), y=np.full(n, y))
+
+
+def test_identify_refuses_a_record_that_does_not_move_the_arm():
+    """v = 0 (or a probe inside the dead zone): the prior came back as 'the fit', and with
+    probe.signs = 'both' a direction was picked by the order of a list. Both are refused."""
+    with pytest.raises(fa.SettingsError, match="does not determine the nominal model"):
+        identify(DEPLOYABLE, _rest_record())
+    with pytest.raises(fa.SettingsError, match="does not decide the actuator's direction"):
+        identify(DEPLOYABLE.replace({"probe.signs": "both"}), _rest_record())
+    inside = DEPLOYABLE.replace({"probe.amplitudes": [0.1, 0.1, 0.1]})  # |v| < b_r = 0.5 V
+    with pytest.raises(fa.SettingsError, match="does not determine the nominal model"):
+        identify(inside, run_probe(inside))
+
+
+def test_identify_refuses_a_record_it_cannot_fit_instead_of_a_traceback():
+    """y in degrees; v so large that the model leaves the floats (was numpy's LinAlgError)."""
+    with pytest.raises(fa.SettingsError, match="y must be the link angle in rad"):
+        identify(DEPLOYABLE, _rest_record(y=-90.0))
+    with pytest.raises(fa.SettingsError, match="left the finite range"):
+        identify(DEPLOYABLE, _rest_record(v=1e300))
+    huge = DEPLOYABLE.replace({"probe.amplitudes": [1e300, 1e300, 1e300]})
+    with pytest.raises(fa.SettingsError, match="left the finite range"):
+        identify(huge, run_probe(huge))
+
+
+def test_a_reversed_model_reverses_the_users_chain_gain_too():
+    """with_nominal_model on a motor reversed: controller.nominal_b and observer.input_gain
+    that the user set (not the model's b) keep their size and take the model's sign; a
+    nominal_b of the other sign than nominal.Kt (the controller pushing the wrong way:
+    RMS(e) 1.4e3 rad on the deployable preset) is refused."""
+    s = fa.preset("paper").with_nominal_pinned()
+    assert s.controller.nominal_b == 1.0  # the user's (the paper's gamma), not the model's b
+    reversed_model = s.with_nominal_model({"Kt": -s.nominal_value("Kt"), "Kb": -s.nominal_value("Kb")})
+    assert reversed_model.controller.nominal_b == -s.controller.nominal_b
+    assert reversed_model.observer.input_gain == -s.observer.input_gain
+    back = reversed_model.with_nominal_model({"Kt": s.nominal_value("Kt"), "Kb": s.nominal_value("Kb")})
+    assert back == s
+    with pytest.raises(fa.SettingsError, match="controller.nominal_b = 0.0008: must be of the sign of nominal.Kt"):
+        DEPLOYABLE.replace({"nominal.Kt": -10.0, "nominal.Kb": -0.976})
+
+
+def test_cli_identify_says_which_design_constants_do_not_follow_the_fit(tmp_path, capsys):
+    """preset=deployable then arm.K = 22: the preset's nominal_b is the b of K = 20, not the
+    prior's (the arm's, K = 22), so it stays as set; the run says so rather than claiming the
+    constants follow the fit."""
+    args = ["--set", "preset=deployable", "--set", "arm.K=22", "--out", str(tmp_path / "a")]
+    assert main(["identify", *args]) == 0
+    out = capsys.readouterr().out
+    assert "note: controller.nominal_b = 0.0008, observer.input_gain = 0.0008 kept as set" in out
+    summary = json.loads((tmp_path / "a" / "identification.json").read_text())
+    assert summary["kept_design_constants"] == {"controller.nominal_b": 0.0008, "observer.input_gain": 0.0008}

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import csv
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,12 +39,18 @@ from ..model.identification import IDENTIFIED, N_THETA, probe_prediction, rest_s
 from ..model.parameters import parameter_names, parameter_vector
 from ..model.sampled import plant_step, sensor
 from ..settings import Settings
+from ..settings.validation import MAX_PROBE_SAMPLES as MAX_SAMPLES
 
 RECORD_COLUMNS = ("t", "v", "y")  # s, V, rad
 # With probe.signs = 'both', a direction whose fit costs this many times the other's is
 # dropped (the wrong direction misses the 5-s horizon by ~1e3 times; the right ones of two
 # records differ by their noise, a few per cent).
 DECISIVE = 10.0
+# A fit whose chain gain b has a standard error above this share of the prior's alone was
+# hardly informed by the record (no motion, or a probe within the dead zone): it is refused
+# rather than handed back as the prior (the default probe: 0.28 of the prior's; a reversed arm of
+# tests/test_identification.py 0.64; a record of the arm at rest 1.0).
+UNDETERMINED = 0.9
 # Levenberg-Marquardt's evaluations per horizon: the right direction needs under 20 from the
 # last horizon's fit, a wrong one can spend thousands before it is dropped.
 MAX_EVALUATIONS = 200
@@ -234,8 +241,10 @@ def identify(s: Settings, record: ProbeRecord) -> Identification:
     """
     pr = s.probe
     n = len(record.y)
-    if n < 10 or len(record.v) != n:
-        raise SettingsError(f"the probe record has {n} rows: it needs at least 10, each with t, v and y")
+    if not 10 <= n <= MAX_SAMPLES or len(record.v) != n:
+        raise SettingsError(f"the probe record has {n} rows: it needs 10 to {MAX_SAMPLES}, each with t, v and y")
+    if not (np.all(np.isfinite(record.v)) and np.all(np.isfinite(record.y))):
+        raise SettingsError("the probe record: every v and y must be finite")
     prior = {key: s.nominal_value(key) for key in IDENTIFIED}
     # the prior's direction is Kt's sign (a reversed motor, Kt and Kb < 0); the fit scales magnitudes
     design_sign = 1.0 if prior["Kt"] > 0 else -1.0
@@ -246,6 +255,11 @@ def identify(s: Settings, record: ProbeRecord) -> Identification:
     sigma = max(sensor_noise_rms(s), 1e-9)
     start = np.zeros(N_THETA)
     start[-1] = record.y[0] - rest_state(s.nominal_value("N"))[0]
+    if abs(start[-1]) > 2 * math.pi:
+        raise SettingsError(
+            f"the probe record: y starts at {record.y[0]:.6g}, {start[-1]:.3g} rad from the hanging rest q1 = -pi/2 "
+            "the probe starts from: y must be the link angle in rad (not degrees or counts), read from rest"
+        )
     signs = [design_sign] if pr.signs == "known" else [design_sign, -design_sign]
     # Both directions are fitted horizon by horizon, and one is dropped once its cost is
     # DECISIVE times the other's: early in the probe the arm has hardly moved (y grows like
@@ -257,14 +271,40 @@ def identify(s: Settings, record: ProbeRecord) -> Identification:
     for k in range(pr.stages):
         m = max(10, math.ceil(n / 2 ** (pr.stages - 1 - k)))
         for sign, (theta, stages, _, _) in alive.items():
-            theta, stage, evaluate, jac = _fit_horizon(record, m, theta, sign, p, sigma, pr)
+            try:
+                theta, stage, evaluate, jac = _fit_horizon(record, m, theta, sign, p, sigma, pr)
+            except (ValueError, np.linalg.LinAlgError):  # scipy refuses non-finite residuals
+                theta = np.full(N_THETA, np.nan)
+            if not (
+                np.all(np.isfinite(theta))
+                and np.all(np.isfinite(jac))
+                and math.isfinite(stage["cost"])
+                and math.isfinite(stage["residual_rms_rad"])
+            ):
+                raise SettingsError(
+                    "the probe record: the fit of the nominal model left the finite range on its first "
+                    f"{m * pr.hold:g} s (the arm moved far beyond what the model can follow): check that v is in V "
+                    "and y in rad, "
+                    "or lower probe.amplitudes"
+                )
             alive[sign] = (theta, [*stages, stage], evaluate, jac)
         least = min(entry[1][-1]["cost"] for entry in alive.values())
         dropped += [entry[1][-1]["cost"] / least for entry in alive.values() if entry[1][-1]["cost"] > DECISIVE * least]
         alive = {sg: entry for sg, entry in alive.items() if entry[1][-1]["cost"] <= DECISIVE * least}
+    if len(alive) > 1:
+        costs = sorted(entry[1][-1]["cost"] for entry in alive.values())
+        raise SettingsError(
+            f"probe.signs = 'both': the record does not decide the actuator's direction (the two fits' costs "
+            f"{costs[0]:.4g} and {costs[1]:.4g} are within {DECISIVE:g} times): the probe hardly moves the arm "
+            "beyond the sensor's noise; raise probe.amplitudes or probe.duration, or set probe.signs = 'known'"
+        )
     sign = min(alive, key=lambda sg: alive[sg][1][-1]["cost"])
     theta, stages, evaluate, jac = alive[sign]
-    covariance = np.linalg.pinv(jac.T @ jac)
+    # (J'J)^-1 as V S^-2 V' from J's SVD: positive semi-definite by construction (pinv(J'J) squares
+    # J's condition and can give a variance < 0, then a NaN standard error); the prior's rows make
+    # J of full column rank
+    _, singular, vt = np.linalg.svd(jac, full_matrices=False)
+    covariance = (vt.T / singular**2) @ vt
     values = {key: prior[key] * float(np.exp(theta[j])) for j, key in enumerate(IDENTIFIED)}
     values |= {key: abs(values[key]) * sign for key in ("Kt", "Kb")}
     std = {key: float(np.sqrt(covariance[j, j])) for j, key in enumerate(IDENTIFIED)}
@@ -272,6 +312,14 @@ def identify(s: Settings, record: ProbeRecord) -> Identification:
     direction = np.array(
         [{"Kt": 1.0, "K": 1.0, "J1": -1.0, "J2": -1.0, "L": -1.0}.get(k, 0.0) for k in IDENTIFIED] + [0]
     )
+    gain_std = float(np.sqrt(direction @ covariance @ direction))
+    prior_gain_std = float(np.sqrt(direction @ direction)) * pr.prior_std  # what the prior alone gives
+    if gain_std > UNDETERMINED * prior_gain_std:
+        raise SettingsError(
+            f"the probe record does not determine the nominal model: its chain gain b is known to +-"
+            f"{100 * gain_std:.3g} %, the prior alone to +-{100 * prior_gain_std:.3g} % (the arm hardly moved, or the "
+            "probe stays in the dead zone): raise probe.amplitudes or probe.duration"
+        )
     gain = unit_chain_input_gain(**{k: values.get(k, s.nominal_value(k)) for k in ("Kt", "K", "J1", "J2", "N", "L")})
     return Identification(
         values=values,
@@ -281,7 +329,7 @@ def identify(s: Settings, record: ProbeRecord) -> Identification:
         residual_rms=stages[-1]["residual_rms_rad"],
         noise_rms=sensor_noise_rms(s),
         input_gain=gain,
-        input_gain_relative_std=float(np.sqrt(direction @ covariance @ direction)),
+        input_gain_relative_std=gain_std,
         sign=sign,
         sign_cost_ratio=dropped[0] if dropped else None,
         stages=stages,
@@ -312,10 +360,13 @@ def _fit_horizon(
     def jacobian(th: np.ndarray) -> np.ndarray:
         return np.vstack([evaluate(th)[1] / sigma, prior_rows])
 
-    fit = least_squares(
-        residuals, theta, jac=jacobian, method="lm", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=MAX_EVALUATIONS
-    )
-    rms = float(np.sqrt(np.mean(fit.fun[:m] ** 2)) * sigma)
+    # a record far beyond the model overflows; the caller refuses the non-finite fit, one line and no warnings
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        fit = least_squares(
+            residuals, theta, jac=jacobian, method="lm", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=MAX_EVALUATIONS
+        )
+        rms = float(np.sqrt(np.mean(fit.fun[:m] ** 2)) * sigma)
     stage = {"horizon_s": m * pr.hold, "residual_rms_rad": rms, "cost": float(fit.cost), "evaluations": int(fit.nfev)}
     return fit.x, stage, evaluate, fit.jac
 
@@ -381,29 +432,54 @@ def read_record(path: str | Path, hold: float) -> ProbeRecord:
         For a missing or malformed file, one line naming what is wrong.
     """
     path = Path(path)
+    name = f"--record {str(path)!r}"
+    rows: list[list[float]] = []
     try:
-        with open(path, newline="") as f:
-            rows = list(csv.reader(f))
+        # utf-8-sig: a spreadsheet's byte-order mark is not part of the header
+        with open(path, newline="", encoding="utf-8-sig") as f:
+            reader = csv.reader(f)
+            header = next(reader, None)
+            if header is None or [c.strip().lower() for c in header] != list(RECORD_COLUMNS):
+                found = ",".join(header or [])[:40]
+                raise SettingsError(f"{name}: the first line must be the header t,v,y, not {found!r}")
+            for r in reader:
+                if not any(c.strip() for c in r):
+                    continue  # blank lines
+                if len(r) != len(RECORD_COLUMNS):
+                    raise SettingsError(
+                        f"{name}: line {reader.line_num} has {len(r)} fields; every row must be three numbers t,v,y"
+                    )
+                try:
+                    rows.append([float(c) for c in r])
+                except ValueError:
+                    raise SettingsError(
+                        f"{name}: line {reader.line_num} is not three numbers ({','.join(r)[:40]!r}); every row "
+                        "must be three numbers t,v,y"
+                    ) from None
+                if len(rows) > MAX_SAMPLES:
+                    raise SettingsError(f"{name}: more than {MAX_SAMPLES} rows; fit at most {MAX_SAMPLES} samples")
     except OSError as exc:
-        raise SettingsError(f"--record {str(path)!r}: {exc.strerror or exc}") from None
+        raise SettingsError(f"{name}: {exc.strerror or exc}") from None
     except UnicodeDecodeError:
-        raise SettingsError(f"--record {str(path)!r}: not a text CSV file") from None
-    if not rows or [c.strip() for c in rows[0]] != list(RECORD_COLUMNS):
-        raise SettingsError(f"--record {str(path)!r}: the first line must be the header t,v,y")
-    try:
-        data = np.array([[float(c) for c in r] for r in rows[1:] if r], dtype=float)
-    except ValueError as exc:
-        raise SettingsError(f"--record {str(path)!r}: {exc}; every row must be three numbers t,v,y") from None
-    if data.ndim != 2 or data.shape[1] != 3 or data.shape[0] < 10:
-        raise SettingsError(f"--record {str(path)!r}: needs at least 10 rows of three numbers t,v,y")
+        raise SettingsError(f"{name}: not a text CSV file (UTF-8)") from None
+    except csv.Error as exc:
+        raise SettingsError(f"{name}: not a CSV file t,v,y ({exc})") from None
+    data = np.array(rows, dtype=float).reshape(-1, len(RECORD_COLUMNS))
+    if data.shape[0] < 10:
+        raise SettingsError(f"{name}: needs at least 10 rows of three numbers t,v,y, has {data.shape[0]}")
     if not np.all(np.isfinite(data)):
-        raise SettingsError(f"--record {str(path)!r}: every value must be finite")
+        k, j = np.argwhere(~np.isfinite(data))[0]
+        raise SettingsError(
+            f"{name}: every value must be finite ({RECORD_COLUMNS[j]} of data row {k + 1} is {data[k, j]})"
+        )
     t = data[:, 0]
     expected = np.arange(len(t)) * hold
-    if not np.allclose(t, expected, rtol=0, atol=1e-6 * max(hold, 1e-9) + 1e-9):
+    off = np.abs(t - expected) > 1e-6 * max(hold, 1e-9) + 1e-9
+    if np.any(off):
+        k = int(np.argmax(off))
         raise SettingsError(
-            f"--record {str(path)!r}: the times must be k probe.hold = k {hold:g} s from 0 (set probe.hold to "
-            "the record's period)"
+            f"{name}: the times must be k probe.hold = k {hold:g} s from 0 (data row {k + 1} has t = {t[k]:.9g}, "
+            f"not {expected[k]:.9g}; set probe.hold to the record's period, and t = 0 at its first row)"
         )
     return ProbeRecord(t=t, v=data[:, 1], y=data[:, 2])
 
