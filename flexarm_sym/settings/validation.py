@@ -389,7 +389,7 @@ def _check_montecarlo(s: Settings) -> None:
 MAX_PROBE_SAMPLES = 100_000
 
 
-def check_gain_direction(s: Settings) -> None:
+def _check_gain_direction(s: Settings) -> None:
     """controller.nominal_b with the nominal model's direction (nominal.Kt's sign: < 0 a reversed motor)."""
     kt = s.nominal_value("Kt")
     _check(
@@ -472,7 +472,7 @@ VALIDATORS: tuple[tuple[tuple[str, ...], Callable[[Settings], None]], ...] = (
     (("simulation",), _check_simulation),
     (("sensor",), _check_sensor),
     (("controller", "sensor", "simulation"), check_sampling),
-    (("arm", "nominal", "controller"), check_gain_direction),
+    (("arm", "nominal", "controller"), _check_gain_direction),
     (("montecarlo",), _check_montecarlo),
     (("stability",), _check_stability),
     (("probe",), _check_probe),
