@@ -260,8 +260,15 @@ def test_identify_refuses_a_record_that_does_not_move_the_arm():
     with pytest.raises(fa.SettingsError, match="does not decide the actuator's direction"):
         identify(DEPLOYABLE.replace({"probe.signs": "both"}), _rest_record())
     inside = DEPLOYABLE.replace({"probe.amplitudes": [0.1, 0.1, 0.1]})  # |v| < b_r = 0.5 V
-    with pytest.raises(fa.SettingsError, match="does not determine the nominal model"):
+    with pytest.raises(fa.SettingsError, match="does not determine the nominal model.*raise probe.amplitudes"):
         identify(inside, run_probe(inside))
+    # a reversed arm fitted as designed: the best 'known' fit hardly moves (Kt -> 0), b is the prior's
+    flipped = study_base(DEPLOYABLE.replace({"montecarlo.sign_flip_share": 1.0, "montecarlo.n": 20}))
+    arm = draw(flipped, 3).settings
+    assert arm.arm.input_gain_sign == -1
+    with pytest.raises(fa.SettingsError, match="is the actuator reversed\\? set probe.signs = 'both'"):
+        identify(arm, run_probe(arm))
+    assert identify(arm.replace({"probe.signs": "both"}), run_probe(arm)).sign == -1
 
 
 def test_identify_refuses_a_record_it_cannot_fit_instead_of_a_traceback():

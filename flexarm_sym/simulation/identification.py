@@ -315,10 +315,16 @@ def identify(s: Settings, record: ProbeRecord) -> Identification:
     gain_std = float(np.sqrt(direction @ covariance @ direction))
     prior_gain_std = float(np.sqrt(direction @ direction)) * pr.prior_std  # what the prior alone gives
     if gain_std > UNDETERMINED * prior_gain_std:
+        misfit = stages[-1]["residual_rms_rad"] / sensor_noise_rms(s)
+        why = (
+            f"the fit misses y by {misfit:.3g} times the sensor's RMS: is the actuator reversed? set probe.signs = "
+            "'both'; or the record is not of this arm"
+            if misfit > 3
+            else "the arm hardly moved, or the probe stays in the dead zone: raise probe.amplitudes or probe.duration"
+        )
         raise SettingsError(
             f"the probe record does not determine the nominal model: its chain gain b is known to +-"
-            f"{100 * gain_std:.3g} %, the prior alone to +-{100 * prior_gain_std:.3g} % (the arm hardly moved, or the "
-            "probe stays in the dead zone): raise probe.amplitudes or probe.duration"
+            f"{100 * gain_std:.3g} %, the prior alone to +-{100 * prior_gain_std:.3g} % ({why})"
         )
     gain = unit_chain_input_gain(**{k: values.get(k, s.nominal_value(k)) for k in ("Kt", "K", "J1", "J2", "N", "L")})
     return Identification(
