@@ -315,7 +315,7 @@ def identify(s: Settings, record: ProbeRecord) -> Identification:
     gain_std = float(np.sqrt(direction @ covariance @ direction))
     prior_gain_std = float(np.sqrt(direction @ direction)) * pr.prior_std  # what the prior alone gives
     if gain_std > UNDETERMINED * prior_gain_std:
-        misfit = stages[-1]["residual_rms_rad"] / sensor_noise_rms(s)
+        misfit = stages[-1]["residual_rms_rad"] / sigma  # sigma >= 1e-9 rad: a sensor without noise or counts
         why = (
             f"the fit misses y by {misfit:.3g} times the sensor's RMS: is the actuator reversed? set probe.signs = "
             "'both'; or the record is not of this arm"
