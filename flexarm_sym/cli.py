@@ -833,6 +833,13 @@ def cmd_identify(args: argparse.Namespace) -> int:
     if args.json:
         print(to_json(summary))
         return 0
+    misfit = result.residual_rms / max(result.noise_rms, 1e-9)
+    if misfit > 3:
+        print(
+            f"note: the fit misses y by {misfit:.3g} times the sensor's RMS ({result.residual_rms:.3g} rad): the model "
+            "does not explain this record (a reversed actuator with probe.signs = 'known'? another arm, unmodelled "
+            "dynamics?); check probe.png before using identified.toml"
+        )
     if kept:
         print(
             f"note: {', '.join(f'{k} = {v:.5g}' for k, v in kept.items())} kept as set (not the prior's b, so they do "

@@ -169,6 +169,17 @@ def test_the_probe_decides_the_actuator_direction(sign):
         assert known.sign == 1 and known.residual_rms > 10 * known.noise_rms
 
 
+def test_cli_identify_says_when_the_fit_does_not_explain_the_record(tmp_path, capsys):
+    """The reversed arm of the test above fitted with probe.signs = 'known': a model whose
+    residual is far above the sensor's is written (it is the best fit), with a note."""
+    args = ["--set", "preset=deployable", "--set", "arm.input_gain_sign=-1", "--set", "arm.K=23"]
+    args += ["--set", "nominal.K=20", "--out", str(tmp_path / "a")]
+    for key in ("J1", "J2", "F1", "F2", "N", "m", "g", "d", "Kt", "Kb", "R", "L"):
+        args += ["--set", f"nominal.{key}={getattr(DEPLOYABLE.arm, key)!r}"]
+    assert main(["identify", *args]) == 0
+    assert "note: the fit misses y by" in capsys.readouterr().out
+
+
 def test_identified_montecarlo_keeps_the_plants_and_changes_only_the_model():
     """montecarlo.nominal = 'identified': the arm, start and noise seed of the pinned study's
     sample, a nominal model of its own (the fit), which the C fast path declines."""
