@@ -199,11 +199,17 @@ static int rhs(void* ctx, double t, const double* x, double* dx) {
   return flexarm_mc_rhs(ev->arg, ev->res, ev->iw, ev->w, 0);
 }
 
-/* The limits at time s in [t, t + h] of the accepted step (the dense output), 0 if within. */
+/* The limits at time s in the state x (into wk->o), 0 if within. */
+static int check_state(mc_eval* ev, mc_dp_work* wk, double s, const double* x, long* index, double* value) {
+  if (out_fn(ev, s, x, ev->cfg->y_bias, wk->o)) return R_RHS;
+  return violation(ev->cfg, x, wk->o, index, value);
+}
+
+/* The limits at time s in [t, t + h] of the accepted step (the dense output into wk->xd; after
+ * rk_prepare_dense on that step), 0 if within. */
 static int check_at(mc_eval* ev, mc_dp_work* wk, double t, double h, double s, long* index, double* value) {
   rk_dense(wk->y, wk->yn, wk->k, h, h > 0 ? (s - t) / h : 1.0, wk->xd);
-  if (out_fn(ev, s, wk->xd, ev->cfg->y_bias, wk->o)) return R_RHS;
-  return violation(ev->cfg, wk->xd, wk->o, index, value);
+  return check_state(ev, wk, s, wk->xd, index, value);
 }
 
 static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double* out) {
@@ -239,9 +245,16 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
       rejects += 1;
       h = h / 10;
     } else if (hnew = rk_next_h(err, h, cfg->h_max, &facold, &reject), !reject) {
-      double t_new = last ? t_final : t + h, good = t, bad = -1;
-      int found = 0;
-      if (rk_prepare_dense(rhs, ev, t, h, y, yn, wk->k, wk->ys)) goto rhs_failed;
+      double t_new = last ? t_final : t + h, good = t, bad = -1, end_value = 0;
+      double t_first = k_out == n_total ? t_final : (double)k_out * dt; /* the step's first grid time, if any */
+      long end_index = 0;
+      int found = 0, end_why;
+      /* the step's end (its own yn): a spike between two grid times, reported after the grid's */
+      end_why = check_state(ev, wk, t_new, yn, &end_index, &end_value);
+      /* the dense output's coefficients, for a step with a grid time in it or a stop to locate */
+      if (((k_out <= n_total && t_first <= t_new + 1e-12) || end_why) &&
+          rk_prepare_dense(rhs, ev, t, h, y, yn, wk->k, wk->ys))
+        goto rhs_failed;
       /* the grid times in (t, t_new]: the signals and the limits there */
       while (k_out <= n_total) {
         /* simulate's grid: k dt_out, its last time t_final itself (and t_final after it if off it) */
@@ -257,8 +270,11 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
         good = tk;
         k_out += 1;
       }
-      /* and at the step's end: a spike between two grid times */
-      if (!found && (found = check_at(ev, wk, t, h, t_new, &index, &value))) bad = t_new;
+      if (!found && (found = end_why)) {
+        bad = t_new;
+        index = end_index;
+        value = end_value;
+      }
       if (found) {
         /* bisection on the dense output to dt_out / 1000, as simulate's refinement */
         long idx2;
