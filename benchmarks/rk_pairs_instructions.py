@@ -1,11 +1,13 @@
-"""The C fast path's two pairs at the bench's settings, in instructions (machine-independent).
+"""The C fast path's three integrators at the bench's settings, in instructions (machine-independent).
 
 One 20-s run of the designed loop by ``flexarm_mc_trajectory`` (the bench's contender) with
-Dormand-Prince 5(4) at rtol 1e-6 and with Dormand-Prince 8(5,3) at rtol 1e-4 (each pair's
-loosest rung of the bench's ladder within 1e-6 rad), each in a child process under
+Dormand-Prince 5(4) at rtol 1e-6, Dormand-Prince 8(5,3) at rtol 1e-4 and the Adams-Bashforth-
+Moulton PECE method at rtol 1e-5 (each one's loosest rung of the bench's ladder within 1e-6
+rad), each in a child process under
 ``valgrind --tool=callgrind``: the instructions of the whole run (``run_continuous``), of the
 right-hand side (``flexarm_mc_rhs``, libm included) and of the grid-time work (``check_at``:
-dense output, signals, limits), which a shared machine's load cannot move.
+dense output, signals, limits at the grid times; the step ends' check is outside it), which a
+shared machine's load cannot move.
 
     python benchmarks/rk_pairs_instructions.py [--save]
 """
@@ -24,7 +26,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-SETTINGS = {"dp54": 1e-6, "dop853": 1e-4}
+SETTINGS = {"dp54": 1e-6, "dop853": 1e-4, "adams": 1e-5}
 CHILD = """
 import sys
 import flexarm_sym as fa

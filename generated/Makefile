@@ -75,7 +75,7 @@ flexarm_spec.o: flexarm_spec.c flexarm_spec.h
 flexarm_spec_controller.o: flexarm_spec_controller.c flexarm_spec_controller.h flexarm_spec.h flexarm_spec_constants.h
 	$(CC) $(CFLAGS) -c flexarm_spec_controller.c -o $@
 
-RK_CORE = flexarm_rk_core.h flexarm_rk_rollout.h flexarm_dp54_core.h flexarm_dop853_core.h
+RK_CORE = flexarm_rk_core.h flexarm_rk_rollout.h flexarm_dp54_core.h flexarm_dop853_core.h flexarm_adams_core.h
 
 flexarm_dp54.o: flexarm_dp54.c flexarm_dp54.h $(RK_CORE) flexarm_spec.h flexarm_constants.h
 	$(CC) $(CFLAGS) -c flexarm_dp54.c -o $@
@@ -83,8 +83,11 @@ flexarm_dp54.o: flexarm_dp54.c flexarm_dp54.h $(RK_CORE) flexarm_spec.h flexarm_
 flexarm_dop853.o: flexarm_dop853.c flexarm_dop853.h $(RK_CORE) flexarm_spec.h flexarm_constants.h
 	$(CC) $(CFLAGS) -c flexarm_dop853.c -o $@
 
-# the specialised controller, and the C fast path (flexarm_dp54.h, flexarm_dop853.h: adaptive rollouts of the loop)
-libflexarm_spec.a: flexarm_spec.o flexarm_spec_controller.o flexarm_dp54.o flexarm_dop853.o
+flexarm_adams.o: flexarm_adams.c flexarm_adams.h $(RK_CORE) flexarm_spec.h flexarm_constants.h
+	$(CC) $(CFLAGS) -c flexarm_adams.c -o $@
+
+# the specialised controller, and the C fast path (flexarm_dp54.h, flexarm_dop853.h, flexarm_adams.h: adaptive rollouts of the loop)
+libflexarm_spec.a: flexarm_spec.o flexarm_spec_controller.o flexarm_dp54.o flexarm_dop853.o flexarm_adams.o
 	ar rcs $@ $^
 
 all: spec_rollout

@@ -925,6 +925,21 @@ def test_the_specialised_dop853_rollout_follows_cvodes(user_folder, tmp_path):
     assert r8["n_rhs"] < r5["n_rhs"], (r8, r5)
 
 
+def test_the_specialised_adams_rollout_follows_cvodes(user_folder, tmp_path):
+    """The same rollout by the Adams-Bashforth-Moulton PECE method (flexarm_adams.h, the same loop)
+    one rung tighter than the bench's setting for the designed arm (rtol 1e-6; at 1e-5 this arm's
+    error is 1.09e-6 rad): within 1e-6 rad of cvodes at rtol 1e-10, with fewer evaluations than
+    DOP853 at rtol 1e-4."""
+    from flexarm_sym.codegen.validate_c import DP_TOLERANCE, spec_rollout
+
+    out, s = user_folder
+    ra = spec_rollout(out, tmp_path, s, "myarm", method="adams", rtol=1e-6)
+    r8 = spec_rollout(out, tmp_path, s, "myarm", method="dop853", rtol=1e-4)
+    assert ra["check"].startswith("spec_rollout_adams") and ra["rc"] == 0, ra
+    assert ra["passed"] and ra["max_abs_error"] <= DP_TOLERANCE, ra
+    assert ra["n_rhs"] < r8["n_rhs"], (ra, r8)
+
+
 def test_sil_vs_python_is_not_applicable_where_the_loop_has_no_trajectory(validated, tmp_path):
     """The paper's loop becomes non-finite within its first samples: the check says so (N/A with both
     stops), instead of passing on two samples."""

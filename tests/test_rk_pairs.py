@@ -160,18 +160,20 @@ def test_a_study_on_dop853_has_the_python_paths_statuses_and_verdicts():
 
 
 def test_an_unknown_method_is_refused():
-    with pytest.raises(ValueError, match="dp54, dop853"):
+    with pytest.raises(ValueError, match="dp54, dop853, adams"):
         cb.library(fa.designed_settings(), method="rk4")
 
 
-@pytest.mark.parametrize("method", ["dp54", "dop853"])
+@pytest.mark.parametrize("method", ["dp54", "dop853", "adams"])
 def test_the_driver_is_built_from_the_package_alone(method):
-    """flexarm_mc.c with flexarm_rk_core.h and both pairs pasted from the package's data (what an
-    installed wheel holds, tests/test_layout.py): no include of the package's headers is left."""
+    """flexarm_mc.c with flexarm_rk_core.h and the three cores pasted from the package's data (what
+    an installed wheel holds, tests/test_layout.py): no include of the package's headers is left."""
     code = cb._driver_source(method)
     assert '#include "flexarm_' not in code
     assert ("#define FLEXARM_RK_DOP853" in code) == (method == "dop853")
+    assert ("#define FLEXARM_RK_ADAMS" in code) == (method == "adams")
     assert "static int dop853_attempt" in code and "static int dp54_attempt" in code
+    assert "static int adams_attempt" in code
 
 
 STEP_HARNESS = r"""

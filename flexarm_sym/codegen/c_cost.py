@@ -211,7 +211,7 @@ def _spec_rollout(src: Path, out: Path, flags: list[str], settings: Any) -> dict
     from ..model.model import build_model
     from .validate_c import DP_ATOL, DP_RTOL
 
-    files = [SPEC_SOURCE, "flexarm_dp54.c", "flexarm_dop853.c", "spec_rollout.c"]
+    files = [SPEC_SOURCE, "flexarm_dp54.c", "flexarm_dop853.c", "flexarm_adams.c", "spec_rollout.c"]
     objs = c_build.compile_objects(src, out / "dp54", files, cflags=flags)
     exe = c_build.link(objs, out / "dp54" / "spec_rollout")
     x0 = c_build.write_params(out / "dp54" / "X0.txt", build_model(settings).initial_state)

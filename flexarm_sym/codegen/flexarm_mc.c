@@ -183,7 +183,7 @@ static void finish(double* out, const mc_acc* a, int status, int reason, long in
 /* ------------------------------------------------------------------ the continuous loop */
 #define N MC_NX
 #define RK_N MC_NX
-#include "flexarm_rk_core.h" /* pasted here, with both pairs, by flexarm_sym.simulation.c_backend (from codegen/c/) */
+#include "flexarm_rk_core.h" /* pasted here, with the three cores, by flexarm_sym.simulation.c_backend (from codegen/c/) */
 
 typedef struct {
   double y[N], yn[N], ys[N], k[RK_NK][N], xd[N], o[3];
@@ -234,6 +234,7 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
   acc_add(&a, cfg, 0, y, wk->o);
   if (ev->y_grid) ev->y_grid[0] = y[0];
   if (rhs(ev, t, y, wk->k[0])) goto rhs_failed;
+  rk_begin(wk->k);
   while (!last) {
     last = rk_clip(t, t_final, &h);
     if (rk_attempt(rhs, ev, t, h, y, wk->k, wk->ys, yn, cfg->rtol, cfg->atol, &err)) goto rhs_failed;
@@ -244,7 +245,7 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
       last = 0;
       rejects += 1;
       h = h / 10;
-    } else if (hnew = rk_next_h(err, h, cfg->h_max, &facold, &reject), !reject) {
+    } else if (hnew = rk_next_h(err, h, cfg->h_max, &facold, &reject, wk->k), !reject) {
       double t_new = last ? t_final : t + h, good = t, bad = -1, end_value = 0;
       double t_first = k_out == n_total ? t_final : (double)k_out * dt; /* the step's first grid time, if any */
       long end_index = 0;

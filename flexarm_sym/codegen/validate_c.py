@@ -970,7 +970,8 @@ def spec_rollout(
     name : str
         Its name.
     method : str
-        ``"dp54"`` (flexarm_dp54.h, the check ``validate`` runs) or ``"dop853"`` (flexarm_dop853.h).
+        ``"dp54"`` (flexarm_dp54.h, the check ``validate`` runs), ``"dop853"`` (flexarm_dop853.h) or
+        ``"adams"`` (flexarm_adams.h).
     rtol : float
         The rollout's rtol (atol = rtol / 100).
 
@@ -1006,7 +1007,9 @@ def spec_rollout(
     if ref.status != "ok":
         return _check(check, None, criterion, f"no trajectory to follow: the loop itself {ref.message}")
     objs = c_build.compile_objects(
-        src, build / "dp54", ["flexarm_spec.c", "flexarm_dp54.c", "flexarm_dop853.c", "spec_rollout.c"]
+        src,
+        build / "dp54",
+        ["flexarm_spec.c", "flexarm_dp54.c", "flexarm_dop853.c", "flexarm_adams.c", "spec_rollout.c"],
     )
     exe = c_build.link(objs, build / "dp54" / "spec_rollout")
     x0 = build / "dp54" / "X0.txt"

@@ -11,14 +11,16 @@ would work too, and cost 1.7x (continuous) to 3.8x (sampled) as much per evaluat
 
 The library is CasADi's C for those Functions with the hand-written driver
 ``codegen/flexarm_mc.c`` appended (``codegen/c/flexarm_rk_core.h`` pasted at its include, with
-the pairs it picks from: ``flexarm_dp54_core.h`` and ``flexarm_dop853_core.h``),
+the integrators it picks from: ``flexarm_dp54_core.h``, ``flexarm_dop853_core.h`` and
+``flexarm_adams_core.h``),
 compiled once per study (cached on disk by the hash of its code, as
 :mod:`flexarm_sym.simulation.compiled` caches) and called through ctypes. It runs a batch
 of samples on POSIX threads (``--workers`` threads in this process):
 
 * the continuous loop (``controller.sample_period = 0``) by the adaptive Dormand-Prince 5(4)
   of ``flexarm_dp54_core.h`` (``flexarm_dp54.c``'s too; ``method="dop853"`` of :func:`library`:
-  Dormand-Prince 8(5,3), ``flexarm_dop853_core.h``) at ``simulation.rtol`` and ``atol``,
+  Dormand-Prince 8(5,3), ``flexarm_dop853_core.h``; ``method="adams"``: Adams-Bashforth-Moulton
+  PECE of variable step and order, ``flexarm_adams_core.h``) at ``simulation.rtol`` and ``atol``,
   the signals and the limits on the dt_out grid by its dense output, the limits also at
   every step's end, and the exit from the limits located by bisection to dt_out / 1000
   (``simulate`` refines to the same);
@@ -77,8 +79,10 @@ from .summary import SETTLE_S, effort_against_reference, reference_voltage
 FREE = (*PERTURBED, SIGN, *X0)  # the entries of p a study draws (montecarlo.drawing)
 DRIVER = "flexarm_mc.c"
 RK_CORE = "c/flexarm_rk_core.h"  # picks the pair (flexarm_dp54.c's too), pasted into DRIVER at its #include
-RK_PAIRS = ("c/flexarm_dp54_core.h", "c/flexarm_dop853_core.h")  # pasted into RK_CORE at their #includes
-METHODS = ("dp54", "dop853")  # the continuous loop's pairs: Dormand-Prince 5(4) and 8(5,3)
+RK_PAIRS = ("c/flexarm_dp54_core.h", "c/flexarm_dop853_core.h", "c/flexarm_adams_core.h")  # pasted into RK_CORE
+# the continuous loop's integrators: Dormand-Prince 5(4) and 8(5,3), Adams-Bashforth-Moulton PECE (orders 1 .. 12)
+METHODS = ("dp54", "dop853", "adams")
+_METHOD_DEFINE = {"dp54": "", "dop853": "#define FLEXARM_RK_DOP853 1\n", "adams": "#define FLEXARM_RK_ADAMS 1\n"}
 DEFAULT_METHOD = "dp54"
 BATCH_PER_THREAD = 4  # samples per thread in one call: progress, and Ctrl-C, between calls
 H_MAX_S = 1e-2  # the largest Dormand-Prince step (the spec rollout's)
@@ -252,7 +256,7 @@ def _driver_source(method: str = DEFAULT_METHOD) -> str:
     driver = _paste(resources.files("flexarm_sym.codegen").joinpath(DRIVER).read_text(), DRIVER, RK_CORE)
     for pair in RK_PAIRS:
         driver = _paste(driver, RK_CORE, pair)
-    return ("#define FLEXARM_RK_DOP853 1\n" if method == "dop853" else "") + driver
+    return _METHOD_DEFINE[method] + driver
 
 
 def _compile(name: str, code: str) -> Path | None:
@@ -334,8 +338,9 @@ def library(base: Settings, sections: Sequence[str] = (), method: str = DEFAULT_
     sections : sequence of str
         Sections of p left free besides :data:`FREE` (:func:`free_names`).
     method : str
-        The continuous loop's pair (:data:`METHODS`): ``"dp54"``, Dormand-Prince 5(4) (the
-        default), or ``"dop853"``, Dormand-Prince 8(5,3). The sampled loop ignores it.
+        The continuous loop's integrator (:data:`METHODS`): ``"dp54"``, Dormand-Prince 5(4)
+        (the default), ``"dop853"``, Dormand-Prince 8(5,3), or ``"adams"``, Adams-Bashforth-Moulton
+        PECE (orders 1 .. 12, Shampine and Gordon). The sampled loop ignores it.
 
     Returns
     -------

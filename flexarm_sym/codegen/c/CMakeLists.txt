@@ -25,7 +25,7 @@ endif()
 
 # the specialised build (`flexarm codegen --specialize`), when the folder has one
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/flexarm_spec.c)
-  add_library(flexarm_spec STATIC flexarm_spec.c flexarm_spec_controller.c flexarm_dp54.c flexarm_dop853.c)
+  add_library(flexarm_spec STATIC flexarm_spec.c flexarm_spec_controller.c flexarm_dp54.c flexarm_dop853.c flexarm_adams.c)
   target_include_directories(flexarm_spec PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
   if(M_LIBRARY)
     target_link_libraries(flexarm_spec PUBLIC ${M_LIBRARY})

@@ -84,9 +84,12 @@ static int dop853_attempt(dop853_rhs_fn f, void* ctx, double t, double h, const 
 
 /* The step after an attempt of h with the finite error norm err: accepted if err <= 1 (then
  * *facold is updated, the step capped at h_max and, after a rejection, not grown), else rejected
- * (*reject set). Returns the next h. Hairer's DOP853 defaults: fac = err^(1/8) / 0.9 in [1/6, 3]. */
-static double dop853_next_h(double err, double h, double h_max, double* facold, int* reject) {
+ * (*reject set). Returns the next h. k (the stages) is not used. Hairer's DOP853 defaults: fac =
+ * err^(1/8) / 0.9 in [1/6, 3]. */
+static double dop853_next_h(double err, double h, double h_max, double* facold, int* reject,
+                            double (*k)[DOP853_N]) {
   double fac11 = pow(err, 1.0 / 8), fac, hnew;
+  (void)k; /* the interface of flexarm_rk_core.h (the Adams method reads its history there) */
   if (err <= 1.0) {
     fac = fmax(1.0 / 6, fmin(1.0 / 0.333, fac11 / 0.9));
     hnew = h / fac;

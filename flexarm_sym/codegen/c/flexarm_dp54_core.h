@@ -81,9 +81,11 @@ static int dp54_attempt(dp54_rhs_fn f, void* ctx, double t, double h, const doub
 
 /* The step after an attempt of h with the finite error norm err: accepted if err <= 1 (then
  * *facold is updated, the step capped at h_max and, after a rejection, not grown), else rejected
- * (*reject set). Returns the next h. */
-static double dp54_next_h(double err, double h, double h_max, double* facold, int* reject) {
+ * (*reject set). Returns the next h. k (the stages) is not used. */
+static double dp54_next_h(double err, double h, double h_max, double* facold, int* reject,
+                          double (*k)[DP54_N]) {
   double fac11 = pow(err, 0.2 - 0.04 * 0.75), fac, hnew;
+  (void)k; /* the interface of flexarm_rk_core.h (the Adams method reads its history there) */
   if (err <= 1.0) {
     fac = fac11 / pow(*facold, 0.04);
     fac = fmax(1.0 / 10, fmin(1.0 / 0.2, fac / 0.9));

@@ -1,13 +1,18 @@
-/* Hand-written (shipped in the flexarm_sym package): picks the embedded Runge-Kutta pair a loop
- * runs, under one set of names (rk_clip, rk_attempt, rk_next_h, rk_prepare_dense, rk_dense, RK_NK
- * rows of stages, k[RK_FSAL] the next step's k[0]):
+/* Hand-written (shipped in the flexarm_sym package): picks the integrator a loop runs, under one
+ * set of names (rk_clip, rk_begin, rk_attempt, rk_next_h, rk_prepare_dense, rk_dense, RK_NK rows
+ * of stages, k[RK_FSAL] the next step's k[0]):
  *
  *   FLEXARM_RK_DOP853 defined   Dormand-Prince 8(5,3), flexarm_dop853_core.h
+ *   FLEXARM_RK_ADAMS defined    Adams-Bashforth-Moulton PECE, orders 1 .. 12, flexarm_adams_core.h
  *   otherwise                   Dormand-Prince 5(4),   flexarm_dp54_core.h (the default)
  *
+ * A loop calls rk_begin(k) once, after k[0] = f(t0, y0) (the Adams method's history starts
+ * there; nothing for a pair), and rk_next_h(err, h, h_max, &facold, &reject, k) with the stages
+ * (the Adams method chose its step in rk_attempt, from its history; a pair ignores k).
+ *
  * Define RK_N (the number of states) before including it. Callers: flexarm_rk_rollout.h (the
- * specialised build's flexarm_dp54.c and flexarm_dop853.c) and flexarm_mc.c (into which
- * flexarm_sym.simulation.c_backend pastes this file and both cores). */
+ * specialised build's flexarm_dp54.c, flexarm_dop853.c and flexarm_adams.c) and flexarm_mc.c
+ * (into which flexarm_sym.simulation.c_backend pastes this file and the three cores). */
 #ifndef FLEXARM_RK_CORE_H
 #define FLEXARM_RK_CORE_H
 
@@ -25,8 +30,22 @@
 #define rk_clip dop853_clip
 #define rk_attempt dop853_attempt
 #define rk_next_h dop853_next_h
+#define rk_begin(k) ((void)(k))
 #define rk_prepare_dense dop853_prepare_dense
 #define rk_dense dop853_dense
+#elif defined(FLEXARM_RK_ADAMS)
+#define ADAMS_N RK_N
+#include "flexarm_adams_core.h"
+#define RK_NAME "Adams"
+#define RK_NK ADAMS_NK
+#define RK_FSAL ADAMS_FSAL
+#define rk_rhs_fn adams_rhs_fn
+#define rk_clip adams_clip
+#define rk_begin adams_begin
+#define rk_attempt adams_attempt
+#define rk_next_h adams_next_h
+#define rk_prepare_dense adams_prepare_dense
+#define rk_dense adams_dense
 #else
 #define DP54_N RK_N
 #include "flexarm_dp54_core.h"
@@ -37,6 +56,7 @@
 #define rk_clip dp54_clip
 #define rk_attempt dp54_attempt
 #define rk_next_h dp54_next_h
+#define rk_begin(k) ((void)(k))
 #define rk_prepare_dense dp54_prepare_dense
 #define rk_dense dp54_dense
 #endif

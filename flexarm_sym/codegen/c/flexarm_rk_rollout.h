@@ -1,9 +1,9 @@
 /* Hand-written (shipped in the flexarm_sym package): the specialised build's adaptive rollout
- * loop, written once for both pairs of flexarm_rk_core.h. Included by flexarm_dp54.c and
- * flexarm_dop853.c, each after defining RK_ROLLOUT (the function's name) and RK_WORK (its work
+ * loop, written once for the three integrators of flexarm_rk_core.h. Included by flexarm_dp54.c,
+ * flexarm_dop853.c and flexarm_adams.c, each after defining RK_ROLLOUT (the function's name) and RK_WORK (its work
  * struct: y, yn, ys, k[RK_NK], arg, res, iw, w, n_rhs, n_accept, n_reject) and including
  * flexarm_rk_core.h with RK_N = FLEXARM_N_STATES. From t0 to t_final, X at every t0 + k dt_out
- * by the pair's dense output; a step whose error estimate exceeds the tolerance is rejected and
+ * by the integrator's dense output; a step whose error estimate exceeds the tolerance is rejected and
  * retried smaller (that is how the dead zone's and the voltage limit's kinks are passed). */
 #include <string.h>
 
@@ -27,6 +27,7 @@ int RK_ROLLOUT(RK_WORK* wk, double t0, const double* X0, double t_final, double 
   memcpy(y, X0, sizeof(double) * RK_N);
   wk->n_rhs = wk->n_accept = wk->n_reject = 0;
   if (rk_rollout_rhs(wk, t, y, wk->k[0])) return 1;
+  rk_begin(wk->k);
   if (n_out > 0) {
     memcpy(out, y, sizeof(double) * RK_N);
     k_out = 1;
@@ -35,7 +36,7 @@ int RK_ROLLOUT(RK_WORK* wk, double t0, const double* X0, double t_final, double 
     last = rk_clip(t, t_final, &h);
     if (rk_attempt(rk_rollout_rhs, wk, t, h, y, wk->k, wk->ys, yn, rtol, atol, &err)) return 1;
     if (!isfinite(err)) return 2;
-    hnew = rk_next_h(err, h, h_max, &facold, &reject);
+    hnew = rk_next_h(err, h, h_max, &facold, &reject, wk->k);
     if (!reject) {
       double t_new = t + h;
       wk->n_accept += 1;

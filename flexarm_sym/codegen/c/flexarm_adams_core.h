@@ -1,0 +1,343 @@
+/* Hand-written (shipped in the flexarm_sym package): a variable-step, variable-order (1..12)
+ * Adams-Bashforth-Moulton PECE method, Shampine and Gordon's STEP (Computer Solution of Ordinary
+ * Differential Equations, 1975; the integrator of DDEABM and of netlib's ode.f): modified divided
+ * differences phi, the coefficients g of the step sizes psi computed anew when the step changes
+ * and reused while it does not; the predictor of order k, one evaluation, the error estimates at
+ * orders k - 2 .. k + 1 (the order lowered, kept or raised), the corrector of order k + 1 and the
+ * second evaluation; the step doubled, kept or cut to r h (r in [0.5, 0.9]); the interpolating
+ * polynomial of the corrector (their INTRP) as the dense output. Why this form and not CVODE's
+ * Nordsieck array: docs/speed.md ("An Adams method").
+ *
+ * The interface is the one of the Runge-Kutta pairs (flexarm_dp54_core.h; flexarm_rk_core.h picks
+ * this core when FLEXARM_RK_ADAMS is defined), with the method's history held in the caller's
+ * stage array k (ADAMS_NK rows; k[0] = f(t0, y0) before adams_begin, k[ADAMS_FSAL] = f(t + h, yn)
+ * of an accepted step):
+ *
+ *   adams_begin(k)               once a run, after k[0] = f(t0, y0): order 1, the start phase
+ *   adams_attempt(...)           one PECE step of h: yn, the error norm; if it is <= 1 the step
+ *                                is taken (the second evaluation, the differences updated, the
+ *                                next order and step chosen), else the history is left as it was
+ *   adams_next_h(err, ..., k)    the next step (capped at h_max), *reject = err > 1
+ *   adams_dense(y, yn, k, h, th, o)  X at t + th h of the step just taken
+ *
+ * The error test: the local error of the corrector, estimated from the difference between the
+ * corrector and the predictor as Shampine and Gordon do, in the RMS norm of the pairs with the
+ * scale atol + rtol max(|y_i|, |p_i|) per state (p the predictor), must be <= 1 (their eps = 1).
+ * After a failed test the step is halved (the order maybe lowered); at the third failure in a row
+ * the method restarts: order 1 and the start phase again (the step doubled and the order raised
+ * at each step until a test fails), which is how it passes the loop's kinks; from the fourth on,
+ * the step is the one order 1 needs.
+ *
+ * Define ADAMS_N (the number of states) before including it. Everything is static. */
+#ifndef FLEXARM_ADAMS_CORE_H
+#define FLEXARM_ADAMS_CORE_H
+
+#include <math.h>
+#include <stddef.h>
+#include <string.h>
+
+#ifndef ADAMS_N
+#error "define ADAMS_N (the number of states) before including flexarm_adams_core.h"
+#endif
+
+#define ADAMS_KMAX 12
+#ifndef ADAMS_ORDER_MAX
+#define ADAMS_ORDER_MAX ADAMS_KMAX /* the highest order used (tests/test_adams.py caps it to measure orders) */
+#endif
+#define ADAMS_NB (ADAMS_KMAX + 2) /* rows of one bank of differences, phi(1) .. phi(k + 2) */
+
+/* The method's scalars (the 1-based arrays of Shampine and Gordon, index 0 unused), kept in the
+ * rows k[ADAMS_S ..] by memcpy (so that the storage's type does not matter). */
+typedef struct {
+  int k, kold, ns, phase1, ifail, bank;
+  double hold, hnext, psi[ADAMS_KMAX + 3]; /* up to psi: what the dense output reads */
+  double alpha[ADAMS_KMAX + 3], beta[ADAMS_KMAX + 3], sig[ADAMS_KMAX + 3];
+  double v[ADAMS_KMAX + 3], w[ADAMS_KMAX + 3], g[ADAMS_KMAX + 3];
+} adams_state;
+#define ADAMS_DENSE_BYTES (offsetof(adams_state, psi) + sizeof(((adams_state*)0)->psi))
+
+/* rows of the stage array k a caller provides: k[0] f(t, y), k[1] f(t + h, yn) of an accepted step
+ * (the next k[0]), k[2] f of the predictor, two banks of differences (the history and the one a
+ * step writes; they swap when it is accepted), then the scalars */
+#define ADAMS_FSAL 1
+#define ADAMS_FP 2
+#define ADAMS_BANK 3
+#define ADAMS_S (ADAMS_BANK + 2 * ADAMS_NB)
+#define ADAMS_NK (ADAMS_S + (int)((sizeof(adams_state) + sizeof(double) * ADAMS_N - 1) / (sizeof(double) * ADAMS_N)))
+
+/* |gamma*_j|, the error constants of the Adams-Moulton formulas (gstr of Shampine and Gordon,
+ * to 16 digits), and 2^j: index j = 1 .. 13 */
+static const double adams_gstr[14] = {0,
+                                      0.5,
+                                      0.08333333333333333,
+                                      0.041666666666666664,
+                                      0.02638888888888889,
+                                      0.01875,
+                                      0.014269179894179895,
+                                      0.01136739417989418,
+                                      0.00935653659611993,
+                                      0.00789255401234568,
+                                      0.006785849984634707,
+                                      0.005924056412337663,
+                                      0.005236693257950285,
+                                      0.004677498407042265};
+static const double adams_two[14] = {1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024, 2048, 4096, 8192};
+
+/* The right-hand side: dx = f(t, x); nonzero if it failed. ctx is the caller's. */
+typedef int (*adams_rhs_fn)(void* ctx, double t, const double* x, double* dx);
+
+/* Clips the step h from t so as not to pass t_final; 1 if this is the last step. */
+static int adams_clip(double t, double t_final, double* h) {
+  if (t + *h >= t_final - 1e-12 * fabs(t_final)) {
+    *h = t_final - t;
+    return 1;
+  }
+  return 0;
+}
+
+/* The history of a run that starts at (t0, y0), k[0] = f(t0, y0) given: phi(1) = f, phi(2) = 0,
+ * order 1, the start phase. */
+static void adams_begin(double (*k)[ADAMS_N]) {
+  adams_state s;
+  memset(&s, 0, sizeof s);
+  s.g[1] = 1;
+  s.g[2] = 0.5;
+  s.sig[1] = 1;
+  s.k = 1;
+  s.phase1 = 1;
+  memcpy(k[ADAMS_BANK], k[0], sizeof(double) * ADAMS_N);
+  memset(k[ADAMS_BANK + 1], 0, sizeof(double) * ADAMS_N);
+  memcpy(k[ADAMS_S], &s, sizeof s);
+}
+
+/* The coefficients of a step h at order s->k (Shampine and Gordon's block 1): psi, alpha, beta,
+ * sig of the changed steps and g(1 .. k + 1); nothing changes while the step has been the same for
+ * more than k steps. */
+static void adams_coefficients(adams_state* s, double h) {
+  int K = s->k, kp1 = K + 1, kp2 = K + 2, ns, i, iq;
+  if (h != s->hold) s->ns = 0;
+  if (s->ns <= s->kold) s->ns += 1;
+  ns = s->ns;
+  if (K < ns) return;
+  {
+    double temp1 = h * ns;
+    s->beta[ns] = 1;
+    s->alpha[ns] = 1.0 / ns;
+    s->sig[ns + 1] = 1;
+    for (i = ns + 1; i <= K; ++i) {
+      double temp2 = s->psi[i - 1];
+      s->psi[i - 1] = temp1;
+      s->beta[i] = s->beta[i - 1] * s->psi[i - 1] / temp2;
+      temp1 = temp2 + h;
+      s->alpha[i] = h / temp1;
+      s->sig[i + 1] = i * s->alpha[i] * s->sig[i];
+    }
+    s->psi[K] = temp1;
+  }
+  if (ns <= 1) {
+    /* v and w anew */
+    for (iq = 1; iq <= K; ++iq) s->v[iq] = s->w[iq] = 1.0 / (iq * (iq + 1));
+  } else {
+    /* the order raised: v's diagonal, then v and w updated */
+    if (K > s->kold) {
+      s->v[K] = 1.0 / (K * kp1);
+      for (i = 1; i <= ns - 2; ++i) s->v[K - i] -= s->alpha[i + 1] * s->v[K - i + 1];
+    }
+    for (iq = 1; iq <= kp1 - ns; ++iq) {
+      s->v[iq] -= s->alpha[ns] * s->v[iq + 1];
+      s->w[iq] = s->v[iq];
+    }
+    s->g[ns + 1] = s->w[1];
+  }
+  for (i = ns + 2; i <= kp1; ++i) {
+    for (iq = 1; iq <= kp2 - i; ++iq) s->w[iq] -= s->alpha[i - 1] * s->w[iq + 1];
+    s->g[i] = s->w[1];
+  }
+}
+
+/* One PECE step of h from (t, y) (the history in k): the predictor into yn, f there into
+ * k[ADAMS_FP], the error norm of the corrector into *err (maybe not finite). If *err <= 1, the
+ * step is taken: the corrector into yn, f(t + h, yn) into k[ADAMS_FSAL], the differences and the
+ * coefficients of the step kept, the next order and step chosen (Shampine and Gordon's block 4).
+ * Else the history is as it was, the order maybe lowered and the step halved (block 3). ys is not
+ * used. Nonzero if f failed. */
+static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const double* y, double (*k)[ADAMS_N],
+                         double* ys, double* yn, double rtol, double atol, double* err) {
+  adams_state s0, s;
+  /* the two banks do not overlap (restrict), and p is local: so that the compiler vectorises */
+  double(*restrict phi)[ADAMS_N], (*restrict phn)[ADAMS_N], *fp = k[ADAMS_FP], *f1 = k[ADAMS_FSAL], p[ADAMS_N];
+  double s2 = 0, s1 = 0, s0e = 0, erkm2 = 0, erkm1 = 0, erk, erkp1 = 0, temp5, e, hnew;
+  int K, kp1, kp2, km1, km2, knew, i, l, ns;
+  (void)ys;
+  memcpy(&s0, k[ADAMS_S], sizeof s0);
+  s = s0;
+  K = s.k, kp1 = K + 1, kp2 = K + 2, km1 = K - 1, km2 = K - 2;
+  /* 1-based: phi[i] is phi(i) of the history, phn[i] the bank this step writes */
+  phi = k + ADAMS_BANK + s.bank * ADAMS_NB - 1;
+  phn = k + ADAMS_BANK + (1 - s.bank) * ADAMS_NB - 1;
+  adams_coefficients(&s, h);
+  ns = s.ns;
+  /* predict: phi* = beta phi, the predicted differences and p = y + h sum g(i) phi*(i) */
+  for (l = 0; l < ADAMS_N; ++l) {
+    phn[kp2][l] = phi[kp1][l];
+    phn[kp1][l] = 0;
+    p[l] = 0;
+  }
+  for (i = K; i >= 1; --i) {
+    double b = s.beta[i], gi = s.g[i];
+    if (i > ns) {
+      for (l = 0; l < ADAMS_N; ++l) {
+        double ps = b * phi[i][l];
+        p[l] += gi * ps;
+        phn[i][l] = ps + phn[i + 1][l];
+      }
+    } else {
+      for (l = 0; l < ADAMS_N; ++l) {
+        p[l] += gi * phi[i][l];
+        phn[i][l] = phi[i][l] + phn[i + 1][l];
+      }
+    }
+  }
+  for (l = 0; l < ADAMS_N; ++l) yn[l] = y[l] + h * p[l];
+  if (f(ctx, t + h, yn, fp)) return 1;
+  /* the error estimates at orders k - 2, k - 1 and k */
+  for (l = 0; l < ADAMS_N; ++l) {
+    double ay = fabs(y[l]), ap = fabs(yn[l]), r = 1.0 / (atol + rtol * (ay > ap ? ay : ap));
+    double t4 = fp[l] - phn[1][l];
+    if (km2 > 0) s2 += ((phn[km1][l] + t4) * r) * ((phn[km1][l] + t4) * r);
+    if (km2 >= 0) s1 += ((phn[K][l] + t4) * r) * ((phn[K][l] + t4) * r);
+    s0e += (t4 * r) * (t4 * r);
+  }
+  if (km2 > 0) erkm2 = h * s.sig[km1] * adams_gstr[km2] * sqrt(s2 / ADAMS_N);
+  if (km2 >= 0) erkm1 = h * s.sig[K] * adams_gstr[km1] * sqrt(s1 / ADAMS_N);
+  temp5 = h * sqrt(s0e / ADAMS_N);
+  e = temp5 * (s.g[K] - s.g[kp1]);
+  erk = temp5 * s.sig[kp1] * adams_gstr[K];
+  *err = e;
+  if (!isfinite(e)) return 0;
+  knew = K;
+  if (km2 > 0) {
+    if ((erkm1 > erkm2 ? erkm1 : erkm2) <= erk) knew = km1;
+  } else if (km2 == 0) {
+    if (erkm1 <= 0.5 * erk) knew = km1;
+  }
+  if (!(e <= 1.0)) {
+    /* failed: the history stays; the step halved, at the third failure in a row a restart */
+    double temp2 = 0.5;
+    s0.phase1 = 0;
+    s0.ifail += 1;
+    if (s0.ifail >= 3) {
+      knew = 1;
+      s0.phase1 = 1; /* the restart: order 1 and the start phase */
+      if (s0.ifail > 3 && 0.5 < 0.25 * erk) temp2 = sqrt(0.5 / erk);
+    }
+    s0.k = knew;
+    s0.hnext = temp2 * h;
+    memcpy(k[ADAMS_S], &s0, sizeof s0);
+    return 0;
+  }
+  /* correct and evaluate */
+  s.kold = K;
+  s.hold = h;
+  {
+    double temp1 = h * s.g[kp1];
+    for (l = 0; l < ADAMS_N; ++l) yn[l] += temp1 * (fp[l] - phn[1][l]);
+  }
+  if (f(ctx, t + h, yn, f1)) return 1;
+  /* the differences of the next step */
+  for (l = 0; l < ADAMS_N; ++l) {
+    phn[kp1][l] = f1[l] - phn[1][l];
+    phn[kp2][l] = phn[kp1][l] - phn[kp2][l];
+  }
+  for (i = 1; i <= K; ++i)
+    for (l = 0; l < ADAMS_N; ++l) phn[i][l] += phn[kp1][l];
+  /* the order of the next step: raised in the start phase, else by the estimate at k + 1 when
+   * the step has been constant long enough for it */
+  if (knew == km1 || K >= ADAMS_ORDER_MAX) s.phase1 = 0;
+  if (s.phase1) {
+    s.k = kp1;
+    erk = erkp1;
+  } else if (knew == km1) {
+    s.k = km1;
+    erk = erkm1;
+  } else if (kp1 <= ns) {
+    double sp = 0;
+    for (l = 0; l < ADAMS_N; ++l) {
+      double ay = fabs(y[l]), an = fabs(yn[l]), r = 1.0 / (atol + rtol * (ay > an ? ay : an));
+      sp += (phn[kp2][l] * r) * (phn[kp2][l] * r);
+    }
+    erkp1 = h * adams_gstr[kp1] * sqrt(sp / ADAMS_N);
+    if (K > 1) {
+      if (erkm1 <= (erk < erkp1 ? erk : erkp1)) {
+        s.k = km1;
+        erk = erkm1;
+      } else if (!(erkp1 >= erk || K >= ADAMS_ORDER_MAX)) {
+        s.k = kp1;
+        erk = erkp1;
+      }
+    } else if (erkp1 < 0.5 * erk && K < ADAMS_ORDER_MAX) {
+      s.k = kp1;
+      erk = erkp1;
+    }
+  }
+  /* the next step: doubled, kept or cut */
+  hnew = h + h;
+  if (!s.phase1 && !(0.5 >= erk * adams_two[s.k + 1])) {
+    hnew = h;
+    if (!(0.5 >= erk)) {
+      double r = pow(0.5 / erk, 1.0 / (s.k + 1));
+      hnew = h * fmax(0.5, fmin(0.9, r));
+    }
+  }
+  s.hnext = hnew;
+  s.ifail = 0;
+  s.bank = 1 - s.bank;
+  memcpy(k[ADAMS_S], &s, sizeof s);
+  return 0;
+}
+
+/* The step after an attempt of h with the finite error norm err (adams_attempt chose it):
+ * capped at h_max; *reject set if err > 1. */
+static double adams_next_h(double err, double h, double h_max, double* facold, int* reject,
+                           double (*k)[ADAMS_N]) {
+  double hnew;
+  (void)h, (void)facold;
+  memcpy(&hnew, (const char*)k[ADAMS_S] + offsetof(adams_state, hnext), sizeof hnew);
+  *reject = !(err <= 1.0);
+  return hnew > h_max ? h_max : hnew;
+}
+
+/* Nothing to prepare: the dense output is the corrector's polynomial, from the history. */
+static int adams_prepare_dense(adams_rhs_fn f, void* ctx, double t, double h, const double* y, const double* yn,
+                               double (*k)[ADAMS_N], double* ys) {
+  (void)f, (void)ctx, (void)t, (void)h, (void)y, (void)yn, (void)k, (void)ys;
+  return 0;
+}
+
+/* X at t + th h of the step h just taken from y to yn into o: the interpolating polynomial of
+ * order kold + 1 through the history (Shampine and Gordon's INTRP, from the step's end). */
+static void adams_dense(const double* y, const double* yn, double (*k)[ADAMS_N], double h, double th, double* o) {
+  adams_state s;
+  double g[ADAMS_KMAX + 3], w[ADAMS_KMAX + 3], sum[ADAMS_N], hi = (th - 1) * h, term = 0;
+  double(*phi)[ADAMS_N];
+  int ki, i, j, l;
+  (void)y;
+  memcpy(&s, k[ADAMS_S], ADAMS_DENSE_BYTES);
+  phi = k + ADAMS_BANK + s.bank * ADAMS_NB - 1;
+  ki = s.kold + 1;
+  for (i = 1; i <= ki; ++i) w[i] = 1.0 / i;
+  g[1] = 1;
+  for (j = 2; j <= ki; ++j) {
+    double psijm1 = s.psi[j - 1], gamma = (hi + term) / psijm1, eta = hi / psijm1;
+    for (i = 1; i <= ki + 1 - j; ++i) w[i] = gamma * w[i] - eta * w[i + 1];
+    g[j] = w[1];
+    term = psijm1;
+  }
+  /* summed in a local array, which the compiler knows phi does not overlap (so it vectorises) */
+  for (l = 0; l < ADAMS_N; ++l) sum[l] = g[ki] * phi[ki][l];
+  for (i = ki - 1; i >= 1; --i)
+    for (l = 0; l < ADAMS_N; ++l) sum[l] += g[i] * phi[i][l];
+  for (l = 0; l < ADAMS_N; ++l) o[l] = yn[l] + hi * sum[l];
+}
+
+#endif
