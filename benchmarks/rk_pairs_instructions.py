@@ -48,7 +48,10 @@ def measure(method: str, rtol: float, folder: Path) -> dict:
     cmd = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable, "-c", CHILD]
     subprocess.run([*cmd, method, repr(rtol)], capture_output=True, text=True, check=True)
     text = subprocess.run(
-        ["callgrind_annotate", "--inclusive=yes", str(out)], capture_output=True, text=True, check=True
+        ["callgrind_annotate", "--inclusive=yes", "--threshold=100", str(out)],
+        capture_output=True,
+        text=True,
+        check=True,
     ).stdout
     counts = {}
     for name in FUNCTIONS:

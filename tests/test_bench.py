@@ -184,6 +184,7 @@ def test_quick_bench_prints_every_key(capsys):
         "C rollout (flexarm_rollout)",
         "C fast path (DP54, flexarm_mc)",
         "C fast path (DOP853, flexarm_mc)",
+        "C fast path (Adams, flexarm_mc)",
         "limit (fewest evaluations x cheapest evaluation)",
     ]
     # SciPy and python-control call the compiled RHS, LSODA with the Jacobian (counted), RK45 without
@@ -206,10 +207,19 @@ def test_quick_bench_prints_every_key(capsys):
     limit_s = report["limit_evaluations"] * report["limit_ns_per_evaluation"] * 1e-9
     assert report["limit_s"] == pytest.approx(limit_s, rel=1e-12)
     assert by["limit (fewest evaluations x cheapest evaluation)"]["seconds"] == report["limit_s"]
-    # the ratios are the C fast path's: the fastest C contender (DP54 or DOP853, or the RK4 rollout)
-    c_names = ("C rollout (flexarm_rollout)", "C fast path (DP54, flexarm_mc)", "C fast path (DOP853, flexarm_mc)")
+    # the ratios are the C fast path's: the fastest C contender (DP54, DOP853, Adams, or the RK4 rollout)
+    c_names = (
+        "C rollout (flexarm_rollout)",
+        "C fast path (DP54, flexarm_mc)",
+        "C fast path (DOP853, flexarm_mc)",
+        "C fast path (Adams, flexarm_mc)",
+    )
     fast = min(c_names, key=lambda n: by[n]["seconds"])
     assert report["c_fast_path"] == fast
+    # and its batch is by the same integrator, at the same setting, when it is flexarm_mc's
+    method = {"C fast path (DP54": "dp54", "C fast path (DOP853": "dop853", "C fast path (Adams": "adams"}
+    expected = next((m for prefix, m in method.items() if fast.startswith(prefix)), "dp54")
+    assert report["fast_throughput"]["method"] == expected
     c_s = by[fast]["seconds"]
     assert report["speedup_vs_numba"] == pytest.approx(by["numba RK4"]["seconds"] / c_s, rel=1e-12)
     assert report["throughput_runs_per_s"] == max(

@@ -206,7 +206,11 @@ static int check_state(mc_eval* ev, mc_dp_work* wk, double s, const double* x, l
 }
 
 /* The limits at time s in [t, t + h] of the accepted step (the dense output into wk->xd; after
- * rk_prepare_dense on that step), 0 if within. */
+ * rk_prepare_dense on that step), 0 if within. Never inlined: benchmarks/rk_pairs_instructions.py
+ * counts the grid's work by this function. */
+#ifdef __GNUC__
+__attribute__((noinline))
+#endif
 static int check_at(mc_eval* ev, mc_dp_work* wk, double t, double h, double s, long* index, double* value) {
   rk_dense(wk->y, wk->yn, wk->k, h, h > 0 ? (s - t) / h : 1.0, wk->xd);
   return check_state(ev, wk, s, wk->xd, index, value);

@@ -20,8 +20,9 @@ numba (:mod:`flexarm_sym.report.bench_numba`, a hand-written njit loop and RK4);
 ``simulate`` with the CasADi VM and compiled (ladders: cvodes tolerances, RK4 steps);
 the generated C's ``flexarm_rollout`` (RK4, ladder of steps: the largest that meets the
 accuracy); the C fast path of ``montecarlo --backend c`` (:mod:`flexarm_sym.simulation.c_backend`)
-by Dormand-Prince 5(4) and by Dormand-Prince 8(5,3) (ladder: the tolerances); the fastest C
-contender within the accuracy is ``c_fast_path``, the one the ratios are of. Each row gives
+by Dormand-Prince 5(4), by Dormand-Prince 8(5,3) and by the Adams-Bashforth-Moulton PECE method of
+variable order (ladder: the tolerances); the fastest C contender within the accuracy is
+``c_fast_path``, the one the ratios are of. Each row gives
 the RHS evaluations, the Jacobian evaluations, the cost of one evaluation and the time outside
 the RHS (measured around each call for the contenders
 called from Python, else estimated from the cost per evaluation timed on its own).
@@ -34,7 +35,8 @@ cheapest RHS evaluation of any contender (the generated C's ``flexarm_closed_loo
 over it. ``simulate_over_c`` is ``simulate``'s default path (compiled, cvodes) at the accuracy
 over the C fast path. Throughput: :func:`flexarm_sym.simulation.batch.batch_rollout` of
 Monte Carlo samples of the designed preset (arm parameters +-5 %, controller's model
-pinned) on every core, in 20-s runs per second.
+pinned) on every core, in 20-s runs per second; the C fast path's batch by ``c_fast_path``'s
+integrator at its setting (DP54 at the preset's tolerances when the RK4 rollout is the fast path).
 """
 
 from __future__ import annotations
@@ -59,6 +61,8 @@ PRESET = "designed"  # the scenario's preset
 RK4_ROLLOUT = "C rollout (flexarm_rollout)"  # the generated C's RK4 rollout, p an input
 FAST = "C fast path (DP54, flexarm_mc)"  # montecarlo --backend c's integrator on the folded loop
 FAST853 = "C fast path (DOP853, flexarm_mc)"  # the same loop by Dormand-Prince 8(5,3) (c_backend.library(method=))
+FAST_ADAMS = "C fast path (Adams, flexarm_mc)"  # and by Adams-Bashforth-Moulton PECE, orders 1 .. 12
+FAST_METHODS = {FAST: "dp54", FAST853: "dop853", FAST_ADAMS: "adams"}  # the C fast path's contenders, by method
 FAST_RHS = "C flexarm_mc_rhs (p folded but q)"
 ACCURACY = 1e-6  # rad: max |y - y_ref| on the output grid every contender must reach
 REFERENCE = {"simulation.rtol": 1e-12, "simulation.atol": 1e-14}
@@ -322,8 +326,7 @@ def _contenders(
     lib,
     X_traj: np.ndarray,
     costs: dict[str, float],
-    fast_lib=None,
-    fast853_lib=None,
+    fast_libs: dict[str, Any] | None = None,
 ) -> list[Contender]:
     import casadi as ca
     from scipy.integrate import solve_ivp
@@ -437,7 +440,7 @@ def _contenders(
 
         return fast_run
 
-    for name, flib in ((FAST, fast_lib), (FAST853, fast853_lib)):
+    for name, flib in (fast_libs or {}).items():
         if flib is not None:
             fast.append(
                 Contender(
@@ -572,10 +575,13 @@ def machine() -> dict:
     }
 
 
-def _fast_throughput(samples: list[Settings], fast_lib, repeat: int) -> dict[str, Any]:
-    """The C fast path's batch (flexarm_mc_run on every core) of the throughput's samples, in 20-s runs/s."""
+def _fast_throughput(samples: list[Settings], fast_lib, repeat: int, rtol: float | None = None) -> dict[str, Any]:
+    """The C fast path's batch (flexarm_mc_run on every core) of the throughput's samples, in 20-s runs/s,
+    at ``rtol`` (atol = rtol / 100; default the samples' tolerances)."""
     from ..simulation import c_backend
 
+    if rtol is not None:
+        samples = [x.replace({"simulation.rtol": rtol, "simulation.atol": rtol / 100}) for x in samples]
     threads = os.cpu_count() or 1
     first = c_backend.run_settings(samples, threads, fast_lib)
     times = []
@@ -593,16 +599,31 @@ def _fast_throughput(samples: list[Settings], fast_lib, repeat: int) -> dict[str
         "times": times,
         "ok": int(np.sum(first[:, c_backend.STATUS] == 0)),
         "evaluations_per_run": float(np.mean(first[:, c_backend.N_RHS])),
+        "method": fast_lib.method,
+        "rtol": samples[0].simulation.rtol,
     }
 
 
-def _throughputs(s: Settings, t_final: float, dt_out: float, c_roll: Entry, fast_lib, quick: bool, repeat: int):
+def _throughputs(
+    s: Settings,
+    t_final: float,
+    dt_out: float,
+    c_roll: Entry,
+    fast: Entry,
+    fast_libs: dict[str, Any],
+    quick: bool,
+    repeat: int,
+):
     """The RK4 batch (at the rollout's step: the largest RK4 step within the accuracy) and the C fast
-    path's batch (None without its library) of the same Monte Carlo samples."""
+    path's batch (None without its library) of the same Monte Carlo samples: by ``fast``'s integrator
+    at its setting when it is one of flexarm_mc's, else by DP54 at the samples' tolerances."""
     dt_c = dt_out / (c_roll.setting if c_roll.seconds is not None else STEP_DIVISORS[-1])
     samples = _throughput_samples(s.replace({"simulation.t_final": t_final}), 4 if quick else 16)
     throughput = _throughput(samples, t_final, dt_c, dt_out, repeat)
-    return throughput, (_fast_throughput(samples, fast_lib, repeat) if fast_lib is not None else None)
+    lib, rtol = fast_libs.get(fast.name), fast.setting
+    if lib is None:
+        lib, rtol = fast_libs.get(FAST), None
+    return throughput, (_fast_throughput(samples, lib, repeat, rtol) if lib is not None else None)
 
 
 def _throughput_samples(s: Settings, n_samples: int) -> list[Settings]:
@@ -638,9 +659,9 @@ def _rhs_costs(s: Settings, lib, fast_lib, model, X_traj: np.ndarray, n_calls: i
 
 
 def _fast_path(by: dict[str, Entry]) -> Entry:
-    """The C fast path: the fastest of the C contenders that met the accuracy (the two pairs of
-    flexarm_mc, the RK4 rollout; the RK4 rollout when none met it)."""
-    met = [by[n] for n in (FAST, FAST853, RK4_ROLLOUT) if n in by and by[n].seconds is not None]
+    """The C fast path: the fastest of the C contenders that met the accuracy (the three integrators
+    of flexarm_mc, the RK4 rollout; the RK4 rollout when none met it)."""
+    met = [by[n] for n in (*FAST_METHODS, RK4_ROLLOUT) if n in by and by[n].seconds is not None]
     return min(met, key=lambda e: e.seconds or 0.0) if met else by[RK4_ROLLOUT]
 
 
@@ -738,10 +759,14 @@ def run(
     ref, X_traj = _reference(s, model, t_final)
     grid, y_ref = ref.t[: ref.n_grid], ref.X[: ref.n_grid, 0]
     lib, fast_lib = clib.build(src), c_backend.library(s)
-    fast853_lib = c_backend.library(s, method="dop853") if fast_lib is not None else None
+    fast_libs = {FAST: fast_lib} | {
+        name: c_backend.library(s, method=m) if fast_lib is not None else None
+        for name, m in FAST_METHODS.items()
+        if name != FAST
+    }
     costs, ctrl_ns = _rhs_costs(s, lib, fast_lib, model, X_traj, 20_000 if quick else 200_000)
     entries = []
-    for c in _contenders(s, model, t_final, grid, lib, X_traj, costs, fast_lib, fast853_lib):
+    for c in _contenders(s, model, t_final, grid, lib, X_traj, costs, fast_libs):
         if log:
             log(f"{c.name} ...")
         entries.append(tune_and_time(c, y_ref, repeat, log))
@@ -749,12 +774,13 @@ def run(
     lim = independent_limit(entries, costs)
     entries.append(_limit_entry(lim))
     dt_out = float(grid[1] - grid[0])
-    throughput, fast = _throughputs(s, t_final, dt_out, by[RK4_ROLLOUT], fast_lib, quick, repeat)
+    c_fast = _fast_path(by)
+    throughput, fast = _throughputs(s, t_final, dt_out, by[RK4_ROLLOUT], c_fast, fast_libs, quick, repeat)
     best = max([throughput] + ([fast] if fast else []), key=lambda x: x["runs_per_s"])
     return BenchResult(
         scenario=_scenario_record(t_final, dt_out, repeat, quick),
         contenders=[{k: v for k, v in asdict(e).items() if k != "setting"} for e in entries],
-        **_ratios(by, _fast_path(by), lim["limit_s"]),
+        **_ratios(by, c_fast, lim["limit_s"]),
         **lim,
         controller_step_ns=ctrl_ns,
         rhs_ns=costs["C flexarm_closed_loop"],

@@ -19,20 +19,25 @@ comment in ``generated/flexarm_controller.h`` records a run), so they are not ke
 from __future__ import annotations
 
 import json
+import math
 import re
 from pathlib import Path
 from typing import Any
 
 #: The bench run the README and docs/speed.md quote.
 BENCH_RESULT = "benchmarks/results/20261218-1438-vm-bench.json"
+#: The bench run with the Adams method among the contenders (docs/speed.md, "An Adams method"; ``bench_adams.*``).
+BENCH_ADAMS_RESULT = "benchmarks/results/20261218-1635-vm-bench.json"
 #: The C fast path's Monte Carlo against the Python path (benchmarks/montecarlo_c.py --save).
 MC_C_RESULT = "benchmarks/results/20261218-1458-vm-montecarlo-c.json"
 #: The C batch alone on 1 and 2 threads (benchmarks/montecarlo_c.py --threads-only --save).
 MC_C_THREADS_RESULT = "benchmarks/results/20261218-1458-vm-montecarlo-c-threads.json"
 #: Why DP54 needs the evaluations it does (benchmarks/dp54_diagnosis.py --save).
 DIAG_RESULT = "benchmarks/results/20261218-1359-vm-dp54-diagnosis.json"
-#: The two pairs of the C fast path in instructions (benchmarks/rk_pairs_instructions.py --save).
-PAIRS_RESULT = "benchmarks/results/20261218-1402-vm-rk-pairs-instructions.json"
+#: The C fast path's three integrators in instructions (benchmarks/rk_pairs_instructions.py --save).
+PAIRS_RESULT = "benchmarks/results/20261218-1643-vm-rk-pairs-instructions.json"
+#: The Adams method and DOP853 over a sweep of tolerances (benchmarks/adams_sweep.py --save).
+ADAMS_SWEEP_RESULT = "benchmarks/results/20261218-1640-vm-adams-sweep.json"
 #: montecarlo with 1 and 2 workers, Python and C backends (benchmarks/montecarlo_workers.py --json).
 WORKERS_RESULT = "benchmarks/results/20261218-1408-vm-montecarlo-workers.json"
 #: The same on a quiet machine (the rest of it used at most 0.02 cores).
@@ -80,42 +85,46 @@ def _contender(report: dict[str, Any], name: str) -> dict[str, Any]:
     raise KeyError(f"{name!r}: no such contender in the bench result")
 
 
-def _bench_values(report: dict[str, Any], path: str) -> dict[str, str]:
+def _bench_values(report: dict[str, Any], path: str, prefix: str = "bench") -> dict[str, str]:
+    """``<prefix>.*``: a bench run's numbers (:data:`BENCH_RESULT` as ``bench.*``, :data:`BENCH_ADAMS_RESULT`
+    as ``bench_adams.*``)."""
+
     def g(key: str, fmt: str) -> str:
         v = report.get(key)
         return "-" if v is None else fmt.format(v)
 
     out = {
-        "bench.file": f"`{path}`",  # a code span: the marker stands outside it (inside, it would show)
-        "bench.scipy": g("speedup_vs_scipy", "{:.3g}"),
-        "bench.scipy_method": str(report.get("speedup_vs_scipy_method")),
-        "bench.control": g("speedup_vs_python_control", "{:.3g}"),
-        "bench.numba": g("speedup_vs_numba", "{:.2f}"),
-        "bench.compiled_vs_vm": g("speedup_compiled_vs_vm", "{:.2g}"),
-        "bench.ratio_to_limit": g("ratio_to_limit", "{:.3g}"),
-        "bench.limit_evaluations": _spaced(report["limit_evaluations"]) if report.get("limit_evaluations") else "-",
-        "bench.limit_ns": g("limit_ns_per_evaluation", "{:.0f}"),
-        "bench.limit_ms": "-" if report.get("limit_s") is None else f"{report['limit_s'] * 1e3:.2g}",
-        "bench.simulate_over_c": g("simulate_over_c", "{:.3g}"),
-        "bench.runs_per_s": g("throughput_runs_per_s", "{:.1f}"),
-        "bench.c_fast_path": str(report.get("c_fast_path", "C rollout (flexarm_rollout)")),
-        "bench.fast_rhs_ns": g("fast_rhs_ns", "{:.0f}"),
-        "bench.fast_runs_per_s": "-"
+        f"{prefix}.file": f"`{path}`",  # a code span: the marker stands outside it (inside, it would show)
+        f"{prefix}.scipy": g("speedup_vs_scipy", "{:.3g}"),
+        f"{prefix}.scipy_method": str(report.get("speedup_vs_scipy_method")),
+        f"{prefix}.control": g("speedup_vs_python_control", "{:.3g}"),
+        f"{prefix}.numba": g("speedup_vs_numba", "{:.2f}"),
+        f"{prefix}.compiled_vs_vm": g("speedup_compiled_vs_vm", "{:.2g}"),
+        f"{prefix}.ratio_to_limit": g("ratio_to_limit", "{:.3g}"),
+        f"{prefix}.limit_evaluations": _spaced(report["limit_evaluations"]) if report.get("limit_evaluations") else "-",
+        f"{prefix}.limit_ns": g("limit_ns_per_evaluation", "{:.0f}"),
+        f"{prefix}.limit_ms": "-" if report.get("limit_s") is None else f"{report['limit_s'] * 1e3:.2g}",
+        f"{prefix}.simulate_over_c": g("simulate_over_c", "{:.3g}"),
+        f"{prefix}.runs_per_s": g("throughput_runs_per_s", "{:.1f}"),
+        f"{prefix}.c_fast_path": str(report.get("c_fast_path", "C rollout (flexarm_rollout)")),
+        f"{prefix}.fast_rhs_ns": g("fast_rhs_ns", "{:.0f}"),
+        f"{prefix}.fast_runs_per_s": "-"
         if not report.get("fast_throughput")
         else f"{report['fast_throughput']['runs_per_s']:.1f}",
-        "bench.rhs_ns": g("rhs_ns", "{:.0f}"),
-        "bench.numba_rhs_ns": g("numba_rhs_ns", "{:.0f}"),
-        "bench.controller_step_ns": g("controller_step_ns", "{:.0f}"),
-        "bench.load": "-"
+        f"{prefix}.rhs_ns": g("rhs_ns", "{:.0f}"),
+        f"{prefix}.numba_rhs_ns": g("numba_rhs_ns", "{:.0f}"),
+        f"{prefix}.controller_step_ns": g("controller_step_ns", "{:.0f}"),
+        f"{prefix}.load": "-"
         if report["machine"].get("load_average") is None
         else f"{report['machine']['load_average'][0]:.1f}",
-        "bench.table": contender_table(report),
+        f"{prefix}.table": contender_table(report),
     }
     by: dict[str, dict[str, Any]] = {}
     for key, name in (
         ("c", "C rollout"),
         ("fast", "C fast path (DP54"),
         ("fast853", "C fast path (DOP853"),
+        ("fastadams", "C fast path (Adams"),
         ("numba", "numba"),
         ("lsoda", "scipy LSODA"),
         ("rk45", "scipy RK45"),
@@ -124,29 +133,36 @@ def _bench_values(report: dict[str, Any], path: str) -> dict[str, str]:
         try:
             c = _contender(report, name)
         except KeyError:  # a result file from before the contender existed
-            if key != "fast853":
+            if key not in ("fast853", "fastadams"):
                 raise
             c = {"seconds": None, "evaluations": None, "config": "-"}
-        out[f"bench.{key}.seconds"] = "-" if c["seconds"] is None else f"{c['seconds']:.2g}"
-        out[f"bench.{key}.evaluations"] = "-" if c["evaluations"] is None else _spaced(c["evaluations"])
-        out[f"bench.{key}.config"] = c["config"]
+        out[f"{prefix}.{key}.seconds"] = "-" if c["seconds"] is None else f"{c['seconds']:.2g}"
+        out[f"{prefix}.{key}.evaluations"] = "-" if c["evaluations"] is None else _spaced(c["evaluations"])
+        out[f"{prefix}.{key}.config"] = c["config"]
         jac = c.get("jacobian_evaluations")
-        out[f"bench.{key}.jacobians"] = "-" if jac is None else _spaced(jac)
+        out[f"{prefix}.{key}.jacobians"] = "-" if jac is None else _spaced(jac)
         by[key] = c
     # the ratios speed.md's prose quotes (none typed by hand)
-    out["bench.rk4_runs_per_s"] = "-" if not report.get("throughput") else f"{report['throughput']['runs_per_s']:.1f}"
-    out["bench.c_over_lsoda_evaluations"] = f"{by['c']['evaluations'] / by['lsoda']['evaluations']:.0f}"
-    out["bench.lsoda_over_c_s"] = f"{by['lsoda']['seconds'] / by['c']['seconds']:.2g}"
+    rk4 = report.get("throughput")
+    out[f"{prefix}.rk4_runs_per_s"] = "-" if not rk4 else f"{rk4['runs_per_s']:.1f}"
+    out[f"{prefix}.c_over_lsoda_evaluations"] = f"{by['c']['evaluations'] / by['lsoda']['evaluations']:.0f}"
+    out[f"{prefix}.lsoda_over_c_s"] = f"{by['lsoda']['seconds'] / by['c']['seconds']:.2g}"
     fast, fast853 = by["fast"]["seconds"], by["fast853"]["seconds"]
-    out["bench.dp54_over_dop853_s"] = "-" if fast is None or fast853 is None else f"{fast / fast853:.2f}"
+    out[f"{prefix}.dp54_over_dop853_s"] = "-" if fast is None or fast853 is None else f"{fast / fast853:.2f}"
+    adams = by["fastadams"]["seconds"]
+    out[f"{prefix}.dop853_over_adams_s"] = "-" if fast853 is None or adams is None else f"{fast853 / adams:.2f}"
+    lsoda_ev, adams_ev = by["lsoda"]["evaluations"], by["fastadams"]["evaluations"]
+    out[f"{prefix}.adams_over_lsoda_evaluations"] = "-" if adams_ev is None else f"{adams_ev / lsoda_ev:.2f}"
+    ft = report.get("fast_throughput") or {}
+    out[f"{prefix}.fast_runs_method"] = str(ft.get("method", "dp54"))
     met: list[str] = []
     missed: list[str] = []
     for label, key, goal, higher in BENCH_TARGETS:
         value = report.get(key)
         if value is not None:
             (met if (value >= goal if higher else value <= goal) else missed).append(label)
-    out["bench.met"] = ", ".join(met) or "none"
-    out["bench.missed"] = ", ".join(missed) or "none"
+    out[f"{prefix}.met"] = ", ".join(met) or "none"
+    out[f"{prefix}.missed"] = ", ".join(missed) or "none"
     return out
 
 
@@ -403,7 +419,8 @@ def values(base: Path | None = None) -> dict[str, str]:
     Returns
     -------
     dict of str to str
-        ``bench.*`` from :data:`BENCH_RESULT`, ``mc.<study>.*`` from each study's
+        ``bench.*`` from :data:`BENCH_RESULT` (``bench_adams.*`` from :data:`BENCH_ADAMS_RESULT`),
+        ``mc.<study>.*`` from each study's
         summary.json (:data:`STUDIES`), ``cost.*`` from generated/cost.json.
     """
     base = root() if base is None else base
@@ -412,6 +429,7 @@ def values(base: Path | None = None) -> dict[str, str]:
         return json.loads((base / rel).read_text())
 
     out = _bench_values(load(BENCH_RESULT), BENCH_RESULT)
+    out |= _bench_values(load(BENCH_ADAMS_RESULT), BENCH_ADAMS_RESULT, "bench_adams")
     for study in STUDIES:
         out |= _study_values(load(f"scripts/montecarlo/{study}/summary.json"), study)
     out |= _cost_values(load("generated/cost.json"))
@@ -425,6 +443,7 @@ def values(base: Path | None = None) -> dict[str, str]:
     out |= _mc_c_values(load(MC_C_RESULT), MC_C_RESULT)
     out |= _diag_values(load(DIAG_RESULT), DIAG_RESULT)
     out |= _pairs_values(load(PAIRS_RESULT), PAIRS_RESULT)
+    out |= _adams_sweep_values(load(ADAMS_SWEEP_RESULT), ADAMS_SWEEP_RESULT)
     out |= _workers_values(load(WORKERS_RESULT), WORKERS_RESULT)
     out |= _workers_values(load(WORKERS_QUIET_RESULT), WORKERS_QUIET_RESULT, "workers_quiet")
     threads = load(MC_C_THREADS_RESULT)
@@ -505,7 +524,35 @@ def _pairs_values(d: dict[str, Any], path: str) -> dict[str, str]:
     out["pairs.ratio"] = (
         f"{by['dp54']['instructions_run_continuous'] / by['dop853']['instructions_run_continuous']:.2f}"
     )
+    if "adams" in by:
+        total = by["adams"]["instructions_run_continuous"]
+        out["pairs.dop853_over_adams"] = f"{by['dop853']['instructions_run_continuous'] / total:.2f}"
+        out["pairs.adams.evaluations"] = _spaced(by["adams"]["evaluations"])
+        out["pairs.adams.steps"] = _spaced(by["adams"]["steps"])
+        out["pairs.adams.rejected"] = str(by["adams"]["rejected"])
     return out
+
+
+def _adams_sweep_values(d: dict[str, Any], path: str) -> dict[str, str]:
+    """``adams.*``: the Adams method beside DOP853 over rtol (benchmarks/adams_sweep.py)."""
+    names = {"adams": "Adams", "dop853": "DOP853"}
+    rows = ["| method | rtol | evaluations | steps | rejected | max abs dy [rad] |", "|---|---|---|---|---|---|"]
+    for r in d["rows"]:
+        rows.append(
+            f"| {names.get(r['method'], r['method'])} | {r['rtol']:g} | {_spaced(r['evaluations'])} "
+            f"| {_spaced(r['steps'])} | {r['rejected']} | {r['max_abs_dy']:.2g} |"
+        )
+    met = [r for r in d["rows"] if r["method"] == "adams" and r["max_abs_dy"] <= 1e-6]
+    # the bench's ladder has a rung a decade (rtol 1e-4, 1e-5, ...); the sweep also the half decades
+    rung = [r for r in met if abs(math.log10(r["rtol"]) - round(math.log10(r["rtol"]))) < 1e-9]
+    loosest = max(met, key=lambda r: r["rtol"]) if met else None
+    return {
+        "adams.file": f"`{path}`",
+        "adams.sweep": "\n".join(rows),
+        "adams.loosest_rung": f"{max(r['rtol'] for r in rung):g}" if rung else "-",
+        "adams.loosest_rtol": "-" if loosest is None else f"{loosest['rtol']:g}",
+        "adams.loosest_evaluations": "-" if loosest is None else _spaced(loosest["evaluations"]),
+    }
 
 
 def _workers_values(d: dict[str, Any], path: str, prefix: str = "workers") -> dict[str, str]:
