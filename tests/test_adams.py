@@ -22,6 +22,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
+from rk_harness import HARNESS, build, rollout
 from scipy.linalg import expm
 
 import flexarm_sym as fa
@@ -32,55 +33,6 @@ from flexarm_sym.simulation import montecarlo as mc
 
 pytestmark = pytest.mark.skipif(compiled.find_compiler() is None, reason="no C compiler")
 
-# the rollout loop of the specialised build around a linear RHS (x' = A x, plus a step of height
-# JUMP at t = T_JUMP), h_max from the command line
-HARNESS = r"""
-#include <stdio.h>
-#include <stdlib.h>
-#include <math.h>
-#define RK_N 3
-#include "flexarm_rk_core.h"
-static double A[RK_N][RK_N], JUMP, T_JUMP;
-static int flexarm_spec_rhs(const double** arg, double** res, long long* iw, double* w, int mem) {
-  int i, j;
-  (void)iw, (void)w, (void)mem;
-  for (i = 0; i < RK_N; ++i) {
-    res[0][i] = 0;
-    for (j = 0; j < RK_N; ++j) res[0][i] += A[i][j] * arg[1][j];
-  }
-  if (*arg[0] >= T_JUMP) res[0][0] += JUMP;
-  return 0;
-}
-typedef struct {
-  double y[RK_N], yn[RK_N], ys[RK_N], k[RK_NK][RK_N];
-  const double* arg[2];
-  double* res[1];
-  long long iw[1];
-  double w[1];
-  long n_rhs, n_accept, n_reject;
-} work;
-#define RK_ROLLOUT rollout
-#define RK_WORK work
-#include "flexarm_rk_rollout.h"
-int main(int argc, char** argv) {
-  static work wk;
-  double X0[RK_N], t_final = atof(argv[1]), dt_out = atof(argv[2]), rtol = atof(argv[3]), atol = atof(argv[4]);
-  double h_max = atof(argv[5]);
-  long n_out = (long)(t_final / dt_out + 0.5) + 1, k;
-  double* out = malloc(sizeof(double) * RK_N * (size_t)n_out);
-  int i, rc;
-  if (argc != 8 + RK_N * RK_N + RK_N) return 2;
-  JUMP = atof(argv[6]);
-  T_JUMP = atof(argv[7]);
-  for (i = 0; i < RK_N * RK_N; ++i) A[i / RK_N][i % RK_N] = atof(argv[8 + i]);
-  for (i = 0; i < RK_N; ++i) X0[i] = atof(argv[8 + RK_N * RK_N + i]);
-  rc = rollout(&wk, 0, X0, t_final, dt_out, rtol, atol, h_max, out, n_out);
-  printf("%d %ld %ld %ld\n", rc, wk.n_rhs, wk.n_accept, wk.n_reject);
-  for (k = 0; k < n_out * RK_N; ++k) printf("%.17g\n", out[k]);
-  free(out);
-  return 0;
-}
-"""
 
 # the core alone: its coefficients for a given history, and its error constants
 COEFFICIENTS = r"""
@@ -110,34 +62,16 @@ int main(int argc, char** argv) {
 }
 """
 
-CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-Werror", "-ffp-contract=off"]
-
-
-def _build(folder, name, source, flags=()):
-    (folder / f"{name}.c").write_text(source)
-    exe = folder / name
-    cmd = [compiled.find_compiler() or "cc", *CFLAGS, *flags, f"-I{HAND_WRITTEN_DIR}", str(folder / f"{name}.c")]
-    subprocess.run([*cmd, "-lm", "-o", str(exe)], check=True, capture_output=True, text=True)
-    return exe
-
 
 @pytest.fixture(scope="module")
 def harness(tmp_path_factory):
     folder = tmp_path_factory.mktemp("adams")
-    exes = {m: _build(folder, m, HARNESS, f) for m, f in (("dp54", []), ("dop853", ["-DFLEXARM_RK_DOP853"]))}
-    exes["adams"] = _build(folder, "adams", HARNESS, ["-DFLEXARM_RK_ADAMS"])
+    exes = {m: build(folder, m, HARNESS, f) for m, f in (("dp54", []), ("dop853", ["-DFLEXARM_RK_DOP853"]))}
+    exes["adams"] = build(folder, "adams", HARNESS, ["-DFLEXARM_RK_ADAMS"])
     for q in (1, 2, 3, 4):
-        exes[f"adams{q}"] = _build(folder, f"adams{q}", HARNESS, ["-DFLEXARM_RK_ADAMS", f"-DADAMS_ORDER_MAX={q}"])
-    exes["coefficients"] = _build(folder, "coefficients", COEFFICIENTS)
+        exes[f"adams{q}"] = build(folder, f"adams{q}", HARNESS, ["-DFLEXARM_RK_ADAMS", f"-DADAMS_ORDER_MAX={q}"])
+    exes["coefficients"] = build(folder, "coefficients", COEFFICIENTS)
     return exes
-
-
-def run(exe, A, x0, t_final, dt_out, rtol, atol, h_max=1.0, jump=0.0, t_jump=1e300):
-    numbers = [t_final, dt_out, rtol, atol, h_max, jump, t_jump, *np.ravel(A), *x0]
-    lines = subprocess.run([str(exe), *(repr(float(v)) for v in numbers)], check=True, capture_output=True, text=True)
-    words = lines.stdout.split()
-    rc, n_rhs, n_accept, n_reject = map(int, words[:4])
-    return rc, n_rhs, n_accept, n_reject, np.array(words[4:], float).reshape(-1, len(x0))
 
 
 NONSTIFF = np.array([[0.0, 1.0, 0.0], [-100.0, -0.2, 0.0], [0.5, 0.0, -1.0]])  # a 1.6-Hz oscillator, a decay
@@ -154,7 +88,7 @@ def test_adams_follows_a_non_stiff_linear_ode_on_its_dense_output(harness, rtol)
     test uses (a local error test per step, ~500 steps: measured 58 rtol at 1e-6, 38 at 1e-9), in
     fewer evaluations than DOP853 (measured 457 against 799 at 1e-6) and DP54."""
     t = np.arange(501) * 0.01
-    res = {m: run(harness[m], NONSTIFF, X0, 5.0, 0.01, rtol, rtol / 100) for m in ("adams", "dop853", "dp54")}
+    res = {m: rollout(harness[m], NONSTIFF, X0, 5.0, 0.01, rtol, rtol / 100) for m in ("adams", "dop853", "dp54")}
     rc, n_rhs, n_accept, _, X = res["adams"]
     assert rc == 0 and X.shape == (501, 3)
     assert np.max(np.abs(X - exact(t))) < 100 * rtol
@@ -169,7 +103,7 @@ def test_the_order_of_convergence_is_q_plus_one(harness, q):
     t = 2 s falls by 2^(q + 1) per halving, within 0.3 (measured 2.02, 2.99, 4.05, 4.97)."""
     errors = []
     for h_max in (0.004, 0.002, 0.001):
-        rc, _, n_accept, n_reject, X = run(harness[f"adams{q}"], NONSTIFF, X0, 2.0, 2.0, 1.0, 1.0, h_max)
+        rc, _, n_accept, n_reject, X = rollout(harness[f"adams{q}"], NONSTIFF, X0, 2.0, 2.0, 1.0, 1.0, h_max)
         assert rc == 0 and n_reject == 0 and 2.0 / h_max <= n_accept <= 2.0 / h_max + 20
         errors.append(np.max(np.abs(X[-1] - exact([2.0])[0])))
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
@@ -233,16 +167,20 @@ def test_a_jump_in_the_forcing_restarts_the_method_and_is_passed_accurately(harn
     """x1' = -x1 + 5 u(t - 1.2345) (x2, x3 at rest): f jumps by 5 inside a step, the error test
     fails in a row (halving the step does not cure an O(h) jump), the third failure restarts at
     order 1 and the start phase (doubling back); the solution on the grid stays within 1e-5 of
-    the exact one (rtol 1e-7, atol 1e-9) and the pass costs a few dozen evaluations."""
+    the exact one (rtol 1e-7, atol 1e-9) and the pass costs fewer than 150 evaluations more than
+    the same run without the jump. Measured: 22 rejections (a trace of the core showed four
+    restarts on the way to the jump, the step from 0.05 s down to 1.5e-7 s), 253 evaluations
+    against 145, 8.8e-8 from the exact solution."""
     A = np.diag([-1.0, -1.0, -1.0])
     t0, jump = 1.2345, 5.0
-    rc, n_rhs, n_accept, n_reject, X = run(harness["adams"], A, [1.0, 0.0, 0.0], 3.0, 0.01, 1e-7, 1e-9, 0.05, jump, t0)
+    x0 = [1.0, 0.0, 0.0]
+    rc, n_rhs, n_accept, n_reject, X = rollout(harness["adams"], A, x0, 3.0, 0.01, 1e-7, 1e-9, 0.05, jump, t0)
     t = np.arange(301) * 0.01
     x1 = np.exp(-t) + np.where(t >= t0, jump * (1 - np.exp(-(t - t0))), 0.0)
     assert rc == 0
     assert np.max(np.abs(X[:, 0] - x1)) < 1e-5
     assert n_reject >= 3  # at the jump, in a row
-    _, n_smooth, _, n_reject_smooth, _ = run(harness["adams"], A, [1.0, 0.0, 0.0], 3.0, 0.01, 1e-7, 1e-9, 0.05)
+    _, n_smooth, _, n_reject_smooth, _ = rollout(harness["adams"], A, x0, 3.0, 0.01, 1e-7, 1e-9, 0.05)
     assert n_rhs - n_smooth < 150, (n_rhs, n_smooth, n_reject, n_reject_smooth)
 
 

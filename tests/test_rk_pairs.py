@@ -15,6 +15,7 @@ import subprocess
 
 import numpy as np
 import pytest
+from rk_harness import HARNESS, build, rollout
 from scipy.linalg import expm
 
 import flexarm_sym as fa
@@ -25,71 +26,15 @@ from flexarm_sym.simulation import montecarlo as mc
 
 pytestmark = pytest.mark.skipif(compiled.find_compiler() is None, reason="no C compiler")
 
-HARNESS = r"""
-#include <stdio.h>
-#include <stdlib.h>
-#include <math.h>
-#define RK_N 3
-#include "flexarm_rk_core.h"
-static double A[RK_N][RK_N];
-static int flexarm_spec_rhs(const double** arg, double** res, long long* iw, double* w, int mem) {
-  int i, j;
-  (void)iw, (void)w, (void)mem;
-  for (i = 0; i < RK_N; ++i) {
-    res[0][i] = 0;
-    for (j = 0; j < RK_N; ++j) res[0][i] += A[i][j] * arg[1][j];
-  }
-  return 0;
-}
-typedef struct {
-  double y[RK_N], yn[RK_N], ys[RK_N], k[RK_NK][RK_N];
-  const double* arg[2];
-  double* res[1];
-  long long iw[1];
-  double w[1];
-  long n_rhs, n_accept, n_reject;
-} work;
-#define RK_ROLLOUT rollout
-#define RK_WORK work
-#include "flexarm_rk_rollout.h"
-int main(int argc, char** argv) {
-  static work wk;
-  double X0[RK_N], t_final = atof(argv[1]), dt_out = atof(argv[2]), rtol = atof(argv[3]), atol = atof(argv[4]);
-  long n_out = (long)(t_final / dt_out + 0.5) + 1, k;
-  double* out = malloc(sizeof(double) * RK_N * (size_t)n_out);
-  int i, rc;
-  if (argc != 5 + RK_N * RK_N + RK_N) return 2;
-  for (i = 0; i < RK_N * RK_N; ++i) A[i / RK_N][i % RK_N] = atof(argv[5 + i]);
-  for (i = 0; i < RK_N; ++i) X0[i] = atof(argv[5 + RK_N * RK_N + i]);
-  rc = rollout(&wk, 0, X0, t_final, dt_out, rtol, atol, 1.0, out, n_out);
-  printf("%d %ld %ld %ld\n", rc, wk.n_rhs, wk.n_accept, wk.n_reject);
-  for (k = 0; k < n_out * RK_N; ++k) printf("%.17g\n", out[k]);
-  free(out);
-  return 0;
-}
-"""
-
 
 @pytest.fixture(scope="module")
 def harness(tmp_path_factory):
     folder = tmp_path_factory.mktemp("rk")
-    (folder / "harness.c").write_text(HARNESS)
-    exes = {}
-    for method, flags in (("dp54", []), ("dop853", ["-DFLEXARM_RK_DOP853"])):
-        exe = folder / method
-        cmd = [compiled.find_compiler() or "cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-Werror"]
-        cmd += [*flags, "-ffp-contract=off", f"-I{HAND_WRITTEN_DIR}", str(folder / "harness.c"), "-lm", "-o", str(exe)]
-        subprocess.run(cmd, check=True, capture_output=True, text=True)
-        exes[method] = exe
-    return exes
+    return {m: build(folder, m, HARNESS, f) for m, f in (("dp54", []), ("dop853", ["-DFLEXARM_RK_DOP853"]))}
 
 
 def run(exe, A, x0, t_final, dt_out, rtol, atol):
-    numbers = [t_final, dt_out, rtol, atol, *np.ravel(A), *x0]
-    args = [str(exe), *(repr(float(v)) for v in numbers)]
-    lines = subprocess.run(args, check=True, capture_output=True, text=True).stdout.split()
-    rc, n_rhs, n_accept, n_reject = map(int, lines[:4])
-    X = np.array(lines[4:], float).reshape(-1, len(x0))
+    rc, n_rhs, n_accept, n_reject, X = rollout(exe, A, x0, t_final, dt_out, rtol, atol)
     t = np.arange(len(X)) * dt_out
     exact = np.array([expm(A * tk) @ x0 for tk in t])
     return rc, n_rhs, n_accept, n_reject, float(np.max(np.abs(X - exact)))
