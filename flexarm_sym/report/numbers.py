@@ -26,8 +26,10 @@ from typing import Any
 
 #: The bench run the README and docs/speed.md quote.
 BENCH_RESULT = "benchmarks/results/20261218-1438-vm-bench.json"
-#: The bench run with the Adams method among the contenders (docs/speed.md, "An Adams method"; ``bench_adams.*``).
-BENCH_ADAMS_RESULT = "benchmarks/results/20261218-1635-vm-bench.json"
+#: The bench run with the Adams method among the contenders (docs/speed.md, "An Adams method"; ``bench_adams.*``),
+#: and the one 20 minutes before it, on a busier machine (``bench_adams_first.*``).
+BENCH_ADAMS_RESULT = "benchmarks/results/20261218-1656-vm-bench.json"
+BENCH_ADAMS_FIRST_RESULT = "benchmarks/results/20261218-1635-vm-bench.json"
 #: The C fast path's Monte Carlo against the Python path (benchmarks/montecarlo_c.py --save).
 MC_C_RESULT = "benchmarks/results/20261218-1458-vm-montecarlo-c.json"
 #: The C batch alone on 1 and 2 threads (benchmarks/montecarlo_c.py --threads-only --save).
@@ -430,6 +432,7 @@ def values(base: Path | None = None) -> dict[str, str]:
 
     out = _bench_values(load(BENCH_RESULT), BENCH_RESULT)
     out |= _bench_values(load(BENCH_ADAMS_RESULT), BENCH_ADAMS_RESULT, "bench_adams")
+    out |= _bench_values(load(BENCH_ADAMS_FIRST_RESULT), BENCH_ADAMS_FIRST_RESULT, "bench_adams_first")
     for study in STUDIES:
         out |= _study_values(load(f"scripts/montecarlo/{study}/summary.json"), study)
     out |= _cost_values(load("generated/cost.json"))
