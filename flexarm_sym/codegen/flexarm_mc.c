@@ -183,7 +183,7 @@ static void finish(double* out, const mc_acc* a, int status, int reason, long in
 /* ------------------------------------------------------------------ the continuous loop */
 #define N MC_NX
 #define RK_N MC_NX
-#include "flexarm_rk_core.h" /* pasted here, with both pairs, by flexarm_sym.simulation.c_backend (from codegen/c/) */
+#include "flexarm_rk_core.h" /* pasted here, with the three cores, by flexarm_sym.simulation.c_backend (from codegen/c/) */
 
 typedef struct {
   double y[N], yn[N], ys[N], k[RK_NK][N], xd[N], o[3];
@@ -199,11 +199,21 @@ static int rhs(void* ctx, double t, const double* x, double* dx) {
   return flexarm_mc_rhs(ev->arg, ev->res, ev->iw, ev->w, 0);
 }
 
-/* The limits at time s in [t, t + h] of the accepted step (the dense output), 0 if within. */
+/* The limits at time s in the state x (into wk->o), 0 if within. */
+static int check_state(mc_eval* ev, mc_dp_work* wk, double s, const double* x, long* index, double* value) {
+  if (out_fn(ev, s, x, ev->cfg->y_bias, wk->o)) return R_RHS;
+  return violation(ev->cfg, x, wk->o, index, value);
+}
+
+/* The limits at time s in [t, t + h] of the accepted step (the dense output into wk->xd; after
+ * rk_prepare_dense on that step), 0 if within. Never inlined: benchmarks/rk_pairs_instructions.py
+ * counts the grid's work by this function. */
+#ifdef __GNUC__
+__attribute__((noinline))
+#endif
 static int check_at(mc_eval* ev, mc_dp_work* wk, double t, double h, double s, long* index, double* value) {
   rk_dense(wk->y, wk->yn, wk->k, h, h > 0 ? (s - t) / h : 1.0, wk->xd);
-  if (out_fn(ev, s, wk->xd, ev->cfg->y_bias, wk->o)) return R_RHS;
-  return violation(ev->cfg, wk->xd, wk->o, index, value);
+  return check_state(ev, wk, s, wk->xd, index, value);
 }
 
 static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double* out) {
@@ -228,6 +238,7 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
   acc_add(&a, cfg, 0, y, wk->o);
   if (ev->y_grid) ev->y_grid[0] = y[0];
   if (rhs(ev, t, y, wk->k[0])) goto rhs_failed;
+  rk_begin(wk->k);
   while (!last) {
     last = rk_clip(t, t_final, &h);
     if (rk_attempt(rhs, ev, t, h, y, wk->k, wk->ys, yn, cfg->rtol, cfg->atol, &err)) goto rhs_failed;
@@ -238,10 +249,17 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
       last = 0;
       rejects += 1;
       h = h / 10;
-    } else if (hnew = rk_next_h(err, h, cfg->h_max, &facold, &reject), !reject) {
-      double t_new = last ? t_final : t + h, good = t, bad = -1;
-      int found = 0;
-      if (rk_prepare_dense(rhs, ev, t, h, y, yn, wk->k, wk->ys)) goto rhs_failed;
+    } else if (hnew = rk_next_h(err, h, cfg->h_max, &facold, &reject, wk->k), !reject) {
+      double t_new = last ? t_final : t + h, good = t, bad = -1, end_value = 0;
+      double t_first = k_out == n_total ? t_final : (double)k_out * dt; /* the step's first grid time, if any */
+      long end_index = 0;
+      int found = 0, end_why;
+      /* the step's end (its own yn): a spike between two grid times, reported after the grid's */
+      end_why = check_state(ev, wk, t_new, yn, &end_index, &end_value);
+      /* the dense output's coefficients, for a step with a grid time in it or a stop to locate */
+      if (((k_out <= n_total && t_first <= t_new + 1e-12) || end_why) &&
+          rk_prepare_dense(rhs, ev, t, h, y, yn, wk->k, wk->ys))
+        goto rhs_failed;
       /* the grid times in (t, t_new]: the signals and the limits there */
       while (k_out <= n_total) {
         /* simulate's grid: k dt_out, its last time t_final itself (and t_final after it if off it) */
@@ -257,8 +275,11 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
         good = tk;
         k_out += 1;
       }
-      /* and at the step's end: a spike between two grid times */
-      if (!found && (found = check_at(ev, wk, t, h, t_new, &index, &value))) bad = t_new;
+      if (!found && (found = end_why)) {
+        bad = t_new;
+        index = end_index;
+        value = end_value;
+      }
       if (found) {
         /* bisection on the dense output to dt_out / 1000, as simulate's refinement */
         long idx2;
