@@ -23,6 +23,7 @@
  * FLEXARM_MC_* slots below). Samples are taken by the threads one at a time from a shared counter,
  * so the rows do not depend on n_threads. Returns 0, or 1 if a thread could not be started or
  * memory not allocated (then no row is valid). */
+#include <float.h>
 #include <math.h>
 #include <pthread.h>
 #include <stdlib.h>
@@ -115,22 +116,9 @@ static void acc_add(mc_acc* a, const flexarm_mc_config* cfg, double t, const dou
   a->zeta_last = X[cfg->i_zeta];
 }
 
-/* The first limit X (and v_cmd = o[2]) is out of, in the order of simulation._Limits (0: none);
- * *index and *value say which state and by how much. */
-static int violation(const flexarm_mc_config* cfg, const double* X, const double* o, long* index, double* value) {
-  int i, imax = 0;
-  double m = 0;
-  for (i = 0; i < MC_NX; ++i)
-    if (!isfinite(X[i])) {
-      *index = i;
-      *value = X[i];
-      return R_NONFINITE;
-    }
-  for (i = 0; i < MC_NX; ++i)
-    if (fabs(X[i]) > m) {
-      m = fabs(X[i]);
-      imax = i;
-    }
+/* The limits on the states they name and on v_cmd = o[2] (zeta, the voltage, the current), the
+ * first X is out of in the order of simulation._Limits (0: none), *value by how much. */
+static int named_violation(const flexarm_mc_config* cfg, const double* X, const double* o, double* value) {
   if (fabs(X[cfg->i_zeta]) > cfg->lim[2]) {
     *value = fabs(X[cfg->i_zeta]);
     return R_ZETA;
@@ -143,6 +131,26 @@ static int violation(const flexarm_mc_config* cfg, const double* X, const double
     *value = fabs(X[cfg->i_x5]);
     return R_CURRENT;
   }
+  return 0;
+}
+
+/* The first limit X (and v_cmd = o[2]) is out of, in the order of simulation._Limits (0: none);
+ * *index and *value say which state and by how much. */
+static int violation(const flexarm_mc_config* cfg, const double* X, const double* o, long* index, double* value) {
+  int i, imax = 0, why;
+  double m = 0;
+  for (i = 0; i < MC_NX; ++i)
+    if (!isfinite(X[i])) {
+      *index = i;
+      *value = X[i];
+      return R_NONFINITE;
+    }
+  for (i = 0; i < MC_NX; ++i)
+    if (fabs(X[i]) > m) {
+      m = fabs(X[i]);
+      imax = i;
+    }
+  if ((why = named_violation(cfg, X, o, value))) return why;
   if (m > cfg->lim[3]) {
     *index = imax;
     *value = m;
@@ -185,9 +193,30 @@ static void finish(double* out, const mc_acc* a, int status, int reason, long in
 #define RK_N MC_NX
 #include "flexarm_rk_core.h" /* pasted here, with the three cores, by flexarm_sym.simulation.c_backend (from codegen/c/) */
 
+/* The states flexarm_mc_out reads (c_backend defines the list; all of them if it does not) */
+#ifndef FLEXARM_MC_OUT_READS
+#define FLEXARM_MC_OUT_READS 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, \
+  27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 47, 48, 49, 50, 51, 52, 53
+#endif
+static const int mc_out_reads[] = {FLEXARM_MC_OUT_READS};
+
 typedef struct {
   double y[N], yn[N], ys[N], k[RK_NK][N], xd[N], o[3];
+  int sel[N], n_sel; /* the states the grid times need when the others are known within the limits */
 } mc_dp_work;
+
+/* wk->sel: the states flexarm_mc_out reads, x1 (the bench's y_grid), x5 and zeta */
+static void select_states(mc_dp_work* wk, const flexarm_mc_config* cfg) {
+  char in[N];
+  size_t j;
+  int i;
+  memset(in, 0, sizeof in);
+  for (j = 0; j < sizeof mc_out_reads / sizeof mc_out_reads[0]; ++j) in[mc_out_reads[j]] = 1;
+  in[0] = in[cfg->i_x5] = in[cfg->i_zeta] = 1;
+  wk->n_sel = 0;
+  for (i = 0; i < N; ++i)
+    if (in[i]) wk->sel[wk->n_sel++] = i;
+}
 
 static int rhs(void* ctx, double t, const double* x, double* dx) {
   mc_eval* ev = (mc_eval*)ctx;
@@ -206,14 +235,23 @@ static int check_state(mc_eval* ev, mc_dp_work* wk, double s, const double* x, l
 }
 
 /* The limits at time s in [t, t + h] of the accepted step (the dense output into wk->xd; after
- * rk_prepare_dense on that step), 0 if within. Never inlined: benchmarks/rk_pairs_instructions.py
- * counts the grid's work by this function. */
+ * rk_prepare_dense on that step), 0 if within. known: rk_dense_bound said every state of the
+ * step's dense output is finite and within the state limit, so only wk->sel is interpolated (the
+ * others in wk->xd are stale) and the limits they decide are not checked (the same answer).
+ * Never inlined: benchmarks/rk_pairs_instructions.py counts the grid's work by this function. */
 #ifdef __GNUC__
 __attribute__((noinline))
 #endif
-static int check_at(mc_eval* ev, mc_dp_work* wk, double t, double h, double s, long* index, double* value) {
-  rk_dense(wk->y, wk->yn, wk->k, h, h > 0 ? (s - t) / h : 1.0, wk->xd);
-  return check_state(ev, wk, s, wk->xd, index, value);
+static int check_at(mc_eval* ev, mc_dp_work* wk, double t, double h, double s, int known, long* index,
+                    double* value) {
+  double th = h > 0 ? (s - t) / h : 1.0;
+  if (!known) {
+    rk_dense(wk->y, wk->yn, wk->k, h, th, wk->xd);
+    return check_state(ev, wk, s, wk->xd, index, value);
+  }
+  rk_dense_some(wk->y, wk->yn, wk->k, h, th, wk->xd, wk->sel, wk->n_sel);
+  if (out_fn(ev, s, wk->xd, ev->cfg->y_bias, wk->o)) return R_RHS;
+  return named_violation(ev->cfg, wk->xd, wk->o, value);
 }
 
 static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double* out) {
@@ -225,6 +263,7 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
   mc_acc a = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
   n_total = n_grid_total + (t_final - (double)n_grid_total * dt > 1e-9 * dt);
   ev->n_rhs = 0;
+  select_states(wk, cfg);
   memcpy(y, X0, sizeof(double) * N);
   if (out_fn(ev, 0, y, cfg->y_bias, wk->o)) {
     finish(out, &a, MC_FAILED, R_RHS, 0, 0, 0, 0);
@@ -253,19 +292,24 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
       double t_new = last ? t_final : t + h, good = t, bad = -1, end_value = 0;
       double t_first = k_out == n_total ? t_final : (double)k_out * dt; /* the step's first grid time, if any */
       long end_index = 0;
-      int found = 0, end_why;
+      int found = 0, end_why, known = 0;
       /* the step's end (its own yn): a spike between two grid times, reported after the grid's */
       end_why = check_state(ev, wk, t_new, yn, &end_index, &end_value);
       /* the dense output's coefficients, for a step with a grid time in it or a stop to locate */
       if (((k_out <= n_total && t_first <= t_new + 1e-12) || end_why) &&
           rk_prepare_dense(rhs, ev, t, h, y, yn, wk->k, wk->ys))
         goto rhs_failed;
+      /* the states not selected need not be interpolated at the grid times if they stay within */
+      if (k_out <= n_total && t_first <= t_new + 1e-12) {
+        double b = rk_dense_bound(yn, wk->k, h);
+        known = b <= cfg->lim[3] && b <= DBL_MAX;
+      }
       /* the grid times in (t, t_new]: the signals and the limits there */
       while (k_out <= n_total) {
         /* simulate's grid: k dt_out, its last time t_final itself (and t_final after it if off it) */
         double tk = k_out == n_total ? t_final : (double)k_out * dt;
         if (tk > t_new + 1e-12) break;
-        if ((why = check_at(ev, wk, t, h, tk, &index, &value))) {
+        if ((why = check_at(ev, wk, t, h, tk, known, &index, &value))) {
           bad = tk;
           found = why;
           break;
@@ -288,7 +332,7 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
         if (found == R_RHS) goto rhs_failed;
         while (bad - good > dt / 1000) {
           double mid = 0.5 * (good + bad);
-          if ((w2 = check_at(ev, wk, t, h, mid, &idx2, &val2))) {
+          if ((w2 = check_at(ev, wk, t, h, mid, 0, &idx2, &val2))) {
             bad = mid;
             found = w2;
             index = idx2;

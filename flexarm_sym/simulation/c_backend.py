@@ -242,6 +242,17 @@ def study_functions(base: Settings, model: Model, sections: Sequence[str] = ()) 
     return [main, out]
 
 
+def out_reads(out: ca.Function) -> list[int]:
+    """The entries of X that ``flexarm_mc_out(t, X, q, y_bias)`` reads (those in its expression graph):
+    at a grid time the driver interpolates only these (and x1, x5, zeta) when a bound says the other
+    states are within the limits."""
+    xs = [ca.SX.sym(f"x{i}") for i in range(out.size1_in(1))]
+    args = [ca.SX.sym(out.name_in(i), out.sparsity_in(i)) for i in range(out.n_in())]
+    args[1] = ca.vertcat(*xs)
+    used = {v.name() for v in ca.symvar(ca.vertcat(*out.call(args)))}
+    return [i for i, x in enumerate(xs) if x.name() in used]
+
+
 def _paste(text: str, what: str, header: str) -> str:
     """``text`` with the package's ``header`` (a path under codegen/) pasted at its one ``#include``."""
     include = f'#include "{Path(header).name}"'
@@ -309,6 +320,7 @@ def _build_library(base: Settings, sections: Sequence[str], method: str = DEFAUL
     fns = study_functions(base, model, sections)
     sampled = base.controller.sample_period > 0
     head = "#define _POSIX_C_SOURCE 200809L\n" + ("#define FLEXARM_MC_SAMPLED 1\n" if sampled else "")
+    head += f"#define FLEXARM_MC_OUT_READS {', '.join(map(str, out_reads(fns[-1])))}\n"
     code = head + compiled.source("flexarm_mc", fns) + "\n" + _driver_source(method)
     path = _compile("flexarm_mc_" + ("sampled" if sampled else "continuous"), code)
     if path is None:

@@ -314,16 +314,14 @@ static int adams_prepare_dense(adams_rhs_fn f, void* ctx, double t, double h, co
   return 0;
 }
 
-/* X at t + th h of the step h just taken from y to yn into o: the interpolating polynomial of
- * order kold + 1 through the history (Shampine and Gordon's INTRP, from the step's end). */
-static void adams_dense(const double* y, const double* yn, double (*k)[ADAMS_N], double h, double th, double* o) {
+/* The coefficients g(1 .. ki) of the interpolating polynomial of order ki = kold + 1 at t + th h
+ * of the step h just taken (Shampine and Gordon's INTRP, from the step's end); its phi into *phi. */
+static int adams_dense_g(double (*k)[ADAMS_N], double h, double th, double* g, double (**phi)[ADAMS_N]) {
   adams_state s;
-  double g[ADAMS_KMAX + 3], w[ADAMS_KMAX + 3], sum[ADAMS_N], hi = (th - 1) * h, term = 0;
-  double(*phi)[ADAMS_N];
-  int ki, i, j, l;
-  (void)y;
+  double w[ADAMS_KMAX + 3], hi = (th - 1) * h, term = 0;
+  int ki, i, j;
   memcpy(&s, k[ADAMS_S], ADAMS_DENSE_BYTES);
-  phi = k + ADAMS_BANK + s.bank * ADAMS_NB - 1;
+  *phi = k + ADAMS_BANK + s.bank * ADAMS_NB - 1;
   ki = s.kold + 1;
   for (i = 1; i <= ki; ++i) w[i] = 1.0 / i;
   g[1] = 1;
@@ -333,11 +331,69 @@ static void adams_dense(const double* y, const double* yn, double (*k)[ADAMS_N],
     g[j] = w[1];
     term = psijm1;
   }
+  return ki;
+}
+
+/* X at t + th h of the step h just taken from y to yn into o: the interpolating polynomial of
+ * order kold + 1 through the history (Shampine and Gordon's INTRP, from the step's end). */
+static void adams_dense(const double* y, const double* yn, double (*k)[ADAMS_N], double h, double th, double* o) {
+  double g[ADAMS_KMAX + 3], sum[ADAMS_N], hi = (th - 1) * h;
+  double(*phi)[ADAMS_N];
+  int ki = adams_dense_g(k, h, th, g, &phi), i, l;
+  (void)y;
   /* summed in a local array, which the compiler knows phi does not overlap (so it vectorises) */
   for (l = 0; l < ADAMS_N; ++l) sum[l] = g[ki] * phi[ki][l];
   for (i = ki - 1; i >= 1; --i)
     for (l = 0; l < ADAMS_N; ++l) sum[l] += g[i] * phi[i][l];
   for (l = 0; l < ADAMS_N; ++l) o[l] = yn[l] + hi * sum[l];
+}
+
+/* The components idx[0 .. n - 1] of adams_dense's o (each by the same arithmetic, so the same
+ * bits); the others are not written. */
+static inline void adams_dense_some(const double* y, const double* yn, double (*k)[ADAMS_N], double h, double th,
+                                    double* o, const int* idx, int n) {
+  double g[ADAMS_KMAX + 3], hi = (th - 1) * h;
+  double(*phi)[ADAMS_N];
+  int ki = adams_dense_g(k, h, th, g, &phi), i, j;
+  (void)y;
+  for (j = 0; j < n; ++j) {
+    int l = idx[j];
+    double sum = g[ki] * phi[ki][l];
+    for (i = ki - 1; i >= 1; --i) sum += g[i] * phi[i][l];
+    o[l] = yn[l] + hi * sum;
+  }
+}
+
+/* A bound on max_i |X_i| over the dense output of the step h just taken, at every th in
+ * [0, 1 + 1e-12 / h] (t + th h up to 1e-12 past the step's end): |yn_i| + H sum_j G_j |phi_j,i|
+ * with |hi| <= H = max(h, 1e-12) (1 + 1e-9) and |g_j| <= G_j (adams_dense_g's recursion with |gamma| <= (H + term) / psi(j - 1),
+ * |eta| <= H / psi(j - 1), so G_j <= 2^j); 1 + 1e-6 of it, above the rounding of adams_dense's
+ * sums. Not finite if a difference or yn is not. */
+static inline double adams_dense_bound(const double* yn, double (*k)[ADAMS_N], double h) {
+  adams_state s;
+  double w[ADAMS_KMAX + 3], G[ADAMS_KMAX + 3], b[ADAMS_N], H = (h > 1e-12 ? h : 1e-12) * (1 + 1e-9), term = 0, m = 0;
+  double(*phi)[ADAMS_N];
+  int ki, i, j, l;
+  memcpy(&s, k[ADAMS_S], ADAMS_DENSE_BYTES);
+  phi = k + ADAMS_BANK + s.bank * ADAMS_NB - 1;
+  ki = s.kold + 1;
+  for (i = 1; i <= ki; ++i) w[i] = 1.0 / i;
+  G[1] = 1;
+  for (j = 2; j <= ki; ++j) {
+    double psijm1 = s.psi[j - 1], gamma = (H + term) / psijm1, eta = H / psijm1;
+    for (i = 1; i <= ki + 1 - j; ++i) w[i] = gamma * w[i] + eta * w[i + 1];
+    G[j] = w[1];
+    term = psijm1;
+  }
+  /* summed in a local array, row by row (so that the compiler vectorises) */
+  for (l = 0; l < ADAMS_N; ++l) b[l] = G[ki] * fabs(phi[ki][l]);
+  for (i = ki - 1; i >= 1; --i)
+    for (l = 0; l < ADAMS_N; ++l) b[l] += G[i] * fabs(phi[i][l]);
+  for (l = 0; l < ADAMS_N; ++l) {
+    double bl = fabs(yn[l]) + H * b[l];
+    m = bl > m || !(bl == bl) ? bl : m;
+  }
+  return m * (1 + 1e-6);
 }
 
 #endif
