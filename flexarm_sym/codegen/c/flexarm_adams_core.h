@@ -155,17 +155,67 @@ static void adams_coefficients(adams_state* s, double h) {
   }
 }
 
+/* The vector loops of adams_attempt on rows of the banks, with restrict parameters, through which
+ * gcc knows the rows do not overlap (it does not for restrict pointers local to a block). */
+/* a = c, b = 0, p = 0 */
+static void adams_rows_start(double* restrict a, double* restrict b, const double* restrict c, double* restrict p) {
+  int l;
+  for (l = 0; l < ADAMS_N; ++l) {
+    a[l] = c[l];
+    b[l] = 0;
+    p[l] = 0;
+  }
+}
+
+/* the predictor's row: ps = beta c (c itself when not scaled), p += gi ps, a = ps + d */
+static void adams_rows_predict(double* restrict a, const double* restrict c, const double* restrict d,
+                               double* restrict p, double beta, double gi, int scaled) {
+  int l;
+  if (scaled) {
+    for (l = 0; l < ADAMS_N; ++l) {
+      double ps = beta * c[l];
+      p[l] += gi * ps;
+      a[l] = ps + d[l];
+    }
+  } else {
+    for (l = 0; l < ADAMS_N; ++l) {
+      p[l] += gi * c[l];
+      a[l] = c[l] + d[l];
+    }
+  }
+}
+
+/* the differences after a step: a = f1 - d1, b = a - b */
+static void adams_rows_close(double* restrict a, double* restrict b, const double* restrict f1,
+                             const double* restrict d1) {
+  int l;
+  for (l = 0; l < ADAMS_N; ++l) {
+    a[l] = f1[l] - d1[l];
+    b[l] = a[l] - b[l];
+  }
+}
+
+/* a += c */
+static void adams_rows_add(double* restrict a, const double* restrict c) {
+  int l;
+  for (l = 0; l < ADAMS_N; ++l) a[l] += c[l];
+}
+
 /* One PECE step of h from (t, y) (the history in k): the predictor into yn, f there into
  * k[ADAMS_FP], the error norm of the corrector into *err (maybe not finite). If *err <= 1, the
  * step is taken: the corrector into yn, f(t + h, yn) into k[ADAMS_FSAL], the differences and the
  * coefficients of the step kept, the next order and step chosen (Shampine and Gordon's block 4).
  * Else the history is as it was, the order maybe lowered and the step halved (block 3). ys is not
  * used. Nonzero if f failed. */
-static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const double* y, double (*k)[ADAMS_N],
-                         double* ys, double* yn, double rtol, double atol, double* err) {
+static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const double* restrict y,
+                         double (*k)[ADAMS_N], double* ys, double* restrict yn, double rtol, double atol, double* err) {
   adams_state s0, s;
-  /* the two banks do not overlap (restrict), and p is local: so that the compiler vectorises */
-  double(*restrict phi)[ADAMS_N], (*restrict phn)[ADAMS_N], *fp = k[ADAMS_FP], *f1 = k[ADAMS_FSAL], p[ADAMS_N];
+  /* Every vector loop reads and writes through restrict pointers to distinct rows (adams_rows_*;
+   * p, r, q are local), so that the compiler vectorises it at -O2 too (gcc's cheapest cost model
+   * does not check overlaps at run time). The sums of squares stay in the order of l (the same
+   * bits). */
+  double(*phi)[ADAMS_N], (*phn)[ADAMS_N], *restrict fp = k[ADAMS_FP], *restrict f1 = k[ADAMS_FSAL];
+  double p[ADAMS_N], r[ADAMS_N], q[ADAMS_N];
   double s2 = 0, s1 = 0, s0e = 0, erkm2 = 0, erkm1 = 0, erk, erkp1 = 0, temp5, e, hnew;
   int K, kp1, kp2, km1, km2, knew, i, l, ns;
   (void)ys;
@@ -178,35 +228,30 @@ static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const do
   adams_coefficients(&s, h);
   ns = s.ns;
   /* predict: phi* = beta phi, the predicted differences and p = y + h sum g(i) phi*(i) */
-  for (l = 0; l < ADAMS_N; ++l) {
-    phn[kp2][l] = phi[kp1][l];
-    phn[kp1][l] = 0;
-    p[l] = 0;
-  }
-  for (i = K; i >= 1; --i) {
-    double b = s.beta[i], gi = s.g[i];
-    if (i > ns) {
-      for (l = 0; l < ADAMS_N; ++l) {
-        double ps = b * phi[i][l];
-        p[l] += gi * ps;
-        phn[i][l] = ps + phn[i + 1][l];
-      }
-    } else {
-      for (l = 0; l < ADAMS_N; ++l) {
-        p[l] += gi * phi[i][l];
-        phn[i][l] = phi[i][l] + phn[i + 1][l];
-      }
-    }
-  }
+  adams_rows_start(phn[kp2], phn[kp1], phi[kp1], p);
+  for (i = K; i >= 1; --i) adams_rows_predict(phn[i], phi[i], phn[i + 1], p, s.beta[i], s.g[i], i > ns);
   for (l = 0; l < ADAMS_N; ++l) yn[l] = y[l] + h * p[l];
   if (f(ctx, t + h, yn, fp)) return 1;
-  /* the error estimates at orders k - 2, k - 1 and k */
-  for (l = 0; l < ADAMS_N; ++l) {
-    double ay = fabs(y[l]), ap = fabs(yn[l]), r = 1.0 / (atol + rtol * (ay > ap ? ay : ap));
-    double t4 = fp[l] - phn[1][l];
-    if (km2 > 0) s2 += ((phn[km1][l] + t4) * r) * ((phn[km1][l] + t4) * r);
-    if (km2 >= 0) s1 += ((phn[K][l] + t4) * r) * ((phn[K][l] + t4) * r);
-    s0e += (t4 * r) * (t4 * r);
+  /* the error estimates at orders k - 2, k - 1 and k; p becomes fp - phi(1) */
+  {
+    const double* restrict d1 = phn[1];
+    for (l = 0; l < ADAMS_N; ++l) {
+      double ay = fabs(y[l]), ap = fabs(yn[l]), t4 = fp[l] - d1[l];
+      r[l] = 1.0 / (atol + rtol * (ay > ap ? ay : ap));
+      p[l] = t4;
+      q[l] = (t4 * r[l]) * (t4 * r[l]);
+    }
+  }
+  for (l = 0; l < ADAMS_N; ++l) s0e += q[l];
+  if (km2 >= 0) {
+    const double* restrict d = phn[K];
+    for (l = 0; l < ADAMS_N; ++l) q[l] = ((d[l] + p[l]) * r[l]) * ((d[l] + p[l]) * r[l]);
+    for (l = 0; l < ADAMS_N; ++l) s1 += q[l];
+  }
+  if (km2 > 0) {
+    const double* restrict d = phn[km1];
+    for (l = 0; l < ADAMS_N; ++l) q[l] = ((d[l] + p[l]) * r[l]) * ((d[l] + p[l]) * r[l]);
+    for (l = 0; l < ADAMS_N; ++l) s2 += q[l];
   }
   if (km2 > 0) erkm2 = h * s.sig[km1] * adams_gstr[km2] * sqrt(s2 / ADAMS_N);
   if (km2 >= 0) erkm1 = h * s.sig[K] * adams_gstr[km1] * sqrt(s1 / ADAMS_N);
@@ -241,16 +286,12 @@ static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const do
   s.hold = h;
   {
     double temp1 = h * s.g[kp1];
-    for (l = 0; l < ADAMS_N; ++l) yn[l] += temp1 * (fp[l] - phn[1][l]);
+    for (l = 0; l < ADAMS_N; ++l) yn[l] += temp1 * p[l];
   }
   if (f(ctx, t + h, yn, f1)) return 1;
   /* the differences of the next step */
-  for (l = 0; l < ADAMS_N; ++l) {
-    phn[kp1][l] = f1[l] - phn[1][l];
-    phn[kp2][l] = phn[kp1][l] - phn[kp2][l];
-  }
-  for (i = 1; i <= K; ++i)
-    for (l = 0; l < ADAMS_N; ++l) phn[i][l] += phn[kp1][l];
+  adams_rows_close(phn[kp1], phn[kp2], f1, phn[1]);
+  for (i = 1; i <= K; ++i) adams_rows_add(phn[i], phn[kp1]);
   /* the order of the next step: raised in the start phase, else by the estimate at k + 1 when
    * the step has been constant long enough for it */
   if (knew == km1 || K >= ADAMS_ORDER_MAX) s.phase1 = 0;
@@ -262,10 +303,12 @@ static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const do
     erk = erkm1;
   } else if (kp1 <= ns) {
     double sp = 0;
+    const double* restrict d = phn[kp2];
     for (l = 0; l < ADAMS_N; ++l) {
-      double ay = fabs(y[l]), an = fabs(yn[l]), r = 1.0 / (atol + rtol * (ay > an ? ay : an));
-      sp += (phn[kp2][l] * r) * (phn[kp2][l] * r);
+      double ay = fabs(y[l]), an = fabs(yn[l]), rl = 1.0 / (atol + rtol * (ay > an ? ay : an));
+      q[l] = (d[l] * rl) * (d[l] * rl);
     }
+    for (l = 0; l < ADAMS_N; ++l) sp += q[l];
     erkp1 = h * adams_gstr[kp1] * sqrt(sp / ADAMS_N);
     if (K > 1) {
       if (erkm1 <= (erk < erkp1 ? erk : erkp1)) {
