@@ -203,6 +203,7 @@ static const int mc_out_reads[] = {FLEXARM_MC_OUT_READS};
 typedef struct {
   double y[N], yn[N], ys[N], k[RK_NK][N], xd[N], o[3];
   int sel[N], n_sel; /* the states the grid times need when the others are known within the limits */
+  rk_packed pk;      /* their history in the step (rk_dense_pack) */
 } mc_dp_work;
 
 /* wk->sel: the states flexarm_mc_out reads, x1 (the bench's y_grid), x5 and zeta */
@@ -249,7 +250,7 @@ static int check_at(mc_eval* ev, mc_dp_work* wk, double t, double h, double s, i
     rk_dense(wk->y, wk->yn, wk->k, h, th, wk->xd);
     return check_state(ev, wk, s, wk->xd, index, value);
   }
-  rk_dense_some(wk->y, wk->yn, wk->k, h, th, wk->xd, wk->sel, wk->n_sel);
+  rk_dense_some(wk->y, wk->yn, wk->k, h, th, wk->xd, wk->sel, wk->n_sel, wk->pk);
   if (out_fn(ev, s, wk->xd, ev->cfg->y_bias, wk->o)) return R_RHS;
   return named_violation(ev->cfg, wk->xd, wk->o, value);
 }
@@ -303,6 +304,7 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
       if (k_out <= n_total && t_first <= t_new + 1e-12) {
         double b = rk_dense_bound(yn, wk->k, h);
         known = b <= cfg->lim[3] && b <= DBL_MAX;
+        if (known) rk_dense_pack(yn, wk->k, wk->sel, wk->n_sel, wk->pk);
       }
       /* the grid times in (t, t_new]: the signals and the limits there */
       while (k_out <= n_total) {

@@ -391,20 +391,43 @@ static void adams_dense(const double* y, const double* yn, double (*k)[ADAMS_N],
   for (l = 0; l < ADAMS_N; ++l) o[l] = yn[l] + hi * sum[l];
 }
 
-/* The components idx[0 .. n - 1] of adams_dense's o (each by the same arithmetic, so the same
- * bits); the others are not written. */
-static inline void adams_dense_some(const double* y, const double* yn, double (*k)[ADAMS_N], double h, double th,
-                                    double* o, const int* idx, int n) {
-  double g[ADAMS_KMAX + 3], hi = (th - 1) * h;
+/* The packed history of the step just taken for adams_dense_some: the components idx[0 .. n - 1]
+ * of yn (row 0) and of phi(1 .. kold + 1) (rows 1 ..) side by side, n padded to a multiple of 4
+ * (with idx[n - 1]) so that adams_dense_some's loops go by blocks of 4 (which gcc -O2 vectorises). */
+#define ADAMS_NPAD ((ADAMS_N + 3) / 4 * 4)
+typedef double adams_packed[ADAMS_KMAX + 2][ADAMS_NPAD];
+
+static inline void adams_dense_pack(const double* yn, double (*k)[ADAMS_N], const int* idx, int n, adams_packed pk) {
+  adams_state s;
   double(*phi)[ADAMS_N];
-  int ki = adams_dense_g(k, h, th, g, &phi), i, j;
-  (void)y;
-  for (j = 0; j < n; ++j) {
-    int l = idx[j];
-    double sum = g[ki] * phi[ki][l];
-    for (i = ki - 1; i >= 1; --i) sum += g[i] * phi[i][l];
-    o[l] = yn[l] + hi * sum;
+  int ki, i, j;
+  memcpy(&s, k[ADAMS_S], ADAMS_DENSE_BYTES);
+  phi = k + ADAMS_BANK + s.bank * ADAMS_NB - 1;
+  ki = s.kold + 1;
+  for (j = 0; j < (n + 3) / 4 * 4; ++j) {
+    int l = idx[j < n ? j : n - 1];
+    pk[0][j] = yn[l];
+    for (i = 1; i <= ki; ++i) pk[i][j] = phi[i][l];
   }
+}
+
+/* The components idx[0 .. n - 1] of adams_dense's o from the packed history pk of the step
+ * (adams_dense_pack with the same idx and n): each by the same arithmetic, so the same bits; the
+ * other components are not written. */
+static inline void adams_dense_some(const double* y, const double* yn, double (*k)[ADAMS_N], double h, double th,
+                                    double* o, const int* idx, int n, adams_packed pk) {
+  double g[ADAMS_KMAX + 3], sum[ADAMS_NPAD], hi = (th - 1) * h;
+  double(*phi)[ADAMS_N];
+  int ki = adams_dense_g(k, h, th, g, &phi), i, j, jj, nb = (n + 3) / 4 * 4;
+  (void)y, (void)yn;
+  for (j = 0; j < nb; j += 4) {
+    double a[4]; /* four sums at a time, in registers */
+    for (jj = 0; jj < 4; ++jj) a[jj] = g[ki] * pk[ki][j + jj];
+    for (i = ki - 1; i >= 1; --i)
+      for (jj = 0; jj < 4; ++jj) a[jj] += g[i] * pk[i][j + jj];
+    for (jj = 0; jj < 4; ++jj) sum[j + jj] = pk[0][j + jj] + hi * a[jj];
+  }
+  for (j = 0; j < n; ++j) o[idx[j]] = sum[j];
 }
 
 /* A bound on max_i |X_i| over the dense output of the step h just taken, at every th in

@@ -10,8 +10,9 @@
  * there; nothing for a pair), and rk_next_h(err, h, h_max, &facold, &reject, k) with the stages
  * (the Adams method chose its step in rk_attempt, from its history; a pair ignores k).
  *
- * rk_dense_some(y, yn, k, h, th, o, idx, n) writes only the components idx[0 .. n - 1] of
- * rk_dense's o (the same bits), and rk_dense_bound(yn, k, h) bounds max_i |o_i| over the step's
+ * rk_dense_some(y, yn, k, h, th, o, idx, n, pk) writes only the components idx[0 .. n - 1] of
+ * rk_dense's o (the same bits) from pk (an rk_packed, rk_dense_pack(yn, k, idx, n, pk) once a
+ * step), and rk_dense_bound(yn, k, h) bounds max_i |o_i| over the step's
  * dense output (th in [0, 1 + 1e-12 / h]; not finite if some o_i may not be): the Adams method's
  * (the pairs: all of o, and no bound, INFINITY), for a caller that needs a few components of o at
  * many times in one step when the others are known to be within a limit.
@@ -39,7 +40,9 @@
 #define rk_begin(k) ((void)(k))
 #define rk_prepare_dense dop853_prepare_dense
 #define rk_dense dop853_dense
-#define rk_dense_some(y, yn, k, h, th, o, idx, n) ((void)(idx), (void)(n), dop853_dense(y, yn, k, h, th, o))
+#define rk_dense_some(y, yn, k, h, th, o, idx, n, pk) ((void)(idx), (void)(n), (void)(pk), dop853_dense(y, yn, k, h, th, o))
+#define rk_dense_pack(yn, k, idx, n, pk) ((void)(yn), (void)(k), (void)(idx), (void)(n), (void)(pk))
+typedef double rk_packed[1];
 #define rk_dense_bound(yn, k, h) ((void)(yn), (void)(k), (void)(h), (double)INFINITY)
 #elif defined(FLEXARM_RK_ADAMS)
 #define ADAMS_N RK_N
@@ -55,6 +58,8 @@
 #define rk_prepare_dense adams_prepare_dense
 #define rk_dense adams_dense
 #define rk_dense_some adams_dense_some
+#define rk_dense_pack adams_dense_pack
+#define rk_packed adams_packed
 #define rk_dense_bound adams_dense_bound
 #else
 #define DP54_N RK_N
@@ -69,7 +74,9 @@
 #define rk_begin(k) ((void)(k))
 #define rk_prepare_dense dp54_prepare_dense
 #define rk_dense dp54_dense
-#define rk_dense_some(y, yn, k, h, th, o, idx, n) ((void)(idx), (void)(n), dp54_dense(y, yn, k, h, th, o))
+#define rk_dense_some(y, yn, k, h, th, o, idx, n, pk) ((void)(idx), (void)(n), (void)(pk), dp54_dense(y, yn, k, h, th, o))
+#define rk_dense_pack(yn, k, idx, n, pk) ((void)(yn), (void)(k), (void)(idx), (void)(n), (void)(pk))
+typedef double rk_packed[1];
 #define rk_dense_bound(yn, k, h) ((void)(yn), (void)(k), (void)(h), (double)INFINITY)
 #endif
 
