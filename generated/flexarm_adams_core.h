@@ -155,17 +155,67 @@ static void adams_coefficients(adams_state* s, double h) {
   }
 }
 
+/* The vector loops of adams_attempt on rows of the banks, with restrict parameters, through which
+ * gcc knows the rows do not overlap (it does not for restrict pointers local to a block). */
+/* a = c, b = 0, p = 0 */
+static void adams_rows_start(double* restrict a, double* restrict b, const double* restrict c, double* restrict p) {
+  int l;
+  for (l = 0; l < ADAMS_N; ++l) {
+    a[l] = c[l];
+    b[l] = 0;
+    p[l] = 0;
+  }
+}
+
+/* the predictor's row: ps = beta c (c itself when not scaled), p += gi ps, a = ps + d */
+static void adams_rows_predict(double* restrict a, const double* restrict c, const double* restrict d,
+                               double* restrict p, double beta, double gi, int scaled) {
+  int l;
+  if (scaled) {
+    for (l = 0; l < ADAMS_N; ++l) {
+      double ps = beta * c[l];
+      p[l] += gi * ps;
+      a[l] = ps + d[l];
+    }
+  } else {
+    for (l = 0; l < ADAMS_N; ++l) {
+      p[l] += gi * c[l];
+      a[l] = c[l] + d[l];
+    }
+  }
+}
+
+/* the differences after a step: a = f1 - d1, b = a - b */
+static void adams_rows_close(double* restrict a, double* restrict b, const double* restrict f1,
+                             const double* restrict d1) {
+  int l;
+  for (l = 0; l < ADAMS_N; ++l) {
+    a[l] = f1[l] - d1[l];
+    b[l] = a[l] - b[l];
+  }
+}
+
+/* a += c */
+static void adams_rows_add(double* restrict a, const double* restrict c) {
+  int l;
+  for (l = 0; l < ADAMS_N; ++l) a[l] += c[l];
+}
+
 /* One PECE step of h from (t, y) (the history in k): the predictor into yn, f there into
  * k[ADAMS_FP], the error norm of the corrector into *err (maybe not finite). If *err <= 1, the
  * step is taken: the corrector into yn, f(t + h, yn) into k[ADAMS_FSAL], the differences and the
  * coefficients of the step kept, the next order and step chosen (Shampine and Gordon's block 4).
  * Else the history is as it was, the order maybe lowered and the step halved (block 3). ys is not
  * used. Nonzero if f failed. */
-static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const double* y, double (*k)[ADAMS_N],
-                         double* ys, double* yn, double rtol, double atol, double* err) {
+static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const double* restrict y,
+                         double (*k)[ADAMS_N], double* ys, double* restrict yn, double rtol, double atol, double* err) {
   adams_state s0, s;
-  /* the two banks do not overlap (restrict), and p is local: so that the compiler vectorises */
-  double(*restrict phi)[ADAMS_N], (*restrict phn)[ADAMS_N], *fp = k[ADAMS_FP], *f1 = k[ADAMS_FSAL], p[ADAMS_N];
+  /* Every vector loop reads and writes through restrict pointers to distinct rows (adams_rows_*;
+   * p, r, q are local), so that the compiler vectorises it at -O2 too (gcc's cheapest cost model
+   * does not check overlaps at run time). The sums of squares stay in the order of l (the same
+   * bits). */
+  double(*phi)[ADAMS_N], (*phn)[ADAMS_N], *restrict fp = k[ADAMS_FP], *restrict f1 = k[ADAMS_FSAL];
+  double p[ADAMS_N], r[ADAMS_N], q[ADAMS_N];
   double s2 = 0, s1 = 0, s0e = 0, erkm2 = 0, erkm1 = 0, erk, erkp1 = 0, temp5, e, hnew;
   int K, kp1, kp2, km1, km2, knew, i, l, ns;
   (void)ys;
@@ -178,35 +228,30 @@ static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const do
   adams_coefficients(&s, h);
   ns = s.ns;
   /* predict: phi* = beta phi, the predicted differences and p = y + h sum g(i) phi*(i) */
-  for (l = 0; l < ADAMS_N; ++l) {
-    phn[kp2][l] = phi[kp1][l];
-    phn[kp1][l] = 0;
-    p[l] = 0;
-  }
-  for (i = K; i >= 1; --i) {
-    double b = s.beta[i], gi = s.g[i];
-    if (i > ns) {
-      for (l = 0; l < ADAMS_N; ++l) {
-        double ps = b * phi[i][l];
-        p[l] += gi * ps;
-        phn[i][l] = ps + phn[i + 1][l];
-      }
-    } else {
-      for (l = 0; l < ADAMS_N; ++l) {
-        p[l] += gi * phi[i][l];
-        phn[i][l] = phi[i][l] + phn[i + 1][l];
-      }
-    }
-  }
+  adams_rows_start(phn[kp2], phn[kp1], phi[kp1], p);
+  for (i = K; i >= 1; --i) adams_rows_predict(phn[i], phi[i], phn[i + 1], p, s.beta[i], s.g[i], i > ns);
   for (l = 0; l < ADAMS_N; ++l) yn[l] = y[l] + h * p[l];
   if (f(ctx, t + h, yn, fp)) return 1;
-  /* the error estimates at orders k - 2, k - 1 and k */
-  for (l = 0; l < ADAMS_N; ++l) {
-    double ay = fabs(y[l]), ap = fabs(yn[l]), r = 1.0 / (atol + rtol * (ay > ap ? ay : ap));
-    double t4 = fp[l] - phn[1][l];
-    if (km2 > 0) s2 += ((phn[km1][l] + t4) * r) * ((phn[km1][l] + t4) * r);
-    if (km2 >= 0) s1 += ((phn[K][l] + t4) * r) * ((phn[K][l] + t4) * r);
-    s0e += (t4 * r) * (t4 * r);
+  /* the error estimates at orders k - 2, k - 1 and k; p becomes fp - phi(1) */
+  {
+    const double* restrict d1 = phn[1];
+    for (l = 0; l < ADAMS_N; ++l) {
+      double ay = fabs(y[l]), ap = fabs(yn[l]), t4 = fp[l] - d1[l];
+      r[l] = 1.0 / (atol + rtol * (ay > ap ? ay : ap));
+      p[l] = t4;
+      q[l] = (t4 * r[l]) * (t4 * r[l]);
+    }
+  }
+  for (l = 0; l < ADAMS_N; ++l) s0e += q[l];
+  if (km2 >= 0) {
+    const double* restrict d = phn[K];
+    for (l = 0; l < ADAMS_N; ++l) q[l] = ((d[l] + p[l]) * r[l]) * ((d[l] + p[l]) * r[l]);
+    for (l = 0; l < ADAMS_N; ++l) s1 += q[l];
+  }
+  if (km2 > 0) {
+    const double* restrict d = phn[km1];
+    for (l = 0; l < ADAMS_N; ++l) q[l] = ((d[l] + p[l]) * r[l]) * ((d[l] + p[l]) * r[l]);
+    for (l = 0; l < ADAMS_N; ++l) s2 += q[l];
   }
   if (km2 > 0) erkm2 = h * s.sig[km1] * adams_gstr[km2] * sqrt(s2 / ADAMS_N);
   if (km2 >= 0) erkm1 = h * s.sig[K] * adams_gstr[km1] * sqrt(s1 / ADAMS_N);
@@ -241,16 +286,12 @@ static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const do
   s.hold = h;
   {
     double temp1 = h * s.g[kp1];
-    for (l = 0; l < ADAMS_N; ++l) yn[l] += temp1 * (fp[l] - phn[1][l]);
+    for (l = 0; l < ADAMS_N; ++l) yn[l] += temp1 * p[l];
   }
   if (f(ctx, t + h, yn, f1)) return 1;
   /* the differences of the next step */
-  for (l = 0; l < ADAMS_N; ++l) {
-    phn[kp1][l] = f1[l] - phn[1][l];
-    phn[kp2][l] = phn[kp1][l] - phn[kp2][l];
-  }
-  for (i = 1; i <= K; ++i)
-    for (l = 0; l < ADAMS_N; ++l) phn[i][l] += phn[kp1][l];
+  adams_rows_close(phn[kp1], phn[kp2], f1, phn[1]);
+  for (i = 1; i <= K; ++i) adams_rows_add(phn[i], phn[kp1]);
   /* the order of the next step: raised in the start phase, else by the estimate at k + 1 when
    * the step has been constant long enough for it */
   if (knew == km1 || K >= ADAMS_ORDER_MAX) s.phase1 = 0;
@@ -262,10 +303,12 @@ static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const do
     erk = erkm1;
   } else if (kp1 <= ns) {
     double sp = 0;
+    const double* restrict d = phn[kp2];
     for (l = 0; l < ADAMS_N; ++l) {
-      double ay = fabs(y[l]), an = fabs(yn[l]), r = 1.0 / (atol + rtol * (ay > an ? ay : an));
-      sp += (phn[kp2][l] * r) * (phn[kp2][l] * r);
+      double ay = fabs(y[l]), an = fabs(yn[l]), rl = 1.0 / (atol + rtol * (ay > an ? ay : an));
+      q[l] = (d[l] * rl) * (d[l] * rl);
     }
+    for (l = 0; l < ADAMS_N; ++l) sp += q[l];
     erkp1 = h * adams_gstr[kp1] * sqrt(sp / ADAMS_N);
     if (K > 1) {
       if (erkm1 <= (erk < erkp1 ? erk : erkp1)) {
@@ -314,16 +357,14 @@ static int adams_prepare_dense(adams_rhs_fn f, void* ctx, double t, double h, co
   return 0;
 }
 
-/* X at t + th h of the step h just taken from y to yn into o: the interpolating polynomial of
- * order kold + 1 through the history (Shampine and Gordon's INTRP, from the step's end). */
-static void adams_dense(const double* y, const double* yn, double (*k)[ADAMS_N], double h, double th, double* o) {
+/* The coefficients g(1 .. ki) of the interpolating polynomial of order ki = kold + 1 at t + th h
+ * of the step h just taken (Shampine and Gordon's INTRP, from the step's end); its phi into *phi. */
+static int adams_dense_g(double (*k)[ADAMS_N], double h, double th, double* g, double (**phi)[ADAMS_N]) {
   adams_state s;
-  double g[ADAMS_KMAX + 3], w[ADAMS_KMAX + 3], sum[ADAMS_N], hi = (th - 1) * h, term = 0;
-  double(*phi)[ADAMS_N];
-  int ki, i, j, l;
-  (void)y;
+  double w[ADAMS_KMAX + 3], hi = (th - 1) * h, term = 0;
+  int ki, i, j;
   memcpy(&s, k[ADAMS_S], ADAMS_DENSE_BYTES);
-  phi = k + ADAMS_BANK + s.bank * ADAMS_NB - 1;
+  *phi = k + ADAMS_BANK + s.bank * ADAMS_NB - 1;
   ki = s.kold + 1;
   for (i = 1; i <= ki; ++i) w[i] = 1.0 / i;
   g[1] = 1;
@@ -333,11 +374,92 @@ static void adams_dense(const double* y, const double* yn, double (*k)[ADAMS_N],
     g[j] = w[1];
     term = psijm1;
   }
+  return ki;
+}
+
+/* X at t + th h of the step h just taken from y to yn into o: the interpolating polynomial of
+ * order kold + 1 through the history (Shampine and Gordon's INTRP, from the step's end). */
+static void adams_dense(const double* y, const double* yn, double (*k)[ADAMS_N], double h, double th, double* o) {
+  double g[ADAMS_KMAX + 3], sum[ADAMS_N], hi = (th - 1) * h;
+  double(*phi)[ADAMS_N];
+  int ki = adams_dense_g(k, h, th, g, &phi), i, l;
+  (void)y;
   /* summed in a local array, which the compiler knows phi does not overlap (so it vectorises) */
   for (l = 0; l < ADAMS_N; ++l) sum[l] = g[ki] * phi[ki][l];
   for (i = ki - 1; i >= 1; --i)
     for (l = 0; l < ADAMS_N; ++l) sum[l] += g[i] * phi[i][l];
   for (l = 0; l < ADAMS_N; ++l) o[l] = yn[l] + hi * sum[l];
+}
+
+/* The packed history of the step just taken for adams_dense_some: the components idx[0 .. n - 1]
+ * of yn (row 0) and of phi(1 .. kold + 1) (rows 1 ..) side by side, n padded to a multiple of 4
+ * (with idx[n - 1]) so that adams_dense_some's loops go by blocks of 4 (which gcc -O2 vectorises). */
+#define ADAMS_NPAD ((ADAMS_N + 3) / 4 * 4)
+typedef double adams_packed[ADAMS_KMAX + 2][ADAMS_NPAD];
+
+static inline void adams_dense_pack(const double* yn, double (*k)[ADAMS_N], const int* idx, int n, adams_packed pk) {
+  adams_state s;
+  double(*phi)[ADAMS_N];
+  int ki, i, j;
+  memcpy(&s, k[ADAMS_S], ADAMS_DENSE_BYTES);
+  phi = k + ADAMS_BANK + s.bank * ADAMS_NB - 1;
+  ki = s.kold + 1;
+  for (j = 0; j < (n + 3) / 4 * 4; ++j) {
+    int l = idx[j < n ? j : n - 1];
+    pk[0][j] = yn[l];
+    for (i = 1; i <= ki; ++i) pk[i][j] = phi[i][l];
+  }
+}
+
+/* The components idx[0 .. n - 1] of adams_dense's o from the packed history pk of the step
+ * (adams_dense_pack with the same idx and n): each by the same arithmetic, so the same bits; the
+ * other components are not written. */
+static inline void adams_dense_some(const double* y, const double* yn, double (*k)[ADAMS_N], double h, double th,
+                                    double* o, const int* idx, int n, adams_packed pk) {
+  double g[ADAMS_KMAX + 3], sum[ADAMS_NPAD], hi = (th - 1) * h;
+  double(*phi)[ADAMS_N];
+  int ki = adams_dense_g(k, h, th, g, &phi), i, j, jj, nb = (n + 3) / 4 * 4;
+  (void)y, (void)yn;
+  for (j = 0; j < nb; j += 4) {
+    double a[4]; /* four sums at a time, in registers */
+    for (jj = 0; jj < 4; ++jj) a[jj] = g[ki] * pk[ki][j + jj];
+    for (i = ki - 1; i >= 1; --i)
+      for (jj = 0; jj < 4; ++jj) a[jj] += g[i] * pk[i][j + jj];
+    for (jj = 0; jj < 4; ++jj) sum[j + jj] = pk[0][j + jj] + hi * a[jj];
+  }
+  for (j = 0; j < n; ++j) o[idx[j]] = sum[j];
+}
+
+/* A bound on max_i |X_i| over the dense output of the step h just taken, at every th in
+ * [0, 1 + 1e-12 / h] (t + th h up to 1e-12 past the step's end): |yn_i| + H sum_j G_j |phi_j,i|
+ * with |hi| <= H = max(h, 1e-12) (1 + 1e-9) and |g_j| <= G_j (adams_dense_g's recursion with |gamma| <= (H + term) / psi(j - 1),
+ * |eta| <= H / psi(j - 1), so G_j <= 2^j); 1 + 1e-6 of it, above the rounding of adams_dense's
+ * sums. Not finite if a difference or yn is not. */
+static inline double adams_dense_bound(const double* yn, double (*k)[ADAMS_N], double h) {
+  adams_state s;
+  double w[ADAMS_KMAX + 3], G[ADAMS_KMAX + 3], b[ADAMS_N], H = (h > 1e-12 ? h : 1e-12) * (1 + 1e-9), term = 0, m = 0;
+  double(*phi)[ADAMS_N];
+  int ki, i, j, l;
+  memcpy(&s, k[ADAMS_S], ADAMS_DENSE_BYTES);
+  phi = k + ADAMS_BANK + s.bank * ADAMS_NB - 1;
+  ki = s.kold + 1;
+  for (i = 1; i <= ki; ++i) w[i] = 1.0 / i;
+  G[1] = 1;
+  for (j = 2; j <= ki; ++j) {
+    double psijm1 = s.psi[j - 1], gamma = (H + term) / psijm1, eta = H / psijm1;
+    for (i = 1; i <= ki + 1 - j; ++i) w[i] = gamma * w[i] + eta * w[i + 1];
+    G[j] = w[1];
+    term = psijm1;
+  }
+  /* summed in a local array, row by row (so that the compiler vectorises) */
+  for (l = 0; l < ADAMS_N; ++l) b[l] = G[ki] * fabs(phi[ki][l]);
+  for (i = ki - 1; i >= 1; --i)
+    for (l = 0; l < ADAMS_N; ++l) b[l] += G[i] * fabs(phi[i][l]);
+  for (l = 0; l < ADAMS_N; ++l) {
+    double bl = fabs(yn[l]) + H * b[l];
+    m = bl > m || !(bl == bl) ? bl : m;
+  }
+  return m * (1 + 1e-6);
 }
 
 #endif
