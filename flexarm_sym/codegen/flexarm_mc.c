@@ -30,7 +30,7 @@
 #include <string.h>
 #include <time.h>
 
-#define MC_NX 54
+#define MC_NX 54 /* even: violation sums two at a time */
 
 typedef struct {
   double t_final, dt_out, rtol, atol, h_max, settle, ts, timeout_s;
@@ -138,7 +138,15 @@ static int named_violation(const flexarm_mc_config* cfg, const double* X, const 
  * *index and *value say which state and by how much. */
 static int violation(const flexarm_mc_config* cfg, const double* X, const double* o, long* index, double* value) {
   int i, imax = 0, why;
-  double m = 0;
+  double m = 0, sum[2] = {0, 0};
+  /* first a quick pass: if sum |X_i| is finite and within the state limit, so is every state */
+  for (i = 0; i < MC_NX; i += 2) {
+    sum[0] += fabs(X[i]);
+    sum[1] += fabs(X[i + 1]);
+  }
+  m = (sum[0] + sum[1]) * (1 + 1e-12);
+  if (m <= cfg->lim[3] && m <= DBL_MAX) return named_violation(cfg, X, o, value);
+  m = 0;
   for (i = 0; i < MC_NX; ++i)
     if (!isfinite(X[i])) {
       *index = i;
