@@ -229,3 +229,30 @@ def test_a_study_on_adams_has_the_python_paths_statuses_and_verdicts():
     rows = [r for r, _, _ in cb._rows(base, list(range(6)), 1, lib)]
     python = [mc.run_sample(base, i)[0] for i in range(6)]
     assert [(r["status"], r["tracks"]) for r in rows] == [(r["status"], r["tracks"]) for r in python]
+
+
+def test_the_grid_times_interpolate_only_the_states_the_signals_read_with_the_same_answers(designed_20s):
+    """At a grid time the C fast path interpolates only the states flexarm_mc_out reads (and x1,
+    x5, zeta) when rk_dense_bound says every state is within the state limit (Adams; 17 of 54 on
+    the designed loop), else all of them. A state limit of 15 (|X_i| <= 11.8 on the designed run;
+    the bound, a sum over the states, exceeds it at about a fifth of the grid times, where the sum
+    of |X_i| does) takes the full path there, where 1e12 takes the short one: the same bits,
+    running or stopped at a limit."""
+    s, _ = designed_20s
+    lib = cb.library(s, method="adams")
+    assert lib is not None
+    out = lib.functions[-1]
+    reads = cb.out_reads(out)
+    assert 0 < len(reads) < cb.N_STATES
+    rng = np.random.default_rng(3)
+    X, q = rng.normal(size=cb.N_STATES), np.zeros(out.size1_in(2))
+    other = X.copy()
+    other[[i for i in range(cb.N_STATES) if i not in reads]] = rng.normal(size=cb.N_STATES - len(reads))
+    assert np.array_equal(np.array(out(1.5, X, q, 0.0)), np.array(out(1.5, other, q, 0.0)))
+    for extra in ({}, {"simulation.current_limit": 5.0}):
+        (y1, o1), (y2, o2) = (
+            cb.trajectory(s.replace(extra | {"simulation.state_limit": lim}), lib, 1e-5, 1e-7) for lim in (1e12, 15.0)
+        )
+        assert o1[cb.STATUS] == o2[cb.STATUS] == (1 if extra else 0)
+        assert np.array_equal(y1, y2, equal_nan=True)
+        assert np.array_equal(o1[: cb.WALL_S], o2[: cb.WALL_S], equal_nan=True)
