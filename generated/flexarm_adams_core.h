@@ -431,13 +431,14 @@ static inline void adams_dense_some(const double* y, const double* yn, double (*
 }
 
 /* A bound on max_i |X_i| over the dense output of the step h just taken, at every th in
- * [0, 1 + 1e-12 / h] (t + th h up to 1e-12 past the step's end): |yn_i| + H sum_j G_j |phi_j,i|
- * with |hi| <= H = max(h, 1e-12) (1 + 1e-9) and |g_j| <= G_j (adams_dense_g's recursion with |gamma| <= (H + term) / psi(j - 1),
- * |eta| <= H / psi(j - 1), so G_j <= 2^j); 1 + 1e-6 of it, above the rounding of adams_dense's
- * sums. Not finite if a difference or yn is not. */
+ * [0, 1 + 1e-12 / h] (t + th h up to 1e-12 past the step's end): the sum over i of
+ * |yn_i| + H sum_j G_j |phi_j,i|, with |hi| <= H = max(h, 1e-12) (1 + 1e-9) and |g_j| <= G_j
+ * (adams_dense_g's recursion with |gamma| <= (H + term) / psi(j - 1), |eta| <= H / psi(j - 1), so
+ * G_j <= 2^j); 1 + 1e-6 of it, above the rounding of adams_dense's sums and of its own. Not finite
+ * if a difference or yn is not. */
 static inline double adams_dense_bound(const double* yn, double (*k)[ADAMS_N], double h) {
   adams_state s;
-  double w[ADAMS_KMAX + 3], G[ADAMS_KMAX + 3], b[ADAMS_N], H = (h > 1e-12 ? h : 1e-12) * (1 + 1e-9), term = 0, m = 0;
+  double w[ADAMS_KMAX + 3], G[ADAMS_KMAX + 3], b[ADAMS_N], H = (h > 1e-12 ? h : 1e-12) * (1 + 1e-9), term = 0, m[2] = {0, 0};
   double(*phi)[ADAMS_N];
   int ki, i, j, l;
   memcpy(&s, k[ADAMS_S], ADAMS_DENSE_BYTES);
@@ -455,11 +456,13 @@ static inline double adams_dense_bound(const double* yn, double (*k)[ADAMS_N], d
   for (l = 0; l < ADAMS_N; ++l) b[l] = G[ki] * fabs(phi[ki][l]);
   for (i = ki - 1; i >= 1; --i)
     for (l = 0; l < ADAMS_N; ++l) b[l] += G[i] * fabs(phi[i][l]);
-  for (l = 0; l < ADAMS_N; ++l) {
-    double bl = fabs(yn[l]) + H * b[l];
-    m = bl > m || !(bl == bl) ? bl : m;
+  /* their sum bounds the largest (summed two at a time, which gcc vectorises) */
+  for (l = 0; l + 1 < ADAMS_N; l += 2) {
+    m[0] += fabs(yn[l]) + H * b[l];
+    m[1] += fabs(yn[l + 1]) + H * b[l + 1];
   }
-  return m * (1 + 1e-6);
+  if (ADAMS_N % 2) m[0] += fabs(yn[ADAMS_N - 1]) + H * b[ADAMS_N - 1];
+  return (m[0] + m[1]) * (1 + 1e-6);
 }
 
 #endif
