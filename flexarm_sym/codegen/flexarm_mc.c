@@ -247,8 +247,11 @@ static int check_state(mc_eval* ev, mc_dp_work* wk, double s, const double* x, l
  * rk_prepare_dense on that step), 0 if within. known: rk_dense_bound said every state of the
  * step's dense output is finite and within the state limit, so only wk->sel is interpolated (the
  * others in wk->xd are stale) and the limits they decide are not checked (the same answer).
- * Never inlined: benchmarks/rk_pairs_instructions.py counts the grid's work by this function. */
-#ifdef __GNUC__
+ * Never inlined nor cloned (gcc would clone it for the pairs, whose known is always 0):
+ * benchmarks/rk_pairs_instructions.py counts the grid's work by this function's name. */
+#if defined(__GNUC__) && !defined(__clang__)
+__attribute__((noinline, noclone))
+#elif defined(__GNUC__)
 __attribute__((noinline))
 #endif
 static int check_at(mc_eval* ev, mc_dp_work* wk, double t, double h, double s, int known, long* index,

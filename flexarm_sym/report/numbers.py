@@ -38,6 +38,8 @@ MC_C_THREADS_RESULT = "benchmarks/results/20261218-1458-vm-montecarlo-c-threads.
 DIAG_RESULT = "benchmarks/results/20261218-1359-vm-dp54-diagnosis.json"
 #: The C fast path's three integrators in instructions (benchmarks/rk_pairs_instructions.py --save).
 PAIRS_RESULT = "benchmarks/results/20261218-1643-vm-rk-pairs-instructions.json"
+#: The same after the work outside the RHS was cut (docs/speed.md, "The work outside the RHS"; ``pairs_grid.*``).
+PAIRS_GRID_RESULT = "benchmarks/results/20261218-1729-vm-rk-pairs-instructions.json"
 #: The Adams method and DOP853 over a sweep of tolerances (benchmarks/adams_sweep.py --save).
 ADAMS_SWEEP_RESULT = "benchmarks/results/20261218-1640-vm-adams-sweep.json"
 #: montecarlo with 1 and 2 workers, Python and C backends (benchmarks/montecarlo_workers.py --json).
@@ -481,6 +483,15 @@ def values(base: Path | None = None) -> dict[str, str]:
     out |= _mc_c_values(load(MC_C_RESULT), MC_C_RESULT)
     out |= _diag_values(load(DIAG_RESULT), DIAG_RESULT)
     out |= _pairs_values(load(PAIRS_RESULT), PAIRS_RESULT)
+    out |= _pairs_values(load(PAIRS_GRID_RESULT), PAIRS_GRID_RESULT, "pairs_grid")
+    before, after = ({r["method"]: r for r in load(f)["rows"]}["adams"] for f in (PAIRS_RESULT, PAIRS_GRID_RESULT))
+    outside = [r["instructions_run_continuous"] - r["instructions_flexarm_mc_rhs"] for r in (before, after)]
+    out["pairs_grid.adams.outside"] = f"{outside[1] / 1e6:.0f}"
+    out["pairs.adams.outside"] = f"{outside[0] / 1e6:.0f}"
+    out["pairs_grid.adams.cut_pct"] = (
+        f"{100 * (1 - after['instructions_run_continuous'] / before['instructions_run_continuous']):.0f}"
+    )
+    out["pairs_grid.adams.outside_cut_pct"] = f"{100 * (1 - outside[1] / outside[0]):.0f}"
     out |= _adams_sweep_values(load(ADAMS_SWEEP_RESULT), ADAMS_SWEEP_RESULT)
     out |= _workers_values(load(WORKERS_RESULT), WORKERS_RESULT)
     out |= _workers_values(load(WORKERS_QUIET_RESULT), WORKERS_QUIET_RESULT, "workers_quiet")
@@ -549,25 +560,25 @@ def _diag_values(d: dict[str, Any], path: str) -> dict[str, str]:
     }
 
 
-def _pairs_values(d: dict[str, Any], path: str) -> dict[str, str]:
-    """``pairs.*``: the C fast path's pairs in instructions (benchmarks/rk_pairs_instructions.py)."""
+def _pairs_values(d: dict[str, Any], path: str, prefix: str = "pairs") -> dict[str, str]:
+    """``<prefix>.*``: the C fast path's pairs in instructions (benchmarks/rk_pairs_instructions.py)."""
     by = {r["method"]: r for r in d["rows"]}
-    out = {"pairs.file": f"`{path}`"}
+    out = {f"{prefix}.file": f"`{path}`"}
     for m, r in by.items():
         total = r["instructions_run_continuous"]
-        out[f"pairs.{m}.total"] = f"{total / 1e6:.0f}"
-        out[f"pairs.{m}.rhs"] = f"{r['instructions_flexarm_mc_rhs'] / 1e6:.0f}"
-        out[f"pairs.{m}.grid"] = f"{r['instructions_check_at'] / 1e6:.0f}"
-        out[f"pairs.{m}.rest"] = f"{(total - r['instructions_flexarm_mc_rhs'] - r['instructions_check_at']) / 1e6:.0f}"
-    out["pairs.ratio"] = (
+        out[f"{prefix}.{m}.total"] = f"{total / 1e6:.0f}"
+        out[f"{prefix}.{m}.rhs"] = f"{r['instructions_flexarm_mc_rhs'] / 1e6:.0f}"
+        out[f"{prefix}.{m}.grid"] = f"{r['instructions_check_at'] / 1e6:.0f}"
+        out[f"{prefix}.{m}.rest"] = f"{(total - r['instructions_flexarm_mc_rhs'] - r['instructions_check_at']) / 1e6:.0f}"
+    out[f"{prefix}.ratio"] = (
         f"{by['dp54']['instructions_run_continuous'] / by['dop853']['instructions_run_continuous']:.2f}"
     )
     if "adams" in by:
         total = by["adams"]["instructions_run_continuous"]
-        out["pairs.dop853_over_adams"] = f"{by['dop853']['instructions_run_continuous'] / total:.2f}"
-        out["pairs.adams.evaluations"] = _spaced(by["adams"]["evaluations"])
-        out["pairs.adams.steps"] = _spaced(by["adams"]["steps"])
-        out["pairs.adams.rejected"] = str(by["adams"]["rejected"])
+        out[f"{prefix}.dop853_over_adams"] = f"{by['dop853']['instructions_run_continuous'] / total:.2f}"
+        out[f"{prefix}.adams.evaluations"] = _spaced(by["adams"]["evaluations"])
+        out[f"{prefix}.adams.steps"] = _spaced(by["adams"]["steps"])
+        out[f"{prefix}.adams.rejected"] = str(by["adams"]["rejected"])
     return out
 
 
