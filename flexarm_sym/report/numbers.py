@@ -30,6 +30,8 @@ BENCH_RESULT = "benchmarks/results/20261218-1706-vm-bench.json"
 #: and the one 20 minutes before it, on a busier machine (``bench_adams_first.*``).
 BENCH_ADAMS_RESULT = "benchmarks/results/20261218-1656-vm-bench.json"
 BENCH_ADAMS_FIRST_RESULT = "benchmarks/results/20261218-1635-vm-bench.json"
+#: The bench run after the work outside the RHS was cut (docs/speed.md, "The work outside the RHS"; ``bench_grid.*``).
+BENCH_GRID_RESULT = "benchmarks/results/20261218-1731-vm-bench.json"
 #: The C fast path's Monte Carlo against the Python path (benchmarks/montecarlo_c.py --save).
 MC_C_RESULT = "benchmarks/results/20261218-1458-vm-montecarlo-c.json"
 #: The C batch alone on 1 and 2 threads (benchmarks/montecarlo_c.py --threads-only --save).
@@ -468,6 +470,7 @@ def values(base: Path | None = None) -> dict[str, str]:
 
     out = _bench_values(load(BENCH_RESULT), BENCH_RESULT)
     out |= _bench_values(load(BENCH_ADAMS_RESULT), BENCH_ADAMS_RESULT, "bench_adams")
+    out |= _bench_values(load(BENCH_GRID_RESULT), BENCH_GRID_RESULT, "bench_grid")
     out |= _bench_values(load(BENCH_ADAMS_FIRST_RESULT), BENCH_ADAMS_FIRST_RESULT, "bench_adams_first")
     for study in STUDIES:
         out |= _study_values(load(f"scripts/montecarlo/{study}/summary.json"), study)
@@ -569,7 +572,8 @@ def _pairs_values(d: dict[str, Any], path: str, prefix: str = "pairs") -> dict[s
         out[f"{prefix}.{m}.total"] = f"{total / 1e6:.0f}"
         out[f"{prefix}.{m}.rhs"] = f"{r['instructions_flexarm_mc_rhs'] / 1e6:.0f}"
         out[f"{prefix}.{m}.grid"] = f"{r['instructions_check_at'] / 1e6:.0f}"
-        out[f"{prefix}.{m}.rest"] = f"{(total - r['instructions_flexarm_mc_rhs'] - r['instructions_check_at']) / 1e6:.0f}"
+        rest = total - r["instructions_flexarm_mc_rhs"] - r["instructions_check_at"]
+        out[f"{prefix}.{m}.rest"] = f"{rest / 1e6:.0f}"
     out[f"{prefix}.ratio"] = (
         f"{by['dp54']['instructions_run_continuous'] / by['dop853']['instructions_run_continuous']:.2f}"
     )

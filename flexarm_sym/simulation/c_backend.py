@@ -243,9 +243,21 @@ def study_functions(base: Settings, model: Model, sections: Sequence[str] = ()) 
 
 
 def out_reads(out: ca.Function) -> list[int]:
-    """The entries of X that ``flexarm_mc_out(t, X, q, y_bias)`` reads (those in its expression graph):
-    at a grid time the driver interpolates only these (and x1, x5, zeta) when a bound says the other
-    states are within the limits."""
+    """The entries of X that ``flexarm_mc_out(t, X, q, y_bias)`` reads (those in its expression graph).
+
+    At a grid time the driver interpolates only these (and x1, x5, zeta) when a bound says the
+    other states are within the limits (``FLEXARM_MC_OUT_READS``).
+
+    Parameters
+    ----------
+    out : casadi.Function
+        ``flexarm_mc_out`` of :func:`study_functions`.
+
+    Returns
+    -------
+    list of int
+        The indices into X, ascending.
+    """
     xs = [ca.SX.sym(f"x{i}") for i in range(out.size1_in(1))]
     args = [ca.SX.sym(out.name_in(i), out.sparsity_in(i)) for i in range(out.n_in())]
     args[1] = ca.vertcat(*xs)
