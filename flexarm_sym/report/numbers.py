@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 #: The bench run the README and docs/speed.md quote.
-BENCH_RESULT = "benchmarks/results/20261218-1706-vm-bench.json"
+BENCH_RESULT = "benchmarks/results/20261218-1731-vm-bench.json"
 #: The bench run with the Adams method among the contenders (docs/speed.md, "An Adams method"; ``bench_adams.*``),
 #: and the one 20 minutes before it, on a busier machine (``bench_adams_first.*``).
 BENCH_ADAMS_RESULT = "benchmarks/results/20261218-1656-vm-bench.json"
