@@ -40,6 +40,7 @@ from ..model.parameters import parameter_names, parameter_vector
 from ..model.sampled import plant_step, sensor
 from ..settings import Settings
 from ..settings.validation import MAX_PROBE_SAMPLES as MAX_SAMPLES
+from .sampled import measurement_noise
 
 RECORD_COLUMNS = ("t", "v", "y")  # s, V, rad
 # With probe.signs = 'both', a direction whose fit costs this many times the other's is
@@ -187,8 +188,7 @@ def run_probe(s: Settings, noise_seed: int | None = None) -> ProbeRecord:
     x0 = np.array(rest_state(s.arm.N), dtype=float)
     states = np.array(period.mapaccum(n - 1)(x0, v[:-1]))
     x1 = np.concatenate([[x0[0]], states[0]])
-    seed = s.probe.noise_seed if noise_seed is None else noise_seed
-    noise = np.random.default_rng(seed).normal(0.0, s.sensor.noise_std, n) if s.sensor.noise_std > 0 else np.zeros(n)
+    noise = measurement_noise(s, n, s.probe.noise_seed if noise_seed is None else noise_seed)
     y = np.array(sensor().map(n)(x1, noise, p)).ravel()
     if not np.all(np.isfinite(y)):
         raise SettingsError("probe.amplitudes: the simulated probe left the finite range; lower the amplitudes")

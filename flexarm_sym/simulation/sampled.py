@@ -34,8 +34,8 @@ from .compiled import compile_functions
 CHUNK = 1000  # sample periods per mapaccum call: amortises the call, and a divergence stops within one chunk
 
 
-def measurement_noise(settings: Settings, n: int) -> np.ndarray:
-    """The sensor noise of the n samples of a sampled run [rad].
+def measurement_noise(settings: Settings, n: int, seed: int | None = None) -> np.ndarray:
+    """The sensor noise of the n samples of a sampled run (or of a probe) [rad].
 
     Parameters
     ----------
@@ -43,16 +43,18 @@ def measurement_noise(settings: Settings, n: int) -> np.ndarray:
         ``sensor.noise_std`` and ``sensor.noise_seed``.
     n : int
         Samples.
+    seed : int, optional
+        The seed in place of ``sensor.noise_seed`` (a probe's, ``probe.noise_seed``).
 
     Returns
     -------
     numpy.ndarray
-        ``default_rng(noise_seed).normal(0, noise_std, n)``, or zeros without noise.
+        ``default_rng(seed).normal(0, noise_std, n)``, or zeros without noise.
     """
     sensor = settings.sensor
     if sensor.noise_std == 0:
         return np.zeros(n)
-    return np.random.default_rng(sensor.noise_seed).normal(0.0, sensor.noise_std, size=n)
+    return np.random.default_rng(sensor.noise_seed if seed is None else seed).normal(0.0, sensor.noise_std, size=n)
 
 
 def plant_substeps(settings: Settings) -> int:
