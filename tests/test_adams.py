@@ -29,7 +29,6 @@ import flexarm_sym as fa
 from flexarm_sym.codegen.codegen import HAND_WRITTEN_DIR
 from flexarm_sym.simulation import c_backend as cb
 from flexarm_sym.simulation import compiled
-from flexarm_sym.simulation import montecarlo as mc
 
 pytestmark = pytest.mark.skipif(compiled.find_compiler() is None, reason="no C compiler")
 
@@ -216,19 +215,6 @@ def test_adams_on_the_designed_loop_meets_the_bench_accuracy_with_a_fifth_of_dop
     assert o[cb.N_RHS] < 0.5 * o8[cb.N_RHS], (o[cb.N_RHS], o8[cb.N_RHS])
     # evaluations, steps and rejections are counted as for the pairs: two a step, one a rejection
     assert o[cb.N_RHS] == 1 + 2 * (o[cb.N_STEPS] - o[cb.N_REJECT]) + o[cb.N_REJECT]
-
-
-def test_a_study_on_adams_has_the_python_paths_statuses_and_verdicts():
-    base = mc.study_base(
-        fa.designed_settings().replace(
-            {"montecarlo.n": 6, "montecarlo.spread": 0.2, "montecarlo.seed": 7, "simulation.t_final": 6.0}
-        )
-    )
-    lib = cb.library(base, method="adams")
-    assert lib is not None
-    rows = [r for r, _, _ in cb._rows(base, list(range(6)), 1, lib)]
-    python = [mc.run_sample(base, i)[0] for i in range(6)]
-    assert [(r["status"], r["tracks"]) for r in rows] == [(r["status"], r["tracks"]) for r in python]
 
 
 def test_the_grid_times_interpolate_only_the_states_the_signals_read_with_the_same_answers(designed_20s):

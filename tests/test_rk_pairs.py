@@ -91,13 +91,14 @@ def test_dop853_on_the_designed_loop_meets_the_bench_accuracy_with_fewer_evaluat
     assert o8[cb.N_RHS] < 0.8 * o5[cb.N_RHS], (o8[cb.N_RHS], o5[cb.N_RHS])
 
 
-def test_a_study_on_dop853_has_the_python_paths_statuses_and_verdicts():
+@pytest.mark.parametrize("method", ["dop853", "adams"])
+def test_a_study_on_each_method_has_the_python_paths_statuses_and_verdicts(method):
     base = mc.study_base(
         fa.designed_settings().replace(
             {"montecarlo.n": 6, "montecarlo.spread": 0.2, "montecarlo.seed": 7, "simulation.t_final": 6.0}
         )
     )
-    lib = cb.library(base, method="dop853")
+    lib = cb.library(base, method=method)
     assert lib is not None
     rows = [r for r, _, _ in cb._rows(base, list(range(6)), 1, lib)]
     python = [mc.run_sample(base, i)[0] for i in range(6)]
