@@ -800,7 +800,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     from .outputs import folder_lock, prepare_folder, write_json
     from .report.figures import plot_probe_fit
     from .settings import save_settings, settings_hash
-    from .simulation.identification import identify, read_record, run_probe, write_record
+    from .simulation.identification import MISFIT, identify, read_record, run_probe, write_record
 
     s = settings_from_args(args)
     files = ("probe.csv", "identified.toml", "identification.json", "probe.png", ".flexarm.lock")
@@ -833,12 +833,11 @@ def cmd_identify(args: argparse.Namespace) -> int:
     if args.json:
         print(to_json(summary))
         return 0
-    misfit = result.residual_rms / max(result.noise_rms, 1e-9)
-    if misfit > 3:
+    if result.misfit > MISFIT:
         print(
-            f"note: the fit misses y by {misfit:.3g} times the sensor's RMS ({result.residual_rms:.3g} rad): the model "
-            "does not explain this record (a reversed actuator with probe.signs = 'known'? another arm, unmodelled "
-            "dynamics?); check probe.png before using identified.toml"
+            f"note: the fit misses y by {result.misfit:.3g} times the sensor's RMS ({result.residual_rms:.3g} rad): "
+            "the model does not explain this record (a reversed actuator with probe.signs = 'known'? another arm, "
+            "unmodelled dynamics?); check probe.png before using identified.toml"
         )
     if kept:
         print(

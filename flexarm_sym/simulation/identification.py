@@ -52,6 +52,9 @@ DECISIVE = 10.0
 # rather than handed back as the prior (the default probe: 0.28 of the prior's; a reversed arm of
 # tests/test_identification.py 0.64; a record of the arm at rest 1.0).
 UNDETERMINED = 0.9
+# A fit whose residual exceeds this many times the sensor's RMS does not explain its record
+# (a right fit sits at 1.0: tests/test_identification.py).
+MISFIT = 3.0
 # Levenberg-Marquardt's evaluations per horizon: the right direction needs under 20 from the
 # last horizon's fit, a wrong one can spend thousands before it is dropped.
 MAX_EVALUATIONS = 200
@@ -98,6 +101,11 @@ class Identification:
     stages: list[dict[str, Any]]
     fitted: np.ndarray
     settings: Settings
+
+    @property
+    def misfit(self) -> float:
+        """The residual in units of the sensor's RMS (floored at 1e-9 rad, a sensor without noise or counts)."""
+        return self.residual_rms / max(self.noise_rms, 1e-9)
 
     def to_dict(self) -> dict[str, Any]:
         """The result as plain data (identification.json).
@@ -319,7 +327,7 @@ def identify(s: Settings, record: ProbeRecord) -> Identification:
         why = (
             f"the fit misses y by {misfit:.3g} times the sensor's RMS: is the actuator reversed? set probe.signs = "
             "'both'; or the record is not of this arm"
-            if misfit > 3
+            if misfit > MISFIT
             else "the arm hardly moved, or the probe stays in the dead zone: raise probe.amplitudes or probe.duration"
         )
         raise SettingsError(
