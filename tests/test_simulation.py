@@ -18,8 +18,9 @@ def _all_finite(r):
 
 def test_paper_settings_diverge_honestly(paper, paper_model):
     """The paper's loop commands 7.6e6 V at t = 0 and 1.1e12 V a microsecond later: it
-    leaves simulation.voltage_limit at once (and, with the limits lifted, the state
-    itself becomes non-finite within 0.6 ms)."""
+    leaves simulation.voltage_limit at once (and, with the voltage, current and state limits
+    lifted, the Nussbaum argument passes simulation.zeta_limit, which cannot be lifted past 26,
+    within 0.6 ms; the loop is frozen past its limits, so the state stays finite)."""
     r = fa.simulate(paper, model=paper_model, t_final=0.05)
     assert r.status == "diverged" and not r.success
     assert 0 < r.t_diverged <= 1e-5 and "diverged at t =" in r.message and "voltage_limit" in r.message
@@ -29,7 +30,8 @@ def test_paper_settings_diverge_honestly(paper, paper_model):
         {"simulation.voltage_limit": np.inf, "simulation.current_limit": np.inf, "simulation.state_limit": np.inf}
     )
     r = fa.simulate(unlimited, model=paper_model, t_final=0.05)
-    assert r.status == "diverged" and r.t_diverged < 1e-3 and "non-finite" in r.message and _all_finite(r)
+    assert r.status == "diverged" and r.t_diverged < 1e-3 and "zeta_limit = 20" in r.message and _all_finite(r)
+    assert np.isfinite(r.X).all()
     # the paper's cascade peaks at t = 0 (docs/control_law.md, issue section 7)
     sig = paper_model.evaluate_signals([0.0], paper_model.initial_state[None, :])
     assert 1e5 <= abs(sig["alpha"][0, 3]) <= 1e6
@@ -220,6 +222,42 @@ def test_an_adaptive_failure_is_an_integrator_failure_and_the_fallback_carries_t
     carried = fa.simulate(s, model=m)
     assert carried.status == "ok" and carried.method["fallback_intervals"] >= 1
     assert abs(carried.method["fallback_starts"][0] - 0.04) < 1e-9
+    assert np.abs(carried.X[:, 0] - clean.X[:, 0]).max() < 1e-5
+
+
+def _recorded_calls(monkeypatch) -> list[tuple[float, int]]:
+    """(t0, intervals) of every adaptive integrator call that simulate makes from now on."""
+    from flexarm_sym.simulation import simulation as sim_module
+
+    calls: list[tuple[float, int]] = []
+    inner = sim_module._Stepper._adaptive
+
+    def adaptive(self, t0, x, h, n, probe):
+        calls.append((round(t0, 9), n))
+        return inner(self, t0, x, h, n, probe)
+
+    monkeypatch.setattr(sim_module._Stepper, "_adaptive", adaptive)
+    return calls
+
+
+def test_an_adaptive_chunk_grows_and_a_failing_grown_chunk_is_retried_in_small_ones(monkeypatch):
+    """A clean call doubles the next chunk (250, 500, 1000, ... intervals: each call restarts
+    cvodes at order 1); a grown chunk that fails is done again, up to its end, in chunks of 250,
+    and the one that fails then interval by interval, so the fallback still starts at the failing
+    interval (2.0 s). The run agrees with the uninjected one within 1e-5 rad, the bound of the
+    fallback test above (RK4 carries one interval)."""
+    s = fa.load_settings(BOUNDED_FILE).replace({"simulation.t_final": 3.0})
+    m = fa.build_model(s)
+    with monkeypatch.context() as mp:
+        calls = _recorded_calls(mp)
+        clean = fa.simulate(s, model=m)
+    assert clean.status == "ok" and [n for _, n in calls] == [250, 500, 1000, 1250]
+    _failing_adaptive(monkeypatch, 2.0)
+    calls = _recorded_calls(monkeypatch)
+    carried = fa.simulate(s, model=m)
+    assert carried.status == "ok" and abs(carried.method["fallback_starts"][0] - 2.0) < 1e-9
+    assert calls[:7] == [(0.0, 250), (0.25, 500), (0.75, 1000), (1.75, 1250), (1.75, 250), (2.0, 250), (2.0, 1)]
+    assert all(n <= 250 for _, n in calls[4:])
     assert np.abs(carried.X[:, 0] - clean.X[:, 0]).max() < 1e-5
 
 

@@ -66,6 +66,11 @@ from .compiled import compile_functions
 
 STATUSES = ("ok", "diverged", "integrator_failed")
 _CHUNK = 250  # output intervals per integrator call: amortises call overhead
+# An adaptive method's chunk doubles after each clean call, up to this: every call restarts
+# cvodes at order 1 with a small step, and on the designed 20-s run 80 calls of 250 intervals
+# took 10 369 steps where 10 calls of 2 000 took 3 817. A grown chunk that fails is done again
+# in chunks of _CHUNK up to its end.
+_CHUNK_MAX = 4000
 _REFINE_LEVELS = 3  # a failing interval is cut into 10, then 10 again, ...
 _REFINE_FACTOR = 10
 _ADAPTIVE_STEPS_PER_CALL = 20000  # cvodes/idas give up on one output interval after this many steps
@@ -251,6 +256,11 @@ def loop_functions(model: Model, rhs: str = "vm") -> LoopFunctions:
         ca.mmax(ca.fabs(X)) - lim[3],
     ]
     quad = ca.vertcat(*[ca.fmax(0, e) for e in over])
+    # Past a limit the run ends in the interval where it left it (the quadratures find that
+    # interval), so the loop is frozen there: followed, a blow-up cost cvodes 422 172 steps
+    # to the end of a grown chunk (the designed preset with the paper's gains). Within the
+    # limits if_else gives ode itself, bit for bit.
+    ode = ca.if_else(ca.mmax(ca.vertcat(*over)) > 0, ca.SX.zeros(n_x), ode)
     pq = ca.vertcat(p, t0, lim)
     dae = {"t": t, "x": X, "p": pq, "ode": ode, "quad": quad}
     rhs_f = ca.Function("rhs", [t, X, pq], [ode, quad])
@@ -587,10 +597,10 @@ class _March:
         points past the last of them that approach where the run stopped, and the stop (or None).
         """
         pts: list[tuple[float, np.ndarray]] = []
-        j, single_until = 0, 0
+        j, single_until, size, grow_from = 0, 0, _CHUNK, 0
         while j < m:
             x = pts[-1][1] if pts else x0
-            n = 1 if j < single_until or self.stepper.one_interval_per_call else min(_CHUNK, m - j)
+            n = 1 if j < single_until or self.stepper.one_interval_per_call else min(size, m - j)
             ta = t0 + j * h
             use_fallback = self.fallback_left > 0
             error = reason = None
@@ -602,12 +612,17 @@ class _March:
             except RuntimeError as exc:
                 if interrupted(exc):
                     raise KeyboardInterrupt from None
+                if n > _CHUNK:  # somewhere in a grown chunk: again, up to its end, in chunks of _CHUNK
+                    size, grow_from = _CHUNK, j + n
+                    continue
                 if n > 1:  # somewhere in this chunk: go through it one interval at a time
                     single_until = j + n
                     continue
                 rows, bad, error = None, None, _condense(exc)
             if rows is not None:
                 good = n if bad is None else bad[0]
+                if bad is None and n == size and j >= grow_from and self.stepper.adaptive and not use_fallback:
+                    size = min(2 * size, _CHUNK_MAX)
                 pts.extend((t0 + (j + q + 1) * h, rows[q]) for q in range(good))
                 j += good
                 if use_fallback:
