@@ -940,6 +940,31 @@ def test_the_specialised_adams_rollout_follows_cvodes(user_folder, tmp_path):
     assert ra["n_rhs"] < r8["n_rhs"], (ra, r8)
 
 
+def test_the_gate_rolls_out_every_monte_carlo_method_at_the_monte_carlo_tolerances(user_folder, tmp_path):
+    """validate's spec_rollouts: one check per montecarlo.c_method (dp54, adams, dop853), each at
+    simulation.rtol and atol's defaults (what `flexarm montecarlo --backend c` runs them at) against
+    cvodes at rtol 1e-10: within DP_TOLERANCE = 1e-6 rad (measured on this arm: see the check's
+    max_abs_error; on designed 4.7e-7 dp54, 4.9e-8 adams, 6.0e-8 dop853 rad), named apart."""
+    from flexarm_sym.codegen.validate_c import DP_ATOL, DP_RTOL, DP_TOLERANCE, SPEC_METHODS, spec_rollouts
+    from flexarm_sym.errors import CodegenError
+    from flexarm_sym.settings.schema import Simulation
+    from flexarm_sym.simulation.c_backend import METHODS
+
+    assert set(SPEC_METHODS) == set(METHODS)  # every integrator the Monte Carlo can pick is gated
+    assert (DP_RTOL, DP_ATOL) == (Simulation().rtol, Simulation().atol)
+    out, s = user_folder
+    checks = spec_rollouts(out, tmp_path, s, "myarm")
+    names = [c["check"] for c in checks]
+    assert names == ["spec_rollout[myarm]", "spec_rollout_adams[myarm]", "spec_rollout_dop853[myarm]"]
+    for c in checks:
+        assert c["passed"] and c["rc"] == 0 and c["max_abs_error"] <= DP_TOLERANCE, c
+        assert f"rtol {DP_RTOL:g}, atol {DP_ATOL:g}" in c["criterion"], c
+    dp54, adams, _ = checks
+    assert adams["n_rhs"] < dp54["n_rhs"] / 3, (adams, dp54)  # the point of Adams: 9 407 against 62 353 on designed
+    with pytest.raises(CodegenError, match="'rk4' is not one of"):
+        spec_rollouts(out, tmp_path, s, "myarm", methods=("rk4",))
+
+
 def test_sil_vs_python_is_not_applicable_where_the_loop_has_no_trajectory(validated, tmp_path):
     """The paper's loop becomes non-finite within its first samples: the check says so (N/A with both
     stops), instead of passing on two samples."""

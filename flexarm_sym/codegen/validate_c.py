@@ -28,7 +28,9 @@ or the user's settings a folder was written for (``flexarm codegen --config``; i
    with exact y, with encoders and with noise;
 8. with a specialised build (``flexarm codegen --specialize``): ``specialized[name]``, it
    against the generic build, and ``spec_rollout[name]``, its C fast path (adaptive
-   Dormand-Prince 5(4)) against cvodes.
+   Dormand-Prince 5(4)) against cvodes, with ``spec_rollout_adams[name]`` (Adams-Bashforth-Moulton
+   PECE) and ``spec_rollout_dop853[name]`` (Dormand-Prince 8(5,3)) beside it: every integrator
+   of ``montecarlo.c_method``, at the tolerances a Monte Carlo study runs it at.
 """
 
 from __future__ import annotations
@@ -953,13 +955,26 @@ def specialized_vs_generic(src: Path, build: Path, lib: Path, settings: Settings
 DP_RTOL, DP_ATOL = 1e-6, 1e-8
 DP_TOLERANCE = 1e-6  # rad
 DP_REPEAT = 5  # timed runs, median reported
+# The methods validate gates, each at DP_RTOL, DP_ATOL (simulation.rtol and atol's defaults: what
+# `flexarm montecarlo --backend c` runs every montecarlo.c_method at) against DP_TOLERANCE: the C
+# cores (flexarm_*_core.h) are the ones flexarm_mc.c pastes in, so this gates the Monte Carlo's
+# integrators too. Measured by spec_rollouts (cvodes at TIER3_RTOL): designed dp54 4.7e-7 rad with
+# 62 353 evaluations, adams 4.9e-8 with 9 407, dop853 6.0e-8 with 85 921; the tests' arm (J1 = 40)
+# 2.7e-8, 4.0e-8, 6.2e-8: margins of 2.1 (dp54), 20 (adams) and 16 (dop853) at least. A method that
+# lost an order or a coefficient fails it at once (adams at rtol 1e-3 is already 3.6e-5 rad off,
+# benchmarks/results/*-adams-sweep.json).
+SPEC_METHODS = ("dp54", "adams", "dop853")
+
+
+def _spec_check_name(name: str, method: str) -> str:
+    return f"spec_rollout[{name}]" if method == "dp54" else f"spec_rollout_{method}[{name}]"
 
 
 def spec_rollout(
     src: Path, build: Path, settings: Settings, name: str, method: str = "dp54", rtol: float = DP_RTOL
 ) -> dict[str, Any]:
-    """The C fast path of a specialised build: the adaptive Dormand-Prince 5(4) rollout of
-    ``flexarm_spec_rhs`` (``spec_rollout``) against cvodes at rtol TIER3_RTOL.
+    """The C fast path of a specialised build: the adaptive rollout of ``flexarm_spec_rhs``
+    (``spec_rollout``) by ``method`` against cvodes at rtol TIER3_RTOL.
 
     Parameters
     ----------
@@ -970,21 +985,58 @@ def spec_rollout(
     name : str
         Its name.
     method : str
-        ``"dp54"`` (flexarm_dp54.h, the check ``validate`` runs), ``"dop853"`` (flexarm_dop853.h) or
-        ``"adams"`` (flexarm_adams.h).
+        ``"dp54"`` (flexarm_dp54.h), ``"dop853"`` (flexarm_dop853.h) or ``"adams"``
+        (flexarm_adams.h): :data:`SPEC_METHODS`, each of which ``validate`` runs.
     rtol : float
         The rollout's rtol (atol = rtol / 100).
 
     Returns
     -------
     dict
-        The check: max |y_DP - y_cvodes|, RHS evaluations, accepted and rejected steps, seconds
-        per run (median of DP_REPEAT, this machine).
+        The check: max |y_method - y_cvodes|, RHS evaluations, accepted and rejected steps,
+        seconds per run (median of DP_REPEAT, this machine).
 
     Raises
     ------
     CodegenError
         If the C does not compile or the program rejects its arguments.
+    """
+    return spec_rollouts(src, build, settings, name, (method,), rtol)[0]
+
+
+def spec_rollouts(
+    src: Path,
+    build: Path,
+    settings: Settings,
+    name: str,
+    methods: Sequence[str] = SPEC_METHODS,
+    rtol: float = DP_RTOL,
+) -> list[dict[str, Any]]:
+    """:func:`spec_rollout` of each of ``methods``, on one cvodes reference and one build.
+
+    Parameters
+    ----------
+    src, build : Path
+        The folder (with flexarm_spec.c) and a scratch folder.
+    settings : Settings
+        The setting the specialised build was made for.
+    name : str
+        Its name.
+    methods : sequence of str
+        Of :data:`SPEC_METHODS`; default all of them.
+    rtol : float
+        Every rollout's rtol (atol = rtol / 100; DP_ATOL at DP_RTOL).
+
+    Returns
+    -------
+    list of dict
+        One check per method, in the order of ``methods``: ``spec_rollout[name]`` for dp54,
+        ``spec_rollout_<method>[name]`` for the others.
+
+    Raises
+    ------
+    CodegenError
+        If a method is unknown, the C does not compile or the program rejects its arguments.
     """
     import json
     import subprocess
@@ -992,20 +1044,26 @@ def spec_rollout(
     from ..model.model import build_model
     from ..simulation.simulation import simulate
 
-    check = f"spec_rollout[{name}]" if method == "dp54" else f"spec_rollout_{method}[{name}]"
+    unknown = [m for m in methods if m not in SPEC_METHODS]
+    if unknown:
+        raise CodegenError(f"spec_rollout: method {unknown[0]!r} is not one of {', '.join(SPEC_METHODS)}")
     atol = DP_ATOL if rtol == DP_RTOL else rtol / 100
     base = _continuous(settings)
     t_end = base.simulation.t_final
-    criterion = (
-        f"max |y_{method.upper()} - y_cvodes| on a {TIER3_GRID:g}-s grid over [0, {t_end:g}] s <= {DP_TOLERANCE:g} rad "
-        f"at rtol {rtol:g}, atol {atol:g} (cvodes at rtol {TIER3_RTOL:g})"
-    )
+
+    def criterion(method: str) -> str:
+        return (
+            f"max |y_{method.upper()} - y_cvodes| on a {TIER3_GRID:g}-s grid over [0, {t_end:g}] s "
+            f"<= {DP_TOLERANCE:g} rad at rtol {rtol:g}, atol {atol:g} (cvodes at rtol {TIER3_RTOL:g})"
+        )
+
     s = base.replace(
         {"simulation.rtol": TIER3_RTOL, "simulation.atol": TIER3_RTOL * 1e-2, "simulation.dt_out": TIER3_GRID}
     )
     ref = simulate(s)
     if ref.status != "ok":
-        return _check(check, None, criterion, f"no trajectory to follow: the loop itself {ref.message}")
+        why = f"no trajectory to follow: the loop itself {ref.message}"
+        return [_check(_spec_check_name(name, m), None, criterion(m), why) for m in methods]
     objs = c_build.compile_objects(
         src,
         build / "dp54",
@@ -1014,24 +1072,29 @@ def spec_rollout(
     exe = c_build.link(objs, build / "dp54" / "spec_rollout")
     x0 = build / "dp54" / "X0.txt"
     c_build.write_params(x0, build_model(s).initial_state)
-    cmd = [str(exe), str(x0), repr(float(t_end)), repr(TIER3_GRID), repr(rtol), repr(atol), str(DP_REPEAT), method]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    if proc.returncode not in (0, 3) or not proc.stderr.strip():
-        raise CodegenError(f"{' '.join(cmd)} exited {proc.returncode}: {proc.stderr.strip()[:300]}")
-    stats = json.loads(proc.stderr.strip().splitlines()[-1])
-    y = np.array([float(v) for v in proc.stdout.split()])
     y_ref = ref.X[: ref.n_grid, 0]
-    n = min(len(y), len(y_ref))
-    err = float(np.max(np.abs(y[:n] - y_ref[:n]))) if stats["rc"] == 0 and n == len(y_ref) else math.inf
-    passed = err <= DP_TOLERANCE
-    return _check(
-        check,
-        bool(passed),
-        criterion,
-        "" if passed else f"max |dy| = {err:.3g} rad (return code {stats['rc']})",
-        max_abs_error=err,
-        **stats,
-    )
+    checks = []
+    for method in methods:
+        cmd = [str(exe), str(x0), repr(float(t_end)), repr(TIER3_GRID), repr(rtol), repr(atol), str(DP_REPEAT), method]
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+        if proc.returncode not in (0, 3) or not proc.stderr.strip():
+            raise CodegenError(f"{' '.join(cmd)} exited {proc.returncode}: {proc.stderr.strip()[:300]}")
+        stats = json.loads(proc.stderr.strip().splitlines()[-1])
+        y = np.array([float(v) for v in proc.stdout.split()])
+        n = min(len(y), len(y_ref))
+        err = float(np.max(np.abs(y[:n] - y_ref[:n]))) if stats["rc"] == 0 and n == len(y_ref) else math.inf
+        passed = err <= DP_TOLERANCE
+        checks.append(
+            _check(
+                _spec_check_name(name, method),
+                bool(passed),
+                criterion(method),
+                "" if passed else f"max |dy| = {err:.3g} rad (return code {stats['rc']})",
+                max_abs_error=err,
+                **stats,
+            )
+        )
+    return checks
 
 
 def validate(
@@ -1131,7 +1194,7 @@ def validate(
                     )
                 else:
                     checks.append(specialized_vs_generic(src, build, lib, settings, name or "custom"))
-                    checks.append(spec_rollout(src, build, settings, name or "custom"))
+                    checks += spec_rollouts(src, build, settings, name or "custom")
     status = [c["passed"] for c in checks]
     if settings is not None:
         hashes = {name or "custom": settings_hash(settings)}
