@@ -18,6 +18,12 @@ the machine used meanwhile (``others_cores``) beside each wall time:
 in this process, after a warm-up), 1 and 2 threads alternated: the threads' own scaling, without
 the start-up that dominates a 64-sample study on the C path.
 
+``--methods`` times the designed preset's 400 samples (two threads, warm cache) with each
+``montecarlo.c_method`` (dp54, dop853, adams; alternated over ``--rounds``) and the Python path
+once (two worker processes), and compares every method's verdicts (index, status, tracks) with
+the Python path's: the evidence for ``montecarlo.c_method``'s default. ``--save`` writes
+results/<date>-<host>-montecarlo-c-methods.json.
+
 ``--save`` writes results/<date>-<host>-montecarlo-c.json, which flexarm_sym.report.numbers
 quotes in the README and docs/montecarlo.md.
 """
@@ -43,8 +49,10 @@ def _verdicts(text: bytes) -> list[tuple[str, str, str]]:
     return [(r["index"], r["status"], r["tracks"]) for r in csv.DictReader(io.StringIO(text.decode()))]
 
 
-def _study(n: int, workers: int, out: Path, backend: str, preset: str, env: dict | None = None) -> dict:
-    row = run(n, workers, out, backend=backend, preset=preset, env=env)
+def _study(
+    n: int, workers: int, out: Path, backend: str, preset: str, env: dict | None = None, sets: tuple[str, ...] = ()
+) -> dict:
+    row = run(n, workers, out, backend=backend, preset=preset, env=env, sets=sets)
     text = row.pop("samples_csv")
     row |= {"n": n, "backend": backend, "preset": preset, "load_average": os.getloadavg()}
     row["verdicts"] = _verdicts(text)
@@ -84,13 +92,57 @@ def threads_only(rounds: int) -> dict:
     return {"rows": rows, "ratios": ratios, "load_average": os.getloadavg()}
 
 
+C_METHODS = ("dp54", "dop853", "adams")
+
+
+def methods(rounds: int) -> dict:
+    """The designed 400 with each C method (alternated over ``rounds``) and the Python path once; verdicts compared."""
+    with tempfile.TemporaryDirectory() as tmp:
+        t = Path(tmp)
+        for m in C_METHODS:  # warm-up: each method's library compiled into the cache, not timed
+            _study(8, 2, t / f"warm_{m}", "c", "designed", sets=(f"montecarlo.c_method={m}",))
+        py = _study(400, 2, t / "py", "python", "designed")
+        print(_line("designed 400, Python, 2 workers", py), flush=True)
+        runs: dict[str, list[dict]] = {m: [] for m in C_METHODS}
+        for k in range(rounds):
+            for m in C_METHODS:
+                r = _study(400, 2, t / f"{m}_{k}", "c", "designed", sets=(f"montecarlo.c_method={m}",))
+                r["same_verdicts_as_python"] = r["verdicts"] == py["verdicts"]
+                r["verdicts_differing"] = [a for a, b in zip(r["verdicts"], py["verdicts"]) if a != b]
+                runs[m].append(r)
+                print(_line(f"designed 400, C {m}, 2 threads (round {k})", r), flush=True)
+    for r in [py, *(r for rs in runs.values() for r in rs)]:
+        r.pop("verdicts")
+    best = {m: min(r["wall_s"] for r in rs) for m, rs in runs.items()}
+    print("fastest wall: " + ", ".join(f"{m} {w:.2f} s" for m, w in best.items()))
+    return {
+        "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "command": f"python benchmarks/montecarlo_c.py --methods --rounds {rounds}",
+        "study": "flexarm montecarlo --set preset=designed --n 400 --spread 0.2 --seed 1 --workers 2 --backend c",
+        "python": py,
+        "c": runs,
+        "best_wall_s": best,
+        "python_over_best": {m: py["wall_s"] / w for m, w in best.items()},
+        "machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count()},
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=2, help="alternated 1- and 2-thread pairs")
     ap.add_argument("--skip-python", action="store_true", help="skip the Python path's 400 designed samples")
     ap.add_argument("--threads-only", action="store_true", help="only the C batch on 1 and 2 threads")
     ap.add_argument("--save", action="store_true")
+    ap.add_argument("--methods", action="store_true", help="the designed 400 with each montecarlo.c_method")
     args = ap.parse_args()
+    if args.methods:
+        report = methods(args.rounds)
+        if args.save:
+            stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M")
+            path = Path(__file__).parent / "results" / f"{stamp}-{platform.node()}-montecarlo-c-methods.json"
+            path.write_text(json.dumps(report, indent=2) + "\n")
+            print(f"wrote {path}")
+        return
     if args.threads_only:
         report = threads_only(args.rounds)
         if args.save:

@@ -54,9 +54,12 @@ def run(
     backend: str = "python",
     preset: str = "designed",
     env: dict | None = None,
+    sets: tuple[str, ...] = (),
 ) -> dict:
-    """One study as a child process; its wall and CPU times and the machine's other load."""
+    """One study as a child process; its wall and CPU times and the machine's other load (``sets``: more --set)."""
     cmd = [sys.executable, "-c", "from flexarm_sym.cli import run; run()", "montecarlo", "--set", f"preset={preset}"]
+    for item in sets:
+        cmd += ["--set", item]
     cmd += ["--n", str(n), "--spread", "0.2", "--seed", "1", "--workers", str(workers), "--out", str(out), "--json"]
     cmd += ["--backend", backend]
     tick = os.sysconf("SC_CLK_TCK")
