@@ -580,8 +580,10 @@ def _check_line(c: dict) -> str:
             f"{c['dropped_states']} dropped"
         )
     if name.startswith("spec_rollout") and "n_rhs" in c:
+        methods = {"spec_rollout_adams": "Adams-Bashforth-Moulton PECE", "spec_rollout_dop853": "Dormand-Prince 8(5,3)"}
+        method = methods.get(name.split("[")[0], "Dormand-Prince 5(4)")
         return (
-            f"Dormand-Prince 5(4) against cvodes: max |dy| {c['max_abs_error']:.3g} rad with {c['n_rhs']} RHS "
+            f"{method} against cvodes: max |dy| {c['max_abs_error']:.3g} rad with {c['n_rhs']} RHS "
             f"evaluations ({c['n_accept']} steps, {c['n_reject']} rejected), {1e3 * c['s_per_run']:.3g} ms per run"
         )
     if name.startswith("float_vs_double") and "max_abs_dy" in c:
@@ -761,10 +763,11 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
                 f"{sm['tracks']} of {sm['n_with_verdict']} samples with a verdict track ({targets}): "
                 f"{100 * sm['success_rate']:.1f} % (95 % Wilson {100 * lo:.1f}-{100 * hi:.1f} %)"
             )
+        ran = f" on the C fast path ({sm['c_method']})" if sm.get("c_method") else ""
         print(
             f"{rate}; {sm['errors']} of {sm['n']} samples are error rows; statuses {sm['status_counts']}; "
             f"most correlated with failure: {sm['most_correlated_with_failure']}; "
-            f"{study.samples_per_s:.3g} samples/s; wrote {study.out}"
+            f"{study.samples_per_s:.3g} samples/s{ran}; wrote {study.out}"
         )
     if sm["errors"]:
         print(
@@ -1162,7 +1165,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--backend",
         choices=("python", "c"),
         default="python",
-        help="c: the C fast path on W threads in this process, where the settings allow (docs/montecarlo.md)",
+        help="c: the C fast path (integrator: montecarlo.c_method) on W threads in this process, or with "
+        "--scheduler on the Dask workers, where the settings allow (docs/montecarlo.md)",
     )
     p.add_argument("--out", default="out/montecarlo", metavar="DIR")
     p.add_argument("--resume", action="store_true", help="complete the study in DIR without redoing its rows")

@@ -8,7 +8,7 @@
 
 #include "flexarm_constants.h"
 
-/* paper: settings SHA-256 b21b04f7268f561c9061653b09ef2f727f1dd01acb2b46c16f35e0cffde46126 */
+/* paper: settings SHA-256 80647cf84517a45244a8d77cfc0cb15426a6d5100bca718caf6601988dc6c332 */
 static const double flexarm_p_paper[FLEXARM_N_P] = {
     50.0, /* arm.J1 */
     50.0, /* arm.J2 */
@@ -111,7 +111,7 @@ static const double flexarm_p_paper[FLEXARM_N_P] = {
     0.0, /* initial.xhat[4] */
 };
 
-/* consistent: settings SHA-256 93655bbf7a8ca34c5b021bbe0da85aa98bd2a67c9c313f97c39772cf0c17b883 */
+/* consistent: settings SHA-256 66c24aaa7912445b9fdea41e2749660eee778b02a9b4e6f7b92cd44fa06d5b5b */
 static const double flexarm_p_consistent[FLEXARM_N_P] = {
     50.0, /* arm.J1 */
     50.0, /* arm.J2 */
@@ -214,7 +214,7 @@ static const double flexarm_p_consistent[FLEXARM_N_P] = {
     0.0, /* initial.xhat[4] */
 };
 
-/* designed: settings SHA-256 51de0f8364e7f07fcc322fbea2869037d8989dd666146416d89e6100c765a1ca */
+/* designed: settings SHA-256 662836fdcd3a38ce55db4149b36c36f3a595ba4abd4cb117c4b447d8deeb9c6d */
 static const double flexarm_p_designed[FLEXARM_N_P] = {
     50.0, /* arm.J1 */
     50.0, /* arm.J2 */
@@ -317,7 +317,7 @@ static const double flexarm_p_designed[FLEXARM_N_P] = {
     0.0, /* initial.xhat[4] */
 };
 
-/* robust: settings SHA-256 2bd41b94f819003363ea7cf780c1477de5ebf39bcf72a92853b0b25f7d8d3762 */
+/* robust: settings SHA-256 0c727c9b5485c1c31849e508190c0784ba9dcdb26d864b088069a2ed464c999e */
 static const double flexarm_p_robust[FLEXARM_N_P] = {
     50.0, /* arm.J1 */
     50.0, /* arm.J2 */
@@ -420,7 +420,7 @@ static const double flexarm_p_robust[FLEXARM_N_P] = {
     0.0, /* initial.xhat[4] */
 };
 
-/* deployable: settings SHA-256 3a322841b3c4269dd413ecb9b6c8786a8a9c80f9320d74a023e2cedee81f1e31 */
+/* deployable: settings SHA-256 79d2c515a331f45444cab11e28899ea56e6e33702acd7769e15e96b2d9ed0913 */
 static const double flexarm_p_deployable[FLEXARM_N_P] = {
     50.0, /* arm.J1 */
     50.0, /* arm.J2 */

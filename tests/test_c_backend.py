@@ -6,12 +6,15 @@ Tolerances (docs/montecarlo.md, *The C fast path*):
   (a different rounding): every metric within 1e-9 relative, the same statuses and verdicts;
   the effort columns (montecarlo.EFFORT: v's numbers from the C grid, u*'s yardsticks from
   summary.py) within 1e-12 relative (measured: 2e-15);
-* the continuous loop is another integrator (Dormand-Prince 5(4) against cvodes, both at
-  rtol 1e-6, atol 1e-8): compared with cvodes at rtol 1e-9, RMS and max |e| within 5e-6 rad,
+* the continuous loop is another integrator (montecarlo.c_method: Adams-Bashforth-Moulton by
+  default, or Dormand-Prince 5(4), against cvodes, all at rtol 1e-6, atol 1e-8): DP54, compared
+  with cvodes at rtol 1e-9, RMS and max |e| within 5e-6 rad,
   max |x5| within 2e-5 relative, the steady max |v| and total variation of v (and their
   ratios to u*'s) within 5e-5 relative (measured: 1.8e-5; the default cvodes is 0.9 % off),
   the other metrics within 1e-6 relative (zeta, ~2e-6 at the end, within 1e-10 absolute)
-  on the samples tested here; against the default
+  on the samples tested here (Adams: the same on e, max |x5| within 1e-4, the steady max |v|
+  within 1e-4 and the total variation of v within 3e-3 relative, CONTINUOUS_TOLERANCES; both
+  closer to that cvodes than the default cvodes is); against the default
   cvodes, whose own error is the larger, the same statuses and verdicts. On the 400 samples of
   the designed study (docs/montecarlo.md) the verdicts were all the same, and on the three
   samples where the two paths' max |e| differed most (up to 1.1e-3 rad) the C was within
@@ -52,7 +55,18 @@ def designed():
     return mc.study_base(fa.designed_settings().replace(SHORT))
 
 
-def test_continuous_rows_match_a_tight_cvodes_and_the_default_verdicts(designed):
+# Per montecarlo.c_method: (max |x5|, steady max |v| and its ratio, total variation of v and its ratio),
+# relative to cvodes at rtol 1e-9 on samples 0 and 2. Measured: dp54 6.4e-6, 1.8e-5, 1.5e-5; adams
+# 4.9e-5, 3.4e-5, 1.1e-3 (its dense output on the 1-ms grid is smooth to less than DP54's, and the loop's
+# dv/dX of ~1e9 V/rad sums that into the total variation of v); the default cvodes of the Python path
+# 1.4e-3, 8.9e-3 and 6.8e-3, which each method must beat besides.
+CONTINUOUS_TOLERANCES = {"dp54": (2e-5, 5e-5, 5e-5), "adams": (1e-4, 1e-4, 3e-3)}
+
+
+@pytest.mark.parametrize("method", sorted(CONTINUOUS_TOLERANCES))
+def test_continuous_rows_match_a_tight_cvodes_and_the_default_verdicts(designed, method):
+    x5_tol, v_tol, tv_tol = CONTINUOUS_TOLERANCES[method]
+    designed = designed.replace({"montecarlo.c_method": method})
     rows = c_rows(designed, list(range(6)))
     python = [mc.run_sample(designed, i)[0] for i in range(6)]
     assert [(r["status"], r["tracks"]) for r in rows] == [(r["status"], r["tracks"]) for r in python]
@@ -63,11 +77,14 @@ def test_continuous_rows_match_a_tight_cvodes_and_the_default_verdicts(designed)
         ref = mc.run_sample(tight, i)[0]
         assert abs(rows[i]["rms_error"] - ref["rms_error"]) < 5e-6
         assert abs(rows[i]["max_abs_error"] - ref["max_abs_error"]) < 5e-6
-        assert close(rows[i]["max_abs_x5"], ref["max_abs_x5"], 2e-5)
+        assert close(rows[i]["max_abs_x5"], ref["max_abs_x5"], x5_tol)
         for key in ("t_end", "max_abs_v", "zeta_final", "startup_peak_v"):
             assert close(rows[i][key], ref[key], 1e-6, 1e-10), key  # zeta ~2e-6: atol 1e-8 bounds it
-        for key in mc.EFFORT[:4]:  # the steady effort: max |v|, TV of v, their ratios (measured 1.8e-5)
-            assert close(rows[i][key], ref[key], 5e-5), (key, rows[i][key], ref[key])
+        for key in mc.EFFORT[:4]:  # the steady effort: max |v|, TV of v, their ratios
+            tol = tv_tol if "total_variation" in key else v_tol
+            assert close(rows[i][key], ref[key], tol), (key, rows[i][key], ref[key])
+        for key in ("max_abs_x5", *mc.EFFORT[:4]):  # closer to the tight cvodes than the Python path is
+            assert abs(rows[i][key] - ref[key]) < abs(python[i][key] - ref[key]), (key, rows[i][key], python[i][key])
         assert {k: rows[i][k] for k in mc.COLUMNS[: 1 + len(mc.PERTURBED) + 6]} == {
             k: python[i][k] for k in mc.COLUMNS[: 1 + len(mc.PERTURBED) + 6]
         }
@@ -122,8 +139,31 @@ def test_a_study_on_the_c_backend_is_recorded_as_such_and_resumes_only_so(design
     assert main(args) == 0
     row = json.loads(capsys.readouterr().out)
     assert row["rms_error"] == study.rows[2]["rms_error"] and row["t_end"] == study.rows[2]["t_end"]
-    with pytest.raises(fa.SettingsError, match="--backend c with --scheduler local: .* drop --scheduler"):
-        mc.run_study(settings, tmp_path / "x", scheduler="local", backend="c")
+    assert study.summary["c_method"] == fa.Settings().montecarlo.c_method == "adams"
+
+
+def test_c_method_picks_the_integrator_and_a_dask_cluster_runs_the_same_rows(tmp_path):
+    """montecarlo.c_method = 'adams': the rows are those of the Adams library run directly (not the
+    DP54 rows: another integrator's errors differ in their last digits), summary.json says which method
+    ran; on a Dask LocalCluster of two workers (two tasks of DASK_CHUNK = 8 and 2 samples) samples.csv
+    is byte for byte the in-process one (the same C on the same inputs)."""
+    settings = fa.designed_settings().replace(SHORT | {"montecarlo.n": 10, "montecarlo.c_method": "adams"})
+    here = mc.run_study(settings, tmp_path / "threads", workers=2, backend="c")
+    assert here.complete and here.summary["backend"] == "c" and here.summary["c_method"] == "adams"
+    base = mc.study_base(settings)
+    direct = [r for r, _, _ in cb._rows(base, list(range(10)), 1, cb.library(base, method="adams"))]
+    dp54 = [r for r, _, _ in cb._rows(base, list(range(10)), 1, cb.library(base, method="dp54"))]
+    written = here.rows
+    assert [r["rms_error"] for r in written] == [r["rms_error"] for r in direct]
+    assert [r["rms_error"] for r in direct] != [r["rms_error"] for r in dp54]
+    assert [(r["status"], r["tracks"]) for r in direct] == [(r["status"], r["tracks"]) for r in dp54]
+    assert cb.DASK_CHUNK < 10  # two tasks, one on each worker
+    on_dask = mc.run_study(settings, tmp_path / "dask", workers=2, scheduler="local", backend="c")
+    assert on_dask.complete and on_dask.summary["scheduler"] == "local"
+    assert on_dask.summary["backend"] == "c" and on_dask.summary["c_method"] == "adams"
+    text = (tmp_path / "threads" / "samples.csv").read_bytes()
+    assert (tmp_path / "dask" / "samples.csv").read_bytes() == text
+    assert len((tmp_path / "dask" / "timings.csv").read_text().splitlines()) == 11
 
 
 def test_without_a_compiler_or_support_it_says_so_and_the_python_path_runs(designed, tmp_path, monkeypatch, capsys):

@@ -308,7 +308,7 @@ BAD_INPUT = [
     (["simulate", "--out", "{summarydir}"], "summary.json' is a folder"),
     (["montecarlo", "--out", "{otherstudy}"], "holds another study (study.json"),
     (["montecarlo", "--resume", "--overwrite"], "--resume with --overwrite"),
-    (["montecarlo", "--backend", "c", "--scheduler", "local"], "--backend c with --scheduler local: the C fast path"),
+    (["montecarlo", "--set", "montecarlo.c_method=rk4"], "montecarlo.c_method = 'rk4': must be one of 'adams'"),
     (["montecarlo", "--resume", "--out", "{cstudy}"], "started with --backend c, not python; resume with --backend c"),
     (["tune", "--trials", "1", "--seed", "1", "--resume", "--out", "{ctune}"], "was started with --backend c"),
     (["tune", "--trials", "1", "--seed", "1", "--resume", "--out", "{listtune}"], "is not the JSON a tune writes"),

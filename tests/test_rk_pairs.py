@@ -91,16 +91,24 @@ def test_dop853_on_the_designed_loop_meets_the_bench_accuracy_with_fewer_evaluat
     assert o8[cb.N_RHS] < 0.8 * o5[cb.N_RHS], (o8[cb.N_RHS], o5[cb.N_RHS])
 
 
-@pytest.mark.parametrize("method", ["dop853", "adams"])
+@pytest.mark.parametrize("method", ["dp54", "dop853", "adams"])
 def test_a_study_on_each_method_has_the_python_paths_statuses_and_verdicts(method):
+    """Each montecarlo.c_method, as the study picks it (sample_rows), against the Python path."""
     base = mc.study_base(
         fa.designed_settings().replace(
-            {"montecarlo.n": 6, "montecarlo.spread": 0.2, "montecarlo.seed": 7, "simulation.t_final": 6.0}
+            {
+                "montecarlo.n": 6,
+                "montecarlo.spread": 0.2,
+                "montecarlo.seed": 7,
+                "simulation.t_final": 6.0,
+                "montecarlo.c_method": method,
+            }
         )
     )
-    lib = cb.library(base, method=method)
-    assert lib is not None
-    rows = [r for r, _, _ in cb._rows(base, list(range(6)), 1, lib)]
+    batch = cb.sample_rows(base, list(range(6)), 1)
+    assert batch is not None
+    rows = [r for r, _, _ in batch]
+    assert cb.library(base, method=method).method == method
     python = [mc.run_sample(base, i)[0] for i in range(6)]
     assert [(r["status"], r["tracks"]) for r in rows] == [(r["status"], r["tracks"]) for r in python]
 

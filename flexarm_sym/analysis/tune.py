@@ -375,7 +375,7 @@ class _Runner:
         self.workers, self.backend = workers, backend
         self.local = scheduler is None and workers == 1
         if not self.local:
-            self.submit, self.as_completed, self.shutdown, _ = _executor(workers, scheduler)
+            self.submit, self.as_completed, self.shutdown = _executor(workers, scheduler)[:3]
 
     def map(self, jobs: list[tuple]) -> list[dict[str, Any]]:
         jobs = [(*j, self.backend) for j in jobs]  # each job names the path its scenario runs on

@@ -38,6 +38,7 @@ _CHOICES = {
     ("simulation", "fallback"): ("rk", "none"),
     ("simulation", "rhs"): ("compiled", "vm"),
     ("montecarlo", "nominal"): ("pinned", "arm", "identified"),
+    ("montecarlo", "c_method"): ("adams", "dp54", "dop853"),
     ("probe", "signs"): ("known", "both"),
 }
 # Lists of any length from 1 to 32 (checked against each other in validation).

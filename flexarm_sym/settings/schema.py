@@ -395,6 +395,16 @@ class MonteCarlo:
     nominal_error: float = _f(
         0.0, "1", "[default]", "with nominal = 'arm': relative standard deviation of each nominal value's error"
     )
+    c_method: str = _f(
+        "adams",
+        "-",
+        "[default]",
+        "the integrator of the continuous loop on the C fast path (--backend c), at simulation.rtol and atol: "
+        "'adams' (Adams-Bashforth-Moulton PECE of variable step and order: on the designed study of 400 "
+        "samples the Python path's verdicts, at 8.4 ms of C a sample against DP54's 19.9), 'dp54' "
+        "(Dormand-Prince 5(4)) or 'dop853' (Dormand-Prince 8(5,3)); the sampled loop marches its RK4 "
+        "substeps whatever this is",
+    )
 
 
 @dataclass(frozen=True)

@@ -15,12 +15,15 @@ the integrators it picks from: ``flexarm_dp54_core.h``, ``flexarm_dop853_core.h`
 ``flexarm_adams_core.h``),
 compiled once per study (cached on disk by the hash of its code, as
 :mod:`flexarm_sym.simulation.compiled` caches) and called through ctypes. It runs a batch
-of samples on POSIX threads (``--workers`` threads in this process):
+of samples on POSIX threads (``--workers`` threads in this process; with ``--scheduler``,
+:func:`chunk_rows` on each Dask worker, one thread a task):
 
-* the continuous loop (``controller.sample_period = 0``) by the adaptive Dormand-Prince 5(4)
-  of ``flexarm_dp54_core.h`` (``flexarm_dp54.c``'s too; ``method="dop853"`` of :func:`library`:
-  Dormand-Prince 8(5,3), ``flexarm_dop853_core.h``; ``method="adams"``: Adams-Bashforth-Moulton
-  PECE of variable step and order, ``flexarm_adams_core.h``) at ``simulation.rtol`` and ``atol``,
+* the continuous loop (``controller.sample_period = 0``) by the integrator a study's
+  ``montecarlo.c_method`` picks (default ``"adams"``: Adams-Bashforth-Moulton PECE of variable
+  step and order, ``flexarm_adams_core.h``; ``"dp54"``: the adaptive Dormand-Prince 5(4) of
+  ``flexarm_dp54_core.h``, ``flexarm_dp54.c``'s too, and :func:`library`'s default, which
+  ``tune`` and ``simulate --verify`` use; ``"dop853"``: Dormand-Prince 8(5,3),
+  ``flexarm_dop853_core.h``) at ``simulation.rtol`` and ``atol``,
   the signals and the limits on the dt_out grid by its dense output, the limits also at
   every step's end, and the exit from the limits located by bisection to dt_out / 1000
   (``simulate`` refines to the same);
@@ -42,8 +45,8 @@ the functions ``summary.json`` uses (:func:`effort_from_output`).
 How close to the Python path (tests/test_c_backend.py): the sampled loop runs the same
 arithmetic but for the folding of p (rounding, ~1e-15 relative per period), so its metrics
 agree to 1e-9 where the loop is stable; the continuous loop is a different integrator at the
-same tolerances (DP54 against cvodes at rtol 1e-6: y within ~1e-6 rad), so its RMS and max
-errors agree to 1e-5 rad. A sample whose loop diverges or wanders far (RMS error of radians)
+same tolerances (DP54 or Adams against cvodes at rtol 1e-6: y within ~1e-6 rad), so its RMS
+and max errors agree to 1e-5 rad. A sample whose loop diverges or wanders far (RMS error of radians)
 is chaotic and only its status and verdict are comparable; the verdicts agree.
 
 Not supported (the study runs on the Python path, after one line on stderr): the continuous
@@ -459,11 +462,31 @@ def _reason(code: int, index: int, value: float, base: Settings, names: Sequence
         _CURRENT: lambda: f"the current |x5| = {value:.3g} A passed simulation.current_limit = {sim.current_limit:g} A",
         _STATE: lambda: f"|{names[index]}| = {value:.3g} passed simulation.state_limit = {sim.state_limit:g}",
         _SIGNAL: lambda: "signal y - y_r or v became non-finite",
-        _STEP: lambda: f"the Dormand-Prince step fell to {value:.3g} s",
+        _STEP: lambda: f"the {_METHOD_NAME[method_ran(base)]} step fell to {value:.3g} s",
         _BUDGET: lambda: f"simulation.max_steps = {sim.max_steps:g} steps were used up",
         _RHS: lambda: "the right-hand side failed",
     }
     return texts.get(code, lambda: f"reason {code}")()
+
+
+_METHOD_NAME = {"dp54": "Dormand-Prince", "dop853": "Dormand-Prince", "adams": "Adams", "rk4": "RK4"}
+
+
+def method_ran(settings: Settings) -> str:
+    """The integrator a study of ``settings`` runs on the C fast path, as summary.json names it.
+
+    Parameters
+    ----------
+    settings : Settings
+        The study's settings.
+
+    Returns
+    -------
+    str
+        ``montecarlo.c_method`` for the continuous loop; ``"rk4"`` for the sampled loop, which
+        marches the plant's RK4 substeps one sample period at a time whatever ``c_method`` is.
+    """
+    return "rk4" if settings.controller.sample_period > 0 else settings.montecarlo.c_method
 
 
 def grid_times(settings: Settings) -> np.ndarray:
@@ -702,11 +725,50 @@ def sample_rows(
     if why is not None:
         print(f"flexarm: {why}: montecarlo runs on the Python path instead", file=sys.stderr)
         return None
-    lib = library(base)
+    lib = library(base, method=base.montecarlo.c_method)
     if lib is None:
         print("flexarm: montecarlo runs on the Python path instead", file=sys.stderr)
         return None
     return _rows(base, list(indices), threads, lib)
+
+
+DASK_CHUNK = 8  # samples per Dask task of the C fast path (~0.2 s of the designed loop's)
+
+
+def chunk_rows(base: Settings, indices: Sequence[int], threads: int = 1) -> list[tuple[dict[str, Any], float, float]]:
+    """The rows of samples ``indices`` on the C fast path in this process: a Dask task's work.
+
+    A Dask worker builds (or loads from its disk cache) the study's library on its first task
+    and keeps it for the next; the samples run on ``threads`` threads with the GIL released.
+
+    Parameters
+    ----------
+    base : Settings
+        The study's base settings (``montecarlo.c_method`` picks the integrator).
+    indices : sequence of int
+        The samples.
+    threads : int
+        Threads in this process.
+
+    Returns
+    -------
+    list of (row, wall_s, cpu_s)
+        As :func:`sample_rows` yields them, in the order of ``indices``.
+
+    Raises
+    ------
+    RuntimeError
+        If this process cannot run the C fast path (no C compiler, or compiling failed).
+    """
+    lib = library(base, method=base.montecarlo.c_method)
+    if lib is None:
+        import socket
+
+        raise RuntimeError(
+            f"the C fast path could not be built on the Dask worker on {socket.gethostname()} (no C compiler, "
+            "or compiling failed: see its log); give that worker a C compiler, or use --backend python"
+        )
+    return list(_rows(base, list(indices), threads, lib))
 
 
 def _rows(base: Settings, indices: list[int], threads: int, lib: StudyLibrary):

@@ -20,13 +20,15 @@ class Backend(NamedTuple):
     """What runs a study's samples: ``submit(fn, *args)``, ``as_completed(futures)``, ``shutdown(kill=False)``.
 
     ``kind`` names it in summary.json: ``"processes"`` (this process or local ones), ``"dask"``
-    or ``"threads"`` (the C fast path).
+    or ``"threads"`` (the C fast path in this process); ``engine`` is what runs each sample:
+    ``"python"`` or ``"c"`` (the C fast path: in this process, or on the Dask workers).
     """
 
     submit: Callable[..., Any]
     as_completed: Callable[[list[Any]], Iterable[Any]]
     shutdown: Callable[..., None]
     kind: str = "processes"
+    engine: str = "python"
 
 
 class _Deferred:
@@ -163,8 +165,55 @@ def c_fast_path(rows: Iterator[Any]) -> Backend:
         Its submit ignores the sample function (the batch runs the samples).
     """
     return Backend(
-        lambda fn, *a: None, lambda futures: (_NextRow(rows) for _ in futures), lambda kill=False: None, "threads"
+        lambda fn, *a: None, lambda futures: (_NextRow(rows) for _ in futures), lambda kill=False: None, "threads", "c"
     )
+
+
+class _Row:
+    """A row the C fast path's Dask task has given (the task is done)."""
+
+    def __init__(self, row: Any) -> None:
+        self._row = row
+
+    def result(self) -> Any:
+        return self._row
+
+
+def c_on_dask(cluster: Backend, base: Any, todo: list[int], chunk: int) -> Backend:
+    """The C fast path on a Dask cluster: each task runs ``chunk`` samples in C on its worker.
+
+    Each worker builds, or loads from its disk cache, the study's library on its first task
+    (:func:`flexarm_sym.simulation.c_backend.chunk_rows`) and runs its samples on one thread
+    (the task releases the GIL: a worker of several threads runs as many tasks at once). The
+    rows are filed as their task completes.
+
+    Parameters
+    ----------
+    cluster : Backend
+        :func:`dask`'s.
+    base : Settings
+        The study's base settings.
+    todo : list of int
+        The samples to run.
+    chunk : int
+        Samples per task.
+
+    Returns
+    -------
+    Backend
+        Its submit ignores the sample function (the tasks run the samples); shutdown is the
+        cluster's.
+    """
+    from ..c_backend import chunk_rows
+
+    def rows(futures: list[Any]) -> Iterator[Any]:
+        parts = [todo[k : k + chunk] for k in range(0, len(todo), chunk)]
+        tasks = [cluster.submit(chunk_rows, base, part) for part in parts]
+        for task in cluster.as_completed(tasks):
+            for row in task.result():
+                yield _Row(row)
+
+    return Backend(lambda fn, *a: None, rows, cluster.shutdown, "dask", "c")
 
 
 def study_backend(
@@ -179,7 +228,8 @@ def study_backend(
     scheduler : str, optional
         ``"local"`` or ``"tcp://host:port"`` for Dask; None for local processes.
     engine : {"python", "c"}
-        ``"c"``: the C fast path where the settings allow it (else, said in one line, Python).
+        ``"c"``: the C fast path where the settings allow it (else, said in one line, Python):
+        on ``workers`` threads in this process, or with a ``scheduler`` on the Dask workers.
     base : Settings, optional
         The study's base settings (for ``engine = "c"``).
     todo : list of int, optional
@@ -188,14 +238,23 @@ def study_backend(
     Returns
     -------
     Backend
-        In this process, local processes, Dask, or the C fast path.
+        In this process, local processes, Dask, or the C fast path (in this process or on Dask).
+
+    Raises
+    ------
+    SettingsError
+        If the Dask scheduler cannot be reached, or dask.distributed is not installed.
     """
     if engine == "c":
-        from ..c_backend import sample_rows
+        from ..c_backend import DASK_CHUNK, sample_rows
 
+        # in this process first: it says why the C cannot run (and the study runs on Python), or
+        # compiles the library into the disk cache a local cluster's workers then load
         rows = sample_rows(base, todo or [], workers)
-        if rows is not None:
+        if rows is not None and scheduler is None:
             return c_fast_path(rows)
+        if rows is not None:
+            return c_on_dask(dask(workers, str(scheduler)), base, todo or [], DASK_CHUNK)
     if workers == 1 and scheduler is None:
         return in_process()
     return _executor(workers, scheduler)

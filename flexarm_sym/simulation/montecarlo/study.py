@@ -82,8 +82,9 @@ def run_study(
         Remove the files of a study already in ``out`` and start afresh.
     backend : {"python", "c"}
         ``"c"``: the C fast path (:mod:`flexarm_sym.simulation.c_backend`) on ``workers``
-        threads in this process, where the settings allow it (else the Python path, said in
-        one line).
+        threads in this process, or with a ``scheduler`` on the Dask workers (each task
+        :data:`~flexarm_sym.simulation.c_backend.DASK_CHUNK` samples), where the settings
+        allow it (else the Python path, said in one line).
 
     Returns
     -------
@@ -104,11 +105,6 @@ def run_study(
         raise SettingsError(f"--scheduler {scheduler!r}: give 'local' (a Dask LocalCluster) or tcp://host:port")
     if backend not in ("python", "c"):
         raise SettingsError(f"--backend {backend!r}: 'python', or 'c' (threads in this process)")
-    if backend == "c" and scheduler is not None:
-        raise SettingsError(
-            f"--backend c with --scheduler {scheduler}: the C fast path runs on --workers threads in this "
-            "process; drop --scheduler, or use --backend python"
-        )
     with claim_folder(out, STUDY_RECORD, STUDY_FILES, resume=resume, overwrite=overwrite, what="study") as folder:
         return _run_study(settings, folder, workers, scheduler, resume, progress, wall, backend)
 
@@ -145,7 +141,8 @@ def _run_study(
     finally:
         files.flush(force=True)
     kind = backend.kind if backend is not None else "processes"
-    return _finish(base, out, rows, complete, done_now, time.perf_counter() - wall, workers, scheduler, kind)
+    ran = backend.engine if backend is not None else "python"
+    return _finish(base, out, rows, complete, done_now, time.perf_counter() - wall, workers, scheduler, kind, ran)
 
 
 def _collect(
@@ -194,6 +191,7 @@ def _finish(
     workers: int,
     scheduler: str | None,
     kind: str = "processes",
+    engine: str = "python",
 ) -> Study:
     """The summary and the figures of the rows, written; summary.json last."""
     summary = {"flexarm_sym_version": __version__, "settings_sha256": settings_hash(base)} | summarise_study(
@@ -203,7 +201,11 @@ def _finish(
     summary["samples_per_s_this_run"] = done_now / elapsed if elapsed > 0 else None
     summary["workers"] = workers
     summary["scheduler"] = scheduler or ("threads" if kind == "threads" else "processes")
-    summary["backend"] = "c" if kind == "threads" else "python"
+    summary["backend"] = engine
+    if engine == "c":
+        from ..c_backend import method_ran
+
+        summary["c_method"] = method_ran(base)
     files = [out / "samples.csv", out / "timings.csv", out / STUDY_RECORD]
     files += save_figures(list(rows.values()), summary, out)
     files.append(write_json(out / "summary.json", summary))  # last: its presence says the figures are this study's
