@@ -184,6 +184,19 @@ def test_without_a_compiler_or_support_it_says_so_and_the_python_path_runs(desig
     assert study.summary["backend"] == "python" and study.complete
 
 
+def test_a_dask_worker_without_a_compiler_says_so_in_one_line(designed, monkeypatch):
+    """c_on_dask's tasks on a worker that cannot build the library (run here, in process: the
+    worker's code path) stop the study with one SettingsError naming the host and the fix."""
+    from flexarm_sym.simulation.montecarlo.backends import c_on_dask, in_process
+
+    monkeypatch.setattr(cb, "_LIBRARIES", {})
+    monkeypatch.setattr(compiled, "find_compiler", lambda: None)
+    backend = c_on_dask(in_process(), designed, [0, 1], cb.DASK_CHUNK)
+    assert backend.kind == "dask" and backend.engine == "c"
+    with pytest.raises(fa.SettingsError, match="could not be built on the Dask worker on .*give that worker a C"):
+        list(backend.as_completed([None, None]))
+
+
 def test_tune_scores_on_the_c_path_are_the_python_paths():
     """tune --backend c: one library serves every trial (the design's entries of p are free); the
     sampled loop's scores agree to 1e-9, the continuous loop's to the integrators' difference."""

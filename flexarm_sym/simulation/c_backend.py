@@ -732,7 +732,11 @@ def sample_rows(
     return _rows(base, list(indices), threads, lib)
 
 
-DASK_CHUNK = 8  # samples per Dask task of the C fast path (~0.2 s of the designed loop's)
+DASK_CHUNK = 8  # samples per Dask task of the C fast path (~0.1 s of the designed loop's)
+
+
+class WorkerCannotBuild(RuntimeError):
+    """A Dask worker could not build the C fast path's library (:func:`chunk_rows`)."""
 
 
 def chunk_rows(base: Settings, indices: Sequence[int], threads: int = 1) -> list[tuple[dict[str, Any], float, float]]:
@@ -757,14 +761,14 @@ def chunk_rows(base: Settings, indices: Sequence[int], threads: int = 1) -> list
 
     Raises
     ------
-    RuntimeError
+    WorkerCannotBuild
         If this process cannot run the C fast path (no C compiler, or compiling failed).
     """
     lib = library(base, method=base.montecarlo.c_method)
     if lib is None:
         import socket
 
-        raise RuntimeError(
+        raise WorkerCannotBuild(
             f"the C fast path could not be built on the Dask worker on {socket.gethostname()} (no C compiler, "
             "or compiling failed: see its log); give that worker a C compiler, or use --backend python"
         )

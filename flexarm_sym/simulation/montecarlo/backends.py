@@ -202,15 +202,20 @@ def c_on_dask(cluster: Backend, base: Any, todo: list[int], chunk: int) -> Backe
     -------
     Backend
         Its submit ignores the sample function (the tasks run the samples); shutdown is the
-        cluster's.
+        cluster's. Its rows raise SettingsError (one line: the worker's host and the fix) when a
+        worker cannot build the library; the rows filed before stay.
     """
-    from ..c_backend import chunk_rows
+    from ..c_backend import WorkerCannotBuild, chunk_rows
 
     def rows(futures: list[Any]) -> Iterator[Any]:
         parts = [todo[k : k + chunk] for k in range(0, len(todo), chunk)]
         tasks = [cluster.submit(chunk_rows, base, part) for part in parts]
         for task in cluster.as_completed(tasks):
-            for row in task.result():
+            try:
+                done = task.result()
+            except WorkerCannotBuild as exc:
+                raise SettingsError(str(exc)) from None
+            for row in done:
                 yield _Row(row)
 
     return Backend(lambda fn, *a: None, rows, cluster.shutdown, "dask", "c")
