@@ -33,6 +33,7 @@ from __future__ import annotations
 from .backends import (
     Backend,
     c_fast_path,
+    c_on_dask,
     dask,
     in_process,
     processes,
@@ -121,6 +122,7 @@ __all__ = [
     "dask",
     "study_backend",
     "c_fast_path",
+    "c_on_dask",
     "read_study",
     "study_columns",
 ]
