@@ -198,7 +198,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             check = f"; verify ({r.verification['rerun']}): max |dy| = {_g(r.verification['max_abs_dy'], ' rad')}"
             fast = r.verification.get("c_fast_path")
             if fast:
-                check += f", C fast path: max |dy| = {_g(fast['max_abs_dy'], ' rad')}"
+                check += f", C fast path ({fast['method']}): max |dy| = {_g(fast['max_abs_dy'], ' rad')}"
         if args.start_voltage:
             start = summary["startup"]
             ratio = start["startup_peak_over_least"]

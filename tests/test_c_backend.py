@@ -238,4 +238,7 @@ def test_simulate_verify_compares_the_c_fast_path_with_cvodes():
     r = fa.simulate(s, t_final=2.0, verify=True)
     fast = r.verification["c_fast_path"]
     assert fast["status"] == "ok" and fast["compared_until"] == 2.0 and 0 < fast["max_abs_dy"] < 1e-5
+    assert fast["method"] == s.montecarlo.c_method == "adams"
+    dp = fa.simulate(s.replace({"montecarlo.c_method": "dp54"}), t_final=2.0, verify=True).verification["c_fast_path"]
+    assert dp["method"] == "dp54" and dp["evaluations"] > fast["evaluations"] and 0 < dp["max_abs_dy"] < 1e-5
     assert fa.simulate(fa.preset("deployable"), t_final=0.1, verify=True).verification["c_fast_path"] is None

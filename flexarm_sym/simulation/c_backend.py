@@ -21,8 +21,8 @@ of samples on POSIX threads (``--workers`` threads in this process; with ``--sch
 * the continuous loop (``controller.sample_period = 0``) by the integrator a study's
   ``montecarlo.c_method`` picks (default ``"adams"``: Adams-Bashforth-Moulton PECE of variable
   step and order, ``flexarm_adams_core.h``; ``"dp54"``: the adaptive Dormand-Prince 5(4) of
-  ``flexarm_dp54_core.h``, ``flexarm_dp54.c``'s too, and :func:`library`'s default, which
-  ``tune`` and ``simulate --verify`` use; ``"dop853"``: Dormand-Prince 8(5,3),
+  ``flexarm_dp54_core.h``, ``flexarm_dp54.c``'s too, and :func:`library`'s default;
+  ``tune --backend c`` and ``simulate --verify`` take ``c_method`` too; ``"dop853"``: Dormand-Prince 8(5,3),
   ``flexarm_dop853_core.h``) at ``simulation.rtol`` and ``atol``,
   the signals and the limits on the dt_out grid by its dense output, the limits also at
   every step's end, and the exit from the limits located by bisection to dt_out / 1000
@@ -890,7 +890,7 @@ def scenario_metrics(settings: Settings, sections: Sequence[str] = TUNED_SECTION
     """
     if unsupported(settings) is not None:
         return None
-    lib = library(settings, sections)
+    lib = library(settings, sections, method=settings.montecarlo.c_method)
     if lib is None:
         return None
     try:
@@ -932,7 +932,7 @@ def verify_against(settings: Settings, t: np.ndarray, y: np.ndarray, X0: np.ndar
     """
     if settings.controller.sample_period > 0 or unsupported(settings) is not None:
         return None
-    lib = library(settings)
+    lib = library(settings, method=settings.montecarlo.c_method)
     if lib is None:
         return None
     try:
@@ -945,4 +945,5 @@ def verify_against(settings: Settings, t: np.ndarray, y: np.ndarray, X0: np.ndar
         "compared_until": float(t[n - 1]) if n else None,
         "status": _STATUS[int(o[STATUS])],
         "evaluations": int(o[N_RHS]),
+        "method": lib.method,
     }
