@@ -265,6 +265,36 @@ def out_reads(out: ca.Function) -> list[int]:
     return [i for i, x in enumerate(xs) if x.name() in used]
 
 
+#: CasADi's fmax and fmin (C99), each a call into libm at -O2, and the same functions inline: libm's
+#: result for every pair (x > y ? x : y, or y when x is NaN; x when y is NaN), signed zeros included
+#: (glibc's maxsd/minsd keep y on a tie; tests/test_c_backend.py checks them against libm's).
+MIN_MAX_INLINE = {
+    "  return fmax(x, y);": "  return x > y || y != y ? x : y; /* fmax, inline (flexarm_sym) */",
+    "  return fmin(x, y);": "  return x < y || y != y ? x : y; /* fmin, inline (flexarm_sym) */",
+}
+
+
+def inline_min_max(code: str) -> str:
+    """``code`` (CasADi's C) with its fmax and fmin helpers computed inline (:data:`MIN_MAX_INLINE`).
+
+    The designed loop's Functions call them 22 (RHS) and 9 (signals) times an evaluation; inline, they are a
+    compare and a branch instead of a call. A helper written otherwise (another CasADi) is left as is.
+
+    Parameters
+    ----------
+    code : str
+        The C of :func:`flexarm_sym.simulation.compiled.source`.
+
+    Returns
+    -------
+    str
+        The same C with the helpers' C99 branch replaced.
+    """
+    for old, new in MIN_MAX_INLINE.items():
+        code = code.replace(old, new)
+    return code
+
+
 def _paste(text: str, what: str, header: str) -> str:
     """``text`` with the package's ``header`` (a path under codegen/) pasted at its one ``#include``."""
     include = f'#include "{Path(header).name}"'
@@ -333,7 +363,7 @@ def _build_library(base: Settings, sections: Sequence[str], method: str = DEFAUL
     sampled = base.controller.sample_period > 0
     head = "#define _POSIX_C_SOURCE 200809L\n" + ("#define FLEXARM_MC_SAMPLED 1\n" if sampled else "")
     head += f"#define FLEXARM_MC_OUT_READS {', '.join(map(str, out_reads(fns[-1])))}\n"
-    code = head + compiled.source("flexarm_mc", fns) + "\n" + _driver_source(method)
+    code = head + inline_min_max(compiled.source("flexarm_mc", fns)) + "\n" + _driver_source(method)
     path = _compile("flexarm_mc_" + ("sampled" if sampled else "continuous"), code)
     if path is None:
         return None
