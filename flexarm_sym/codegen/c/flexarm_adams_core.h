@@ -82,6 +82,9 @@ static const double adams_gstr[14] = {0,
                                       0.005236693257950285,
                                       0.004677498407042265};
 static const double adams_two[14] = {1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024, 2048, 4096, 8192};
+/* 1 / i, i = 1 .. 14 (the dense output's start; the compiler rounds each as the division would) */
+static const double adams_inv[15] = {0,        1.0 / 1,  1.0 / 2,  1.0 / 3,  1.0 / 4,  1.0 / 5,  1.0 / 6, 1.0 / 7,
+                                     1.0 / 8,  1.0 / 9,  1.0 / 10, 1.0 / 11, 1.0 / 12, 1.0 / 13, 1.0 / 14};
 
 /* The right-hand side: dx = f(t, x); nonzero if it failed. ctx is the caller's. */
 typedef int (*adams_rhs_fn)(void* ctx, double t, const double* x, double* dx);
@@ -366,11 +369,18 @@ static int adams_dense_g(double (*k)[ADAMS_N], double h, double th, double* g, d
   memcpy(&s, k[ADAMS_S], ADAMS_DENSE_BYTES);
   *phi = k + ADAMS_BANK + s.bank * ADAMS_NB - 1;
   ki = s.kold + 1;
-  for (i = 1; i <= ki; ++i) w[i] = 1.0 / i;
+  for (i = 1; i <= ki; ++i) w[i] = adams_inv[i];
   g[1] = 1;
   for (j = 2; j <= ki; ++j) {
     double psijm1 = s.psi[j - 1], gamma = (hi + term) / psijm1, eta = hi / psijm1;
-    for (i = 1; i <= ki + 1 - j; ++i) w[i] = gamma * w[i] - eta * w[i + 1];
+    int m = ki + 1 - j;
+    /* w(i) = gamma w(i) - eta w(i + 1), i = 1 .. m, each from the old w(i + 1): two at a time */
+    for (i = 1; i < m; i += 2) {
+      double a = gamma * w[i] - eta * w[i + 1], b = gamma * w[i + 1] - eta * w[i + 2];
+      w[i] = a;
+      w[i + 1] = b;
+    }
+    if (i == m) w[i] = gamma * w[i] - eta * w[i + 1];
     g[j] = w[1];
     term = psijm1;
   }
@@ -434,35 +444,40 @@ static inline void adams_dense_some(const double* y, const double* yn, double (*
  * [0, 1 + 1e-12 / h] (t + th h up to 1e-12 past the step's end): the sum over i of
  * |yn_i| + H sum_j G_j |phi_j,i|, with |hi| <= H = max(h, 1e-12) (1 + 1e-9) and |g_j| <= G_j
  * (adams_dense_g's recursion with |gamma| <= (H + term) / psi(j - 1), |eta| <= H / psi(j - 1), so
- * G_j <= 2^j); 1 + 1e-6 of it, above the rounding of adams_dense's sums and of its own. Not finite
- * if a difference or yn is not. */
+ * G_j <= 2^j), summed row by row (sum_j G_j sum_i |phi_j,i|: nonnegative terms in any order);
+ * 1 + 1e-6 of it, above the rounding of adams_dense's sums and of its own. Not finite if a
+ * difference or yn is not. */
 static inline double adams_dense_bound(const double* yn, double (*k)[ADAMS_N], double h) {
   adams_state s;
-  double w[ADAMS_KMAX + 3], G[ADAMS_KMAX + 3], b[ADAMS_N], H = (h > 1e-12 ? h : 1e-12) * (1 + 1e-9), term = 0, m[2] = {0, 0};
+  double w[ADAMS_KMAX + 3], H = (h > 1e-12 ? h : 1e-12) * (1 + 1e-9), term = 0, m[2] = {0, 0}, sum = 0;
   double(*phi)[ADAMS_N];
   int ki, i, j, l;
   memcpy(&s, k[ADAMS_S], ADAMS_DENSE_BYTES);
   phi = k + ADAMS_BANK + s.bank * ADAMS_NB - 1;
   ki = s.kold + 1;
-  for (i = 1; i <= ki; ++i) w[i] = 1.0 / i;
-  G[1] = 1;
-  for (j = 2; j <= ki; ++j) {
-    double psijm1 = s.psi[j - 1], gamma = (H + term) / psijm1, eta = H / psijm1;
-    for (i = 1; i <= ki + 1 - j; ++i) w[i] = gamma * w[i] + eta * w[i + 1];
-    G[j] = w[1];
-    term = psijm1;
+  for (i = 1; i <= ki; ++i) w[i] = adams_inv[i];
+  for (j = 1; j <= ki; ++j) {
+    /* G_j (G_1 = 1), then sum_i |phi_j,i| two at a time (which gcc vectorises) */
+    const double* restrict row = phi[j];
+    double a[2] = {0, 0};
+    if (j > 1) {
+      double psijm1 = s.psi[j - 1], gamma = (H + term) / psijm1, eta = H / psijm1;
+      for (i = 1; i <= ki + 1 - j; ++i) w[i] = gamma * w[i] + eta * w[i + 1];
+      term = psijm1;
+    }
+    for (l = 0; l + 1 < ADAMS_N; l += 2) {
+      a[0] += fabs(row[l]);
+      a[1] += fabs(row[l + 1]);
+    }
+    if (ADAMS_N % 2) a[0] += fabs(row[ADAMS_N - 1]);
+    sum += (j > 1 ? w[1] : 1.0) * (a[0] + a[1]);
   }
-  /* summed in a local array, row by row (so that the compiler vectorises) */
-  for (l = 0; l < ADAMS_N; ++l) b[l] = G[ki] * fabs(phi[ki][l]);
-  for (i = ki - 1; i >= 1; --i)
-    for (l = 0; l < ADAMS_N; ++l) b[l] += G[i] * fabs(phi[i][l]);
-  /* their sum bounds the largest (summed two at a time, which gcc vectorises) */
   for (l = 0; l + 1 < ADAMS_N; l += 2) {
-    m[0] += fabs(yn[l]) + H * b[l];
-    m[1] += fabs(yn[l + 1]) + H * b[l + 1];
+    m[0] += fabs(yn[l]);
+    m[1] += fabs(yn[l + 1]);
   }
-  if (ADAMS_N % 2) m[0] += fabs(yn[ADAMS_N - 1]) + H * b[ADAMS_N - 1];
-  return (m[0] + m[1]) * (1 + 1e-6);
+  if (ADAMS_N % 2) m[0] += fabs(yn[ADAMS_N - 1]);
+  return (m[0] + m[1] + H * sum) * (1 + 1e-6);
 }
 
 #endif
