@@ -4,11 +4,14 @@
  * q, the entries a study draws (the arm, the dead zone, the actuator's sign, x(0)):
  *
  *   continuous loop (controller.sample_period = 0), FLEXARM_MC_SAMPLED undefined:
- *     flexarm_mc_rhs(t, X[54], q) -> dX          the closed loop
- *     flexarm_mc_out(t, X[54], q, y_bias) -> [e = y - y_r, v, v_cmd]
- *   integrated by the adaptive Dormand-Prince 5(4) of flexarm_dp54_core.h (the one flexarm_dp54.c
- *   uses too), the signals and the limits taken on the dt_out grid by the dense output, and the
- *   limits also at every accepted step's end;
+ *     flexarm_mc_rhs(t, X[54], q) -> (dX, v_cmd)   the closed loop, and its v_cmd
+ *     flexarm_mc_ref(t, q) -> y_r                  the reference
+ *     flexarm_mc_vc(t, X[54], q, y_bias) -> [v, v_cmd]
+ *   (flexarm_mc_out's expressions: e = x1 - y_r is formed here, at the grid times t >= settle,
+ *   the only ones whose e the metrics take), integrated by the adaptive Dormand-Prince 5(4) of
+ *   flexarm_dp54_core.h (the one flexarm_dp54.c uses too; or the core flexarm_rk_core.h picks),
+ *   the signals and the limits taken on the dt_out grid by the dense output, and the limits also
+ *   at every accepted step's end (v_cmd there from the step's last evaluation, f(t + h, yn));
  *
  *   sampled loop (FLEXARM_MC_SAMPLED defined):
  *     flexarm_mc_period(X[54], t_k, noise_k, q) -> (X_next, y_k, v_k)   one sample period
@@ -79,8 +82,13 @@ typedef struct {
   const double* q;
   long n_rhs;
   double* y_grid; /* when set: x1 at each grid time the run reaches (the bench's accuracy check) */
+  /* the continuous loop's last evaluation of flexarm_mc_rhs: at (t_last, x_last), its v_cmd */
+  const double* x_last;
+  double t_last, v_cmd_last;
 } mc_eval;
 
+#ifdef FLEXARM_MC_SAMPLED
+/* flexarm_mc_out at (t, X) with the sensor's y_bias: [e, v, v_cmd] into o */
 static int out_fn(mc_eval* ev, double t, const double* X, double y_bias, double* o) {
   ev->arg[0] = &t;
   ev->arg[1] = X;
@@ -89,6 +97,7 @@ static int out_fn(mc_eval* ev, double t, const double* X, double y_bias, double*
   ev->res[0] = o;
   return flexarm_mc_out(ev->arg, ev->res, ev->iw, ev->w, 0);
 }
+#endif
 
 /* The metrics of the samples on the grid within the limits (what montecarlo._metrics takes):
  * beside RMS and max |e| over t >= settle, summary.steady_effort's max |v| and total variation
@@ -233,13 +242,44 @@ static int rhs(void* ctx, double t, const double* x, double* dx) {
   ev->arg[1] = x;
   ev->arg[2] = ev->q;
   ev->res[0] = dx;
+  ev->res[1] = &ev->v_cmd_last;
   ev->n_rhs += 1;
+  ev->x_last = x;
+  ev->t_last = t;
   return flexarm_mc_rhs(ev->arg, ev->res, ev->iw, ev->w, 0);
 }
 
-/* The limits at time s in the state x (into wk->o), 0 if within. */
+/* The signals at time s in the state x into o: o[0] = e = x1 - y_r where the metrics take it
+ * (s >= settle; NaN before), o[1] = v, o[2] = v_cmd (flexarm_mc_out's, the same expressions). */
+static int signals_at(mc_eval* ev, double s, const double* x, double* o) {
+  double y_r;
+  ev->arg[0] = &s;
+  ev->arg[1] = x;
+  ev->arg[2] = ev->q;
+  ev->arg[3] = &ev->cfg->y_bias;
+  ev->res[0] = o + 1;
+  if (flexarm_mc_vc(ev->arg, ev->res, ev->iw, ev->w, 0)) return 1;
+  if (!(s >= ev->cfg->settle)) {
+    o[0] = NAN;
+    return 0;
+  }
+  ev->arg[0] = &s;
+  ev->arg[1] = ev->q;
+  ev->res[0] = &y_r;
+  if (flexarm_mc_ref(ev->arg, ev->res, ev->iw, ev->w, 0)) return 1;
+  o[0] = x[0] - y_r;
+  return 0;
+}
+
+/* The limits at time s in the state x (into wk->o), 0 if within. At a step's end (x = yn, s its
+ * time) the step's last evaluation was f(s, x) (every core's accepted step ends with it, and
+ * nothing writes yn after it), whose v_cmd is the one the limits need (then wk->o[0], o[1] are
+ * not set); elsewhere the signals are evaluated. */
 static int check_state(mc_eval* ev, mc_dp_work* wk, double s, const double* x, long* index, double* value) {
-  if (out_fn(ev, s, x, ev->cfg->y_bias, wk->o)) return R_RHS;
+  if (x == ev->x_last && s == ev->t_last)
+    wk->o[2] = ev->v_cmd_last;
+  else if (signals_at(ev, s, x, wk->o))
+    return R_RHS;
   return violation(ev->cfg, x, wk->o, index, value);
 }
 
@@ -262,7 +302,7 @@ static int check_at(mc_eval* ev, mc_dp_work* wk, double t, double h, double s, i
     return check_state(ev, wk, s, wk->xd, index, value);
   }
   rk_dense_some(wk->y, wk->yn, wk->k, h, th, wk->xd, wk->sel, wk->n_sel, wk->pk);
-  if (out_fn(ev, s, wk->xd, ev->cfg->y_bias, wk->o)) return R_RHS;
+  if (signals_at(ev, s, wk->xd, wk->o)) return R_RHS;
   return named_violation(ev->cfg, wk->xd, wk->o, value);
 }
 
@@ -275,9 +315,10 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
   mc_acc a = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
   n_total = n_grid_total + (t_final - (double)n_grid_total * dt > 1e-9 * dt);
   ev->n_rhs = 0;
+  ev->x_last = 0;
   select_states(wk, cfg);
   memcpy(y, X0, sizeof(double) * N);
-  if (out_fn(ev, 0, y, cfg->y_bias, wk->o)) {
+  if (signals_at(ev, 0, y, wk->o)) {
     finish(out, &a, MC_FAILED, R_RHS, 0, 0, 0, 0);
     return;
   }
@@ -339,7 +380,7 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
       }
       if (found) {
         /* bisection on the dense output to dt_out / 1000, as simulate's refinement */
-        long idx2;
+        long idx2 = 0; /* set by violation for a state's limit only (0 for the named ones) */
         double val2;
         int w2;
         if (found == R_RHS) goto rhs_failed;
@@ -473,15 +514,21 @@ typedef struct {
 static int eval_alloc(mc_eval* ev, const flexarm_mc_config* cfg) {
   casadi_int sz_arg = 0, sz_res = 0, sz_iw = 0, sz_w = 0, a2, r2, i2, w2;
 #ifndef FLEXARM_MC_SAMPLED
+  int (*const sizes[])(casadi_int*, casadi_int*, casadi_int*, casadi_int*) = {flexarm_mc_ref_work, flexarm_mc_vc_work,
+                                                                             flexarm_mc_out_work};
   flexarm_mc_rhs_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
 #else
+  int (*const sizes[])(casadi_int*, casadi_int*, casadi_int*, casadi_int*) = {flexarm_mc_out_work};
   flexarm_mc_period_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
 #endif
-  flexarm_mc_out_work(&a2, &r2, &i2, &w2);
-  sz_arg = sz_arg > a2 ? sz_arg : a2;
-  sz_res = sz_res > r2 ? sz_res : r2;
-  sz_iw = sz_iw > i2 ? sz_iw : i2;
-  sz_w = sz_w > w2 ? sz_w : w2;
+  size_t f;
+  for (f = 0; f < sizeof sizes / sizeof sizes[0]; ++f) {
+    sizes[f](&a2, &r2, &i2, &w2);
+    sz_arg = sz_arg > a2 ? sz_arg : a2;
+    sz_res = sz_res > r2 ? sz_res : r2;
+    sz_iw = sz_iw > i2 ? sz_iw : i2;
+    sz_w = sz_w > w2 ? sz_w : w2;
+  }
   ev->cfg = cfg;
   ev->y_grid = 0;
   ev->n_rhs = 0;

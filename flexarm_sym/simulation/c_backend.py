@@ -217,9 +217,13 @@ def study_functions(base: Settings, model: Model, sections: Sequence[str] = ()) 
     Returns
     -------
     list of casadi.Function
-        Continuous: ``flexarm_mc_rhs(t, X, q) -> dX`` and ``flexarm_mc_out(t, X, q, y_bias) ->
-        [e, v, v_cmd]``; sampled: ``flexarm_mc_period(X, t, noise, q) -> (X_next, y, v)`` and
-        ``flexarm_mc_out``.
+        Continuous: ``flexarm_mc_rhs(t, X, q) -> (dX, v_cmd)`` (v_cmd, which the step ends' limit
+        check takes from the step's last evaluation, shares the RHS's subexpressions),
+        ``flexarm_mc_ref(t, q) -> y_r``, ``flexarm_mc_vc(t, X, q, y_bias) -> [v, v_cmd]`` (the grid
+        times' signals: e = x1 - y_r is formed in C where the metrics take it, t >= SETTLE_S) and
+        ``flexarm_mc_out(t, X, q, y_bias) -> [e, v, v_cmd]`` (all three, the same expressions);
+        sampled: ``flexarm_mc_period(X, t, noise, q) -> (X_next, y, v)`` and ``flexarm_mc_out``.
+        ``flexarm_mc_out`` is last in both.
     """
     p, free = model.p, _free_indices(model.p_names, sections)
     t, X, q, b = ca.SX.sym("t"), ca.SX.sym("X", N_STATES), ca.SX.sym("q", len(free)), ca.SX.sym("y_bias")
@@ -238,7 +242,13 @@ def study_functions(base: Settings, model: Model, sections: Sequence[str] = ()) 
         both = ca.cse(ca.vertcat(Xn, yk, vk))
         main = ca.Function("flexarm_mc_period", [X, t, noise, q], [both[:N_STATES], both[N_STATES], both[N_STATES + 1]])
     else:
-        main = ca.Function("flexarm_mc_rhs", [t, X, q], [ca.cse(model.closed_loop(t, X, _folded(p, free, q)))])
+        folded = _folded(p, free, q)
+        v_cmd_rhs = model.signals(t, X, folded)[names.index("v_cmd")]
+        both = ca.cse(ca.vertcat(model.closed_loop(t, X, folded), v_cmd_rhs))
+        main = ca.Function("flexarm_mc_rhs", [t, X, q], [both[:N_STATES], both[N_STATES]])
+        ref = ca.Function("flexarm_mc_ref", [t, q], [ca.cse(y_r)])
+        vc = ca.Function("flexarm_mc_vc", [t, X, q, b], [ca.cse(ca.vertcat(v, v_cmd))])
+        return [main, ref, vc, out]
     return [main, out]
 
 
