@@ -185,12 +185,16 @@ def test_a_jump_in_the_forcing_restarts_the_method_and_is_passed_accurately(harn
 
 def test_the_header_declares_no_coefficient_by_hand_that_the_test_does_not_check():
     """The only coefficient table of flexarm_adams_core.h is adams_gstr (checked above): the
-    method's other coefficients are computed from the steps."""
+    method's other coefficients are computed from the steps (adams_two holds 2^j, adams_inv 1 / i)."""
     text = (HAND_WRITTEN_DIR / "flexarm_adams_core.h").read_text()
     tables = re.findall(r"static const double (\w+)\[", text)
-    assert tables == ["adams_gstr", "adams_two"]
+    assert tables == ["adams_gstr", "adams_two", "adams_inv"]
     two = re.search(r"adams_two\[14\] = \{([^}]*)\}", text)
     assert two is not None and [float(x) for x in two[1].split(",")] == [2.0**i for i in range(14)]
+    inv = re.search(r"adams_inv\[15\] = \{([^}]*)\}", text)
+    assert inv is not None
+    entries = [x.strip() for x in inv[1].split(",")]
+    assert entries == ["0"] + [f"1.0 / {i}" for i in range(1, 15)]
 
 
 @pytest.fixture(scope="module")

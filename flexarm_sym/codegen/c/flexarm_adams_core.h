@@ -212,7 +212,7 @@ static void adams_rows_add(double* restrict a, const double* restrict c) {
  * used. Nonzero if f failed. */
 static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const double* restrict y,
                          double (*k)[ADAMS_N], double* ys, double* restrict yn, double rtol, double atol, double* err) {
-  adams_state s0, s;
+  adams_state s; /* the stored scalars, then this step's coefficients */
   /* Every vector loop reads and writes through restrict pointers to distinct rows (adams_rows_*;
    * p, r, q are local), so that the compiler vectorises it at -O2 too (gcc's cheapest cost model
    * does not check overlaps at run time). The sums of squares stay in the order of l (the same
@@ -222,8 +222,7 @@ static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const do
   double s2 = 0, s1 = 0, s0e = 0, erkm2 = 0, erkm1 = 0, erk, erkp1 = 0, temp5, e, hnew;
   int K, kp1, kp2, km1, km2, knew, i, l, ns;
   (void)ys;
-  memcpy(&s0, k[ADAMS_S], sizeof s0);
-  s = s0;
+  memcpy(&s, k[ADAMS_S], sizeof s);
   K = s.k, kp1 = K + 1, kp2 = K + 2, km1 = K - 1, km2 = K - 2;
   /* 1-based: phi[i] is phi(i) of the history, phn[i] the bank this step writes */
   phi = k + ADAMS_BANK + s.bank * ADAMS_NB - 1;
@@ -270,8 +269,11 @@ static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const do
     if (erkm1 <= 0.5 * erk) knew = km1;
   }
   if (!(e <= 1.0)) {
-    /* failed: the history stays; the step halved, at the third failure in a row a restart */
+    /* failed: the history stays (the stored coefficients too: only the scalars ahead of psi are
+     * written back); the step halved, at the third failure in a row a restart */
     double temp2 = 0.5;
+    adams_state s0;
+    memcpy(&s0, k[ADAMS_S], offsetof(adams_state, psi));
     s0.phase1 = 0;
     s0.ifail += 1;
     if (s0.ifail >= 3) {
@@ -281,7 +283,7 @@ static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const do
     }
     s0.k = knew;
     s0.hnext = temp2 * h;
-    memcpy(k[ADAMS_S], &s0, sizeof s0);
+    memcpy(k[ADAMS_S], &s0, offsetof(adams_state, psi));
     return 0;
   }
   /* correct and evaluate */
