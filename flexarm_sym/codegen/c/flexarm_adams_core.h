@@ -40,6 +40,18 @@
 #error "define ADAMS_N (the number of states) before including flexarm_adams_core.h"
 #endif
 
+/* The functions with the method's loops over the states, built twice by gcc on x86-64 with glibc
+ * (an AVX2 copy and the default one, picked when the library is loaded by what the processor has):
+ * the same operations on each state in the same order, so the same bits, with 4 doubles a vector
+ * instruction instead of 2. Define ADAMS_NO_CLONES for one copy. */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__GLIBC__) && !defined(ADAMS_NO_CLONES)
+#define ADAMS_CLONES __attribute__((target_clones("avx2", "default")))
+#define ADAMS_INLINE __attribute__((always_inline)) inline /* into each copy */
+#else
+#define ADAMS_CLONES
+#define ADAMS_INLINE
+#endif
+
 #define ADAMS_KMAX 12
 #ifndef ADAMS_ORDER_MAX
 #define ADAMS_ORDER_MAX ADAMS_KMAX /* the highest order used (tests/test_adams.py caps it to measure orders) */
@@ -116,7 +128,7 @@ static void adams_begin(double (*k)[ADAMS_N]) {
 /* The coefficients of a step h at order s->k (Shampine and Gordon's block 1): psi, alpha, beta,
  * sig of the changed steps and g(1 .. k + 1); nothing changes while the step has been the same for
  * more than k steps. */
-static void adams_coefficients(adams_state* s, double h) {
+static ADAMS_INLINE void adams_coefficients(adams_state* s, double h) {
   int K = s->k, kp1 = K + 1, kp2 = K + 2, ns, i, iq;
   if (h != s->hold) s->ns = 0;
   if (s->ns <= s->kold) s->ns += 1;
@@ -161,7 +173,7 @@ static void adams_coefficients(adams_state* s, double h) {
 /* The vector loops of adams_attempt on rows of the banks, with restrict parameters, through which
  * gcc knows the rows do not overlap (it does not for restrict pointers local to a block). */
 /* a = c, b = 0, p = 0 */
-static void adams_rows_start(double* restrict a, double* restrict b, const double* restrict c, double* restrict p) {
+static ADAMS_INLINE void adams_rows_start(double* restrict a, double* restrict b, const double* restrict c, double* restrict p) {
   int l;
   for (l = 0; l < ADAMS_N; ++l) {
     a[l] = c[l];
@@ -171,7 +183,7 @@ static void adams_rows_start(double* restrict a, double* restrict b, const doubl
 }
 
 /* the predictor's row: ps = beta c (c itself when not scaled), p += gi ps, a = ps + d */
-static void adams_rows_predict(double* restrict a, const double* restrict c, const double* restrict d,
+static ADAMS_INLINE void adams_rows_predict(double* restrict a, const double* restrict c, const double* restrict d,
                                double* restrict p, double beta, double gi, int scaled) {
   int l;
   if (scaled) {
@@ -189,7 +201,7 @@ static void adams_rows_predict(double* restrict a, const double* restrict c, con
 }
 
 /* the differences after a step: a = f1 - d1, b = a - b */
-static void adams_rows_close(double* restrict a, double* restrict b, const double* restrict f1,
+static ADAMS_INLINE void adams_rows_close(double* restrict a, double* restrict b, const double* restrict f1,
                              const double* restrict d1) {
   int l;
   for (l = 0; l < ADAMS_N; ++l) {
@@ -199,7 +211,7 @@ static void adams_rows_close(double* restrict a, double* restrict b, const doubl
 }
 
 /* a += c */
-static void adams_rows_add(double* restrict a, const double* restrict c) {
+static ADAMS_INLINE void adams_rows_add(double* restrict a, const double* restrict c) {
   int l;
   for (l = 0; l < ADAMS_N; ++l) a[l] += c[l];
 }
@@ -210,7 +222,7 @@ static void adams_rows_add(double* restrict a, const double* restrict c) {
  * coefficients of the step kept, the next order and step chosen (Shampine and Gordon's block 4).
  * Else the history is as it was, the order maybe lowered and the step halved (block 3). ys is not
  * used. Nonzero if f failed. */
-static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const double* restrict y,
+ADAMS_CLONES static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const double* restrict y,
                          double (*k)[ADAMS_N], double* ys, double* restrict yn, double rtol, double atol, double* err) {
   adams_state s; /* the stored scalars, then this step's coefficients */
   /* Every vector loop reads and writes through restrict pointers to distinct rows (adams_rows_*;
@@ -364,7 +376,7 @@ static int adams_prepare_dense(adams_rhs_fn f, void* ctx, double t, double h, co
 
 /* The coefficients g(1 .. ki) of the interpolating polynomial of order ki = kold + 1 at t + th h
  * of the step h just taken (Shampine and Gordon's INTRP, from the step's end); its phi into *phi. */
-static int adams_dense_g(double (*k)[ADAMS_N], double h, double th, double* g, double (**phi)[ADAMS_N]) {
+static ADAMS_INLINE int adams_dense_g(double (*k)[ADAMS_N], double h, double th, double* g, double (**phi)[ADAMS_N]) {
   adams_state s;
   double w[ADAMS_KMAX + 3], hi = (th - 1) * h, term = 0;
   int ki, i, j;
@@ -391,7 +403,7 @@ static int adams_dense_g(double (*k)[ADAMS_N], double h, double th, double* g, d
 
 /* X at t + th h of the step h just taken from y to yn into o: the interpolating polynomial of
  * order kold + 1 through the history (Shampine and Gordon's INTRP, from the step's end). */
-static void adams_dense(const double* y, const double* yn, double (*k)[ADAMS_N], double h, double th, double* o) {
+ADAMS_CLONES static void adams_dense(const double* y, const double* yn, double (*k)[ADAMS_N], double h, double th, double* o) {
   double g[ADAMS_KMAX + 3], sum[ADAMS_N], hi = (th - 1) * h;
   double(*phi)[ADAMS_N];
   int ki = adams_dense_g(k, h, th, g, &phi), i, l;
@@ -409,7 +421,7 @@ static void adams_dense(const double* y, const double* yn, double (*k)[ADAMS_N],
 #define ADAMS_NPAD ((ADAMS_N + 3) / 4 * 4)
 typedef double adams_packed[ADAMS_KMAX + 2][ADAMS_NPAD];
 
-static inline void adams_dense_pack(const double* yn, double (*k)[ADAMS_N], const int* idx, int n, adams_packed pk) {
+ADAMS_CLONES static inline void adams_dense_pack(const double* yn, double (*k)[ADAMS_N], const int* idx, int n, adams_packed pk) {
   adams_state s;
   double(*phi)[ADAMS_N];
   int ki, i, j;
@@ -426,7 +438,7 @@ static inline void adams_dense_pack(const double* yn, double (*k)[ADAMS_N], cons
 /* The components idx[0 .. n - 1] of adams_dense's o from the packed history pk of the step
  * (adams_dense_pack with the same idx and n): each by the same arithmetic, so the same bits; the
  * other components are not written. */
-static inline void adams_dense_some(const double* y, const double* yn, double (*k)[ADAMS_N], double h, double th,
+ADAMS_CLONES static inline void adams_dense_some(const double* y, const double* yn, double (*k)[ADAMS_N], double h, double th,
                                     double* o, const int* idx, int n, adams_packed pk) {
   double g[ADAMS_KMAX + 3], sum[ADAMS_NPAD], hi = (th - 1) * h;
   double(*phi)[ADAMS_N];
@@ -449,7 +461,7 @@ static inline void adams_dense_some(const double* y, const double* yn, double (*
  * G_j <= 2^j), summed row by row (sum_j G_j sum_i |phi_j,i|: nonnegative terms in any order);
  * 1 + 1e-6 of it, above the rounding of adams_dense's sums and of its own. Not finite if a
  * difference or yn is not. */
-static inline double adams_dense_bound(const double* yn, double (*k)[ADAMS_N], double h) {
+ADAMS_CLONES static inline double adams_dense_bound(const double* yn, double (*k)[ADAMS_N], double h) {
   adams_state s;
   double w[ADAMS_KMAX + 3], H = (h > 1e-12 ? h : 1e-12) * (1 + 1e-9), term = 0, m[2] = {0, 0}, sum = 0;
   double(*phi)[ADAMS_N];
