@@ -40,6 +40,18 @@
 #error "define ADAMS_N (the number of states) before including flexarm_adams_core.h"
 #endif
 
+/* The functions with the method's loops over the states, built twice by gcc on x86-64 with glibc
+ * (an AVX2 copy and the default one, picked when the library is loaded by what the processor has):
+ * the same operations on each state in the same order, so the same bits, with 4 doubles a vector
+ * instruction instead of 2. Define ADAMS_NO_CLONES for one copy. */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__GLIBC__) && !defined(ADAMS_NO_CLONES)
+#define ADAMS_CLONES __attribute__((target_clones("avx2", "default")))
+#define ADAMS_INLINE __attribute__((always_inline)) inline /* into each copy */
+#else
+#define ADAMS_CLONES
+#define ADAMS_INLINE
+#endif
+
 #define ADAMS_KMAX 12
 #ifndef ADAMS_ORDER_MAX
 #define ADAMS_ORDER_MAX ADAMS_KMAX /* the highest order used (tests/test_adams.py caps it to measure orders) */
@@ -82,6 +94,9 @@ static const double adams_gstr[14] = {0,
                                       0.005236693257950285,
                                       0.004677498407042265};
 static const double adams_two[14] = {1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024, 2048, 4096, 8192};
+/* 1 / i, i = 1 .. 14 (the dense output's start; the compiler rounds each as the division would) */
+static const double adams_inv[15] = {0,        1.0 / 1,  1.0 / 2,  1.0 / 3,  1.0 / 4,  1.0 / 5,  1.0 / 6, 1.0 / 7,
+                                     1.0 / 8,  1.0 / 9,  1.0 / 10, 1.0 / 11, 1.0 / 12, 1.0 / 13, 1.0 / 14};
 
 /* The right-hand side: dx = f(t, x); nonzero if it failed. ctx is the caller's. */
 typedef int (*adams_rhs_fn)(void* ctx, double t, const double* x, double* dx);
@@ -113,7 +128,7 @@ static void adams_begin(double (*k)[ADAMS_N]) {
 /* The coefficients of a step h at order s->k (Shampine and Gordon's block 1): psi, alpha, beta,
  * sig of the changed steps and g(1 .. k + 1); nothing changes while the step has been the same for
  * more than k steps. */
-static void adams_coefficients(adams_state* s, double h) {
+static ADAMS_INLINE void adams_coefficients(adams_state* s, double h) {
   int K = s->k, kp1 = K + 1, kp2 = K + 2, ns, i, iq;
   if (h != s->hold) s->ns = 0;
   if (s->ns <= s->kold) s->ns += 1;
@@ -158,7 +173,7 @@ static void adams_coefficients(adams_state* s, double h) {
 /* The vector loops of adams_attempt on rows of the banks, with restrict parameters, through which
  * gcc knows the rows do not overlap (it does not for restrict pointers local to a block). */
 /* a = c, b = 0, p = 0 */
-static void adams_rows_start(double* restrict a, double* restrict b, const double* restrict c, double* restrict p) {
+static ADAMS_INLINE void adams_rows_start(double* restrict a, double* restrict b, const double* restrict c, double* restrict p) {
   int l;
   for (l = 0; l < ADAMS_N; ++l) {
     a[l] = c[l];
@@ -168,7 +183,7 @@ static void adams_rows_start(double* restrict a, double* restrict b, const doubl
 }
 
 /* the predictor's row: ps = beta c (c itself when not scaled), p += gi ps, a = ps + d */
-static void adams_rows_predict(double* restrict a, const double* restrict c, const double* restrict d,
+static ADAMS_INLINE void adams_rows_predict(double* restrict a, const double* restrict c, const double* restrict d,
                                double* restrict p, double beta, double gi, int scaled) {
   int l;
   if (scaled) {
@@ -186,7 +201,7 @@ static void adams_rows_predict(double* restrict a, const double* restrict c, con
 }
 
 /* the differences after a step: a = f1 - d1, b = a - b */
-static void adams_rows_close(double* restrict a, double* restrict b, const double* restrict f1,
+static ADAMS_INLINE void adams_rows_close(double* restrict a, double* restrict b, const double* restrict f1,
                              const double* restrict d1) {
   int l;
   for (l = 0; l < ADAMS_N; ++l) {
@@ -196,7 +211,7 @@ static void adams_rows_close(double* restrict a, double* restrict b, const doubl
 }
 
 /* a += c */
-static void adams_rows_add(double* restrict a, const double* restrict c) {
+static ADAMS_INLINE void adams_rows_add(double* restrict a, const double* restrict c) {
   int l;
   for (l = 0; l < ADAMS_N; ++l) a[l] += c[l];
 }
@@ -207,9 +222,9 @@ static void adams_rows_add(double* restrict a, const double* restrict c) {
  * coefficients of the step kept, the next order and step chosen (Shampine and Gordon's block 4).
  * Else the history is as it was, the order maybe lowered and the step halved (block 3). ys is not
  * used. Nonzero if f failed. */
-static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const double* restrict y,
+ADAMS_CLONES static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const double* restrict y,
                          double (*k)[ADAMS_N], double* ys, double* restrict yn, double rtol, double atol, double* err) {
-  adams_state s0, s;
+  adams_state s; /* the stored scalars, then this step's coefficients */
   /* Every vector loop reads and writes through restrict pointers to distinct rows (adams_rows_*;
    * p, r, q are local), so that the compiler vectorises it at -O2 too (gcc's cheapest cost model
    * does not check overlaps at run time). The sums of squares stay in the order of l (the same
@@ -219,8 +234,7 @@ static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const do
   double s2 = 0, s1 = 0, s0e = 0, erkm2 = 0, erkm1 = 0, erk, erkp1 = 0, temp5, e, hnew;
   int K, kp1, kp2, km1, km2, knew, i, l, ns;
   (void)ys;
-  memcpy(&s0, k[ADAMS_S], sizeof s0);
-  s = s0;
+  memcpy(&s, k[ADAMS_S], sizeof s);
   K = s.k, kp1 = K + 1, kp2 = K + 2, km1 = K - 1, km2 = K - 2;
   /* 1-based: phi[i] is phi(i) of the history, phn[i] the bank this step writes */
   phi = k + ADAMS_BANK + s.bank * ADAMS_NB - 1;
@@ -267,8 +281,11 @@ static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const do
     if (erkm1 <= 0.5 * erk) knew = km1;
   }
   if (!(e <= 1.0)) {
-    /* failed: the history stays; the step halved, at the third failure in a row a restart */
+    /* failed: the history stays (the stored coefficients too: only the scalars ahead of psi are
+     * written back); the step halved, at the third failure in a row a restart */
     double temp2 = 0.5;
+    adams_state s0;
+    memcpy(&s0, k[ADAMS_S], offsetof(adams_state, psi));
     s0.phase1 = 0;
     s0.ifail += 1;
     if (s0.ifail >= 3) {
@@ -278,7 +295,7 @@ static int adams_attempt(adams_rhs_fn f, void* ctx, double t, double h, const do
     }
     s0.k = knew;
     s0.hnext = temp2 * h;
-    memcpy(k[ADAMS_S], &s0, sizeof s0);
+    memcpy(k[ADAMS_S], &s0, offsetof(adams_state, psi));
     return 0;
   }
   /* correct and evaluate */
@@ -359,18 +376,25 @@ static int adams_prepare_dense(adams_rhs_fn f, void* ctx, double t, double h, co
 
 /* The coefficients g(1 .. ki) of the interpolating polynomial of order ki = kold + 1 at t + th h
  * of the step h just taken (Shampine and Gordon's INTRP, from the step's end); its phi into *phi. */
-static int adams_dense_g(double (*k)[ADAMS_N], double h, double th, double* g, double (**phi)[ADAMS_N]) {
+static ADAMS_INLINE int adams_dense_g(double (*k)[ADAMS_N], double h, double th, double* g, double (**phi)[ADAMS_N]) {
   adams_state s;
   double w[ADAMS_KMAX + 3], hi = (th - 1) * h, term = 0;
   int ki, i, j;
   memcpy(&s, k[ADAMS_S], ADAMS_DENSE_BYTES);
   *phi = k + ADAMS_BANK + s.bank * ADAMS_NB - 1;
   ki = s.kold + 1;
-  for (i = 1; i <= ki; ++i) w[i] = 1.0 / i;
+  for (i = 1; i <= ki; ++i) w[i] = adams_inv[i];
   g[1] = 1;
   for (j = 2; j <= ki; ++j) {
     double psijm1 = s.psi[j - 1], gamma = (hi + term) / psijm1, eta = hi / psijm1;
-    for (i = 1; i <= ki + 1 - j; ++i) w[i] = gamma * w[i] - eta * w[i + 1];
+    int m = ki + 1 - j;
+    /* w(i) = gamma w(i) - eta w(i + 1), i = 1 .. m, each from the old w(i + 1): two at a time */
+    for (i = 1; i < m; i += 2) {
+      double a = gamma * w[i] - eta * w[i + 1], b = gamma * w[i + 1] - eta * w[i + 2];
+      w[i] = a;
+      w[i + 1] = b;
+    }
+    if (i == m) w[i] = gamma * w[i] - eta * w[i + 1];
     g[j] = w[1];
     term = psijm1;
   }
@@ -379,7 +403,7 @@ static int adams_dense_g(double (*k)[ADAMS_N], double h, double th, double* g, d
 
 /* X at t + th h of the step h just taken from y to yn into o: the interpolating polynomial of
  * order kold + 1 through the history (Shampine and Gordon's INTRP, from the step's end). */
-static void adams_dense(const double* y, const double* yn, double (*k)[ADAMS_N], double h, double th, double* o) {
+ADAMS_CLONES static void adams_dense(const double* y, const double* yn, double (*k)[ADAMS_N], double h, double th, double* o) {
   double g[ADAMS_KMAX + 3], sum[ADAMS_N], hi = (th - 1) * h;
   double(*phi)[ADAMS_N];
   int ki = adams_dense_g(k, h, th, g, &phi), i, l;
@@ -397,7 +421,7 @@ static void adams_dense(const double* y, const double* yn, double (*k)[ADAMS_N],
 #define ADAMS_NPAD ((ADAMS_N + 3) / 4 * 4)
 typedef double adams_packed[ADAMS_KMAX + 2][ADAMS_NPAD];
 
-static inline void adams_dense_pack(const double* yn, double (*k)[ADAMS_N], const int* idx, int n, adams_packed pk) {
+ADAMS_CLONES static inline void adams_dense_pack(const double* yn, double (*k)[ADAMS_N], const int* idx, int n, adams_packed pk) {
   adams_state s;
   double(*phi)[ADAMS_N];
   int ki, i, j;
@@ -414,7 +438,7 @@ static inline void adams_dense_pack(const double* yn, double (*k)[ADAMS_N], cons
 /* The components idx[0 .. n - 1] of adams_dense's o from the packed history pk of the step
  * (adams_dense_pack with the same idx and n): each by the same arithmetic, so the same bits; the
  * other components are not written. */
-static inline void adams_dense_some(const double* y, const double* yn, double (*k)[ADAMS_N], double h, double th,
+ADAMS_CLONES static inline void adams_dense_some(const double* y, const double* yn, double (*k)[ADAMS_N], double h, double th,
                                     double* o, const int* idx, int n, adams_packed pk) {
   double g[ADAMS_KMAX + 3], sum[ADAMS_NPAD], hi = (th - 1) * h;
   double(*phi)[ADAMS_N];
@@ -434,35 +458,40 @@ static inline void adams_dense_some(const double* y, const double* yn, double (*
  * [0, 1 + 1e-12 / h] (t + th h up to 1e-12 past the step's end): the sum over i of
  * |yn_i| + H sum_j G_j |phi_j,i|, with |hi| <= H = max(h, 1e-12) (1 + 1e-9) and |g_j| <= G_j
  * (adams_dense_g's recursion with |gamma| <= (H + term) / psi(j - 1), |eta| <= H / psi(j - 1), so
- * G_j <= 2^j); 1 + 1e-6 of it, above the rounding of adams_dense's sums and of its own. Not finite
- * if a difference or yn is not. */
-static inline double adams_dense_bound(const double* yn, double (*k)[ADAMS_N], double h) {
+ * G_j <= 2^j), summed row by row (sum_j G_j sum_i |phi_j,i|: nonnegative terms in any order);
+ * 1 + 1e-6 of it, above the rounding of adams_dense's sums and of its own. Not finite if a
+ * difference or yn is not. */
+ADAMS_CLONES static inline double adams_dense_bound(const double* yn, double (*k)[ADAMS_N], double h) {
   adams_state s;
-  double w[ADAMS_KMAX + 3], G[ADAMS_KMAX + 3], b[ADAMS_N], H = (h > 1e-12 ? h : 1e-12) * (1 + 1e-9), term = 0, m[2] = {0, 0};
+  double w[ADAMS_KMAX + 3], H = (h > 1e-12 ? h : 1e-12) * (1 + 1e-9), term = 0, m[2] = {0, 0}, sum = 0;
   double(*phi)[ADAMS_N];
   int ki, i, j, l;
   memcpy(&s, k[ADAMS_S], ADAMS_DENSE_BYTES);
   phi = k + ADAMS_BANK + s.bank * ADAMS_NB - 1;
   ki = s.kold + 1;
-  for (i = 1; i <= ki; ++i) w[i] = 1.0 / i;
-  G[1] = 1;
-  for (j = 2; j <= ki; ++j) {
-    double psijm1 = s.psi[j - 1], gamma = (H + term) / psijm1, eta = H / psijm1;
-    for (i = 1; i <= ki + 1 - j; ++i) w[i] = gamma * w[i] + eta * w[i + 1];
-    G[j] = w[1];
-    term = psijm1;
+  for (i = 1; i <= ki; ++i) w[i] = adams_inv[i];
+  for (j = 1; j <= ki; ++j) {
+    /* G_j (G_1 = 1), then sum_i |phi_j,i| two at a time (which gcc vectorises) */
+    const double* restrict row = phi[j];
+    double a[2] = {0, 0};
+    if (j > 1) {
+      double psijm1 = s.psi[j - 1], gamma = (H + term) / psijm1, eta = H / psijm1;
+      for (i = 1; i <= ki + 1 - j; ++i) w[i] = gamma * w[i] + eta * w[i + 1];
+      term = psijm1;
+    }
+    for (l = 0; l + 1 < ADAMS_N; l += 2) {
+      a[0] += fabs(row[l]);
+      a[1] += fabs(row[l + 1]);
+    }
+    if (ADAMS_N % 2) a[0] += fabs(row[ADAMS_N - 1]);
+    sum += (j > 1 ? w[1] : 1.0) * (a[0] + a[1]);
   }
-  /* summed in a local array, row by row (so that the compiler vectorises) */
-  for (l = 0; l < ADAMS_N; ++l) b[l] = G[ki] * fabs(phi[ki][l]);
-  for (i = ki - 1; i >= 1; --i)
-    for (l = 0; l < ADAMS_N; ++l) b[l] += G[i] * fabs(phi[i][l]);
-  /* their sum bounds the largest (summed two at a time, which gcc vectorises) */
   for (l = 0; l + 1 < ADAMS_N; l += 2) {
-    m[0] += fabs(yn[l]) + H * b[l];
-    m[1] += fabs(yn[l + 1]) + H * b[l + 1];
+    m[0] += fabs(yn[l]);
+    m[1] += fabs(yn[l + 1]);
   }
-  if (ADAMS_N % 2) m[0] += fabs(yn[ADAMS_N - 1]) + H * b[ADAMS_N - 1];
-  return (m[0] + m[1]) * (1 + 1e-6);
+  if (ADAMS_N % 2) m[0] += fabs(yn[ADAMS_N - 1]);
+  return (m[0] + m[1] + H * sum) * (1 + 1e-6);
 }
 
 #endif
