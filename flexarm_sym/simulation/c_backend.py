@@ -367,12 +367,15 @@ class StudyLibrary:
 _LIBRARIES: dict[tuple, StudyLibrary | None] = {}
 
 
-def _build_library(base: Settings, sections: Sequence[str], method: str = DEFAULT_METHOD) -> StudyLibrary | None:
+def _build_library(
+    base: Settings, sections: Sequence[str], method: str = DEFAULT_METHOD, defines: str = ""
+) -> StudyLibrary | None:
+    """The study's library (``defines``: more ``#define`` lines at its head, for the tests' A/B builds)."""
     model = build_model(base)
     fns = study_functions(base, model, sections)
     sampled = base.controller.sample_period > 0
     head = "#define _POSIX_C_SOURCE 200809L\n" + ("#define FLEXARM_MC_SAMPLED 1\n" if sampled else "")
-    head += f"#define FLEXARM_MC_OUT_READS {', '.join(map(str, out_reads(fns[-1])))}\n"
+    head += f"#define FLEXARM_MC_OUT_READS {', '.join(map(str, out_reads(fns[-1])))}\n" + defines
     code = head + inline_min_max(compiled.source("flexarm_mc", fns)) + "\n" + _driver_source(method)
     path = _compile("flexarm_mc_" + ("sampled" if sampled else "continuous"), code)
     if path is None:
