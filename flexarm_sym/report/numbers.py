@@ -42,6 +42,12 @@ DIAG_RESULT = "benchmarks/results/20261218-1359-vm-dp54-diagnosis.json"
 PAIRS_RESULT = "benchmarks/results/20261218-1643-vm-rk-pairs-instructions.json"
 #: The same after the work outside the RHS was cut (docs/speed.md, "The work outside the RHS"; ``pairs_grid.*``).
 PAIRS_GRID_RESULT = "benchmarks/results/20261218-1729-vm-rk-pairs-instructions.json"
+#: The same on branch ``fast`` (docs/speed.md, "Cutting it further"; ``pairs_fast.*``).
+PAIRS_FAST_RESULT = "benchmarks/results/20261218-1911-vm-rk-pairs-instructions.json"
+#: The designed Adams run commit by commit on branch ``fast`` (benchmarks/fast_path_instructions.py; ``fast_ab.*``).
+FAST_AB_RESULT = "benchmarks/results/20261218-1902-vm-fast-path-ab.json"
+#: The bench run after those commits (``bench_fast.*``).
+BENCH_FAST_RESULT = "benchmarks/results/20261218-1921-vm-bench.json"
 #: The Adams method and DOP853 over a sweep of tolerances (benchmarks/adams_sweep.py --save).
 ADAMS_SWEEP_RESULT = "benchmarks/results/20261218-1640-vm-adams-sweep.json"
 #: montecarlo with 1 and 2 workers, Python and C backends (benchmarks/montecarlo_workers.py --json).
@@ -495,6 +501,9 @@ def values(base: Path | None = None) -> dict[str, str]:
         f"{100 * (1 - after['instructions_run_continuous'] / before['instructions_run_continuous']):.0f}"
     )
     out["pairs_grid.adams.outside_cut_pct"] = f"{100 * (1 - outside[1] / outside[0]):.0f}"
+    out |= _pairs_values(load(PAIRS_FAST_RESULT), PAIRS_FAST_RESULT, "pairs_fast")
+    out |= _fast_ab_values(load(FAST_AB_RESULT), FAST_AB_RESULT)
+    out |= _bench_values(load(BENCH_FAST_RESULT), BENCH_FAST_RESULT, "bench_fast")
     out |= _adams_sweep_values(load(ADAMS_SWEEP_RESULT), ADAMS_SWEEP_RESULT)
     out |= _workers_values(load(WORKERS_RESULT), WORKERS_RESULT)
     out |= _workers_values(load(WORKERS_QUIET_RESULT), WORKERS_QUIET_RESULT, "workers_quiet")
@@ -583,6 +592,23 @@ def _pairs_values(d: dict[str, Any], path: str, prefix: str = "pairs") -> dict[s
         out[f"{prefix}.adams.evaluations"] = _spaced(by["adams"]["evaluations"])
         out[f"{prefix}.adams.steps"] = _spaced(by["adams"]["steps"])
         out[f"{prefix}.adams.rejected"] = str(by["adams"]["rejected"])
+    return out
+
+
+def _fast_ab_values(d: dict[str, Any], path: str) -> dict[str, str]:
+    """``fast_ab.*``: the designed Adams run's instructions after each change of branch ``fast``, and
+    the pairs' before and after (benchmarks/fast_path_instructions.py on each commit's tree)."""
+    rows = d["rows"]
+    out = {"fast_ab.file": f"`{path}`", "fast_ab.evaluations": _spaced(rows[0]["evaluations"])}
+    for r in rows:
+        out[f"fast_ab.{r['change']}"] = f"{r['instructions'] / 1e6:.1f}"
+    base, final = rows[0]["instructions"], rows[-1]["instructions"]
+    out["fast_ab.cut_pct"] = f"{100 * (1 - final / base):.0f}"
+    out["fast_ab.same_bits"] = "yes" if all(r["same_bits"] for r in rows) else "no"
+    for m, r in d["pairs"].items():
+        out[f"fast_ab.{m}.before"] = f"{r['before'] / 1e6:.0f}"
+        out[f"fast_ab.{m}.after"] = f"{r['after'] / 1e6:.0f}"
+        out[f"fast_ab.{m}.cut_pct"] = f"{100 * (1 - r['after'] / r['before']):.0f}"
     return out
 
 
