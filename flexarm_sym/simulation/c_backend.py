@@ -220,9 +220,13 @@ def study_functions(base: Settings, model: Model, sections: Sequence[str] = ()) 
     Returns
     -------
     list of casadi.Function
-        Continuous: ``flexarm_mc_rhs(t, X, q) -> dX`` and ``flexarm_mc_out(t, X, q, y_bias) ->
-        [e, v, v_cmd]``; sampled: ``flexarm_mc_period(X, t, noise, q) -> (X_next, y, v)`` and
-        ``flexarm_mc_out``.
+        Continuous: ``flexarm_mc_rhs(t, X, q) -> (dX, v_cmd)`` (v_cmd, which the step ends' limit
+        check takes from the step's last evaluation, shares the RHS's subexpressions),
+        ``flexarm_mc_ref(t, q) -> y_r``, ``flexarm_mc_vc(t, X, q, y_bias) -> [v, v_cmd]`` (the grid
+        times' signals: e = x1 - y_r is formed in C where the metrics take it, t >= SETTLE_S) and
+        ``flexarm_mc_out(t, X, q, y_bias) -> [e, v, v_cmd]`` (all three, the same expressions);
+        sampled: ``flexarm_mc_period(X, t, noise, q) -> (X_next, y, v)`` and ``flexarm_mc_out``.
+        ``flexarm_mc_out`` is last in both.
     """
     p, free = model.p, _free_indices(model.p_names, sections)
     t, X, q, b = ca.SX.sym("t"), ca.SX.sym("X", N_STATES), ca.SX.sym("q", len(free)), ca.SX.sym("y_bias")
@@ -241,7 +245,13 @@ def study_functions(base: Settings, model: Model, sections: Sequence[str] = ()) 
         both = ca.cse(ca.vertcat(Xn, yk, vk))
         main = ca.Function("flexarm_mc_period", [X, t, noise, q], [both[:N_STATES], both[N_STATES], both[N_STATES + 1]])
     else:
-        main = ca.Function("flexarm_mc_rhs", [t, X, q], [ca.cse(model.closed_loop(t, X, _folded(p, free, q)))])
+        folded = _folded(p, free, q)
+        v_cmd_rhs = model.signals(t, X, folded)[names.index("v_cmd")]
+        both = ca.cse(ca.vertcat(model.closed_loop(t, X, folded), v_cmd_rhs))
+        main = ca.Function("flexarm_mc_rhs", [t, X, q], [both[:N_STATES], both[N_STATES]])
+        ref = ca.Function("flexarm_mc_ref", [t, q], [ca.cse(y_r)])
+        vc = ca.Function("flexarm_mc_vc", [t, X, q, b], [ca.cse(ca.vertcat(v, v_cmd))])
+        return [main, ref, vc, out]
     return [main, out]
 
 
@@ -266,6 +276,36 @@ def out_reads(out: ca.Function) -> list[int]:
     args[1] = ca.vertcat(*xs)
     used = {v.name() for v in ca.symvar(ca.vertcat(*out.call(args)))}
     return [i for i, x in enumerate(xs) if x.name() in used]
+
+
+#: CasADi's fmax and fmin (C99), each a call into libm at -O2, and the same functions inline: libm's
+#: result for every pair (x > y ? x : y, or y when x is NaN; x when y is NaN), signed zeros included
+#: (glibc's maxsd/minsd keep y on a tie; tests/test_c_backend.py checks them against libm's).
+MIN_MAX_INLINE = {
+    "  return fmax(x, y);": "  return x > y || y != y ? x : y; /* fmax, inline (flexarm_sym) */",
+    "  return fmin(x, y);": "  return x < y || y != y ? x : y; /* fmin, inline (flexarm_sym) */",
+}
+
+
+def inline_min_max(code: str) -> str:
+    """``code`` (CasADi's C) with its fmax and fmin helpers computed inline (:data:`MIN_MAX_INLINE`).
+
+    The designed loop's Functions call them 22 (RHS) and 9 (signals) times an evaluation; inline, they are a
+    compare and a branch instead of a call. A helper written otherwise (another CasADi) is left as is.
+
+    Parameters
+    ----------
+    code : str
+        The C of :func:`flexarm_sym.simulation.compiled.source`.
+
+    Returns
+    -------
+    str
+        The same C with the helpers' C99 branch replaced.
+    """
+    for old, new in MIN_MAX_INLINE.items():
+        code = code.replace(old, new)
+    return code
 
 
 def _paste(text: str, what: str, header: str) -> str:
@@ -330,13 +370,16 @@ class StudyLibrary:
 _LIBRARIES: dict[tuple, StudyLibrary | None] = {}
 
 
-def _build_library(base: Settings, sections: Sequence[str], method: str = DEFAULT_METHOD) -> StudyLibrary | None:
+def _build_library(
+    base: Settings, sections: Sequence[str], method: str = DEFAULT_METHOD, defines: str = ""
+) -> StudyLibrary | None:
+    """The study's library (``defines``: more ``#define`` lines at its head, for the tests' A/B builds)."""
     model = build_model(base)
     fns = study_functions(base, model, sections)
     sampled = base.controller.sample_period > 0
     head = "#define _POSIX_C_SOURCE 200809L\n" + ("#define FLEXARM_MC_SAMPLED 1\n" if sampled else "")
-    head += f"#define FLEXARM_MC_OUT_READS {', '.join(map(str, out_reads(fns[-1])))}\n"
-    code = head + compiled.source("flexarm_mc", fns) + "\n" + _driver_source(method)
+    head += f"#define FLEXARM_MC_OUT_READS {', '.join(map(str, out_reads(fns[-1])))}\n" + defines
+    code = head + inline_min_max(compiled.source("flexarm_mc", fns)) + "\n" + _driver_source(method)
     path = _compile("flexarm_mc_" + ("sampled" if sampled else "continuous"), code)
     if path is None:
         return None
