@@ -9,7 +9,11 @@ run under ``valgrind --tool=callgrind`` and prints the total and the functions a
 output slots are written to FILE (raw doubles), and ``--against FILE`` compares them bit for bit
 with such a dump of another tree: the check that a change keeps the same bits.
 
-    python benchmarks/fast_path_instructions.py [--method adams] [--dump FILE] [--against FILE]
+With ``--y-only`` the run is the bench's task alone (x1 on the grid, no signals nor metrics at
+the grid times: ``flexarm_mc_trajectory``'s metrics = 0); a tree from before that argument runs
+the Monte Carlo's run whatever it is asked.
+
+    python benchmarks/fast_path_instructions.py [--method adams] [--y-only] [--dump FILE] [--against FILE]
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ RTOL = {"dp54": 1e-6, "dop853": 1e-4, "adams": 1e-5}  # each method's rung (rk_p
 MAIN = r"""
 #include <stdio.h>
 #include <stdlib.h>
-int flexarm_mc_trajectory(const void* cfg, const double* q, const double* X0, double* y_grid, double* out);
+int flexarm_mc_trajectory(%(signature)s);
 int main(int argc, char** argv) {
   static char cfg[%(ncfg)d];
   static double q[%(nq)d], X0[54], out[64], y[%(ny)d];
@@ -43,7 +47,7 @@ int main(int argc, char** argv) {
   if (!f || fread(cfg, 1, sizeof cfg, f) != sizeof cfg || fread(q, 8, %(nq)d, f) != %(nq)d || fread(X0, 8, 54, f) != 54)
     return 2;
   fclose(f);
-  if (flexarm_mc_trajectory(cfg, q, X0, y, out)) return 3;
+  if (flexarm_mc_trajectory(%(call)s)) return 3;
   out[%(wall)d] = out[%(cpu)d] = 0; /* the times: not compared */
   if (argc > 2) {
     f = fopen(argv[2], "wb");
@@ -57,7 +61,7 @@ int main(int argc, char** argv) {
 """
 
 
-def build(method: str, folder: Path) -> tuple[Path, Path, int]:
+def build(method: str, folder: Path, y_only: bool = False) -> tuple[Path, Path, int]:
     """The harness's executable, its inputs file and the length of the grid."""
     s = fa.designed_settings().replace({"simulation.t_final": 20.0})
     model = build_model(s)
@@ -78,9 +82,13 @@ def build(method: str, folder: Path) -> tuple[Path, Path, int]:
     inputs = folder / "inputs.bin"
     inputs.write_bytes(bytes(cfg) + q.tobytes() + X0.tobytes())
     ny = len(c_backend.grid_times(s))
+    takes_metrics = "int metrics" in code
+    base = "const void* cfg, const double* q, const double* X0, double* y_grid"
     (folder / "main.c").write_text(
         MAIN
         % {
+            "signature": base + (", int metrics" if takes_metrics else "") + ", double* out",
+            "call": "cfg, q, X0, y, " + (f"{int(not y_only)}, " if takes_metrics else "") + "out",
             "ncfg": ctypes.sizeof(cfg),
             "nq": len(q),
             "ny": ny,
@@ -103,6 +111,7 @@ def build(method: str, folder: Path) -> tuple[Path, Path, int]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--method", default="adams", choices=sorted(RTOL))
+    ap.add_argument("--y-only", action="store_true", help="x1 on the grid alone (the bench's task), no metrics")
     ap.add_argument("--dump", type=Path, help="write x1 on the grid and the output slots here")
     ap.add_argument("--against", type=Path, help="compare them bit for bit with this dump")
     ap.add_argument("--json", action="store_true", help="print the counts as JSON")
@@ -112,7 +121,7 @@ def main() -> int:
         return 1
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        exe, inputs, ny = build(a.method, folder)
+        exe, inputs, ny = build(a.method, folder, a.y_only)
         dump = a.dump or folder / "dump.bin"
         n_rhs, steps, rejected = map(
             int,

@@ -185,6 +185,7 @@ def test_quick_bench_prints_every_key(capsys):
         "C fast path (DP54, flexarm_mc)",
         "C fast path (DOP853, flexarm_mc)",
         "C fast path (Adams, flexarm_mc)",
+        "C Monte Carlo run (Adams, flexarm_mc: y, signals, limits, metrics on the grid)",
         "limit (fewest evaluations x cheapest evaluation)",
     ]
     # SciPy and python-control call the compiled RHS, LSODA with the Jacobian (counted), RK45 without
@@ -228,6 +229,13 @@ def test_quick_bench_prints_every_key(capsys):
     assert report["ratio_to_limit"] == pytest.approx(c_s / limit_s, rel=1e-12)
     cvodes = [t["seconds"] for t in by["simulate (compiled)"]["timed"] if t["config"].startswith("cvodes")]
     assert report["simulate_over_c"] == pytest.approx(cvodes[0] / c_s, rel=1e-12)
+    # the Monte Carlo's run is the Adams row's y (the same bits, so the same setting) with more work
+    mc_run = by["C Monte Carlo run (Adams, flexarm_mc: y, signals, limits, metrics on the grid)"]
+    adams = by["C fast path (Adams, flexarm_mc)"]
+    assert mc_run["config"] == adams["config"] and mc_run["max_abs_dy"] == adams["max_abs_dy"]
+    assert mc_run["evaluations"] == adams["evaluations"] and report["monte_carlo_run_s"] == mc_run["seconds"]
+    scipy_s = by[report["speedup_vs_scipy_method"]]["seconds"]
+    assert report["monte_carlo_run_speedup_vs_scipy"] == pytest.approx(scipy_s / mc_run["seconds"], rel=1e-12)
     for key in BENCH_KEYS - {"contenders", "machine", "flexarm_sym_version", "settings_sha256"}:
         assert report[key] > 0, key
     assert report["flexarm_sym_version"] == fa.__version__

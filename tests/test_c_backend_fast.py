@@ -110,3 +110,24 @@ def test_the_adams_clones_give_the_default_copys_bits():
         (y1, o1), (y2, o2) = (cb.trajectory(run, lib, 1e-5, 1e-7) for lib in (cloned, single))
         assert np.array_equal(y1, y2, equal_nan=True)
         assert np.array_equal(o1[: cb.WALL_S], o2[: cb.WALL_S], equal_nan=True)
+
+
+@pytest.mark.parametrize("method", ["adams", "dp54"])
+def test_y_alone_is_the_monte_carlo_runs_y_bit_for_bit_and_still_stops_at_a_limit(method):
+    """The bench's task (trajectory(metrics=False): x1 on the grid, no signals there) takes the same
+    steps as the Monte Carlo's run, so its y is that run's, bit for bit; its limits are the
+    states' at the grid times and v_cmd's at the steps' ends, so a run that leaves |v_cmd| <= 1e10 V
+    (the designed preset with the paper's gains, 2.18 s) stops at the voltage limit as well, within
+    1 ms (simulate's grid step) of the full run's stop."""
+    from flexarm_sym.report.figures import SWEEP
+
+    for over, t_final in (({}, 4.0), ({"controller.c": list(SWEEP["e1"])}, 3.0)):
+        s = fa.designed_settings().replace(over | {"simulation.t_final": t_final})
+        lib = cb.library(s, method=method)
+        y_all, full = cb.trajectory(s, lib, metrics=True)
+        y_only, alone = cb.trajectory(s, lib, metrics=False)
+        np.testing.assert_array_equal(y_only[np.isfinite(y_all)], y_all[np.isfinite(y_all)])
+        assert alone[cb.N_RHS] <= full[cb.N_RHS] and alone[cb.STATUS] == full[cb.STATUS]
+        assert alone[cb.REASON] == full[cb.REASON] and abs(alone[cb.T_STOP] - full[cb.T_STOP]) <= 1e-3
+        if over:
+            assert cb._STATUS[int(full[cb.STATUS])] == "diverged" and 2.1 < full[cb.T_STOP] < 2.3

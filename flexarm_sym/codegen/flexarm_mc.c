@@ -82,6 +82,7 @@ typedef struct {
   const double* q;
   long n_rhs;
   double* y_grid; /* when set: x1 at each grid time the run reaches (the bench's accuracy check) */
+  int y_only;     /* the bench's task alone: x1 on the grid, no signals nor metrics there (see trajectory) */
   /* the continuous loop's last evaluation of flexarm_mc_rhs: at (t_last, x_last), its v_cmd */
   const double* x_last;
   double t_last, v_cmd_last;
@@ -223,13 +224,13 @@ typedef struct {
   rk_packed pk;      /* their history in the step (rk_dense_pack) */
 } mc_dp_work;
 
-/* wk->sel: the states flexarm_mc_out reads, x1 (the bench's y_grid), x5 and zeta */
-static void select_states(mc_dp_work* wk, const flexarm_mc_config* cfg) {
+/* wk->sel: the states flexarm_mc_out reads (not for y_only), x1 (the bench's y_grid), x5 and zeta */
+static void select_states(mc_dp_work* wk, const flexarm_mc_config* cfg, int y_only) {
   char in[N];
   size_t j;
   int i;
   memset(in, 0, sizeof in);
-  for (j = 0; j < sizeof mc_out_reads / sizeof mc_out_reads[0]; ++j) in[mc_out_reads[j]] = 1;
+  for (j = 0; j < sizeof mc_out_reads / sizeof mc_out_reads[0] && !y_only; ++j) in[mc_out_reads[j]] = 1;
   in[0] = in[cfg->i_x5] = in[cfg->i_zeta] = 1;
   wk->n_sel = 0;
   for (i = 0; i < N; ++i)
@@ -302,6 +303,10 @@ static int check_at(mc_eval* ev, mc_dp_work* wk, double t, double h, double s, i
     return check_state(ev, wk, s, wk->xd, index, value);
   }
   rk_dense_some(wk->y, wk->yn, wk->k, h, th, wk->xd, wk->sel, wk->n_sel, wk->pk);
+  if (ev->y_only) { /* v_cmd's limit is checked at the steps' ends only (no signals on the grid) */
+    wk->o[2] = 0;
+    return named_violation(ev->cfg, wk->xd, wk->o, value);
+  }
   if (signals_at(ev, s, wk->xd, wk->o)) return R_RHS;
   return named_violation(ev->cfg, wk->xd, wk->o, value);
 }
@@ -316,7 +321,7 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
   n_total = n_grid_total + (t_final - (double)n_grid_total * dt > 1e-9 * dt);
   ev->n_rhs = 0;
   ev->x_last = 0;
-  select_states(wk, cfg);
+  select_states(wk, cfg, ev->y_only);
   memcpy(y, X0, sizeof(double) * N);
   if (signals_at(ev, 0, y, wk->o)) {
     finish(out, &a, MC_FAILED, R_RHS, 0, 0, 0, 0);
@@ -368,7 +373,7 @@ static void run_continuous(mc_eval* ev, mc_dp_work* wk, const double* X0, double
           found = why;
           break;
         }
-        acc_add(&a, cfg, tk, wk->xd, wk->o);
+        if (!ev->y_only) acc_add(&a, cfg, tk, wk->xd, wk->o);
         if (ev->y_grid) ev->y_grid[k_out] = wk->xd[0];
         good = tk;
         k_out += 1;
@@ -531,6 +536,7 @@ static int eval_alloc(mc_eval* ev, const flexarm_mc_config* cfg) {
   }
   ev->cfg = cfg;
   ev->y_grid = 0;
+  ev->y_only = 0;
   ev->n_rhs = 0;
   ev->arg = malloc(sizeof(casadi_real*) * (size_t)(sz_arg + 1));
   ev->res = malloc(sizeof(casadi_real*) * (size_t)(sz_res + 1));
@@ -601,15 +607,19 @@ int flexarm_mc_run(const flexarm_mc_config* cfg, long n, const double* Q, const 
 
 #ifndef FLEXARM_MC_SAMPLED
 /* One continuous run in the calling thread with x1 on the grid (n_total + 1 values, NaN past a
- * stop) into y_grid: the bench's contender. Returns 0, 1 out of memory. */
+ * stop) into y_grid: the bench's contender. metrics = 1: the Monte Carlo's run (the signals, the
+ * limits and the metrics at every grid time as well); 0: x1 on the grid alone, what every other
+ * contender computes, with the limits on the states at the grid times and v_cmd's at the steps'
+ * ends (the metrics' slots of out are then not set). Returns 0, 1 out of memory. */
 int flexarm_mc_trajectory(const flexarm_mc_config* cfg, const double* q, const double* X0, double* y_grid,
-                          double* out) {
+                          int metrics, double* out) {
   mc_eval ev;
   mc_dp_work* wk = malloc(sizeof(mc_dp_work));
   int failed = eval_alloc(&ev, cfg) || !wk;
   if (!failed) {
     ev.q = q;
     ev.y_grid = y_grid;
+    ev.y_only = !metrics;
     run_continuous(&ev, wk, X0, out);
   }
   free(wk);

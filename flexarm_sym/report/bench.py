@@ -21,8 +21,12 @@ numba (:mod:`flexarm_sym.report.bench_numba`, a hand-written njit loop and RK4);
 the generated C's ``flexarm_rollout`` (RK4, ladder of steps: the largest that meets the
 accuracy); the C fast path of ``montecarlo --backend c`` (:mod:`flexarm_sym.simulation.c_backend`)
 by Dormand-Prince 5(4), by Dormand-Prince 8(5,3) and by the Adams-Bashforth-Moulton PECE method of
-variable order (ladder: the tolerances); the fastest C contender within the accuracy is
-``c_fast_path``, the one the ratios are of. Each row gives
+variable order (ladder: the tolerances), each computing what every other contender computes, y
+on the grid (``c_backend.trajectory(metrics=False)``); the fastest C contender within the
+accuracy is ``c_fast_path``, the one the ratios are of. The Monte Carlo's own run of the Adams
+method, which evaluates the signals, the limits and the metrics at every grid time as well, is
+timed beside them (:data:`FAST_MC`, ``monte_carlo_run_s``; its ladder stops where the Adams row's
+does, y being the same bits). Each row gives
 the RHS evaluations, the Jacobian evaluations, the cost of one evaluation and the time outside
 the RHS (measured around each call for the contenders
 called from Python, else estimated from the cost per evaluation timed on its own).
@@ -63,6 +67,7 @@ FAST = "C fast path (DP54, flexarm_mc)"  # montecarlo --backend c's integrator o
 FAST853 = "C fast path (DOP853, flexarm_mc)"  # the same loop by Dormand-Prince 8(5,3) (c_backend.library(method=))
 FAST_ADAMS = "C fast path (Adams, flexarm_mc)"  # and by Adams-Bashforth-Moulton PECE, orders 1 .. 12
 FAST_METHODS = {FAST: "dp54", FAST853: "dop853", FAST_ADAMS: "adams"}  # the C fast path's contenders, by method
+FAST_MC = "C Monte Carlo run (Adams, flexarm_mc: y, signals, limits, metrics on the grid)"  # not a fast path contender
 FAST_RHS = "C flexarm_mc_rhs (p folded but q)"
 ACCURACY = 1e-6  # rad: max |y - y_ref| on the output grid every contender must reach
 REFERENCE = {"simulation.rtol": 1e-12, "simulation.atol": 1e-14}
@@ -117,6 +122,8 @@ class BenchResult(Record):
     limit_ns_by: str
     limit_s: float | None  # limit_evaluations x limit_ns_per_evaluation
     simulate_over_c: float | None  # simulate's default path (compiled, cvodes) / the C fast path, same accuracy
+    monte_carlo_run_s: float | None  # FAST_MC's time: the Adams run with the signals and metrics on the grid
+    monte_carlo_run_speedup_vs_scipy: float | None  # the best SciPy contender's time / monte_carlo_run_s
     rk4_rollout_s: float | None  # the generated C's RK4 rollout (the C contender before the fast path)
     controller_step_ns: float
     rhs_ns: float  # flexarm_closed_loop of the generated C, per call
@@ -431,11 +438,11 @@ def _contenders(
     fast: list[Contender] = []
     s_fast = s.replace({"simulation.t_final": t_final})
 
-    def fast_runner(flib):
+    def fast_runner(flib, metrics=False):
         from ..simulation import c_backend
 
         def fast_run(rtol, instrument):
-            y, out = c_backend.trajectory(s_fast, flib, rtol, rtol / 100)
+            y, out = c_backend.trajectory(s_fast, flib, rtol, rtol / 100, metrics=metrics)
             return Run(y, int(out[c_backend.N_RHS]))
 
         return fast_run
@@ -451,6 +458,16 @@ def _contenders(
                     costs[FAST_RHS],
                 )
             )
+    if (fast_libs or {}).get(FAST_ADAMS) is not None:
+        fast.append(
+            Contender(
+                FAST_MC,
+                [list(RTOLS)],
+                fast_runner(fast_libs[FAST_ADAMS], metrics=True),  # type: ignore[index]
+                lambda r: f"rtol={r:g}, atol={r / 100:g}, p folded but the drawn entries",
+                costs[FAST_RHS],
+            )
+        )
     return [
         Contender(
             "scipy LSODA (compiled RHS and Jacobian)",
@@ -678,6 +695,7 @@ def _ratios(by: dict[str, Entry], c: Entry, limit_s: float | None) -> dict[str, 
     vm, compiled = by["simulate (VM)"].seconds, by["simulate (compiled)"].seconds
     # simulate's default path: compiled, cvodes, at its first tolerance within the accuracy
     default = [x["seconds"] for x in by["simulate (compiled)"].timed if x["config"].startswith("cvodes")]
+    mc_run = by[FAST_MC].seconds if FAST_MC in by else None
     return {
         "c_fast_path": c.name,
         "speedup_vs_scipy": over_c(scipy_best.name) if scipy_best else None,
@@ -687,6 +705,10 @@ def _ratios(by: dict[str, Entry], c: Entry, limit_s: float | None) -> dict[str, 
         "speedup_compiled_vs_vm": vm / compiled if vm is not None and compiled else None,
         "ratio_to_limit": c.seconds / limit_s if c.seconds and limit_s else None,
         "simulate_over_c": default[0] / c.seconds if default and c.seconds else None,
+        "monte_carlo_run_s": mc_run,
+        "monte_carlo_run_speedup_vs_scipy": scipy_best.seconds / mc_run
+        if scipy_best and scipy_best.seconds and mc_run
+        else None,
         "rk4_rollout_s": by[RK4_ROLLOUT].seconds,
     }
 
@@ -838,6 +860,7 @@ def format_table(report: BenchResult) -> str:
         f"{report.c_fast_path} vs {report.speedup_vs_scipy_method}: {g('speedup_vs_scipy')}x; "
         f"vs python-control: {g('speedup_vs_python_control')}x; vs numba: {g('speedup_vs_numba')}x; "
         f"simulate compiled vs VM: {g('speedup_compiled_vs_vm')}x; simulate (default) / C: {g('simulate_over_c')}; "
+        f"the Monte Carlo run {g('monte_carlo_run_s')} s, {g('monte_carlo_run_speedup_vs_scipy')}x SciPy; "
         f"C / limit: {g('ratio_to_limit')} (limit {g('limit_s')} s = {report.limit_evaluations} evaluations "
         f"x {g('limit_ns_per_evaluation', '{:.0f}')} ns); "
         f"flexarm_closed_loop {g('rhs_ns', '{:.0f}')} ns, flexarm_controller_step "

@@ -389,7 +389,7 @@ def _build_library(
     cdll.flexarm_mc_run.argtypes = [ctypes.POINTER(_Config), ctypes.c_long, ptr, ptr, ptr, ctypes.c_int, ptr]
     if not sampled:
         cdll.flexarm_mc_trajectory.restype = ctypes.c_int
-        cdll.flexarm_mc_trajectory.argtypes = [ctypes.POINTER(_Config), ptr, ptr, ptr, ptr]
+        cdll.flexarm_mc_trajectory.argtypes = [ctypes.POINTER(_Config), ptr, ptr, ptr, ctypes.c_int, ptr]
         cdll.flexarm_mc_time_rhs.restype = ctypes.c_double
         cdll.flexarm_mc_time_rhs.argtypes = [ctypes.POINTER(_Config), ptr, ptr, ctypes.c_long, ctypes.c_long]
     if cdll.flexarm_mc_n_out() != N_OUT or cdll.flexarm_mc_sizeof_config() != ctypes.sizeof(_Config):
@@ -838,6 +838,7 @@ def trajectory(
     rtol: float | None = None,
     atol: float | None = None,
     X0: np.ndarray | None = None,
+    metrics: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One continuous run of ``settings`` itself (its p, its x(0)) on the C fast path, with y on the grid.
 
@@ -851,6 +852,12 @@ def trajectory(
         The Dormand-Prince tolerances (default ``simulation.rtol``, ``atol``).
     X0 : numpy.ndarray, optional
         The closed-loop state at t = 0 (default the model's, Lemma 2).
+    metrics : bool
+        True: the Monte Carlo's run, the signals, the limits and the metrics at every grid time
+        too. False: y on the grid alone, the task of the bench's other contenders; the limits on
+        the states are checked at the grid times and v_cmd's at the steps' ends only (an
+        excursion of |v_cmd| between two step ends is then not seen), and the metrics' slots of
+        ``out`` mean nothing.
 
     Returns
     -------
@@ -872,7 +879,9 @@ def trajectory(
 
     y = np.full(output_intervals(settings.simulation.t_final, settings.simulation.dt_out) + 1, np.nan)
     out = np.zeros(N_OUT)
-    if lib.cdll.flexarm_mc_trajectory(ctypes.byref(cfg), q.ctypes.data, X0.ctypes.data, y.ctypes.data, out.ctypes.data):
+    if lib.cdll.flexarm_mc_trajectory(
+        ctypes.byref(cfg), q.ctypes.data, X0.ctypes.data, y.ctypes.data, int(metrics), out.ctypes.data
+    ):
         raise MemoryError("flexarm_mc_trajectory could not allocate its memory")
     return y, out
 
