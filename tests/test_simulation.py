@@ -18,9 +18,8 @@ def _all_finite(r):
 
 def test_paper_settings_diverge_honestly(paper, paper_model):
     """The paper's loop commands 7.6e6 V at t = 0 and 1.1e12 V a microsecond later: it
-    leaves simulation.voltage_limit at once (and, with the voltage, current and state limits
-    lifted, the Nussbaum argument passes simulation.zeta_limit, which cannot be lifted past 26,
-    within 0.6 ms; the loop is frozen past its limits, so the state stays finite)."""
+    leaves simulation.voltage_limit at once (and, with the limits lifted, the state
+    itself becomes non-finite within 0.6 ms)."""
     r = fa.simulate(paper, model=paper_model, t_final=0.05)
     assert r.status == "diverged" and not r.success
     assert 0 < r.t_diverged <= 1e-5 and "diverged at t =" in r.message and "voltage_limit" in r.message
@@ -30,8 +29,7 @@ def test_paper_settings_diverge_honestly(paper, paper_model):
         {"simulation.voltage_limit": np.inf, "simulation.current_limit": np.inf, "simulation.state_limit": np.inf}
     )
     r = fa.simulate(unlimited, model=paper_model, t_final=0.05)
-    assert r.status == "diverged" and r.t_diverged < 1e-3 and "zeta_limit = 20" in r.message and _all_finite(r)
-    assert np.isfinite(r.X).all()
+    assert r.status == "diverged" and r.t_diverged < 1e-3 and "non-finite" in r.message and _all_finite(r)
     # the paper's cascade peaks at t = 0 (docs/control_law.md, issue section 7)
     sig = paper_model.evaluate_signals([0.0], paper_model.initial_state[None, :])
     assert 1e5 <= abs(sig["alpha"][0, 3]) <= 1e6

@@ -82,6 +82,13 @@ _ADAPTIVE_STEPS_PER_CALL = 20000  # cvodes/idas give up on one output interval a
 # interval with the full budget, so that the limits stop the run at the interval where it
 # left them. (Refined intervals, at most 10 per call, keep the full budget.)
 _CHUNK_STEPS_PER_INTERVAL = 500
+# ... and on an interval of a grown chunk (more than _CHUNK intervals) after this many: a run
+# that leaves its limits in a 4 000-interval chunk was otherwise followed in blow-up for 422 172
+# steps (the designed preset with the paper's gains, 2.18 s: 11 417 steps in all with 100, 21 318
+# with 200), while no bounded run of the presets needs more than 100 on an interval past its
+# first chunk (with 20 the consistent preset's grown chunks failed 97 times). The grown chunk is
+# then done again in chunks of _CHUNK, with their budget.
+_GROWN_STEPS_PER_INTERVAL = 100
 _STATS_KEYS = ("nsteps", "nfevals", "netfails", "nlinsetups")
 
 
@@ -256,11 +263,6 @@ def loop_functions(model: Model, rhs: str = "vm") -> LoopFunctions:
         ca.mmax(ca.fabs(X)) - lim[3],
     ]
     quad = ca.vertcat(*[ca.fmax(0, e) for e in over])
-    # Past a limit the run ends in the interval where it left it (the quadratures find that
-    # interval), so the loop is frozen there: followed, a blow-up cost cvodes 422 172 steps
-    # to the end of a grown chunk (the designed preset with the paper's gains). Within the
-    # limits if_else gives ode itself, bit for bit.
-    ode = ca.if_else(ca.mmax(ca.vertcat(*over)) > 0, ca.SX.zeros(n_x), ode)
     pq = ca.vertcat(p, t0, lim)
     dae = {"t": t, "x": X, "p": pq, "ode": ode, "quad": quad}
     rhs_f = ca.Function("rhs", [t, X, pq], [ode, quad])
@@ -421,7 +423,9 @@ class _Stepper:
 
     def _adaptive(self, t0, x, h, n, probe):
         sim = self.sim
-        budget = _CHUNK_STEPS_PER_INTERVAL if probe else _ADAPTIVE_STEPS_PER_CALL
+        budget = _ADAPTIVE_STEPS_PER_CALL
+        if probe:
+            budget = _GROWN_STEPS_PER_INTERVAL if n > _CHUNK else _CHUNK_STEPS_PER_INTERVAL
         key = (id(self.loop), sim.integrator, h, n, sim.atol, sim.rtol, sim.linear_solver, budget)
         if key not in _INTEGRATORS:
             opts = {
