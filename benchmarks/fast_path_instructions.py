@@ -14,19 +14,23 @@ the grid times: ``flexarm_mc_trajectory``'s metrics = 0); a tree from before tha
 the Monte Carlo's run whatever it is asked.
 
     python benchmarks/fast_path_instructions.py [--method adams] [--y-only] [--dump FILE] [--against FILE]
+    python benchmarks/fast_path_instructions.py --save   # both runs, and whether their y is the same bits
 """
 
 from __future__ import annotations
 
 import argparse
 import ctypes
+import datetime
 import json
+import platform
 import re
 import shutil
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -108,21 +112,12 @@ def build(method: str, folder: Path, y_only: bool = False) -> tuple[Path, Path, 
     return exe, inputs, ny
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--method", default="adams", choices=sorted(RTOL))
-    ap.add_argument("--y-only", action="store_true", help="x1 on the grid alone (the bench's task), no metrics")
-    ap.add_argument("--dump", type=Path, help="write x1 on the grid and the output slots here")
-    ap.add_argument("--against", type=Path, help="compare them bit for bit with this dump")
-    ap.add_argument("--json", action="store_true", help="print the counts as JSON")
-    a = ap.parse_args()
-    if shutil.which("valgrind") is None:
-        print("valgrind is not installed", file=sys.stderr)
-        return 1
+def count(method: str, y_only: bool, dump: Path | None = None, against: Path | None = None) -> dict[str, Any]:
+    """One run of the harness: its evaluations, steps and instructions, by function above 1 %."""
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        exe, inputs, ny = build(a.method, folder, a.y_only)
-        dump = a.dump or folder / "dump.bin"
+        exe, inputs, ny = build(method, folder, y_only)
+        dump = dump or folder / "dump.bin"
         n_rhs, steps, rejected = map(
             int,
             subprocess.run(
@@ -144,18 +139,53 @@ def main() -> int:
             n, where = int(m[1].replace(",", "")), m[2]
             if n >= total / 100 and "PROGRAM" not in where:
                 rows.append((where.split(":")[-1], n))
-        same = None
-        if a.against is not None:
-            same = a.against.read_bytes() == dump.read_bytes()
-    res = {"method": a.method, "evaluations": n_rhs, "steps": steps, "rejected": rejected, "instructions": total}
-    res["functions"] = dict(rows)
-    if same is not None:
-        res["same_bits_as"] = {"file": str(a.against), "same": same}
+        res: dict[str, Any] = {"method": method, "y_only": y_only, "evaluations": n_rhs, "steps": steps}
+        res |= {"rejected": rejected, "instructions": total, "functions": dict(rows)}
+        res["y_grid"] = dump.read_bytes()[: 8 * ny]  # x1 on the grid (raw doubles), dropped before JSON
+        if against is not None:
+            res["same_bits_as"] = {"file": str(against), "same": against.read_bytes() == dump.read_bytes()}
+    return res
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--method", default="adams", choices=sorted(RTOL))
+    ap.add_argument("--y-only", action="store_true", help="x1 on the grid alone (the bench's task), no metrics")
+    ap.add_argument("--dump", type=Path, help="write x1 on the grid and the output slots here")
+    ap.add_argument("--against", type=Path, help="compare them bit for bit with this dump")
+    ap.add_argument("--json", action="store_true", help="print the counts as JSON")
+    ap.add_argument(
+        "--save",
+        action="store_true",
+        help="count both runs (the Monte Carlo's and --y-only) and write results/<date>-<host>-fast-path-y.json",
+    )
+    a = ap.parse_args()
+    if shutil.which("valgrind") is None:
+        print("valgrind is not installed", file=sys.stderr)
+        return 1
+    if a.save:
+        full, alone = count(a.method, False), count(a.method, True)
+        record = {"method": a.method, "same_y_bits": full.pop("y_grid") == alone.pop("y_grid")}
+        record |= {"full": full, "y_only": alone}
+        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M")
+        path = Path(__file__).parent / "results" / f"{stamp}-{platform.node()}-fast-path-y.json"
+        path.write_text(json.dumps(record, indent=2) + "\n")
+        print(
+            f"{full['instructions'] / 1e6:.1f}M (the Monte Carlo's run), {alone['instructions'] / 1e6:.1f}M (y alone), "
+            f"the same y: {record['same_y_bits']}; wrote {path}"
+        )
+        return 0 if record["same_y_bits"] else 1
+    res = count(a.method, a.y_only, a.dump, a.against)
+    res.pop("y_grid")
+    same = res.get("same_bits_as", {}).get("same")
     if a.json:
         print(json.dumps(res, indent=2))
     else:
-        print(f"{a.method}: {n_rhs} evaluations, {steps} steps ({rejected} rejected), {total / 1e6:.2f}M instructions")
-        for where, n in rows:
+        print(
+            f"{a.method}: {res['evaluations']} evaluations, {res['steps']} steps ({res['rejected']} rejected), "
+            f"{res['instructions'] / 1e6:.2f}M instructions"
+        )
+        for where, n in res["functions"].items():
             print(f"  {n / 1e6:8.2f}M  {where}")
         if same is not None:
             print("the same bits as", a.against, "(x1 on the grid, every slot)" if same else "DIFFER")

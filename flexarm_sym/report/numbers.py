@@ -46,6 +46,9 @@ PAIRS_GRID_RESULT = "benchmarks/results/20261218-1729-vm-rk-pairs-instructions.j
 PAIRS_FAST_RESULT = "benchmarks/results/20261218-1911-vm-rk-pairs-instructions.json"
 #: The designed Adams run commit by commit on branch ``fast`` (benchmarks/fast_path_instructions.py; ``fast_ab.*``).
 FAST_AB_RESULT = "benchmarks/results/20261218-1902-vm-fast-path-ab.json"
+#: The Monte Carlo's Adams run and the bench's task alone, in instructions (benchmarks/fast_path_instructions.py
+#: --save; ``fpy.*``).
+FAST_PATH_Y_RESULT = "benchmarks/results/20261218-1931-vm-fast-path-y.json"
 #: The bench run after those commits (``bench_fast.*``).
 BENCH_FAST_RESULT = "benchmarks/results/20261218-1921-vm-bench.json"
 #: The Adams method and DOP853 over a sweep of tolerances (benchmarks/adams_sweep.py --save).
@@ -64,6 +67,7 @@ PAGES = (
     "docs/c_code.md",
     "docs/presets.md",
     "docs/deployable.md",
+    "docs/simulation.md",
 )
 
 MARKER = re.compile(r"<!--n:([A-Za-z0-9_.\-]+)-->(.*?)<!--/n-->", re.DOTALL)
@@ -115,8 +119,11 @@ def _bench_values(report: dict[str, Any], path: str, prefix: str = "bench") -> d
         f"{prefix}.ratio_to_limit": g("ratio_to_limit", "{:.3g}"),
         f"{prefix}.limit_evaluations": _spaced(report["limit_evaluations"]) if report.get("limit_evaluations") else "-",
         f"{prefix}.limit_ns": g("limit_ns_per_evaluation", "{:.0f}"),
+        f"{prefix}.limit_by": str(report.get("limit_evaluations_by", "-")).split(":")[0],
         f"{prefix}.limit_ms": "-" if report.get("limit_s") is None else f"{report['limit_s'] * 1e3:.2g}",
         f"{prefix}.simulate_over_c": g("simulate_over_c", "{:.3g}"),
+        f"{prefix}.mc_run_ms": "-" if report.get("monte_carlo_run_s") is None else f"{report['monte_carlo_run_s'] * 1e3:.2g}",
+        f"{prefix}.mc_run_scipy": g("monte_carlo_run_speedup_vs_scipy", "{:.3g}"),
         f"{prefix}.runs_per_s": g("throughput_runs_per_s", "{:.1f}"),
         f"{prefix}.c_fast_path": str(report.get("c_fast_path", "C rollout (flexarm_rollout)")),
         f"{prefix}.fast_rhs_ns": g("fast_rhs_ns", "{:.0f}"),
@@ -154,6 +161,11 @@ def _bench_values(report: dict[str, Any], path: str, prefix: str = "bench") -> d
         jac = c.get("jacobian_evaluations")
         out[f"{prefix}.{key}.jacobians"] = "-" if jac is None else _spaced(jac)
         by[key] = c
+    # simulate's default path (compiled, cvodes at its first tolerance within the accuracy)
+    sim = next(t for t in _contender(report, "simulate (compiled)")["timed"] if t["config"].startswith("cvodes"))
+    out[f"{prefix}.sim_cvodes.seconds"] = f"{sim['seconds']:.2g}"
+    out[f"{prefix}.sim_cvodes.evaluations"] = _spaced(sim["evaluations"])
+    out[f"{prefix}.sim_cvodes.jacobians"] = _spaced(sim["jacobian_evaluations"])
     # the ratios speed.md's prose quotes (none typed by hand)
     rk4 = report.get("throughput")
     out[f"{prefix}.rk4_runs_per_s"] = "-" if not rk4 else f"{rk4['runs_per_s']:.1f}"
@@ -503,6 +515,9 @@ def values(base: Path | None = None) -> dict[str, str]:
     out["pairs_grid.adams.outside_cut_pct"] = f"{100 * (1 - outside[1] / outside[0]):.0f}"
     out |= _pairs_values(load(PAIRS_FAST_RESULT), PAIRS_FAST_RESULT, "pairs_fast")
     out |= _fast_ab_values(load(FAST_AB_RESULT), FAST_AB_RESULT)
+    fpy = load(FAST_PATH_Y_RESULT)
+    out |= {f"fpy.{k}": f"{fpy[k]['instructions'] / 1e6:.1f}" for k in ("full", "y_only")}
+    out["fpy.same_y"] = "yes" if fpy["same_y_bits"] else "no"
     out |= _bench_values(load(BENCH_FAST_RESULT), BENCH_FAST_RESULT, "bench_fast")
     out |= _adams_sweep_values(load(ADAMS_SWEEP_RESULT), ADAMS_SWEEP_RESULT)
     out |= _workers_values(load(WORKERS_RESULT), WORKERS_RESULT)
