@@ -122,7 +122,9 @@ def _bench_values(report: dict[str, Any], path: str, prefix: str = "bench") -> d
         f"{prefix}.limit_by": str(report.get("limit_evaluations_by", "-")).split(":")[0],
         f"{prefix}.limit_ms": "-" if report.get("limit_s") is None else f"{report['limit_s'] * 1e3:.2g}",
         f"{prefix}.simulate_over_c": g("simulate_over_c", "{:.3g}"),
-        f"{prefix}.mc_run_ms": "-" if report.get("monte_carlo_run_s") is None else f"{report['monte_carlo_run_s'] * 1e3:.2g}",
+        f"{prefix}.mc_run_ms": "-"
+        if report.get("monte_carlo_run_s") is None
+        else f"{report['monte_carlo_run_s'] * 1e3:.2g}",
         f"{prefix}.mc_run_scipy": g("monte_carlo_run_speedup_vs_scipy", "{:.3g}"),
         f"{prefix}.runs_per_s": g("throughput_runs_per_s", "{:.1f}"),
         f"{prefix}.c_fast_path": str(report.get("c_fast_path", "C rollout (flexarm_rollout)")),
