@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 #: The bench run the README and docs/speed.md quote.
-BENCH_RESULT = "benchmarks/results/20261218-1731-vm-bench.json"
+BENCH_RESULT = "benchmarks/results/20261218-1933-vm-bench.json"
 #: The bench run with the Adams method among the contenders (docs/speed.md, "An Adams method"; ``bench_adams.*``),
 #: and the one 20 minutes before it, on a busier machine (``bench_adams_first.*``).
 BENCH_ADAMS_RESULT = "benchmarks/results/20261218-1656-vm-bench.json"
@@ -33,7 +33,7 @@ BENCH_ADAMS_FIRST_RESULT = "benchmarks/results/20261218-1635-vm-bench.json"
 #: The bench run after the work outside the RHS was cut (docs/speed.md, "The work outside the RHS"; ``bench_grid.*``).
 BENCH_GRID_RESULT = "benchmarks/results/20261218-1731-vm-bench.json"
 #: The C fast path's Monte Carlo against the Python path (benchmarks/montecarlo_c.py --save).
-MC_C_RESULT = "benchmarks/results/20261218-1458-vm-montecarlo-c.json"
+MC_C_RESULT = "benchmarks/results/20261218-1934-vm-montecarlo-c.json"
 #: The C batch alone on 1 and 2 threads (benchmarks/montecarlo_c.py --threads-only --save).
 MC_C_THREADS_RESULT = "benchmarks/results/20261218-1458-vm-montecarlo-c-threads.json"
 #: Why DP54 needs the evaluations it does (benchmarks/dp54_diagnosis.py --save).
