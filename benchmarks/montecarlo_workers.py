@@ -15,6 +15,7 @@ samples.csv must be byte-identical between the two runs of a round. Prints a tab
 with ``--json``, the rows.
 
     python benchmarks/montecarlo_workers.py [--n 64] [--rounds 2] [--tree DIR] [--json]
+    python benchmarks/montecarlo_workers.py --save   # both backends, into results/
 
 ``--backend c`` times the C fast path (``--workers`` threads in one process).
 ``--tree DIR`` runs the package of another checkout (``git worktree add /tmp/base <rev>``)
@@ -25,8 +26,10 @@ column reports no sample CPU time.
 from __future__ import annotations
 
 import argparse
+import datetime
 import json
 import os
+import platform
 import statistics
 import subprocess
 import sys
@@ -100,12 +103,32 @@ def main() -> None:
     ap.add_argument("--tree", help="the checkout whose package to run (default: the installed one)")
     ap.add_argument("--backend", choices=("python", "c"), default="python", help="montecarlo --backend")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument(
+        "--save", action="store_true", help="both backends, written to results/<date>-<host>-montecarlo-workers.json"
+    )
     args = ap.parse_args()
+    if args.save:
+        record: dict = {"command": "python benchmarks/montecarlo_workers.py --n N --rounds R --json [--backend c]"}
+        record |= {"n": args.n, "rounds": args.rounds}
+        for backend in ("python", "c"):
+            record[backend] = rounds(args.n, args.rounds, args.tree, backend)
+        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M")
+        path = Path(__file__).parent / "results" / f"{stamp}-{platform.node()}-montecarlo-workers.json"
+        path.write_text(json.dumps(record, indent=2) + "\n")
+        print("wrote", path)
+        return
+    rows = rounds(args.n, args.rounds, args.tree, args.backend)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+
+
+def rounds(n: int, n_rounds: int, tree: str | None, backend: str) -> list[dict]:
+    """``n_rounds`` pairs of studies, 1 then 2 workers, each row as :func:`run` gives it; a line each."""
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for k in range(args.rounds):
-            one = run(args.n, 1, Path(tmp) / f"r{k}w1", args.tree, args.backend)
-            two = run(args.n, 2, Path(tmp) / f"r{k}w2", args.tree, args.backend)
+        for k in range(n_rounds):
+            one = run(n, 1, Path(tmp) / f"r{k}w1", tree, backend)
+            two = run(n, 2, Path(tmp) / f"r{k}w2", tree, backend)
             same = one.pop("samples_csv") == two.pop("samples_csv")
             for r in (one, two):
                 r["round"] = k
@@ -122,8 +145,7 @@ def main() -> None:
             )
             if not same:
                 raise SystemExit("samples.csv differs between 1 and 2 workers")
-    if args.json:
-        print(json.dumps(rows, indent=2))
+    return rows
 
 
 if __name__ == "__main__":
