@@ -509,3 +509,19 @@ def test_result_is_frozen_and_to_dict_is_json():
     d = json.loads(to_json(r.to_dict()))
     assert d["status"] == r["status"] == "ok" and np.array_equal(np.array(d["X"]), r.X)
     assert d["settings"]["preset"] == "designed" and d["success"] is True and d["t_diverged"] is None
+
+
+def test_a_stop_message_shows_the_value_past_its_limit(paper, paper_model):
+    """The loop is frozen where it leaves its limits, so the value at the stop is just past the
+    limit: the message prints it with the digits that tell it from the limit (not "|v_cmd| =
+    1e+10 V passed simulation.voltage_limit = 1e+10 V")."""
+    import re
+
+    unlimited = paper.replace(
+        {"simulation.voltage_limit": np.inf, "simulation.current_limit": np.inf, "simulation.state_limit": np.inf}
+    )
+    for s in (paper, unlimited):
+        r = fa.simulate(s, model=paper_model, t_final=0.05)
+        m = re.search(r"= ([-+.e\d]+)(?: V| A)? passed simulation\.\w+ = ([-+.e\d]+)", r.message)
+        assert r.status == "diverged" and m, r.message
+        assert float(m.group(1)) > float(m.group(2)) and m.group(1) != m.group(2), r.message

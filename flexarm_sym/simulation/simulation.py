@@ -512,6 +512,19 @@ class _Stepper:
         )
 
 
+def _past(value: float, limit: float) -> str:
+    """``value`` (> ``limit``) to 3 significant digits, or to as many more as tell it from ``limit``.
+
+    The loop is frozen where it leaves a limit (:func:`loop_functions`), so the value a stop
+    reports is often just past it: 3 digits alone would print "1e+10 V passed ... = 1e+10 V".
+    """
+    for digits in range(3, 18):
+        text = f"{value:.{digits}g}"
+        if text != f"{limit:.{digits}g}":
+            return text
+    return repr(value)
+
+
 class _Limits:
     """The loop's limits: which sample (or interval) of a trajectory first leaves them, and why."""
 
@@ -538,28 +551,28 @@ class _Limits:
             (
                 np.abs(Xf[:, self.zi]) > sim.zeta_limit,
                 lambda i: (
-                    f"the Nussbaum argument |zeta| = {abs(X[i, self.zi]):.3g} passed simulation.zeta_limit = "
+                    f"the Nussbaum argument |zeta| = {_past(abs(X[i, self.zi]), sim.zeta_limit)} passed simulation.zeta_limit = "
                     f"{sim.zeta_limit:g} (exp(zeta^2) = {math.exp(min(X[i, self.zi] ** 2, 700)):.3g})"
                 ),
             ),
             (
                 v_abs > sim.voltage_limit,
                 lambda i: (
-                    f"the commanded voltage |v_cmd| = {v_abs[i]:.3g} V passed simulation.voltage_limit = "
+                    f"the commanded voltage |v_cmd| = {_past(v_abs[i], sim.voltage_limit)} V passed simulation.voltage_limit = "
                     f"{sim.voltage_limit:g} V"
                 ),
             ),
             (
                 np.abs(Xf[:, self.x5]) > sim.current_limit,
                 lambda i: (
-                    f"the current |x5| = {abs(X[i, self.x5]):.3g} A passed simulation.current_limit = "
+                    f"the current |x5| = {_past(abs(X[i, self.x5]), sim.current_limit)} A passed simulation.current_limit = "
                     f"{sim.current_limit:g} A"
                 ),
             ),
             (
                 np.abs(Xf).max(axis=1) > sim.state_limit,
                 lambda i: (
-                    f"|{names[int(np.argmax(np.abs(Xf[i])))]}| = {np.abs(Xf[i]).max():.3g} passed "
+                    f"|{names[int(np.argmax(np.abs(Xf[i])))]}| = {_past(np.abs(Xf[i]).max(), sim.state_limit)} passed "
                     f"simulation.state_limit = {sim.state_limit:g}"
                 ),
             ),
