@@ -242,3 +242,16 @@ def test_simulate_verify_compares_the_c_fast_path_with_cvodes():
     dp = fa.simulate(s.replace({"montecarlo.c_method": "dp54"}), t_final=2.0, verify=True).verification["c_fast_path"]
     assert dp["method"] == "dp54" and dp["evaluations"] > fast["evaluations"] and 0 < dp["max_abs_dy"] < 1e-5
     assert fa.simulate(fa.preset("deployable"), t_final=0.1, verify=True).verification["c_fast_path"] is None
+
+
+def test_resuming_a_complete_c_study_keeps_its_backend_and_method_in_the_summary(tmp_path):
+    """--resume of a C study with nothing left to run rewrites summary.json: it still says the rows
+    ran on the C fast path, and by which montecarlo.c_method (not backend 'python', no c_method)."""
+    settings = fa.designed_settings().replace(SHORT | {"montecarlo.n": 2, "montecarlo.c_method": "dp54"})
+    study = mc.run_study(settings, tmp_path, backend="c")
+    assert study.summary["backend"] == "c" and study.summary["c_method"] == "dp54"
+    again = mc.run_study(settings, tmp_path, resume=True, backend="c")
+    assert again.rows == study.rows
+    written = json.loads((tmp_path / "summary.json").read_text())
+    for summary in (again.summary, written):
+        assert summary["backend"] == "c" and summary["c_method"] == "dp54" and summary["scheduler"] == "threads"

@@ -140,9 +140,19 @@ def _run_study(
         complete = len(rows) == base.montecarlo.n
     finally:
         files.flush(force=True)
-    kind = backend.kind if backend is not None else "processes"
-    ran = backend.engine if backend is not None else "python"
+    if backend is not None:
+        kind, ran = backend.kind, backend.engine
+    else:  # nothing left to run (a complete study resumed): the engine its rows ran on
+        ran = "c" if engine == "c" and _c_serves(base) else "python"
+        kind = "threads" if ran == "c" and scheduler is None else "processes"
     return _finish(base, out, rows, complete, done_now, time.perf_counter() - wall, workers, scheduler, kind, ran)
+
+
+def _c_serves(base: Settings) -> bool:
+    """Whether the C fast path serves ``base`` (then a C study's rows ran on it)."""
+    from ..c_backend import unsupported
+
+    return unsupported(base) is None
 
 
 def _collect(
