@@ -255,3 +255,19 @@ def test_resuming_a_complete_c_study_keeps_its_backend_and_method_in_the_summary
     written = json.loads((tmp_path / "summary.json").read_text())
     for summary in (again.summary, written):
         assert summary["backend"] == "c" and summary["c_method"] == "dp54" and summary["scheduler"] == "threads"
+
+
+def test_a_c_study_begun_before_c_method_resumes_only_on_dp54(tmp_path):
+    """A C study whose study.json predates montecarlo.c_method ran DP54 (the only C integrator
+    then): its resume with the default (adams) is refused in one line naming the fix, and with
+    montecarlo.c_method = 'dp54' completes."""
+    settings = fa.designed_settings().replace(SHORT | {"montecarlo.n": 2, "montecarlo.c_method": "dp54"})
+    study = mc.run_study(settings, tmp_path, backend="c")
+    record = json.loads((tmp_path / "study.json").read_text())
+    record["settings_toml"] = record["settings_toml"].replace('\nc_method = "dp54"\n', "\n")
+    (tmp_path / "study.json").write_text(json.dumps(record))
+    default = settings.replace({"montecarlo.c_method": "adams"})
+    with pytest.raises(fa.SettingsError, match=r"begun before montecarlo.c_method.*--set montecarlo.c_method=dp54"):
+        mc.run_study(default, tmp_path, resume=True, backend="c")
+    again = mc.run_study(settings, tmp_path, resume=True, backend="c")
+    assert again.complete and again.rows == study.rows and again.summary["c_method"] == "dp54"

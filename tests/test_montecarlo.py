@@ -358,3 +358,27 @@ def test_quick_variant_of_the_committed_study_gives_its_first_fifty_rows(tmp_pat
         if old["tracks"]:
             assert new["rms_error"] == pytest.approx(old["rms_error"], abs=1e-5)
     assert sum(r["tracks"] for r in study.rows) == 44
+
+
+def _as_begun_before(folder, line):
+    """study.json as a version without the setting written ``line`` in settings.toml wrote it."""
+    record = json.loads((folder / "study.json").read_text())
+    assert record["settings_toml"].count(f"\n{line}\n") == 1
+    record["settings_toml"] = record["settings_toml"].replace(f"\n{line}\n", "\n")
+    (folder / "study.json").write_text(json.dumps(record))
+
+
+def test_a_study_begun_before_a_setting_was_added_resumes_with_its_default(base, tmp_path):
+    """A study.json written before montecarlo.c_method existed (its settings without it) resumes
+    with the same settings, the new one at its default; a setting that differs is still refused."""
+    short = base.replace({"montecarlo.n": 2})
+    study = mc.run_study(short, tmp_path, workers=1)
+    _as_begun_before(tmp_path, 'c_method = "adams"')
+    again = mc.run_study(short, tmp_path, workers=1, resume=True)
+    assert again.complete and again.rows == study.rows
+    assert 'c_method = "adams"' in json.loads((tmp_path / "study.json").read_text())["settings_toml"]
+    _as_begun_before(tmp_path, 'c_method = "adams"')
+    with pytest.raises(fa.SettingsError, match="the settings differ"):
+        mc.run_study(short.replace({"montecarlo.spread": 0.1}), tmp_path, workers=1, resume=True)
+    with pytest.raises(fa.SettingsError, match="the settings differ"):
+        mc.run_study(short.replace({"montecarlo.c_method": "dop853"}), tmp_path, workers=1, resume=True)

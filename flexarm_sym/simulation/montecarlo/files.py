@@ -138,6 +138,59 @@ def study_columns(out: Path) -> tuple[str, ...]:
     return LEGACY_COLUMNS if legacy else COLUMNS
 
 
+def _flat_toml(text: Any) -> dict[tuple[str, ...], Any] | None:
+    """The settings of a study.json's settings_toml by (section, key), or None if it is not TOML."""
+    import tomllib
+
+    try:
+        data = tomllib.loads(text)
+    except (TypeError, tomllib.TOMLDecodeError):
+        return None
+    flat: dict[tuple[str, ...], Any] = {}
+    for name, value in data.items():
+        if isinstance(value, dict):
+            flat |= {(name, key): v for key, v in value.items()}
+        else:
+            flat[(name,)] = value
+    return flat
+
+
+def _begun_before_settings(previous: Any, config: dict[str, Any], out: Path) -> bool:
+    """Whether ``previous`` is ``config`` as an older version wrote it: the same record but for
+    settings that version did not have, each at the value that version ran (its default; DP54
+    for ``montecarlo.c_method`` on the C fast path, the only integrator it had).
+
+    Raises
+    ------
+    SettingsError
+        For a C study begun before ``montecarlo.c_method``, resumed with another method.
+    """
+    from ...settings import preset, settings_to_toml
+
+    if not isinstance(previous, dict) or set(previous) != set(config):
+        return False
+    if any(previous[k] != config[k] for k in config if k != "settings_toml"):
+        return False
+    old, new = _flat_toml(previous["settings_toml"]), _flat_toml(config["settings_toml"])
+    if old is None or new is None or old.keys() - new.keys() or any(old[k] != new[k] for k in old):
+        return False
+    name = new.get(("preset",))
+    try:
+        defaults = _flat_toml(settings_to_toml(preset(name))) or {}
+    except (SettingsError, TypeError, KeyError):
+        return False
+    for key in new.keys() - old.keys():
+        if key == ("montecarlo", "c_method") and config.get("backend") == "c":
+            if new[key] != "dp54":
+                raise SettingsError(
+                    f"--resume: the study in {out} was begun before montecarlo.c_method, its rows by the C fast "
+                    "path's DP54: resume with --set montecarlo.c_method=dp54, or use a new --out"
+                )
+        elif key not in defaults or new[key] != defaults[key]:
+            return False
+    return True
+
+
 def read_study(out: Path, config: dict[str, Any]) -> tuple[Rows, Timings]:
     """The rows and timings of the study in ``out`` to resume, checked against ``config``.
 
@@ -176,7 +229,7 @@ def read_study(out: Path, config: dict[str, Any]) -> tuple[Rows, Timings]:
             f"--resume: the study in {out} was started with --backend {was}, not {now}; "
             f"resume with --backend {was}, or use a new --out"
         )
-    if previous != config:
+    if previous != config and not _begun_before_settings(previous, config, out):
         raise SettingsError(
             f"--resume: the settings differ from those of the study in {out}; "
             "resume with the same --config/--set, or use a new --out"
