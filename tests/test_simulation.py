@@ -525,3 +525,37 @@ def test_a_stop_message_shows_the_value_past_its_limit(paper, paper_model):
         m = re.search(r"= ([-+.e\d]+)(?: V| A)? passed simulation\.\w+ = ([-+.e\d]+)", r.message)
         assert r.status == "diverged" and m, r.message
         assert float(m.group(1)) > float(m.group(2)) and m.group(1) != m.group(2), r.message
+
+
+def test_the_fallback_carries_no_more_than_its_intervals_after_a_grown_chunk():
+    """After the RK4 fallback carried a refined interval (fallback_left = _CHUNK intervals to go),
+    the next call on the fallback covers at most those intervals, not a grown chunk's 500-4 000."""
+    from types import SimpleNamespace
+
+    from flexarm_sym.simulation import simulation as sm
+
+    calls, flagged = [], []
+
+    class Stepper:
+        one_interval_per_call, adaptive, has_fallback = False, True, True
+        sim = SimpleNamespace(integrator="cvodes")
+
+        def step(self, ta, x, h, n, fallback=False, probe=False):
+            calls.append((round(ta, 9), n, fallback, h))
+            if not fallback and h < 1e-3 and abs(ta - 0.4) < h / 2:
+                raise RuntimeError("cvodes failed here")
+            return np.zeros((n, 1)), np.zeros((n, 4))
+
+    class Limits:
+        def first_violation(self, t, rows, excess):
+            # a grown chunk over t = 0.4 flags it once (an excursion its refinement does not find)
+            if len(t) >= 500 and not flagged and t[0] < 0.4 < t[-1]:
+                flagged.append(True)
+                return int(np.argmin(np.abs(t - 0.4 - 1e-3))), "a limit between samples"
+            return None
+
+    march = sm._March(Stepper(), Limits())
+    pts, tail, stop = march.advance(0.0, np.zeros(1), 1e-3, 2000)
+    assert stop is None and len(pts) == 2000 and flagged and march.fallback_intervals == 1
+    carried = [n for _, n, fallback, h in calls if fallback and h == 1e-3]
+    assert carried and max(carried) <= sm._CHUNK, calls

@@ -620,6 +620,8 @@ class _March:
             n = 1 if j < single_until or self.stepper.one_interval_per_call else min(size, m - j)
             ta = t0 + j * h
             use_fallback = self.fallback_left > 0
+            if use_fallback:  # the fallback carries its intervals, not a grown chunk's
+                n = min(n, self.fallback_left)
             error = reason = None
             try:
                 rows, excess = self.stepper.step(ta, x, h, n, fallback=use_fallback, probe=level == 0 and n > 1)
