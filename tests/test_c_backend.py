@@ -13,9 +13,9 @@ Tolerances (docs/montecarlo.md, *The C fast path*):
   ratios to u*'s) within 5e-5 relative (measured: 1.8e-5; the default cvodes is 0.9 % off),
   the other metrics within 1e-6 relative (zeta, ~2e-6 at the end, within 1e-10 absolute)
   on the samples tested here (Adams: the same on e, max |x5| within 1e-4, the steady max |v|
-  within 1e-4 and the total variation of v within 3e-3 relative, CONTINUOUS_TOLERANCES; both
-  closer to that cvodes than the default cvodes is); against the default
-  cvodes, whose own error is the larger, the same statuses and verdicts. On the 400 samples of
+  within 1e-4 and the total variation of v within 3e-3 relative, CONTINUOUS_TOLERANCES; DP54
+  closer to that cvodes than the default cvodes is, Adams on the steady max |v| only,
+  BEATS_THE_DEFAULT); against the default cvodes the same statuses and verdicts. On the 400 samples of
   the designed study (docs/montecarlo.md) the verdicts were all the same, and on the three
   samples where the two paths' max |e| differed most (up to 1.1e-3 rad) the C was within
   4e-5 rad of cvodes at rtol 1e-9 and the default cvodes within 1.1e-3.
@@ -58,9 +58,12 @@ def designed():
 # Per montecarlo.c_method: (max |x5|, steady max |v| and its ratio, total variation of v and its ratio),
 # relative to cvodes at rtol 1e-9 on samples 0 and 2. Measured: dp54 6.4e-6, 1.8e-5, 1.5e-5; adams
 # 4.9e-5, 3.4e-5, 1.1e-3 (its dense output on the 1-ms grid is smooth to less than DP54's, and the loop's
-# dv/dX of ~1e9 V/rad sums that into the total variation of v); the default cvodes of the Python path
-# 1.4e-3, 8.9e-3 and 6.8e-3, which each method must beat besides.
+# dv/dX of ~1e9 V/rad sums that into the total variation of v). The default cvodes of the Python path,
+# in chunks that grow to 4 000 intervals (27139f4), is 4.4e-6-1.1e-4, 1.1e-4 and 7.0e-6-8.0e-5 off (it
+# was 1.4e-3, 8.9e-3 and 6.8e-3 in chunks of 250): DP54 must beat it on all of them, Adams on the steady
+# max |v| (and its ratio) only, BEATS_THE_DEFAULT.
 CONTINUOUS_TOLERANCES = {"dp54": (2e-5, 5e-5, 5e-5), "adams": (1e-4, 1e-4, 3e-3)}
+BEATS_THE_DEFAULT = {"dp54": ("max_abs_x5", *mc.EFFORT[:4]), "adams": ("steady_max_abs_v", "steady_max_ratio")}
 
 
 @pytest.mark.parametrize("method", sorted(CONTINUOUS_TOLERANCES))
@@ -83,7 +86,7 @@ def test_continuous_rows_match_a_tight_cvodes_and_the_default_verdicts(designed,
         for key in mc.EFFORT[:4]:  # the steady effort: max |v|, TV of v, their ratios
             tol = tv_tol if "total_variation" in key else v_tol
             assert close(rows[i][key], ref[key], tol), (key, rows[i][key], ref[key])
-        for key in ("max_abs_x5", *mc.EFFORT[:4]):  # closer to the tight cvodes than the Python path is
+        for key in BEATS_THE_DEFAULT[method]:  # closer to the tight cvodes than the Python path is
             assert abs(rows[i][key] - ref[key]) < abs(python[i][key] - ref[key]), (key, rows[i][key], python[i][key])
         assert {k: rows[i][k] for k in mc.COLUMNS[: 1 + len(mc.PERTURBED) + 6]} == {
             k: python[i][k] for k in mc.COLUMNS[: 1 + len(mc.PERTURBED) + 6]
