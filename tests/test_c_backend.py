@@ -10,7 +10,8 @@ Tolerances (docs/montecarlo.md, *The C fast path*):
   default, or Dormand-Prince 5(4), against cvodes, all at rtol 1e-6, atol 1e-8): DP54, compared
   with cvodes at rtol 1e-9, RMS and max |e| within 5e-6 rad,
   max |x5| within 2e-5 relative, the steady max |v| and total variation of v (and their
-  ratios to u*'s) within 5e-5 relative (measured: 1.8e-5; the default cvodes 0.9 % off in chunks of 250, 1.2e-4 in growing ones),
+  ratios to u*'s) within 5e-5 relative (measured: 1.8e-5; the default cvodes 0.9 % off in chunks
+  of 250, 1.2e-4 in growing ones),
   the other metrics within 1e-6 relative (zeta, ~2e-6 at the end, within 1e-10 absolute)
   on the samples tested here (Adams: the same on e, max |x5| within 1e-4, the steady max |v|
   within 1e-4 and the total variation of v within 3e-3 relative, CONTINUOUS_TOLERANCES; DP54

@@ -512,19 +512,15 @@ def test_result_is_frozen_and_to_dict_is_json():
 
 
 def test_a_stop_message_shows_the_value_past_its_limit(paper, paper_model):
-    """The loop is frozen where it leaves its limits, so the value at the stop is just past the
-    limit: the message prints it with the digits that tell it from the limit (not "|v_cmd| =
-    1e+10 V passed simulation.voltage_limit = 1e+10 V")."""
-    import re
+    """A stop located to dt_out / 1000 can report a value just past its limit: the message prints
+    it with the digits that tell it from the limit (not "|v_cmd| = 1e+10 V passed
+    simulation.voltage_limit = 1e+10 V"), and with 3 where they suffice (the paper's run)."""
+    from flexarm_sym.simulation.simulation import _past
 
-    unlimited = paper.replace(
-        {"simulation.voltage_limit": np.inf, "simulation.current_limit": np.inf, "simulation.state_limit": np.inf}
-    )
-    for s in (paper, unlimited):
-        r = fa.simulate(s, model=paper_model, t_final=0.05)
-        m = re.search(r"= ([-+.e\d]+)(?: V| A)? passed simulation\.\w+ = ([-+.e\d]+)", r.message)
-        assert r.status == "diverged" and m, r.message
-        assert float(m.group(1)) > float(m.group(2)) and m.group(1) != m.group(2), r.message
+    assert _past(1.0000001e10, 1e10) == "1.0000001e+10" and _past(20.004, 20.0) == "20.004"
+    assert _past(1.1e12, 1e10) == "1.1e+12" and _past(float(np.nextafter(1.0, 2.0)), 1.0) == "1.0000000000000002"
+    r = fa.simulate(paper, model=paper_model, t_final=0.05)
+    assert "|v_cmd| = 1.1e+12 V passed simulation.voltage_limit = 1e+10 V" in r.message
 
 
 def test_the_fallback_carries_no_more_than_its_intervals_after_a_grown_chunk():

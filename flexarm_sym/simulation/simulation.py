@@ -515,8 +515,8 @@ class _Stepper:
 def _past(value: float, limit: float) -> str:
     """``value`` (> ``limit``) to 3 significant digits, or to as many more as tell it from ``limit``.
 
-    The loop is frozen where it leaves a limit (:func:`loop_functions`), so the value a stop
-    reports is often just past it: 3 digits alone would print "1e+10 V passed ... = 1e+10 V".
+    A stop is located to dt_out / 1000 (the refinement), so the value it reports is often just
+    past the limit: 3 digits alone could print "1e+10 V passed ... = 1e+10 V".
     """
     for digits in range(3, 18):
         text = f"{value:.{digits}g}"
@@ -551,21 +551,24 @@ class _Limits:
             (
                 np.abs(Xf[:, self.zi]) > sim.zeta_limit,
                 lambda i: (
-                    f"the Nussbaum argument |zeta| = {_past(abs(X[i, self.zi]), sim.zeta_limit)} passed simulation.zeta_limit = "
+                    f"the Nussbaum argument |zeta| = {_past(abs(X[i, self.zi]), sim.zeta_limit)} passed "
+                    "simulation.zeta_limit = "
                     f"{sim.zeta_limit:g} (exp(zeta^2) = {math.exp(min(X[i, self.zi] ** 2, 700)):.3g})"
                 ),
             ),
             (
                 v_abs > sim.voltage_limit,
                 lambda i: (
-                    f"the commanded voltage |v_cmd| = {_past(v_abs[i], sim.voltage_limit)} V passed simulation.voltage_limit = "
+                    f"the commanded voltage |v_cmd| = {_past(v_abs[i], sim.voltage_limit)} V passed "
+                    "simulation.voltage_limit = "
                     f"{sim.voltage_limit:g} V"
                 ),
             ),
             (
                 np.abs(Xf[:, self.x5]) > sim.current_limit,
                 lambda i: (
-                    f"the current |x5| = {_past(abs(X[i, self.x5]), sim.current_limit)} A passed simulation.current_limit = "
+                    f"the current |x5| = {_past(abs(X[i, self.x5]), sim.current_limit)} A passed "
+                    "simulation.current_limit = "
                     f"{sim.current_limit:g} A"
                 ),
             ),

@@ -176,7 +176,7 @@ def _begun_before_settings(previous: Any, config: dict[str, Any], out: Path) -> 
         return False
     name = new.get(("preset",))
     try:
-        defaults = _flat_toml(settings_to_toml(preset(name))) or {}
+        defaults = _flat_toml(settings_to_toml(preset(str(name)))) or {}
     except (SettingsError, TypeError, KeyError):
         return False
     for key in new.keys() - old.keys():
