@@ -135,22 +135,15 @@ def main() -> None:
     ap.add_argument("--save", action="store_true")
     ap.add_argument("--methods", action="store_true", help="the designed 400 with each montecarlo.c_method")
     args = ap.parse_args()
-    if args.methods:
-        report = methods(args.rounds)
-        if args.save:
-            stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M")
-            path = Path(__file__).parent / "results" / f"{stamp}-{platform.node()}-montecarlo-c-methods.json"
-            path.write_text(json.dumps(report, indent=2) + "\n")
-            print(f"wrote {path}")
-        return
-    if args.threads_only:
-        report = threads_only(args.rounds)
-        if args.save:
-            stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M")
-            path = Path(__file__).parent / "results" / f"{stamp}-{platform.node()}-montecarlo-c-threads.json"
-            path.write_text(json.dumps(report, indent=2) + "\n")
-            print(f"wrote {path}")
-        return
+    for wanted, study, kind in ((args.methods, methods, "methods"), (args.threads_only, threads_only, "threads")):
+        if wanted:
+            report = study(args.rounds)
+            if args.save:
+                stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M")
+                path = Path(__file__).parent / "results" / f"{stamp}-{platform.node()}-montecarlo-c-{kind}.json"
+                path.write_text(json.dumps(report, indent=2) + "\n")
+                print(f"wrote {path}")
+            return
     report: dict = {"date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")}
     with tempfile.TemporaryDirectory() as tmp:
         t = Path(tmp)
