@@ -275,3 +275,21 @@ def test_a_c_study_begun_before_c_method_resumes_only_on_dp54(tmp_path):
         mc.run_study(default, tmp_path, resume=True, backend="c")
     again = mc.run_study(settings, tmp_path, resume=True, backend="c")
     assert again.complete and again.rows == study.rows and again.summary["c_method"] == "dp54"
+
+
+def test_the_c_paths_stop_messages_print_a_value_as_simulate_does():
+    """A value just past its limit is printed with the digits that tell it from the limit, as
+    simulate's messages print it (simulation._past), so the two paths' messages stay the same."""
+    from flexarm_sym.simulation.simulation import _past
+
+    s = fa.designed_settings()
+    names = fa.build_model(s).state_names
+    for code, value, limit in (
+        (cb._VOLTAGE, 1.0000002e10, s.simulation.voltage_limit),
+        (cb._CURRENT, 1.00004e9, s.simulation.current_limit),
+        (cb._ZETA, 20.0001, s.simulation.zeta_limit),
+        (cb._STATE, 1.0003e12, s.simulation.state_limit),
+        (cb._VOLTAGE, 1.1e12, s.simulation.voltage_limit),
+    ):
+        text = cb._reason(code, 0, value, s, names)
+        assert f"= {_past(value, limit)} " in text and _past(value, limit) != f"{limit:g}", text
