@@ -180,7 +180,8 @@ def _begun_before_settings(previous: Any, config: dict[str, Any], out: Path) -> 
     except (SettingsError, TypeError, KeyError):
         return False
     for key in new.keys() - old.keys():
-        if key == ("montecarlo", "c_method") and config.get("backend") == "c":
+        continuous = new.get(("controller", "sample_period")) == 0  # the sampled loop marches RK4 whatever it is
+        if key == ("montecarlo", "c_method") and config.get("backend") == "c" and continuous:
             if new[key] != "dp54":
                 raise SettingsError(
                     f"--resume: the study in {out} was begun before montecarlo.c_method, its rows by the C fast "
