@@ -498,14 +498,21 @@ def _reason(code: int, index: int, value: float, base: Settings, names: Sequence
     texts = {
         _NONFINITE: lambda: f"state {names[index]} became non-finite",
         _ZETA: lambda: (
-            f"the Nussbaum argument |zeta| = {_past(value, sim.zeta_limit)} passed simulation.zeta_limit = {sim.zeta_limit:g} "
+            f"the Nussbaum argument |zeta| = {_past(value, sim.zeta_limit)} passed "
+            f"simulation.zeta_limit = {sim.zeta_limit:g} "
             f"(exp(zeta^2) = {math.exp(min(value**2, 700)):.3g})"
         ),
         _VOLTAGE: lambda: (
-            f"the commanded voltage |v_cmd| = {_past(value, sim.voltage_limit)} V passed simulation.voltage_limit = {sim.voltage_limit:g} V"
+            f"the commanded voltage |v_cmd| = {_past(value, sim.voltage_limit)} V passed "
+            f"simulation.voltage_limit = {sim.voltage_limit:g} V"
         ),
-        _CURRENT: lambda: f"the current |x5| = {_past(value, sim.current_limit)} A passed simulation.current_limit = {sim.current_limit:g} A",
-        _STATE: lambda: f"|{names[index]}| = {_past(value, sim.state_limit)} passed simulation.state_limit = {sim.state_limit:g}",
+        _CURRENT: lambda: (
+            f"the current |x5| = {_past(value, sim.current_limit)} A passed "
+            f"simulation.current_limit = {sim.current_limit:g} A"
+        ),
+        _STATE: lambda: (
+            f"|{names[index]}| = {_past(value, sim.state_limit)} passed simulation.state_limit = {sim.state_limit:g}"
+        ),
         _SIGNAL: lambda: "signal y - y_r or v became non-finite",
         _STEP: lambda: f"the {_METHOD_NAME[method_ran(base)]} step fell to {value:.3g} s",
         _BUDGET: lambda: f"simulation.max_steps = {sim.max_steps:g} steps were used up",
