@@ -858,7 +858,7 @@ def trajectory(
     lib : StudyLibrary
         :func:`library` of settings with the same folded entries (a continuous loop).
     rtol, atol : float, optional
-        The Dormand-Prince tolerances (default ``simulation.rtol``, ``atol``).
+        The tolerances of ``lib.method`` (default ``simulation.rtol``, ``atol``).
     X0 : numpy.ndarray, optional
         The closed-loop state at t = 0 (default the model's, Lemma 2).
     metrics : bool
