@@ -35,7 +35,7 @@ BENCH_GRID_RESULT = "benchmarks/results/20261218-1731-vm-bench.json"
 #: The C fast path's Monte Carlo against the Python path (benchmarks/montecarlo_c.py --save).
 MC_C_RESULT = "benchmarks/results/20261218-1934-vm-montecarlo-c.json"
 #: The C batch alone on 1 and 2 threads (benchmarks/montecarlo_c.py --threads-only --save).
-MC_C_THREADS_RESULT = "benchmarks/results/20261218-1458-vm-montecarlo-c-threads.json"
+MC_C_THREADS_RESULT = "benchmarks/results/20261218-1954-vm-montecarlo-c-threads.json"
 #: Why DP54 needs the evaluations it does (benchmarks/dp54_diagnosis.py --save).
 DIAG_RESULT = "benchmarks/results/20261218-1359-vm-dp54-diagnosis.json"
 #: The C fast path's three integrators in instructions (benchmarks/rk_pairs_instructions.py --save).
@@ -56,7 +56,9 @@ ADAMS_SWEEP_RESULT = "benchmarks/results/20261218-1640-vm-adams-sweep.json"
 #: montecarlo with 1 and 2 workers, Python and C backends (benchmarks/montecarlo_workers.py --json).
 WORKERS_RESULT = "benchmarks/results/20261218-1408-vm-montecarlo-workers.json"
 #: The same on a quiet machine (the rest of it used at most 0.02 cores).
-WORKERS_QUIET_RESULT = "benchmarks/results/20261218-1432-quiet-montecarlo-workers.json"
+WORKERS_QUIET_RESULT = "benchmarks/results/20261218-1955-vm-montecarlo-workers.json"
+#: The same before simulate's growing chunks (``workers_before.*``).
+WORKERS_BEFORE_RESULT = "benchmarks/results/20261218-1432-quiet-montecarlo-workers.json"
 #: The Monte Carlo studies, by folder under scripts/montecarlo/.
 STUDIES = ("spread0.1", "spread0.2", "spread0.3", "spread0.1_noise1e-4", "spread0.2_noise1e-4", "spread0.3_noise1e-4")
 #: The pages that carry numbers (docs/index.md follows the README; docs/settings.md is generated from the code).
@@ -524,6 +526,7 @@ def values(base: Path | None = None) -> dict[str, str]:
     out |= _adams_sweep_values(load(ADAMS_SWEEP_RESULT), ADAMS_SWEEP_RESULT)
     out |= _workers_values(load(WORKERS_RESULT), WORKERS_RESULT)
     out |= _workers_values(load(WORKERS_QUIET_RESULT), WORKERS_QUIET_RESULT, "workers_quiet")
+    out |= _workers_values(load(WORKERS_BEFORE_RESULT), WORKERS_BEFORE_RESULT, "workers_before")
     threads = load(MC_C_THREADS_RESULT)
     out |= {
         "mcc.threads.file": f"`{MC_C_THREADS_RESULT}`",
