@@ -523,6 +523,21 @@ def test_a_stop_message_shows_the_value_past_its_limit(paper, paper_model):
     assert "|v_cmd| = 1.1e+12 V passed simulation.voltage_limit = 1e+10 V" in r.message
 
 
+def test_a_grown_chunk_stays_within_what_max_steps_has_left(monkeypatch):
+    """A chunk grows only while max_steps has room for its intervals' step budget: a run that
+    uses up max_steps stops where chunks of 250 stop it (before, growing chunks took it to 3 043
+    steps of its 2 000 and 17.5 s)."""
+    from flexarm_sym.simulation import simulation as sim_module
+
+    s = fa.preset("designed").replace({"simulation.dt_out": 0.01, "simulation.max_steps": 2000})
+    m = fa.build_model(s)
+    grown = fa.simulate(s, model=m)
+    monkeypatch.setattr(sim_module, "_CHUNK_MAX", sim_module._CHUNK)
+    fixed = fa.simulate(s, model=m)
+    assert grown.status == fixed.status == "integrator_failed" and "max_steps = 2000" in grown.message
+    assert grown.stats["nsteps"] == fixed.stats["nsteps"] and grown.t_stop == fixed.t_stop
+
+
 def test_the_fallback_carries_no_more_than_its_intervals_after_a_grown_chunk():
     """After the RK4 fallback carried a refined interval (fallback_left = _CHUNK intervals to go),
     the next call on the fallback covers at most those intervals, not a grown chunk's 500-4 000."""
@@ -534,7 +549,8 @@ def test_the_fallback_carries_no_more_than_its_intervals_after_a_grown_chunk():
 
     class Stepper:
         one_interval_per_call, adaptive, has_fallback = False, True, True
-        sim = SimpleNamespace(integrator="cvodes")
+        sim = SimpleNamespace(integrator="cvodes", max_steps=2_000_000)
+        stats = {"nsteps": 0}
 
         def step(self, ta, x, h, n, fallback=False, probe=False):
             calls.append((round(ta, 9), n, fallback, h))

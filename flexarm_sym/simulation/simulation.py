@@ -644,7 +644,10 @@ class _March:
             if rows is not None:
                 good = n if bad is None else bad[0]
                 if bad is None and n == size and j >= grow_from and self.stepper.adaptive and not use_fallback:
-                    size = min(2 * size, _CHUNK_MAX)
+                    # a grown chunk's intervals may take _GROWN_STEPS_PER_INTERVAL steps each: no more than
+                    # max_steps has left
+                    left = self.stepper.sim.max_steps - self.stepper.stats["nsteps"]
+                    size = min(2 * size, _CHUNK_MAX, max(_CHUNK, left // _GROWN_STEPS_PER_INTERVAL))
                 pts.extend((t0 + (j + q + 1) * h, rows[q]) for q in range(good))
                 j += good
                 if use_fallback:
