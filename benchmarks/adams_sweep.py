@@ -11,14 +11,11 @@ for ``method="adams"`` and ``method="dop853"``. Counts, not times: they do not d
 from __future__ import annotations
 
 import argparse
-import datetime
-import json
 import os
-import platform
 import sys
-from pathlib import Path
 
 import numpy as np
+from results_file import save
 
 import flexarm_sym as fa
 from flexarm_sym.report.bench import REFERENCE
@@ -55,10 +52,7 @@ def main() -> int:
             print(row)
     res = {"command": "python benchmarks/adams_sweep.py", "rows": rows, "load_average": os.getloadavg()}
     if a.save:
-        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M")
-        path = Path(__file__).parent / "results" / f"{stamp}-{platform.node()}-adams-sweep.json"
-        path.write_text(json.dumps(res, indent=2) + "\n")
-        print(f"wrote {path}")
+        save(res, "adams-sweep")
     return 0
 
 

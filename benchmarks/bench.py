@@ -1,10 +1,9 @@
 """flexarm bench as a script: the table on stdout, the JSON report under results/ with --save."""
 
 import argparse
-import datetime
-import platform
 import sys
-from pathlib import Path
+
+from results_file import save
 
 from flexarm_sym.outputs import to_json
 from flexarm_sym.report.bench import format_table, main_log, run
@@ -19,12 +18,7 @@ def main() -> int:
     report = run(quick=args.quick, repeat=args.repeat, log=main_log if sys.stderr.isatty() else None)
     print(format_table(report))
     if args.save:
-        out = Path(__file__).parent / "results"
-        out.mkdir(exist_ok=True)
-        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M")
-        path = out / f"{stamp}-{platform.node()}-bench{'-quick' if args.quick else ''}.json"
-        path.write_text(to_json(report.to_dict()) + "\n")
-        print(f"wrote {path}")
+        save(to_json(report.to_dict()), "bench-quick" if args.quick else "bench")
     return 0
 
 

@@ -14,15 +14,14 @@ dominate the error estimate. Prints a Markdown summary; ``--json PATH`` writes t
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
 import os
-import platform
 import time
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
+from results_file import save
 
 import flexarm_sym as fa
 from flexarm_sym.model.closed_loop import SLICES
@@ -263,13 +262,11 @@ def main() -> None:
         print(f"  {row}")
     res["command"] = "python benchmarks/dp54_diagnosis.py" + (f" --t-final {a.t_final:g}" if a.t_final != 20 else "")
     res["load_average"] = list(os.getloadavg())
-    paths = [a.json] if a.json else []
+    if a.json:
+        Path(a.json).write_text(json.dumps(res, indent=2) + "\n")
+        print(f"wrote {a.json}")
     if a.save:
-        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M")
-        paths.append(str(Path(__file__).parent / "results" / f"{stamp}-{platform.node()}-dp54-diagnosis.json"))
-    for path in paths:
-        Path(path).write_text(json.dumps(res, indent=2) + "\n")
-        print(f"wrote {path}")
+        save(res, "dp54-diagnosis")
 
 
 if __name__ == "__main__":

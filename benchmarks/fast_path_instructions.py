@@ -21,9 +21,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
-import datetime
 import json
-import platform
 import re
 import shutil
 import subprocess
@@ -33,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from results_file import save
 
 import flexarm_sym as fa
 from flexarm_sym.model.model import build_model
@@ -167,13 +166,11 @@ def main() -> int:
         full, alone = count(a.method, False), count(a.method, True)
         record = {"method": a.method, "same_y_bits": full.pop("y_grid") == alone.pop("y_grid")}
         record |= {"full": full, "y_only": alone}
-        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M")
-        path = Path(__file__).parent / "results" / f"{stamp}-{platform.node()}-fast-path-y.json"
-        path.write_text(json.dumps(record, indent=2) + "\n")
         print(
             f"{full['instructions'] / 1e6:.1f}M (the Monte Carlo's run), {alone['instructions'] / 1e6:.1f}M (y alone), "
-            f"the same y: {record['same_y_bits']}; wrote {path}"
+            f"the same y: {record['same_y_bits']}"
         )
+        save(record, "fast-path-y")
         return 0 if record["same_y_bits"] else 1
     res = count(a.method, a.y_only, a.dump, a.against)
     res.pop("y_grid")

@@ -34,7 +34,6 @@ import argparse
 import csv
 import datetime
 import io
-import json
 import os
 import platform
 import sys
@@ -43,6 +42,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 from montecarlo_workers import _busy_jiffies, run  # noqa: E402
+from results_file import save
 
 
 def _verdicts(text: bytes) -> list[tuple[str, str, str]]:
@@ -139,10 +139,7 @@ def main() -> None:
         if wanted:
             report = study(args.rounds)
             if args.save:
-                stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M")
-                path = Path(__file__).parent / "results" / f"{stamp}-{platform.node()}-montecarlo-c-{kind}.json"
-                path.write_text(json.dumps(report, indent=2) + "\n")
-                print(f"wrote {path}")
+                save(report, f"montecarlo-c-{kind}")
             return
     report: dict = {"date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")}
     with tempfile.TemporaryDirectory() as tmp:
@@ -184,11 +181,7 @@ def main() -> None:
             r.pop("verdicts", None)  # compared above; the file keeps the counts
     report["machine"] = {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count()}
     if args.save:
-        out = Path(__file__).parent / "results"
-        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M")
-        path = out / f"{stamp}-{platform.node()}-montecarlo-c.json"
-        path.write_text(json.dumps(report, indent=2) + "\n")
-        print(f"wrote {path}")
+        save(report, "montecarlo-c")
 
 
 if __name__ == "__main__":

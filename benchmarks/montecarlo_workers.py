@@ -26,16 +26,16 @@ column reports no sample CPU time.
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
 import os
-import platform
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from results_file import save
 
 
 def _busy_jiffies() -> tuple[int, int] | None:
@@ -112,10 +112,7 @@ def main() -> None:
         record |= {"n": args.n, "rounds": args.rounds}
         for backend in ("python", "c"):
             record[backend] = rounds(args.n, args.rounds, args.tree, backend)
-        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M")
-        path = Path(__file__).parent / "results" / f"{stamp}-{platform.node()}-montecarlo-workers.json"
-        path.write_text(json.dumps(record, indent=2) + "\n")
-        print("wrote", path)
+        save(record, "montecarlo-workers")
         return
     rows = rounds(args.n, args.rounds, args.tree, args.backend)
     if args.json:

@@ -1,16 +1,14 @@
 """Wall time of `flexarm reproduce`: in worker processes (default) and in one process (--jobs 1)."""
 
 import argparse
-import datetime
-import json
 import os
-import platform
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
+
+from results_file import save
 
 
 def wall(args: list[str]) -> float:
@@ -41,12 +39,7 @@ def main() -> int:
         print(f"| {label} | {r['median_s']:.1f} | {', '.join(f'{t:.1f}' for t in r['times'])} |")
     print(f"{os.cpu_count()} cores, load average {load}")
     if args.save:
-        out = Path(__file__).parent / "results"
-        out.mkdir(exist_ok=True)
-        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M")
-        path = out / f"{stamp}-{platform.node()}-reproduce.json"
-        path.write_text(json.dumps({"rows": rows, "cores": os.cpu_count(), "load_average": load}, indent=2) + "\n")
-        print(f"wrote {path}")
+        save({"rows": rows, "cores": os.cpu_count(), "load_average": load}, "reproduce")
     return 0
 
 

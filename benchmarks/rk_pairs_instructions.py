@@ -15,16 +15,15 @@ shared machine's load cannot move.
 from __future__ import annotations
 
 import argparse
-import datetime
-import json
 import os
-import platform
 import re
 import shutil
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+from results_file import save
 
 SETTINGS = {"dp54": 1e-6, "dop853": 1e-4, "adams": 1e-5}
 CHILD = """
@@ -76,10 +75,7 @@ def main() -> int:
         print(r)
     res = {"command": "python benchmarks/rk_pairs_instructions.py", "rows": rows, "load_average": os.getloadavg()}
     if a.save:
-        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M")
-        path = Path(__file__).parent / "results" / f"{stamp}-{platform.node()}-rk-pairs-instructions.json"
-        path.write_text(json.dumps(res, indent=2) + "\n")
-        print(f"wrote {path}")
+        save(res, "rk-pairs-instructions")
     return 0
 
 
