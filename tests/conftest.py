@@ -16,6 +16,7 @@ SHARED_SETUP = {
     "one_go": "tune",  # a three-trial tune study
     "robust_runs": "robust-runs",  # two 20-s runs of the robust preset
     "join5": "join5",  # the least-voltage plan
+    "designed_20s": "designed-20s",  # the designed 20-s run by cvodes at rtol 1e-10 (the C pairs' yardstick)
 }
 
 
@@ -41,3 +42,13 @@ def paper_model(paper):
 @pytest.fixture
 def rng():
     return np.random.default_rng(20231019)
+
+
+@pytest.fixture(scope="session")
+def designed_20s():
+    """The designed preset over 20 s and y on its grid by cvodes at rtol 1e-10, atol 1e-12: the
+    yardstick of the C fast path's methods (tests/test_rk_pairs.py, tests/test_adams.py)."""
+    s = fa.designed_settings().replace({"simulation.t_final": 20.0})
+    ref = fa.simulate(s.replace({"simulation.rtol": 1e-10, "simulation.atol": 1e-12}))
+    assert ref.status == "ok"
+    return s, ref.X[: ref.n_grid, 0]

@@ -25,7 +25,6 @@ import pytest
 from rk_harness import HARNESS, build, rollout
 from scipy.linalg import expm
 
-import flexarm_sym as fa
 from flexarm_sym.codegen.codegen import HAND_WRITTEN_DIR
 from flexarm_sym.simulation import c_backend as cb
 from flexarm_sym.simulation import compiled
@@ -195,14 +194,6 @@ def test_the_header_declares_no_coefficient_by_hand_that_the_test_does_not_check
     assert inv is not None
     entries = [x.strip() for x in inv[1].split(",")]
     assert entries == ["0"] + [f"1.0 / {i}" for i in range(1, 15)]
-
-
-@pytest.fixture(scope="module")
-def designed_20s():
-    s = fa.designed_settings().replace({"simulation.t_final": 20.0})
-    ref = fa.simulate(s.replace({"simulation.rtol": 1e-10, "simulation.atol": 1e-12}))
-    assert ref.status == "ok"
-    return s, ref.X[: ref.n_grid, 0]
 
 
 def test_adams_on_the_designed_loop_meets_the_bench_accuracy_with_a_fifth_of_dop853s_evaluations(designed_20s):

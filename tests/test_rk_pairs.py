@@ -69,14 +69,6 @@ def test_on_a_stiff_linear_ode_both_stay_accurate_with_the_step_on_the_stability
     assert 1e4 / 6.5 < r853[2] < 2 * 1e4 / 6.4, r853
 
 
-@pytest.fixture(scope="module")
-def designed_20s():
-    s = fa.designed_settings().replace({"simulation.t_final": 20.0})
-    ref = fa.simulate(s.replace({"simulation.rtol": 1e-10, "simulation.atol": 1e-12}))
-    assert ref.status == "ok"
-    return s, ref.X[: ref.n_grid, 0]
-
-
 def test_dop853_on_the_designed_loop_meets_the_bench_accuracy_with_fewer_evaluations(designed_20s):
     """The bench's setting of each pair (the loosest rung of its ladder within 1e-6 rad: rtol 1e-4
     for DOP853, 1e-6 for DP54, measured 2.4e-7 and 4.7e-7 rad): DOP853 with about 43 000 RHS
