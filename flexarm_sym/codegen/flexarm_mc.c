@@ -303,11 +303,10 @@ static int check_at(mc_eval* ev, mc_dp_work* wk, double t, double h, double s, i
     return check_state(ev, wk, s, wk->xd, index, value);
   }
   rk_dense_some(wk->y, wk->yn, wk->k, h, th, wk->xd, wk->sel, wk->n_sel, wk->pk);
-  if (ev->y_only) { /* v_cmd's limit is checked at the steps' ends only (no signals on the grid) */
-    wk->o[2] = 0;
-    return named_violation(ev->cfg, wk->xd, wk->o, value);
-  }
-  if (signals_at(ev, s, wk->xd, wk->o)) return R_RHS;
+  if (ev->y_only)
+    wk->o[2] = 0; /* v_cmd's limit is checked at the steps' ends only (no signals on the grid) */
+  else if (signals_at(ev, s, wk->xd, wk->o))
+    return R_RHS;
   return named_violation(ev->cfg, wk->xd, wk->o, value);
 }
 
